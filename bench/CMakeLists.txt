@@ -1,0 +1,5 @@
+find_package(benchmark REQUIRED)
+foreach(b IN ITEMS model)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench_${b}.cpp)
+  endif()
+endforeach()

@@ -1,0 +1,9 @@
+# ff_model: pure physics (no bus, no threads, no daemon). Everything the cycle calls is
+# noexcept and allocation-free over fixed-maximum-size Eigen types.
+add_library(ff_model
+  effect_catalog.cpp
+)
+add_library(forcefree::model ALIAS ff_model)
+target_include_directories(ff_model PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
+target_link_libraries(ff_model PUBLIC Eigen3::Eigen)
+ff_set_warnings(ff_model)
