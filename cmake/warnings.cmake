@@ -2,7 +2,9 @@
 function(ff_set_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow
     -Wnon-virtual-dtor -Wold-style-cast -Wcast-align -Woverloaded-virtual
-    -Wconversion -Wno-sign-conversion -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough)
+    -Wconversion -Wno-sign-conversion -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough
+    # GCC 12 false positive on std::string concatenation at -O2 (GCC bug 105329).
+    -Wno-restrict)
   if(FF_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

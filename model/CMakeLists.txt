@@ -2,6 +2,10 @@
 # noexcept and allocation-free over fixed-maximum-size Eigen types.
 add_library(ff_model
   effect_catalog.cpp
+  effects.cpp
+  robot_model.cpp
+  kinematics.cpp
+  rnea.cpp
 )
 add_library(forcefree::model ALIAS ff_model)
 target_include_directories(ff_model PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)

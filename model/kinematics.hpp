@@ -1,0 +1,22 @@
+// Forward kinematics and the geometric Jacobian on the chain of model/robot_model.hpp
+// (modified DH, Craig: paper 000 eq. 4-6). RT-safe: noexcept, no allocation.
+#pragma once
+
+#include "model/robot_model.hpp"
+
+namespace ff::model {
+
+// base_T_i for every link frame, the flange and the TCP; also ws.parent_R for RNEA.
+void forward_kinematics(const Model& m, Workspace& ws, const VecJ& q) noexcept;
+
+// Geometric Jacobian (6 x n, base frame; rows 0-2 linear velocity of `point_base`, rows
+// 3-5 angular velocity) of a point rigidly attached to link `link` (columns of later
+// joints are zero). Columns are per dq (q coordinates, direction applied).
+// Requires forward_kinematics() for the same q.
+void jacobian_at(const Model& m, const Workspace& ws, const Eigen::Vector3d& point_base,
+                 int link, Mat6J& J) noexcept;
+
+// Jacobian of the TCP into ws.J. Requires forward_kinematics().
+void jacobian_tcp(const Model& m, Workspace& ws) noexcept;
+
+}  // namespace ff::model

@@ -1,0 +1,7 @@
+find_package(orocos_kdl QUIET)
+if(NOT orocos_kdl_FOUND)
+  pkg_check_modules(KDL REQUIRED IMPORTED_TARGET orocos-kdl)
+  set(orocos_kdl_LIBRARIES PkgConfig::KDL)
+endif()
+ff_add_test(model_rnea_test SOURCES rnea_test.cpp LIBS ff_model ${orocos_kdl_LIBRARIES})
+target_include_directories(model_rnea_test SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS})
