@@ -40,6 +40,8 @@ struct JointModel {
   double direction = 1.0;
   double pos_min_rad = 0.0, pos_max_rad = 0.0, speed_max_rad_s = 0.0;
   double kt_joint_Nm_per_A = 1.0, rated_current_A = 1.0, peak_current_A = 1.0;
+  TemperatureSource temperature_source = TemperatureSource::none;
+  double fixed_temperature_C = 25.0;
 };
 
 struct LinkInertia {
