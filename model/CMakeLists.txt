@@ -7,6 +7,7 @@ add_library(ff_model
   kinematics.cpp
   rnea.cpp
   compensation.cpp
+  plant.cpp
 )
 add_library(forcefree::model ALIAS ff_model)
 target_include_directories(ff_model PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)

@@ -91,6 +91,7 @@ class JointFriction {
   // sensor effects (torque_constant, current_offset) applied: I = tau / (Kt kt_ratio) + i0.
   double current_from_torque_A(double tau_motor_Nm) const noexcept;
   double kt_effective_Nm_per_A() const noexcept { return kt_Nm_per_A_ * kt_ratio_; }
+  double current_offset_A() const noexcept { return i0_A_; }
 
   void advance_states(const EffectInput& in, std::span<double> states, double dt_s) const noexcept;
 

@@ -7,3 +7,4 @@ ff_add_test(model_rnea_test SOURCES rnea_test.cpp LIBS ff_model ${orocos_kdl_LIB
 target_include_directories(model_rnea_test SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS})
 ff_add_test(model_effects_test SOURCES effects_test.cpp LIBS ff_model)
 ff_add_test(model_compensation_test SOURCES compensation_test.cpp LIBS ff_model)
+ff_add_test(model_plant_test SOURCES plant_test.cpp LIBS ff_model)
