@@ -4,11 +4,11 @@
 #include "model/rnea.hpp"
 
 #include "model/kinematics.hpp"
+#include "kdl_chain.hpp"
 #include "random_robot.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
-#include <kdl/chain.hpp>
 #include <kdl/chainidsolver_recursive_newton_euler.hpp>
 
 namespace ff::model {
@@ -173,27 +173,6 @@ TEST_P(RneaOracle, payload_regressor_reproduces_payload_torques) {
   }
 }
 
-// Orocos KDL as an independent reference. KDL segments rotate about an axis through an
-// origin given in the parent frame; a modified-DH link maps to Joint(origin = P, axis =
-// RotX(alpha) z) with tip frame [RotX(alpha), P] at zero angle. KDL's joint variable is
-// theta, so tau_q = direction * tau_theta.
-KDL::Chain to_kdl(const Model& m) {
-  KDL::Chain chain;
-  for (int i = 0; i < m.joints(); ++i) {
-    const JointModel& j = m.joint(i);
-    const LinkInertia& L = m.link(i);
-    const Eigen::Matrix3d& R = j.parent_R_fixed;
-    const KDL::Vector p(j.parent_p.x(), j.parent_p.y(), j.parent_p.z());
-    const KDL::Vector axis(R(0, 2), R(1, 2), R(2, 2));
-    const KDL::Rotation rot(R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2));
-    const auto& I = L.inertia_com_kg_m2;
-    const KDL::RigidBodyInertia inertia(L.mass_kg, KDL::Vector(L.com_m.x(), L.com_m.y(), L.com_m.z()),
-        KDL::RotationalInertia(I(0, 0), I(1, 1), I(2, 2), I(0, 1), I(0, 2), I(1, 2)));
-    chain.addSegment(KDL::Segment(KDL::Joint(p, axis, KDL::Joint::RotAxis), KDL::Frame(rot, p), inertia));
-  }
-  return chain;
-}
-
 TEST_P(RneaOracle, agrees_with_orocos_kdl_on_1000_random_states) {
   const int n = GetParam();
   double worst = 0.0;
@@ -201,7 +180,7 @@ TEST_P(RneaOracle, agrees_with_orocos_kdl_on_1000_random_states) {
   for (unsigned seed = 1; seed <= 10; ++seed) {
     const Model m = build_or_die(random_robot(seed + 50, n));
     Workspace ws(m);
-    const KDL::Chain chain = to_kdl(m);
+    const KDL::Chain chain = ff::testing::to_kdl(m);
     const Eigen::Vector3d& g = m.gravity();
     KDL::ChainIdSolver_RNE kdl(chain, KDL::Vector(g.x(), g.y(), g.z()));
     KDL::JntArray th(n), dth(n), ddth(n), tau_kdl(n);
@@ -209,12 +188,7 @@ TEST_P(RneaOracle, agrees_with_orocos_kdl_on_1000_random_states) {
     std::mt19937 rng(seed);
     for (int k = 0; k < 100; ++k, ++states) {
       const VecJ q = random_vec(rng, n, 3.0), dq = random_vec(rng, n, 2.0), ddq = random_vec(rng, n, 5.0);
-      for (int i = 0; i < n; ++i) {
-        const JointModel& j = m.joint(i);
-        th(i) = j.theta_offset_rad + j.direction * q[i];
-        dth(i) = j.direction * dq[i];
-        ddth(i) = j.direction * ddq[i];
-      }
+      ff::testing::to_kdl_joints(m, q, dq, ddq, th, dth, ddth);
       ASSERT_GE(kdl.CartToJnt(th, dth, ddth, none, tau_kdl), 0);
       inverse_dynamics(m, ws, q, dq, ddq);
       for (int i = 0; i < n; ++i)
