@@ -8,6 +8,7 @@ add_library(ff_model
   rnea.cpp
   compensation.cpp
   plant.cpp
+  trajectory.cpp
 )
 add_library(forcefree::model ALIAS ff_model)
 target_include_directories(ff_model PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
