@@ -1,0 +1,26 @@
+// Reading effect specifications ({effect: NAME, PARAM_unit: value, ...}) against
+// model::effect_catalog(): shared by robot files (friction.effects) and, later, plant
+// files (truth:), which differ only in the rules passed in. Not RT.
+#pragma once
+
+#include "config/schema.hpp"
+#include "config/yaml_dom.hpp"
+#include "model/effect_catalog.hpp"
+#include "model/robot_description.hpp"
+
+#include <optional>
+#include <string_view>
+
+namespace ff::config {
+
+struct EffectRules {
+  model::EffectScope scope = model::EffectScope::joint;  // where the list sits
+  bool allow_truth_only = false;                         // plant truth: yes; robot file: no
+  std::string_view where = "a robot file";               // for messages
+};
+
+// Validates one list item; returns the spec when it is valid (errors go to diag).
+std::optional<model::EffectSpec> read_effect_spec(const Node& item, const EffectRules& rules,
+                                                  Diagnostics& diag);
+
+}  // namespace ff::config
