@@ -1,5 +1,6 @@
 #include "config/effect_specs.hpp"
 
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -45,14 +46,17 @@ std::optional<model::EffectSpec> read_effect_spec(const Node& item, const Effect
   bool ok = true;
   std::vector<std::string_view> param_names;
   for (const model::EffectParamInfo& p : info->params) param_names.push_back(p.name);
+  std::vector<std::string_view> suggested;  // a typo explains the missing parameter: report it once
   for (const MapEntry& e : item.entries) {
     if (e.key.value == "effect") continue;
     const model::EffectParamInfo* p = nullptr;
     for (const model::EffectParamInfo& q : info->params)
       if (q.name == e.key.value) p = &q;
     if (p == nullptr) {
+      const auto m = did_you_mean(e.key.value, param_names);
+      if (m) suggested.push_back(*m);
       diag.error(e.key, "unknown parameter '" + e.key.value + "' of effect '" + spec.effect + "'" +
-                            did_you_mean_suffix(e.key.value, param_names));
+                            (m ? " (did you mean '" + std::string(*m) + "'?)" : std::string()));
       ok = false;
       continue;
     }
@@ -77,7 +81,8 @@ std::optional<model::EffectSpec> read_effect_spec(const Node& item, const Effect
     if (spec.params.count(std::string(p.name)) != 0) continue;
     if (p.default_value) {
       spec.params[std::string(p.name)] = *p.default_value;
-    } else if (item.find(p.name) == nullptr) {
+    } else if (item.find(p.name) == nullptr &&
+               std::find(suggested.begin(), suggested.end(), p.name) == suggested.end()) {
       diag.error(item, "missing required parameter '" + std::string(p.name) + "' (" +
                            std::string(p.description) + ") of effect '" + spec.effect + "'");
       ok = false;

@@ -34,7 +34,7 @@ constexpr Key kTopKeys[] = {
     {.name = "compensation", .type = Type::mapping, .section = "compensation",
      .description = "arm-wide settings of the teaching law; defaults from paper 000"},
 };
-constexpr Section kTop{"robot file", kTopKeys, "Top level of a robot file."};
+constexpr Section kTop{kTopLevel, kTopKeys, "Top level of a robot file."};
 
 constexpr Key kRobotKeys[] = {
     {.name = "name", .type = Type::string, .required = true, .description = "robot model name"},
@@ -71,7 +71,7 @@ constexpr Key kDhKeys[] = {
      .description = "d_i, translation along z_i"},
     {.name = "theta_offset_deg", .unit = kDeg, .min = -360, .max = 360,
      .description = "theta_i = theta_offset + direction * pos"},
-    {.name = "direction", .type = Type::integer, .required = true, .min = -1, .max = 1,
+    {.name = "direction", .type = Type::sign, .required = true,
      .description = "-1 or +1: sign of pos in theta (paper 000 Table III: -1)"},
 };
 constexpr Section kDh{"dh", kDhKeys,
@@ -100,7 +100,7 @@ constexpr Key kDriveKeys[] = {
      .max = 1e12, .description = "motor-side encoder counts per motor turn"},
     {.name = "gear_ratio", .required = true, .min = 0, .min_open = true,
      .description = "motor turns per joint turn"},
-    {.name = "polarity", .type = Type::integer, .required = true, .min = -1, .max = 1,
+    {.name = "polarity", .type = Type::sign, .required = true,
      .description = "-1 or +1: drive direction vs pos (drive configuration, not DH)"},
 };
 constexpr Section kDrive{"drive", kDriveKeys, "Joint drive (CiA 402) and motor."};
@@ -236,8 +236,6 @@ std::string num(double v) {
   return s.str();
 }
 
-bool is_unit_sign(long long v) { return v == 1 || v == -1; }
-
 Eigen::Matrix3d read_inertia(const Fields& f) {
   Eigen::Matrix3d I;
   const double xy = f.number("xy"), xz = f.number("xz"), yz = f.number("yz");
@@ -325,9 +323,7 @@ void read_joint(const Node& jn, Diagnostics& d, JointDescription& j) {
   j.a_m = dh.number("a_m");
   j.d_m = dh.number("d_m");
   j.theta_offset_rad = dh.number("theta_offset_deg");
-  if (dh.has("direction") && !is_unit_sign(dh.integer("direction")))
-    d.error(dh.where("direction"), "expected 'direction' -1 or +1, got 0");
-  j.direction = static_cast<double>(dh.integer("direction"));
+  j.direction = dh.has("direction") ? static_cast<double>(dh.integer("direction")) : 1.0;
 
   const Fields lim(f.node("limits"), kLimits, d, &jn);
   j.pos_min_rad = lim.number("pos_min_deg");
@@ -345,9 +341,7 @@ void read_joint(const Node& jn, Diagnostics& d, JointDescription& j) {
   j.peak_current_A = drv.number("peak_current_A");
   j.encoder_counts_per_rev = static_cast<double>(drv.integer("encoder_counts_per_rev"));
   j.gear_ratio = drv.number("gear_ratio");
-  j.polarity = static_cast<int>(drv.integer("polarity"));
-  if (drv.has("polarity") && !is_unit_sign(j.polarity))
-    d.error(drv.where("polarity"), "expected 'polarity' -1 or +1, got 0");
+  j.polarity = drv.has("polarity") ? static_cast<int>(drv.integer("polarity")) : 1;
   if (drv.has("rated_current_A") && drv.has("peak_current_A") &&
       j.peak_current_A < j.rated_current_A)
     d.error(drv.where("peak_current_A"), "expected peak_current_A >= rated_current_A (" +

@@ -47,6 +47,7 @@ std::string type_words(const Key& k) {
   switch (k.type) {
     case Type::number: return "a number";
     case Type::integer: return "an integer";
+    case Type::sign: return "-1 or +1";
     case Type::string: return "a string";
     case Type::choice: {
       std::string s = "one of ";
@@ -158,17 +159,22 @@ Fields::Fields(const Node* node, const Section& section, Diagnostics& diag, cons
     return;
   }
   const std::vector<std::string_view> names = key_names(section_);
+  std::vector<std::string_view> suggested;  // a typo explains the missing key: report it once
   for (const MapEntry& e : node_->entries) {
     std::size_t index = 0;
-    if (key_of(e.key.value, index) == nullptr)
-      diag_.error(e.key, "unknown key '" + e.key.value + "' in '" + std::string(section_.name) +
-                             "'" + did_you_mean_suffix(e.key.value, names));
+    if (key_of(e.key.value, index) != nullptr) continue;
+    const auto m = did_you_mean(e.key.value, names);
+    if (m) suggested.push_back(*m);
+    diag_.error(e.key, (section_.name == kTopLevel ? "unknown top-level key '" + e.key.value + "'"
+                                                   : "unknown key '" + e.key.value + "' in '" +
+                                                         std::string(section_.name) + "'") +
+                           (m ? " (did you mean '" + std::string(*m) + "'?)" : std::string()));
   }
   for (std::size_t i = 0; i < section_.keys.size(); ++i) {
     const Key& k = section_.keys[i];
     const Node* v = node_->find(k.name);
     if (v == nullptr) {
-      if (k.required)
+      if (k.required && std::find(suggested.begin(), suggested.end(), k.name) == suggested.end())
         diag_.error(*node_, "missing required key '" + std::string(k.name) + "' (" +
                                 expectation(k) + ") in '" + std::string(section_.name) + "'");
       continue;
@@ -206,8 +212,14 @@ void Fields::read(const Key& k, const Node& v, Value& out) {
   };
   const auto check_range = [&](const Node& at, double x) {
     if (in_range(x)) return true;
-    diag_.error(at, "expected " + expectation(k) + " in " + range_text(k) + " for '" + name +
-                        "', got " + at.value);
+    // Appends, not "literal" + string temporaries: GCC 12 false -Wrestrict (PR 105329).
+    const std::string r = range_text(k);
+    std::string m = "expected '";
+    m.append(name).append("'").append(r[0] == '[' || r[0] == '(' ? " in " : " ").append(r);
+    if (!k.unit.words.empty()) m.append(" ").append(k.unit.words);
+    if (k.type == Type::integer) m.append(" (an integer)");
+    m.append(", got ").append(at.value);
+    diag_.error(at, std::move(m));
     return false;
   };
 
@@ -223,6 +235,14 @@ void Fields::read(const Key& k, const Node& v, Value& out) {
       const auto x = parse_integer(v.value);
       if (!x) return expected(v);
       if (!check_range(v, static_cast<double>(*x))) return;
+      out.integer = *x;
+      out.number = static_cast<double>(*x);
+      break;
+    }
+    case Type::sign: {
+      const auto x = v.is_scalar() && v.style == ScalarStyle::plain ? parse_integer(v.value)
+                                                                    : std::nullopt;
+      if (!x || (*x != 1 && *x != -1)) return expected(v);
       out.integer = *x;
       out.number = static_cast<double>(*x);
       break;

@@ -23,6 +23,7 @@ namespace ff::config {
 enum class Type {
   number,    // finite double, from_chars, written in the key's unit
   integer,   // whole number (from_chars into long long)
+  sign,      // -1 or +1 (a direction; read with integer())
   string,    // any scalar
   choice,    // one of Key::choices
   vec3,      // list of three numbers in the key's unit
@@ -74,6 +75,8 @@ struct Key {
   std::string_view section = {};  // mapping/sequence: the section that describes the content
   std::string_view description = {};
 };
+
+inline constexpr std::string_view kTopLevel = "top level";  // Section::name of a file's top
 
 struct Section {
   std::string_view name;  // as used in messages and docs: "dh", "limits", ...
