@@ -1,12 +1,11 @@
 #include "config/robot_loader.hpp"
 
 #include "config/effect_specs.hpp"
-#include "config/schema.hpp"
-#include "config/yaml_dom.hpp"
-
 #include <Eigen/Eigenvalues>
 
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <optional>
 #include <fstream>
 #include <sstream>
@@ -408,9 +407,25 @@ LoadResult load(std::string_view text, const std::string& name) {
     return result;
   }
 
+  std::optional<RobotDescription> robot = read_robot(root, d);
+  if (robot) robot->source_file = name;
+  result.errors = std::move(d.errors());
+  // File order, whatever order the sections were checked in.
+  std::stable_sort(result.errors.begin(), result.errors.end(),
+                   [](const ConfigError& a, const ConfigError& b) {
+                     return a.line != b.line ? a.line < b.line : a.col < b.col;
+                   });
+  if (result.errors.empty()) result.robot = std::move(robot);
+  return result;
+}
+
+}  // namespace
+
+std::optional<RobotDescription> read_robot(const Node& root, Diagnostics& d,
+                                           std::span<const std::string_view> other_top_level_keys) {
+  const std::size_t errors_before = d.errors().size();
   RobotDescription robot;
-  robot.source_file = name;
-  const Fields top(&root, kTop, d);
+  const Fields top(&root, kTop, d, nullptr, other_top_level_keys);
   const Fields rb(top.node("robot"), kRobot, d, &root);
   robot.name = rb.text("name");
   robot.gravity_m_s2 = rb.vec3("gravity_m_s2");
@@ -458,13 +473,9 @@ LoadResult load(std::string_view text, const std::string& name) {
   c.tcp_damping_N_s_per_m = comp.number("tcp_damping_N_s_per_m");
   c.torque_rate_limit_Nm_s = comp.number("torque_rate_limit_Nm_s");
   c.lowpass_cutoff_Hz = comp.number("lowpass_cutoff_Hz");
-
-  result.errors = std::move(d.errors());
-  if (result.errors.empty()) result.robot = std::move(robot);
-  return result;
+  if (d.errors().size() != errors_before) return std::nullopt;
+  return robot;
 }
-
-}  // namespace
 
 LoadResult load_robot_text(std::string_view text, const std::string& name) {
   try {
@@ -477,16 +488,24 @@ LoadResult load_robot_text(std::string_view text, const std::string& name) {
 }
 
 LoadResult load_robot_file(const std::string& path) {
+  const auto fail = [&](const std::string& message) {
+    LoadResult r;
+    r.errors.push_back({path, 0, 0, message});
+    return r;
+  };
   try {
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec)) return fail("cannot read: a directory, not a file");
     std::ifstream in(path, std::ios::binary);
-    if (!in) {
-      LoadResult r;
-      r.errors.push_back({path, 0, 0, "cannot open the file"});
-      return r;
-    }
-    std::ostringstream s;
-    s << in.rdbuf();
-    return load_robot_text(s.str(), path);
+    if (!in) return fail("cannot open the file");
+    // Bounded read: --config /dev/zero must fail, not fill memory.
+    std::string text(kMaxConfigBytes + 1, '\0');
+    in.read(text.data(), static_cast<std::streamsize>(text.size()));
+    if (in.bad()) return fail("cannot read the file");
+    text.resize(static_cast<std::size_t>(in.gcount()));
+    if (text.size() > kMaxConfigBytes)
+      return fail("file larger than " + std::to_string(kMaxConfigBytes >> 20) + " MiB: not a robot file");
+    return load_robot_text(text, path);
   } catch (const std::exception& e) {
     LoadResult r;
     r.errors.push_back({path, 0, 0, std::string("cannot read the file: ") + e.what()});

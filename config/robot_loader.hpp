@@ -22,9 +22,13 @@
 #pragma once
 
 #include "config/config_error.hpp"
+#include "config/schema.hpp"
+#include "config/yaml_dom.hpp"
 #include "model/robot_description.hpp"
 
+#include <cstddef>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -36,8 +40,18 @@ struct LoadResult {
   std::vector<ConfigError> errors;               // every error found, in file order per section
 };
 
+// path: a regular file of at most kMaxConfigBytes.
 LoadResult load_robot_file(const std::string& path);
 LoadResult load_robot_text(std::string_view text, const std::string& name);
+
+inline constexpr std::size_t kMaxConfigBytes = 4u << 20;  // 4 MiB: a robot file is a few kB
+
+// The hook for other file kinds that embed a robot (a plant file: the robot keys plus a
+// truth: section read by its own function with the same DOM and schema pieces). Reads
+// the robot keys of the top-level mapping root into a description; other_top_level_keys
+// are left to the caller. Returns nullopt when diag gained an error.
+std::optional<model::RobotDescription> read_robot(
+    const Node& root, Diagnostics& diag, std::span<const std::string_view> other_top_level_keys = {});
 
 // The robot-file schema, generated from the same tables that validate it.
 std::string robot_schema_doc();

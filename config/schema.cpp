@@ -147,7 +147,8 @@ std::string expectation(const Key& k) {
   return s;
 }
 
-Fields::Fields(const Node* node, const Section& section, Diagnostics& diag, const Node* parent)
+Fields::Fields(const Node* node, const Section& section, Diagnostics& diag, const Node* parent,
+               std::span<const std::string_view> other_keys)
     : node_(node), parent_(parent), section_(section), diag_(diag), values_(section.keys.size()) {
   if (node_ == nullptr) return;  // absent section: defaults (the parent reported if required)
   const std::size_t errors_before = diag_.errors().size();
@@ -162,7 +163,9 @@ Fields::Fields(const Node* node, const Section& section, Diagnostics& diag, cons
   std::vector<std::string_view> suggested;  // a typo explains the missing key: report it once
   for (const MapEntry& e : node_->entries) {
     std::size_t index = 0;
-    if (key_of(e.key.value, index) != nullptr) continue;
+    if (key_of(e.key.value, index) != nullptr ||
+        std::find(other_keys.begin(), other_keys.end(), e.key.value) != other_keys.end())
+      continue;
     const auto m = did_you_mean(e.key.value, names);
     if (m) suggested.push_back(*m);
     diag_.error(e.key, (section_.name == kTopLevel ? "unknown top-level key '" + e.key.value + "'"

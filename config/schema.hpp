@@ -123,7 +123,10 @@ std::string range_text(const Key& key);
 // (the error is already recorded, so the load fails).
 class Fields {
  public:
-  Fields(const Node* node, const Section& section, Diagnostics& diag, const Node* parent = nullptr);
+  // other_keys: keys another reader handles (e.g. a plant file's truth: next to the robot
+  // keys); they are neither rejected nor read here.
+  Fields(const Node* node, const Section& section, Diagnostics& diag, const Node* parent = nullptr,
+         std::span<const std::string_view> other_keys = {});
 
   bool has(std::string_view key) const;          // present in the file and valid
   double number(std::string_view key) const;     // SI

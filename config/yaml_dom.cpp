@@ -105,8 +105,10 @@ class Builder {
     const std::size_t at = bytes_.byte(p.problem_mark.index);
     if (at < text_.size() && text_[at] == '\t')
       what += " (a tab: YAML indentation must use spaces)";
-    std::string context = p.context ? std::string(" ") + p.context : std::string();
-    error_at(p.problem_mark, "YAML syntax error: " + what + context);
+    std::string message = "YAML syntax error";
+    if (p.context != nullptr) message.append(" ").append(p.context);
+    message.append(": ").append(what);
+    error_at(p.problem_mark, std::move(message));
   }
 
   // Returns false to stop parsing.

@@ -381,3 +381,28 @@ TEST(RobotSchemaDoc, lists_every_section_with_units_and_defaults) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(ReadRobot, leaves_other_top_level_keys_to_another_reader) {
+  // The plant-file hook: robot keys plus a section that another function reads.
+  const std::string text = one_joint("{xx: 0, yy: 0, zz: 0}") + "truth: {anything: 1}\n";
+  const auto dom = ff::config::parse_yaml(text, "plant.yaml");
+  ASSERT_TRUE(dom.root);
+  ff::config::Diagnostics d("plant.yaml");
+  const std::string_view others[] = {"truth"};
+  EXPECT_TRUE(ff::config::read_robot(*dom.root, d, others));
+  EXPECT_TRUE(d.ok());
+  ff::config::Diagnostics strict("plant.yaml");
+  EXPECT_FALSE(ff::config::read_robot(*dom.root, strict));
+  ASSERT_EQ(strict.errors().size(), 1u);
+  EXPECT_EQ(strict.errors()[0].message, "unknown top-level key 'truth'");
+}
+
+TEST(LoadRobotFile, refuses_a_directory) {
+  const LoadResult r = load_robot_file(kFixtures);
+  ASSERT_EQ(r.errors.size(), 1u);
+  EXPECT_NE(r.errors[0].message.find("directory"), std::string::npos);
+}
+
+}  // namespace
