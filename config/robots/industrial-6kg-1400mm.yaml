@@ -11,7 +11,7 @@
 #
 # Inertial estimates: boxes/cylinders of plausible size for a ~150 kg arm (84.5 kg moving
 # links), COMs inside the links, consistent with a2 = 0.59 m and d4 = 0.625 m. Expected
-# gravity torque: J2 about 300 Nm with the arm stretched horizontally, J3 about 60 Nm
+# gravity torque: J2 about 300 Nm with the arm stretched horizontally, J3 about 70 Nm
 # (next to Table V's Coulomb 117 / 41 Nm). Every peak current gives Kt * peak well above
 # gravity + Coulomb friction.
 #
