@@ -308,8 +308,18 @@ void read_friction(const Node* n, const Node& joint, Diagnostics& d, model::Fric
   }
   if (const Node* list = f.node("effects")) {
     const EffectRules rules{model::EffectScope::joint, false, "a robot file"};
-    for (const Node& item : list->items)
-      if (auto spec = read_effect_spec(item, rules, d)) effects.push_back(std::move(*spec));
+    for (const Node& item : list->items) {
+      auto spec = read_effect_spec(item, rules, d);
+      if (!spec) continue;
+      // Two entries of one effect would add up silently: say which one to merge.
+      const auto same = [&](const model::EffectSpec& e) { return e.effect == spec->effect; };
+      if (std::any_of(effects.begin(), effects.end(), same)) {
+        d.error(*item.find("effect"), "effect '" + spec->effect +
+                                          "' given twice for this joint: merge the entries");
+        continue;
+      }
+      effects.push_back(std::move(*spec));
+    }
   }
 }
 
@@ -383,7 +393,10 @@ void read_joint(const Node& jn, Diagnostics& d, JointDescription& j) {
     d.error(comp.where("teach_speed_limit_deg_s"),
             "expected teach_speed_limit_deg_s <= limits.speed_max_deg_s (" +
                 num(lim.raw_number("speed_max_deg_s")) + "), got " +
-                num(comp.raw_number("teach_speed_limit_deg_s")));
+                num(comp.raw_number("teach_speed_limit_deg_s")) +
+                (comp.has("teach_speed_limit_deg_s")
+                     ? std::string()
+                     : std::string(" (the default: set compensation.teach_speed_limit_deg_s)")));
 }
 
 LoadResult load(std::string_view text, const std::string& name) {

@@ -124,6 +124,8 @@ const Rejection kRejections[] = {
      "effect 'payload' is arm-wide: not allowed per joint"},
     {"rejects_truth_only_effect_in_robot_file", "truth_only_effect.yaml", 18, 20,
      "effect 'lugre' is plant truth only, not allowed in a robot file"},
+    {"rejects_the_same_effect_twice_per_joint", "duplicate_effect.yaml", 19, 20,
+     "effect 'stribeck' given twice for this joint"},
     {"rejects_unknown_static_friction_method_with_suggestion", "unknown_static_friction_method.yaml",
      17, 37, "got 'dihter' (did you mean 'dither'?)"},
     {"rejects_teach_speed_above_joint_speed_limit", "teach_speed_above_joint_max.yaml", 17, 45,
