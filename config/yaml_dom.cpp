@@ -12,7 +12,7 @@ namespace {
 // the (already validated) UTF-8 once gives the byte offset of every character.
 class ByteMap {
  public:
-  explicit ByteMap(std::string_view text) : size_(text.size()) {
+  ByteMap(std::string_view text, std::size_t base) : size_(text.size()), base_(base) {
     bool ascii = true;
     for (const char c : text) ascii = ascii && static_cast<unsigned char>(c) < 0x80;
     if (ascii) return;
@@ -20,12 +20,13 @@ class ByteMap {
       if ((static_cast<unsigned char>(text[i]) & 0xC0) != 0x80) starts_.push_back(i);
   }
   std::size_t byte(std::size_t char_index) const noexcept {
-    if (starts_.empty()) return char_index < size_ ? char_index : size_;
-    return char_index < starts_.size() ? starts_[char_index] : size_;
+    if (starts_.empty()) return base_ + (char_index < size_ ? char_index : size_);
+    return base_ + (char_index < starts_.size() ? starts_[char_index] : size_);
   }
 
  private:
   std::size_t size_;
+  std::size_t base_;  // bytes before the parsed text (a byte-order mark)
   std::vector<std::size_t> starts_;  // empty: pure ASCII, index == byte
 };
 
@@ -55,7 +56,14 @@ void position_of(std::string_view text, std::size_t offset, int& line, int& col)
 
 class Builder {
  public:
-  Builder(std::string_view text, const std::string& name) : text_(text), name_(name), bytes_(text) {}
+  // A UTF-8 byte-order mark is skipped here: with the encoding set explicitly, libyaml
+  // would take it for content. Byte offsets still count it.
+  static constexpr std::string_view kBom = "\xEF\xBB\xBF";
+  Builder(std::string_view text, const std::string& name)
+      : bom_(text.substr(0, kBom.size()) == kBom ? kBom.size() : 0),
+        text_(text.substr(bom_)),
+        name_(name),
+        bytes_(text_, bom_) {}
 
   DomResult run() {
     yaml_parser_t parser;
@@ -102,7 +110,7 @@ class Builder {
       error(line, col, "invalid input: " + what + " (the file must be UTF-8 text)");
       return;
     }
-    const std::size_t at = bytes_.byte(p.problem_mark.index);
+    const std::size_t at = bytes_.byte(p.problem_mark.index) - bom_;
     if (at < text_.size() && text_[at] == '\t')
       what += " (a tab: YAML indentation must use spaces)";
     std::string message = "YAML syntax error";
@@ -212,7 +220,8 @@ class Builder {
     return &f.node->entries.back().key;
   }
 
-  std::string_view text_;
+  std::size_t bom_;
+  std::string_view text_;  // without the byte-order mark
   const std::string& name_;
   ByteMap bytes_;
   DomResult result_;

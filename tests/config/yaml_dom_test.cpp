@@ -64,6 +64,21 @@ TEST(YamlDom, byte_offsets_account_for_multibyte_utf8) {
   EXPECT_EQ(text_of(text, *v), "42");
 }
 
+TEST(YamlDom, handles_crlf_line_ends_and_a_byte_order_mark) {
+  const std::string crlf = "a: 1\r\nb: 22\r\n";
+  auto dom = parse_yaml(crlf, "t");
+  ASSERT_TRUE(dom.root);
+  EXPECT_EQ(dom.root->find("b")->line, 2);
+  EXPECT_EQ(text_of(crlf, *dom.root->find("b")), "22");
+  const std::string bom = "\xEF\xBB\xBF" "a: 1\nb: x\n";
+  dom = parse_yaml(bom, "t");
+  ASSERT_TRUE(dom.root) << (dom.errors.empty() ? "" : dom.errors[0].message);
+  EXPECT_EQ(dom.root->find("a")->line, 1);
+  EXPECT_EQ(dom.root->find("a")->col, 4);
+  EXPECT_EQ(text_of(bom, *dom.root->find("a")), "1");
+  EXPECT_EQ(text_of(bom, *dom.root->find("b")), "x");
+}
+
 TEST(YamlDom, rejects_duplicate_keys_with_both_positions) {
   const auto dom = parse_yaml("a: 1\nb: 2\na: 3\n", "t");
   EXPECT_FALSE(dom.root);
