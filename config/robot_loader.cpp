@@ -462,6 +462,15 @@ std::optional<RobotDescription> read_robot(const Node& root, Diagnostics& d,
         }
       }
       id_nodes.push_back(id_node);
+      // Joint names label logs, telemetry and messages: they must tell joints apart.
+      const Node* name_node = jn.find("name");
+      for (std::size_t k = 0; k + 1 < robot.joints.size() && name_node && !j.name.empty(); ++k) {
+        if (robot.joints[k].name == j.name) {
+          d.error(*name_node, "joint name '" + j.name + "' already used by joint " +
+                                  std::to_string(k + 1));
+          break;
+        }
+      }
     }
   }
 

@@ -37,7 +37,7 @@ NumberStatus parse_double(std::string_view text, double& out) noexcept {
 
 std::string got(const Node& n) {
   if (!n.is_scalar()) return std::string("a ") + to_string(n.kind);
-  if (n.is_null()) return "an empty value";
+  if (n.is_null() || n.value.empty()) return "an empty value";
   if (n.style != ScalarStyle::plain)
     return "the quoted string \"" + n.value + "\" (write numbers without quotes)";
   return "'" + n.value + "'";
@@ -251,7 +251,7 @@ void Fields::read(const Key& k, const Node& v, Value& out) {
       break;
     }
     case Type::string:
-      if (!v.is_scalar() || v.is_null()) return expected(v);
+      if (!v.is_scalar() || v.is_null() || v.value.empty()) return expected(v);
       out.text = v.value;
       break;
     case Type::choice: {

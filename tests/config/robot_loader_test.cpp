@@ -86,6 +86,8 @@ const Rejection kRejections[] = {
      "expected an integer for 'node_id', got '1.5'"},
     {"rejects_duplicate_node_id", "duplicate_node_id.yaml", 20, 22,
      "node_id 1 already used by joint 'J1' (line 6)"},
+    {"rejects_duplicate_joint_name", "duplicate_joint_name.yaml", 17, 11,
+     "joint name 'J1' already used by joint 1"},
     {"rejects_more_joints_than_kMaxJoints", "joint_count_over_max.yaml", 3, 3,
      "expected 1 to 8 joints, got 9"},
     {"rejects_empty_joint_list", "no_joints.yaml", 2, 9, "expected 1 to 8 joints, got 0"},
