@@ -3,6 +3,7 @@
 namespace ff::config {
 
 std::string format_error(const ConfigError& e) {
+  if (e.line <= 0) return e.file + ": " + e.message;  // no position (unreadable file)
   return e.file + ":" + std::to_string(e.line) + ":" + std::to_string(e.col) + ": " + e.message;
 }
 

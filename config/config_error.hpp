@@ -12,7 +12,8 @@ struct ConfigError {
   std::string message;
 };
 
-// "FILE:LINE:COL: message" (compiler style, so editors can jump to it).
+// "FILE:LINE:COL: message" (compiler style, so editors can jump to it); "FILE: message"
+// when the error has no position.
 std::string format_error(const ConfigError& e);
 std::string format_errors(const std::vector<ConfigError>& errors);  // one per line
 

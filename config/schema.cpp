@@ -36,6 +36,7 @@ NumberStatus parse_double(std::string_view text, double& out) noexcept {
 }
 
 std::string got(const Node& n) {
+  if (n.is_sequence()) return "a list of " + std::to_string(n.items.size());
   if (!n.is_scalar()) return std::string("a ") + to_string(n.kind);
   if (n.is_null() || n.value.empty()) return "an empty value";
   if (n.style != ScalarStyle::plain)

@@ -104,6 +104,7 @@ TEST(DescribeSection, prints_type_unit_range_default_and_description) {
 
 TEST(FormatError, is_file_line_col_message) {
   EXPECT_EQ(format_error({"r.yaml", 3, 7, "expected a number"}), "r.yaml:3:7: expected a number");
+  EXPECT_EQ(format_error({"r.yaml", 0, 0, "cannot open the file"}), "r.yaml: cannot open the file");
 }
 
 }  // namespace
