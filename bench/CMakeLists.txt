@@ -1,5 +1,14 @@
+# Benchmarks (Google Benchmark): each binary prints `ratio <name>: <value>` and
+# `figure <name>: <value>` lines after the table. Not part of CTest: run them by hand
+# (README "Benchmarks") on a quiet machine.
 find_package(benchmark REQUIRED)
-foreach(b IN ITEMS model)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench_${b}.cpp)
-  endif()
-endforeach()
+
+add_library(ff_bench_common STATIC bench_common.cpp)
+target_include_directories(ff_bench_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(ff_bench_common PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(ff_bench_common PUBLIC ff_model ff_config benchmark::benchmark)
+ff_set_warnings(ff_bench_common)
+
+add_executable(bench_model bench_model.cpp)
+target_link_libraries(bench_model PRIVATE ff_bench_common ff_kdl_reference)
+ff_set_warnings(bench_model)

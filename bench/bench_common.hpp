@@ -1,23 +1,24 @@
-// Shared by the benchmarks: a reporter that keeps each benchmark's median, the paper's
-// robot, and the KDL chain of a model (same mapping as tests/model/rnea_test.cpp).
+// Shared by the benchmarks: a reporter that keeps each benchmark's median, and the
+// paper's robot.
 #pragma once
 
 #include "model/robot_model.hpp"
 
 #include <benchmark/benchmark.h>
-#include <kdl/chain.hpp>
 
 #include <map>
 #include <string>
 
 namespace ff::bench {
 
+// CPU time, not wall time: on a shared machine preemption inflates wall time but not the
+// work done. Both are in the table above the figures.
 class MedianReporter : public benchmark::ConsoleReporter {
  public:
   void ReportRuns(const std::vector<Run>& runs) override {
     for (const Run& r : runs)
       if (r.aggregate_name == "median" || (r.aggregate_name.empty() && !medians_.count(r.run_name.function_name)))
-        medians_[r.run_name.function_name] = r.GetAdjustedRealTime() * unit_ns(r.time_unit);
+        medians_[r.run_name.function_name] = r.GetAdjustedCPUTime() * unit_ns(r.time_unit);
     ConsoleReporter::ReportRuns(runs);
   }
   double median_ns(const std::string& name) const {
@@ -37,7 +38,7 @@ class MedianReporter : public benchmark::ConsoleReporter {
   std::map<std::string, double> medians_;
 };
 
+// The paper's robot as shipped (config/robots/industrial-6kg-1400mm.yaml).
 model::Model paper_robot();
-KDL::Chain to_kdl(const model::Model& m);
 
 }  // namespace ff::bench

@@ -3,6 +3,7 @@
 // KDL's ChainIdSolver_RNE. Prints `ratio <name>: <value>` (how many times faster we are)
 // and `figure <name>: <value>` lines after Google Benchmark's table.
 #include "bench_common.hpp"
+#include "kdl_chain.hpp"
 
 #include "model/compensation.hpp"
 #include "model/rnea.hpp"
@@ -84,18 +85,13 @@ void BM_teach_law_6j(benchmark::State& st) {
 void BM_kdl_rne(benchmark::State& st) {
   Fixture& f = fixture();
   const int n = f.model.joints();
-  const KDL::Chain chain = ff::bench::to_kdl(f.model);
+  const KDL::Chain chain = ff::testing::to_kdl(f.model);
   const auto& g = f.model.gravity();
   KDL::ChainIdSolver_RNE solver(chain, KDL::Vector(g.x(), g.y(), g.z()));
   std::vector<KDL::JntArray> th, dth, ddth;
   for (size_t k = 0; k < 1024; ++k) {
     KDL::JntArray a(n), b(n), c(n);
-    for (int i = 0; i < n; ++i) {
-      const auto& j = f.model.joint(i);
-      a(i) = j.theta_offset_rad + j.direction * f.q[k][i];
-      b(i) = j.direction * f.dq[k][i];
-      c(i) = j.direction * f.ddq[k][i];
-    }
+    ff::testing::to_kdl_joints(f.model, f.q[k], f.dq[k], f.ddq[k], a, b, c);
     th.push_back(a);
     dth.push_back(b);
     ddth.push_back(c);

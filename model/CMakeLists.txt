@@ -14,3 +14,5 @@ add_library(forcefree::model ALIAS ff_model)
 target_include_directories(ff_model PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 target_link_libraries(ff_model PUBLIC Eigen3::Eigen)
 ff_set_warnings(ff_model)
+# errno from libm is never read; lets the compiler inline and vectorise maths.
+target_compile_options(ff_model PRIVATE -fno-math-errno)

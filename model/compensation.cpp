@@ -33,11 +33,11 @@ void teach_torque(const Model& m, Workspace& ws, const TeachSettings& s, const T
   const CompensationSettings& c = m.compensation();
   const double scale = std::clamp(s.speed_limit_scale, 0.0, 1.0);
 
-  gravity_torque(m, ws, in.q_rad);
+  forward_kinematics(m, ws, in.q_rad);
+  gravity_torque_after_fk(m, ws);
   out.gravity_Nm = ws.tau;
 
   // TCP speed (rule 4).
-  forward_kinematics(m, ws, in.q_rad);
   jacobian_tcp(m, ws);
   const Eigen::Vector3d v_tcp = ws.J.topRows<3>() * in.dq_rad_s;
   out.tcp_speed_m_s = v_tcp.norm();

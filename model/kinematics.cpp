@@ -6,17 +6,11 @@ void forward_kinematics(const Model& m, Workspace& ws, const VecJ& q) noexcept {
   Eigen::Isometry3d base_T = Eigen::Isometry3d::Identity();
   for (int i = 0; i < m.joints(); ++i) {
     const JointModel& j = m.joint(i);
-    // eq. (5): {i-1}_R_i = RotX(alpha) RotZ(theta), theta = offset + direction q (Table III)
-    const double theta = j.theta_offset_rad + j.direction * q[i];
-    const double c = std::cos(theta), s = std::sin(theta);
     Eigen::Matrix3d& R = ws.parent_R[i];
-    R.col(0) = c * j.parent_R_fixed.col(0) + s * j.parent_R_fixed.col(1);
-    R.col(1) = -s * j.parent_R_fixed.col(0) + c * j.parent_R_fixed.col(1);
-    R.col(2) = j.parent_R_fixed.col(2);
-    Eigen::Isometry3d parent_T = Eigen::Isometry3d::Identity();
-    parent_T.linear() = R;
-    parent_T.translation() = j.parent_p;  // eq. (6)
-    base_T = base_T * parent_T;
+    joint_rotation(j, q[i], R);
+    // base_T_i = base_T_{i-1} [R, P] (eq. 4; P of eq. 6 does not depend on theta)
+    base_T.translation() += base_T.linear() * j.parent_p;
+    base_T.linear() = base_T.linear() * R;
     ws.base_T[i] = base_T;
   }
   ws.base_T_flange = base_T * m.last_T_flange();

@@ -4,7 +4,18 @@
 
 #include "model/robot_model.hpp"
 
+#include <cmath>
+
 namespace ff::model {
+
+// {i-1}_R_i = RotX(alpha) RotZ(theta), theta = offset + direction q (eq. 5, Table III).
+inline void joint_rotation(const JointModel& j, double q, Eigen::Matrix3d& R) noexcept {
+  double s = 0.0, c = 1.0;
+  ::sincos(j.theta_offset_rad + j.direction * q, &s, &c);
+  R.col(0) = c * j.parent_R_fixed.col(0) + s * j.parent_R_fixed.col(1);
+  R.col(1) = -s * j.parent_R_fixed.col(0) + c * j.parent_R_fixed.col(1);
+  R.col(2) = j.parent_R_fixed.col(2);
+}
 
 // base_T_i for every link frame, the flange and the TCP; also ws.parent_R for RNEA.
 void forward_kinematics(const Model& m, Workspace& ws, const VecJ& q) noexcept;

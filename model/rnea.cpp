@@ -9,15 +9,7 @@ const Eigen::Vector3d kZ = Eigen::Vector3d::UnitZ();
 
 // Orientation part of forward kinematics only: {i-1}_R_i (enough for the recursion).
 void joint_rotations(const Model& m, Workspace& ws, const VecJ& q) noexcept {
-  for (int i = 0; i < m.joints(); ++i) {
-    const JointModel& j = m.joint(i);
-    const double theta = j.theta_offset_rad + j.direction * q[i];
-    const double c = std::cos(theta), s = std::sin(theta);
-    Eigen::Matrix3d& R = ws.parent_R[i];
-    R.col(0) = c * j.parent_R_fixed.col(0) + s * j.parent_R_fixed.col(1);
-    R.col(1) = -s * j.parent_R_fixed.col(0) + c * j.parent_R_fixed.col(1);
-    R.col(2) = j.parent_R_fixed.col(2);
-  }
+  for (int i = 0; i < m.joints(); ++i) joint_rotation(m.joint(i), q[i], ws.parent_R[i]);
 }
 
 // Outward recursion (Craig 6.45-6.49) for given velocities, then the inward one
@@ -29,19 +21,25 @@ void rnea(const Model& m, Workspace& ws, const VecJ* dq, const VecJ* ddq, bool w
   Eigen::Vector3d dv = with_gravity ? Eigen::Vector3d(-m.gravity()) : Eigen::Vector3d::Zero();
   for (int i = 0; i < n; ++i) {
     const JointModel& j = m.joint(i);
-    const Eigen::Matrix3d Rt = ws.parent_R[i].transpose();  // {i}_R_{i-1}
+    const auto Rt = ws.parent_R[i].transpose();  // {i}_R_{i-1}
     const Eigen::Vector3d& p = j.parent_p;                     // {i-1}_P_i
     const LinkInertia& L = m.link(i);
     if (dq != nullptr) {
       const double dth = j.direction * (*dq)[i];
       const double ddth = ddq ? j.direction * (*ddq)[i] : 0.0;
       const Eigen::Vector3d w_prev = Rt * w;
-      dv = Rt * (dw.cross(p) + w.cross(w.cross(p)) + dv);                 // 6.47
-      w = w_prev + dth * kZ;                                              // 6.45
-      dw = Rt * dw + w_prev.cross(dth * kZ) + ddth * kZ;                  // 6.46
-      const Eigen::Vector3d dvc = dw.cross(L.com_m) + w.cross(w.cross(L.com_m)) + dv;  // 6.48
-      ws.f[i] = L.mass_kg * dvc;                                                       // 6.49 F
-      ws.n_moment[i] = L.inertia_com_kg_m2 * dw + w.cross(L.inertia_com_kg_m2 * w);    // 6.49 N
+      dv = Rt * (dw.cross(p) + w.cross(w.cross(p)) + dv);  // 6.47
+      // 6.46: dw = R dw + (R w) x (dth z) + ddth z; (a x z) = (a_y, -a_x, 0)
+      dw = Rt * dw;
+      dw.x() += dth * w_prev.y();
+      dw.y() -= dth * w_prev.x();
+      dw.z() += ddth;
+      w = w_prev;  // 6.45
+      w.z() += dth;
+      // 6.48-6.49 with the first moment m c: F = m dv + dw x mc + w x (w x mc)
+      const Eigen::Vector3d& mc = L.first_moment;
+      ws.f[i] = L.mass_kg * dv + dw.cross(mc) + w.cross(w.cross(mc));
+      ws.n_moment[i] = L.inertia_com_kg_m2 * dw + w.cross(L.inertia_com_kg_m2 * w);
     } else {
       dv = Rt * dv;
       ws.f[i] = L.mass_kg * dv;
@@ -78,6 +76,8 @@ void gravity_torque(const Model& m, Workspace& ws, const VecJ& q) noexcept {
   joint_rotations(m, ws, q);
   rnea(m, ws, nullptr, nullptr, true);
 }
+
+void gravity_torque_after_fk(const Model& m, Workspace& ws) noexcept { rnea(m, ws, nullptr, nullptr, true); }
 
 void coriolis_torque(const Model& m, Workspace& ws, const VecJ& q, const VecJ& dq) noexcept {
   joint_rotations(m, ws, q);

@@ -21,6 +21,9 @@ void inverse_dynamics(const Model& m, Workspace& ws, const VecJ& q, const VecJ& 
                       const VecJ& ddq, bool with_gravity = true) noexcept;
 // Gravity torque G(q) into ws.tau: the fast path (no velocity terms).
 void gravity_torque(const Model& m, Workspace& ws, const VecJ& q) noexcept;
+// The same from the joint rotations a forward_kinematics() call for this q left in ws
+// (saves the trigonometry when both are needed, as in the teaching law).
+void gravity_torque_after_fk(const Model& m, Workspace& ws) noexcept;
 // Coriolis and centripetal torque C(q, dq) dq into ws.tau.
 void coriolis_torque(const Model& m, Workspace& ws, const VecJ& q, const VecJ& dq) noexcept;
 // Joint-space inertia matrix M(q) into ws.M, from the link Jacobians

@@ -72,14 +72,16 @@ std::optional<Model> Model::build(const RobotDescription& d, std::string* error)
 
 void Model::merge_payload() {
   links_ = bare_links_;
-  if (payload_.mass_kg <= 0.0) return;
+  if (payload_.mass_kg > 0.0) {
   // Payload given in the flange frame -> last link frame.
-  LinkInertia p;
+    LinkInertia p;
   p.mass_kg = payload_.mass_kg;
   p.com_m = last_T_flange_ * payload_.com_m;
   const Eigen::Matrix3d R = last_T_flange_.linear();
   p.inertia_com_kg_m2 = R * payload_.inertia_com_kg_m2 * R.transpose();
   links_[n_ - 1] = combine(bare_links_[n_ - 1], p);
+  }
+  for (int i = 0; i < n_; ++i) links_[i].first_moment = links_[i].mass_kg * links_[i].com_m;
 }
 
 void Model::set_payload(const PayloadDescription& p) {

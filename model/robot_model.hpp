@@ -48,6 +48,7 @@ struct LinkInertia {
   double mass_kg = 0.0;
   Eigen::Vector3d com_m = Eigen::Vector3d::Zero();            // in link frame
   Eigen::Matrix3d inertia_com_kg_m2 = Eigen::Matrix3d::Zero();  // about the COM
+  Eigen::Vector3d first_moment = Eigen::Vector3d::Zero();       // mass_kg * com_m (derived)
 };
 
 class Model {
