@@ -1,0 +1,2 @@
+# Command-line tools: ffmodel (the model lab). ffctl will join here.
+add_subdirectory(ffmodel)

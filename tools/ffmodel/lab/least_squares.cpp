@@ -1,0 +1,382 @@
+#include "tools/ffmodel/lab/least_squares.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace ff::lab {
+
+namespace {
+constexpr double kInf = std::numeric_limits<double>::infinity();
+}
+
+NormalEquations::NormalEquations(int params) : p_(params) {
+  if (params < 1) throw std::invalid_argument("NormalEquations: params must be >= 1");
+  a_lower_ = Eigen::MatrixXd::Zero(p_, p_);
+  a_full_ = Eigen::MatrixXd::Zero(p_, p_);
+  b_ = Eigen::VectorXd::Zero(p_);
+  block_.resize(p_, kBlock);
+  yblock_.resize(kBlock);
+}
+
+void NormalEquations::add_row(std::span<const double> x, double y, double w) {
+  if (x.size() != static_cast<std::size_t>(p_)) {
+    throw std::invalid_argument("NormalEquations::add_row: row has " + std::to_string(x.size()) +
+                                " values, expected " + std::to_string(p_));
+  }
+  if (!(w >= 0.0) || !std::isfinite(w) || !std::isfinite(y)) {
+    throw std::invalid_argument("NormalEquations::add_row: y and w must be finite, w >= 0");
+  }
+  const double sw = std::sqrt(w);
+  for (int k = 0; k < p_; ++k) {
+    if (!std::isfinite(x[static_cast<std::size_t>(k)])) {
+      throw std::invalid_argument("NormalEquations::add_row: non-finite regressor");
+    }
+    block_(k, fill_) = sw * x[static_cast<std::size_t>(k)];
+  }
+  yblock_(fill_) = sw * y;
+  ++fill_;
+  ++n_;
+  sum_w_ += w;
+  full_dirty_ = true;
+  if (fill_ == kBlock) flush();
+}
+
+void NormalEquations::flush() const {
+  if (fill_ == 0) return;
+  const auto blk = block_.leftCols(fill_);
+  a_lower_.selfadjointView<Eigen::Lower>().rankUpdate(blk);
+  b_.noalias() += blk * yblock_.head(fill_);
+  c_ += yblock_.head(fill_).squaredNorm();
+  fill_ = 0;
+  full_dirty_ = true;
+}
+
+void NormalEquations::merge(const NormalEquations& other) {
+  if (other.p_ != p_) throw std::invalid_argument("NormalEquations::merge: size differs");
+  flush();
+  other.flush();
+  a_lower_ += other.a_lower_;
+  b_ += other.b_;
+  c_ += other.c_;
+  n_ += other.n_;
+  sum_w_ += other.sum_w_;
+  full_dirty_ = true;
+}
+
+const Eigen::MatrixXd& NormalEquations::xtx() const {
+  flush();
+  if (full_dirty_) {
+    a_full_ = a_lower_.selfadjointView<Eigen::Lower>();
+    full_dirty_ = false;
+  }
+  return a_full_;
+}
+
+const Eigen::VectorXd& NormalEquations::xty() const {
+  flush();
+  return b_;
+}
+
+double NormalEquations::yty() const {
+  flush();
+  return c_;
+}
+
+double NormalEquations::rss(const Eigen::VectorXd& theta) const {
+  const Eigen::MatrixXd& a = xtx();
+  const double s = c_ - 2.0 * theta.dot(b_) + theta.dot(a * theta);
+  return std::max(0.0, s);
+}
+
+namespace {
+
+// Equilibration D = diag(1/sqrt(A_ii)), 1 for a zero (never excited) column.
+Eigen::VectorXd equilibration(const Eigen::MatrixXd& a) {
+  Eigen::VectorXd d(a.rows());
+  for (Eigen::Index i = 0; i < a.rows(); ++i) {
+    d(i) = a(i, i) > 0.0 ? 1.0 / std::sqrt(a(i, i)) : 1.0;
+  }
+  return d;
+}
+
+struct Spectral {
+  Eigen::VectorXd lambda;  // ascending
+  Eigen::MatrixXd v;
+  int rank = 0;
+  double condition = 0.0;
+  double cutoff = 0.0;  // lambda below this is treated as zero
+};
+
+Spectral spectral(const Eigen::MatrixXd& as, double sv_tol) {
+  Spectral s;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(as);
+  s.lambda = es.eigenvalues();
+  s.v = es.eigenvectors();
+  const double lmax = std::max(0.0, s.lambda.maxCoeff());
+  s.cutoff = lmax * sv_tol * sv_tol;
+  for (Eigen::Index i = 0; i < s.lambda.size(); ++i) {
+    if (s.lambda(i) > s.cutoff && s.lambda(i) > 0.0) ++s.rank;
+  }
+  const double lmin = s.lambda.minCoeff();
+  s.condition = (s.rank == as.rows() && lmin > 0.0) ? std::sqrt(lmax / lmin) : kInf;
+  return s;
+}
+
+// Pseudo-inverse of a symmetric PSD matrix from its spectral decomposition.
+Eigen::MatrixXd pinv(const Spectral& s) {
+  const Eigen::Index p = s.lambda.size();
+  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(p, p);
+  for (Eigen::Index i = 0; i < p; ++i) {
+    if (s.lambda(i) > s.cutoff && s.lambda(i) > 0.0) {
+      out.noalias() += s.v.col(i) * (s.v.col(i).transpose() / s.lambda(i));
+    }
+  }
+  return out;
+}
+
+// Fills rank, condition, unidentifiable directions (in parameter units) for the full problem.
+void identifiability(const Spectral& s, const Eigen::VectorXd& d, LsResult& r) {
+  r.rank = s.rank;
+  r.condition = s.condition;
+  r.unidentifiable.clear();
+  for (Eigen::Index i = 0; i < s.lambda.size(); ++i) {
+    if (s.lambda(i) > s.cutoff && s.lambda(i) > 0.0) continue;
+    Eigen::VectorXd u = d.cwiseProduct(s.v.col(i));
+    const double m = u.cwiseAbs().maxCoeff();
+    if (m > 0.0) u /= m;
+    // Sign convention: largest entry positive.
+    Eigen::Index imax = 0;
+    u.cwiseAbs().maxCoeff(&imax);
+    if (u(imax) < 0.0) u = -u;
+    r.unidentifiable.push_back(u);
+  }
+}
+
+// Sets std_error/covariance from the pseudo-inverse of the scaled sub-problem on `idx`.
+void uncertainty(const Eigen::MatrixXd& as, const Eigen::VectorXd& d, const std::vector<int>& idx,
+                 double sv_tol, LsResult& r) {
+  const Eigen::Index p = as.rows();
+  r.covariance = Eigen::MatrixXd::Zero(p, p);
+  r.std_error = Eigen::VectorXd::Zero(p);
+  if (idx.empty()) return;
+  const auto m = static_cast<Eigen::Index>(idx.size());
+  Eigen::MatrixXd sub(m, m);
+  for (Eigen::Index i = 0; i < m; ++i)
+    for (Eigen::Index j = 0; j < m; ++j) sub(i, j) = as(idx[static_cast<std::size_t>(i)], idx[static_cast<std::size_t>(j)]);
+  const Spectral s = spectral(sub, sv_tol);
+  const Eigen::MatrixXd inv = pinv(s);
+  // Parameters with weight in a dropped direction are unidentifiable.
+  std::vector<bool> unident(static_cast<std::size_t>(m), false);
+  for (Eigen::Index k = 0; k < s.lambda.size(); ++k) {
+    if (s.lambda(k) > s.cutoff && s.lambda(k) > 0.0) continue;
+    for (Eigen::Index i = 0; i < m; ++i) {
+      if (std::abs(s.v(i, k)) > 1e-3) unident[static_cast<std::size_t>(i)] = true;
+    }
+  }
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const int gi = idx[static_cast<std::size_t>(i)];
+    for (Eigen::Index j = 0; j < m; ++j) {
+      const int gj = idx[static_cast<std::size_t>(j)];
+      r.covariance(gi, gj) = r.sigma2 * d(gi) * inv(i, j) * d(gj);
+    }
+    r.std_error(gi) = unident[static_cast<std::size_t>(i)] ? kInf
+                                                          : std::sqrt(std::max(0.0, r.covariance(gi, gi)));
+  }
+}
+
+void finish_rss(const NormalEquations& ne, LsResult& r, int dof_params) {
+  r.n = ne.rows();
+  r.rss = ne.rss(r.params);
+  const double dof = static_cast<double>(r.n) - static_cast<double>(dof_params);
+  r.sigma2 = dof > 0.0 ? r.rss / dof : 0.0;
+}
+
+}  // namespace
+
+LsResult solve(const NormalEquations& ne, const LsOptions& options) {
+  const Eigen::MatrixXd& a = ne.xtx();
+  const Eigen::VectorXd& b = ne.xty();
+  const Eigen::VectorXd d = equilibration(a);
+  const Eigen::MatrixXd as = d.asDiagonal() * a * d.asDiagonal();
+  const Spectral s = spectral(as, options.sv_tol);
+  LsResult r;
+  r.params = d.cwiseProduct(pinv(s) * d.cwiseProduct(b));
+  identifiability(s, d, r);
+  finish_rss(ne, r, r.rank);
+  std::vector<int> all(static_cast<std::size_t>(ne.params()));
+  for (int i = 0; i < ne.params(); ++i) all[static_cast<std::size_t>(i)] = i;
+  uncertainty(as, d, all, options.sv_tol, r);
+  r.at_bound.assign(static_cast<std::size_t>(ne.params()), false);
+  return r;
+}
+
+LsResult solve_bounded(const NormalEquations& ne, std::span<const double> lower,
+                       const LsOptions& options) {
+  const int p = ne.params();
+  const auto pu = static_cast<std::size_t>(p);
+  if (lower.size() != pu) throw std::invalid_argument("solve_bounded: lower has wrong size");
+  for (double l : lower) {
+    if (std::isnan(l) || l == kInf) throw std::invalid_argument("solve_bounded: bad lower bound");
+  }
+  const Eigen::MatrixXd& a = ne.xtx();
+  const Eigen::VectorXd d = equilibration(a);
+  const Eigen::MatrixXd as = d.asDiagonal() * a * d.asDiagonal();
+  // Shift: theta = l0 + D phi, l0_i = lower_i (finite) or 0 (free).
+  Eigen::VectorXd l0(p);
+  std::vector<bool> bounded(pu);
+  for (int i = 0; i < p; ++i) {
+    bounded[static_cast<std::size_t>(i)] = std::isfinite(lower[static_cast<std::size_t>(i)]);
+    l0(i) = bounded[static_cast<std::size_t>(i)] ? lower[static_cast<std::size_t>(i)] : 0.0;
+  }
+  const Eigen::VectorXd bs = d.cwiseProduct(ne.xty() - a * l0);
+
+  std::vector<bool> passive(pu, false);
+  for (std::size_t i = 0; i < pu; ++i) passive[i] = !bounded[i];
+  Eigen::VectorXd phi = Eigen::VectorXd::Zero(p);
+
+  // Unconstrained solution restricted to the passive set (pseudo-inverse, min-norm).
+  auto solve_passive = [&]() {
+    std::vector<int> idx;
+    for (int i = 0; i < p; ++i) {
+      if (passive[static_cast<std::size_t>(i)]) idx.push_back(i);
+    }
+    Eigen::VectorXd z = Eigen::VectorXd::Zero(p);
+    if (idx.empty()) return z;
+    const auto m = static_cast<Eigen::Index>(idx.size());
+    Eigen::MatrixXd sub(m, m);
+    Eigen::VectorXd rhs(m);
+    for (Eigen::Index i = 0; i < m; ++i) {
+      rhs(i) = bs(idx[static_cast<std::size_t>(i)]);
+      for (Eigen::Index j = 0; j < m; ++j)
+        sub(i, j) = as(idx[static_cast<std::size_t>(i)], idx[static_cast<std::size_t>(j)]);
+    }
+    const Eigen::VectorXd zs = pinv(spectral(sub, options.sv_tol)) * rhs;
+    for (Eigen::Index i = 0; i < m; ++i) z(idx[static_cast<std::size_t>(i)]) = zs(i);
+    return z;
+  };
+
+  phi = solve_passive();
+  const int max_it = options.max_iterations > 0 ? options.max_iterations : 10 * p + 10;
+  const double tol = 1e-11 * std::max(bs.cwiseAbs().maxCoeff(), 1e-300) * std::sqrt(static_cast<double>(p));
+  int it = 0;
+  while (it < max_it) {
+    const Eigen::VectorXd w = bs - as * phi;
+    int j = -1;
+    double wmax = tol;
+    for (int i = 0; i < p; ++i) {
+      if (bounded[static_cast<std::size_t>(i)] && !passive[static_cast<std::size_t>(i)] && w(i) > wmax) {
+        wmax = w(i);
+        j = i;
+      }
+    }
+    if (j < 0) break;
+    ++it;
+    passive[static_cast<std::size_t>(j)] = true;
+    bool added_ok = true;
+    for (int inner = 0; inner < max_it; ++inner) {
+      const Eigen::VectorXd z = solve_passive();
+      bool feasible = true;
+      for (int i = 0; i < p; ++i) {
+        if (bounded[static_cast<std::size_t>(i)] && passive[static_cast<std::size_t>(i)] && z(i) <= 0.0)
+          feasible = false;
+      }
+      if (feasible) {
+        phi = z;
+        break;
+      }
+      if (inner == 0 && z(j) <= 0.0) {
+        // Numerically the new parameter cannot move off its bound: stop (Lawson-Hanson's
+        // safeguard against cycling at rounding level).
+        passive[static_cast<std::size_t>(j)] = false;
+        added_ok = false;
+        break;
+      }
+      double alpha = 1.0;
+      for (int i = 0; i < p; ++i) {
+        if (bounded[static_cast<std::size_t>(i)] && passive[static_cast<std::size_t>(i)] && z(i) <= 0.0) {
+          const double den = phi(i) - z(i);
+          if (den > 0.0) alpha = std::min(alpha, phi(i) / den);
+        }
+      }
+      phi += alpha * (z - phi);
+      for (int i = 0; i < p; ++i) {
+        if (bounded[static_cast<std::size_t>(i)] && passive[static_cast<std::size_t>(i)] &&
+            phi(i) <= 1e-14 * std::max(1.0, phi.cwiseAbs().maxCoeff())) {
+          phi(i) = 0.0;
+          passive[static_cast<std::size_t>(i)] = false;
+        }
+      }
+    }
+    if (!added_ok) break;
+  }
+
+  LsResult r;
+  r.iterations = it;
+  r.params = l0 + d.cwiseProduct(phi);
+  r.at_bound.assign(pu, false);
+  std::vector<int> idx;
+  for (int i = 0; i < p; ++i) {
+    const bool held = bounded[static_cast<std::size_t>(i)] && !passive[static_cast<std::size_t>(i)];
+    r.at_bound[static_cast<std::size_t>(i)] = held;
+    if (held) {
+      r.params(i) = lower[static_cast<std::size_t>(i)];
+    } else {
+      idx.push_back(i);
+    }
+  }
+  const Spectral s = spectral(as, options.sv_tol);
+  identifiability(s, d, r);
+  finish_rss(ne, r, static_cast<int>(idx.size()));
+  uncertainty(as, d, idx, options.sv_tol, r);
+  return r;
+}
+
+LsResult solve_nonneg(const NormalEquations& ne, const LsOptions& options) {
+  const std::vector<double> zero(static_cast<std::size_t>(ne.params()), 0.0);
+  return solve_bounded(ne, zero, options);
+}
+
+CvResult cross_validate(std::span<const NormalEquations> folds, std::span<const double> lower,
+                        const LsOptions& options) {
+  if (folds.size() < 2) throw std::invalid_argument("cross_validate: need at least 2 folds");
+  const int p = folds.front().params();
+  CvResult cv;
+  cv.folds = static_cast<int>(folds.size());
+  for (std::size_t f = 0; f < folds.size(); ++f) {
+    NormalEquations train(p);
+    for (std::size_t g = 0; g < folds.size(); ++g) {
+      if (g != f) train.merge(folds[g]);
+    }
+    const LsResult fit = lower.empty() ? solve(train, options) : solve_bounded(train, lower, options);
+    const double before = folds[f].yty();
+    const double after = folds[f].rss(fit.params);
+    cv.ss_before += before;
+    cv.ss_after += after;
+    cv.fold_explained.push_back(before > 0.0 ? 1.0 - after / before : 0.0);
+  }
+  cv.explained = cv.ss_before > 0.0 ? 1.0 - cv.ss_after / cv.ss_before : 0.0;
+  return cv;
+}
+
+CvResult cross_validate(std::size_t n_rows, int params, int k, const RowSource& source,
+                        std::span<const double> lower, const LsOptions& options) {
+  if (k < 2) throw std::invalid_argument("cross_validate: k must be >= 2");
+  if (n_rows < static_cast<std::size_t>(k)) throw std::invalid_argument("cross_validate: fewer rows than folds");
+  std::vector<NormalEquations> folds;
+  folds.reserve(static_cast<std::size_t>(k));
+  for (int f = 0; f < k; ++f) folds.emplace_back(params);
+  std::vector<double> x(static_cast<std::size_t>(params));
+  const auto ku = static_cast<std::size_t>(k);
+  for (std::size_t i = 0; i < n_rows; ++i) {
+    double y = 0.0;
+    double w = 1.0;
+    if (!source(i, x, y, w)) continue;
+    const std::size_t f = i * ku / n_rows;  // floor(i k / n): contiguous blocks
+    folds[f].add_row(x, y, w);
+  }
+  return cross_validate(std::span<const NormalEquations>(folds), lower, options);
+}
+
+}  // namespace ff::lab

@@ -1,0 +1,131 @@
+// Least squares for the model lab: a streaming normal-equations accumulator, an unbounded
+// solve that reports identifiability, a bounded (lower-bound / non-negative) solve by
+// Lawson-Hanson active set, and k-fold cross-validated scoring by contiguous time blocks.
+// Not RT.
+//
+// Model: y_i = x_i^T theta + e_i, i = 1..n, x_i in R^p, weights w_i >= 0; minimise
+//     S(theta) = sum_i w_i (y_i - x_i^T theta)^2.
+// The accumulator keeps only A = X^T W X (p x p), b = X^T W y, c = y^T W y, n, sum w, so a
+// 600 000 x p regressor is never materialised. Rows are buffered in blocks of 256 and added
+// with a symmetric rank-k update.
+//
+// Solve: A is equilibrated, As = D A D with D = diag(1/sqrt(A_ii)) (1 for a zero column),
+// and eigen-decomposed, As = V diag(lambda) V^T. Singular values of the equilibrated
+// regressor are s = sqrt(lambda); those with s < sv_tol * s_max are treated as zero:
+//     theta = D V_k diag(1/lambda_k) V_k^T D b        (minimum-norm in scaled units)
+// condition = s_max / s_min of the equilibrated regressor (inf when rank-deficient);
+// rank = number of kept s. Each dropped direction u gives an unidentifiable combination of
+// parameters, reported as D u (scaled to max |.| = 1): X (D u) = 0, the data cannot tell
+// those parameters apart (ffmodel's "ambiguous").
+// RSS from the accumulated sums: S = c - 2 theta^T b + theta^T A theta (clamped >= 0; its
+// absolute error is about 1e-16 c). sigma2 = S / (n - rank); covariance = sigma2 A^+;
+// std_error = sqrt(diag(covariance)), +inf for parameters in an unidentifiable direction.
+// The normal equations square the condition number: fine for cond up to ~1e6 (relative
+// error ~ 1e-16 cond^2), which the equilibration usually gives for friction/inertia terms.
+#pragma once
+
+#include <Eigen/Dense>
+#include <cstddef>
+#include <functional>
+#include <span>
+#include <vector>
+
+namespace ff::lab {
+
+class NormalEquations {
+ public:
+  explicit NormalEquations(int params);
+
+  // Adds one row. x.size() must equal params(); y, x finite; w >= 0 finite (else throws
+  // std::invalid_argument).
+  void add_row(std::span<const double> x, double y, double w = 1.0);
+  // Adds another accumulator of the same size (e.g. the folds of a cross-validation).
+  void merge(const NormalEquations& other);
+
+  int params() const noexcept { return p_; }
+  std::size_t rows() const noexcept { return n_; }
+  double sum_weights() const noexcept { return sum_w_; }
+  const Eigen::MatrixXd& xtx() const;  // A, full symmetric
+  const Eigen::VectorXd& xty() const;  // b
+  double yty() const;                  // c
+  // S(theta) = c - 2 theta^T b + theta^T A theta, clamped at 0.
+  double rss(const Eigen::VectorXd& theta) const;
+
+ private:
+  void flush() const;
+
+  static constexpr int kBlock = 256;
+  int p_;
+  std::size_t n_ = 0;
+  double sum_w_ = 0.0;
+  mutable Eigen::MatrixXd a_lower_;  // lower triangle accumulates
+  mutable Eigen::MatrixXd a_full_;
+  mutable bool full_dirty_ = true;
+  mutable Eigen::VectorXd b_;
+  mutable double c_ = 0.0;
+  mutable Eigen::MatrixXd block_;  // p x kBlock, columns sqrt(w) x
+  mutable Eigen::VectorXd yblock_;
+  mutable int fill_ = 0;
+};
+
+struct LsOptions {
+  double sv_tol = 1e-7;  // relative singular value below which a direction is unidentifiable
+  int max_iterations = 0;  // bounded solve; 0 = 10 p + 10
+};
+
+struct LsResult {
+  Eigen::VectorXd params;
+  Eigen::VectorXd std_error;  // +inf: unidentifiable; 0: held at a bound
+  Eigen::MatrixXd covariance;
+  double rss = 0.0;
+  double sigma2 = 0.0;  // rss / (n - rank), 0 if n <= rank
+  std::size_t n = 0;
+  int rank = 0;
+  double condition = 0.0;  // of the equilibrated regressor
+  std::vector<Eigen::VectorXd> unidentifiable;
+  std::vector<bool> at_bound;  // bounded solve: parameter held at its lower bound
+  int iterations = 0;          // bounded solve: outer Lawson-Hanson iterations
+};
+
+// Unbounded least squares.
+LsResult solve(const NormalEquations& ne, const LsOptions& options = {});
+
+// Least squares with theta_i >= lower[i] (lower[i] = -inf: free), by Lawson & Hanson's
+// NNLS active-set algorithm ("Solving Least Squares Problems", 1974, ch. 23) on the
+// equilibrated normal equations, after the shift phi = theta - lower (free: phi = theta):
+//   P = free set; phi_P = argmin over P.  Repeat: gradient w = b - A phi; stop when
+//   w_j <= tol for every bounded j outside P; else move the largest into P and solve on P,
+//   stepping back to the boundary (alpha = min phi_i / (phi_i - s_i)) and releasing
+//   parameters that reach their bound, until the solution on P is strictly feasible.
+// lower.size() must equal params().
+LsResult solve_bounded(const NormalEquations& ne, std::span<const double> lower,
+                       const LsOptions& options = {});
+// All parameters >= 0.
+LsResult solve_nonneg(const NormalEquations& ne, const LsOptions& options = {});
+
+// ---- cross-validation -------------------------------------------------------------------
+// Row source: fills x (size p), y and w for row i; returns false to leave the row out
+// (e.g. near zero velocity).
+using RowSource = std::function<bool(std::size_t row, std::span<double> x, double& y, double& w)>;
+
+struct CvResult {
+  int folds = 0;
+  // explained = 1 - sum_f S_f(theta_{-f}) / sum_f c_f: the fraction of the held-out sum of
+  // squares of y (typically the residual of a base model) that a fit on the other folds
+  // removes. Can be negative (the fit makes held-out data worse).
+  double explained = 0.0;
+  double ss_before = 0.0;  // sum_f c_f
+  double ss_after = 0.0;   // sum_f S_f(theta_{-f})
+  std::vector<double> fold_explained;
+};
+
+// Splits rows 0..n_rows-1 into k contiguous time blocks (row i in fold floor(i k / n_rows)),
+// accumulates one NormalEquations per fold in a single pass, then fits on k-1 folds and
+// scores the held-out one. lower: empty = unbounded, else as solve_bounded. k >= 2.
+CvResult cross_validate(std::size_t n_rows, int params, int k, const RowSource& source,
+                        std::span<const double> lower = {}, const LsOptions& options = {});
+// Same from per-fold accumulators already built (fold f is held out in turn).
+CvResult cross_validate(std::span<const NormalEquations> folds, std::span<const double> lower = {},
+                        const LsOptions& options = {});
+
+}  // namespace ff::lab
