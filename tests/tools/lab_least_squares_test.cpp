@@ -1,0 +1,252 @@
+// Tests of tools/ffmodel/lab/least_squares: the streamed normal equations against Eigen's
+// QR on the same data, identifiability reports, NNLS against brute force, cross-validation.
+#include "tools/ffmodel/lab/least_squares.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+namespace {
+
+using namespace ff::lab;
+
+struct Problem {
+  Eigen::MatrixXd x;
+  Eigen::VectorXd y;
+  Eigen::VectorXd w;
+};
+
+Problem random_problem(int n, int p, std::uint64_t seed, double noise = 0.1, bool weights = false) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  std::uniform_real_distribution<double> ud(0.2, 3.0);
+  Problem pr;
+  pr.x.resize(n, p);
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < p; ++k) pr.x(i, k) = nd(rng) * std::pow(3.0, k) + (k == 0 ? 1.0 : 0.0);
+  Eigen::VectorXd theta(p);
+  for (int k = 0; k < p; ++k) theta(k) = nd(rng);
+  pr.y = pr.x * theta;
+  for (int i = 0; i < n; ++i) pr.y(i) += noise * nd(rng);
+  pr.w = Eigen::VectorXd::Ones(n);
+  if (weights)
+    for (int i = 0; i < n; ++i) pr.w(i) = ud(rng);
+  return pr;
+}
+
+NormalEquations accumulate(const Problem& pr) {
+  NormalEquations ne(static_cast<int>(pr.x.cols()));
+  std::vector<double> row(static_cast<std::size_t>(pr.x.cols()));
+  for (Eigen::Index i = 0; i < pr.x.rows(); ++i) {
+    for (Eigen::Index k = 0; k < pr.x.cols(); ++k) row[static_cast<std::size_t>(k)] = pr.x(i, k);
+    ne.add_row(row, pr.y(i), pr.w(i));
+  }
+  return ne;
+}
+
+TEST(LeastSquares, streamed_solution_equals_eigen_qr_to_1e_9) {
+  for (bool weighted : {false, true}) {
+    for (int p : {1, 3, 6, 10}) {
+      const Problem pr = random_problem(5003, p, 100 + static_cast<std::uint64_t>(p), 0.1, weighted);
+      const NormalEquations ne = accumulate(pr);
+      EXPECT_EQ(ne.rows(), 5003u);
+      const LsResult r = solve(ne);
+      const Eigen::VectorXd sw = pr.w.cwiseSqrt();
+      const Eigen::MatrixXd xw = sw.asDiagonal() * pr.x;
+      const Eigen::VectorXd yw = sw.cwiseProduct(pr.y);
+      const Eigen::VectorXd ref = xw.colPivHouseholderQr().solve(yw);
+      for (int k = 0; k < p; ++k) {
+        EXPECT_NEAR(r.params(k), ref(k), 1e-9 * std::max(1.0, std::abs(ref(k))))
+            << "p " << p << " k " << k << " weighted " << weighted;
+      }
+      const double rss_ref = (yw - xw * ref).squaredNorm();
+      // Documented bound of the accumulated RSS: absolute error ~ 1e-16 y^T W y (cancellation);
+      // this problem has y^T y / rss ~ 1e10, the worst case for it.
+      EXPECT_NEAR(r.rss, rss_ref, 1e-9 * rss_ref + 1e-14 * ne.yty());
+      EXPECT_EQ(r.rank, p);
+      EXPECT_TRUE(std::isfinite(r.condition));
+      EXPECT_TRUE(r.unidentifiable.empty());
+      // Textbook standard errors: sigma2 (X^T W X)^-1.
+      const double sigma2 = r.rss / static_cast<double>(5003 - p);
+      const Eigen::MatrixXd cov = sigma2 * (xw.transpose() * xw).inverse();
+      for (int k = 0; k < p; ++k) EXPECT_NEAR(r.std_error(k), std::sqrt(cov(k, k)), 1e-8 * std::sqrt(cov(k, k)));
+    }
+  }
+}
+
+TEST(LeastSquares, merge_equals_one_accumulator) {
+  const Problem pr = random_problem(1000, 4, 5);
+  const NormalEquations all = accumulate(pr);
+  Problem a{pr.x.topRows(300), pr.y.head(300), pr.w.head(300)};
+  Problem b{pr.x.bottomRows(700), pr.y.tail(700), pr.w.tail(700)};
+  NormalEquations m = accumulate(a);
+  m.merge(accumulate(b));
+  EXPECT_EQ(m.rows(), 1000u);
+  EXPECT_LT((m.xtx() - all.xtx()).norm(), 1e-9 * all.xtx().norm());
+  EXPECT_NEAR(m.yty(), all.yty(), 1e-9 * all.yty());
+}
+
+TEST(LeastSquares, reports_unidentifiable_combinations) {
+  Problem pr = random_problem(2000, 3, 8);
+  pr.x.col(2) = pr.x.col(0) + 2.0 * pr.x.col(1);  // theta0, theta1, theta2 cannot be told apart
+  pr.y = pr.x.col(0) * 1.5 + pr.x.col(1) * -0.5;
+  const LsResult r = solve(accumulate(pr));
+  EXPECT_EQ(r.rank, 2);
+  EXPECT_TRUE(std::isinf(r.condition));
+  ASSERT_EQ(r.unidentifiable.size(), 1u);
+  // X u = 0 for u ~ (1, 2, -1).
+  const Eigen::VectorXd& u = r.unidentifiable[0];
+  EXPECT_LT((pr.x * u).norm(), 1e-6 * pr.x.norm());
+  EXPECT_NEAR(u(1), 1.0, 1e-6);
+  EXPECT_NEAR(u(0), 0.5, 1e-6);
+  EXPECT_NEAR(u(2), -0.5, 1e-6);
+  for (int k = 0; k < 3; ++k) EXPECT_TRUE(std::isinf(r.std_error(k)));
+  EXPECT_LT(r.rss, 1e-8 * pr.y.squaredNorm());  // the fit itself is still exact
+  // A column never excited: its parameter is 0 and unidentifiable, the rest is fine.
+  Problem z = random_problem(500, 3, 9);
+  z.x.col(1).setZero();
+  const LsResult rz = solve(accumulate(z));
+  EXPECT_EQ(rz.rank, 2);
+  EXPECT_EQ(rz.params(1), 0.0);
+  EXPECT_TRUE(std::isinf(rz.std_error(1)));
+  EXPECT_TRUE(std::isfinite(rz.std_error(0)));
+}
+
+TEST(LeastSquares, add_row_rejects_bad_input) {
+  NormalEquations ne(2);
+  const double x[2] = {1.0, 2.0};
+  EXPECT_THROW(ne.add_row(std::span<const double>(x, 1), 1.0), std::invalid_argument);
+  EXPECT_THROW(ne.add_row(x, std::numeric_limits<double>::quiet_NaN()), std::invalid_argument);
+  EXPECT_THROW(ne.add_row(x, 1.0, -1.0), std::invalid_argument);
+  EXPECT_THROW(NormalEquations(0), std::invalid_argument);
+}
+
+// Brute force for theta >= lower: every subset of bounded parameters held at the bound, the
+// rest solved by QR; the best feasible candidate.
+struct Brute {
+  Eigen::VectorXd theta;
+  double rss = std::numeric_limits<double>::infinity();
+};
+Brute brute_force(const Problem& pr, const std::vector<double>& lower) {
+  const int p = static_cast<int>(pr.x.cols());
+  Brute best;
+  for (int mask = 0; mask < (1 << p); ++mask) {
+    bool skip = false;
+    Eigen::VectorXd theta = Eigen::VectorXd::Zero(p);
+    std::vector<int> freeidx;
+    for (int k = 0; k < p; ++k) {
+      if (mask & (1 << k)) {
+        if (!std::isfinite(lower[static_cast<std::size_t>(k)])) skip = true;
+        theta(k) = lower[static_cast<std::size_t>(k)];
+      } else {
+        freeidx.push_back(k);
+      }
+    }
+    if (skip) continue;
+    Eigen::VectorXd rhs = pr.y - pr.x * theta;
+    if (!freeidx.empty()) {
+      Eigen::MatrixXd sub(pr.x.rows(), static_cast<Eigen::Index>(freeidx.size()));
+      for (std::size_t c = 0; c < freeidx.size(); ++c) sub.col(static_cast<Eigen::Index>(c)) = pr.x.col(freeidx[c]);
+      const Eigen::VectorXd s = sub.colPivHouseholderQr().solve(rhs);
+      for (std::size_t c = 0; c < freeidx.size(); ++c) theta(freeidx[c]) = s(static_cast<Eigen::Index>(c));
+    }
+    bool feasible = true;
+    for (int k = 0; k < p; ++k) {
+      if (theta(k) < lower[static_cast<std::size_t>(k)] - 1e-12) feasible = false;
+    }
+    if (!feasible) continue;
+    const double rss = (pr.y - pr.x * theta).squaredNorm();
+    if (rss < best.rss) {
+      best.rss = rss;
+      best.theta = theta;
+    }
+  }
+  return best;
+}
+
+TEST(BoundedLeastSquares, nnls_matches_brute_force_on_small_problems) {
+  int active_seen = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const int p = 1 + trial % 5;
+    Problem pr = random_problem(60 + trial, p, 1000 + static_cast<std::uint64_t>(trial), 0.5);
+    const std::vector<double> zero(static_cast<std::size_t>(p), 0.0);
+    const LsResult r = solve_nonneg(accumulate(pr));
+    const Brute b = brute_force(pr, zero);
+    ASSERT_TRUE(std::isfinite(b.rss));
+    const double rss = (pr.y - pr.x * r.params).squaredNorm();
+    EXPECT_NEAR(rss, b.rss, 1e-9 * b.rss + 1e-12) << "trial " << trial;
+    for (int k = 0; k < p; ++k) {
+      EXPECT_GE(r.params(k), 0.0);
+      EXPECT_NEAR(r.params(k), b.theta(k), 1e-6 * std::max(1.0, std::abs(b.theta(k)))) << "trial " << trial;
+      if (r.at_bound[static_cast<std::size_t>(k)]) {
+        ++active_seen;
+        EXPECT_EQ(r.std_error(k), 0.0);
+      }
+    }
+  }
+  EXPECT_GT(active_seen, 50);  // the test exercised the active set
+}
+
+TEST(BoundedLeastSquares, mixed_free_and_lower_bounded_parameters_match_brute_force) {
+  const double inf = std::numeric_limits<double>::infinity();
+  for (int trial = 0; trial < 100; ++trial) {
+    const int p = 2 + trial % 4;
+    Problem pr = random_problem(80, p, 5000 + static_cast<std::uint64_t>(trial), 0.5);
+    std::vector<double> lower(static_cast<std::size_t>(p));
+    for (int k = 0; k < p; ++k) lower[static_cast<std::size_t>(k)] = (k % 2 == 0) ? -inf : 0.3 * (k - 2);
+    const LsResult r = solve_bounded(accumulate(pr), lower);
+    const Brute b = brute_force(pr, lower);
+    const double rss = (pr.y - pr.x * r.params).squaredNorm();
+    EXPECT_NEAR(rss, b.rss, 1e-9 * b.rss + 1e-12) << "trial " << trial;
+    for (int k = 0; k < p; ++k) EXPECT_GE(r.params(k), lower[static_cast<std::size_t>(k)]);
+  }
+}
+
+TEST(BoundedLeastSquares, unconstrained_optimum_inside_the_bounds_is_the_plain_solution) {
+  Problem pr = random_problem(1000, 3, 77, 0.01);
+  pr.y = pr.x * Eigen::Vector3d(1.0, 2.0, 3.0);
+  const NormalEquations ne = accumulate(pr);
+  const LsResult a = solve(ne);
+  const LsResult b = solve_nonneg(ne);
+  EXPECT_LT((a.params - b.params).norm(), 1e-9);
+  for (bool held : b.at_bound) EXPECT_FALSE(held);
+}
+
+TEST(CrossValidation, explains_a_real_effect_and_not_noise) {
+  std::mt19937_64 rng(21);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  const std::size_t n = 20000;
+  std::vector<double> v(n), e(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    v[i] = std::sin(0.001 * static_cast<double>(i));
+    e[i] = 0.1 * nd(rng);
+  }
+  // Residual = 2 * sign(v) + noise: a Coulomb-like effect; regressor sign(v).
+  const RowSource effect = [&](std::size_t i, std::span<double> x, double& y, double& w) {
+    x[0] = v[i] > 0 ? 1.0 : -1.0;
+    y = 2.0 * x[0] + e[i];
+    w = 1.0;
+    return true;
+  };
+  const CvResult cv = cross_validate(n, 1, 5, effect);
+  EXPECT_EQ(cv.folds, 5);
+  EXPECT_NEAR(cv.explained, 1.0 - 0.01 / 4.01, 2e-3);
+  ASSERT_EQ(cv.fold_explained.size(), 5u);
+  // Pure noise: nothing to explain out of sample.
+  const RowSource noise = [&](std::size_t i, std::span<double> x, double& y, double& w) {
+    x[0] = v[i];
+    y = e[i];
+    w = 1.0;
+    return i % 7 != 0;  // and rows can be left out
+  };
+  const CvResult cn = cross_validate(n, 1, 5, noise);
+  EXPECT_LT(cn.explained, 0.01);
+  const std::vector<double> zero = {0.0};
+  const CvResult cb = cross_validate(n, 1, 4, effect, zero);
+  EXPECT_GT(cb.explained, 0.99);
+  EXPECT_THROW(cross_validate(n, 1, 1, effect), std::invalid_argument);
+}
+
+}  // namespace

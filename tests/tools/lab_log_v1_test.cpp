@@ -1,0 +1,384 @@
+// Tests of tools/ffmodel/lab/log_v1: round trip through LogWriter, every rejection reason with
+// its exact line and column, skip_bad_rows, and robustness on random bytes.
+#include "tools/ffmodel/lab/log_v1.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <random>
+#include <string>
+#include <vector>
+
+namespace {
+
+using ff::lab::EffortKind;
+using ff::lab::Log;
+using ff::lab::LogColumns;
+using ff::lab::LogError;
+using ff::lab::LogRow;
+using ff::lab::LogWriter;
+using ff::lab::parse_log_v1;
+using ff::lab::read_log_v1;
+using ff::lab::ReadOptions;
+
+// The value a %.9g text of x reads back as.
+double via_g9(double x) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.9g", x);
+  return std::strtod(buf, nullptr);
+}
+
+LogError expect_error(const std::string& text, const ReadOptions& opt = {}) {
+  try {
+    parse_log_v1(text, "mem.csv", opt);
+  } catch (const LogError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "expected a LogError for:\n" << text;
+  return LogError("", 0, 0, "", "");
+}
+
+std::filesystem::path temp_path(const std::string& name) {
+  return std::filesystem::temp_directory_path() /
+         (name + "." + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "." +
+          std::to_string(std::rand()));
+}
+
+// 2 joints, current effort: "# forcefree log v1" is line 1, the header line 2, rows from 3.
+const std::string kHeader2 = "# forcefree log v1\nt_s,q1_rad,q2_rad,dq1_rad_s,dq2_rad_s,i1_A,i2_A\n";
+
+TEST(LogV1, round_trip_through_writer_reads_back_every_value_exactly) {
+  const auto path = temp_path("ff_lab_roundtrip.csv");
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  ASSERT_NE(f, nullptr);
+  LogColumns cols;
+  cols.joints = 3;
+  cols.effort_kind = EffortKind::current_A;
+  cols.ddq = cols.temp = cols.tau_cmd = cols.tau_ext = cols.mode = cols.seq = true;
+  const std::size_t rows = 1000;
+  std::mt19937_64 rng(1);
+  std::normal_distribution<double> nd(0.0, 3.0);
+  std::vector<std::vector<double>> expect(cols.joints * 7 + 1);
+  {
+    LogWriter w(f, cols, {{"rate_hz", "1000"}, {"robot", "test arm"}});
+    std::vector<double> v(7 * 3);
+    for (std::size_t i = 0; i < rows; ++i) {
+      for (auto& x : v) x = nd(rng) * std::pow(10.0, static_cast<double>(i % 7) - 3.0);
+      LogRow r;
+      r.t_s = 0.001 * static_cast<double>(i) + 1e-7 * std::abs(nd(rng));
+      r.q_rad = std::span<const double>(v).subspan(0, 3);
+      r.dq_rad_s = std::span<const double>(v).subspan(3, 3);
+      r.effort = std::span<const double>(v).subspan(6, 3);
+      r.ddq_rad_s2 = std::span<const double>(v).subspan(9, 3);
+      r.temp_C = std::span<const double>(v).subspan(12, 3);
+      r.tau_cmd_Nm = std::span<const double>(v).subspan(15, 3);
+      r.tau_ext_Nm = std::span<const double>(v).subspan(18, 3);
+      r.mode = i < 500 ? "hold" : "teach";
+      r.seq = static_cast<std::int64_t>(i) + 42;
+      w.write(r);
+      expect[0].push_back(via_g9(r.t_s));
+      for (std::size_t k = 0; k < v.size(); ++k) expect[k + 1].push_back(via_g9(v[k]));
+    }
+    EXPECT_EQ(w.rows_written(), rows);
+  }
+  std::fclose(f);
+
+  const Log log = read_log_v1(path.string());
+  std::filesystem::remove(path);
+  EXPECT_EQ(log.rows, rows);
+  EXPECT_EQ(log.joints, 3);
+  EXPECT_EQ(log.effort_kind, EffortKind::current_A);
+  EXPECT_EQ(log.meta.at("rate_hz"), "1000");
+  EXPECT_EQ(log.meta.at("robot"), "test arm");
+  EXPECT_EQ(log.meta.at("format"), "forcefree log v1");
+  EXPECT_DOUBLE_EQ(log.meta_number("rate_hz"), 1000.0);
+  ASSERT_TRUE(log.has_ddq() && log.has_temp() && log.has_tau_cmd() && log.has_tau_ext());
+  ASSERT_TRUE(log.has_mode() && log.has_seq());
+  const std::vector<const std::vector<std::vector<double>>*> groups = {
+      &log.q_rad, &log.dq_rad_s, &log.effort, &log.ddq_rad_s2, &log.temp_C, &log.tau_cmd_Nm,
+      &log.tau_ext_Nm};
+  for (std::size_t i = 0; i < rows; ++i) {
+    ASSERT_EQ(log.t_s[i], expect[0][i]) << "row " << i;
+    for (std::size_t g = 0; g < groups.size(); ++g) {
+      for (std::size_t j = 0; j < 3; ++j) {
+        ASSERT_EQ((*groups[g])[j][i], expect[1 + g * 3 + j][i]) << "row " << i << " group " << g;
+      }
+    }
+    ASSERT_EQ(log.seq[i], static_cast<std::int64_t>(i) + 42);
+    ASSERT_EQ(log.mode_names[log.mode[i]], i < 500 ? "hold" : "teach");
+  }
+  EXPECT_EQ(log.mode_names.size(), 2u);
+  EXPECT_EQ(log.skipped_rows, 0u);
+}
+
+TEST(LogV1, writer_header_for_torque_logs_uses_tau_columns) {
+  std::FILE* f = std::tmpfile();
+  ASSERT_NE(f, nullptr);
+  LogColumns cols;
+  cols.joints = 2;
+  cols.effort_kind = EffortKind::torque_Nm;
+  LogWriter w(f, cols);
+  EXPECT_EQ(w.header(), "t_s,q1_rad,q2_rad,dq1_rad_s,dq2_rad_s,tau1_Nm,tau2_Nm");
+  const double v[2] = {1.0, 2.0};
+  LogRow r;
+  r.q_rad = v;
+  r.dq_rad_s = v;
+  r.effort = std::span<const double>(v, 1);  // wrong size
+  EXPECT_THROW(w.write(r), std::invalid_argument);
+  std::fclose(f);
+}
+
+TEST(LogV1, parses_metadata_unknown_columns_crlf_and_blank_lines) {
+  const std::string text =
+      "# forcefree log v1\r\n# rate_hz: 1000\r\n# filter_Hz : 50 \r\n# just a comment\r\n"
+      "t_s, q1_rad ,dq1_rad_s,extra_thing,tau1_Nm\r\n"
+      "0,1,2,zzz,3\r\n\r\n"
+      "0.001, 1.5 ,+2.5,,3.5\r\n"
+      "# a comment between rows\n"
+      "0.001,1e-3,-2,x,4";  // no final newline, equal time stamp allowed
+  const Log log = parse_log_v1(text, "mem.csv");
+  EXPECT_EQ(log.rows, 3u);
+  EXPECT_EQ(log.joints, 1);
+  EXPECT_EQ(log.effort_kind, EffortKind::torque_Nm);
+  EXPECT_EQ(log.meta.at("filter_Hz"), "50");
+  EXPECT_DOUBLE_EQ(log.meta_number("filter_Hz"), 50.0);
+  ASSERT_EQ(log.ignored_columns.size(), 1u);
+  EXPECT_EQ(log.ignored_columns[0], "extra_thing");
+  EXPECT_EQ(log.q_rad[0], (std::vector<double>{1.0, 1.5, 1e-3}));
+  EXPECT_EQ(log.dq_rad_s[0], (std::vector<double>{2.0, 2.5, -2.0}));
+  EXPECT_EQ(log.effort[0], (std::vector<double>{3.0, 3.5, 4.0}));
+  EXPECT_FALSE(log.has_ddq());
+  EXPECT_FALSE(log.has_mode());
+}
+
+TEST(LogV1, unrequested_optional_groups_are_not_stored) {
+  const std::string text = "t_s,q1_rad,dq1_rad_s,i1_A,temp1_C,seq\n0,1,2,3,40,7\n";
+  ReadOptions opt;
+  opt.load_temp = false;
+  opt.load_seq = false;
+  const Log log = parse_log_v1(text, "mem.csv", opt);
+  EXPECT_FALSE(log.has_temp());
+  EXPECT_FALSE(log.has_seq());
+  const Log all = parse_log_v1(text, "mem.csv");
+  ASSERT_TRUE(all.has_temp());
+  EXPECT_EQ(all.temp_C[0][0], 40.0);
+  EXPECT_EQ(all.seq[0], 7);
+}
+
+TEST(LogV1, rejects_missing_required_columns_listing_what_was_expected) {
+  const LogError e = expect_error(
+      "# forcefree log v1\nt_s,q1_rad,q2_rad,dq1_rad_s,i1_A,i2_A\n0,1,2,3,4,5\n");
+  EXPECT_EQ(e.line(), 2u);
+  EXPECT_EQ(e.column(), 1u);
+  EXPECT_NE(e.message().find("missing required columns: dq2_rad_s"), std::string::npos) << e.what();
+  EXPECT_NE(e.message().find("expected t_s, q{j}_rad, dq{j}_rad_s and i{j}_A or tau{j}_Nm"),
+            std::string::npos)
+      << e.what();
+  EXPECT_EQ(std::string(e.what()).rfind("mem.csv:2:1: missing required columns", 0), 0u) << e.what();
+}
+
+TEST(LogV1, rejects_a_log_without_effort_or_time) {
+  const LogError e = expect_error("q1_rad,dq1_rad_s\n1,2\n");
+  EXPECT_EQ(e.line(), 1u);
+  EXPECT_NE(e.message().find("t_s"), std::string::npos) << e.what();
+  EXPECT_NE(e.message().find("i{j}_A or tau{j}_Nm"), std::string::npos) << e.what();
+}
+
+TEST(LogV1, rejects_a_row_with_too_few_fields_at_the_first_missing_column) {
+  const LogError e = expect_error(kHeader2 + "0,1,2,3,4,5,6\n0.001,1,2,3,4,5\n");
+  EXPECT_EQ(e.line(), 4u);
+  EXPECT_EQ(e.column(), 7u);
+  EXPECT_EQ(e.column_name(), "i2_A");
+  EXPECT_NE(e.message().find("malformed row: 6 fields, the header has 7"), std::string::npos)
+      << e.what();
+}
+
+TEST(LogV1, rejects_a_row_with_too_many_fields_after_the_last_column) {
+  const LogError e = expect_error(kHeader2 + "0,1,2,3,4,5,6,7\n");
+  EXPECT_EQ(e.line(), 3u);
+  EXPECT_EQ(e.column(), 8u);
+  EXPECT_EQ(e.column_name(), "");
+  EXPECT_NE(e.message().find("8 fields"), std::string::npos) << e.what();
+}
+
+TEST(LogV1, rejects_non_numeric_values_naming_line_column_and_column_name) {
+  const LogError e = expect_error(kHeader2 + "0,1,2,3,4,5,6\n0.001,1,2,abc,4,5,6\n");
+  EXPECT_EQ(e.line(), 4u);
+  EXPECT_EQ(e.column(), 4u);
+  EXPECT_EQ(e.column_name(), "dq1_rad_s");
+  EXPECT_EQ(std::string(e.what()),
+            "mem.csv:4:4: not a number 'abc' (column 'dq1_rad_s')");
+  // Trailing garbage after a number: the whole field must be consumed.
+  const LogError e2 = expect_error(kHeader2 + "0,1,2,3,4,5,6.5x\n");
+  EXPECT_EQ(e2.line(), 3u);
+  EXPECT_EQ(e2.column(), 7u);
+  // Empty field.
+  const LogError e3 = expect_error(kHeader2 + "0,1,,3,4,5,6\n");
+  EXPECT_EQ(e3.column(), 3u);
+  EXPECT_NE(e3.message().find("empty field"), std::string::npos);
+  // Decimal comma is not a number (locale-independent parsing).
+  const LogError e4 = expect_error("t_s,q1_rad,dq1_rad_s,i1_A\n0,1 5,2,3\n");
+  EXPECT_EQ(e4.column(), 2u);
+}
+
+TEST(LogV1, rejects_nan_inf_and_out_of_range_values) {
+  for (const char* bad : {"nan", "NaN", "inf", "-inf", "Infinity"}) {
+    const LogError e = expect_error(kHeader2 + "0,1,2,3,4," + bad + ",6\n");
+    EXPECT_EQ(e.line(), 3u) << bad;
+    EXPECT_EQ(e.column(), 6u) << bad;
+    EXPECT_EQ(e.column_name(), "i1_A");
+    EXPECT_NE(e.message().find("non-finite value"), std::string::npos) << e.what();
+  }
+  const LogError e = expect_error(kHeader2 + "0,1,2,3,4,1e400,6\n");
+  EXPECT_EQ(e.column(), 6u);
+  EXPECT_NE(e.message().find("out of range"), std::string::npos) << e.what();
+}
+
+TEST(LogV1, rejects_time_going_backwards_but_allows_equal_time_stamps) {
+  const LogError e = expect_error(kHeader2 + "0,1,2,3,4,5,6\n0.002,1,2,3,4,5,6\n0.002,1,2,3,4,5,6\n"
+                                             "0.001,1,2,3,4,5,6\n");
+  EXPECT_EQ(e.line(), 6u);
+  EXPECT_EQ(e.column(), 1u);
+  EXPECT_EQ(e.column_name(), "t_s");
+  EXPECT_NE(e.message().find("time goes backwards"), std::string::npos) << e.what();
+}
+
+TEST(LogV1, rejects_joint_count_mismatch_both_ways) {
+  ReadOptions opt;
+  opt.expected_joints = 1;
+  const LogError more = expect_error(kHeader2 + "0,1,2,3,4,5,6\n", opt);
+  EXPECT_EQ(more.line(), 2u);
+  EXPECT_EQ(more.column(), 3u);
+  EXPECT_EQ(more.column_name(), "q2_rad");
+  EXPECT_NE(more.message().find("joint count mismatch"), std::string::npos) << more.what();
+  opt.expected_joints = 3;
+  const LogError fewer = expect_error(kHeader2 + "0,1,2,3,4,5,6\n", opt);
+  EXPECT_EQ(fewer.line(), 2u);
+  EXPECT_NE(fewer.message().find("missing required columns: q3_rad, dq3_rad_s, i3_A"),
+            std::string::npos)
+      << fewer.what();
+  opt.expected_joints = 2;
+  EXPECT_EQ(parse_log_v1(kHeader2 + "0,1,2,3,4,5,6\n", "mem.csv", opt).joints, 2);
+}
+
+TEST(LogV1, rejects_non_contiguous_joints_and_stray_joint_columns) {
+  const LogError gap = expect_error("t_s,q1_rad,q3_rad,dq1_rad_s,dq3_rad_s,i1_A,i3_A\n0,1,2,3,4,5,6\n");
+  EXPECT_NE(gap.message().find("q2_rad"), std::string::npos) << gap.what();
+  const LogError stray = expect_error("t_s,q1_rad,dq1_rad_s,i1_A,temp2_C\n0,1,2,3,4\n");
+  EXPECT_EQ(stray.column(), 5u);
+  EXPECT_NE(stray.message().find("joint 2"), std::string::npos) << stray.what();
+}
+
+TEST(LogV1, rejects_mixed_effort_units_at_the_later_column) {
+  const LogError e = expect_error("t_s,q1_rad,q2_rad,dq1_rad_s,dq2_rad_s,i1_A,tau2_Nm\n0,1,2,3,4,5,6\n");
+  EXPECT_EQ(e.line(), 1u);
+  EXPECT_EQ(e.column(), 7u);
+  EXPECT_EQ(e.column_name(), "tau2_Nm");
+  EXPECT_NE(e.message().find("mixed effort units"), std::string::npos) << e.what();
+}
+
+TEST(LogV1, rejects_incomplete_optional_groups_duplicates_and_other_versions) {
+  const LogError inc = expect_error(
+      "t_s,q1_rad,q2_rad,dq1_rad_s,dq2_rad_s,i1_A,i2_A,temp1_C\n0,1,2,3,4,5,6,7\n");
+  EXPECT_EQ(inc.column(), 8u);
+  EXPECT_NE(inc.message().find("temp2_C"), std::string::npos) << inc.what();
+  const LogError dup = expect_error("t_s,q1_rad,dq1_rad_s,i1_A,q1_rad\n0,1,2,3,4\n");
+  EXPECT_EQ(dup.column(), 5u);
+  EXPECT_NE(dup.message().find("duplicate column (also column 2)"), std::string::npos);
+  const LogError ver = expect_error("# forcefree log v2\nt_s,q1_rad,dq1_rad_s,i1_A\n0,1,2,3\n");
+  EXPECT_EQ(ver.line(), 1u);
+  EXPECT_NE(ver.message().find("unsupported log format"), std::string::npos);
+}
+
+TEST(LogV1, rejects_empty_file_comment_only_file_and_header_only) {
+  const LogError empty = expect_error("");
+  EXPECT_EQ(empty.line(), 1u);
+  EXPECT_EQ(empty.column(), 1u);
+  EXPECT_NE(empty.message().find("empty file"), std::string::npos);
+  const LogError comments = expect_error("# forcefree log v1\n# rate_hz: 1000\n");
+  EXPECT_EQ(comments.line(), 3u);
+  EXPECT_NE(comments.message().find("no header line"), std::string::npos);
+  const LogError header_only = expect_error(kHeader2);
+  EXPECT_EQ(header_only.line(), 3u);
+  EXPECT_EQ(header_only.column(), 1u);
+  EXPECT_NE(header_only.message().find("no data rows"), std::string::npos) << header_only.what();
+}
+
+TEST(LogV1, skip_bad_rows_counts_and_reports_the_first_reasons) {
+  std::string text = kHeader2;
+  text += "0,1,2,3,4,5,6\n";          // line 3 ok
+  text += "0.001,1,2,x,4,5,6\n";      // line 4 bad value
+  text += "0.002,1,2,3,4,5\n";        // line 5 too few
+  text += "0.003,1,2,3,4,5,6\n";      // line 6 ok
+  text += "0.0025,1,2,3,4,5,6\n";     // line 7 backwards
+  text += "0.004,1,2,3,4,nan,6\n";    // line 8 non-finite
+  text += "0.005,1,2,3,4,5,6\n";      // line 9 ok
+  ReadOptions opt;
+  opt.skip_bad_rows = true;
+  opt.max_skip_reasons = 3;
+  const Log log = parse_log_v1(text, "mem.csv", opt);
+  EXPECT_EQ(log.rows, 3u);
+  EXPECT_EQ(log.skipped_rows, 4u);
+  ASSERT_EQ(log.skip_reasons.size(), 3u);
+  EXPECT_EQ(log.skip_reasons[0].rfind("mem.csv:4:4: not a number 'x'", 0), 0u) << log.skip_reasons[0];
+  EXPECT_EQ(log.skip_reasons[1].rfind("mem.csv:5:7: malformed row", 0), 0u) << log.skip_reasons[1];
+  EXPECT_EQ(log.skip_reasons[2].rfind("mem.csv:7:1: time goes backwards", 0), 0u) << log.skip_reasons[2];
+  EXPECT_EQ(log.t_s, (std::vector<double>{0.0, 0.003, 0.005}));
+  // Header errors stay fatal; all rows bad is an error too.
+  EXPECT_THROW(parse_log_v1("t_s,q1_rad\n0,1\n", "mem.csv", opt), LogError);
+  const LogError none = expect_error(kHeader2 + "0,x,2,3,4,5,6\n", opt);
+  EXPECT_NE(none.message().find("no valid data rows (1 skipped"), std::string::npos) << none.what();
+}
+
+TEST(LogV1, missing_file_is_a_log_error_with_the_path) {
+  try {
+    read_log_v1("/nonexistent/dir/log.csv");
+    FAIL() << "expected LogError";
+  } catch (const LogError& e) {
+    EXPECT_EQ(e.line(), 0u);
+    EXPECT_EQ(std::string(e.what()).rfind("/nonexistent/dir/log.csv: cannot open", 0), 0u) << e.what();
+  }
+}
+
+TEST(LogV1, never_crashes_on_random_bytes_or_mutated_logs) {
+  std::mt19937_64 rng(7);
+  std::uniform_int_distribution<int> byte(0, 255);
+  std::uniform_int_distribution<int> len(0, 400);
+  const std::string alphabet = "0123456789.,-+eE#\n\r tq_dri sA:Nmnaf";
+  std::uniform_int_distribution<std::size_t> pick(0, alphabet.size() - 1);
+  const std::string valid = kHeader2 + "0,1,2,3,4,5,6\n0.001,1,2,3,4,5,6\n";
+  for (int trial = 0; trial < 3000; ++trial) {
+    std::string s;
+    const int kind = trial % 3;
+    if (kind == 0) {
+      const int n = len(rng);
+      for (int k = 0; k < n; ++k) s += static_cast<char>(byte(rng));
+    } else if (kind == 1) {
+      const int n = len(rng);
+      for (int k = 0; k < n; ++k) s += alphabet[pick(rng)];
+    } else {
+      s = valid;
+      const int edits = 1 + trial % 5;
+      for (int k = 0; k < edits; ++k) {
+        std::uniform_int_distribution<std::size_t> at(0, s.size() - 1);
+        s[at(rng)] = static_cast<char>(byte(rng));
+      }
+    }
+    for (bool skip : {false, true}) {
+      ReadOptions opt;
+      opt.skip_bad_rows = skip;
+      try {
+        const Log log = parse_log_v1(s, "fuzz.csv", opt);
+        EXPECT_EQ(log.t_s.size(), log.rows);
+        for (const auto& c : log.q_rad) EXPECT_EQ(c.size(), log.rows);
+      } catch (const LogError& e) {
+        EXPECT_FALSE(std::string(e.what()).empty());
+      }
+    }
+  }
+}
+
+}  // namespace
