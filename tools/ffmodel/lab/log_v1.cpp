@@ -158,6 +158,10 @@ class Parser {
     log_.file = file;
   }
 
+  // For a page-aligned mmap'ed text: drop the pages already parsed (MADV_DONTNEED), so the
+  // peak resident memory is the parsed columns plus one chunk of the file.
+  void release_parsed_pages(bool on) noexcept { release_ = on; }
+
   Log run() {
     read_preamble_and_header();
     read_rows();
@@ -520,6 +524,7 @@ class Parser {
         continue;
       }
       if (blank(line)) continue;
+      if (release_) release_before(line.data());
       if (!reserved) {
         reserve_for(line.size());
         reserved = true;
@@ -556,6 +561,19 @@ class Parser {
     }
   }
 
+  void release_before(const char* line_start) noexcept {
+    constexpr std::size_t kChunk = std::size_t{32} << 20;
+    const auto at = static_cast<std::size_t>(line_start - text_.data());
+    if (at - released_ < kChunk) return;
+    const auto page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+    const std::size_t upto = at / page * page;
+    if (upto <= released_) return;
+    // Only pages strictly before the current line: nothing parsed later points into them
+    // (metadata and mode names are copied).
+    ::madvise(const_cast<char*>(text_.data()) + released_, upto - released_, MADV_DONTNEED);
+    released_ = upto;
+  }
+
   std::size_t mode_column() const noexcept {
     for (std::size_t c = 0; c < plan_.size(); ++c) {
       if (plan_[c].dest == Dest::mode) return c;
@@ -577,6 +595,8 @@ class Parser {
   std::int64_t row_seq_ = 0;
   bool mode_present_ = false;
   bool seq_present_ = false;
+  bool release_ = false;
+  std::size_t released_ = 0;
 };
 
 // RAII read-only mapping of a whole file.
@@ -631,7 +651,9 @@ Log parse_log_v1(std::string_view text, const std::string& file, const ReadOptio
 
 Log read_log_v1(const std::string& path, const ReadOptions& options) {
   MappedFile f(path);
-  return parse_log_v1(f.text(), path, options);
+  Parser parser(f.text(), path, options);
+  parser.release_parsed_pages(!f.text().empty());
+  return parser.run();
 }
 
 // ---------------------------------------------------------------------------------------
