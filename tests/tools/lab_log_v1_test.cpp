@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -341,6 +342,47 @@ TEST(LogV1, missing_file_is_a_log_error_with_the_path) {
     EXPECT_EQ(e.line(), 0u);
     EXPECT_EQ(std::string(e.what()).rfind("/nonexistent/dir/log.csv: cannot open", 0), 0u) << e.what();
   }
+}
+
+void write_file(const std::filesystem::path& path, const std::string& text) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  ASSERT_NE(f, nullptr);
+  std::fwrite(text.data(), 1, text.size(), f);
+  std::fclose(f);
+}
+
+TEST(LogV1, file_reader_equals_text_parser_with_page_release_and_handles_empty_files) {
+  // A few hundred kB, releasing parsed pages every 4 kB: the mmap path must see every byte.
+  std::string text = "# forcefree log v1\n# rate_hz: 1000\nt_s,q1_rad,dq1_rad_s,i1_A,mode\n";
+  for (int i = 0; i < 20000; ++i) {
+    text += std::to_string(0.001 * i) + "," + std::to_string(std::sin(i * 0.01)) + "," +
+            std::to_string(i % 97) + ".25," + std::to_string(-i) + "e-3," +
+            (i % 3 == 0 ? "teach" : "hold") + "\n";
+  }
+  const auto path = temp_path("ff_lab_release.csv");
+  write_file(path, text);
+  ReadOptions opt;
+  opt.release_chunk_bytes = 4096;
+  const Log a = read_log_v1(path.string(), opt);
+  const Log b = parse_log_v1(text, path.string());
+  EXPECT_EQ(a.rows, 20000u);
+  EXPECT_EQ(a.t_s, b.t_s);
+  EXPECT_EQ(a.q_rad, b.q_rad);
+  EXPECT_EQ(a.dq_rad_s, b.dq_rad_s);
+  EXPECT_EQ(a.effort, b.effort);
+  EXPECT_EQ(a.mode, b.mode);
+  EXPECT_EQ(a.mode_names, b.mode_names);
+  EXPECT_EQ(a.meta, b.meta);
+  write_file(path, "");
+  try {
+    read_log_v1(path.string());
+    FAIL() << "expected LogError";
+  } catch (const LogError& e) {
+    EXPECT_EQ(e.line(), 1u);
+    EXPECT_NE(e.message().find("empty file"), std::string::npos);
+  }
+  std::filesystem::remove(path);
+  EXPECT_THROW(read_log_v1(std::filesystem::temp_directory_path().string()), LogError);
 }
 
 TEST(LogV1, never_crashes_on_random_bytes_or_mutated_logs) {

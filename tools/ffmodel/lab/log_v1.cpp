@@ -562,9 +562,8 @@ class Parser {
   }
 
   void release_before(const char* line_start) noexcept {
-    constexpr std::size_t kChunk = std::size_t{32} << 20;
     const auto at = static_cast<std::size_t>(line_start - text_.data());
-    if (at - released_ < kChunk) return;
+    if (at - released_ < opt_.release_chunk_bytes) return;
     const auto page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
     const std::size_t upto = at / page * page;
     if (upto <= released_) return;
@@ -652,7 +651,7 @@ Log parse_log_v1(std::string_view text, const std::string& file, const ReadOptio
 Log read_log_v1(const std::string& path, const ReadOptions& options) {
   MappedFile f(path);
   Parser parser(f.text(), path, options);
-  parser.release_parsed_pages(!f.text().empty());
+  parser.release_parsed_pages(!f.text().empty() && options.release_chunk_bytes > 0);
   return parser.run();
 }
 

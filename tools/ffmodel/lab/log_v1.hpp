@@ -27,7 +27,8 @@
 //
 // Memory: the file is mmap'ed and parsed in one pass straight into column-major vectors, one
 // per column the analysis uses (doubles; unknown and unrequested optional columns are not
-// stored). 600 000 rows x 6 joints with q, dq, i, temp = 25 columns is 120 MB.
+// stored). 600 000 rows x 6 joints with q, dq, i, temp = 25 columns is 120 MB. Pages of the
+// mapping already parsed are released as the parse goes (ReadOptions::release_chunk_bytes).
 #pragma once
 
 #include <cstdint>
@@ -112,6 +113,9 @@ struct ReadOptions {
   bool load_tau_ext = true;
   bool load_mode = true;
   bool load_seq = true;
+  // read_log_v1 only: pages of the mapping already parsed are released (MADV_DONTNEED) every
+  // this many bytes, so the resident file data stays bounded. 0: never release.
+  std::size_t release_chunk_bytes = std::size_t{32} << 20;
 };
 
 // Reads a log file (mmap). Throws LogError (also for I/O errors, line 0).
