@@ -155,6 +155,13 @@ TEST(LogV1, parses_metadata_unknown_columns_crlf_and_blank_lines) {
   EXPECT_FALSE(log.has_mode());
 }
 
+TEST(LogV1, accepts_a_byte_order_mark_and_rejects_double_signs) {
+  const Log log = parse_log_v1("\xEF\xBB\xBFt_s,q1_rad,dq1_rad_s,i1_A\n0,+1,-2,3\n", "mem.csv");
+  EXPECT_EQ(log.q_rad[0][0], 1.0);
+  const LogError e = expect_error("t_s,q1_rad,dq1_rad_s,i1_A\n0,+-1,2,3\n");
+  EXPECT_EQ(e.column(), 2u);
+}
+
 TEST(LogV1, unrequested_optional_groups_are_not_stored) {
   const std::string text = "t_s,q1_rad,dq1_rad_s,i1_A,temp1_C,seq\n0,1,2,3,40,7\n";
   ReadOptions opt;

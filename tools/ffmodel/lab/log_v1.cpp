@@ -156,6 +156,7 @@ class Parser {
   Parser(std::string_view text, const std::string& file, const ReadOptions& opt)
       : text_(text), file_(file), opt_(opt) {
     log_.file = file;
+    if (text_.substr(0, 3) == "\xEF\xBB\xBF") pos_ = 3;  // UTF-8 byte order mark
   }
 
   // For a page-aligned mmap'ed text: drop the pages already parsed (MADV_DONTNEED), so the
@@ -439,7 +440,7 @@ class Parser {
         if (plan.dest == Dest::number) {
           if (f.empty()) return field_issue(line, c, "empty field");
           const char* b = f.data();
-          if (*b == '+') ++b;
+          if (*b == '+' && f.size() > 1 && f[1] != '-' && f[1] != '+') ++b;
           double x = 0.0;
           auto [ptr, ec] = std::from_chars(b, f.data() + f.size(), x);
           if (ec == std::errc::result_out_of_range) {
