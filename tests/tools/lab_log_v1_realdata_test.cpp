@@ -50,10 +50,22 @@ TEST(LogV1RealData, reads_the_panda_exciting_trajectory) {
   for (const auto& col : copy.ddq_rad_s2) {
     for (double v : col) ASSERT_TRUE(std::isfinite(v));
   }
-  // The torque sensor noise floor is small compared with the signal.
-  const auto noise = ff::lab::estimate_noise(log.effort[1], hold);
-  EXPECT_GT(noise.sigma, 0.0);
-  EXPECT_LT(noise.sigma, 1.0);
+  // README: logged dq agrees with the derivative of q over +-20 samples to about 0.01 rad/s
+  // (measured here: 0.013-0.016 rad/s rms per joint).
+  for (int j = 0; j < 7; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    const auto d = ff::lab::central_difference(log.t_s, log.q_rad[ju], 20);
+    const auto s = ff::lab::fit_stats(log.dq_rad_s[ju], d);
+    EXPECT_LT(s.rmse, 0.03) << "joint " << j + 1;
+  }
+  // The torque sensor noise floor (measured: 0.03-0.065 Nm) is below the best published model's
+  // residual (README: 0.08-1.06 Nm rms), so that model is not at the noise floor.
+  for (int j = 0; j < 7; ++j) {
+    const auto noise = ff::lab::estimate_noise(log.effort[static_cast<std::size_t>(j)], hold);
+    EXPECT_GT(noise.sigma, 0.005) << "joint " << j + 1;
+    EXPECT_LT(noise.sigma, 0.08) << "joint " << j + 1;
+    EXPECT_EQ(noise.repeats_removed, static_cast<std::size_t>(held));
+  }
 }
 
 }  // namespace
