@@ -204,6 +204,82 @@ TEST(BoundedLeastSquares, mixed_free_and_lower_bounded_parameters_match_brute_fo
   }
 }
 
+// Brute force for lower <= theta <= upper: every parameter free, at its lower or at its
+// upper bound (3^p cases), the free ones by QR; the best feasible candidate.
+Brute brute_force_box(const Problem& pr, const std::vector<double>& lower, const std::vector<double>& upper) {
+  const int p = static_cast<int>(pr.x.cols());
+  int cases = 1;
+  for (int k = 0; k < p; ++k) cases *= 3;
+  Brute best;
+  for (int c = 0; c < cases; ++c) {
+    Eigen::VectorXd theta = Eigen::VectorXd::Zero(p);
+    std::vector<int> freeidx;
+    bool skip = false;
+    int code = c;
+    for (int k = 0; k < p; ++k, code /= 3) {
+      const auto ku = static_cast<std::size_t>(k);
+      if (code % 3 == 0) {
+        freeidx.push_back(k);
+      } else {
+        theta(k) = code % 3 == 1 ? lower[ku] : upper[ku];
+        if (!std::isfinite(theta(k))) skip = true;
+      }
+    }
+    if (skip) continue;
+    if (!freeidx.empty()) {
+      Eigen::MatrixXd sub(pr.x.rows(), static_cast<Eigen::Index>(freeidx.size()));
+      for (std::size_t q = 0; q < freeidx.size(); ++q) sub.col(static_cast<Eigen::Index>(q)) = pr.x.col(freeidx[q]);
+      const Eigen::VectorXd s = sub.colPivHouseholderQr().solve(pr.y - pr.x * theta);
+      for (std::size_t q = 0; q < freeidx.size(); ++q) theta(freeidx[q]) = s(static_cast<Eigen::Index>(q));
+    }
+    bool feasible = true;
+    for (int k = 0; k < p; ++k) {
+      const auto ku = static_cast<std::size_t>(k);
+      if (theta(k) < lower[ku] - 1e-12 || theta(k) > upper[ku] + 1e-12) feasible = false;
+    }
+    if (!feasible) continue;
+    const double rss = (pr.y - pr.x * theta).squaredNorm();
+    if (rss < best.rss) {
+      best.rss = rss;
+      best.theta = theta;
+    }
+  }
+  return best;
+}
+
+TEST(BoundedLeastSquares, box_bounds_match_brute_force_on_small_problems) {
+  const double inf = std::numeric_limits<double>::infinity();
+  std::mt19937_64 rng(99);
+  std::uniform_real_distribution<double> ud(-1.5, 1.0);
+  int held_upper = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const int p = 1 + trial % 4;
+    Problem pr = random_problem(70, p, 9000 + static_cast<std::uint64_t>(trial), 0.5);
+    std::vector<double> lower(static_cast<std::size_t>(p)), upper(static_cast<std::size_t>(p));
+    for (int k = 0; k < p; ++k) {
+      const auto ku = static_cast<std::size_t>(k);
+      const double lo = ud(rng);
+      const int kind = (trial + k) % 5;
+      lower[ku] = kind == 0 ? -inf : lo;
+      upper[ku] = kind == 1 ? inf : (kind == 2 ? lo : lo + std::abs(ud(rng)));  // kind 2: fixed
+    }
+    const LsResult r = solve_box(accumulate(pr), lower, upper);
+    const Brute b = brute_force_box(pr, lower, upper);
+    ASSERT_TRUE(std::isfinite(b.rss));
+    const double rss = (pr.y - pr.x * r.params).squaredNorm();
+    EXPECT_NEAR(rss, b.rss, 1e-9 * b.rss + 1e-12) << "trial " << trial;
+    for (int k = 0; k < p; ++k) {
+      const auto ku = static_cast<std::size_t>(k);
+      EXPECT_GE(r.params(k), lower[ku]);
+      EXPECT_LE(r.params(k), upper[ku]);
+      if (r.at_bound[ku] && r.params(k) == upper[ku] && lower[ku] < upper[ku]) ++held_upper;
+    }
+  }
+  EXPECT_GT(held_upper, 20);  // upper bounds were active, not only lower ones
+  const std::vector<double> bad_lo = {1.0}, bad_hi = {0.0};
+  EXPECT_THROW(solve_box(accumulate(random_problem(10, 1, 1)), bad_lo, bad_hi), std::invalid_argument);
+}
+
 TEST(BoundedLeastSquares, unconstrained_optimum_inside_the_bounds_is_the_plain_solution) {
   Problem pr = random_problem(1000, 3, 77, 0.01);
   pr.y = pr.x * Eigen::Vector3d(1.0, 2.0, 3.0);

@@ -1,6 +1,8 @@
 #include "tools/ffmodel/lab/least_squares.hpp"
 
 #include <algorithm>
+#include <cstdint>
+#include <string>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -212,116 +214,142 @@ LsResult solve(const NormalEquations& ne, const LsOptions& options) {
   return r;
 }
 
-LsResult solve_bounded(const NormalEquations& ne, std::span<const double> lower,
-                       const LsOptions& options) {
+LsResult solve_box(const NormalEquations& ne, std::span<const double> lower,
+                   std::span<const double> upper, const LsOptions& options) {
   const int p = ne.params();
   const auto pu = static_cast<std::size_t>(p);
-  if (lower.size() != pu) throw std::invalid_argument("solve_bounded: lower has wrong size");
-  for (double l : lower) {
-    if (std::isnan(l) || l == kInf) throw std::invalid_argument("solve_bounded: bad lower bound");
+  if (lower.size() != pu || upper.size() != pu) {
+    throw std::invalid_argument("solve_box: bounds have the wrong size");
+  }
+  for (std::size_t i = 0; i < pu; ++i) {
+    if (std::isnan(lower[i]) || std::isnan(upper[i]) || lower[i] == kInf || upper[i] == -kInf ||
+        lower[i] > upper[i]) {
+      throw std::invalid_argument("solve_box: bounds of parameter " + std::to_string(i) +
+                                  " are not an interval");
+    }
   }
   const Eigen::MatrixXd& a = ne.xtx();
   const Eigen::VectorXd d = equilibration(a);
   const Eigen::MatrixXd as = d.asDiagonal() * a * d.asDiagonal();
-  // Shift: theta = l0 + D phi, l0_i = lower_i (finite) or 0 (free).
-  Eigen::VectorXd l0(p);
-  std::vector<bool> bounded(pu);
+  const Eigen::VectorXd bs = d.cwiseProduct(ne.xty());
+  // Scaled bounds: theta = D phi, D > 0.
+  Eigen::VectorXd lo(p), hi(p);
   for (int i = 0; i < p; ++i) {
-    bounded[static_cast<std::size_t>(i)] = std::isfinite(lower[static_cast<std::size_t>(i)]);
-    l0(i) = bounded[static_cast<std::size_t>(i)] ? lower[static_cast<std::size_t>(i)] : 0.0;
+    lo(i) = lower[static_cast<std::size_t>(i)] / d(i);
+    hi(i) = upper[static_cast<std::size_t>(i)] / d(i);
   }
-  const Eigen::VectorXd bs = d.cwiseProduct(ne.xty() - a * l0);
+  enum class State : std::uint8_t { free, at_lower, at_upper };
+  std::vector<State> state(pu, State::free);
+  // Start at the feasible point closest to 0; whatever sits on a bound starts held there.
+  Eigen::VectorXd phi(p);
+  for (int i = 0; i < p; ++i) {
+    const auto iu = static_cast<std::size_t>(i);
+    phi(i) = std::clamp(0.0, lo(i), hi(i));
+    if (phi(i) == lo(i)) state[iu] = State::at_lower;
+    else if (phi(i) == hi(i)) state[iu] = State::at_upper;
+  }
 
-  std::vector<bool> passive(pu, false);
-  for (std::size_t i = 0; i < pu; ++i) passive[i] = !bounded[i];
-  Eigen::VectorXd phi = Eigen::VectorXd::Zero(p);
-
-  // Unconstrained solution restricted to the passive set (pseudo-inverse, min-norm).
-  auto solve_passive = [&]() {
-    std::vector<int> idx;
+  // Minimiser over the free parameters with the held ones fixed (pseudo-inverse, min-norm).
+  auto solve_free = [&]() {
+    std::vector<int> f;
     for (int i = 0; i < p; ++i) {
-      if (passive[static_cast<std::size_t>(i)]) idx.push_back(i);
+      if (state[static_cast<std::size_t>(i)] == State::free) f.push_back(i);
     }
-    Eigen::VectorXd z = Eigen::VectorXd::Zero(p);
-    if (idx.empty()) return z;
-    const auto m = static_cast<Eigen::Index>(idx.size());
+    Eigen::VectorXd z = phi;
+    if (f.empty()) return z;
+    const auto m = static_cast<Eigen::Index>(f.size());
     Eigen::MatrixXd sub(m, m);
     Eigen::VectorXd rhs(m);
-    for (Eigen::Index i = 0; i < m; ++i) {
-      rhs(i) = bs(idx[static_cast<std::size_t>(i)]);
-      for (Eigen::Index j = 0; j < m; ++j)
-        sub(i, j) = as(idx[static_cast<std::size_t>(i)], idx[static_cast<std::size_t>(j)]);
+    Eigen::VectorXd held = phi;
+    for (int i : f) held(i) = 0.0;
+    const Eigen::VectorXd coupling = as * held;
+    for (Eigen::Index r = 0; r < m; ++r) {
+      const int gr = f[static_cast<std::size_t>(r)];
+      rhs(r) = bs(gr) - coupling(gr);
+      for (Eigen::Index c = 0; c < m; ++c) sub(r, c) = as(gr, f[static_cast<std::size_t>(c)]);
     }
     const Eigen::VectorXd zs = pinv(spectral(sub, options.sv_tol)) * rhs;
-    for (Eigen::Index i = 0; i < m; ++i) z(idx[static_cast<std::size_t>(i)]) = zs(i);
+    for (Eigen::Index r = 0; r < m; ++r) z(f[static_cast<std::size_t>(r)]) = zs(r);
     return z;
   };
 
-  phi = solve_passive();
   const int max_it = options.max_iterations > 0 ? options.max_iterations : 10 * p + 10;
-  const double tol = 1e-11 * std::max(bs.cwiseAbs().maxCoeff(), 1e-300) * std::sqrt(static_cast<double>(p));
+  const double tol =
+      1e-11 * std::max(bs.cwiseAbs().maxCoeff(), 1e-300) * std::sqrt(static_cast<double>(p));
   int it = 0;
-  while (it < max_it) {
-    const Eigen::VectorXd w = bs - as * phi;
-    int j = -1;
-    double wmax = tol;
+  int just_released = -1;
+  for (int step = 0; step < 4 * max_it && it < max_it; ++step) {
+    const Eigen::VectorXd z = solve_free();
+    // Largest step alpha in [0, 1] towards z that stays inside the box.
+    double alpha = 1.0;
+    int blocking = -1;
     for (int i = 0; i < p; ++i) {
-      if (bounded[static_cast<std::size_t>(i)] && !passive[static_cast<std::size_t>(i)] && w(i) > wmax) {
-        wmax = w(i);
-        j = i;
+      if (state[static_cast<std::size_t>(i)] != State::free) continue;
+      const double dz = z(i) - phi(i);
+      if (z(i) < lo(i) && dz < 0.0) {
+        const double ai = (lo(i) - phi(i)) / dz;
+        if (ai < alpha) { alpha = ai; blocking = i; }
+      } else if (z(i) > hi(i) && dz > 0.0) {
+        const double ai = (hi(i) - phi(i)) / dz;
+        if (ai < alpha) { alpha = ai; blocking = i; }
       }
     }
-    if (j < 0) break;
-    ++it;
-    passive[static_cast<std::size_t>(j)] = true;
-    bool added_ok = true;
-    for (int inner = 0; inner < max_it; ++inner) {
-      const Eigen::VectorXd z = solve_passive();
-      bool feasible = true;
+    if (blocking < 0) {
+      phi = z;
+      // Optimality of the held parameters: gradient g = As phi - bs must point out of the box
+      // (g_i >= 0 at a lower bound, g_i <= 0 at an upper one); release the worst violator.
+      const Eigen::VectorXd g = as * phi - bs;
+      int worst = -1;
+      double viol = tol;
       for (int i = 0; i < p; ++i) {
-        if (bounded[static_cast<std::size_t>(i)] && passive[static_cast<std::size_t>(i)] && z(i) <= 0.0)
-          feasible = false;
+        const auto iu = static_cast<std::size_t>(i);
+        if (lo(i) == hi(i)) continue;  // fixed parameter
+        const double v = state[iu] == State::at_lower ? -g(i) : state[iu] == State::at_upper ? g(i) : 0.0;
+        if (v > viol) { viol = v; worst = i; }
       }
-      if (feasible) {
-        phi = z;
-        break;
-      }
-      if (inner == 0 && z(j) <= 0.0) {
-        // Numerically the new parameter cannot move off its bound: stop (Lawson-Hanson's
-        // safeguard against cycling at rounding level).
-        passive[static_cast<std::size_t>(j)] = false;
-        added_ok = false;
-        break;
-      }
-      double alpha = 1.0;
-      for (int i = 0; i < p; ++i) {
-        if (bounded[static_cast<std::size_t>(i)] && passive[static_cast<std::size_t>(i)] && z(i) <= 0.0) {
-          const double den = phi(i) - z(i);
-          if (den > 0.0) alpha = std::min(alpha, phi(i) / den);
-        }
-      }
-      phi += alpha * (z - phi);
-      for (int i = 0; i < p; ++i) {
-        if (bounded[static_cast<std::size_t>(i)] && passive[static_cast<std::size_t>(i)] &&
-            phi(i) <= 1e-14 * std::max(1.0, phi.cwiseAbs().maxCoeff())) {
-          phi(i) = 0.0;
-          passive[static_cast<std::size_t>(i)] = false;
-        }
+      if (worst < 0) break;  // optimal (KKT conditions hold)
+      state[static_cast<std::size_t>(worst)] = State::free;
+      just_released = worst;
+      ++it;
+      continue;
+    }
+    // Anti-cycling at rounding level: the parameter just released cannot move inwards.
+    if (blocking == just_released && alpha <= 0.0) {
+      state[static_cast<std::size_t>(blocking)] =
+          z(blocking) < lo(blocking) ? State::at_lower : State::at_upper;
+      break;
+    }
+    phi += alpha * (z - phi);
+    // The blocking parameter lands exactly on the bound it hit; any other free parameter
+    // that reached a bound within rounding while heading out is held there too.
+    for (int i = 0; i < p; ++i) {
+      const auto iu = static_cast<std::size_t>(i);
+      if (state[iu] != State::free) continue;
+      const double scale = 1e-14 * std::max(1.0, std::abs(phi(i)));
+      if (z(i) < lo(i) && (i == blocking || phi(i) <= lo(i) + scale)) {
+        phi(i) = lo(i);
+        state[iu] = State::at_lower;
+      } else if (z(i) > hi(i) && (i == blocking || phi(i) >= hi(i) - scale)) {
+        phi(i) = hi(i);
+        state[iu] = State::at_upper;
       }
     }
-    if (!added_ok) break;
+    just_released = -1;
   }
 
   LsResult r;
   r.iterations = it;
-  r.params = l0 + d.cwiseProduct(phi);
+  r.params = d.cwiseProduct(phi);
   r.at_bound.assign(pu, false);
   std::vector<int> idx;
   for (int i = 0; i < p; ++i) {
-    const bool held = bounded[static_cast<std::size_t>(i)] && !passive[static_cast<std::size_t>(i)];
-    r.at_bound[static_cast<std::size_t>(i)] = held;
-    if (held) {
-      r.params(i) = lower[static_cast<std::size_t>(i)];
+    const auto iu = static_cast<std::size_t>(i);
+    if (state[iu] == State::at_lower) {
+      r.params(i) = lower[iu];
+      r.at_bound[iu] = true;
+    } else if (state[iu] == State::at_upper) {
+      r.params(i) = upper[iu];
+      r.at_bound[iu] = true;
     } else {
       idx.push_back(i);
     }
@@ -331,6 +359,12 @@ LsResult solve_bounded(const NormalEquations& ne, std::span<const double> lower,
   finish_rss(ne, r, static_cast<int>(idx.size()));
   uncertainty(as, d, idx, options.sv_tol, r);
   return r;
+}
+
+LsResult solve_bounded(const NormalEquations& ne, std::span<const double> lower,
+                       const LsOptions& options) {
+  const std::vector<double> upper(lower.size(), kInf);
+  return solve_box(ne, lower, upper, options);
 }
 
 LsResult solve_nonneg(const NormalEquations& ne, const LsOptions& options) {

@@ -1,6 +1,6 @@
 // Least squares for the model lab: a streaming normal-equations accumulator, an unbounded
-// solve that reports identifiability, a bounded (lower-bound / non-negative) solve by
-// Lawson-Hanson active set, and k-fold cross-validated scoring by contiguous time blocks.
+// solve that reports identifiability, a box-bounded / non-negative solve by a
+// Lawson-Hanson-style active set, and k-fold cross-validated scoring by contiguous time blocks.
 // Not RT.
 //
 // Model: y_i = x_i^T theta + e_i, i = 1..n, x_i in R^p, weights w_i >= 0; minimise
@@ -83,21 +83,27 @@ struct LsResult {
   int rank = 0;
   double condition = 0.0;  // of the equilibrated regressor
   std::vector<Eigen::VectorXd> unidentifiable;
-  std::vector<bool> at_bound;  // bounded solve: parameter held at its lower bound
-  int iterations = 0;          // bounded solve: outer Lawson-Hanson iterations
+  std::vector<bool> at_bound;  // bounded solve: parameter held at a bound
+  int iterations = 0;          // bounded solve: parameters released (outer iterations)
 };
 
 // Unbounded least squares.
 LsResult solve(const NormalEquations& ne, const LsOptions& options = {});
 
-// Least squares with theta_i >= lower[i] (lower[i] = -inf: free), by Lawson & Hanson's
-// NNLS active-set algorithm ("Solving Least Squares Problems", 1974, ch. 23) on the
-// equilibrated normal equations, after the shift phi = theta - lower (free: phi = theta):
-//   P = free set; phi_P = argmin over P.  Repeat: gradient w = b - A phi; stop when
-//   w_j <= tol for every bounded j outside P; else move the largest into P and solve on P,
-//   stepping back to the boundary (alpha = min phi_i / (phi_i - s_i)) and releasing
-//   parameters that reach their bound, until the solution on P is strictly feasible.
-// lower.size() must equal params().
+// Box-constrained least squares, lower[i] <= theta_i <= upper[i] (+-inf: unbounded on that
+// side; lower == upper fixes the parameter), by a primal active-set method on the
+// equilibrated normal equations -- Lawson & Hanson's NNLS ("Solving Least Squares Problems",
+// 1974, ch. 23) generalised to two-sided bounds:
+//   start at the feasible point nearest 0, parameters on a bound held there. Repeat:
+//   z = minimiser over the free parameters (held ones fixed); if z is inside the box, move
+//   there and check the held parameters' gradient g = A theta - b (g_i >= 0 at a lower,
+//   g_i <= 0 at an upper bound: optimal, stop; else release the worst violator); if not,
+//   step towards z until the first bound (alpha = min (bound_i - theta_i) / (z_i - theta_i))
+//   and hold that parameter.
+// For lower = 0, upper = inf this is exactly Lawson-Hanson. Sizes must equal params().
+LsResult solve_box(const NormalEquations& ne, std::span<const double> lower,
+                   std::span<const double> upper, const LsOptions& options = {});
+// theta_i >= lower[i] (lower[i] = -inf: free).
 LsResult solve_bounded(const NormalEquations& ne, std::span<const double> lower,
                        const LsOptions& options = {});
 // All parameters >= 0.
