@@ -6,9 +6,7 @@
 #include <cmath>
 #include <filesystem>
 
-#include "tools/ffmodel/lab/differentiate.hpp"
-#include "tools/ffmodel/lab/log_v1.hpp"
-#include "tools/ffmodel/lab/stats.hpp"
+#include "tools/ffmodel/lab/lab.hpp"  // the umbrella header, compiled here
 
 namespace {
 

@@ -77,6 +77,13 @@ TEST(NoiseFloor, is_not_inflated_by_sample_and_hold_repeats) {
   EXPECT_DOUBLE_EQ(estimate_noise(y, hold).sigma, e.sigma);
 }
 
+TEST(NoiseFloor, is_robust_to_steps_such_as_friction_reversals) {
+  const double sigma = 0.05;
+  auto y = smooth_plus_noise(20000, sigma, 5);
+  for (std::size_t i = 0; i < y.size(); ++i) y[i] += ((i / 500) % 2 == 0) ? 2.0 : -2.0;
+  EXPECT_NEAR(estimate_noise(y).sigma, sigma, 0.15 * sigma);
+}
+
 TEST(NoiseFloor, handles_short_and_quantised_series) {
   EXPECT_EQ(estimate_noise(std::vector<double>{1.0, 2.0}).sigma, 0.0);
   std::vector<double> q(1000, 0.0);
