@@ -3,6 +3,7 @@
 #include "tools/ffmodel/lab/log_v1.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdint>
@@ -43,9 +44,8 @@ LogError expect_error(const std::string& text, const ReadOptions& opt = {}) {
 }
 
 std::filesystem::path temp_path(const std::string& name) {
-  return std::filesystem::temp_directory_path() /
-         (name + "." + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "." +
-          std::to_string(std::rand()));
+  // Unique per process: ctest runs test cases in parallel processes.
+  return std::filesystem::temp_directory_path() / (name + "." + std::to_string(::getpid()));
 }
 
 // 2 joints, current effort: "# forcefree log v1" is line 1, the header line 2, rows from 3.
