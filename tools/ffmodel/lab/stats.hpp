@@ -24,8 +24,10 @@ using Mask = std::span<const std::uint8_t>;
 
 // ---- error figures ----------------------------------------------------------------------
 // rmse    = sqrt(mean(r^2))
-// nrmse   = rmse / std(measured)          (std about the mean, population; 0/0 -> 0)
+// nrmse   = rmse / std(measured)          (std about the mean, population)
 // r2      = 1 - sum(r^2) / sum((measured - mean(measured))^2)
+// For a constant measured series: nrmse = 0 and r2 = 1 if r = 0, else nrmse = +inf and
+// r2 = -inf (a JSON writer must map those). n = 0 leaves every figure 0.
 // max_abs = max |r|
 struct FitStats {
   std::size_t n = 0;
