@@ -114,6 +114,24 @@ TEST(LeastSquares, reports_unidentifiable_combinations) {
   EXPECT_TRUE(std::isfinite(rz.std_error(0)));
 }
 
+TEST(LeastSquares, flags_nearly_collinear_parameters_as_correlated) {
+  Problem pr = random_problem(3000, 3, 31);
+  std::mt19937_64 rng(32);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  for (Eigen::Index i = 0; i < pr.x.rows(); ++i) pr.x(i, 2) = pr.x(i, 0) + 0.01 * nd(rng);
+  pr.y = pr.x * Eigen::Vector3d(1.0, 0.5, 1.0);
+  for (Eigen::Index i = 0; i < pr.y.size(); ++i) pr.y(i) += 0.1 * nd(rng);
+  const LsResult r = solve(accumulate(pr));
+  EXPECT_EQ(r.rank, 3);
+  EXPECT_GT(r.condition, 50.0);
+  const auto pairs = correlated_pairs(r);
+  ASSERT_EQ(pairs.size(), 1u);
+  EXPECT_EQ(pairs[0].i, 0);
+  EXPECT_EQ(pairs[0].j, 2);
+  EXPECT_LT(pairs[0].correlation, -0.95);  // x0 and x2 trade off against each other
+  EXPECT_TRUE(correlated_pairs(solve(accumulate(random_problem(3000, 3, 33)))).empty());
+}
+
 TEST(LeastSquares, add_row_rejects_bad_input) {
   NormalEquations ne(2);
   const double x[2] = {1.0, 2.0};

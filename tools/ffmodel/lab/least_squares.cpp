@@ -214,6 +214,26 @@ LsResult solve(const NormalEquations& ne, const LsOptions& options) {
   return r;
 }
 
+std::vector<CorrelatedPair> correlated_pairs(const LsResult& result, double threshold) {
+  std::vector<CorrelatedPair> out;
+  const Eigen::Index p = result.covariance.rows();
+  for (Eigen::Index i = 0; i < p; ++i) {
+    for (Eigen::Index j = i + 1; j < p; ++j) {
+      const double si = result.std_error(i);
+      const double sj = result.std_error(j);
+      if (!(si > 0.0) || !(sj > 0.0) || std::isinf(si) || std::isinf(sj)) continue;
+      const double rho = result.covariance(i, j) / (si * sj);
+      if (std::abs(rho) > threshold) {
+        out.push_back({static_cast<int>(i), static_cast<int>(j), rho});
+      }
+    }
+  }
+  std::sort(out.begin(), out.end(), [](const CorrelatedPair& a, const CorrelatedPair& b) {
+    return std::abs(a.correlation) > std::abs(b.correlation);
+  });
+  return out;
+}
+
 LsResult solve_box(const NormalEquations& ne, std::span<const double> lower,
                    std::span<const double> upper, const LsOptions& options) {
   const int p = ne.params();

@@ -90,6 +90,16 @@ struct LsResult {
 // Unbounded least squares.
 LsResult solve(const NormalEquations& ne, const LsOptions& options = {});
 
+// Near-ambiguity short of rank loss: parameter pairs whose estimates are correlated beyond
+// `threshold`, |cov_ij| / sqrt(cov_ii cov_jj) > threshold (i < j; parameters with zero or
+// infinite std_error are skipped). Sorted by |correlation|, largest first.
+struct CorrelatedPair {
+  int i = 0;
+  int j = 0;
+  double correlation = 0.0;
+};
+std::vector<CorrelatedPair> correlated_pairs(const LsResult& result, double threshold = 0.95);
+
 // Box-constrained least squares, lower[i] <= theta_i <= upper[i] (+-inf: unbounded on that
 // side; lower == upper fixes the parameter), by a primal active-set method on the
 // equilibrated normal equations -- Lawson & Hanson's NNLS ("Solving Least Squares Problems",
