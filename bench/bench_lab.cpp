@@ -120,7 +120,7 @@ void generate_regressor() {
 }
 
 ff::lab::LsResult ls_core() {
-  ff::lab::NormalEquations ne(kParams);
+  ff::lab::LsAccumulator ne(kParams);
   for (std::size_t i = 0; i < kRows; ++i) {
     ne.add_row(std::span<const double>(&g_x[i * kParams], kParams), g_y[i]);
   }

@@ -36,8 +36,8 @@ Problem random_problem(int n, int p, std::uint64_t seed, double noise = 0.1, boo
   return pr;
 }
 
-NormalEquations accumulate(const Problem& pr) {
-  NormalEquations ne(static_cast<int>(pr.x.cols()));
+LsAccumulator accumulate(const Problem& pr) {
+  LsAccumulator ne(static_cast<int>(pr.x.cols()));
   std::vector<double> row(static_cast<std::size_t>(pr.x.cols()));
   for (Eigen::Index i = 0; i < pr.x.rows(); ++i) {
     for (Eigen::Index k = 0; k < pr.x.cols(); ++k) row[static_cast<std::size_t>(k)] = pr.x(i, k);
@@ -50,7 +50,7 @@ TEST(LeastSquares, streamed_solution_equals_eigen_qr_to_1e_9) {
   for (bool weighted : {false, true}) {
     for (int p : {1, 3, 6, 10}) {
       const Problem pr = random_problem(5003, p, 100 + static_cast<std::uint64_t>(p), 0.1, weighted);
-      const NormalEquations ne = accumulate(pr);
+      const LsAccumulator ne = accumulate(pr);
       EXPECT_EQ(ne.rows(), 5003u);
       const LsResult r = solve(ne);
       const Eigen::VectorXd sw = pr.w.cwiseSqrt();
@@ -62,9 +62,9 @@ TEST(LeastSquares, streamed_solution_equals_eigen_qr_to_1e_9) {
             << "p " << p << " k " << k << " weighted " << weighted;
       }
       const double rss_ref = (yw - xw * ref).squaredNorm();
-      // Documented bound of the accumulated RSS: absolute error ~ 1e-16 y^T W y (cancellation);
-      // this problem has y^T y / rss ~ 1e10, the worst case for it.
-      EXPECT_NEAR(r.rss, rss_ref, 1e-9 * rss_ref + 1e-14 * ne.yty());
+      // The streamed QR keeps S accurate even though y^T y / rss ~ 1e10 here.
+      EXPECT_NEAR(r.rss, rss_ref, 1e-9 * rss_ref);
+      EXPECT_NEAR(ne.rss_floor(), rss_ref, 1e-9 * rss_ref);
       EXPECT_EQ(r.rank, p);
       EXPECT_TRUE(std::isfinite(r.condition));
       EXPECT_TRUE(r.unidentifiable.empty());
@@ -76,12 +76,36 @@ TEST(LeastSquares, streamed_solution_equals_eigen_qr_to_1e_9) {
   }
 }
 
+TEST(LeastSquares, ill_conditioned_polynomial_basis_still_matches_qr) {
+  // Monomials v^0..v^7 on [0, 1]: scaled condition ~ 8e4; normal equations would lose ~10
+  // digits, the streamed QR keeps the QR accuracy.
+  const int n = 20000;
+  const int p = 8;
+  std::mt19937_64 rng(41);
+  std::normal_distribution<double> nd(0.0, 1e-3);
+  Problem pr;
+  pr.x.resize(n, p);
+  pr.y.resize(n);
+  pr.w = Eigen::VectorXd::Ones(n);
+  for (int i = 0; i < n; ++i) {
+    const double v = (i + 0.5) / n;
+    double m = 1.0;
+    for (int k = 0; k < p; ++k, m *= v) pr.x(i, k) = m;
+    pr.y(i) = std::sin(3.0 * v) + nd(rng);
+  }
+  const LsResult r = solve(accumulate(pr));
+  const Eigen::VectorXd ref = pr.x.colPivHouseholderQr().solve(pr.y);
+  EXPECT_GT(r.condition, 5e4);
+  EXPECT_EQ(r.rank, p);
+  for (int k = 0; k < p; ++k) EXPECT_NEAR(r.params(k), ref(k), 1e-7 * std::max(1.0, std::abs(ref(k)))) << k;
+}
+
 TEST(LeastSquares, merge_equals_one_accumulator) {
   const Problem pr = random_problem(1000, 4, 5);
-  const NormalEquations all = accumulate(pr);
+  const LsAccumulator all = accumulate(pr);
   Problem a{pr.x.topRows(300), pr.y.head(300), pr.w.head(300)};
   Problem b{pr.x.bottomRows(700), pr.y.tail(700), pr.w.tail(700)};
-  NormalEquations m = accumulate(a);
+  LsAccumulator m = accumulate(a);
   m.merge(accumulate(b));
   EXPECT_EQ(m.rows(), 1000u);
   EXPECT_LT((m.xtx() - all.xtx()).norm(), 1e-9 * all.xtx().norm());
@@ -133,12 +157,12 @@ TEST(LeastSquares, flags_nearly_collinear_parameters_as_correlated) {
 }
 
 TEST(LeastSquares, add_row_rejects_bad_input) {
-  NormalEquations ne(2);
+  LsAccumulator ne(2);
   const double x[2] = {1.0, 2.0};
   EXPECT_THROW(ne.add_row(std::span<const double>(x, 1), 1.0), std::invalid_argument);
   EXPECT_THROW(ne.add_row(x, std::numeric_limits<double>::quiet_NaN()), std::invalid_argument);
   EXPECT_THROW(ne.add_row(x, 1.0, -1.0), std::invalid_argument);
-  EXPECT_THROW(NormalEquations(0), std::invalid_argument);
+  EXPECT_THROW(LsAccumulator(0), std::invalid_argument);
 }
 
 // Brute force for theta >= lower: every subset of bounded parameters held at the bound, the
@@ -301,7 +325,7 @@ TEST(BoundedLeastSquares, box_bounds_match_brute_force_on_small_problems) {
 TEST(BoundedLeastSquares, unconstrained_optimum_inside_the_bounds_is_the_plain_solution) {
   Problem pr = random_problem(1000, 3, 77, 0.01);
   pr.y = pr.x * Eigen::Vector3d(1.0, 2.0, 3.0);
-  const NormalEquations ne = accumulate(pr);
+  const LsAccumulator ne = accumulate(pr);
   const LsResult a = solve(ne);
   const LsResult b = solve_nonneg(ne);
   EXPECT_LT((a.params - b.params).norm(), 1e-9);

@@ -1,9 +1,9 @@
 #include "tools/ffmodel/lab/least_squares.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <string>
-#include <cmath>
 #include <limits>
 #include <stdexcept>
 
@@ -13,83 +13,107 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 }
 
-NormalEquations::NormalEquations(int params) : p_(params) {
-  if (params < 1) throw std::invalid_argument("NormalEquations: params must be >= 1");
-  a_lower_ = Eigen::MatrixXd::Zero(p_, p_);
-  a_full_ = Eigen::MatrixXd::Zero(p_, p_);
-  b_ = Eigen::VectorXd::Zero(p_);
-  block_.resize(p_, kBlock);
-  yblock_.resize(kBlock);
+LsAccumulator::LsAccumulator(int params) : p_(params) {
+  if (params < 1) throw std::invalid_argument("LsAccumulator: params must be >= 1");
+  t_ = Eigen::MatrixXd::Zero(p_ + 1, p_ + 1);
+  block_.resize(kBlock, p_ + 1);
 }
 
-void NormalEquations::add_row(std::span<const double> x, double y, double w) {
+void LsAccumulator::add_row(std::span<const double> x, double y, double w) {
   if (x.size() != static_cast<std::size_t>(p_)) {
-    throw std::invalid_argument("NormalEquations::add_row: row has " + std::to_string(x.size()) +
+    throw std::invalid_argument("LsAccumulator::add_row: row has " + std::to_string(x.size()) +
                                 " values, expected " + std::to_string(p_));
   }
   if (!(w >= 0.0) || !std::isfinite(w) || !std::isfinite(y)) {
-    throw std::invalid_argument("NormalEquations::add_row: y and w must be finite, w >= 0");
+    throw std::invalid_argument("LsAccumulator::add_row: y and w must be finite, w >= 0");
   }
   const double sw = std::sqrt(w);
   for (int k = 0; k < p_; ++k) {
     if (!std::isfinite(x[static_cast<std::size_t>(k)])) {
-      throw std::invalid_argument("NormalEquations::add_row: non-finite regressor");
+      throw std::invalid_argument("LsAccumulator::add_row: non-finite regressor");
     }
-    block_(k, fill_) = sw * x[static_cast<std::size_t>(k)];
+    block_(fill_, k) = sw * x[static_cast<std::size_t>(k)];
   }
-  yblock_(fill_) = sw * y;
+  block_(fill_, p_) = sw * y;
   ++fill_;
   ++n_;
   sum_w_ += w;
-  full_dirty_ = true;
+  derived_dirty_ = true;
   if (fill_ == kBlock) flush();
 }
 
-void NormalEquations::flush() const {
-  if (fill_ == 0) return;
-  const auto blk = block_.leftCols(fill_);
-  a_lower_.selfadjointView<Eigen::Lower>().rankUpdate(blk);
-  b_.noalias() += blk * yblock_.head(fill_);
-  c_ += yblock_.head(fill_).squaredNorm();
-  fill_ = 0;
-  full_dirty_ = true;
+// T <- triangular factor of [T; rows] (Householder QR of the stacked matrix).
+void LsAccumulator::absorb(const Eigen::Ref<const Eigen::MatrixXd>& rows) const {
+  const Eigen::Index q = p_ + 1;
+  Eigen::MatrixXd m(q + rows.rows(), q);
+  m.topRows(q) = t_;
+  m.bottomRows(rows.rows()) = rows;
+  Eigen::HouseholderQR<Eigen::Ref<Eigen::MatrixXd>> qr(m);  // in place
+  t_ = m.topRows(q).triangularView<Eigen::Upper>();
+  derived_dirty_ = true;
 }
 
-void NormalEquations::merge(const NormalEquations& other) {
-  if (other.p_ != p_) throw std::invalid_argument("NormalEquations::merge: size differs");
+void LsAccumulator::flush() const {
+  if (fill_ == 0) return;
+  absorb(block_.topRows(fill_));
+  fill_ = 0;
+}
+
+void LsAccumulator::merge(const LsAccumulator& other) {
+  if (other.p_ != p_) throw std::invalid_argument("LsAccumulator::merge: size differs");
   flush();
   other.flush();
-  a_lower_ += other.a_lower_;
-  b_ += other.b_;
-  c_ += other.c_;
+  absorb(other.t_);
   n_ += other.n_;
   sum_w_ += other.sum_w_;
-  full_dirty_ = true;
 }
 
-const Eigen::MatrixXd& NormalEquations::xtx() const {
+void LsAccumulator::update_derived() const {
   flush();
-  if (full_dirty_) {
-    a_full_ = a_lower_.selfadjointView<Eigen::Lower>();
-    full_dirty_ = false;
-  }
-  return a_full_;
+  if (!derived_dirty_) return;
+  const auto r = t_.topLeftCorner(p_, p_);
+  const auto z = t_.col(p_).head(p_);
+  a_ = r.transpose() * r;
+  b_ = r.transpose() * z;
+  c_ = t_.col(p_).squaredNorm();
+  derived_dirty_ = false;
 }
 
-const Eigen::VectorXd& NormalEquations::xty() const {
-  flush();
+const Eigen::MatrixXd& LsAccumulator::xtx() const {
+  update_derived();
+  return a_;
+}
+
+const Eigen::VectorXd& LsAccumulator::xty() const {
+  update_derived();
   return b_;
 }
 
-double NormalEquations::yty() const {
-  flush();
+double LsAccumulator::yty() const {
+  update_derived();
   return c_;
 }
 
-double NormalEquations::rss(const Eigen::VectorXd& theta) const {
-  const Eigen::MatrixXd& a = xtx();
-  const double s = c_ - 2.0 * theta.dot(b_) + theta.dot(a * theta);
-  return std::max(0.0, s);
+Eigen::MatrixXd LsAccumulator::r_factor() const {
+  flush();
+  return t_.topLeftCorner(p_, p_);
+}
+
+Eigen::VectorXd LsAccumulator::qty() const {
+  flush();
+  return t_.col(p_).head(p_);
+}
+
+double LsAccumulator::rss_floor() const {
+  flush();
+  return t_(p_, p_) * t_(p_, p_);
+}
+
+double LsAccumulator::rss(const Eigen::VectorXd& theta) const {
+  flush();
+  const Eigen::VectorXd e =
+      t_.topLeftCorner(p_, p_).triangularView<Eigen::Upper>() * theta - t_.col(p_).head(p_);
+  return e.squaredNorm() + t_(p_, p_) * t_(p_, p_);
 }
 
 namespace {
@@ -188,7 +212,7 @@ void uncertainty(const Eigen::MatrixXd& as, const Eigen::VectorXd& d, const std:
   }
 }
 
-void finish_rss(const NormalEquations& ne, LsResult& r, int dof_params) {
+void finish_rss(const LsAccumulator& ne, LsResult& r, int dof_params) {
   r.n = ne.rows();
   r.rss = ne.rss(r.params);
   const double dof = static_cast<double>(r.n) - static_cast<double>(dof_params);
@@ -197,21 +221,56 @@ void finish_rss(const NormalEquations& ne, LsResult& r, int dof_params) {
 
 }  // namespace
 
-LsResult solve(const NormalEquations& ne, const LsOptions& options) {
-  const Eigen::MatrixXd& a = ne.xtx();
-  const Eigen::VectorXd& b = ne.xty();
-  const Eigen::VectorXd d = equilibration(a);
-  const Eigen::MatrixXd as = d.asDiagonal() * a * d.asDiagonal();
-  const Spectral s = spectral(as, options.sv_tol);
-  LsResult r;
-  r.params = d.cwiseProduct(pinv(s) * d.cwiseProduct(b));
-  identifiability(s, d, r);
-  finish_rss(ne, r, r.rank);
-  std::vector<int> all(static_cast<std::size_t>(ne.params()));
-  for (int i = 0; i < ne.params(); ++i) all[static_cast<std::size_t>(i)] = i;
-  uncertainty(as, d, all, options.sv_tol, r);
-  r.at_bound.assign(static_cast<std::size_t>(ne.params()), false);
-  return r;
+LsResult solve(const LsAccumulator& acc, const LsOptions& options) {
+  const int p = acc.params();
+  const Eigen::MatrixXd r = acc.r_factor();
+  const Eigen::VectorXd z = acc.qty();
+  // Column scaling D = diag(1 / |column of R|) = diag(1 / sqrt(A_ii)), 1 for a zero column.
+  Eigen::VectorXd d(p);
+  for (int i = 0; i < p; ++i) {
+    const double nrm = r.col(i).norm();
+    d(i) = nrm > 0.0 ? 1.0 / nrm : 1.0;
+  }
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(r * d.asDiagonal(),
+                                              Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::VectorXd& sv = svd.singularValues();  // descending
+  const Eigen::MatrixXd& u = svd.matrixU();
+  const Eigen::MatrixXd& v = svd.matrixV();
+  const double smax = sv(0);
+  auto kept = [&](Eigen::Index k) { return sv(k) > 0.0 && sv(k) > options.sv_tol * smax; };
+
+  LsResult res;
+  res.params = Eigen::VectorXd::Zero(p);
+  Eigen::MatrixXd inv2 = Eigen::MatrixXd::Zero(p, p);  // V S^-2 V^T over kept directions
+  std::vector<bool> unident(static_cast<std::size_t>(p), false);
+  for (Eigen::Index k = 0; k < p; ++k) {
+    if (kept(k)) {
+      ++res.rank;
+      res.params += v.col(k) * (u.col(k).dot(z) / sv(k));
+      inv2.noalias() += v.col(k) * (v.col(k).transpose() / (sv(k) * sv(k)));
+      continue;
+    }
+    Eigen::VectorXd dir = d.cwiseProduct(v.col(k));
+    Eigen::Index imax = 0;
+    const double m = dir.cwiseAbs().maxCoeff(&imax);
+    if (m > 0.0) dir /= (dir(imax) < 0.0 ? -m : m);  // max |.| = 1, largest entry positive
+    res.unidentifiable.push_back(dir);
+    for (Eigen::Index i = 0; i < p; ++i) {
+      if (std::abs(v(i, k)) > 1e-3) unident[static_cast<std::size_t>(i)] = true;
+    }
+  }
+  res.params = d.cwiseProduct(res.params);
+  res.condition = res.rank == p ? smax / sv(p - 1) : kInf;
+  finish_rss(acc, res, res.rank);
+  res.covariance = res.sigma2 * (d.asDiagonal() * inv2 * d.asDiagonal());
+  res.std_error.resize(p);
+  for (int i = 0; i < p; ++i) {
+    res.std_error(i) = unident[static_cast<std::size_t>(i)]
+                           ? kInf
+                           : std::sqrt(std::max(0.0, res.covariance(i, i)));
+  }
+  res.at_bound.assign(static_cast<std::size_t>(p), false);
+  return res;
 }
 
 std::vector<CorrelatedPair> correlated_pairs(const LsResult& result, double threshold) {
@@ -234,7 +293,7 @@ std::vector<CorrelatedPair> correlated_pairs(const LsResult& result, double thre
   return out;
 }
 
-LsResult solve_box(const NormalEquations& ne, std::span<const double> lower,
+LsResult solve_box(const LsAccumulator& ne, std::span<const double> lower,
                    std::span<const double> upper, const LsOptions& options) {
   const int p = ne.params();
   const auto pu = static_cast<std::size_t>(p);
@@ -381,25 +440,25 @@ LsResult solve_box(const NormalEquations& ne, std::span<const double> lower,
   return r;
 }
 
-LsResult solve_bounded(const NormalEquations& ne, std::span<const double> lower,
+LsResult solve_bounded(const LsAccumulator& ne, std::span<const double> lower,
                        const LsOptions& options) {
   const std::vector<double> upper(lower.size(), kInf);
   return solve_box(ne, lower, upper, options);
 }
 
-LsResult solve_nonneg(const NormalEquations& ne, const LsOptions& options) {
+LsResult solve_nonneg(const LsAccumulator& ne, const LsOptions& options) {
   const std::vector<double> zero(static_cast<std::size_t>(ne.params()), 0.0);
   return solve_bounded(ne, zero, options);
 }
 
-CvResult cross_validate(std::span<const NormalEquations> folds, std::span<const double> lower,
+CvResult cross_validate(std::span<const LsAccumulator> folds, std::span<const double> lower,
                         const LsOptions& options) {
   if (folds.size() < 2) throw std::invalid_argument("cross_validate: need at least 2 folds");
   const int p = folds.front().params();
   CvResult cv;
   cv.folds = static_cast<int>(folds.size());
   for (std::size_t f = 0; f < folds.size(); ++f) {
-    NormalEquations train(p);
+    LsAccumulator train(p);
     for (std::size_t g = 0; g < folds.size(); ++g) {
       if (g != f) train.merge(folds[g]);
     }
@@ -418,7 +477,7 @@ CvResult cross_validate(std::size_t n_rows, int params, int k, const RowSource& 
                         std::span<const double> lower, const LsOptions& options) {
   if (k < 2) throw std::invalid_argument("cross_validate: k must be >= 2");
   if (n_rows < static_cast<std::size_t>(k)) throw std::invalid_argument("cross_validate: fewer rows than folds");
-  std::vector<NormalEquations> folds;
+  std::vector<LsAccumulator> folds;
   folds.reserve(static_cast<std::size_t>(k));
   for (int f = 0; f < k; ++f) folds.emplace_back(params);
   std::vector<double> x(static_cast<std::size_t>(params));
@@ -430,7 +489,7 @@ CvResult cross_validate(std::size_t n_rows, int params, int k, const RowSource& 
     const std::size_t f = i * ku / n_rows;  // floor(i k / n): contiguous blocks
     folds[f].add_row(x, y, w);
   }
-  return cross_validate(std::span<const NormalEquations>(folds), lower, options);
+  return cross_validate(std::span<const LsAccumulator>(folds), lower, options);
 }
 
 }  // namespace ff::lab
