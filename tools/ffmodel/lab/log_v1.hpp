@@ -22,8 +22,11 @@
 // blank lines are skipped.
 //
 // Errors are LogError with file, 1-based line, 1-based column (field number) and the column
-// name; what() reads "FILE:LINE:COL: message". With ReadOptions::skip_bad_rows, a bad data
-// row is skipped and counted instead (header errors are always fatal).
+// name; what() reads "FILE:LINE:COL: message (column 'NAME')". Problems of the header as a
+// whole (missing columns, which are all listed) and of the file (empty, no header, no data
+// rows) report column 1 and no name; a row with too many fields reports the first extra
+// field; I/O errors report line 0 ("FILE: message"). With ReadOptions::skip_bad_rows, a bad
+// data row is skipped and counted instead (header errors are always fatal).
 //
 // Memory: the file is mmap'ed and parsed in one pass straight into column-major vectors, one
 // per column the analysis uses (doubles; unknown and unrequested optional columns are not
