@@ -132,6 +132,35 @@ TEST(LogV1, writer_header_for_torque_logs_uses_tau_columns) {
   std::fclose(f);
 }
 
+TEST(LogV1, writer_refuses_what_the_reader_would_reject) {
+  std::FILE* f = std::tmpfile();
+  ASSERT_NE(f, nullptr);
+  LogColumns cols;
+  cols.joints = 1;
+  cols.mode = true;
+  EXPECT_THROW(LogWriter(f, cols, {{"bad key", "x"}}), std::invalid_argument);
+  EXPECT_THROW(LogWriter(f, cols, {{"key", "two\nlines"}}), std::invalid_argument);
+  LogColumns none;
+  EXPECT_THROW(LogWriter(f, none), std::invalid_argument);
+  EXPECT_THROW(LogWriter(nullptr, cols), std::invalid_argument);
+  LogWriter w(f, cols);
+  const double one[1] = {1.0};
+  const double nan[1] = {std::nan("")};
+  LogRow r;
+  r.q_rad = one;
+  r.dq_rad_s = one;
+  r.effort = nan;
+  r.mode = "hold";
+  EXPECT_THROW(w.write(r), std::invalid_argument);
+  r.effort = one;
+  r.mode = "a,b";
+  EXPECT_THROW(w.write(r), std::invalid_argument);
+  r.mode = "hold";
+  w.write(r);
+  EXPECT_EQ(w.rows_written(), 1u);
+  std::fclose(f);
+}
+
 TEST(LogV1, parses_metadata_unknown_columns_crlf_and_blank_lines) {
   const std::string text =
       "# forcefree log v1\r\n# rate_hz: 1000\r\n# filter_Hz : 50 \r\n# just a comment\r\n"
