@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -40,6 +41,13 @@ double peak_rss_MB() {
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// CPU seconds of this process: less sensitive than wall time on a shared 2-core machine.
+double cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
 void make_temp_dir() {
@@ -191,17 +199,21 @@ void print_figures() {
   double best = 1e30;
   std::size_t rows = 0;
   std::size_t stored_doubles = 0;
+  double best_cpu = 1e30;
   for (int rep = 0; rep < 3; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = cpu_seconds();
     const ff::lab::Log log = ff::lab::read_log_v1(g_log.string());
     best = std::min(best, seconds_since(t0));
+    best_cpu = std::min(best_cpu, cpu_seconds() - c0);
     rows = log.rows;
     stored_doubles = log.t_s.size();
     for (const auto* g : {&log.q_rad, &log.dq_rad_s, &log.effort, &log.temp_C, &log.tau_cmd_Nm})
       for (const auto& c : *g) stored_doubles += c.size();
   }
   std::printf("figure log_file_MB: %.1f MB (%zu rows, %d joints)\n", file_MB, rows, kJoints);
-  std::printf("figure parse_MB_s: %.0f MB/s\n", file_MB / best);
+  std::printf("figure parse_MB_s: %.0f MB/s (wall, best of 3)\n", file_MB / best);
+  std::printf("figure parse_MB_s_cpu: %.0f MB/s (process CPU time)\n", file_MB / best_cpu);
   std::printf("figure parse_rows_s: %.3g rows/s\n", static_cast<double>(rows) / best);
   std::printf("figure parse_s: %.3f s\n", best);
   std::printf("figure parsed_columns_MB: %.0f MB\n", static_cast<double>(stored_doubles) * 8.0 / 1e6);
