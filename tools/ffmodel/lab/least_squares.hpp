@@ -93,7 +93,7 @@ struct LsResult {
 };
 
 // Unbounded least squares.
-LsResult solve(const LsAccumulator& ne, const LsOptions& options = {});
+LsResult solve(const LsAccumulator& acc, const LsOptions& options = {});
 
 // Near-ambiguity short of rank loss: parameter pairs whose estimates are correlated beyond
 // `threshold`, |cov_ij| / sqrt(cov_ii cov_jj) > threshold (i < j; parameters with zero or
@@ -118,13 +118,13 @@ std::vector<CorrelatedPair> correlated_pairs(const LsResult& result, double thre
 // For lower = 0, upper = inf this is exactly Lawson-Hanson. Sizes must equal params().
 // It works on A = R^T R, b = R^T z (sub-problem error ~ eps cond^2: fine up to cond ~ 1e6);
 // S at the solution is still evaluated from T, accurately.
-LsResult solve_box(const LsAccumulator& ne, std::span<const double> lower,
+LsResult solve_box(const LsAccumulator& acc, std::span<const double> lower,
                    std::span<const double> upper, const LsOptions& options = {});
 // theta_i >= lower[i] (lower[i] = -inf: free).
-LsResult solve_bounded(const LsAccumulator& ne, std::span<const double> lower,
+LsResult solve_bounded(const LsAccumulator& acc, std::span<const double> lower,
                        const LsOptions& options = {});
 // All parameters >= 0.
-LsResult solve_nonneg(const LsAccumulator& ne, const LsOptions& options = {});
+LsResult solve_nonneg(const LsAccumulator& acc, const LsOptions& options = {});
 
 // ---- cross-validation -------------------------------------------------------------------
 // Row source: fills x (size p), y and w for row i; returns false to leave the row out
