@@ -3,6 +3,7 @@
 add_library(ff_config
   config_error.cpp
   effect_specs.cpp
+  plant_loader.cpp
   robot_loader.cpp
   schema.cpp
   splice.cpp

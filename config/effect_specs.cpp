@@ -36,8 +36,8 @@ std::optional<model::EffectSpec> read_effect_spec(const Node& item, const Effect
     diag.error(*name_node,
                "effect '" + name_node->value + "' is " +
                    (info->scope == model::EffectScope::arm
-                        ? "arm-wide: not allowed per joint (use the top-level 'payload' section)"
-                        : "per joint: not allowed in an arm-wide list"));
+                        ? "arm-wide: not allowed per joint (use " + std::string(rules.payload_section) + ")"
+                        : std::string("per joint: not allowed in an arm-wide list")));
     return std::nullopt;
   }
 

@@ -17,6 +17,7 @@ struct EffectRules {
   model::EffectScope scope = model::EffectScope::joint;  // where the list sits
   bool allow_truth_only = false;                         // plant truth: yes; robot file: no
   std::string_view where = "a robot file";               // for messages
+  std::string_view payload_section = "the top-level 'payload' section";  // where a payload goes
 };
 
 // Validates one list item; returns the spec when it is valid (errors go to diag).

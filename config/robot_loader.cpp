@@ -477,15 +477,7 @@ std::optional<RobotDescription> read_robot(const Node& root, Diagnostics& d,
   robot.last_T_flange = read_pose(top.node("flange"), root, d);
   robot.flange_T_tcp = read_pose(top.node("tcp"), root, d);
 
-  const Fields pl(top.node("payload"), kPayload, d, &root);
-  robot.payload.mass_kg = pl.number("mass_kg");
-  robot.payload.com_m = pl.vec3("com_m");
-  if (const Node* in = pl.node("inertia_kg_m2")) {
-    const Fields inertia(in, kInertia, d);
-    robot.payload.inertia_com_kg_m2 = read_inertia(inertia);
-    if (inertia.clean() && pl.clean())
-      check_inertial(robot.payload.mass_kg, robot.payload.inertia_com_kg_m2, *in, d);
-  }
+  robot.payload = read_payload(top.node("payload"), root, d);
 
   const Fields comp(top.node("compensation"), kComp, d, &root);
   auto& c = robot.compensation;
@@ -515,24 +507,62 @@ LoadResult load_robot_file(const std::string& path) {
     r.errors.push_back({path, 0, 0, message});
     return r;
   };
+  std::string text, error;
+  if (!read_config_file(path, text, error)) return fail(error);
+  return load_robot_text(text, path);
+}
+
+bool read_config_file(const std::string& path, std::string& text, std::string& error) {
   try {
     std::error_code ec;
-    if (std::filesystem::is_directory(path, ec)) return fail("cannot read: a directory, not a file");
+    if (std::filesystem::is_directory(path, ec)) {
+      error = "cannot read: a directory, not a file";
+      return false;
+    }
     std::ifstream in(path, std::ios::binary);
-    if (!in) return fail("cannot open the file");
+    if (!in) {
+      error = "cannot open the file";
+      return false;
+    }
     // Bounded read: --config /dev/zero must fail, not fill memory.
-    std::string text(kMaxConfigBytes + 1, '\0');
+    text.assign(kMaxConfigBytes + 1, '\0');
     in.read(text.data(), static_cast<std::streamsize>(text.size()));
-    if (in.bad()) return fail("cannot read the file");
+    if (in.bad()) {
+      error = "cannot read the file";
+      return false;
+    }
     text.resize(static_cast<std::size_t>(in.gcount()));
-    if (text.size() > kMaxConfigBytes)
-      return fail("file larger than " + std::to_string(kMaxConfigBytes >> 20) + " MiB: not a robot file");
-    return load_robot_text(text, path);
+    if (text.size() > kMaxConfigBytes) {
+      error = "file larger than " + std::to_string(kMaxConfigBytes >> 20) + " MiB: not a config file";
+      return false;
+    }
+    return true;
   } catch (const std::exception& e) {
-    LoadResult r;
-    r.errors.push_back({path, 0, 0, std::string("cannot read the file: ") + e.what()});
-    return r;
+    error = std::string("cannot read the file: ") + e.what();
+    return false;
   }
+}
+
+std::span<const std::string_view> robot_top_level_keys() {
+  static const std::vector<std::string_view> names = [] {
+    std::vector<std::string_view> v;
+    for (const Key& k : kTop.keys) v.push_back(k.name);
+    return v;
+  }();
+  return names;
+}
+
+model::PayloadDescription read_payload(const Node* node, const Node& parent, Diagnostics& d) {
+  model::PayloadDescription p;
+  const Fields pl(node, kPayload, d, &parent);
+  p.mass_kg = pl.number("mass_kg");
+  p.com_m = pl.vec3("com_m");
+  if (const Node* in = pl.node("inertia_kg_m2")) {
+    const Fields inertia(in, kInertia, d);
+    p.inertia_com_kg_m2 = read_inertia(inertia);
+    if (inertia.clean() && pl.clean()) check_inertial(p.mass_kg, p.inertia_com_kg_m2, *in, d);
+  }
+  return p;
 }
 
 std::string robot_schema_doc() {

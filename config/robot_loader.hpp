@@ -56,4 +56,14 @@ std::optional<model::RobotDescription> read_robot(
 // The robot-file schema, generated from the same tables that validate it.
 std::string robot_schema_doc();
 
+// Pieces plant files reuse (same tables, same checks).
+// The keys of a robot file's top level (robot, joints, flange, ...).
+std::span<const std::string_view> robot_top_level_keys();
+// A payload mapping {mass_kg, com_m, inertia_kg_m2} (the 'payload' and 'inertia' tables,
+// with the inertia checks); node may be nullptr (no payload); parent positions errors.
+model::PayloadDescription read_payload(const Node* node, const Node& parent, Diagnostics& diag);
+// Reads a config file of at most kMaxConfigBytes into text; false with a message (no
+// position: "cannot open the file", ...) otherwise. Never throws.
+bool read_config_file(const std::string& path, std::string& text, std::string& error);
+
 }  // namespace ff::config

@@ -47,6 +47,7 @@ std::string got(const Node& n) {
 std::string type_words(const Key& k) {
   switch (k.type) {
     case Type::number: return "a number";
+    case Type::number_or_auto: return "auto or a number";
     case Type::integer: return "an integer";
     case Type::sign: return "-1 or +1";
     case Type::string: return "a string";
@@ -160,7 +161,8 @@ Fields::Fields(const Node* node, const Section& section, Diagnostics& diag, cons
     clean_ = false;
     return;
   }
-  const std::vector<std::string_view> names = key_names(section_);
+  std::vector<std::string_view> names = key_names(section_);
+  names.insert(names.end(), other_keys.begin(), other_keys.end());
   std::vector<std::string_view> suggested;  // a typo explains the missing key: report it once
   for (const MapEntry& e : node_->entries) {
     std::size_t index = 0;
@@ -228,6 +230,13 @@ void Fields::read(const Key& k, const Node& v, Value& out) {
   };
 
   switch (k.type) {
+    case Type::number_or_auto:
+      if (v.is_scalar() && v.style == ScalarStyle::plain && v.value == "auto") {
+        out.is_auto = true;
+        out.text = v.value;
+        break;
+      }
+      [[fallthrough]];
     case Type::number: {
       double x = 0.0;
       if (!number_of(v, x) || !check_range(v, x)) return;
@@ -303,6 +312,13 @@ bool Fields::has(std::string_view key) const {
   return key_of(key, i) != nullptr && values_[i].valid;
 }
 
+bool Fields::is_auto(std::string_view key) const {
+  std::size_t i = 0;
+  const Key* k = key_of(key, i);
+  if (k == nullptr || k->type != Type::number_or_auto) return false;
+  return values_[i].valid ? values_[i].is_auto : k->default_text == "auto";
+}
+
 double Fields::raw_number(std::string_view key) const {
   std::size_t i = 0;
   const Key* k = key_of(key, i);
@@ -366,10 +382,13 @@ std::string describe_section(const Section& s) {
     out += "  " + std::string(k.name) + ": " + expectation(k);
     if (!k.section.empty()) out += " (see " + std::string(k.section) + ")";
     const std::string r = range_text(k);
-    if (!r.empty() && (k.type == Type::number || k.type == Type::integer || k.type == Type::vec3))
+    if (!r.empty() && (k.type == Type::number || k.type == Type::integer || k.type == Type::vec3 ||
+                       k.type == Type::number_or_auto))
       out += ", range " + r;
     if (k.required) {
       out += ", required";
+    } else if (k.type == Type::number_or_auto && !k.default_text.empty()) {
+      out += ", default " + std::string(k.default_text);
     } else if (k.type == Type::number || k.type == Type::integer) {
       out += ", default " + fmt(k.default_number);
     } else if (k.type == Type::vec3) {

@@ -22,6 +22,7 @@ namespace ff::config {
 
 enum class Type {
   number,    // finite double, from_chars, written in the key's unit
+  number_or_auto,  // a number as above, or the word auto (Key::default_text "auto": the default)
   integer,   // whole number (from_chars into long long)
   sign,      // -1 or +1 (a direction; read with integer())
   string,    // any scalar
@@ -58,6 +59,11 @@ inline constexpr Unit kNSPerM{"N s/m", 1.0};
 inline constexpr Unit kNmPerS{"Nm/s", 1.0};
 inline constexpr Unit kHz{"Hz", 1.0};
 inline constexpr Unit kTableUnit{"the table's units", 1.0};
+inline constexpr Unit kRad{"rad", 1.0};
+inline constexpr Unit kNm{"Nm", 1.0};
+inline constexpr Unit kOhm{"ohm", 1.0};
+inline constexpr Unit kJPerK{"J/K", 1.0};
+inline constexpr Unit kKPerW{"K/W", 1.0};
 
 inline constexpr double kUnbounded = std::numeric_limits<double>::infinity();
 
@@ -124,11 +130,13 @@ std::string range_text(const Key& key);
 class Fields {
  public:
   // other_keys: keys another reader handles (e.g. a plant file's truth: next to the robot
-  // keys); they are neither rejected nor read here.
+  // keys); they are neither rejected nor read here, but offered as did-you-mean candidates.
   Fields(const Node* node, const Section& section, Diagnostics& diag, const Node* parent = nullptr,
          std::span<const std::string_view> other_keys = {});
 
   bool has(std::string_view key) const;          // present in the file and valid
+  // number_or_auto keys: auto written, or absent with default_text "auto".
+  bool is_auto(std::string_view key) const;
   double number(std::string_view key) const;     // SI
   double raw_number(std::string_view key) const; // in the key's own unit
   long long integer(std::string_view key) const;
@@ -145,6 +153,7 @@ class Fields {
  private:
   struct Value {
     bool valid = false;
+    bool is_auto = false;
     double number = 0.0;
     long long integer = 0;
     std::string text;
