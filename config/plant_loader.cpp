@@ -64,7 +64,7 @@ constexpr Section kTruthDrive{"truth drive", kTruthDriveKeys, "Emulated drives (
 
 constexpr Key kTruthJointKeys[] = {
     {.name = "name", .type = Type::string,
-     .description = "optional; must be the name of the robot joint at this position"},
+     .description = "must be the name of the robot joint at this position"},
     {.name = "friction_scale", .default_number = 1, .min = 0, .max = 10,
      .description = "fc, fv, fb, ft of every eq. (9) set of the true table x this"},
     {.name = "kt_ratio", .default_number = 1, .min = 0.1, .max = 10,
