@@ -256,24 +256,33 @@ PlantLoadResult load(std::string_view text, const std::string& name) {
   const std::span<const std::string_view> robot_keys = robot_top_level_keys();
   const bool included = root.find("robot_file") != nullptr;
 
-  // Unknown top-level keys are reported here, once, with did-you-mean over the plant and
-  // the robot keys; read_robot reads the robot keys and leaves every other key to us.
-  // With robot_file, robot keys are an error.
-  std::vector<std::string_view> not_robot_keys;
+  // Each unknown top-level key is reported once, by the reader whose keys it resembles
+  // (then that reader also knows not to report the key it suggests as missing): read_robot
+  // for a misspelt robot key of an inline robot, the plant's table otherwise. With
+  // robot_file, robot keys are an error.
+  std::vector<std::string_view> candidates(robot_keys.begin(), robot_keys.end());
+  for (const Key& k : kPlantTop.keys) candidates.push_back(k.name);
+  std::vector<std::string_view> robot_skips;                                     // read_robot leaves these
+  std::vector<std::string_view> plant_skips(robot_keys.begin(), robot_keys.end());  // and we these
   for (const MapEntry& e : root.entries) {
-    const bool robot_key =
-        std::find(robot_keys.begin(), robot_keys.end(), e.key.value) != robot_keys.end();
-    if (!robot_key) not_robot_keys.push_back(e.key.value);
-    if (included && robot_key)
-      d.error(e.key, "robot key '" + e.key.value +
-                         "' next to robot_file: the robot comes from robot_file (remove one of them)");
+    const std::string_view k = e.key.value;
+    if (std::find(robot_keys.begin(), robot_keys.end(), k) != robot_keys.end()) {
+      if (included)
+        d.error(e.key, "robot key '" + e.key.value +
+                           "' next to robot_file: the robot comes from robot_file (remove one of them)");
+      continue;
+    }
+    const auto m = did_you_mean(k, candidates);
+    const bool robot_typo = !included && m && std::find(robot_keys.begin(), robot_keys.end(), *m) !=
+                                                  robot_keys.end();
+    (robot_typo ? plant_skips : robot_skips).push_back(k);
   }
-  const Fields top(&root, kPlantTop, d, nullptr, robot_keys);
+  const Fields top(&root, kPlantTop, d, nullptr, plant_skips);
 
   std::optional<RobotDescription> robot;
   std::vector<ConfigError> robot_errors;  // errors of an included robot file (its own name)
   if (!included) {
-    robot = read_robot(root, d, not_robot_keys);
+    robot = read_robot(root, d, robot_skips);
     if (robot) robot->source_file = name;
   } else if (top.has("robot_file")) {
     const std::string& written = top.node("robot_file")->value;

@@ -66,6 +66,8 @@ const Rejection kRejections[] = {
      "unknown key 'substep' in 'truth' (did you mean 'substeps'?)"},
     {"rejects_misspelt_truth_section_with_suggestion", "inline_truth_typo.yaml", nullptr, 10, 1,
      "unknown top-level key 'trut' (did you mean 'truth'?)"},
+    {"rejects_misspelt_inline_robot_key_once", "misspelt_inline_robot_key.yaml", nullptr, 3, 1,
+     "unknown top-level key 'jonts' (did you mean 'joints'?)"},
     {"rejects_plant_without_truth", "missing_truth.yaml", nullptr, 2, 1,
      "missing required key 'truth' (a mapping)"},
     {"rejects_payload_effect_per_joint", "payload_effect_per_joint.yaml", nullptr, 6, 26,

@@ -93,6 +93,51 @@ TEST(Fields, reports_each_problem_at_its_node) {
   EXPECT_FALSE(f.clean());
 }
 
+constexpr Key kAutoKeys[] = {
+    {.name = "limit_Nm", .type = Type::number_or_auto, .unit = kNm, .default_text = "auto",
+     .min = 0, .description = "auto or a limit"},
+    {.name = "step_rad", .type = Type::number_or_auto, .unit = kRad, .min = 0,
+     .description = "a step, default 0"},
+};
+constexpr Section kAuto{"auto test", kAutoKeys, "number_or_auto keys."};
+
+TEST(Fields, number_or_auto_takes_auto_a_number_or_the_default) {
+  const auto dom = parse_yaml("limit_Nm: 2.5\nstep_rad: auto\n", "t");
+  ASSERT_TRUE(dom.root);
+  Diagnostics d("t");
+  const Fields f(dom.root.get(), kAuto, d);
+  EXPECT_TRUE(d.ok()) << format_errors(d.errors());
+  EXPECT_FALSE(f.is_auto("limit_Nm"));
+  EXPECT_EQ(f.number("limit_Nm"), 2.5);
+  EXPECT_TRUE(f.is_auto("step_rad"));
+
+  const auto empty = parse_yaml("{}\n", "t");
+  const Fields g(empty.root.get(), kAuto, d);
+  EXPECT_TRUE(g.is_auto("limit_Nm"));   // default_text "auto"
+  EXPECT_FALSE(g.is_auto("step_rad"));  // default 0
+  EXPECT_EQ(g.number("step_rad"), 0.0);
+
+  const auto bad = parse_yaml("limit_Nm: -1\nstep_rad: 'auto'\n", "t");
+  Diagnostics e("t");
+  const Fields h(bad.root.get(), kAuto, e);
+  ASSERT_EQ(e.errors().size(), 2u) << format_errors(e.errors());
+  EXPECT_EQ(e.errors()[0].message, "expected 'limit_Nm' >= 0 Nm, got -1");
+  EXPECT_NE(e.errors()[1].message.find("expected auto or a number in rad for 'step_rad'"),
+            std::string::npos);
+  EXPECT_NE(describe_section(kAuto).find("limit_Nm: auto or a number in Nm, range >= 0, default auto"),
+            std::string::npos)
+      << describe_section(kAuto);
+}
+
+TEST(Fields, suggests_keys_another_reader_owns) {
+  const auto dom = parse_yaml("trut: {}\n", "t");
+  Diagnostics d("t");
+  constexpr std::string_view kOther[] = {"truth"};
+  const Fields f(dom.root.get(), kTest, d, nullptr, kOther);
+  ASSERT_FALSE(d.errors().empty());
+  EXPECT_EQ(d.errors()[0].message, "unknown key 'trut' in 'test' (did you mean 'truth'?)");
+}
+
 TEST(DescribeSection, prints_type_unit_range_default_and_description) {
   const std::string doc = describe_section(kTest);
   EXPECT_NE(doc.find("angle_deg: a number in degrees, range [-180, 180], required. an angle"),
