@@ -1,5 +1,5 @@
 // Reading effect specifications ({effect: NAME, PARAM_unit: value, ...}) against
-// model::effect_catalog(): shared by robot files (friction.effects) and, later, plant
+// model::effect_catalog(): shared by robot files (friction.effects) and plant
 // files (truth:), which differ only in the rules passed in. Not RT.
 #pragma once
 

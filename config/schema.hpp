@@ -1,7 +1,7 @@
 // Config as a declarative schema (STYLE.md): one constexpr table per section says, per key,
 // its type, unit, whether it is required or its default, its range and a description. The
 // same table drives validation (Fields) and the documentation dump (describe_section), so
-// they cannot disagree. Reused by every loader (robot files now, plant files later).
+// they cannot disagree. Reused by every loader (robot files, plant files).
 // Not RT: configure time only.
 #pragma once
 
