@@ -1,4 +1,11 @@
-# forcefreed: the daemon. For now only --config FILE --check (the cycle comes later).
+# ff_daemon: the cycle, modes and the non-RT services of forcefreed (library, so unit tests
+# and the process share it); forcefreed: the executable.
+add_library(ff_daemon cycle.cpp)
+add_library(forcefree::daemon ALIAS ff_daemon)
+target_include_directories(ff_daemon PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
+target_link_libraries(ff_daemon PUBLIC ff_model ff_rt)
+ff_set_warnings(ff_daemon)
+
 add_executable(forcefreed main.cpp)
 target_link_libraries(forcefreed PRIVATE ff_config)
 ff_set_warnings(forcefreed)

@@ -102,13 +102,19 @@ void teach_torque(const Model& m, Workspace& ws, const TeachSettings& s, const T
     if (to_min <= 0.0) limit += fc;
     if (limit != 0.0) flags |= kAtLimit;
 
-    const double friction = s.k * (coulomb + viscous + ft.other_Nm) * zone_scale * tcp_scale;
+    const double scale_j = zone_scale * tcp_scale;
+    const double friction = s.k * (coulomb + viscous + ft.other_Nm) * scale_j;
     out.friction_Nm[j] = friction;
-    out.dither_Nm[j] = dither * zone_scale * tcp_scale;
+    out.dither_Nm[j] = dither * scale_j;
     out.limit_Nm[j] = limit;
+    // A dither joint's Coulomb/dither blend bypasses shaping: as the joint starts to slide
+    // the blend hands the torque from the dither over to the Coulomb term within a few
+    // cycles, and a rate-limited Coulomb term would lag the vanishing dither and let the
+    // joint stick again.
+    const double fast = s.static_friction[j] == StaticFrictionMethod::dither ? s.k * coulomb * scale_j : 0.0;
 
     // Shaping of the smooth part: first-order low-pass, then the rate limit.
-    const double smooth = out.gravity_Nm[j] + friction + limit + out.damping_Nm[j];
+    const double smooth = out.gravity_Nm[j] + friction - fast + limit + out.damping_Nm[j];
     double shaped = smooth;
     if (shaper.primed) {
       const double prev = shaper.tau_Nm[j];
@@ -118,7 +124,7 @@ void teach_torque(const Model& m, Workspace& ws, const TeachSettings& s, const T
     shaper.tau_Nm[j] = shaped;
 
     const double peak_Nm = jm.kt_joint_Nm_per_A * jm.peak_current_A;
-    double tau = shaped + out.dither_Nm[j];
+    double tau = shaped + fast + out.dither_Nm[j];
     if (std::abs(tau) > peak_Nm) {
       tau = std::copysign(peak_Nm, tau);
       flags |= kSaturated;

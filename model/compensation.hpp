@@ -22,7 +22,9 @@
 // damping.
 // The smooth part (gravity + friction + limit + damping) is low-passed (first order,
 // cutoff f) and rate-limited (|d tau/dt| <= R), as libfranka does; the dither is added
-// after shaping (shaping would erase it); the sum is saturated at Kt * I_peak.
+// after shaping (shaping would erase it), and so is a dither joint's Coulomb term (it takes
+// over from the dither as the joint starts to slide and must not lag it); the sum is
+// saturated at Kt * I_peak.
 //
 // RT-safe: noexcept, no allocation. State (shaper) is passed in and out explicitly.
 #pragma once

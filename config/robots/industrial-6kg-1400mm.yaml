@@ -47,7 +47,7 @@ joints:
       sets:
         - {temperature_C: 40, fc: 0.8210, fv: 1.966e-3, fb: 7.438e-6, ft: -1.824e-8}   # Table IV J1
     compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 20,
-                   dither_speed_threshold_deg_s: 2, limit_zone_deg: 10, teach_speed_limit_deg_s: 30}
+                   dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30}
 
   - name: J2
     # Table III: alpha 90, a 0.18, d 0, theta = 90 - pos2
@@ -107,7 +107,7 @@ joints:
       sets:
         - {temperature_C: 40, fc: 0.1109, fv: 6.51e-4, fb: -1.397e-6, ft: 2.13e-9}    # Table IV J4
     compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 20,
-                   dither_speed_threshold_deg_s: 2, limit_zone_deg: 10, teach_speed_limit_deg_s: 30}
+                   dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30}
 
   - name: J5
     # Table III: alpha -90, a 0, d 0, theta = -pos5
@@ -147,7 +147,7 @@ joints:
       sets:
         - {temperature_C: 40, fc: 0.0991, fv: 1.46e-4, fb: 2.112e-7, ft: -5.47e-10}   # Table IV J6
     compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 20,
-                   dither_speed_threshold_deg_s: 2, limit_zone_deg: 10, teach_speed_limit_deg_s: 30}
+                   dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30}
 
 flange: {xyz_m: [0, 0, 0.1], rpy_deg: [0, 0, 0]}   # J6 frame -> flange (estimate; d6 = 0 in Table III)
 tcp: {xyz_m: [0, 0, 0], rpy_deg: [0, 0, 0]}        # no tool

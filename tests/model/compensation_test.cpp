@@ -167,6 +167,27 @@ TEST(TeachLaw, shaping_starts_without_a_jump_then_filters_and_rate_limits) {
   EXPECT_NEAR(out.tau_Nm[0], first - 1.0, 1e-9);  // the rate limit binds here
 }
 
+TEST(TeachLaw, a_dither_joints_coulomb_term_is_not_rate_limited) {
+  OneJoint j(StaticFrictionMethod::dither);
+  j.d.compensation.lowpass_cutoff_Hz = 100.0;
+  j.d.compensation.torque_rate_limit_Nm_s = 1000.0;  // 1 Nm per cycle
+  const Model m = testing::build_or_die(j.d);
+  Workspace ws(m);
+  TeachInput in;
+  in.q_rad = VecJ::Zero(1);
+  in.dq_rad_s = VecJ::Zero(1);
+  in.temp_C = VecJ::Constant(1, 40.0);
+  ShaperState sh;
+  TeachOutput out;
+  const TeachSettings s = TeachSettings::from_model(m);
+  teach_torque(m, ws, s, in, 1ms, sh, out);  // at rest: dither only
+  in.dq_rad_s[0] = 0.2;                      // sliding: full Coulomb at once
+  teach_torque(m, ws, s, in, 1ms, sh, out);
+  EXPECT_EQ(out.dither_Nm[0], 0.0);
+  EXPECT_GT(out.tau_Nm[0], 0.9 * 10.0);  // 9 Nm in one cycle despite the 1 Nm/cycle limit
+  EXPECT_LT(out.tau_Nm[0], 0.9 * 10.0 + 1.0 + 1e-9);  // the viscous part is still shaped
+}
+
 TEST(TeachLaw, gravity_is_compensated_fully_whatever_k) {
   RobotDescription d = testing::random_robot(5, 6);
   const Model m = testing::build_or_die(d);

@@ -106,3 +106,35 @@ TEST(RtThread, starts_realtime_or_reports_why_not) {
 
 }  // namespace
 }  // namespace ff::rt
+
+#include "rt/seqlock.hpp"
+
+namespace ff::rt {
+namespace {
+
+struct Snapshot {
+  std::uint64_t a, b, c;  // invariant: b == 2a, c == 3a
+};
+
+TEST(SeqLock, readers_never_see_a_torn_snapshot) {
+  static SeqLock<Snapshot> lock;
+  Snapshot s{};
+  EXPECT_FALSE(lock.load(s));
+  std::atomic<bool> stop{false};
+  std::thread writer([&] {
+    for (std::uint64_t i = 1; !stop.load(std::memory_order_relaxed); ++i) lock.store({i, 2 * i, 3 * i});
+  });
+  std::uint64_t reads = 0;
+  while (reads < 200000) {
+    if (lock.load(s)) {
+      ASSERT_EQ(s.b, 2 * s.a);
+      ASSERT_EQ(s.c, 3 * s.a);
+      ++reads;
+    }
+  }
+  stop = true;
+  writer.join();
+}
+
+}  // namespace
+}  // namespace ff::rt

@@ -1,0 +1,124 @@
+// What crosses between the RT cycle and the non-RT threads of forcefreed. All of it is
+// trivially copyable and travels through SPSC rings or a seqlock (rt/):
+//
+//   pendant server --Command-->  [ring]  --> cycle --CommandReply--> [ring] --> server
+//   cycle --TelemetrySample--> [ring] --> recorder (log v1, flight recorder)
+//   cycle --Event--> [ring] --> server (events command, stderr/journal)
+//   cycle --Status--> [seqlock] --> server (status, subscribe, watch), notifier (watchdog)
+//
+// Units: SI (rad, rad/s, A, Nm, degC); times in ns of CLOCK_MONOTONIC.
+#pragma once
+
+#include "daemon/modes.hpp"
+#include "model/robot_description.hpp"
+
+#include <array>
+#include <cstdint>
+#include <string_view>
+
+namespace ff::daemon {
+
+inline constexpr int kJ = model::kMaxJoints;
+
+// A joint trajectory the cycle can follow (playback paths, identification experiments).
+// Built and destroyed by non-RT threads; sample() is RT-safe.
+class JointTrajectory {
+ public:
+  virtual ~JointTrajectory() = default;
+  virtual double duration_s() const noexcept = 0;
+  // Writes n joint positions, velocities and accelerations at time t since the start.
+  virtual void sample(double t_s, double* q, double* dq, double* ddq, int n) const noexcept = 0;
+};
+
+enum class CommandKind : std::uint8_t {
+  set_mode,         // mode
+  keepalive,        // enabling device held by `client` (>= 20 Hz)
+  release,          // enabling device released by `client` (or the client vanished)
+  estop,
+  reset,
+  set_k,            // value
+  set_speed_scale,  // value in (0, 1]
+  set_static_friction,  // joint (-1: all), ivalue = model::StaticFrictionMethod
+  lock_joint,       // joint, ivalue 1 = lock, 0 = free
+  capture_pose,     // reply carries the current q (waypoint add)
+  play,             // trajectory (ownership passes to the cycle)
+  identify,         // trajectory
+};
+
+struct Command {
+  CommandKind kind = CommandKind::set_mode;
+  std::uint32_t seq = 0;      // echoed in the reply
+  std::uint64_t client = 0;   // pendant connection id
+  Mode mode = Mode::disabled;
+  int joint = -1;
+  std::int32_t ivalue = 0;
+  double value = 0.0;
+  JointTrajectory* trajectory = nullptr;
+};
+
+struct CommandReply {
+  std::uint32_t seq = 0;
+  bool ok = false;
+  std::string_view reason;  // static storage (transition table, cycle's literals)
+  std::array<double, kJ> q{};  // capture_pose: the pose
+  JointTrajectory* retired = nullptr;  // a trajectory the cycle no longer uses: delete it
+};
+
+// Per joint flags in telemetry.
+enum JointFlag : std::uint16_t {
+  kJointFresh = 1 << 0,
+  kJointLocked = 1 << 1,
+  kJointEnabled = 1 << 2,   // drive in Operation enabled
+  kJointDriveFault = 1 << 3,
+  // bits 8..15: model::TeachFlag of the teaching law
+};
+
+struct TelemetrySample {
+  std::uint64_t seq = 0;   // cycle counter
+  std::int64_t t_ns = 0;   // CLOCK_MONOTONIC at the cycle's wake-up
+  Mode mode = Mode::disabled;
+  std::uint8_t joints = 0;
+  std::uint32_t fault = 0;  // FaultCause bits
+  std::array<double, kJ> q{}, dq{}, current_A{}, temp_C{}, tau_cmd_Nm{}, current_model_A{};
+  std::array<std::uint16_t, kJ> flags{};
+  std::array<std::uint8_t, kJ> drive_state{};  // drivers::cia402::State
+};
+
+enum class EventKind : std::uint8_t {
+  mode_changed,     // from, to
+  refused,          // a request the state machine refused (reason)
+  fault,            // cause bits in `code`, joint if one is to blame
+  keepalive_lost,   // teach -> hold after the enabling timeout
+  overrun,          // code = missed deadlines
+  drive_event,      // EMCY / heartbeat / state change from the master (code, joint)
+  trajectory_done,
+};
+
+struct Event {
+  EventKind kind = EventKind::mode_changed;
+  std::uint64_t cycle = 0;
+  std::int64_t t_ns = 0;
+  Mode from = Mode::disabled, to = Mode::disabled;
+  std::uint32_t code = 0;
+  int joint = -1;
+  std::string_view reason;
+};
+
+// The latest state for status queries, written by the cycle every cycle.
+struct Status {
+  TelemetrySample last;
+  std::uint32_t fault_causes = 0;      // present causes (fault mode)
+  std::uint32_t fault_latched = 0;     // causes that entered fault
+  std::uint64_t enabling_client = 0;   // 0: nobody holds the enabling device
+  std::int64_t last_keepalive_ns = 0;
+  double k = 0.0, speed_scale = 1.0;
+  std::uint8_t locked_mask = 0;
+  std::array<std::uint8_t, kJ> static_friction{};
+  double trajectory_t_s = 0.0, trajectory_duration_s = 0.0;
+  std::uint64_t overruns = 0, missed_deadlines = 0;
+  std::array<double, kJ> pos_min_rad{}, pos_max_rad{};
+  std::array<std::uint32_t, kJ> consecutive_missed{};
+  bool rt_ok = false;
+};
+
+}  // namespace ff::daemon

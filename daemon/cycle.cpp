@@ -1,0 +1,389 @@
+#include "daemon/cycle.hpp"
+
+#include "model/rnea.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace ff::daemon {
+namespace {
+constexpr double kTwoPi = 6.28318530717958647692;
+}
+
+ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleConfig& config, bool rt_ok)
+    : model_(model), io_(io), cfg_(config), rt_ok_(rt_ok), n_(model.joints()), ws_(model) {
+  q_ = model::VecJ::Zero(n_);
+  dq_ = model::VecJ::Zero(n_);
+  temp_ = model::VecJ::Zero(n_);
+  q_hold_ = model::VecJ::Zero(n_);
+  tau_ = model::VecJ::Zero(n_);
+  teach_ = model::TeachSettings::from_model(model);
+  teach_out_.tau_Nm = model::VecJ::Zero(n_);
+}
+
+bool ControlCycle::drives_ready() const noexcept {
+  for (int j = 0; j < n_; ++j)
+    if (!act_[j].fresh || act_[j].fault) return false;
+  return true;
+}
+
+void ControlCycle::reply(const Command& c, bool ok, std::string_view reason, JointTrajectory* retired) noexcept {
+  CommandReply r;
+  r.seq = c.seq;
+  r.ok = ok;
+  r.reason = reason;
+  r.retired = retired;
+  for (int j = 0; j < n_; ++j) r.q[j] = q_[j];
+  replies_.push(r);  // a full ring means the server is gone: the cycle goes on
+}
+
+void ControlCycle::event(EventKind k, std::string_view reason, std::uint32_t code, int joint) noexcept {
+  Event e;
+  e.kind = k;
+  e.cycle = cycle_;
+  e.t_ns = now_ns_;
+  e.from = e.to = mode_;
+  e.code = code;
+  e.joint = joint;
+  e.reason = reason;
+  events_.push(e);
+}
+
+void ControlCycle::enter(Mode to, std::string_view reason) noexcept {
+  if (to == mode_) return;
+  Event e;
+  e.kind = EventKind::mode_changed;
+  e.cycle = cycle_;
+  e.t_ns = now_ns_;
+  e.from = mode_;
+  e.to = to;
+  e.reason = reason;
+  e.code = fault_latched_;
+  events_.push(e);
+  const Mode from = mode_;
+  mode_ = to;
+  switch (to) {
+    case Mode::hold: q_hold_ = q_; break;
+    case Mode::teach:
+      // No jump on entry: the shaper starts from the torque the hold law was commanding.
+      shaper_.tau_Nm = tau_;
+      shaper_.primed = (from == Mode::hold);
+      teach_start_ns_ = now_ns_;
+      break;
+    case Mode::disabled: enable_started_ns_ = 0; break;
+    default: break;
+  }
+  if (from == Mode::disabled && to == Mode::hold) enable_started_ns_ = now_ns_;
+}
+
+void ControlCycle::request_mode(Mode to, const Command* c) noexcept {
+  TransitionConditions tc;
+  tc.drives_ready = drives_ready();
+  tc.rt_ok = rt_ok_;
+  tc.enabling_held = enabling_client_ != 0 && now_ns_ - last_keepalive_ns_ <= cfg_.keepalive_timeout.count();
+  tc.has_path = trajectory_ != nullptr;
+  tc.fault_cause_gone = fault_present_ == 0;
+  const TransitionResult r = check_transition(mode_, to, tc);
+  if (!r.allowed) {
+    event(EventKind::refused, r.reason);
+    if (c) reply(*c, false, r.reason);
+    return;
+  }
+  if (mode_ == Mode::fault && to == Mode::disabled) fault_latched_ = 0;
+  enter(to, r.name);
+  if (c) reply(*c, true, r.name);
+}
+
+void ControlCycle::handle(const Command& c) noexcept {
+  switch (c.kind) {
+    case CommandKind::set_mode:
+      if (c.mode == Mode::playback || c.mode == Mode::identify) {
+        reply(c, false, "use the play or identify command, which brings the trajectory");
+        return;
+      }
+      request_mode(c.mode, &c);
+      return;
+    case CommandKind::keepalive:
+      if (enabling_client_ != 0 && enabling_client_ != c.client &&
+          now_ns_ - last_keepalive_ns_ <= cfg_.keepalive_timeout.count()) {
+        reply(c, false, "another pendant holds the enabling device");
+        return;
+      }
+      enabling_client_ = c.client;
+      last_keepalive_ns_ = now_ns_;
+      reply(c, true, "");
+      return;
+    case CommandKind::release:
+      if (c.client == enabling_client_) {
+        enabling_client_ = 0;
+        if (mode_ == Mode::teach) enter(Mode::hold, "enabling device released");
+      }
+      reply(c, true, "");
+      return;
+    case CommandKind::estop:
+      estop_ = true;
+      reply(c, true, "");
+      return;
+    case CommandKind::reset:
+      if (mode_ != Mode::fault) {
+        reply(c, false, "not in fault");
+        return;
+      }
+      estop_ = false;
+      fault_present_ &= ~static_cast<std::uint32_t>(kFaultEstop);
+      request_mode(Mode::disabled, &c);
+      return;
+    case CommandKind::set_k:
+      if (!(c.value > 0.0 && c.value <= 1.0)) {
+        reply(c, false, "k must be in (0, 1]");
+        return;
+      }
+      teach_.k = c.value;
+      reply(c, true, "");
+      return;
+    case CommandKind::set_speed_scale:
+      if (!(c.value > 0.0 && c.value <= 1.0)) {
+        reply(c, false, "speed scale must be in (0, 1]");
+        return;
+      }
+      teach_.speed_limit_scale = c.value;
+      reply(c, true, "");
+      return;
+    case CommandKind::set_static_friction:
+      if (c.ivalue < 0 || c.ivalue > 2 || c.joint >= n_) {
+        reply(c, false, "static friction method or joint out of range");
+        return;
+      }
+      for (int j = 0; j < n_; ++j)
+        if (c.joint < 0 || c.joint == j) teach_.static_friction[j] = static_cast<model::StaticFrictionMethod>(c.ivalue);
+      reply(c, true, "");
+      return;
+    case CommandKind::lock_joint:
+      if (c.joint < 0 || c.joint >= n_) {
+        reply(c, false, "joint out of range");
+        return;
+      }
+      if (c.ivalue) {
+        locked_mask_ |= static_cast<std::uint8_t>(1u << c.joint);
+        q_hold_[c.joint] = q_[c.joint];
+      } else {
+        locked_mask_ &= static_cast<std::uint8_t>(~(1u << c.joint));
+      }
+      reply(c, true, "");
+      return;
+    case CommandKind::capture_pose: reply(c, true, ""); return;
+    case CommandKind::play:
+    case CommandKind::identify: {
+      JointTrajectory* t = c.trajectory;
+      if (t == nullptr) {
+        reply(c, false, "no trajectory");
+        return;
+      }
+      if (mode_ != Mode::hold) {
+        reply(c, false, "change to hold first", t);
+        return;
+      }
+      std::array<double, kJ> q0{}, dq0{}, ddq0{};
+      t->sample(0.0, q0.data(), dq0.data(), ddq0.data(), n_);
+      for (int j = 0; j < n_; ++j) {
+        if (!(std::abs(q0[j] - q_[j]) <= cfg_.trajectory_start_tolerance_rad)) {
+          reply(c, false, "the trajectory does not start at the current pose", t);
+          return;
+        }
+      }
+      JointTrajectory* old = trajectory_;
+      trajectory_ = t;
+      traj_t_s_ = 0.0;
+      enter(c.kind == CommandKind::play ? Mode::playback : Mode::identify, c.kind == CommandKind::play ? "play" : "identify");
+      reply(c, true, "", old);
+      return;
+    }
+  }
+}
+
+std::uint32_t ControlCycle::supervise(std::int64_t missed) noexcept {
+  std::uint32_t causes = 0;
+  for (int j = 0; j < n_; ++j) {
+    const JointActual& a = act_[j];
+    const model::JointModel& jm = model_.joint(j);
+    if (a.fault) causes |= kFaultDrive;
+    if (a.missed >= cfg_.max_missed_cycles) causes |= kFaultDataLost;
+    if (!std::isfinite(a.q_rad) || !std::isfinite(a.dq_rad_s) || !std::isfinite(a.current_A)) causes |= kFaultNonFinite;
+    if (a.q_rad < jm.pos_min_rad - cfg_.hard_limit_margin_rad || a.q_rad > jm.pos_max_rad + cfg_.hard_limit_margin_rad)
+      causes |= kFaultHardLimit;
+    if (std::abs(a.dq_rad_s) > cfg_.overspeed_ratio * jm.speed_max_rad_s) causes |= kFaultSpeed;
+    if (mode_ == Mode::hold && !a.enabled && enable_started_ns_ != 0 &&
+        now_ns_ - enable_started_ns_ > cfg_.enable_timeout.count())
+      causes |= kFaultDrive;  // the drive did not reach Operation enabled in time
+  }
+  if (missed > cfg_.overrun_budget) causes |= kFaultOverrun;
+  if (estop_) causes |= kFaultEstop;
+  return causes;
+}
+
+void ControlCycle::hold_law(const model::VecJ& q_hold, model::VecJ& tau) noexcept {
+  const double wn = kTwoPi * cfg_.hold_bandwidth_Hz, z = cfg_.hold_damping_ratio;
+  model::mass_matrix(model_, ws_, q_);
+  const model::VecJ a = wn * wn * (q_hold - q_) - 2.0 * z * wn * dq_;
+  tau = ws_.M * a;
+  model::gravity_torque(model_, ws_, q_);
+  tau += ws_.tau;
+}
+
+void ControlCycle::tracking_law(model::VecJ& tau) noexcept {
+  std::array<double, kJ> qd{}, dqd{}, ddqd{};
+  trajectory_->sample(traj_t_s_, qd.data(), dqd.data(), ddqd.data(), n_);
+  const double wn = kTwoPi * cfg_.hold_bandwidth_Hz, z = cfg_.hold_damping_ratio;
+  model::VecJ a(n_), v(n_);
+  for (int j = 0; j < n_; ++j) {
+    a[j] = ddqd[j] + wn * wn * (qd[j] - q_[j]) + 2.0 * z * wn * (dqd[j] - dq_[j]);
+    v[j] = dqd[j];
+  }
+  model::inverse_dynamics(model_, ws_, q_, dq_, a);
+  tau = ws_.tau;
+  for (int j = 0; j < n_; ++j) {
+    model::EffectInput in;
+    in.q_rad = q_[j];
+    in.dq_rad_s = v[j];
+    in.temp_C = temp_[j];
+    tau[j] += model_.friction(j).torque_Nm(in, {});
+  }
+  traj_t_s_ += std::chrono::duration<double>(cfg_.period).count();
+  if (traj_t_s_ > trajectory_->duration_s()) {
+    event(EventKind::trajectory_done, mode_ == Mode::playback ? "playback done" : "identification done");
+    enter(Mode::hold, "trajectory done");
+    for (int j = 0; j < n_; ++j) q_hold_[j] = qd[j];
+  }
+}
+
+void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int64_t missed) noexcept {
+  now_ns_ = now_ns;
+  ++cycle_;
+  const DriveIoStatus rs = io_.read(act_, deadline_ns);
+  for (int j = 0; j < n_; ++j) {
+    q_[j] = act_[j].q_rad;
+    dq_[j] = act_[j].dq_rad_s;
+    temp_[j] = model::friction_temperature_C(model_, j, act_[j].temp_C, act_[j].temp_valid);
+  }
+  if (missed > 0) {
+    ++overruns_;
+    missed_total_ += static_cast<std::uint64_t>(missed);
+    event(EventKind::overrun, "deadlines missed", static_cast<std::uint32_t>(missed));
+  }
+
+  Command c;
+  while (commands_.pop(c)) handle(c);
+
+  fault_present_ = supervise(missed);
+  if (rs.bus_error) fault_present_ |= kFaultDataLost;
+  if (fault_present_ != 0 && mode_ != Mode::fault) {
+    fault_latched_ = fault_present_;
+    event(EventKind::fault, "fault", fault_present_);
+    enter(Mode::fault, "fault");
+  }
+  if (mode_ == Mode::teach && now_ns_ - last_keepalive_ns_ > cfg_.keepalive_timeout.count()) {
+    event(EventKind::keepalive_lost, "enabling keepalive lost: hold");
+    enabling_client_ = 0;
+    enter(Mode::hold, "enabling keepalive lost");
+  }
+
+  PowerRequest power = PowerRequest::enable;
+  switch (mode_) {
+    case Mode::disabled:
+      tau_.setZero();
+      power = PowerRequest::disable;
+      break;
+    case Mode::fault:
+      tau_.setZero();
+      power = PowerRequest::quick_stop;
+      break;
+    case Mode::hold: hold_law(q_hold_, tau_); break;
+    case Mode::teach: {
+      model::TeachInput in;
+      in.q_rad = q_;
+      in.dq_rad_s = dq_;
+      in.temp_C = temp_;
+      in.t = std::chrono::nanoseconds(now_ns_ - teach_start_ns_);
+      model::teach_torque(model_, ws_, teach_, in, cfg_.period, shaper_, teach_out_);
+      tau_ = teach_out_.tau_Nm;
+      if (locked_mask_ != 0) {
+        model::VecJ held(n_);
+        hold_law(q_hold_, held);
+        for (int j = 0; j < n_; ++j)
+          if (locked_mask_ & (1u << j)) tau_[j] = held[j];
+      }
+      break;
+    }
+    case Mode::playback:
+    case Mode::identify: tracking_law(tau_); break;
+  }
+  for (int j = 0; j < n_; ++j) {
+    const model::JointModel& jm = model_.joint(j);
+    const double peak = jm.kt_joint_Nm_per_A * jm.peak_current_A;
+    double t = std::clamp(tau_[j], -peak, peak);
+    if (!std::isfinite(t)) {
+      t = 0.0;
+      fault_present_ |= kFaultNonFinite;
+    }
+    tau_out_[j] = t;
+  }
+  io_.write(tau_out_, power);
+  publish(now_ns);
+}
+
+void ControlCycle::publish(std::int64_t now_ns) noexcept {
+  TelemetrySample& s = sample_;
+  s.seq = cycle_;
+  s.t_ns = now_ns;
+  s.mode = mode_;
+  s.joints = static_cast<std::uint8_t>(n_);
+  s.fault = fault_latched_;
+  // Model current for the live table: rigid body at zero acceleration + friction.
+  model::inverse_dynamics(model_, ws_, q_, dq_, model::VecJ::Zero(n_));
+  for (int j = 0; j < n_; ++j) {
+    const JointActual& a = act_[j];
+    s.q[j] = a.q_rad;
+    s.dq[j] = a.dq_rad_s;
+    s.current_A[j] = a.current_A;
+    s.temp_C[j] = a.temp_C;
+    s.tau_cmd_Nm[j] = tau_out_[j];
+    model::EffectInput in;
+    in.q_rad = a.q_rad;
+    in.dq_rad_s = a.dq_rad_s;
+    in.temp_C = temp_[j];
+    s.current_model_A[j] = model_.friction(j).current_from_torque_A(ws_.tau[j] + model_.friction(j).torque_Nm(in, {}));
+    std::uint16_t f = 0;
+    if (a.fresh) f |= kJointFresh;
+    if (locked_mask_ & (1u << j)) f |= kJointLocked;
+    if (a.enabled) f |= kJointEnabled;
+    if (a.fault) f |= kJointDriveFault;
+    if (mode_ == Mode::teach) f |= static_cast<std::uint16_t>(teach_out_.flags[j] << 8);
+    s.flags[j] = f;
+    s.drive_state[j] = a.state;
+  }
+  telemetry_.push(s);  // drops are counted by the ring; the recorder reports them
+
+  Status& st = snapshot_;
+  st.last = s;
+  st.fault_causes = fault_present_;
+  st.fault_latched = fault_latched_;
+  st.enabling_client = enabling_client_;
+  st.last_keepalive_ns = last_keepalive_ns_;
+  st.k = teach_.k;
+  st.speed_scale = teach_.speed_limit_scale;
+  st.locked_mask = locked_mask_;
+  for (int j = 0; j < n_; ++j) {
+    st.static_friction[j] = static_cast<std::uint8_t>(teach_.static_friction[j]);
+    st.pos_min_rad[j] = model_.joint(j).pos_min_rad;
+    st.pos_max_rad[j] = model_.joint(j).pos_max_rad;
+    st.consecutive_missed[j] = act_[j].missed;
+  }
+  st.trajectory_t_s = traj_t_s_;
+  st.trajectory_duration_s = trajectory_ ? trajectory_->duration_s() : 0.0;
+  st.rt_ok = rt_ok_;
+  st.overruns = overruns_;
+  st.missed_deadlines = missed_total_;
+  status_.store(st);
+}
+
+}  // namespace ff::daemon

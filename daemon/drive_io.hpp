@@ -1,0 +1,39 @@
+// The seam between the cycle and the drives: the CiA 402 master over a CAN bus (ffsim or
+// real drives: the cycle cannot tell them apart), or an in-process plant in unit tests.
+// read() and write() are RT: noexcept, no allocation, blocking only in bus I/O until the
+// deadline. SI units.
+#pragma once
+
+#include "daemon/control_api.hpp"
+
+#include <array>
+#include <cstdint>
+
+namespace ff::daemon {
+
+struct JointActual {
+  double q_rad = 0.0, dq_rad_s = 0.0, current_A = 0.0, temp_C = 0.0;
+  bool fresh = false;        // this cycle's data arrived in time
+  bool temp_valid = false;
+  bool enabled = false;      // drive in Operation enabled
+  bool fault = false;        // drive in Fault / Fault reaction active
+  std::uint8_t state = 0;    // drivers::cia402::State
+  std::uint32_t missed = 0;  // consecutive cycles without fresh data
+};
+
+enum class PowerRequest : std::uint8_t { disable, enable, quick_stop };
+
+struct DriveIoStatus {
+  bool bus_error = false;
+};
+
+class DriveIo {
+ public:
+  virtual ~DriveIo() = default;
+  virtual int joints() const noexcept = 0;
+  virtual DriveIoStatus read(std::array<JointActual, kJ>& out, std::int64_t deadline_ns) noexcept = 0;
+  // Torque targets [Nm, q coordinates] and what the drives' power state machines should do.
+  virtual DriveIoStatus write(const std::array<double, kJ>& tau_Nm, PowerRequest power) noexcept = 0;
+};
+
+}  // namespace ff::daemon

@@ -1,0 +1,68 @@
+// A DriveIo backed by the in-process plant (model::PlantSim) for unit tests of the cycle:
+// lockstep like ffsim (one plant period per cycle), torque targets act from the next cycle
+// (CiA 301 synchronous RPDO), brakes hold while a drive is not enabled, enabling takes a
+// few cycles like the CiA 402 power state machine, and a drive can be made silent.
+#pragma once
+
+#include "daemon/drive_io.hpp"
+#include "model/plant.hpp"
+
+namespace ff::daemon::testing {
+
+class PlantDriveIo : public DriveIo {
+ public:
+  PlantDriveIo(model::PlantSim& plant, std::chrono::nanoseconds period) : plant_(plant), period_(period) {
+    for (int j = 0; j < plant_.truth().joints(); ++j) plant_.set_brake(j, true);
+  }
+  int joints() const noexcept override { return plant_.truth().joints(); }
+
+  DriveIoStatus read(std::array<JointActual, kJ>& out, std::int64_t) noexcept override {
+    const model::PlantMeasurement m = plant_.measure();
+    for (int j = 0; j < joints(); ++j) {
+      JointActual& a = out[j];
+      if (silent_[j]) {
+        a.fresh = false;
+        ++a.missed;
+        continue;
+      }
+      a.fresh = true;
+      a.missed = 0;
+      a.q_rad = m.q_rad[j];
+      a.dq_rad_s = m.dq_rad_s[j];
+      a.current_A = m.current_A[j];
+      a.temp_C = m.temperature_C[j];
+      a.temp_valid = true;
+      a.enabled = enabled_cycles_[j] >= kEnableCycles;
+      a.fault = fault_[j];
+      a.state = a.enabled ? 5 : 1;
+    }
+    return {};
+  }
+
+  DriveIoStatus write(const std::array<double, kJ>& tau_Nm, PowerRequest power) noexcept override {
+    for (int j = 0; j < joints(); ++j) {
+      const bool enable = power == PowerRequest::enable && !fault_[j];
+      enabled_cycles_[j] = enable ? enabled_cycles_[j] + 1 : 0;
+      const bool on = enabled_cycles_[j] >= kEnableCycles;
+      plant_.set_brake(j, !on);
+      plant_.set_torque_command(j, on ? tau_Nm[j] : 0.0);
+      last_tau_[j] = tau_Nm[j];
+    }
+    plant_.step(period_);
+    return {};
+  }
+
+  void set_silent(int j, bool s) { silent_[j] = s; }
+  void set_fault(int j, bool f) { fault_[j] = f; }
+  double last_tau(int j) const { return last_tau_[j]; }
+  static constexpr int kEnableCycles = 3;
+
+ private:
+  model::PlantSim& plant_;
+  std::chrono::nanoseconds period_;
+  std::array<int, kJ> enabled_cycles_{};
+  std::array<bool, kJ> silent_{}, fault_{};
+  std::array<double, kJ> last_tau_{};
+};
+
+}  // namespace ff::daemon::testing
