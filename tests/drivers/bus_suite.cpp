@@ -1,0 +1,334 @@
+// One behavioural suite for both bus backends (typed gtest): the sim bus must behave like vcan.
+// The socketcan instantiation needs vcan0 (tests/vm provides it); it skips where the kernel has
+// no CAN.
+#include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <thread>
+
+#include "drivers/can_bus.hpp"
+
+using namespace ff::drivers;
+using namespace std::chrono_literals;
+
+namespace {
+
+std::string unique_sim_name() {
+  static std::atomic<int> n{0};
+  return "test-" + std::to_string(getpid()) + "-" + std::to_string(n.fetch_add(1));
+}
+
+struct SimBackend {
+  static constexpr bool kSim = true;
+  std::string name = "sim:" + unique_sim_name();
+  std::unique_ptr<CanBus> open(BusOptions o, std::string& err) { return open_bus(name, o, err); }
+  void cleanup() {
+    std::string err;
+    (void)unlink_sim_bus(name, err);
+  }
+};
+struct SocketcanBackend {
+  static constexpr bool kSim = false;
+  std::string name = "socketcan:vcan0";
+  std::unique_ptr<CanBus> open(BusOptions o, std::string& err) { return open_bus(name, o, err); }
+  void cleanup() {}
+};
+
+can_frame frame(canid_t id, std::uint8_t b0 = 0, std::uint8_t len = 1) {
+  can_frame f{};
+  f.can_id = id;
+  f.len = len;
+  f.data[0] = b0;
+  return f;
+}
+
+template <class B>
+class BusSuite : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string err;
+    probe_ = backend_.open({}, err);
+    if (!probe_) {
+      if (err.find("EAFNOSUPPORT") != std::string::npos) {
+        GTEST_SKIP() << "kernel has no CAN (EAFNOSUPPORT); the socketcan suite runs in tests/vm";
+      }
+      if (!B::kSim) GTEST_SKIP() << "cannot open vcan0 (" << err << "); the socketcan suite runs in tests/vm";
+      FAIL() << err;
+    }
+    // Drain anything left on a shared vcan0 from earlier tests.
+    can_frame f{};
+    while (probe_->receive(f, Clock::now()) == RecvStatus::Ok) {}
+  }
+  void TearDown() override {
+    probe_.reset();
+    backend_.cleanup();
+  }
+  std::unique_ptr<CanBus> node(BusOptions o = {}) {
+    std::string err;
+    auto b = backend_.open(o, err);
+    EXPECT_TRUE(b) << err;
+    return b;
+  }
+  B backend_;
+  std::unique_ptr<CanBus> probe_;
+};
+
+using Backends = ::testing::Types<SimBackend, SocketcanBackend>;
+class BackendNames {
+ public:
+  template <class T>
+  static std::string GetName(int) { return T::kSim ? "sim" : "socketcan"; }
+};
+TYPED_TEST_SUITE(BusSuite, Backends, BackendNames);
+
+TYPED_TEST(BusSuite, delivers_every_frame_to_other_nodes_in_order) {
+  auto a = this->node();
+  auto b = this->node();
+  auto c = this->node();
+  for (int i = 0; i < 200; ++i) ASSERT_EQ(a->send(frame(0x100 + (i % 16), static_cast<std::uint8_t>(i))), SendStatus::Ok);
+  for (auto* rx : {b.get(), c.get()}) {
+    for (int i = 0; i < 200; ++i) {
+      can_frame f{};
+      ASSERT_EQ(rx->receive(f, Clock::now() + 1s), RecvStatus::Ok) << i;
+      EXPECT_EQ(f.can_id, static_cast<canid_t>(0x100 + (i % 16)));
+      EXPECT_EQ(f.data[0], static_cast<std::uint8_t>(i));
+    }
+  }
+  EXPECT_EQ(a->counters().sent, 200U);
+  EXPECT_EQ(b->counters().received, 200U);
+  EXPECT_EQ(b->counters().dropped, 0U);
+}
+
+TYPED_TEST(BusSuite, sender_does_not_see_its_own_frames_by_default) {
+  auto a = this->node();
+  auto b = this->node();
+  ASSERT_EQ(a->send(frame(0x123)), SendStatus::Ok);
+  can_frame f{};
+  EXPECT_EQ(a->receive(f, Clock::now() + 20ms), RecvStatus::Timeout);
+  EXPECT_EQ(b->receive(f, Clock::now() + 1s), RecvStatus::Ok);
+}
+
+TYPED_TEST(BusSuite, receive_own_flag_echoes_own_frames) {
+  BusOptions o;
+  o.receive_own = true;
+  auto a = this->node(o);
+  ASSERT_EQ(a->send(frame(0x321, 7)), SendStatus::Ok);
+  can_frame f{};
+  ASSERT_EQ(a->receive(f, Clock::now() + 1s), RecvStatus::Ok);
+  EXPECT_EQ(f.can_id, 0x321U);
+  EXPECT_EQ(f.data[0], 7);
+}
+
+TYPED_TEST(BusSuite, filters_select_by_id_and_mask) {
+  auto a = this->node();
+  auto b = this->node();
+  std::string err;
+  // Accept TPDO1 of any node (0x180..0x1FF) and exactly 0x080 (SYNC).
+  const can_filter fl[] = {{0x180, 0x780 | CAN_EFF_FLAG | CAN_RTR_FLAG}, {0x080, CAN_SFF_MASK | CAN_EFF_FLAG}};
+  ASSERT_TRUE(b->set_filters(fl, err)) << err;
+  for (canid_t id : {0x181U, 0x200U, 0x080U, 0x1FFU, 0x081U, 0x701U}) ASSERT_EQ(a->send(frame(id)), SendStatus::Ok);
+  std::vector<canid_t> got;
+  can_frame f{};
+  while (b->receive(f, Clock::now() + 50ms) == RecvStatus::Ok) got.push_back(f.can_id);
+  EXPECT_EQ(got, (std::vector<canid_t>{0x181, 0x080, 0x1FF}));
+
+  // Inverted filter: everything except heartbeats.
+  const can_filter inv[] = {{0x700 | CAN_INV_FILTER, 0x780}};
+  ASSERT_TRUE(b->set_filters(inv, err)) << err;
+  for (canid_t id : {0x701U, 0x181U}) ASSERT_EQ(a->send(frame(id)), SendStatus::Ok);
+  ASSERT_EQ(b->receive(f, Clock::now() + 1s), RecvStatus::Ok);
+  EXPECT_EQ(f.can_id, 0x181U);
+
+  // Empty list: nothing.
+  ASSERT_TRUE(b->set_filters({}, err)) << err;
+  ASSERT_EQ(a->send(frame(0x181)), SendStatus::Ok);
+  EXPECT_EQ(b->receive(f, Clock::now() + 20ms), RecvStatus::Timeout);
+}
+
+TYPED_TEST(BusSuite, receive_times_out_at_the_deadline_without_burning_a_core) {
+  auto b = this->node();
+  can_frame f{};
+  EXPECT_EQ(b->receive(f, Clock::now() - 1ms), RecvStatus::Timeout);  // past deadline = poll
+  rusage r0{}, r1{};
+  ASSERT_EQ(getrusage(RUSAGE_THREAD, &r0), 0);
+  const auto t0 = Clock::now();
+  EXPECT_EQ(b->receive(f, t0 + 50ms), RecvStatus::Timeout);
+  const auto waited = Clock::now() - t0;
+  ASSERT_EQ(getrusage(RUSAGE_THREAD, &r1), 0);
+  EXPECT_GE(waited, 50ms);
+  EXPECT_LT(waited, 80ms);
+  const auto cpu_us = (r1.ru_utime.tv_sec - r0.ru_utime.tv_sec + r1.ru_stime.tv_sec - r0.ru_stime.tv_sec) * 1000000L +
+                      (r1.ru_utime.tv_usec - r0.ru_utime.tv_usec + r1.ru_stime.tv_usec - r0.ru_stime.tv_usec);
+  EXPECT_LT(cpu_us, 10'000) << "a 50 ms wait used " << cpu_us << " us of CPU";
+}
+
+TYPED_TEST(BusSuite, blocked_receiver_wakes_when_a_frame_arrives) {
+  auto a = this->node();
+  auto b = this->node();
+  std::thread t([&] {
+    std::this_thread::sleep_for(20ms);
+    (void)a->send(frame(0x42));
+  });
+  can_frame f{};
+  const auto t0 = Clock::now();
+  EXPECT_EQ(b->receive(f, t0 + 2s), RecvStatus::Ok);
+  EXPECT_LT(Clock::now() - t0, 500ms);
+  t.join();
+}
+
+TYPED_TEST(BusSuite, slow_reader_loses_frames_and_counts_them_without_blocking_writers) {
+  BusOptions o;
+  o.sim_ring_frames = 64;
+  o.socketcan_rcvbuf_bytes = 1;  // kernel rounds up to its minimum (a few dozen frames)
+  auto slow = this->node(o);
+  auto a = this->node(o);
+  constexpr int kSent = 5000;
+  int ok = 0;
+  for (int i = 0; i < kSent; ++i) ok += a->send(frame(0x100, static_cast<std::uint8_t>(i))) == SendStatus::Ok ? 1 : 0;
+  ASSERT_GT(ok, kSent / 2);
+  int got = 0;
+  can_frame f{};
+  while (slow->receive(f, Clock::now() + 20ms) == RecvStatus::Ok) ++got;
+  const auto c = slow->counters();
+  EXPECT_GT(c.dropped, 0U);
+  EXPECT_LT(got, ok);
+  if constexpr (TypeParam::kSim) {
+    EXPECT_EQ(static_cast<std::uint64_t>(got) + c.dropped, static_cast<std::uint64_t>(ok));
+    EXPECT_EQ(f.data[0], static_cast<std::uint8_t>(kSent - 1));  // the newest survive, in order
+  }
+}
+
+TYPED_TEST(BusSuite, concurrent_writers_each_arrive_in_their_order) {
+  auto rx = this->node();
+  constexpr int kPer = 500;
+  auto writer = [&](canid_t id) {
+    auto w = this->node();
+    for (int i = 0; i < kPer; ++i) {
+      can_frame f = frame(id, static_cast<std::uint8_t>(i & 0xFF), 2);
+      f.data[1] = static_cast<std::uint8_t>(i >> 8);
+      while (w->send(f) == SendStatus::WouldBlock) std::this_thread::yield();
+      if ((i & 63) == 0) std::this_thread::sleep_for(1ms);  // stay below vcan/socket buffers
+    }
+  };
+  std::thread t1(writer, 0x10), t2(writer, 0x20);
+  int next[2] = {0, 0};
+  can_frame f{};
+  while (next[0] + next[1] < 2 * kPer && rx->receive(f, Clock::now() + 1s) == RecvStatus::Ok) {
+    const int k = f.can_id == 0x10 ? 0 : 1;
+    ASSERT_EQ(f.data[0] | (f.data[1] << 8), next[k]);
+    ++next[k];
+  }
+  t1.join();
+  t2.join();
+  EXPECT_EQ(next[0], kPer);
+  EXPECT_EQ(next[1], kPer);
+}
+
+TYPED_TEST(BusSuite, frames_cross_process_boundaries) {
+  auto rx = this->node();
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    std::string err;
+    auto tx = this->backend_.open({}, err);
+    int rc = tx ? 0 : 10;
+    for (int i = 0; tx && i < 100; ++i) rc |= tx->send(frame(0x555, static_cast<std::uint8_t>(i))) == SendStatus::Ok ? 0 : 1;
+    _exit(rc);
+  }
+  int received = 0;
+  can_frame f{};
+  while (received < 100 && rx->receive(f, Clock::now() + 2s) == RecvStatus::Ok) {
+    EXPECT_EQ(f.data[0], static_cast<std::uint8_t>(received));
+    ++received;
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  EXPECT_EQ(received, 100);
+}
+
+TYPED_TEST(BusSuite, oversized_frames_are_refused) {
+  auto a = this->node();
+  can_frame f = frame(0x1);
+  f.len = 9;
+  EXPECT_EQ(a->send(f), SendStatus::BadFrame);
+  EXPECT_EQ(a->counters().bad_frames, 1U);
+}
+
+// ---- sim-only behaviour --------------------------------------------------------------------
+
+TEST(SimBus, bit_rate_model_delays_deliveries_of_a_loaded_bus) {
+  SimBackend be;
+  BusOptions o;
+  o.bitrate_bps = 125'000;  // 8-byte frame = 135 bits = 1.08 ms
+  std::string err;
+  auto a = be.open(o, err);
+  ASSERT_TRUE(a) << err;
+  auto b = be.open(o, err);
+  ASSERT_TRUE(b) << err;
+  const auto t0 = Clock::now();
+  for (int i = 0; i < 20; ++i) ASSERT_EQ(a->send(frame(0x181, 0, 8)), SendStatus::Ok);
+  can_frame f{};
+  for (int i = 0; i < 20; ++i) ASSERT_EQ(b->receive(f, t0 + 1s), RecvStatus::Ok);
+  const auto took = Clock::now() - t0;
+  EXPECT_GE(took, 21ms);  // 20 x 1.08 ms
+  EXPECT_LT(took, 200ms);
+  // A deadline before the next arrival times out without consuming it.
+  ASSERT_EQ(a->send(frame(0x181, 0, 8)), SendStatus::Ok);
+  EXPECT_EQ(b->receive(f, Clock::now() + 100us), RecvStatus::Timeout);
+  EXPECT_EQ(b->receive(f, Clock::now() + 10ms), RecvStatus::Ok);
+  auto c = be.open({}, err);  // 0 = accept the bus's rate
+  EXPECT_TRUE(c) << err;
+  o.bitrate_bps = 500'000;
+  EXPECT_FALSE(be.open(o, err));
+  EXPECT_NE(err.find("125000"), std::string::npos) << err;
+  be.cleanup();
+}
+
+TEST(SimBus, stale_segment_of_departed_nodes_works_again) {
+  SimBackend be;
+  std::string err;
+  {
+    auto a = be.open({}, err);
+    auto b = be.open({}, err);
+    for (int i = 0; i < 10; ++i) ASSERT_EQ(a->send(frame(0x99)), SendStatus::Ok);
+  }  // everyone gone, segment stays
+  auto a = be.open({}, err);
+  ASSERT_TRUE(a) << err;
+  auto b = be.open({}, err);
+  ASSERT_TRUE(b) << err;
+  can_frame f{};
+  EXPECT_EQ(b->receive(f, Clock::now() + 10ms), RecvStatus::Timeout);  // old frames not replayed
+  ASSERT_EQ(a->send(frame(0x77)), SendStatus::Ok);
+  ASSERT_EQ(b->receive(f, Clock::now() + 1s), RecvStatus::Ok);
+  EXPECT_EQ(f.can_id, 0x77U);
+  be.cleanup();
+}
+
+TEST(SimBus, rejects_bad_names_and_a_name_list_in_open_bus) {
+  std::string err;
+  EXPECT_FALSE(open_bus("sim:has/slash", {}, err));
+  EXPECT_FALSE(open_bus("sim:a,b", {}, err));
+  EXPECT_NE(err.find("open_buses"), std::string::npos);
+  EXPECT_FALSE(open_bus("tcp:x", {}, err));
+  const std::string x = unique_sim_name(), y = unique_sim_name();
+  std::string list = "sim:";
+  list.append(x).append(",").append(y);
+  auto v = open_buses(list, {}, err);
+  ASSERT_EQ(v.size(), 2U) << err;
+  EXPECT_NE(v[0]->name(), v[1]->name());
+  (void)unlink_sim_bus(x, err);
+  (void)unlink_sim_bus(y, err);
+}
+
+TEST(SocketCan, reports_missing_kernel_support_clearly) {
+  std::string err;
+  auto b = open_bus("socketcan:vcan0", {}, err);
+  if (b) GTEST_SKIP() << "this kernel has CAN; nothing to check";
+  EXPECT_NE(err.find("vcan0"), std::string::npos) << err;
+}
+
+}  // namespace
