@@ -5,6 +5,7 @@ add_library(ff_drivers
   sim_bus.cpp
   socketcan_bus.cpp
   bus_load.cpp
+  master.cpp
 )
 add_library(forcefree::drivers ALIAS ff_drivers)
 target_include_directories(ff_drivers PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)

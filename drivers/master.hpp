@@ -1,0 +1,257 @@
+#pragma once
+// CANopen / CiA 402 cyclic master over one or more CAN buses (EtherCAT-style: process image
+// in, process image out, once per period).
+//
+// Threads (see DESIGN.md "Shape"):
+//   configure(), startup(), shutdown(), sdo_*()  -- non-RT, may fail with a rich error, may
+//                                                  allocate; never concurrently with cycle().
+//   cycle() / collect() / send_targets()         -- RT thread only: noexcept, no allocation,
+//                                                  no locks; blocks only in bus I/O until the
+//                                                  caller's deadline. Returns a CycleResult.
+//   pop_event()                                  -- ONE non-RT consumer thread (SPSC ring).
+//   health(), actual state accessors, counters() -- the RT thread, or anyone once cycling stops.
+//
+// Per cycle (cycle() = collect() then send_targets()):
+//   1. drain frames that arrived after the previous deadline (TPDOs there are "late"),
+//   2. SYNC (with counter 1..sync_overflow) on every bus,
+//   3. collect every due TPDO of every drive until all are in or the deadline passes,
+//   4. convert to SI (Scaling), freshness + health per drive, EMCY/heartbeat/state events,
+//   5. send each drive's RPDOs. Synchronous RPDOs act at the NEXT SYNC (CiA 301 §7.4.8), so
+//      a target passed to cycle k acts from SYNC k+1: one cycle of delay. A caller that wants
+//      its law between reading and writing calls collect(), computes, then send_targets().
+#include <array>
+#include <bitset>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "drivers/can_bus.hpp"
+#include "drivers/cia402.hpp"
+#include "drivers/pdo_config.hpp"
+#include "drivers/spsc_ring.hpp"
+
+namespace ff::drivers {
+
+inline constexpr std::size_t kMaxDrives = 16;
+inline constexpr std::size_t kMaxBuses = 8;
+
+struct DriveConfig {
+  std::string name;            // for messages, e.g. "J1"
+  std::uint8_t node_id = 0;    // 1..127, unique per bus
+  std::uint8_t bus_index = 0;  // index into the master's buses
+  cia402::ScalingConfig scaling{};
+  cia402::Mode mode = cia402::Mode::CyclicSyncTorque;
+  DrivePdos pdos = default_pdos(cia402::Mode::CyclicSyncTorque);
+  std::uint16_t temperature_index = cia402::obj::kDriveTemperature;  // vendor object, 0.1 degC
+};
+
+struct BusConfig {
+  std::uint32_t bitrate_bps = 1'000'000;  // for the budget; 0 = unbudgeted (sim without bit rate)
+};
+
+struct MasterConfig {
+  std::chrono::microseconds period{1000};
+  std::uint8_t sync_overflow = kDefaultSyncOverflow;  // SYNC counter 1..N; multiple of trans. types
+  double max_bus_load = 0.70;                         // refuse configurations above this
+  bool stagger_sync_starts = true;                    // reassign TPDO sync starts per bus
+  std::uint32_t stop_after_missed = 3;                // consecutive non-fresh cycles -> CommLost
+  // Velocity when 0x606C is not fresh this cycle: position difference over the elapsed cycles,
+  // first-order low pass  v += a (dq_diff - v),  a = 1 - exp(-2 pi fc T)  (T = period). When the
+  // drive's 0x606C arrives, v is reset to it.
+  double velocity_cutoff_Hz = 100.0;
+  bool configure_pdos = true;       // write the PDO configuration by SDO in startup()
+  bool set_position_factor = true;  // write 0x6093 = 1/1 (user unit = encoder increment)
+  std::chrono::milliseconds sdo_timeout{100};
+  std::chrono::milliseconds state_timeout{2000};  // startup/shutdown state machine
+};
+
+enum class Freshness : std::uint8_t {
+  Fresh,    // TPDO1 of this SYNC arrived before the deadline
+  Late,     // this SYNC's TPDO1 missed the deadline but the previous one arrived late (1 cycle old)
+  Missing,  // no TPDO1 since the previous cycle: values are older (see age_cycles)
+};
+
+struct DriveActual {
+  double q_rad = 0;
+  double dq_rad_s = 0;
+  double i_A = 0;
+  double tau_Nm = 0;    // 0x6077 at the joint
+  double temp_C = 0;
+  std::uint16_t statusword = 0;
+  cia402::State state = cia402::State::Unknown;
+  Freshness freshness = Freshness::Missing;
+  bool dq_from_drive = false;  // dq_rad_s is 0x606C of this cycle (else the filtered estimate)
+  bool tau_fresh = false;
+  bool temp_fresh = false;
+  std::uint32_t age_cycles = 0;  // cycles since the last fresh TPDO1
+};
+struct Actuals {
+  std::array<DriveActual, kMaxDrives> drive{};
+  std::uint64_t cycle = 0;
+  std::uint8_t sync_counter = 0;
+};
+
+struct DriveTarget {
+  double tau_Nm = 0;         // joint torque (CST: 0x6071)
+  double q_rad = 0;          // CSP: 0x607A
+  double tau_offset_Nm = 0;  // CSP/CSV feed-forward: 0x60B2
+};
+struct Targets {
+  std::array<DriveTarget, kMaxDrives> drive{};
+  bool quick_stop = false;  // controlword quick stop to every drive
+};
+
+enum class CycleResult : std::uint8_t {
+  Ok,
+  Degraded,    // some drive late or missing, below stop_after_missed
+  DriveFault,  // some drive in Fault / Fault reaction active (running phase)
+  CommLost,    // some drive missed stop_after_missed cycles in a row
+  BusError,    // a SYNC or RPDO could not be sent
+};
+[[nodiscard]] constexpr std::string_view to_string(CycleResult r) noexcept {
+  switch (r) {
+    case CycleResult::Ok: return "ok";
+    case CycleResult::Degraded: return "degraded";
+    case CycleResult::DriveFault: return "drive_fault";
+    case CycleResult::CommLost: return "comm_lost";
+    case CycleResult::BusError: return "bus_error";
+  }
+  return "?";
+}
+
+struct DriveHealth {
+  std::bitset<100> window;    // ring of the last 100 cycles: 1 = fresh
+  std::uint8_t window_pos = 0;
+  std::uint8_t window_fill = 0;
+  std::uint32_t consecutive_missed = 0;
+  std::uint32_t max_consecutive_missed = 0;
+  std::uint64_t fresh = 0, late = 0, missing = 0;
+  std::uint64_t late_frames = 0;  // TPDOs that arrived after their cycle's deadline
+  std::chrono::microseconds max_late{0};  // upper bound: arrival seen by next cycle's drain
+  std::uint64_t emcy = 0, heartbeats = 0;
+  bool lost = false;
+  [[nodiscard]] double success_rate() const noexcept {
+    return window_fill == 0 ? 0.0 : static_cast<double>(window.count()) / window_fill;
+  }
+};
+
+struct MasterEvent {
+  enum class Kind : std::uint8_t { Emcy, Heartbeat, StateChange, CommLost, CommRestored };
+  Kind kind{};
+  std::uint8_t drive = 0;
+  std::uint8_t node = 0;
+  std::uint8_t bus = 0;
+  std::uint16_t code = 0;  // EMCY code / NMT state / new cia402::State
+  std::uint8_t error_register = 0;
+  std::array<std::uint8_t, 5> vendor{};
+  std::uint64_t cycle = 0;
+};
+
+struct MasterCounters {
+  std::uint64_t cycles = 0;
+  std::uint64_t malformed_frames = 0;  // wrong DLC for a known COB-ID
+  std::uint64_t unknown_cob_ids = 0;   // COB-ID of no configured drive/PDO
+  std::uint64_t foreign_frames = 0;    // SYNC/RPDO/NMT/SDO requests from another master
+  std::uint64_t unexpected_sdo = 0;    // SDO responses inside the cycle
+  std::uint64_t late_frames = 0;
+  std::uint64_t send_failures = 0;
+  std::uint64_t events_dropped = 0;
+};
+
+class Master {
+ public:
+  // Validate and resolve everything (node ids, mappings, transmission types vs sync overflow,
+  // scaling, bus load <= max_bus_load per bus). nullptr + error on failure. Not RT.
+  static std::unique_ptr<Master> configure(std::vector<std::unique_ptr<CanBus>> buses,
+                                           std::vector<BusConfig> bus_configs, MasterConfig config,
+                                           std::vector<DriveConfig> drives, std::string& error);
+
+  // Not RT. NMT pre-operational, SDO configuration (PDOs, 0x6093, 0x6060 checked via 0x6061),
+  // NMT start, then cycles at the period driving every drive to Operation enabled (fault
+  // reset included). false + error naming the drive and what it did on failure/timeout.
+  bool startup(std::string& error);
+  // Not RT. Cycles driving every drive to Switch on disabled, then NMT pre-operational.
+  bool shutdown(std::string& error);
+
+  // RT. See the header comment.
+  CycleResult cycle(const Targets& in, Actuals& out, Clock::time_point deadline) noexcept;
+  CycleResult collect(Actuals& out, Clock::time_point deadline) noexcept;
+  CycleResult send_targets(const Targets& in) noexcept;
+
+  // Non-RT consumer of EMCY / heartbeat / state / communication events.
+  bool pop_event(MasterEvent& out) noexcept { return events_.try_pop(out); }
+
+  // Non-RT SDO client (expedited). On failure error says timeout or the abort code and text.
+  bool sdo_write(std::size_t drive, std::uint16_t index, std::uint8_t sub, std::uint32_t value,
+                 std::uint8_t size, std::string& error);
+  bool sdo_read(std::size_t drive, std::uint16_t index, std::uint8_t sub, std::uint32_t& value,
+                std::string& error);
+
+  [[nodiscard]] std::size_t drive_count() const noexcept { return drives_.size(); }
+  [[nodiscard]] const DriveConfig& drive_config(std::size_t i) const noexcept { return drives_[i].cfg; }
+  [[nodiscard]] const DriveHealth& health(std::size_t i) const noexcept { return drives_[i].health; }
+  [[nodiscard]] const MasterCounters& counters() const noexcept { return counters_; }
+  [[nodiscard]] CanBus& bus(std::size_t i) noexcept { return *buses_[i]; }
+  [[nodiscard]] std::size_t bus_count() const noexcept { return buses_.size(); }
+  [[nodiscard]] const MasterConfig& config() const noexcept { return cfg_; }
+
+ private:
+  enum class Phase : std::uint8_t { Idle, Enabling, Running, Disabling };
+  struct DriveRt {
+    DriveConfig cfg;
+    cia402::Scaling scaling;
+    CanBus* bus = nullptr;
+    std::array<canid_t, 4> rpdo_id{};
+    // Raw process image (drive units) and what arrived in this cycle.
+    std::uint16_t statusword = 0;
+    std::int32_t pos_counts = 0;
+    std::int32_t vel_counts_s = 0;
+    std::int16_t current_permille = 0;
+    std::int16_t torque_permille = 0;
+    std::int16_t temp_decidegC = 0;
+    std::uint8_t got = 0;       // bit n: TPDO n arrived in time this cycle
+    std::uint8_t due = 0;       // bit n: TPDO n due this cycle
+    std::uint8_t fresh_obj = 0; // kObj* bits refreshed this cycle (in time or late)
+    bool late_primary = false;  // TPDO1 of the previous SYNC arrived late (seen this cycle)
+    bool have_pos = false;
+    double q_prev_rad = 0;
+    std::uint32_t cycles_since_pos = 0;
+    double v_filt_rad_s = 0;
+    std::uint16_t last_cw = 0;
+    cia402::State last_state = cia402::State::Unknown;
+    std::uint8_t nmt_state = 0xFF;
+    DriveHealth health;
+    std::uint32_t age_cycles = 0;
+  };
+  Master() = default;
+  void handle_frame(std::size_t bus, const can_frame& f, bool late) noexcept;
+  void store_object(DriveRt& d, const canopen::MappedObject& o, std::int64_t v) noexcept;
+  std::int64_t rpdo_value(const DriveRt& d, const canopen::MappedObject& o, const DriveTarget& t,
+                          std::uint16_t cw) const noexcept;
+  std::uint16_t choose_controlword(DriveRt& d, bool quick_stop) noexcept;
+  void push_event(const MasterEvent& e) noexcept;
+  bool run_state_machine(bool enable, std::string& error);
+  bool configure_drive(std::size_t i, std::string& error);
+  bool sdo_transfer(std::size_t drive, const can_frame& request, std::uint32_t* value, std::string& error);
+  std::string drive_label(std::size_t i) const;
+
+  MasterConfig cfg_;
+  std::vector<std::unique_ptr<CanBus>> buses_;
+  std::vector<BusConfig> bus_cfg_;
+  std::vector<DriveRt> drives_;
+  std::array<std::array<std::int8_t, 128>, kMaxBuses> drive_of_node_{};
+  std::array<std::uint16_t, kMaxBuses> pending_{};  // due TPDOs not yet received, per bus
+  SpscRing<MasterEvent, 256> events_;
+  MasterCounters counters_;
+  Phase phase_ = Phase::Idle;
+  std::uint8_t sync_counter_ = 0;
+  std::uint64_t cycle_ = 0;
+  Clock::time_point last_deadline_{};
+  double velocity_alpha_ = 1.0;
+  double period_s_ = 1e-3;
+  bool toggle_ = false;
+};
+
+}  // namespace ff::drivers

@@ -1,0 +1,73 @@
+#pragma once
+// Test rig: N sim buses, a Master on them and a FakeDriveSet answering as the drives.
+#include <unistd.h>
+
+#include <atomic>
+#include <string>
+
+#include "drivers/master.hpp"
+#include "fake_drives.hpp"
+
+namespace ff::drivers::testing {
+
+struct RigOptions {
+  int buses = 3;
+  int drives_per_bus = 2;
+  std::uint32_t bitrate_bps = 1'000'000;  // for the master's budget (the sim bus runs unthrottled)
+  MasterConfig master{};
+  std::chrono::microseconds tpdo_delay{0};
+};
+
+struct Rig {
+  std::vector<std::string> bus_names;
+  std::unique_ptr<Master> master;
+  std::unique_ptr<FakeDriveSet> fakes;
+  std::string error;
+
+  explicit Rig(const RigOptions& o) {
+    static std::atomic<int> serial{0};
+    std::vector<std::unique_ptr<CanBus>> mbuses, fbuses;
+    std::vector<BusConfig> bcfg;
+    for (int b = 0; b < o.buses; ++b) {
+      bus_names.push_back("rig-" + std::to_string(getpid()) + "-" + std::to_string(serial.fetch_add(1)));
+      auto m = open_bus("sim:" + bus_names.back(), {}, error);
+      auto f = open_bus("sim:" + bus_names.back(), {}, error);
+      if (!m || !f) return;
+      mbuses.push_back(std::move(m));
+      fbuses.push_back(std::move(f));
+      bcfg.push_back({o.bitrate_bps});
+    }
+    std::vector<DriveConfig> drives;
+    std::vector<FakeDriveSpec> specs;
+    for (int b = 0; b < o.buses; ++b) {
+      for (int k = 0; k < o.drives_per_bus; ++k) {
+        DriveConfig d;
+        d.node_id = static_cast<std::uint8_t>(k + 1);
+        d.bus_index = static_cast<std::uint8_t>(b);
+        d.name = "J" + std::to_string(drives.size() + 1);
+        d.scaling = {4096, 100, (drives.size() % 2 == 0) ? 1 : -1, 76.0, 8.0};
+        drives.push_back(d);
+        specs.push_back({d.node_id, d.bus_index, o.tpdo_delay});
+      }
+    }
+    fakes = std::make_unique<FakeDriveSet>(std::move(fbuses), specs);
+    master = Master::configure(std::move(mbuses), bcfg, o.master, drives, error);
+    if (master) fakes->start();
+  }
+  ~Rig() {
+    if (fakes) fakes->stop();
+    master.reset();
+    fakes.reset();
+    std::string e;
+    for (const auto& n : bus_names) (void)unlink_sim_bus(n, e);
+  }
+  // One cycle at the period: deadline = start + 3/4 period, then sleep to the next period.
+  CycleResult step(const Targets& in, Actuals& out) {
+    const auto t0 = Clock::now();
+    const auto r = master->cycle(in, out, t0 + master->config().period * 3 / 4);
+    std::this_thread::sleep_until(t0 + master->config().period);
+    return r;
+  }
+};
+
+}  // namespace ff::drivers::testing

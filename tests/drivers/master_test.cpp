@@ -1,0 +1,235 @@
+// Master against scripted fake drives on the sim bus.
+#include "drivers/master.hpp"
+
+#include <gtest/gtest.h>
+
+#include "master_rig.hpp"
+
+using namespace ff::drivers;
+using namespace ff::drivers::testing;
+using namespace std::chrono_literals;
+using cia402::State;
+
+namespace {
+
+std::vector<MasterEvent> drain(Master& m) {
+  std::vector<MasterEvent> ev;
+  MasterEvent e;
+  while (m.pop_event(e)) ev.push_back(e);
+  return ev;
+}
+
+TEST(Master, all_drives_reach_operation_enabled_and_follow_torque_targets) {
+  Rig rig({});
+  ASSERT_TRUE(rig.master) << rig.error;
+  std::string err;
+  ASSERT_TRUE(rig.master->startup(err)) << err;
+  Targets in{};
+  Actuals out{};
+  for (std::size_t i = 0; i < 6; ++i) in.drive[i].tau_Nm = 60.8;  // 100 per-mille of 608 Nm
+  int dq_from_drive = 0;
+  for (int k = 0; k < 40; ++k) {
+    EXPECT_EQ(rig.step(in, out), CycleResult::Ok) << k;
+    dq_from_drive += out.drive[0].dq_from_drive ? 1 : 0;
+  }
+  for (std::size_t i = 0; i < 6; ++i) {
+    const auto& a = out.drive[i];
+    EXPECT_EQ(a.state, State::OperationEnabled) << i;
+    EXPECT_EQ(a.freshness, Freshness::Fresh) << i;
+    // The fake integrates +100 counts per cycle of its own (polarity-corrected) torque: the
+    // joint moves in the commanded direction whatever the polarity.
+    EXPECT_GT(a.q_rad, 0.0) << i;
+    EXPECT_GT(a.dq_rad_s, 0.0) << i;
+    EXPECT_NEAR(a.tau_Nm, 60.8, 1e-9) << i;
+    EXPECT_NEAR(a.i_A, 0.8, 1e-9) << i;  // fake reports current per-mille = torque per-mille
+    EXPECT_DOUBLE_EQ(rig.master->health(i).success_rate(), 1.0);
+  }
+  EXPECT_EQ(dq_from_drive, 10);  // TPDO2 every 4th SYNC; the other cycles use the filter
+  EXPECT_TRUE(out.drive[0].temp_fresh || out.drive[0].temp_C > 30.0);
+  EXPECT_EQ(rig.master->counters().malformed_frames, 0U);
+  ASSERT_TRUE(rig.master->shutdown(err)) << err;
+  for (int node : {1, 2}) EXPECT_EQ(rig.fakes->state(static_cast<std::uint8_t>(node)), State::SwitchOnDisabled);
+}
+
+TEST(Master, silent_drive_is_detected_within_three_cycles) {
+  Rig rig({});
+  ASSERT_TRUE(rig.master) << rig.error;
+  std::string err;
+  ASSERT_TRUE(rig.master->startup(err)) << err;
+  Targets in{};
+  Actuals out{};
+  for (int k = 0; k < 5; ++k) ASSERT_EQ(rig.step(in, out), CycleResult::Ok);
+  (void)drain(*rig.master);
+  rig.fakes->set_silent(2, true);  // node 2 on every bus: drives J2, J4, J6
+  int cycles = 0;
+  CycleResult r = CycleResult::Ok;
+  while (r != CycleResult::CommLost && cycles < 10) {
+    r = rig.step(in, out);
+    ++cycles;
+  }
+  EXPECT_EQ(r, CycleResult::CommLost);
+  EXPECT_LE(cycles, 3);
+  EXPECT_EQ(out.drive[1].freshness, Freshness::Missing);
+  EXPECT_EQ(out.drive[0].freshness, Freshness::Fresh);
+  EXPECT_TRUE(rig.master->health(1).lost);
+  EXPECT_FALSE(rig.master->health(0).lost);
+  int lost_events = 0;
+  for (const auto& e : drain(*rig.master)) lost_events += e.kind == MasterEvent::Kind::CommLost ? 1 : 0;
+  EXPECT_EQ(lost_events, 3);
+  EXPECT_LT(rig.master->health(1).success_rate(), 1.0);
+  rig.fakes->set_silent(2, false);
+  for (int k = 0; k < 3; ++k) r = rig.step(in, out);
+  EXPECT_FALSE(rig.master->health(1).lost);
+  bool restored = false;
+  for (const auto& e : drain(*rig.master)) restored = restored || e.kind == MasterEvent::Kind::CommRestored;
+  EXPECT_TRUE(restored);
+}
+
+TEST(Master, malformed_and_unknown_frames_are_counted_and_ignored) {
+  Rig rig({});
+  ASSERT_TRUE(rig.master) << rig.error;
+  std::string err;
+  ASSERT_TRUE(rig.master->startup(err)) << err;
+  auto intruder = open_bus("sim:" + rig.bus_names[0], {}, err);
+  ASSERT_TRUE(intruder) << err;
+  Targets in{};
+  Actuals out{};
+  can_frame bad{};
+  bad.can_id = canopen::tpdo_id(0, 1);  // TPDO1 of node 1 with 3 bytes instead of 8
+  bad.len = 3;
+  ASSERT_EQ(intruder->send(bad), SendStatus::Ok);
+  bad.can_id = canopen::tpdo_id(0, 0x55);  // no such drive
+  bad.len = 8;
+  ASSERT_EQ(intruder->send(bad), SendStatus::Ok);
+  bad.can_id = 0x7E5;  // LSS: not ours
+  ASSERT_EQ(intruder->send(bad), SendStatus::Ok);
+  bad.can_id = canopen::emcy_id(1);  // EMCY with 2 bytes
+  bad.len = 2;
+  ASSERT_EQ(intruder->send(bad), SendStatus::Ok);
+  for (int k = 0; k < 5; ++k) EXPECT_EQ(rig.step(in, out), CycleResult::Ok);
+  EXPECT_EQ(rig.master->counters().malformed_frames, 2U);
+  EXPECT_EQ(rig.master->counters().unknown_cob_ids, 2U);
+  EXPECT_EQ(out.drive[0].state, State::OperationEnabled);
+}
+
+TEST(Master, drive_fault_gives_emcy_event_and_is_not_silently_re_enabled) {
+  Rig rig({});
+  ASSERT_TRUE(rig.master) << rig.error;
+  std::string err;
+  ASSERT_TRUE(rig.master->startup(err)) << err;
+  Targets in{};
+  Actuals out{};
+  for (int k = 0; k < 3; ++k) ASSERT_EQ(rig.step(in, out), CycleResult::Ok);
+  (void)drain(*rig.master);
+  rig.fakes->set_fault(1, true);
+  CycleResult r = CycleResult::Ok;
+  for (int k = 0; k < 5 && r != CycleResult::DriveFault; ++k) r = rig.step(in, out);
+  EXPECT_EQ(r, CycleResult::DriveFault);
+  EXPECT_EQ(out.drive[0].state, State::Fault);
+  for (int k = 0; k < 3; ++k) (void)rig.step(in, out);
+  bool emcy = false, state_change = false;
+  for (const auto& e : drain(*rig.master)) {
+    if (e.kind == MasterEvent::Kind::Emcy) {
+      emcy = true;
+      EXPECT_EQ(e.code, 0x2310);
+      EXPECT_EQ(canopen::emcy_entry(e.code).name, "overcurrent");
+    }
+    state_change = state_change || (e.kind == MasterEvent::Kind::StateChange && e.code == static_cast<std::uint16_t>(State::Fault));
+  }
+  EXPECT_TRUE(emcy);
+  EXPECT_TRUE(state_change);
+  rig.fakes->set_fault(1, false);
+  for (int k = 0; k < 5; ++k) (void)rig.step(in, out);
+  EXPECT_EQ(out.drive[0].state, State::Fault);  // no reset without a new startup()
+  ASSERT_TRUE(rig.master->startup(err)) << err;  // startup resets the fault
+  EXPECT_EQ(rig.step(in, out), CycleResult::Ok);
+  EXPECT_EQ(out.drive[0].state, State::OperationEnabled);
+}
+
+TEST(Master, late_tpdos_are_reported_late_not_missing) {
+  RigOptions o;
+  o.buses = 1;
+  o.drives_per_bus = 1;
+  o.master.period = 5ms;  // startup deadline 3.75 ms > the drive's 3 ms answer time
+  o.tpdo_delay = 3ms;
+  Rig rig(o);
+  ASSERT_TRUE(rig.master) << rig.error;
+  std::string err;
+  ASSERT_TRUE(rig.master->startup(err)) << err;
+  Targets in{};
+  Actuals out{};
+  int late = 0;
+  for (int k = 0; k < 10; ++k) {
+    const auto t0 = Clock::now();
+    (void)rig.master->cycle(in, out, t0 + 1ms);  // deadline before the drive answers
+    std::this_thread::sleep_until(t0 + 5ms);
+    late += out.drive[0].freshness == Freshness::Late ? 1 : 0;
+  }
+  EXPECT_GE(late, 9);  // the first cycle has no late predecessor: Missing
+  EXPECT_GE(rig.master->health(0).late_frames, 9U);
+  EXPECT_GT(rig.master->health(0).max_late, 1ms);
+  EXPECT_GE(rig.master->health(0).consecutive_missed, 9U);
+}
+
+TEST(Master, refuses_six_drives_on_one_1mbit_bus_at_1khz) {
+  RigOptions o;
+  o.buses = 1;
+  o.drives_per_bus = 6;
+  Rig rig(o);
+  EXPECT_FALSE(rig.master);
+  EXPECT_NE(rig.error.find("worst-cycle load > 70 %"), std::string::npos) << rig.error;
+  EXPECT_NE(rig.error.find("SYNC + 6 RPDO"), std::string::npos) << rig.error;
+}
+
+TEST(Master, configuration_errors_name_the_drive) {
+  std::string err;
+  auto make = [&](auto mutate) {
+    std::vector<std::unique_ptr<CanBus>> buses;
+    buses.push_back(open_bus("sim:cfg-" + std::to_string(getpid()), {}, err));
+    DriveConfig d;
+    d.name = "J1";
+    d.node_id = 1;
+    d.scaling = {4096, 100, 1, 76.0, 8.0};
+    std::vector<DriveConfig> drives{d, d};
+    drives[1].name = "J2";
+    drives[1].node_id = 2;
+    MasterConfig mc;
+    mutate(drives, mc);
+    auto m = Master::configure(std::move(buses), {}, mc, drives, err);
+    (void)unlink_sim_bus("cfg-" + std::to_string(getpid()), err);
+    return m != nullptr;
+  };
+  EXPECT_TRUE(make([](auto&, auto&) {}));
+  EXPECT_FALSE(make([](auto& d, auto&) { d[1].node_id = 1; }));
+  EXPECT_NE(err.find("drive J2: node id 1 already used"), std::string::npos) << err;
+  EXPECT_FALSE(make([](auto& d, auto&) { d[0].node_id = 0; }));
+  EXPECT_NE(err.find("drive J1: node id 0"), std::string::npos) << err;
+  EXPECT_FALSE(make([](auto& d, auto&) { d[0].scaling.polarity = 0; }));
+  EXPECT_NE(err.find("polarity"), std::string::npos) << err;
+  EXPECT_FALSE(make([](auto& d, auto&) { d[0].pdos.tpdo[1].trans_type = 7; }));
+  EXPECT_NE(err.find("does not divide"), std::string::npos) << err;
+  EXPECT_FALSE(make([](auto& d, auto&) { d[0].bus_index = 3; }));
+  EXPECT_FALSE(make([](auto& d, auto&) { d[0].pdos.tpdo[0].mapping = {cia402::mapped::kStatusword}; }));
+  EXPECT_NE(err.find("0x6064"), std::string::npos) << err;
+}
+
+TEST(Master, sdo_errors_carry_the_abort_code_and_startup_names_a_silent_drive) {
+  RigOptions o;
+  o.buses = 1;
+  o.master.sdo_timeout = 30ms;
+  Rig rig(o);
+  ASSERT_TRUE(rig.master) << rig.error;
+  std::string err;
+  std::uint32_t v = 0;
+  EXPECT_TRUE(rig.master->sdo_read(0, 0x1000, 0, v, err)) << err;
+  EXPECT_EQ(v, 0x00020192U);
+  EXPECT_FALSE(rig.master->sdo_read(0, 0x1234, 0, v, err));
+  EXPECT_NE(err.find("0x06020000 Object does not exist in the object dictionary"), std::string::npos) << err;
+  EXPECT_NE(err.find("drive J1 (node 1 on sim:"), std::string::npos) << err;
+  rig.fakes->set_silent(2, true);
+  EXPECT_FALSE(rig.master->startup(err));
+  EXPECT_NE(err.find("drive J2 (node 2"), std::string::npos) << err;
+  EXPECT_NE(err.find("no answer within 30 ms"), std::string::npos) << err;
+}
+
+}  // namespace
