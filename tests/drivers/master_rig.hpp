@@ -29,9 +29,13 @@ struct Rig {
     std::vector<std::unique_ptr<CanBus>> mbuses, fbuses;
     std::vector<BusConfig> bcfg;
     for (int b = 0; b < o.buses; ++b) {
-      bus_names.push_back("rig-" + std::to_string(getpid()) + "-" + std::to_string(serial.fetch_add(1)));
-      auto m = open_bus("sim:" + bus_names.back(), {}, error);
-      auto f = open_bus("sim:" + bus_names.back(), {}, error);
+      std::string name = "rig-";
+      name.append(std::to_string(getpid())).append("-").append(std::to_string(serial.fetch_add(1)));
+      bus_names.push_back(name);
+      std::string full = "sim:";
+      full.append(name);
+      auto m = open_bus(full, {}, error);
+      auto f = open_bus(full, {}, error);
       if (!m || !f) return;
       mbuses.push_back(std::move(m));
       fbuses.push_back(std::move(f));
@@ -44,7 +48,7 @@ struct Rig {
         DriveConfig d;
         d.node_id = static_cast<std::uint8_t>(k + 1);
         d.bus_index = static_cast<std::uint8_t>(b);
-        d.name = "J" + std::to_string(drives.size() + 1);
+        d.name = std::string("J").append(std::to_string(drives.size() + 1));
         d.scaling = {4096, 100, (drives.size() % 2 == 0) ? 1 : -1, 76.0, 8.0};
         drives.push_back(d);
         specs.push_back({d.node_id, d.bus_index, o.tpdo_delay});
