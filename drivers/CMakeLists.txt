@@ -6,6 +6,7 @@ add_library(ff_drivers
   socketcan_bus.cpp
   bus_load.cpp
   master.cpp
+  capture.cpp
 )
 add_library(forcefree::drivers ALIAS ff_drivers)
 target_include_directories(ff_drivers PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
