@@ -14,7 +14,14 @@ struct RigOptions {
   int buses = 3;
   int drives_per_bus = 2;
   std::uint32_t bitrate_bps = 1'000'000;  // for the master's budget (the sim bus runs unthrottled)
-  MasterConfig master{};
+  // Tests run on 2 shared cores next to other builds: a 4 ms period (3 ms deadline) keeps the
+  // fake drives' answers in time under load. Cycles end as soon as every TPDO is in.
+  MasterConfig master = [] {
+    MasterConfig m;
+    m.period = std::chrono::milliseconds(4);
+    m.sdo_timeout = std::chrono::milliseconds(500);
+    return m;
+  }();
   std::chrono::microseconds tpdo_delay{0};
 };
 
