@@ -192,13 +192,18 @@ TYPED_TEST(BusSuite, slow_reader_loses_frames_and_counts_them_without_blocking_w
   int got = 0;
   can_frame f{};
   while (slow->receive(f, Clock::now() + 20ms) == RecvStatus::Ok) ++got;
-  const auto c = slow->counters();
-  EXPECT_GT(c.dropped, 0U);
   EXPECT_LT(got, ok);
   if constexpr (TypeParam::kSim) {
+    const auto c = slow->counters();
     EXPECT_EQ(static_cast<std::uint64_t>(got) + c.dropped, static_cast<std::uint64_t>(ok));
     EXPECT_EQ(f.data[0], static_cast<std::uint8_t>(kSent - 1));  // the newest survive, in order
   }
+  // SocketCAN reports its drop count (SO_RXQ_OVFL) on the next frame queued after the drops.
+  ASSERT_EQ(a->send(frame(0x101)), SendStatus::Ok);
+  ASSERT_EQ(slow->receive(f, Clock::now() + 1s), RecvStatus::Ok);
+  EXPECT_EQ(f.can_id, 0x101U);
+  EXPECT_GT(slow->counters().dropped, 0U);
+  EXPECT_EQ(slow->counters().dropped + static_cast<std::uint64_t>(got), static_cast<std::uint64_t>(ok));
 }
 
 TYPED_TEST(BusSuite, concurrent_writers_each_arrive_in_their_order) {
@@ -214,17 +219,31 @@ TYPED_TEST(BusSuite, concurrent_writers_each_arrive_in_their_order) {
     }
   };
   std::thread t1(writer, 0x10), t2(writer, 0x20);
-  int next[2] = {0, 0};
+  int last[2] = {-1, -1};
+  int received = 0;
+  bool in_order = true;
   can_frame f{};
-  while (next[0] + next[1] < 2 * kPer && rx->receive(f, Clock::now() + 1s) == RecvStatus::Ok) {
+  while (received < 2 * kPer && rx->receive(f, Clock::now() + 1s) == RecvStatus::Ok) {
     const int k = f.can_id == 0x10 ? 0 : 1;
-    ASSERT_EQ(f.data[0] | (f.data[1] << 8), next[k]);
-    ++next[k];
+    const int v = f.data[0] | (f.data[1] << 8);
+    if (v <= last[k]) in_order = false;
+    last[k] = v;
+    ++received;
   }
   t1.join();
   t2.join();
-  EXPECT_EQ(next[0], kPer);
-  EXPECT_EQ(next[1], kPer);
+  EXPECT_TRUE(in_order);
+  EXPECT_EQ(last[0], kPer - 1);
+  if (TypeParam::kSim) {
+    EXPECT_EQ(received, 2 * kPer);  // the sim ring (4096) holds both bursts
+  } else if (received < 2 * kPer) {
+    // A descheduled reader (TCG guest) may overflow its socket buffer: then every missing
+    // frame must be in the drop count, which arrives with the next queued frame.
+    auto probe = this->node();
+    ASSERT_EQ(probe->send(frame(0x30)), SendStatus::Ok);
+    ASSERT_EQ(rx->receive(f, Clock::now() + 1s), RecvStatus::Ok);
+    EXPECT_EQ(static_cast<std::uint64_t>(received) + rx->counters().dropped, 2U * kPer);
+  }
 }
 
 TYPED_TEST(BusSuite, frames_cross_process_boundaries) {

@@ -2,7 +2,9 @@
 // Test rig: N sim buses, a Master on them and a FakeDriveSet answering as the drives.
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cstdlib>
 #include <string>
 
 #include "drivers/master.hpp"
@@ -18,7 +20,9 @@ struct RigOptions {
   // fake drives' answers in time under load. Cycles end as soon as every TPDO is in.
   MasterConfig master = [] {
     MasterConfig m;
-    m.period = std::chrono::milliseconds(4);
+    // FF_RIG_PERIOD_MS overrides it (tests/vm: TCG guests have ms-scale jitter).
+    const char* p = std::getenv("FF_RIG_PERIOD_MS");
+    m.period = std::chrono::milliseconds(p != nullptr ? std::max(1, std::atoi(p)) : 4);
     m.sdo_timeout = std::chrono::milliseconds(500);
     return m;
   }();
@@ -26,7 +30,8 @@ struct RigOptions {
 };
 
 struct Rig {
-  std::vector<std::string> bus_names;
+  std::vector<std::string> bus_names;  // sim segments to unlink
+  std::vector<std::string> bus_urls;   // what open_bus() got
   std::unique_ptr<Master> master;
   std::unique_ptr<FakeDriveSet> fakes;
   std::string error;
@@ -36,11 +41,18 @@ struct Rig {
     std::vector<std::unique_ptr<CanBus>> mbuses, fbuses;
     std::vector<BusConfig> bcfg;
     for (int b = 0; b < o.buses; ++b) {
-      std::string name = "rig-";
-      name.append(std::to_string(getpid())).append("-").append(std::to_string(serial.fetch_add(1)));
-      bus_names.push_back(name);
-      std::string full = "sim:";
-      full.append(name);
+      // FF_RIG_SOCKETCAN=1 (set by tests/vm inside the guest): run on vcan0..vcanN instead.
+      const char* sc = std::getenv("FF_RIG_SOCKETCAN");
+      std::string full;
+      if (sc != nullptr && sc[0] == '1') {
+        full = std::string("socketcan:vcan").append(std::to_string(b));
+      } else {
+        std::string name = "rig-";
+        name.append(std::to_string(getpid())).append("-").append(std::to_string(serial.fetch_add(1)));
+        bus_names.push_back(name);
+        full = std::string("sim:").append(name);
+      }
+      bus_urls.push_back(full);
       auto m = open_bus(full, {}, error);
       auto f = open_bus(full, {}, error);
       if (!m || !f) return;
