@@ -9,6 +9,10 @@
 #include <atomic>
 #include <thread>
 
+#include <linux/can/error.h>
+
+#include <cstdlib>
+
 #include "drivers/can_bus.hpp"
 
 using namespace ff::drivers;
@@ -351,3 +355,48 @@ TEST(SocketCan, reports_missing_kernel_support_clearly) {
 }
 
 }  // namespace
+
+// ---- socketcan-only behaviour (runs in tests/vm) ----------------------------------------------
+
+TEST(SocketCan, interface_going_down_is_reported_as_down) {
+  std::string err;
+  auto b = open_bus("socketcan:vcan1", {}, err);
+  if (!b) GTEST_SKIP() << "no vcan1 (" << err << "); the socketcan suite runs in tests/vm";
+  if (geteuid() != 0) GTEST_SKIP() << "needs root to set vcan1 down";
+  ASSERT_EQ(std::system("ip link set vcan1 down"), 0);
+  can_frame f = frame(0x1);
+  // The kernel reports the socket error (sk_err = ENETDOWN, raw_notify) once, to the first
+  // call that looks: receive here. A send to a down interface fails with ENETDOWN regardless.
+  EXPECT_EQ(b->receive(f, Clock::now() + 50ms), RecvStatus::Down);
+  EXPECT_EQ(b->send(f), SendStatus::Down);
+  ASSERT_EQ(std::system("ip link set vcan1 up"), 0);
+  EXPECT_EQ(b->send(f), SendStatus::Ok);
+  EXPECT_GE(b->counters().down_events, 2U);
+}
+
+TEST(SocketCan, error_frames_are_decoded_into_counters) {
+  // The decoder is backend-independent; vcan never produces error frames, so feed it directly.
+  detail::AtomicBusCounters c;
+  can_frame e{};
+  e.can_id = CAN_ERR_FLAG | CAN_ERR_CRTL | CAN_ERR_BUSOFF | CAN_ERR_ACK;
+  e.len = CAN_ERR_DLC;
+  e.data[1] = CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_WARNING | CAN_ERR_CRTL_RX_OVERFLOW;
+  detail::count_error_frame(c, e);
+  e.can_id = CAN_ERR_FLAG | CAN_ERR_PROT | CAN_ERR_RESTARTED | CAN_ERR_LOSTARB | CAN_ERR_TX_TIMEOUT | CAN_ERR_TRX | CAN_ERR_BUSERROR;
+  e.data[1] = 0;
+  detail::count_error_frame(c, e);
+  const auto s = c.snapshot();
+  EXPECT_EQ(s.errors, 2U);
+  EXPECT_EQ(s.err_controller, 1U);
+  EXPECT_EQ(s.err_passive, 1U);
+  EXPECT_EQ(s.err_warning, 1U);
+  EXPECT_EQ(s.err_rx_overflow, 1U);
+  EXPECT_EQ(s.err_bus_off, 1U);
+  EXPECT_EQ(s.err_no_ack, 1U);
+  EXPECT_EQ(s.err_protocol, 1U);
+  EXPECT_EQ(s.err_restarted, 1U);
+  EXPECT_EQ(s.err_lost_arbitration, 1U);
+  EXPECT_EQ(s.err_tx_timeout, 1U);
+  EXPECT_EQ(s.err_transceiver, 1U);
+  EXPECT_EQ(s.err_bus_error, 1U);
+}

@@ -6,7 +6,7 @@
 #include <cstring>
 #include <fstream>
 #include <iterator>
-#include <regex>
+#include <cctype>
 
 using namespace ff::drivers;
 
@@ -76,12 +76,17 @@ TEST(Capture, candump_log_lines) {
   std::vector<std::string> lines;
   for (std::string l; std::getline(in, l);) lines.push_back(l);
   ASSERT_EQ(lines.size(), 4U);
-  const std::regex stamp(R"(^\(\d{10}\.\d{6}\) vcan0 (.*)$)");
-  std::smatch m;
+  // "(SSSSSSSSSS.UUUUUU) vcan0 FRAME": 10 digits, '.', 6 digits (no std::regex: g++ 12
+  // warns inside it under the sanitizers).
   const char* want[] = {"123#DEADBEEF", "080#", "12345678#01", "701#R"};
   for (std::size_t k = 0; k < 4; ++k) {
-    ASSERT_TRUE(std::regex_match(lines[k], m, stamp)) << lines[k];
-    EXPECT_EQ(m[1].str(), want[k]);
+    const std::string& l = lines[k];
+    ASSERT_GT(l.size(), 26U) << l;
+    EXPECT_EQ(l[0], '(');
+    EXPECT_EQ(l[11], '.');
+    EXPECT_EQ(l[18], ')');
+    for (std::size_t c : {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 12, 13, 14, 15, 16, 17}) EXPECT_TRUE(std::isdigit(static_cast<unsigned char>(l[c]))) << l;
+    EXPECT_EQ(l.substr(19), std::string(" vcan0 ") + want[k]);
   }
   std::remove(path.c_str());
 }

@@ -1,7 +1,7 @@
 # Real SocketCAN tests inside a QEMU guest (Debian kernel with can/can-raw/vcan), for hosts whose
 # kernel has no CAN. Skips (CTest SKIP_RETURN_CODE 77) with a message naming scripts/vm-prepare
 # when qemu, busybox-static or the prepared kernel are missing. Label: vm.
-if(TARGET test_bus AND TARGET test_master)
+if(TARGET test_bus AND TARGET test_master AND TARGET test_master_alloc)
   add_test(NAME vm_socketcan_bus_suite
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-vm-tests.sh $<TARGET_FILE:test_bus>)
   set_tests_properties(vm_socketcan_bus_suite PROPERTIES
