@@ -491,6 +491,16 @@ bool Master::configure_drive(std::size_t i, std::string& error) {
   if (cfg_.set_position_factor) {  // 0x6093: numerator 1, divisor 1 -> user unit = increment
     if (!w(ob::kPositionFactor, 1, 1, 4) || !w(ob::kPositionFactor, 2, 1, 4)) return false;
   }
+  if (cfg_.verify_rated_current) {
+    std::uint32_t rated_mA = 0;
+    if (!sdo_read(i, ob::kMotorRatedCurrent, 0, rated_mA, error)) return false;
+    const double want_mA = 1000.0 * d.cfg.scaling.rated_current_A;
+    if (std::abs(static_cast<double>(rated_mA) - want_mA) > 0.01 * want_mA) {
+      error = drive_label(i) + ": motor rated current 0x6075 = " + std::to_string(rated_mA) + " mA but the scaling says " +
+              std::to_string(want_mA / 1000.0) + " A: current and torque per-mille would be misread";
+      return false;
+    }
+  }
   const auto mode = static_cast<std::uint8_t>(d.cfg.mode);
   if (!w(ob::kModesOfOperation, 0, mode, 1)) return false;
   // The drive confirms the mode in 0x6061 (modes of operation display).
@@ -533,7 +543,11 @@ bool Master::run_state_machine(bool enable, std::string& error) {
         if (drives_[i].health.fresh == 0) {
           who += drive_label(i) + ": no TPDO1 received";
         } else {
-          who += drive_label(i) + ": in " + std::string(cia402::state_name(a.state)) + " (statusword " + hex(a.statusword, 4) + ")";
+          // What the drive should have done with our last controlword (the same drive_step the
+          // emulator runs), so the message tells "drive ignores us" from "drive in a fault".
+          const auto expect = cia402::drive_step({a.state, drives_[i].last_cw, drives_[i].last_cw});
+          who += drive_label(i) + ": in " + std::string(cia402::state_name(a.state)) + " (statusword " + hex(a.statusword, 4) +
+                 "), controlword " + hex(drives_[i].last_cw, 4) + " should give " + std::string(cia402::state_name(expect.state));
         }
       }
       error = std::string(enable ? "startup" : "shutdown") + ": not " + std::string(cia402::state_name(goal)) + " after " +

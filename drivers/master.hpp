@@ -63,6 +63,9 @@ struct MasterConfig {
   double velocity_cutoff_Hz = 100.0;
   bool configure_pdos = true;       // write the PDO configuration by SDO in startup()
   bool set_position_factor = true;  // write 0x6093 = 1/1 (user unit = encoder increment)
+  // Read 0x6075 (motor rated current, mA) and refuse to start when it differs from the
+  // scaling's rated_current_A by more than 1 %: current/torque per-mille would be misread.
+  bool verify_rated_current = true;
   std::chrono::milliseconds sdo_timeout{100};
   std::chrono::milliseconds state_timeout{2000};  // startup/shutdown state machine
 };

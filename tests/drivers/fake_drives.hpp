@@ -19,6 +19,8 @@ struct FakeDriveSpec {
   std::uint8_t node_id = 1;
   std::uint8_t bus_index = 0;
   std::chrono::microseconds tpdo_delay{0};  // wait this long after SYNC before answering
+  std::uint32_t rated_current_mA = 8000;    // 0x6075
+  bool ignore_controlword = false;          // a drive that never leaves Switch on disabled
 };
 
 class FakeDriveSet {
@@ -115,6 +117,8 @@ class FakeDriveSet {
         send(b, co::sdo_upload_response(node, {m.obj.index, 0, static_cast<std::uint8_t>(d.mode), 1}));
       } else if (m.obj.index == cia402::obj::kStatusword) {
         send(b, co::sdo_upload_response(node, {m.obj.index, 0, cia402::encode_statusword(d.state), 2}));
+      } else if (m.obj.index == cia402::obj::kMotorRatedCurrent) {
+        send(b, co::sdo_upload_response(node, {m.obj.index, 0, d.spec.rated_current_mA, 4}));
       } else if (m.obj.index == 0x1000) {
         send(b, co::sdo_upload_response(node, {0x1000, 0, 0x00020192, 4}));  // CiA 402 device
       } else {
@@ -211,7 +215,9 @@ class FakeDriveSet {
           if (!p.enabled || !co::unpack_pdo(p.mapping, f, v)) continue;
           for (unsigned k = 0; k < p.mapping.count; ++k) {
             switch (p.mapping.objects[k].index) {
-              case cia402::obj::kControlword: d.cw = static_cast<std::uint16_t>(v[k]); break;
+              case cia402::obj::kControlword:
+                if (!d.spec.ignore_controlword) d.cw = static_cast<std::uint16_t>(v[k]);
+                break;
               case cia402::obj::kTargetTorque: d.torque_pm = static_cast<std::int16_t>(v[k]); break;
               case cia402::obj::kTargetPosition: d.target_pos = static_cast<std::int32_t>(v[k]); break;
               default: break;

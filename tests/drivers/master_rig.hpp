@@ -27,6 +27,8 @@ struct RigOptions {
     return m;
   }();
   std::chrono::microseconds tpdo_delay{0};
+  std::uint32_t rated_current_mA = 8000;   // what the fake drives report in 0x6075
+  int stubborn_node = 0;                   // this node id ignores controlwords (0 = none)
 };
 
 struct Rig {
@@ -70,7 +72,7 @@ struct Rig {
         d.name = std::string("J").append(std::to_string(drives.size() + 1));
         d.scaling = {4096, 100, (drives.size() % 2 == 0) ? 1 : -1, 76.0, 8.0};
         drives.push_back(d);
-        specs.push_back({d.node_id, d.bus_index, o.tpdo_delay});
+        specs.push_back({d.node_id, d.bus_index, o.tpdo_delay, o.rated_current_mA, d.node_id == o.stubborn_node});
       }
     }
     fakes = std::make_unique<FakeDriveSet>(std::move(fbuses), specs);

@@ -246,4 +246,30 @@ TEST(Master, sdo_errors_carry_the_abort_code_and_startup_names_a_silent_drive) {
   EXPECT_NE(err.find("no answer within 30 ms"), std::string::npos) << err;
 }
 
+TEST(Master, startup_refuses_a_drive_whose_rated_current_disagrees_with_the_scaling) {
+  RigOptions o;
+  o.buses = 1;
+  o.rated_current_mA = 7000;  // scaling says 8 A
+  Rig rig(o);
+  ASSERT_TRUE(rig.master) << rig.error;
+  std::string err;
+  EXPECT_FALSE(rig.master->startup(err));
+  EXPECT_NE(err.find("motor rated current 0x6075 = 7000 mA"), std::string::npos) << err;
+}
+
+TEST(Master, startup_timeout_says_what_the_drive_should_have_done) {
+  RigOptions o;
+  o.buses = 1;
+  o.stubborn_node = 2;
+  o.master.state_timeout = 200ms;
+  Rig rig(o);
+  ASSERT_TRUE(rig.master) << rig.error;
+  std::string err;
+  EXPECT_FALSE(rig.master->startup(err));
+  EXPECT_NE(err.find("drive J2 (node 2"), std::string::npos) << err;
+  EXPECT_NE(err.find("in switch_on_disabled"), std::string::npos) << err;
+  EXPECT_NE(err.find("controlword 0x0006 should give ready_to_switch_on"), std::string::npos) << err;
+  EXPECT_EQ(err.find("drive J1"), std::string::npos) << err;  // J1 did reach Operation enabled
+}
+
 }  // namespace
