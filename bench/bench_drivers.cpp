@@ -7,7 +7,10 @@
 // scheduling, which is pessimistic compared with ffsim in its own process on another core.
 #include <benchmark/benchmark.h>
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <atomic>
 #include <cstdio>
 #include <vector>
 
@@ -60,6 +63,53 @@ void BM_master_cycle_sim_6_drives(benchmark::State& state) {
 }
 BENCHMARK(BM_master_cycle_sim_6_drives)->UseManualTime()->Iterations(5000)->Unit(benchmark::kMicrosecond);
 
+std::vector<double> g_rtt_us;
+
+// Round trip of one frame between two sim-bus nodes in two threads, paced at 1 kHz so the echo
+// thread sleeps on the futex between frames (the wake-up path is what the cycle pays twice).
+void BM_sim_bus_round_trip(benchmark::State& state) {
+  std::string err;
+  const std::string name = std::string("sim:bench-rtt-").append(std::to_string(getpid()));
+  auto a = open_bus(name, {}, err);
+  auto b = open_bus(name, {}, err);
+  if (!a || !b) {
+    state.SkipWithError(err.c_str());
+    return;
+  }
+  std::atomic<bool> stop{false};
+  std::thread echo([&] {
+    can_frame f{};
+    while (!stop.load(std::memory_order_relaxed)) {
+      if (b->receive(f, Clock::now() + std::chrono::milliseconds(5)) == RecvStatus::Ok) {
+        f.can_id = 0x181;
+        (void)b->send(f);
+      }
+    }
+  });
+  g_rtt_us.clear();
+  g_rtt_us.reserve(static_cast<std::size_t>(state.max_iterations));
+  can_frame f{};
+  f.can_id = 0x080;
+  f.len = 1;
+  auto next = Clock::now();
+  for (auto _ : state) {
+    next += std::chrono::milliseconds(1);
+    const auto t0 = Clock::now();
+    (void)a->send(f);
+    const auto st = a->receive(f, t0 + std::chrono::milliseconds(10));
+    const auto t1 = Clock::now();
+    if (st != RecvStatus::Ok) state.SkipWithError("echo lost");
+    const double us = std::chrono::duration<double, std::micro>(t1 - t0).count();
+    g_rtt_us.push_back(us);
+    state.SetIterationTime(us * 1e-6);
+    std::this_thread::sleep_until(next);
+  }
+  stop.store(true, std::memory_order_relaxed);
+  echo.join();
+  (void)unlink_sim_bus(name, err);
+}
+BENCHMARK(BM_sim_bus_round_trip)->UseManualTime()->Iterations(2000)->Unit(benchmark::kMicrosecond);
+
 double percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
@@ -79,6 +129,10 @@ int main(int argc, char** argv) {
     std::printf("figure master_cycle_p999_us: %.1f\n", percentile(g_samples_us, 0.999));
     std::printf("figure master_cycle_max_us: %.1f\n", percentile(g_samples_us, 1.0));
     std::printf("figure master_cycle_samples: %zu\n", g_samples_us.size());
+  }
+  if (!g_rtt_us.empty()) {
+    std::printf("figure sim_bus_round_trip_p50_us: %.1f\n", percentile(g_rtt_us, 0.5));
+    std::printf("figure sim_bus_round_trip_p999_us: %.1f\n", percentile(g_rtt_us, 0.999));
   }
   return 0;
 }

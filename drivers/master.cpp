@@ -245,9 +245,20 @@ CycleResult Master::collect(Actuals& out, Clock::time_point deadline) noexcept {
   }
   // 1. Frames that came in after the previous deadline: late TPDOs, EMCY, heartbeats.
   can_frame f{};
-  for (std::size_t b = 0; b < buses_.size(); ++b) {
-    while (buses_[b]->receive(f, Clock::time_point{}) == RecvStatus::Ok) handle_frame(b, f, true);
-  }
+  // A bus that reports Down/Error makes the cycle a BusError (details in the bus counters).
+  auto drain = [&](std::size_t b, Clock::time_point until, bool late, bool stop_when_complete) noexcept {
+    for (;;) {
+      if (stop_when_complete && pending_[b] == 0) return;
+      const RecvStatus st = buses_[b]->receive(f, until);
+      if (st == RecvStatus::Ok) {
+        handle_frame(b, f, late);
+        continue;
+      }
+      if (st != RecvStatus::Timeout) result = CycleResult::BusError;
+      return;
+    }
+  };
+  for (std::size_t b = 0; b < buses_.size(); ++b) drain(b, Clock::time_point{}, true, false);
   // 2. SYNC with counter 1..overflow (CiA 301 §7.2.5).
   if (cfg_.sync_overflow >= 2) {
     sync_counter_ = static_cast<std::uint8_t>(sync_counter_ >= cfg_.sync_overflow ? 1 : sync_counter_ + 1);
@@ -272,9 +283,7 @@ CycleResult Master::collect(Actuals& out, Clock::time_point deadline) noexcept {
   }
   // 3. Collect until every due TPDO is in or the deadline passes. Frames of the other buses
   //    wait in their queues meanwhile; order between buses does not matter.
-  for (std::size_t b = 0; b < buses_.size(); ++b) {
-    while (pending_[b] > 0 && buses_[b]->receive(f, deadline) == RecvStatus::Ok) handle_frame(b, f, false);
-  }
+  for (std::size_t b = 0; b < buses_.size(); ++b) drain(b, deadline, false, true);
   last_deadline_ = deadline;
   // 4. Process image -> SI, freshness, health.
   out.cycle = cycle_;
