@@ -2,7 +2,10 @@
 // The socketcan instantiation needs vcan0 (tests/vm provides it); it skips where the kernel has
 // no CAN.
 #include <gtest/gtest.h>
+#include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -399,4 +402,68 @@ TEST(SocketCan, error_frames_are_decoded_into_counters) {
   EXPECT_EQ(s.err_tx_timeout, 1U);
   EXPECT_EQ(s.err_transceiver, 1U);
   EXPECT_EQ(s.err_bus_error, 1U);
+}
+
+// ---- sim segment white-box tests (layout of sim_bus.cpp: magic u64 @0, version u32 @8,
+// reserve_seq u64 @64) ---------------------------------------------------------------------------
+
+namespace {
+struct ShmView {
+  void* p = nullptr;
+  std::size_t n = 0;
+  explicit ShmView(const std::string& bus) {
+    const int fd = shm_open(("/forcefree-sim-" + bus).c_str(), O_RDWR, 0);
+    if (fd < 0) return;
+    struct stat st{};
+    if (fstat(fd, &st) == 0) {
+      n = static_cast<std::size_t>(st.st_size);
+      p = mmap(nullptr, n, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+      if (p == MAP_FAILED) p = nullptr;
+    }
+    close(fd);
+  }
+  ~ShmView() {
+    if (p != nullptr) munmap(p, n);
+  }
+  template <class T>
+  T& at(std::size_t off) { return *reinterpret_cast<T*>(static_cast<char*>(p) + off); }
+};
+}  // namespace
+
+TEST(SimBus, slot_of_a_writer_that_died_mid_publish_is_skipped_and_counted) {
+  const std::string bus = unique_sim_name();
+  std::string err;
+  auto a = open_bus("sim:" + bus, {}, err);
+  auto b = open_bus("sim:" + bus, {}, err);
+  ASSERT_TRUE(a && b) << err;
+  ShmView v(bus);
+  ASSERT_NE(v.p, nullptr);
+  // A "writer" reserves a sequence number and never publishes it.
+  std::atomic_ref<std::uint64_t>(v.at<std::uint64_t>(64)).fetch_add(1);
+  ASSERT_EQ(a->send(frame(0x2A)), SendStatus::Ok);
+  can_frame f{};
+  const auto t0 = Clock::now();
+  ASSERT_EQ(b->receive(f, t0 + 1s), RecvStatus::Ok);
+  EXPECT_EQ(f.can_id, 0x2AU);
+  EXPECT_GE(Clock::now() - t0, 40ms);  // waited for the stalled slot first
+  EXPECT_EQ(b->counters().dropped, 1U);
+  (void)unlink_sim_bus(bus, err);
+}
+
+TEST(SimBus, segment_of_another_layout_version_is_refused_until_unlinked) {
+  const std::string bus = unique_sim_name();
+  std::string err;
+  { auto a = open_bus("sim:" + bus, {}, err); ASSERT_TRUE(a) << err; }
+  {
+    ShmView v(bus);
+    ASSERT_NE(v.p, nullptr);
+    v.at<std::uint32_t>(8) = 999;
+  }
+  EXPECT_FALSE(open_bus("sim:" + bus, {}, err));
+  EXPECT_NE(err.find("layout version 999"), std::string::npos) << err;
+  EXPECT_NE(err.find("unlink_sim_bus"), std::string::npos) << err;
+  ASSERT_TRUE(unlink_sim_bus("sim:" + bus, err)) << err;
+  auto again = open_bus("sim:" + bus, {}, err);
+  EXPECT_TRUE(again) << err;
+  (void)unlink_sim_bus(bus, err);
 }

@@ -273,3 +273,51 @@ TEST(Master, startup_timeout_says_what_the_drive_should_have_done) {
 }
 
 }  // namespace
+
+namespace {
+// A bus that can be switched to report Down, around a real one.
+class BreakableBus final : public CanBus {
+ public:
+  BreakableBus(std::unique_ptr<CanBus> inner, std::atomic<bool>& down) : inner_(std::move(inner)), down_(down) {}
+  SendStatus send(const can_frame& f) noexcept override { return inner_->send(f); }
+  RecvStatus receive(can_frame& f, Clock::time_point d) noexcept override {
+    return down_.load() ? RecvStatus::Down : inner_->receive(f, d);
+  }
+  bool set_filters(std::span<const can_filter> fl, std::string& e) override { return inner_->set_filters(fl, e); }
+  BusCounters counters() const noexcept override { return inner_->counters(); }
+  std::string_view name() const noexcept override { return inner_->name(); }
+
+ private:
+  std::unique_ptr<CanBus> inner_;
+  std::atomic<bool>& down_;
+};
+}  // namespace
+
+TEST(Master, bus_down_while_collecting_is_a_bus_error) {
+  std::string err;
+  const std::string name = std::string("sim:down-").append(std::to_string(getpid()));
+  std::atomic<bool> down{false};
+  std::vector<std::unique_ptr<CanBus>> mb, fb;
+  mb.push_back(std::make_unique<BreakableBus>(open_bus(name, {}, err), down));
+  fb.push_back(open_bus(name, {}, err));
+  FakeDriveSet fakes(std::move(fb), {{1, 0}});
+  DriveConfig d;
+  d.name = "J1";
+  d.node_id = 1;
+  d.scaling = {4096, 100, 1, 76.0, 8.0};
+  MasterConfig mc;
+  mc.period = 4ms;
+  auto m = Master::configure(std::move(mb), {}, mc, {d}, err);
+  ASSERT_TRUE(m) << err;
+  fakes.start();
+  ASSERT_TRUE(m->startup(err)) << err;
+  Targets in{};
+  Actuals out{};
+  down = true;
+  EXPECT_EQ(m->cycle(in, out, Clock::now() + 3ms), CycleResult::BusError);
+  down = false;
+  std::this_thread::sleep_for(4ms);
+  EXPECT_NE(m->cycle(in, out, Clock::now() + 3ms), CycleResult::BusError);
+  fakes.stop();
+  (void)unlink_sim_bus(name, err);
+}
