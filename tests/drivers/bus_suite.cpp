@@ -210,7 +210,15 @@ TYPED_TEST(BusSuite, slow_reader_loses_frames_and_counts_them_without_blocking_w
   ASSERT_EQ(slow->receive(f, Clock::now() + 1s), RecvStatus::Ok);
   EXPECT_EQ(f.can_id, 0x101U);
   EXPECT_GT(slow->counters().dropped, 0U);
-  EXPECT_EQ(slow->counters().dropped + static_cast<std::uint64_t>(got), static_cast<std::uint64_t>(ok));
+  const auto accounted = slow->counters().dropped + static_cast<std::uint64_t>(got);
+  if constexpr (TypeParam::kSim) {
+    EXPECT_EQ(accounted, static_cast<std::uint64_t>(ok));
+  } else {
+    // vcan loops frames back through the netif_rx backlog (netdev_max_backlog); a burst can
+    // also be dropped there, before any socket: invisible to SO_RXQ_OVFL (softnet_stat).
+    EXPECT_LE(accounted, static_cast<std::uint64_t>(ok));
+    EXPECT_GE(accounted, static_cast<std::uint64_t>(ok) * 9 / 10);
+  }
 }
 
 TYPED_TEST(BusSuite, concurrent_writers_each_arrive_in_their_order) {

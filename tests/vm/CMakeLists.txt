@@ -10,8 +10,8 @@ if(TARGET test_bus AND TARGET test_master AND TARGET test_master_alloc)
   add_test(NAME vm_socketcan_master
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-vm-tests.sh $<TARGET_FILE:test_master> $<TARGET_FILE:test_master_alloc>)
   set_tests_properties(vm_socketcan_master PROPERTIES
-    # Behaviour, not jitter, in a TCG guest: 10 ms rig period, and the deadline-precision test
+    # Behaviour, not jitter, in a TCG guest: 20 ms rig period, and the deadline-precision test
     # (late vs missing) stays on the host.
-    ENVIRONMENT "FF_VM_ENV=FF_RIG_SOCKETCAN=1 FF_RIG_PERIOD_MS=10;FF_VM_GTEST_ARGS=--gtest_filter=-Master.late_tpdos_are_reported_late_not_missing"
+    ENVIRONMENT "FF_VM_ENV=FF_RIG_SOCKETCAN=1 FF_RIG_PERIOD_MS=20;FF_VM_GTEST_ARGS=--gtest_filter=-Master.late_tpdos_are_reported_late_not_missing"
     SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS "vm" RUN_SERIAL TRUE)
 endif()
