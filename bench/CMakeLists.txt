@@ -18,3 +18,9 @@ ff_set_warnings(bench_model)
 add_executable(bench_lab bench_lab.cpp)
 target_link_libraries(bench_lab PRIVATE ff_lab benchmark::benchmark)
 ff_set_warnings(bench_lab)
+
+# bench_drivers: one master cycle on the sim bus with 6 fake drives answering.
+add_executable(bench_drivers bench_drivers.cpp)
+target_link_libraries(bench_drivers PRIVATE forcefree::drivers benchmark::benchmark)
+target_include_directories(bench_drivers PRIVATE ${PROJECT_SOURCE_DIR}/tests/drivers)
+ff_set_warnings(bench_drivers)
