@@ -25,8 +25,8 @@ pkg_check_modules(YAML REQUIRED IMPORTED_TARGET yaml-0.1)
 find_package(Threads REQUIRED)
 
 # One library target per component; dependencies run one way (DESIGN.md):
-# model (pure) <- config <- drivers, rt <- daemon, tools.
-foreach(component model config rt drivers daemon tools)
+# model (pure) <- config <- drivers, rt <- daemon, tools; log (format v1) <- daemon, tools.
+foreach(component model config log rt drivers daemon tools)
   if(EXISTS ${PROJECT_SOURCE_DIR}/${component}/CMakeLists.txt)
     add_subdirectory(${component})
   endif()

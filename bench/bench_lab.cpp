@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "tools/ffmodel/lab/least_squares.hpp"
-#include "tools/ffmodel/lab/log_v1.hpp"
+#include "log/log_v1.hpp"
 
 namespace {
 
@@ -68,11 +68,11 @@ void generate_log() {
     std::perror("fopen");
     std::exit(1);
   }
-  ff::lab::LogColumns cols;
+  ff::log::LogColumns cols;
   cols.joints = kJoints;
-  cols.effort_kind = ff::lab::EffortKind::current_A;
+  cols.effort_kind = ff::log::EffortKind::current_A;
   cols.temp = cols.tau_cmd = cols.mode = cols.seq = true;
-  ff::lab::LogWriter w(f, cols, {{"rate_hz", "1000"}, {"robot", "bench-6"}});
+  ff::log::LogWriter w(f, cols, {{"rate_hz", "1000"}, {"robot", "bench-6"}});
   std::mt19937_64 rng(42);
   std::normal_distribution<double> nd(0.0, 1.0);
   std::vector<double> q(kJoints), dq(kJoints), cur(kJoints), temp(kJoints), cmd(kJoints);
@@ -87,7 +87,7 @@ void generate_log() {
       cur[ju] = cmd[ju] / 1.7 + 0.02 * nd(rng);
       temp[ju] = 25.0 + 15.0 * static_cast<double>(i) / kRows + 0.05 * nd(rng);
     }
-    ff::lab::LogRow r;
+    ff::log::LogRow r;
     r.t_s = 1e-3 * static_cast<double>(i);
     (void)t;
     r.q_rad = q;
@@ -203,7 +203,7 @@ void print_figures() {
   for (int rep = 0; rep < 3; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = cpu_seconds();
-    const ff::lab::Log log = ff::lab::read_log_v1(g_log.string());
+    const ff::log::Log log = ff::log::read_log_v1(g_log.string());
     best = std::min(best, seconds_since(t0));
     best_cpu = std::min(best_cpu, cpu_seconds() - c0);
     rows = log.rows;
@@ -244,7 +244,7 @@ void BM_ParseLog600k6j(benchmark::State& state) {
   const auto bytes = static_cast<std::int64_t>(std::filesystem::file_size(g_log));
   std::size_t rows = 0;
   for (auto _ : state) {
-    const ff::lab::Log log = ff::lab::read_log_v1(g_log.string());
+    const ff::log::Log log = ff::log::read_log_v1(g_log.string());
     rows = log.rows;
     benchmark::DoNotOptimize(log.t_s.data());
   }

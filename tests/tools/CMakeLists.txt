@@ -1,5 +1,5 @@
 # Tests of the model lab core (tools/ffmodel/lab). realdata: reads shared/data/real.
-ff_add_test(test_lab_log_v1 SOURCES lab_log_v1_test.cpp LIBS ff_lab LABELS unit)
+ff_add_test(test_log_v1 SOURCES lab_log_v1_test.cpp LIBS ff_log LABELS unit)
 ff_add_test(test_lab_log_v1_realdata SOURCES lab_log_v1_realdata_test.cpp LIBS ff_lab LABELS realdata)
 ff_add_test(test_lab_differentiate SOURCES lab_differentiate_test.cpp LIBS ff_lab LABELS unit)
 ff_add_test(test_lab_stats SOURCES lab_stats_test.cpp LIBS ff_lab LABELS unit)

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <random>
 
-#include "tools/ffmodel/lab/log_v1.hpp"
+#include "log/log_v1.hpp"
 
 namespace {
 
@@ -62,7 +62,7 @@ TEST(CentralDifference, survives_held_time_stamps_and_tiny_inputs) {
 }
 
 TEST(CentralDifference, ensure_ddq_fills_only_when_absent) {
-  ff::lab::Log log;
+  ff::log::Log log;
   log.joints = 1;
   log.rows = 100;
   log.t_s.resize(100);

@@ -18,13 +18,13 @@ TEST(LogV1RealData, reads_the_panda_exciting_trajectory) {
     GTEST_SKIP() << "real data folder absent: " << kCsv.string()
                  << " (shared/data/real/panda_gaz2019 is not beside this checkout)";
   }
-  ff::lab::ReadOptions opt;
+  ff::log::ReadOptions opt;
   opt.expected_joints = 7;
-  const ff::lab::Log log = ff::lab::read_log_v1(kCsv.string(), opt);
+  const ff::log::Log log = ff::log::read_log_v1(kCsv.string(), opt);
   EXPECT_EQ(log.rows, 20544u);
   EXPECT_EQ(log.joints, 7);
-  EXPECT_EQ(log.effort_kind, ff::lab::EffortKind::torque_Nm);
-  EXPECT_EQ(ff::lab::effort_unit(log.effort_kind), "Nm");
+  EXPECT_EQ(log.effort_kind, ff::log::EffortKind::torque_Nm);
+  EXPECT_EQ(ff::log::effort_unit(log.effort_kind), "Nm");
   EXPECT_FALSE(log.has_ddq());
   EXPECT_EQ(log.skipped_rows, 0u);
   // First row (README: at rest, q = gen_q0).
@@ -43,7 +43,7 @@ TEST(LogV1RealData, reads_the_panda_exciting_trajectory) {
   const auto held = std::count(hold.begin(), hold.end(), std::uint8_t{1});
   EXPECT_GT(held, 40);
   // ddq by the +-15 sample central difference is finite everywhere.
-  ff::lab::Log copy = log;
+  ff::log::Log copy = log;
   EXPECT_TRUE(ff::lab::ensure_ddq(copy));
   for (const auto& col : copy.ddq_rad_s2) {
     for (double v : col) ASSERT_TRUE(std::isfinite(v));

@@ -1,6 +1,6 @@
-// Tests of tools/ffmodel/lab/log_v1: round trip through LogWriter, every rejection reason with
+// Tests of log/log_v1: round trip through LogWriter, every rejection reason with
 // its exact line and column, skip_bad_rows, and robustness on random bytes.
-#include "tools/ffmodel/lab/log_v1.hpp"
+#include "log/log_v1.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -16,15 +16,15 @@
 
 namespace {
 
-using ff::lab::EffortKind;
-using ff::lab::Log;
-using ff::lab::LogColumns;
-using ff::lab::LogError;
-using ff::lab::LogRow;
-using ff::lab::LogWriter;
-using ff::lab::parse_log_v1;
-using ff::lab::read_log_v1;
-using ff::lab::ReadOptions;
+using ff::log::EffortKind;
+using ff::log::Log;
+using ff::log::LogColumns;
+using ff::log::LogError;
+using ff::log::LogRow;
+using ff::log::LogWriter;
+using ff::log::parse_log_v1;
+using ff::log::read_log_v1;
+using ff::log::ReadOptions;
 
 // The value a %.9g text of x reads back as.
 double via_g9(double x) {

@@ -8,11 +8,12 @@
 #include <numbers>
 #include <random>
 
-#include "tools/ffmodel/lab/log_v1.hpp"
+#include "log/log_v1.hpp"
 
 namespace {
 
 using namespace ff::lab;
+using namespace ff::log;
 
 TEST(FitStats, matches_hand_computed_values) {
   const std::vector<double> m = {1, 2, 3, 4};

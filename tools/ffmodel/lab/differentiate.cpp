@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <stdexcept>
 
-#include "tools/ffmodel/lab/log_v1.hpp"
+#include "log/log_v1.hpp"
 
 namespace ff::lab {
 

@@ -20,9 +20,13 @@
 #include <span>
 #include <vector>
 
+namespace ff::log {
+struct Log;
+}  // namespace ff::log
+
 namespace ff::lab {
 
-struct Log;
+using ff::log::Log;
 
 inline constexpr int kDefaultDiffWindow = 15;
 

@@ -7,7 +7,7 @@
 #include <numeric>
 #include <stdexcept>
 
-#include "tools/ffmodel/lab/log_v1.hpp"
+#include "log/log_v1.hpp"
 
 namespace ff::lab {
 

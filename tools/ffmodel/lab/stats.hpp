@@ -16,9 +16,13 @@
 #include <string_view>
 #include <vector>
 
+namespace ff::log {
+struct Log;
+}  // namespace ff::log
+
 namespace ff::lab {
 
-struct Log;
+using ff::log::Log;
 
 using Mask = std::span<const std::uint8_t>;
 

@@ -1,4 +1,4 @@
-#include "tools/ffmodel/lab/log_v1.hpp"
+#include "log/log_v1.hpp"
 
 #include <fcntl.h>
 #include <sys/mman.h>
@@ -14,7 +14,7 @@
 #include <set>
 #include <system_error>
 
-namespace ff::lab {
+namespace ff::log {
 
 std::string_view effort_unit(EffortKind kind) noexcept {
   return kind == EffortKind::current_A ? "A" : "Nm";
@@ -754,4 +754,4 @@ void LogWriter::write(const LogRow& row) {
   ++rows_;
 }
 
-}  // namespace ff::lab
+}  // namespace ff::log

@@ -43,7 +43,7 @@
 #include <string_view>
 #include <vector>
 
-namespace ff::lab {
+namespace ff::log {
 
 enum class EffortKind { current_A, torque_Nm };
 
@@ -174,4 +174,4 @@ class LogWriter {
   std::string line_;
 };
 
-}  // namespace ff::lab
+}  // namespace ff::log
