@@ -4,3 +4,11 @@ ff_add_test(test_lab_log_v1_realdata SOURCES lab_log_v1_realdata_test.cpp LIBS f
 ff_add_test(test_lab_differentiate SOURCES lab_differentiate_test.cpp LIBS ff_lab LABELS unit)
 ff_add_test(test_lab_stats SOURCES lab_stats_test.cpp LIBS ff_lab LABELS unit)
 ff_add_test(test_lab_least_squares SOURCES lab_least_squares_test.cpp LIBS ff_lab LABELS unit)
+
+# ffmodel commands (process tests and in-process engine tests).
+if(TARGET ffmodel)
+  ff_add_test(test_ffmodel_model_dynamics SOURCES ffmodel_model_dynamics_test.cpp
+              LIBS ff_config ff_model nlohmann_json::nlohmann_json LABELS process)
+  target_compile_definitions(test_ffmodel_model_dynamics PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
+  add_dependencies(test_ffmodel_model_dynamics ffmodel)
+endif()

@@ -10,3 +10,23 @@ add_library(forcefree::lab ALIAS ff_lab)
 target_include_directories(ff_lab PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 target_link_libraries(ff_lab PUBLIC ff_log Eigen3::Eigen)
 ff_set_warnings(ff_lab)
+
+# ff_modellab: the ffmodel commands' engine joining a robot model with a log (prediction,
+# scoring, candidate fits, config splicing). Used by the ffmodel executable and the lab tests.
+add_library(ff_modellab
+  cli.cpp
+  cmd_model.cpp
+  cmd_dynamics.cpp
+  cmd_compare.cpp
+  cmd_diagnose.cpp
+  cmd_add.cpp
+  cmd_identify.cpp
+  cmd_report.cpp
+)
+target_link_libraries(ff_modellab PUBLIC ff_lab ff_model ff_config nlohmann_json::nlohmann_json)
+ff_set_warnings(ff_modellab)
+
+add_executable(ffmodel main.cpp)
+target_link_libraries(ffmodel PRIVATE ff_modellab)
+ff_set_warnings(ffmodel)
+install(TARGETS ffmodel RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

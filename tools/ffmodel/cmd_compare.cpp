@@ -1,0 +1,6 @@
+#include "tools/ffmodel/cli.hpp"
+#include "tools/ffmodel/commands.hpp"
+
+namespace ff::ffmodel {
+int cmd_compare(int, char**, int) { throw CliError(kExitRuntime, "not implemented yet"); }
+}  // namespace ff::ffmodel
