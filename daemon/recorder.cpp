@@ -1,6 +1,8 @@
 #include "daemon/recorder.hpp"
 
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <ctime>
 #include <sys/stat.h>
 

@@ -1,4 +1,5 @@
 ff_add_test(daemon_modes_test SOURCES modes_test.cpp LIBS ff_model)
+ff_add_test(daemon_recorder_test SOURCES recorder_test.cpp LIBS ff_daemon ff_config)
 ff_add_test(daemon_cycle_test SOURCES cycle_test.cpp LIBS ff_daemon ff_config ff_alloc_counter)
 
 # Process-level tests of forcefreed (DESIGN.md contracts: exit 0 valid, 2 invalid with

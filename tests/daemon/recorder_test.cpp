@@ -1,0 +1,111 @@
+// daemon/recorder.hpp: every cycle lands in a log that the log reader accepts; a stalled
+// recorder loses samples only visibly (counted, marked in the log); a fault writes the
+// flight-recorder log.
+#include "daemon/recorder.hpp"
+
+#include "config/plant_loader.hpp"
+#include "daemon/cycle.hpp"
+#include "log/log_v1.hpp"
+#include "plant_drive_io.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+namespace ff::daemon {
+namespace {
+
+using namespace std::chrono_literals;
+
+struct Rig {
+  std::optional<model::Model> model, truth;
+  std::unique_ptr<model::PlantSim> plant;
+  std::unique_ptr<testing::PlantDriveIo> io;
+  std::unique_ptr<ControlCycle> cycle;
+  std::string dir;
+  std::int64_t now = 1'000'000'000;
+  Rig() {
+    const auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
+    std::string err;
+    if (!r.plant || !config::build_plant(*r.plant, model, truth, &err)) throw std::runtime_error("plant");
+    plant = std::make_unique<model::PlantSim>(*truth, r.plant->options);
+    io = std::make_unique<testing::PlantDriveIo>(*plant, 1ms);
+    cycle = std::make_unique<ControlCycle>(*model, *io, CycleConfig{}, true);
+    dir = std::filesystem::temp_directory_path() / ("ff-recorder-" + std::to_string(::getpid()) + "-" +
+                                                    ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::remove_all(dir);
+  }
+  ~Rig() { std::filesystem::remove_all(dir); }
+  void run(int n) {
+    for (int i = 0; i < n; ++i) {
+      cycle->step(now, now + 500'000, 0);
+      now += 1'000'000;
+    }
+  }
+};
+
+TEST(Recorder, every_cycle_is_in_the_log_and_the_log_reads_back) {
+  Rig rig;
+  Recorder rec(rig.cycle->telemetry(), *rig.model, rig.dir);
+  std::string path;
+  ASSERT_TRUE(rec.start(&path)) << path;
+  constexpr int kCycles = 60000;  // one minute of 1 kHz cycles, drained as the thread would
+  for (int k = 0; k < kCycles; k += 5) {
+    rig.run(5);
+    rec.drain();
+  }
+  std::string closed;
+  ASSERT_TRUE(rec.stop(&closed));
+  const RecorderStats st = rec.stats();
+  EXPECT_EQ(st.rows, static_cast<std::uint64_t>(kCycles));
+  EXPECT_EQ(st.lost_samples, 0u);
+  EXPECT_EQ(rig.cycle->telemetry().dropped(), 0u);
+  const log::Log l = log::read_log_v1(path);
+  EXPECT_EQ(l.rows, static_cast<std::size_t>(kCycles));
+  EXPECT_EQ(l.joints, 6);
+  EXPECT_EQ(l.effort_kind, log::EffortKind::current_A);
+  EXPECT_EQ(l.seq.back() - l.seq.front(), kCycles - 1);
+}
+
+TEST(Recorder, a_stalled_recorder_loses_samples_visibly_and_the_cycle_goes_on) {
+  Rig rig;
+  Recorder rec(rig.cycle->telemetry(), *rig.model, rig.dir);
+  std::string path;
+  ASSERT_TRUE(rec.start(&path));
+  rig.run(100);
+  rec.drain();
+  rig.run(10000);  // no drain for 10 s: the 8192-sample ring overflows
+  rec.drain();
+  rig.run(100);
+  rec.drain();
+  std::string closed;
+  rec.stop(&closed);
+  const RecorderStats st = rec.stats();
+  EXPECT_EQ(st.gaps, 1u);
+  EXPECT_EQ(st.lost_samples, rig.cycle->telemetry().dropped());
+  EXPECT_EQ(st.lost_samples, 10000u - 8192u);
+  std::ifstream in(path);
+  std::string line, gap;
+  while (std::getline(in, line))
+    if (line.rfind("# gap:", 0) == 0) gap = line;
+  EXPECT_NE(gap.find("1808 samples lost"), std::string::npos) << gap;
+  EXPECT_EQ(log::read_log_v1(path).rows, 100u + 8192u + 100u);  // the reader skips the mark
+}
+
+TEST(Recorder, a_fault_writes_the_flight_recorder_log) {
+  Rig rig;
+  Recorder rec(rig.cycle->telemetry(), *rig.model, rig.dir, 500);
+  rig.run(1000);
+  rec.drain();
+  rig.io->set_silent(2, true);
+  rig.run(10);
+  rec.drain();
+  const RecorderStats st = rec.stats();
+  ASSERT_EQ(st.flight_logs, 1u);
+  const log::Log l = log::read_log_v1(st.last_flight_log);
+  EXPECT_EQ(l.rows, 500u);
+}
+
+}  // namespace
+}  // namespace ff::daemon
