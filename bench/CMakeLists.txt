@@ -24,3 +24,10 @@ add_executable(bench_drivers bench_drivers.cpp)
 target_link_libraries(bench_drivers PRIVATE forcefree::drivers benchmark::benchmark)
 target_include_directories(bench_drivers PRIVATE ${PROJECT_SOURCE_DIR}/tests/drivers)
 ff_set_warnings(bench_drivers)
+
+# bench_latency: the RT loop's wake-up latency side by side with cyclictest (not Google
+# Benchmark: a long run with its own output; see the file header).
+add_executable(bench_latency bench_latency.cpp)
+target_compile_definitions(bench_latency PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(bench_latency PRIVATE ff_daemon ff_config ff_rt)
+ff_set_warnings(bench_latency)
