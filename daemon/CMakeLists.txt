@@ -10,3 +10,9 @@ add_executable(forcefreed main.cpp)
 target_link_libraries(forcefreed PRIVATE ff_config)
 ff_set_warnings(forcefreed)
 install(TARGETS forcefreed RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# ff_daemon_io: the cycle's DriveIo over the CANopen master (real drives or ffsim).
+add_library(ff_daemon_io master_drive_io.cpp)
+add_library(forcefree::daemon_io ALIAS ff_daemon_io)
+target_link_libraries(ff_daemon_io PUBLIC ff_daemon ff_drivers)
+ff_set_warnings(ff_daemon_io)

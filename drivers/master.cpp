@@ -148,7 +148,7 @@ void Master::push_event(const MasterEvent& e) noexcept {
 
 void Master::store_object(DriveRt& d, const co::MappedObject& o, std::int64_t v) noexcept {
   switch (o.index) {
-    case ob::kStatusword: d.statusword = static_cast<std::uint16_t>(v); d.fresh_obj |= kObjStatus; break;
+    case ob::kStatusword: d.statusword = static_cast<std::uint16_t>(v); d.statusword_seen = true; d.fresh_obj |= kObjStatus; break;
     case ob::kPositionActual: d.pos_counts = static_cast<std::int32_t>(v); d.fresh_obj |= kObjPos; break;
     case ob::kVelocityActual: d.vel_counts_s = static_cast<std::int32_t>(v); d.fresh_obj |= kObjVel; break;
     case ob::kCurrentActual: d.current_permille = static_cast<std::int16_t>(v); d.fresh_obj |= kObjCur; break;
@@ -367,24 +367,55 @@ CycleResult Master::collect(Actuals& out, Clock::time_point deadline) noexcept {
   return degraded ? CycleResult::Degraded : CycleResult::Ok;
 }
 
+void Master::set_power(Power p) noexcept {
+  for (std::size_t i = 0; i < drives_.size(); ++i) power_[i].store(p, std::memory_order_relaxed);
+}
+void Master::set_power(std::size_t drive, Power p) noexcept {
+  if (drive < drives_.size()) power_[drive].store(p, std::memory_order_relaxed);
+}
+
 std::uint16_t Master::choose_controlword(DriveRt& d, bool quick_stop) noexcept {
   const State s = cia402::decode_state(d.statusword);
   switch (phase_) {
     case Phase::Idle: return cia402::kCwDisableVoltage;
     case Phase::Enabling: return cia402::controlword_towards(s, true, toggle_);
     case Phase::Disabling: return cia402::controlword_towards(s, false, false);
-    case Phase::Running:
-      if (quick_stop) return cia402::kCwQuickStop;
-      // A drive that left Operation enabled (fault, quick stop) is not re-enabled behind the
-      // daemon's back: it gets disable voltage until shutdown()/startup() run again.
-      return s == State::OperationEnabled ? cia402::kCwEnableOperation : cia402::kCwDisableVoltage;
+    case Phase::Running: break;
   }
-  return cia402::kCwDisableVoltage;
+  const auto i = static_cast<std::size_t>(&d - drives_.data());
+  const Power p = power_[i].load(std::memory_order_relaxed);
+  if (p == Power::enable && d.power_seen != Power::enable) d.walking = true;  // a new request
+  d.power_seen = p;
+  if (quick_stop || p == Power::quick_stop) {
+    d.walking = false;
+    return cia402::kCwQuickStop;
+  }
+  if (p == Power::disable) {
+    d.walking = false;
+    // No fault reset: controlword_towards(Fault, ..., false) is disable voltage.
+    return cia402::controlword_towards(s, false, false);
+  }
+  if (d.walking) {
+    if (s == State::OperationEnabled) {
+      d.walking = false;
+      return cia402::kCwEnableOperation;
+    }
+    return cia402::controlword_towards(s, true, toggle_);
+  }
+  // A drive that left Operation enabled (fault, quick stop) is not re-enabled behind the
+  // daemon's back: it gets disable voltage until the next enable request.
+  return s == State::OperationEnabled ? cia402::kCwEnableOperation : cia402::kCwDisableVoltage;
+}
+
+bool Master::targets_active(const DriveRt& d) const noexcept {
+  const auto i = static_cast<std::size_t>(&d - drives_.data());
+  return phase_ == Phase::Running && power_[i].load(std::memory_order_relaxed) == Power::enable &&
+         cia402::decode_state(d.statusword) == State::OperationEnabled;
 }
 
 std::int64_t Master::rpdo_value(const DriveRt& d, const co::MappedObject& o, const DriveTarget& t,
                                 std::uint16_t cw) const noexcept {
-  const bool active = phase_ == Phase::Running;  // targets are zero unless running
+  const bool active = targets_active(d);  // zero torque unless enabled and requested
   switch (o.index) {
     case ob::kControlword: return cw;
     case ob::kTargetTorque: return active ? d.scaling.torque_permille(t.tau_Nm) : 0;
@@ -528,9 +559,14 @@ bool Master::configure_drive(std::size_t i, std::string& error) {
 }
 
 // ---------------------------------------------------------------- startup / shutdown ------------
-bool Master::run_state_machine(bool enable, std::string& error) {
+bool Master::run_state_machine(Goal g, std::string& error) {
+  const bool enable = g == Goal::Enabled;
   phase_ = enable ? Phase::Enabling : Phase::Disabling;
   const State goal = enable ? State::OperationEnabled : State::SwitchOnDisabled;
+  const auto reached = [&](const DriveActual& a) {
+    if (a.freshness != Freshness::Fresh) return false;
+    return a.state == goal || (g == Goal::DisabledOrFault && a.state == State::Fault);
+  };
   const auto until = Clock::now() + cfg_.state_timeout;
   Targets zero{};
   Actuals act{};
@@ -540,14 +576,14 @@ bool Master::run_state_machine(bool enable, std::string& error) {
     (void)cycle(zero, act, next - cfg_.period / 4);
     bool all = true;
     for (std::size_t i = 0; i < drives_.size(); ++i) {
-      if (act.drive[i].freshness != Freshness::Fresh || act.drive[i].state != goal) all = false;
+      if (!reached(act.drive[i])) all = false;
     }
     if (all) return true;
     if (Clock::now() > until) {
       std::string who;
       for (std::size_t i = 0; i < drives_.size(); ++i) {
         const auto& a = act.drive[i];
-        if (a.freshness == Freshness::Fresh && a.state == goal) continue;
+        if (reached(a)) continue;
         if (!who.empty()) who += "; ";
         if (drives_[i].health.fresh == 0) {
           who += drive_label(i) + ": no TPDO1 received";
@@ -559,7 +595,8 @@ bool Master::run_state_machine(bool enable, std::string& error) {
                  "), controlword " + hex(drives_[i].last_cw, 4) + " should give " + std::string(cia402::state_name(expect.state));
         }
       }
-      error = std::string(enable ? "startup" : "shutdown") + ": not " + std::string(cia402::state_name(goal)) + " after " +
+      error = std::string(g == Goal::Disabled ? "shutdown" : "startup") + ": not " + std::string(cia402::state_name(goal)) +
+              (g == Goal::DisabledOrFault ? " (or fault)" : "") + " after " +
               std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(cfg_.state_timeout).count()) + " ms: " + who;
       return false;
     }
@@ -567,8 +604,9 @@ bool Master::run_state_machine(bool enable, std::string& error) {
   }
 }
 
-bool Master::startup(std::string& error) {
+bool Master::startup(std::string& error, bool enable) {
   phase_ = Phase::Idle;
+  set_power(Power::disable);
   for (std::size_t i = 0; i < drives_.size(); ++i) {
     if (drives_[i].bus->send(co::nmt_frame(co::NmtCommand::EnterPreOperational, drives_[i].cfg.node_id)) != SendStatus::Ok) {
       error = drive_label(i) + ": NMT pre-operational: send failed";
@@ -584,20 +622,24 @@ bool Master::startup(std::string& error) {
       return false;
     }
   }
-  if (!run_state_machine(true, error)) {
+  if (!run_state_machine(enable ? Goal::Enabled : Goal::DisabledOrFault, error)) {
     phase_ = Phase::Idle;
     return false;
   }
   for (auto& d : drives_) {  // health starts counting with the running phase
     d.health = DriveHealth{};
+    d.power_seen = enable ? Power::enable : Power::disable;  // the request startup() fulfilled
+    d.walking = false;
   }
+  set_power(enable ? Power::enable : Power::disable);
   phase_ = Phase::Running;
   return true;
 }
 
 bool Master::shutdown(std::string& error) {
-  const bool ok = run_state_machine(false, error);
+  const bool ok = run_state_machine(Goal::Disabled, error);
   phase_ = Phase::Idle;
+  set_power(Power::disable);
   for (std::size_t i = 0; i < drives_.size(); ++i) {
     if (drives_[i].bus->send(co::nmt_frame(co::NmtCommand::EnterPreOperational, drives_[i].cfg.node_id)) != SendStatus::Ok && ok) {
       error = drive_label(i) + ": NMT pre-operational: send failed";

@@ -8,6 +8,25 @@
 //   cycle() / collect() / send_targets()         -- RT thread only: noexcept, no allocation,
 //                                                  no locks; blocks only in bus I/O until the
 //                                                  caller's deadline. Returns a CycleResult.
+//   set_power(), power_state()                   -- RT-safe (noexcept, atomics/plain reads).
+//
+// Power control (the daemon's way, startup(error, false)): the drives come up configured,
+// NMT operational and cycling, in Switch on disabled; torque is never enabled by the master
+// on its own. set_power() says what the drives' CiA 402 state machines should do from the next
+// send_targets() on:
+//   enable      an enable REQUEST starts at the transition to `enable` (from disable/quick stop,
+//               or the first request after startup): every drive is walked one transition per
+//               cycle towards Operation enabled (controlword_towards; a drive in Fault gets the
+//               fault-reset edge 0x00/0x80). A drive that has reached Operation enabled and
+//               then leaves it (fault, drive-side quick stop) is NOT re-enabled while the request
+//               stays: it gets disable voltage until the next request (disable, then enable).
+//   disable     walk to Switch on disabled (disable operation, then disable voltage); a drive
+//               in Fault gets disable voltage, never a fault reset.
+//   quick_stop  controlword quick stop (0x0002) to every drive (no fault reset either).
+// Targets (torque, torque offset) are forced to zero and target position to the actual one
+// unless the drive reports Operation enabled AND its power request is `enable`.
+// startup(error) / startup(error, true) keeps the older all-in-one behaviour: the drives are
+// walked to Operation enabled inside startup() and the power request is `enable` afterwards.
 //   pop_event()                                  -- ONE non-RT consumer thread (SPSC ring).
 //   health(), actual state accessors, counters() -- the RT thread, or anyone once cycling stops.
 //
@@ -20,6 +39,7 @@
 //      a target passed to cycle k acts from SYNC k+1: one cycle of delay. A caller that wants
 //      its law between reading and writing calls collect(), computes, then send_targets().
 #include <array>
+#include <atomic>
 #include <bitset>
 #include <chrono>
 #include <cstdint>
@@ -46,6 +66,16 @@ struct DriveConfig {
   DrivePdos pdos = default_pdos(cia402::Mode::CyclicSyncTorque);
   std::uint16_t temperature_index = cia402::obj::kDriveTemperature;  // vendor object, 0.1 degC
 };
+
+// forcefree's rule for drives on several buses when the configuration names no bus per drive
+// (the robot description has none): the J drives are split in order into consecutive groups
+// of ceil(J / B), one group per bus: 6 drives on 3 buses = 1,2 | 3,4 | 5,6. The master's users
+// (daemon/master_drive_io) and ffsim use this one function, so they agree.
+[[nodiscard]] constexpr std::size_t joint_bus_index(std::size_t joint, std::size_t joints, std::size_t buses) noexcept {
+  if (buses == 0 || joints == 0) return 0;
+  const std::size_t per_bus = (joints + buses - 1) / buses;
+  return joint / per_bus;
+}
 
 struct BusConfig {
   std::uint32_t bitrate_bps = 1'000'000;  // for the budget; 0 = unbudgeted (sim without bit rate)
@@ -152,6 +182,16 @@ struct MasterEvent {
   std::uint64_t cycle = 0;
 };
 
+enum class Power : std::uint8_t { disable, enable, quick_stop };
+[[nodiscard]] constexpr std::string_view to_string(Power p) noexcept {
+  switch (p) {
+    case Power::disable: return "disable";
+    case Power::enable: return "enable";
+    case Power::quick_stop: return "quick_stop";
+  }
+  return "?";
+}
+
 struct MasterCounters {
   std::uint64_t cycles = 0;
   std::uint64_t malformed_frames = 0;  // wrong DLC for a known COB-ID
@@ -172,9 +212,14 @@ class Master {
                                            std::vector<DriveConfig> drives, std::string& error);
 
   // Not RT. NMT pre-operational, SDO configuration (PDOs, 0x6093, 0x6060 checked via 0x6061),
-  // NMT start, then cycles at the period driving every drive to Operation enabled (fault
-  // reset included). false + error naming the drive and what it did on failure/timeout.
-  bool startup(std::string& error);
+  // NMT start, then cycles at the period
+  //   enable = true:  driving every drive to Operation enabled (fault reset included);
+  //   enable = false: until every drive reports (fresh TPDO1) Switch on disabled or Fault
+  //                   (a Fault is left to the caller: reset only on an explicit enable
+  //                   request); power request `disable` afterwards.
+  // false + error naming the drive and what it did on failure/timeout.
+  bool startup(std::string& error, bool enable);
+  bool startup(std::string& error) { return startup(error, true); }
   // Not RT. Cycles driving every drive to Switch on disabled, then NMT pre-operational.
   bool shutdown(std::string& error);
 
@@ -182,6 +227,19 @@ class Master {
   CycleResult cycle(const Targets& in, Actuals& out, Clock::time_point deadline) noexcept;
   CycleResult collect(Actuals& out, Clock::time_point deadline) noexcept;
   CycleResult send_targets(const Targets& in) noexcept;
+
+  // RT-safe. Power request for every drive / one drive, used from the next send_targets().
+  void set_power(Power p) noexcept;
+  void set_power(std::size_t drive, Power p) noexcept;
+  [[nodiscard]] Power power_request(std::size_t drive) const noexcept {
+    return power_[drive].load(std::memory_order_relaxed);
+  }
+  // RT-safe. CiA 402 state from the drive's last statusword (Unknown before the first one).
+  [[nodiscard]] cia402::State power_state(std::size_t drive) const noexcept {
+    return drives_[drive].statusword_seen ? cia402::decode_state(drives_[drive].statusword) : cia402::State::Unknown;
+  }
+  // True once the running phase started (startup() succeeded) and until shutdown().
+  [[nodiscard]] bool running() const noexcept { return phase_ == Phase::Running; }
 
   // Non-RT consumer of EMCY / heartbeat / state / communication events.
   bool pop_event(MasterEvent& out) noexcept { return events_.try_pop(out); }
@@ -225,6 +283,10 @@ class Master {
     std::uint16_t last_cw = 0;
     cia402::State last_state = cia402::State::Unknown;
     std::uint8_t nmt_state = 0xFF;
+    bool statusword_seen = false;
+    // Power control (see the header comment); written only by send_targets().
+    Power power_seen = Power::disable;  // last request send_targets() acted on
+    bool walking = false;                // an enable request is walking this drive up
     DriveHealth health;
     std::uint32_t age_cycles = 0;
   };
@@ -234,8 +296,10 @@ class Master {
   std::int64_t rpdo_value(const DriveRt& d, const canopen::MappedObject& o, const DriveTarget& t,
                           std::uint16_t cw) const noexcept;
   std::uint16_t choose_controlword(DriveRt& d, bool quick_stop) noexcept;
+  [[nodiscard]] bool targets_active(const DriveRt& d) const noexcept;
   void push_event(const MasterEvent& e) noexcept;
-  bool run_state_machine(bool enable, std::string& error);
+  enum class Goal : std::uint8_t { Enabled, Disabled, DisabledOrFault };
+  bool run_state_machine(Goal goal, std::string& error);
   bool configure_drive(std::size_t i, std::string& error);
   bool sdo_transfer(std::size_t drive, const can_frame& request, std::uint32_t* value, std::string& error);
   std::string drive_label(std::size_t i) const;
@@ -245,7 +309,8 @@ class Master {
   std::vector<BusConfig> bus_cfg_;
   std::vector<DriveRt> drives_;
   std::array<std::array<std::int8_t, 128>, kMaxBuses> drive_of_node_{};
-  std::array<std::uint16_t, kMaxBuses> pending_{};  // due TPDOs not yet received, per bus
+  std::array<std::uint16_t, kMaxBuses> pending_{};
+  std::array<std::atomic<Power>, kMaxDrives> power_{};  // set_power() (any thread) -> send_targets()  // due TPDOs not yet received, per bus
   SpscRing<MasterEvent, 256> events_;
   MasterCounters counters_;
   Phase phase_ = Phase::Idle;

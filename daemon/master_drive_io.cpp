@@ -1,0 +1,131 @@
+#include "daemon/master_drive_io.hpp"
+
+#include <cmath>
+
+namespace ff::daemon {
+
+namespace dr = drivers;
+using dr::cia402::State;
+
+MasterDriveIo::MasterDriveIo(std::unique_ptr<dr::Master> master, std::uint32_t temp_valid_cycles)
+    : master_(std::move(master)),
+      n_(static_cast<int>(master_->drive_count())),
+      temp_valid_cycles_(temp_valid_cycles) {
+  since_temp_.fill(~std::uint32_t{0} / 2);  // no temperature yet
+}
+
+DriveIoStatus MasterDriveIo::read(std::array<JointActual, kJ>& out, std::int64_t deadline_ns) noexcept {
+  // Clock is steady_clock = CLOCK_MONOTONIC, the clock deadline_ns is given in.
+  const dr::Clock::time_point deadline{std::chrono::duration_cast<dr::Clock::duration>(std::chrono::nanoseconds(deadline_ns))};
+  last_ = master_->collect(actuals_, deadline);
+  for (int j = 0; j < n_; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    const dr::DriveActual& a = actuals_.drive[i];
+    JointActual& o = out[i];
+    o.q_rad = a.q_rad;
+    o.dq_rad_s = a.dq_rad_s;
+    o.current_A = a.i_A;
+    o.temp_C = a.temp_C;
+    since_temp_[i] = a.temp_fresh ? 0 : since_temp_[i] + 1;
+    o.temp_valid = since_temp_[i] <= temp_valid_cycles_;
+    o.fresh = a.freshness == dr::Freshness::Fresh;
+    o.missed = master_->health(i).consecutive_missed;
+    o.enabled = a.state == State::OperationEnabled;
+    o.fault = a.state == State::Fault || a.state == State::FaultReactionActive;
+    o.state = static_cast<std::uint8_t>(a.state);
+  }
+  DriveIoStatus st;
+  st.bus_error = last_ == dr::CycleResult::BusError;
+  return st;
+}
+
+DriveIoStatus MasterDriveIo::write(const std::array<double, kJ>& tau_Nm, PowerRequest power) noexcept {
+  switch (power) {
+    case PowerRequest::disable: master_->set_power(dr::Power::disable); break;
+    case PowerRequest::enable: master_->set_power(dr::Power::enable); break;
+    case PowerRequest::quick_stop: master_->set_power(dr::Power::quick_stop); break;
+  }
+  for (int j = 0; j < n_; ++j) {
+    const double t = tau_Nm[static_cast<std::size_t>(j)];
+    targets_.drive[static_cast<std::size_t>(j)].tau_Nm = std::isfinite(t) ? t : 0.0;
+  }
+  DriveIoStatus st;
+  st.bus_error = master_->send_targets(targets_) == dr::CycleResult::BusError;
+  return st;
+}
+
+bool drive_configs_from_description(const model::RobotDescription& robot, std::size_t bus_count,
+                                    std::vector<dr::DriveConfig>& out, std::string& error) {
+  out.clear();
+  const std::size_t n = robot.joints.size();
+  if (n == 0 || n > static_cast<std::size_t>(kJ) || n > dr::kMaxDrives) {
+    error = "robot '" + robot.name + "': " + std::to_string(n) + " joints, the drive layer takes 1.." + std::to_string(kJ);
+    return false;
+  }
+  if (bus_count == 0) {
+    error = "no bus";
+    return false;
+  }
+  for (std::size_t j = 0; j < n; ++j) {
+    const model::JointDescription& jd = robot.joints[j];
+    const std::string who = "joint " + std::to_string(j + 1) + (jd.name.empty() ? "" : " (" + jd.name + ")");
+    if (jd.node_id < 1 || jd.node_id > 127) {
+      error = who + ": drive node_id " + std::to_string(jd.node_id) + " is not a CANopen node id 1..127";
+      return false;
+    }
+    dr::DriveConfig d;
+    d.name = jd.name.empty() ? "J" + std::to_string(j + 1) : jd.name;
+    d.node_id = static_cast<std::uint8_t>(jd.node_id);
+    d.bus_index = static_cast<std::uint8_t>(dr::joint_bus_index(j, n, bus_count));
+    d.scaling = {jd.encoder_counts_per_rev, jd.gear_ratio, jd.polarity, jd.kt_joint_Nm_per_A, jd.rated_current_A};
+    std::string e;
+    if (!dr::cia402::Scaling::make(d.scaling, e)) {
+      error = who + ": drive: " + e;
+      return false;
+    }
+    d.mode = dr::cia402::Mode::CyclicSyncTorque;
+    d.pdos = dr::default_pdos(d.mode);
+    for (const auto& o : out) {
+      if (o.bus_index == d.bus_index && o.node_id == d.node_id) {
+        error = who + ": node_id " + std::to_string(d.node_id) + " already used by " + o.name + " on the same bus";
+        return false;
+      }
+    }
+    out.push_back(std::move(d));
+  }
+  return true;
+}
+
+std::unique_ptr<MasterDriveIo> make_master_drive_io(const model::RobotDescription& robot, std::string_view bus_name,
+                                                    std::string& error) {
+  return make_master_drive_io(robot, bus_name, MasterDriveIoOptions{}, error);
+}
+
+std::unique_ptr<MasterDriveIo> make_master_drive_io(const model::RobotDescription& robot, std::string_view bus_name,
+                                                    const MasterDriveIoOptions& options, std::string& error) {
+  const bool sim = bus_name.starts_with("sim:");
+  if (!sim && !bus_name.starts_with("socketcan:")) {
+    error = "bus '" + std::string(bus_name) + "': expected socketcan:IFACE[,IFACE...] or sim:NAME";
+    return nullptr;
+  }
+  dr::BusOptions bo;
+  if (sim) bo.bitrate_bps = options.sim_bitrate_bps;
+  std::string e;
+  auto buses = dr::open_buses(bus_name, bo, e);
+  if (buses.empty()) {
+    error = "bus '" + std::string(bus_name) + "': " + e;
+    return nullptr;
+  }
+  std::vector<dr::DriveConfig> drives;
+  if (!drive_configs_from_description(robot, buses.size(), drives, error)) return nullptr;
+  std::vector<dr::BusConfig> bcfg(buses.size());
+  for (auto& b : bcfg) b.bitrate_bps = sim ? options.sim_bitrate_bps : options.bitrate_bps;
+  auto master = dr::Master::configure(std::move(buses), std::move(bcfg), options.master, std::move(drives), e);
+  if (!master) {
+    error = "master: " + e;
+    return nullptr;
+  }
+  return std::make_unique<MasterDriveIo>(std::move(master), options.temp_valid_cycles);
+}
+
+}  // namespace ff::daemon

@@ -1,0 +1,82 @@
+// DriveIo over the CANopen / CiA 402 master (drivers/master.hpp): what forcefreed's cycle
+// talks to when the drives are real (or ffsim: the master cannot tell them apart).
+//
+//   read()   Master::collect() until the deadline -> JointActual in SI (q, dq, current A,
+//            temperature degC), fresh, missed (consecutive), enabled, fault, state.
+//            temp_valid: the temperature TPDO arrived within the last
+//            MasterDriveIoOptions::temp_valid_cycles cycles (default 100: the default mapping
+//            sends it every 40th SYNC).
+//   write()  Master::set_power(request) + send_targets() with the joint torques.
+// Both are RT (noexcept, no allocation). bring_up()/shut_down() are not RT and run before and
+// after the cycle: NMT + SDO configuration + NMT start, drives left in Switch on disabled
+// (Master::startup(error, false)); torque is enabled only by write() with PowerRequest::enable.
+//
+// make_master_drive_io(description, bus, error): one DriveConfig per joint from the robot
+// description's drive block (node_id, encoder_counts_per_rev, gear_ratio, polarity,
+// kt_joint_Nm_per_A, rated_current_A), mode CST, default PDO mapping.
+// Bus assignment (no per-joint bus key in the description): with B interfaces
+// ("socketcan:can0,can1,can2" or "sim:a,b,c") and J joints, the joints are split in joint
+// order into consecutive groups of ceil(J / B): 6 joints on 3 buses = J1,J2 | J3,J4 | J5,J6
+// (the 1 Mbit/s budget allows two drives per bus at 1 kHz). Node ids must be unique per bus.
+// Budget: socketcan buses are checked at 1 Mbit/s (MasterDriveIoOptions::bitrate_bps);
+// sim buses without a bit-rate model are not budgeted.
+#pragma once
+
+#include "daemon/drive_io.hpp"
+#include "drivers/master.hpp"
+#include "model/robot_description.hpp"
+
+#include <memory>
+#include <string>
+#include <string_view>
+
+namespace ff::daemon {
+
+struct MasterDriveIoOptions {
+  drivers::MasterConfig master{};
+  std::uint32_t bitrate_bps = 1'000'000;  // socketcan budget; sim: 0 unless sim_bitrate_bps
+  std::uint32_t sim_bitrate_bps = 0;      // sim bus bit-rate model (0: frames arrive at once)
+  std::uint32_t temp_valid_cycles = 100;
+};
+
+class MasterDriveIo : public DriveIo {
+ public:
+  // Not RT. The master must have been configured for exactly `joints` drives, in joint order.
+  explicit MasterDriveIo(std::unique_ptr<drivers::Master> master, std::uint32_t temp_valid_cycles = 100);
+
+  int joints() const noexcept override { return n_; }
+  DriveIoStatus read(std::array<JointActual, kJ>& out, std::int64_t deadline_ns) noexcept override;
+  DriveIoStatus write(const std::array<double, kJ>& tau_Nm, PowerRequest power) noexcept override;
+
+  // Not RT: configure and start the drives, left disabled (Switch on disabled, or Fault).
+  bool bring_up(std::string& error) { return master_->startup(error, false); }
+  // Not RT: walk the drives to Switch on disabled, NMT pre-operational.
+  bool shut_down(std::string& error) { return master_->shutdown(error); }
+
+  drivers::Master& master() noexcept { return *master_; }
+  const drivers::Actuals& actuals() const noexcept { return actuals_; }
+  drivers::CycleResult last_result() const noexcept { return last_; }
+
+ private:
+  std::unique_ptr<drivers::Master> master_;
+  int n_;
+  std::uint32_t temp_valid_cycles_;
+  drivers::Actuals actuals_{};
+  drivers::Targets targets_{};
+  std::array<std::uint32_t, kJ> since_temp_{};
+  drivers::CycleResult last_ = drivers::CycleResult::Ok;
+};
+
+// The DriveConfig of every joint and the bus index rule above; false + error on a joint the
+// drive block cannot describe. Not RT.
+bool drive_configs_from_description(const model::RobotDescription& robot, std::size_t bus_count,
+                                    std::vector<drivers::DriveConfig>& out, std::string& error);
+
+// Opens the buses ("socketcan:IFACE[,IFACE...]" or "sim:NAME[,NAME...]") and configures the
+// master. nullptr + error on failure. Not RT.
+std::unique_ptr<MasterDriveIo> make_master_drive_io(const model::RobotDescription& robot, std::string_view bus_name,
+                                                    std::string& error);
+std::unique_ptr<MasterDriveIo> make_master_drive_io(const model::RobotDescription& robot, std::string_view bus_name,
+                                                    const MasterDriveIoOptions& options, std::string& error);
+
+}  // namespace ff::daemon

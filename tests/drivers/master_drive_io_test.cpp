@@ -1,0 +1,195 @@
+// MasterDriveIo (daemon/master_drive_io.hpp) against the scripted fake drives: the daemon's
+// power control through the master (drives come up disabled, enable/disable/quick stop from
+// the cycle, fault reset only on an explicit enable request, torque forced to zero unless
+// enabled) and the SI process image.
+#include "daemon/master_drive_io.hpp"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <thread>
+
+#include "config/robot_loader.hpp"
+#include "fake_drives.hpp"
+
+using namespace ff;
+using namespace std::chrono_literals;
+using drivers::cia402::State;
+using daemon::JointActual;
+using daemon::PowerRequest;
+
+namespace {
+
+model::RobotDescription demo_robot() {
+  auto r = config::load_robot_file(std::string(FF_SOURCE_DIR) + "/config/robots/industrial-6kg-1400mm.yaml");
+  EXPECT_TRUE(r.robot.has_value());
+  return *r.robot;
+}
+
+struct IoRig {
+  std::string bus = "mdio-" + std::to_string(getpid());
+  std::unique_ptr<drivers::testing::FakeDriveSet> fakes;
+  std::unique_ptr<daemon::MasterDriveIo> io;
+  std::string error;
+  std::array<JointActual, daemon::kJ> act{};
+  std::chrono::milliseconds period{4};
+
+  explicit IoRig(const model::RobotDescription& robot) {
+    std::vector<std::unique_ptr<drivers::CanBus>> fb;
+    fb.push_back(drivers::open_bus("sim:" + bus, {}, error));
+    if (!fb.back()) return;
+    std::vector<drivers::testing::FakeDriveSpec> specs;
+    for (const auto& j : robot.joints) {
+      drivers::testing::FakeDriveSpec s;
+      s.node_id = static_cast<std::uint8_t>(j.node_id);
+      s.rated_current_mA = static_cast<std::uint32_t>(std::lround(1000 * j.rated_current_A));
+      specs.push_back(s);
+    }
+    fakes = std::make_unique<drivers::testing::FakeDriveSet>(std::move(fb), specs);
+    daemon::MasterDriveIoOptions o;
+    o.master.period = period;
+    o.master.sdo_timeout = 500ms;
+    io = daemon::make_master_drive_io(robot, "sim:" + bus, o, error);
+    if (io) fakes->start();
+  }
+  ~IoRig() {
+    if (fakes) fakes->stop();
+    io.reset();
+    std::string e;
+    (void)drivers::unlink_sim_bus(bus, e);
+  }
+  daemon::DriveIoStatus step(const std::array<double, daemon::kJ>& tau, PowerRequest p) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto deadline = std::chrono::duration_cast<std::chrono::nanoseconds>((t0 + period * 3 / 4).time_since_epoch()).count();
+    auto st = io->read(act, deadline);
+    const auto w = io->write(tau, p);
+    st.bus_error = st.bus_error || w.bus_error;
+    std::this_thread::sleep_until(t0 + period);
+    return st;
+  }
+  // Steps until pred(act) holds for every joint (fresh data), at most n cycles.
+  template <class P>
+  int until(const std::array<double, daemon::kJ>& tau, PowerRequest p, P pred, int n = 50) {
+    for (int k = 1; k <= n; ++k) {
+      (void)step(tau, p);
+      bool all = true;
+      for (int j = 0; j < io->joints(); ++j) all = all && act[j].fresh && pred(act[j], j);
+      if (all) return k;
+    }
+    return -1;
+  }
+};
+
+TEST(MasterDriveIo, bus_assignment_splits_joints_in_order) {
+  const auto robot = demo_robot();
+  std::vector<drivers::DriveConfig> d;
+  std::string e;
+  ASSERT_TRUE(daemon::drive_configs_from_description(robot, 3, d, e)) << e;
+  ASSERT_EQ(d.size(), 6U);
+  const int want[6] = {0, 0, 1, 1, 2, 2};
+  for (int j = 0; j < 6; ++j) {
+    EXPECT_EQ(d[j].bus_index, want[j]) << j;
+    EXPECT_EQ(d[j].node_id, robot.joints[j].node_id);
+    EXPECT_EQ(d[j].scaling.kt_joint_Nm_per_A, robot.joints[j].kt_joint_Nm_per_A);
+  }
+  ASSERT_TRUE(daemon::drive_configs_from_description(robot, 1, d, e)) << e;
+  for (const auto& c : d) EXPECT_EQ(c.bus_index, 0);
+  auto dup = robot;
+  dup.joints[1].node_id = dup.joints[0].node_id;
+  EXPECT_FALSE(daemon::drive_configs_from_description(dup, 1, d, e));
+  EXPECT_NE(e.find("already used"), std::string::npos) << e;
+  auto bad = robot;
+  bad.joints[2].node_id = 0;
+  EXPECT_FALSE(daemon::drive_configs_from_description(bad, 1, d, e));
+  EXPECT_NE(e.find("joint 3"), std::string::npos) << e;
+}
+
+TEST(MasterDriveIo, rejects_unknown_bus_kind) {
+  std::string e;
+  EXPECT_EQ(daemon::make_master_drive_io(demo_robot(), "can0", e), nullptr);
+  EXPECT_NE(e.find("socketcan:"), std::string::npos) << e;
+}
+
+TEST(MasterDriveIo, comes_up_disabled_and_enables_only_on_request) {
+  const auto robot = demo_robot();
+  IoRig rig(robot);
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  std::array<double, daemon::kJ> tau{};
+  for (int j = 0; j < 6; ++j) tau[j] = 0.5 * robot.joints[j].kt_joint_Nm_per_A;  // 0.5 A
+  // Disabled: drives stay in Switch on disabled, the torque target is forced to zero.
+  for (int k = 0; k < 10; ++k) (void)rig.step(tau, PowerRequest::disable);
+  for (int j = 0; j < 6; ++j) {
+    EXPECT_EQ(rig.act[j].state, static_cast<std::uint8_t>(State::SwitchOnDisabled)) << j;
+    EXPECT_FALSE(rig.act[j].enabled);
+    EXPECT_EQ(rig.act[j].current_A, 0.0) << j;  // the fake echoes the torque target as current
+    EXPECT_EQ(rig.io->master().power_state(j), State::SwitchOnDisabled);
+  }
+  // Enable: the state machine is walked up (2, 3, 4) within a few cycles.
+  const int k = rig.until(tau, PowerRequest::enable, [](const JointActual& a, int) { return a.enabled; });
+  ASSERT_GT(k, 0);
+  EXPECT_LE(k, 10);
+  // Torque flows once enabled (one cycle of RPDO delay).
+  const int kt = rig.until(tau, PowerRequest::enable, [](const JointActual& a, int) { return std::abs(a.current_A - 0.5) < 0.01; });
+  ASSERT_GT(kt, 0);
+  for (int j = 0; j < 6; ++j) {
+    EXPECT_FALSE(rig.act[j].fault);
+    EXPECT_EQ(rig.act[j].missed, 0U);
+  }
+  // Temperature arrives every 40th SYNC and stays valid in between.
+  for (int n = 0; n < 45; ++n) (void)rig.step(tau, PowerRequest::enable);
+  for (int j = 0; j < 6; ++j) {
+    EXPECT_TRUE(rig.act[j].temp_valid) << j;
+    EXPECT_NEAR(rig.act[j].temp_C, 35.0 + robot.joints[j].node_id / 10.0, 1e-9);  // fake: 350 + node
+  }
+  // Disable walks down to Switch on disabled.
+  ASSERT_GT(rig.until(tau, PowerRequest::disable, [](const JointActual& a, int) {
+    return a.state == static_cast<std::uint8_t>(State::SwitchOnDisabled) && a.current_A == 0.0;
+  }), 0);
+  ASSERT_TRUE(rig.io->shut_down(rig.error)) << rig.error;
+}
+
+TEST(MasterDriveIo, fault_is_reset_only_by_a_new_enable_request) {
+  const auto robot = demo_robot();
+  IoRig rig(robot);
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  std::array<double, daemon::kJ> tau{};
+  ASSERT_GT(rig.until(tau, PowerRequest::enable, [](const JointActual& a, int) { return a.enabled; }), 0);
+  rig.fakes->set_fault(3, true);
+  ASSERT_GT(rig.until(tau, PowerRequest::enable, [](const JointActual& a, int j) { return j != 2 || a.fault; }), 0);
+  rig.fakes->set_fault(3, false);  // cause gone; the request is still the old one
+  for (int k = 0; k < 15; ++k) (void)rig.step(tau, PowerRequest::enable);
+  EXPECT_TRUE(rig.act[2].fault) << "re-enabled behind the daemon's back";
+  EXPECT_TRUE(rig.act[0].enabled);
+  // Disable: no fault reset either.
+  for (int k = 0; k < 10; ++k) (void)rig.step(tau, PowerRequest::disable);
+  EXPECT_TRUE(rig.act[2].fault);
+  EXPECT_EQ(rig.act[0].state, static_cast<std::uint8_t>(State::SwitchOnDisabled));
+  // A new enable request resets the fault and enables every drive.
+  ASSERT_GT(rig.until(tau, PowerRequest::enable, [](const JointActual& a, int) { return a.enabled && !a.fault; }), 0);
+  // Quick stop from Operation enabled.
+  ASSERT_GT(rig.until(tau, PowerRequest::quick_stop, [](const JointActual& a, int) {
+    return a.state == static_cast<std::uint8_t>(State::QuickStopActive);
+  }), 0);
+  ASSERT_GT(rig.until(tau, PowerRequest::disable, [](const JointActual& a, int) {
+    return a.state == static_cast<std::uint8_t>(State::SwitchOnDisabled);
+  }), 0);
+}
+
+TEST(MasterDriveIo, silent_drive_counts_missed_cycles) {
+  const auto robot = demo_robot();
+  IoRig rig(robot);
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  std::array<double, daemon::kJ> tau{};
+  for (int k = 0; k < 5; ++k) (void)rig.step(tau, PowerRequest::disable);
+  rig.fakes->set_silent(5, true);
+  for (int k = 0; k < 4; ++k) (void)rig.step(tau, PowerRequest::disable);
+  EXPECT_FALSE(rig.act[4].fresh);
+  EXPECT_GE(rig.act[4].missed, 3U);
+  EXPECT_TRUE(rig.act[0].fresh);
+  EXPECT_EQ(rig.io->last_result(), drivers::CycleResult::CommLost);
+}
+
+}  // namespace
