@@ -11,3 +11,10 @@ ff_add_test(test_capture SOURCES capture_test.cpp LIBS forcefree::drivers LABELS
 if(TARGET ff_daemon_io)
   ff_add_test(test_master_drive_io SOURCES master_drive_io_test.cpp LIBS ff_daemon_io ff_config LABELS drivers)
 endif()
+if(TARGET ffsim AND TARGET ff_daemon_io)
+  # ffsim as a child process, the master in the test (separate processes, one sim bus each).
+  ff_add_test(test_ffsim SOURCES ffsim_test.cpp
+              LIBS ff_ffsim ff_daemon_io ff_config ff_log nlohmann_json::nlohmann_json LABELS "drivers;process")
+  target_compile_definitions(test_ffsim PRIVATE FFSIM_EXE="$<TARGET_FILE:ffsim>")
+  add_dependencies(test_ffsim ffsim)
+endif()

@@ -1,0 +1,65 @@
+// ffsim's control interface: a Unix stream socket (ffsim --ctl PATH, default
+// /tmp/ffsim-<bus>.sock) carrying line-delimited JSON, one request object per line, one reply
+// object per line ({"ok":true,...} or {"ok":false,"error":"..."}).
+//
+// Requests (joints 1-based, SI units, base frame):
+//   {"cmd":"torque","joint":J,"Nm":X}                    external torque at joint J (held)
+//   {"cmd":"ramp","joint":J,"Nm":X,"seconds":S}          ramp it from its value to X (sim time)
+//   {"cmd":"wrench","F":[fx,fy,fz],"T":[tx,ty,tz]}        wrench at the flange
+//   {"cmd":"hand","target":[x,y,z] | "offset":[dx,dy,dz],
+//    "stiffness":N_per_m,"damping":N_s_per_m,"max_force":N}  spring pulling the TCP (the hand)
+//   {"cmd":"release"}                                   every external force off
+//   {"cmd":"ambient","C":X}
+//   {"cmd":"silent","node":N,"on":bool}                 the node stops answering entirely
+//   {"cmd":"emcy","node":N,"code":C}                    send an EMCY and go to Fault
+//   {"cmd":"sdo-mute","node":N,"on":bool}
+//   {"cmd":"state"}                                     true state (q, dq, tau_ext, drives, ...)
+//   {"cmd":"truth-log","action":"start","file":F} | {"cmd":"truth-log","action":"stop"}
+// The CLI `ffsim ctl [--ctl PATH | --bus BUS] CMD ARGS...` builds these from words
+// (ctl_args_to_json) and prints the reply.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <thread>
+#include <vector>
+
+namespace ff::ffsim {
+
+// "/tmp/ffsim-<name>.sock": the bus spec without its "sim:"/"socketcan:" prefix, ',' -> '-'.
+std::string default_ctl_path(std::string_view bus);
+
+class CtlServer {
+ public:
+  using Handler = std::function<std::string(const std::string& request)>;
+  // Binds (a stale socket file nobody listens on is replaced; a live one is an error) and
+  // serves on a thread of its own. nullptr + error on failure.
+  static std::unique_ptr<CtlServer> start(const std::string& path, Handler handler, std::string& error);
+  ~CtlServer();
+  CtlServer(const CtlServer&) = delete;
+  CtlServer& operator=(const CtlServer&) = delete;
+  [[nodiscard]] const std::string& path() const noexcept { return path_; }
+
+ private:
+  CtlServer() = default;
+  void run() noexcept;
+  std::string path_;
+  Handler handler_;
+  int listen_fd_ = -1;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+// One request, one reply line (without the newline). false + error on connect/IO/timeout.
+bool ctl_request(const std::string& path, const std::string& request, std::string& reply, std::string& error,
+                 std::chrono::milliseconds timeout = std::chrono::milliseconds(2000));
+
+// CLI words -> request JSON. false + error (with usage) on bad words.
+bool ctl_args_to_json(const std::vector<std::string>& args, std::string& request, std::string& error);
+std::string ctl_usage();
+
+}  // namespace ff::ffsim

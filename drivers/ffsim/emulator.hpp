@@ -1,0 +1,124 @@
+// ffsim's emulator: the plant's drives (EmulatedDrive, one per joint, node ids from the drive
+// blocks) on one or more CAN buses, and the arm behind them (model::PlantSim: the one plant
+// simulation of model/, no second copy of any physics).
+//
+// Lockstep: the plant advances exactly one period (EmulatorOptions::period, not measured) per
+// master cycle, i.e. once every bus has delivered its SYNC of the cycle (with several buses the
+// master sends one SYNC per bus). At each SYNC the drives on that bus act on the RPDOs of the
+// previous cycle and send TPDOs with the measurement of the state at this SYNC; once all buses
+// had their SYNC the commands are applied and the plant steps. Results do not depend on host
+// load; the drive-side watchdog (wall clock) does.
+//
+// Drives on several buses: the same rule as the master (drivers::joint_bus_index): joints in
+// order, ceil(J / B) per bus.
+//
+// Threads: run() (or poll()) on one thread; ctl() from any thread (one mutex guards the
+// emulator's state; run() holds it while it handles a frame or a step, never while it waits).
+#pragma once
+
+#include <atomic>
+#include <cstdio>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "config/plant_loader.hpp"
+#include "drivers/can_bus.hpp"
+#include "drivers/capture.hpp"
+#include "drivers/ffsim/emulated_drive.hpp"
+#include "log/log_v1.hpp"
+#include "model/plant.hpp"
+
+namespace ff::ffsim {
+
+struct EmulatorOptions {
+  std::string bus = "sim:ffsim";            // socketcan:IFACE[,IFACE...] | sim:NAME[,NAME...]
+  std::chrono::microseconds period{1000};   // plant time per master cycle
+  std::string capture_path;                 // .pcap | .log, empty = none
+  std::string truth_log_path;               // log v1 from the start, empty = none
+  drivers::BusOptions bus_options{};
+};
+
+class Emulator {
+ public:
+  // Not RT. Builds the plant and the drives, opens the buses (and the capture). nullptr + error.
+  static std::unique_ptr<Emulator> make(const config::PlantDescription& plant, const EmulatorOptions& options,
+                                        std::string& error);
+  ~Emulator();
+  Emulator(const Emulator&) = delete;
+  Emulator& operator=(const Emulator&) = delete;
+
+  // Boot-up messages of every drive: after this the drives are on the bus.
+  void boot();
+  // Serve the bus until `stop` is set (checked at least every millisecond).
+  void run(const std::atomic<bool>& stop);
+  // Serve the bus until `until`. Returns the number of frames handled.
+  std::size_t poll(Clock::time_point until);
+
+  // One ctl request (a JSON object, see ctl.hpp), one JSON reply line without newline.
+  std::string ctl(const std::string& request);
+
+  // Flush and close the truth log and the capture; false + error if a write failed.
+  bool close(std::string& error);
+
+  [[nodiscard]] std::uint64_t steps() const noexcept { return steps_.load(std::memory_order_relaxed); }
+  [[nodiscard]] std::size_t drive_count() const noexcept { return drives_.size(); }
+  [[nodiscard]] std::string bus_spec() const { return options_.bus; }
+  [[nodiscard]] const std::vector<std::string>& bus_names() const noexcept { return bus_names_; }
+  // A copy of the true state (under the lock).
+  [[nodiscard]] model::PlantState state();
+  [[nodiscard]] std::uint64_t bus_send_failures() const noexcept { return send_failures_.load(std::memory_order_relaxed); }
+
+ private:
+  struct BusSink final : FrameSink {
+    drivers::CanBus* bus = nullptr;
+    std::atomic<std::uint64_t>* failures = nullptr;
+    void send(const can_frame& f) noexcept override {
+      if (bus->send(f) != drivers::SendStatus::Ok) failures->fetch_add(1, std::memory_order_relaxed);
+    }
+  };
+  struct Ramp {
+    bool active = false;
+    double from = 0, to = 0, t0 = 0, duration = 0;
+  };
+  Emulator(const model::Model& truth, const model::PlantOptions& options);
+  void handle(std::size_t bus, const can_frame& f, Clock::time_point now);
+  void housekeeping(Clock::time_point now);
+  void step_plant();
+  void apply_commands();
+  void update_measurements();
+  void write_truth_row();
+  bool start_truth_log(const std::string& path, std::string& error);
+  void stop_truth_log();
+  std::string state_json();
+
+  EmulatorOptions options_;
+  config::DriveSimSettings drive_settings_;
+  model::PlantSim plant_;
+  model::Workspace ws_;
+  std::vector<std::unique_ptr<drivers::CanBus>> buses_;
+  std::vector<std::string> bus_names_;
+  std::vector<BusSink> sinks_;
+  std::unique_ptr<drivers::Capture> capture_;
+  std::vector<EmulatedDrive> drives_;
+  std::vector<std::size_t> drive_bus_;
+  std::vector<DriveMeasurement> meas_;
+  std::uint32_t sync_seen_ = 0, all_buses_ = 0;
+  model::VecJ ext_tau_;
+  std::vector<Ramp> ramps_;
+  model::HandSpring hand_;
+  Eigen::Matrix<double, 6, 1> wrench_ = Eigen::Matrix<double, 6, 1>::Zero();
+  std::FILE* truth_file_ = nullptr;
+  std::unique_ptr<log::LogWriter> truth_log_;
+  std::string truth_log_path_, truth_log_error_;
+  std::vector<double> row_[8];
+  std::mutex mu_;
+  std::atomic<std::uint64_t> steps_{0}, send_failures_{0};
+  std::uint64_t syncs_ = 0;
+  std::size_t rr_ = 0;
+  Clock::time_point last_tick_{};
+};
+
+}  // namespace ff::ffsim

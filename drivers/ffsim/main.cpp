@@ -1,0 +1,200 @@
+// ffsim: the vcan loopback emulator (DESIGN.md "Shape", drivers/ffsim/emulator.hpp).
+//   ffsim --plant PLANT.yaml --bus sim:NAME|socketcan:IFACE[,IFACE...] [--period-us N]
+//         [--capture FILE.pcap|FILE.log] [--ctl SOCKET] [--truth-log FILE] [--check]
+//   ffsim ctl [--ctl PATH | --bus BUS] CMD ...
+// Exit codes: 0 success, 1 runtime failure, 2 invalid input (plant file, arguments).
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <iostream>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "config/config_error.hpp"
+#include "config/plant_loader.hpp"
+#include "drivers/ffsim/ctl.hpp"
+#include "drivers/ffsim/emulator.hpp"
+
+namespace {
+
+constexpr int kExitOk = 0, kExitRuntime = 1, kExitInvalid = 2;
+
+std::atomic<bool> g_stop{false};
+static_assert(std::atomic<bool>::is_always_lock_free);
+extern "C" void on_signal(int) { g_stop.store(true, std::memory_order_relaxed); }
+
+void usage(std::FILE* to) {
+  std::fputs(
+      "usage: ffsim --plant PLANT.yaml --bus BUS [--period-us N] [--capture FILE] [--ctl SOCKET]\n"
+      "             [--truth-log FILE] [--check]\n"
+      "       ffsim ctl [--ctl PATH | --bus BUS] CMD ...   (ffsim ctl --help for the commands)\n"
+      "       ffsim --help | --help-plant\n"
+      "  --plant FILE      plant file (config/plants/*.yaml): the arm, its truth and drive settings\n"
+      "  --bus BUS         sim:NAME or socketcan:IFACE[,IFACE...] (joints split in order over the\n"
+      "                    interfaces, ceil(J/B) each, like the master)\n"
+      "  --period-us N     plant time per SYNC (lockstep; default 1000)\n"
+      "  --capture FILE    record the bus: .pcap (LINKTYPE_CAN_SOCKETCAN) or .log (candump)\n"
+      "  --ctl SOCKET      control socket (default /tmp/ffsim-<bus name>.sock)\n"
+      "  --truth-log FILE  log v1 of the simulation truth from the start\n"
+      "  --check           validate the plant file and exit: 0 valid, 2 invalid (FILE:LINE:COL: ...)\n"
+      "Prints 'ffsim: ready ...' on stdout once the drives are on the bus; SIGINT/SIGTERM stop it.\n",
+      to);
+}
+
+int ctl_main(int argc, char** argv) {
+  std::string path, bus;
+  std::vector<std::string> words;
+  for (int i = 2; i < argc; ++i) {
+    const std::string_view a = argv[i];
+    if (words.empty() && (a == "--help" || a == "-h")) {
+      std::fputs(ff::ffsim::ctl_usage().c_str(), stdout);
+      return kExitOk;
+    }
+    if (words.empty() && (a == "--ctl" || a == "--bus")) {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "ffsim ctl: %s needs a value\n", argv[i]);
+        return kExitInvalid;
+      }
+      (a == "--ctl" ? path : bus) = argv[++i];
+      continue;
+    }
+    words.emplace_back(a);
+  }
+  if (path.empty() && bus.empty()) {
+    std::fprintf(stderr, "ffsim ctl: give --ctl PATH or --bus BUS (the socket is then %s)\n%s",
+                 ff::ffsim::default_ctl_path("NAME").c_str(), ff::ffsim::ctl_usage().c_str());
+    return kExitInvalid;
+  }
+  if (path.empty()) path = ff::ffsim::default_ctl_path(bus);
+  std::string request, error, reply;
+  if (!ff::ffsim::ctl_args_to_json(words, request, error)) {
+    std::fputs((error.back() == '\n' ? error : error + "\n").c_str(), stderr);
+    return kExitInvalid;
+  }
+  if (!ff::ffsim::ctl_request(path, request, reply, error)) {
+    std::fprintf(stderr, "ffsim ctl: %s\n", error.c_str());
+    return kExitRuntime;
+  }
+  std::puts(reply.c_str());
+  // {"ok":false,...}: the request was refused (bad joint, unknown node): invalid input.
+  return reply.find("\"ok\":true") != std::string::npos ? kExitOk : kExitInvalid;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc >= 2 && std::string_view(argv[1]) == "ctl") return ctl_main(argc, argv);
+  std::string plant_path, bus, capture, ctl_path, truth_log;
+  long period_us = 1000;
+  bool check = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string_view a = argv[i];
+    const bool takes = a == "--plant" || a == "--bus" || a == "--capture" || a == "--ctl" || a == "--truth-log" || a == "--period-us";
+    if (a == "--help" || a == "-h") {
+      usage(stdout);
+      return kExitOk;
+    } else if (a == "--help-plant") {
+      std::cout << ff::config::plant_schema_doc();
+      return kExitOk;
+    } else if (a == "--check") {
+      check = true;
+    } else if (takes) {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "ffsim: %s needs a value\n", argv[i]);
+        usage(stderr);
+        return kExitInvalid;
+      }
+      const std::string v = argv[++i];
+      if (a == "--plant") plant_path = v;
+      else if (a == "--bus") bus = v;
+      else if (a == "--capture") capture = v;
+      else if (a == "--ctl") ctl_path = v;
+      else if (a == "--truth-log") truth_log = v;
+      else {
+        char* end = nullptr;
+        errno = 0;
+        period_us = std::strtol(v.c_str(), &end, 10);
+        if (errno != 0 || end == v.c_str() || *end != '\0' || period_us < 100 || period_us > 1'000'000) {
+          std::fprintf(stderr, "ffsim: --period-us expects an integer in 100..1000000, got '%s'\n", v.c_str());
+          return kExitInvalid;
+        }
+      }
+    } else {
+      std::fprintf(stderr, "ffsim: unknown argument '%s'\n", argv[i]);
+      usage(stderr);
+      return kExitInvalid;
+    }
+  }
+  if (plant_path.empty()) {
+    std::fprintf(stderr, "ffsim: --plant FILE is required\n");
+    usage(stderr);
+    return kExitInvalid;
+  }
+  const ff::config::PlantLoadResult r = ff::config::load_plant_file(plant_path);
+  if (!r.plant) {
+    std::cerr << ff::config::format_errors(r.errors);
+    return kExitInvalid;
+  }
+  {
+    std::optional<ff::model::Model> m, t;
+    std::string e;
+    if (!ff::config::build_plant(*r.plant, m, t, &e)) {
+      std::cerr << plant_path << ": " << e << "\n";
+      return kExitInvalid;
+    }
+  }
+  if (check) {
+    std::cout << plant_path << ": " << r.plant->model.name << ", " << r.plant->model.joints.size() << " drives, OK\n";
+    return kExitOk;
+  }
+  if (bus.empty()) {
+    std::fprintf(stderr, "ffsim: --bus BUS is required (sim:NAME or socketcan:IFACE[,IFACE...])\n");
+    return kExitInvalid;
+  }
+  if (!bus.starts_with("sim:") && !bus.starts_with("socketcan:")) {
+    std::fprintf(stderr, "ffsim: bus '%s': expected sim:NAME or socketcan:IFACE[,IFACE...]\n", bus.c_str());
+    return kExitInvalid;
+  }
+  if (ctl_path.empty()) ctl_path = ff::ffsim::default_ctl_path(bus);
+
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  if (sigaction(SIGINT, &sa, nullptr) != 0 || sigaction(SIGTERM, &sa, nullptr) != 0) {
+    std::fprintf(stderr, "ffsim: sigaction: %s\n", std::strerror(errno));
+    return kExitRuntime;
+  }
+  std::signal(SIGPIPE, SIG_IGN);
+
+  ff::ffsim::EmulatorOptions o;
+  o.bus = bus;
+  o.period = std::chrono::microseconds(period_us);
+  o.capture_path = capture;
+  o.truth_log_path = truth_log;
+  std::string error;
+  auto em = ff::ffsim::Emulator::make(*r.plant, o, error);
+  if (!em) {
+    std::fprintf(stderr, "ffsim: %s\n", error.c_str());
+    return kExitRuntime;
+  }
+  auto server = ff::ffsim::CtlServer::start(ctl_path, [&em](const std::string& req) { return em->ctl(req); }, error);
+  if (!server) {
+    std::fprintf(stderr, "ffsim: %s\n", error.c_str());
+    return kExitRuntime;
+  }
+  em->boot();
+  std::string nodes;
+  for (const auto& j : r.plant->model.joints) nodes += (nodes.empty() ? "" : ",") + std::to_string(j.node_id);
+  std::printf("ffsim: ready: %zu drives (nodes %s) on %s, ctl %s, period %ld us\n", em->drive_count(), nodes.c_str(),
+              bus.c_str(), ctl_path.c_str(), period_us);
+  std::fflush(stdout);
+  em->run(g_stop);
+  server.reset();
+  if (!em->close(error)) {
+    std::fprintf(stderr, "ffsim: %s\n", error.c_str());
+    return kExitRuntime;
+  }
+  std::fprintf(stderr, "ffsim: stopped after %llu plant steps\n", static_cast<unsigned long long>(em->steps()));
+  return kExitOk;
+}

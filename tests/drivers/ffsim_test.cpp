@@ -1,0 +1,376 @@
+// The master (in this process, as forcefreed builds it) against ffsim (the real binary, in a
+// child process) on a private sim bus: start-up, lockstep dynamics compared with an in-process
+// PlantSim run, silent drives, the drive-side watchdog, EMCY, SDO, the ctl interface and CLI.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <fstream>
+
+#include "ffsim_rig.hpp"
+#include "log/log_v1.hpp"
+#include "model/plant.hpp"
+#include "model/rnea.hpp"
+
+using namespace ff;
+using namespace std::chrono_literals;
+using drivers::cia402::State;
+using nlohmann::json;
+
+namespace {
+
+std::vector<drivers::MasterEvent> drain(drivers::Master& m) {
+  std::vector<drivers::MasterEvent> ev;
+  drivers::MasterEvent e;
+  while (m.pop_event(e)) ev.push_back(e);
+  return ev;
+}
+
+std::string run_cli(const std::string& args, int& rc) {
+  const std::string cmd = std::string(FFSIM_EXE) + " " + args + " 2>&1";
+  std::FILE* p = ::popen(cmd.c_str(), "r");
+  if (p == nullptr) {
+    rc = -1;
+    return {};
+  }
+  std::string out;
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  const int st = ::pclose(p);
+  rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return out;
+}
+
+// Cycles until every drive's TPDO1 is fresh and pred(drive index, actual) holds, at most n.
+template <class P>
+int cycle_until(fftest::FfsimRig& rig, drivers::Actuals& out, drivers::Targets& in, P pred, int n = 200) {
+  for (int k = 1; k <= n; ++k) {
+    (void)rig.cycle(out, in);
+    bool all = true;
+    for (std::size_t i = 0; i < rig.master().drive_count(); ++i)
+      all = all && out.drive[i].freshness == drivers::Freshness::Fresh && pred(i, out.drive[i]);
+    if (all) return k;
+  }
+  return -1;
+}
+
+TEST(Ffsim, all_six_drives_start_disabled_then_reach_operation_enabled_holding_gravity) {
+  fftest::FfsimRig rig;
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  drivers::Actuals out{};
+  drivers::Targets in{};
+  ASSERT_GT(cycle_until(rig, out, in, [](std::size_t, const drivers::DriveActual& a) { return a.state == State::SwitchOnDisabled; }), 0);
+  // Gravity feed-forward from the controller's model (= the truth in demo.yaml).
+  std::string e;
+  auto model = model::Model::build(rig.plant.model, &e);
+  ASSERT_TRUE(model) << e;
+  model::Workspace ws(*model);
+  model::VecJ q0 = model::VecJ::Zero(6);
+  rig.master().set_power(drivers::Power::enable);
+  int enabled_at = -1;
+  for (int k = 0; k < 300; ++k) {
+    (void)rig.cycle(out, in, [&](const drivers::Actuals& a, drivers::Targets& t) {
+      model::VecJ q(6);
+      for (int j = 0; j < 6; ++j) q[j] = a.drive[static_cast<std::size_t>(j)].q_rad;
+      model::gravity_torque(*model, ws, q);
+      for (int j = 0; j < 6; ++j) t.drive[static_cast<std::size_t>(j)].tau_Nm = ws.tau[j];
+    });
+    bool all = true;
+    for (std::size_t i = 0; i < 6; ++i) all = all && out.drive[i].state == State::OperationEnabled;
+    if (all && enabled_at < 0) {
+      enabled_at = k;
+      for (int j = 0; j < 6; ++j) q0[j] = out.drive[static_cast<std::size_t>(j)].q_rad;
+    }
+    if (enabled_at >= 0 && k > enabled_at + 100) break;
+  }
+  ASSERT_GE(enabled_at, 0);
+  EXPECT_LE(enabled_at, 20);
+  for (std::size_t i = 0; i < 6; ++i) {
+    EXPECT_EQ(out.drive[i].state, State::OperationEnabled) << i;
+    EXPECT_NEAR(out.drive[i].q_rad, q0[static_cast<int>(i)], 0.02) << "joint " << i + 1 << " sagged under gravity";
+  }
+  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  ASSERT_TRUE(st["ok"].get<bool>());
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_EQ(st["drives"][i]["state"], "operation_enabled");
+    EXPECT_EQ(st["drives"][i]["nmt"], "operational");
+    EXPECT_FALSE(st["brakes"][i].get<bool>());
+  }
+  EXPECT_EQ(rig.master().counters().malformed_frames, 0U);
+  ASSERT_TRUE(rig.io->shut_down(rig.error)) << rig.error;
+}
+
+TEST(Ffsim, constant_torque_on_joint_1_moves_it_exactly_as_the_in_process_plant) {
+  fftest::FfsimRig rig;
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  drivers::Actuals out{};
+  drivers::Targets in{};
+  // J1 (vertical axis, no gravity torque) alone; the others stay braked.
+  const double tau = 150.0;  // above J1's breakaway (fc = 0.821 A x 76 Nm/A ~ 62 Nm)
+  const int M = 150;         // cycles with the torque target
+  rig.master().set_power(0, drivers::Power::enable);
+  int sent = 0, extra = 0;
+  for (int k = 0; k < 1000 && extra < 20; ++k) {
+    (void)rig.cycle(out, in, [&](const drivers::Actuals& a, drivers::Targets& t) {
+      if (sent < M && a.drive[0].state == State::OperationEnabled) {
+        t.drive[0].tau_Nm = tau;
+        ++sent;
+      } else if (sent >= M) {
+        rig.master().set_power(0, drivers::Power::disable);  // targets are forced to zero now
+        t.drive[0].tau_Nm = 0;
+        ++extra;
+      }
+    });
+  }
+  ASSERT_EQ(sent, M);
+  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  ASSERT_TRUE(st["ok"].get<bool>()) << st.dump();
+  EXPECT_EQ(st["drives"][0]["state"], "switch_on_disabled");
+  EXPECT_TRUE(st["brakes"][0].get<bool>());
+
+  // The same inputs in-process: brake released for one period with zero current (the master
+  // sends the torque from the cycle it sees Operation enabled; it acts at the next SYNC),
+  // then M periods of the torque, quantised to per-mille as on the bus, then braked.
+  std::optional<model::Model> model, truth;
+  std::string e;
+  ASSERT_TRUE(config::build_plant(rig.plant, model, truth, &e)) << e;
+  model::PlantSim p(*truth, rig.plant.options);
+  for (int j = 0; j < 6; ++j) p.set_brake(j, true);
+  const auto& jd = rig.plant.model.joints[0];
+  auto sc = drivers::cia402::Scaling::make({jd.encoder_counts_per_rev, jd.gear_ratio, jd.polarity, jd.kt_joint_Nm_per_A, jd.rated_current_A}, e);
+  ASSERT_TRUE(sc) << e;
+  const double i_cmd = sc->i_A(sc->torque_permille(tau));
+  const auto T = std::chrono::duration_cast<std::chrono::nanoseconds>(rig.period);
+  p.set_brake(0, false);
+  p.step(T);
+  p.set_current_command(0, i_cmd);
+  double q_free = 0, dq_free = 0;
+  for (int k = 0; k < M; ++k) p.step(T);
+  q_free = p.state().q_rad[0];
+  dq_free = p.state().dq_rad_s[0];
+  p.set_current_command(0, 0.0);
+  p.set_brake(0, true);
+  for (int k = 0; k < 5; ++k) p.step(T);
+  ASSERT_GT(std::abs(q_free), 0.01) << "the torque should have moved J1";
+  EXPECT_GT(std::abs(dq_free), 0.1);
+  EXPECT_NEAR(st["q_rad"][0].get<double>(), p.state().q_rad[0], 1e-12 + 1e-9 * std::abs(q_free));
+  for (int j = 1; j < 6; ++j) EXPECT_EQ(st["q_rad"][j].get<double>(), 0.0) << "braked joint " << j + 1 << " moved";
+  // The master's reading is the encoder-quantised truth.
+  const double quantum = 2 * 3.14159265358979 / (jd.encoder_counts_per_rev * jd.gear_ratio);
+  EXPECT_NEAR(out.drive[0].q_rad, p.state().q_rad[0], quantum);
+}
+
+TEST(Ffsim, silent_drive_is_detected_within_three_cycles_and_its_watchdog_brakes_it) {
+  fftest::FfsimRig rig;
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  drivers::Actuals out{};
+  drivers::Targets in{};
+  rig.master().set_power(3, drivers::Power::enable);  // J4
+  ASSERT_GT(cycle_until(rig, out, in, [](std::size_t i, const drivers::DriveActual& a) { return i != 3 || a.state == State::OperationEnabled; }), 0);
+  ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"silent","node":4,"on":true})"))["ok"], true);
+  int cycles = 0;
+  drivers::CycleResult r = drivers::CycleResult::Ok;
+  while (r != drivers::CycleResult::CommLost && cycles < 10) {
+    r = rig.cycle(out, in);
+    ++cycles;
+  }
+  EXPECT_EQ(r, drivers::CycleResult::CommLost);
+  EXPECT_LE(cycles, 3);
+  EXPECT_TRUE(rig.master().health(3).lost);
+  // The silent drive hears nothing either: its watchdog faults it and engages the brake.
+  std::this_thread::sleep_for(30ms);
+  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  EXPECT_EQ(st["drives"][3]["state"], "fault");
+  EXPECT_TRUE(st["brakes"][3].get<bool>());
+  EXPECT_TRUE(st["drives"][3]["silent"].get<bool>());
+}
+
+TEST(Ffsim, drives_quick_stop_and_fault_when_sync_stops_and_report_emcy) {
+  fftest::FfsimRig rig;
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  drivers::Actuals out{};
+  drivers::Targets in{};
+  for (std::size_t i : {0U, 3U, 5U}) rig.master().set_power(i, drivers::Power::enable);
+  ASSERT_GT(cycle_until(rig, out, in, [](std::size_t i, const drivers::DriveActual& a) {
+    return (i != 0 && i != 3 && i != 5) || a.state == State::OperationEnabled;
+  }), 0);
+  (void)drain(rig.master());
+  std::this_thread::sleep_for(60ms);  // the master stops cycling: no SYNC, no RPDO
+  rig.master().set_power(drivers::Power::disable);
+  ASSERT_GT(cycle_until(rig, out, in, [](std::size_t i, const drivers::DriveActual& a) {
+    return (i != 0 && i != 3 && i != 5) || a.state == State::Fault;
+  }, 20), 0);
+  int emcy = 0;
+  for (const auto& ev : drain(rig.master())) {
+    if (ev.kind == drivers::MasterEvent::Kind::Emcy) {
+      EXPECT_EQ(ev.code, 0x8100) << "node " << int(ev.node);
+      EXPECT_EQ(ev.vendor[0], 1) << "vendor byte 0: 1 = SYNC timeout";
+      EXPECT_NE(ev.error_register & 0x10, 0);
+      ++emcy;
+    }
+  }
+  EXPECT_EQ(emcy, 3);
+  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  for (int i : {0, 3, 5}) {
+    EXPECT_TRUE(st["brakes"][i].get<bool>());
+    EXPECT_EQ(st["drives"][i]["watchdog_trips"], 1);
+  }
+  // Only a new enable request resets the fault (and the drive reports the error reset).
+  rig.master().set_power(drivers::Power::enable);
+  ASSERT_GT(cycle_until(rig, out, in, [](std::size_t, const drivers::DriveActual& a) { return a.state == State::OperationEnabled; }), 0);
+  bool reset_seen = false;
+  for (const auto& ev : drain(rig.master()))
+    reset_seen = reset_seen || (ev.kind == drivers::MasterEvent::Kind::Emcy && ev.code == 0x0000);
+  EXPECT_TRUE(reset_seen);
+}
+
+TEST(Ffsim, injected_emcy_faults_the_drive_and_sdo_server_answers_per_the_abort_table) {
+  fftest::FfsimRig rig;
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  auto& m = rig.master();
+  std::uint32_t v = 0;
+  std::string err;
+  ASSERT_TRUE(m.sdo_read(1, drivers::cia402::obj::kMotorRatedCurrent, 0, v, err)) << err;
+  EXPECT_EQ(v, 4000U);  // J2: rated 4.0 A
+  ASSERT_TRUE(m.sdo_read(1, drivers::cia402::obj::kMotorRatedTorque, 0, v, err)) << err;
+  EXPECT_EQ(v, 304000U);  // 76 Nm/A x 4 A in mNm
+  ASSERT_TRUE(m.sdo_read(1, 0x1017, 0, v, err)) << err;
+  EXPECT_EQ(v, 100U);
+  ASSERT_TRUE(m.sdo_read(1, 0x1A00, 0, v, err)) << err;
+  EXPECT_EQ(v, 3U);  // the master's TPDO1 mapping was applied
+  EXPECT_FALSE(m.sdo_read(1, 0x1234, 0, v, err));
+  EXPECT_NE(err.find("0x06020000"), std::string::npos) << err;
+  EXPECT_FALSE(m.sdo_read(1, 0x6041, 1, v, err));
+  EXPECT_NE(err.find("0x06090011"), std::string::npos) << err;
+  EXPECT_FALSE(m.sdo_write(1, 0x6041, 0, 0, 2, err));
+  EXPECT_NE(err.find("0x06010002"), std::string::npos) << err;
+  EXPECT_FALSE(m.sdo_write(1, 0x6060, 0, 3, 1, err));  // profile velocity: not emulated
+  EXPECT_NE(err.find("0x06090030"), std::string::npos) << err;
+  EXPECT_FALSE(m.sdo_write(1, 0x1600, 1, 0x60400010, 4, err));  // RPDO1 is valid: no remapping
+  EXPECT_NE(err.find("0x08000022"), std::string::npos) << err;
+  EXPECT_FALSE(m.sdo_write(1, 0x6071, 0, 0, 4, err));  // i16 written as 4 bytes
+  EXPECT_NE(err.find("0x06070012"), std::string::npos) << err;
+  ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"sdo-mute","node":2,"on":true})"))["ok"], true);
+  EXPECT_FALSE(m.sdo_read(1, 0x1000, 0, v, err));
+  EXPECT_NE(err.find("no answer"), std::string::npos) << err;
+  ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"sdo-mute","node":2,"on":false})"))["ok"], true);
+
+  drivers::Actuals out{};
+  drivers::Targets in{};
+  (void)drain(m);
+  ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"emcy","node":5,"code":8976})"))["ok"], true);  // 0x2310
+  ASSERT_GT(cycle_until(rig, out, in, [](std::size_t i, const drivers::DriveActual& a) { return i != 4 || a.state == State::Fault; }, 20), 0);
+  bool seen = false;
+  for (const auto& ev : drain(m))
+    if (ev.kind == drivers::MasterEvent::Kind::Emcy && ev.node == 5 && ev.code == 0x2310) seen = (ev.error_register & 0x03) == 0x03;
+  EXPECT_TRUE(seen);
+}
+
+TEST(Ffsim, ctl_cli_state_parses_and_external_forces_show_in_tau_ext) {
+  fftest::FfsimRig rig;
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  int rc = 0;
+  std::string out = run_cli("ctl --ctl " + rig.ctl + " torque 2 12.5", rc);
+  EXPECT_EQ(rc, 0) << out;
+  drivers::Actuals a{};
+  drivers::Targets in{};
+  for (int k = 0; k < 3; ++k) (void)rig.cycle(a, in);
+  out = run_cli("ctl --ctl " + rig.ctl + " state", rc);
+  ASSERT_EQ(rc, 0) << out;
+  const json st = json::parse(out);
+  ASSERT_EQ(st["q_rad"].size(), 6U);
+  ASSERT_EQ(st["drives"].size(), 6U);
+  EXPECT_NEAR(st["tau_ext_Nm"][1].get<double>(), 12.5, 1e-9);
+  EXPECT_GE(st["steps"].get<int>(), 3);
+  for (const char* k : {"dq_rad_s", "temperature_C", "stuck", "brakes", "tcp_m"}) EXPECT_TRUE(st.contains(k)) << k;
+  out = run_cli("ctl --ctl " + rig.ctl + " hand --offset 0,0,0.1 --stiffness 800", rc);
+  EXPECT_EQ(rc, 0) << out;
+  for (int k = 0; k < 3; ++k) (void)rig.cycle(a, in);
+  const json st2 = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  EXPECT_TRUE(st2["hand"]["active"].get<bool>());
+  EXPECT_NEAR(st2["hand"]["target_m"][2].get<double>(), st["tcp_m"][2].get<double>() + 0.1, 1e-9);
+  double tau2 = 0;
+  for (int j = 0; j < 6; ++j) tau2 += std::abs(st2["tau_ext_Nm"][j].get<double>());
+  EXPECT_GT(tau2, 1.0);  // 80 N pull at the TCP
+  EXPECT_EQ(run_cli("ctl --ctl " + rig.ctl + " release", rc).find("\"ok\":true") != std::string::npos, true);
+  // Refusals and bad words.
+  out = run_cli("ctl --ctl " + rig.ctl + " torque 9 1", rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("joint"), std::string::npos) << out;
+  out = run_cli("ctl --ctl " + rig.ctl + " torque one 1", rc);
+  EXPECT_EQ(rc, 2) << out;
+  out = run_cli("ctl --ctl " + rig.ctl + " frobnicate", rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_EQ(json::parse(rig.ctl_json("not json"))["ok"], false);
+  out = run_cli("ctl --ctl /tmp/nonexistent-ffsim.sock state", rc);
+  EXPECT_EQ(rc, 1) << out;
+}
+
+TEST(Ffsim, truth_log_is_log_v1_with_tau_ext_columns) {
+  fftest::FfsimRig rig;
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  const std::string file = "/tmp/" + rig.name + "-truth.csv";
+  ASSERT_EQ(json::parse(rig.ctl_json(json{{"cmd", "truth-log"}, {"action", "start"}, {"file", file}}.dump()))["ok"], true);
+  ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"torque","joint":1,"Nm":3})"))["ok"], true);
+  drivers::Actuals a{};
+  drivers::Targets in{};
+  for (int k = 0; k < 20; ++k) (void)rig.cycle(a, in);
+  const json stop = json::parse(rig.ctl_json(R"({"cmd":"truth-log","action":"stop"})"));
+  ASSERT_EQ(stop["ok"], true) << stop.dump();
+  EXPECT_GE(stop["rows"].get<int>(), 19);
+  const log::Log l = log::read_log_v1(file);
+  EXPECT_EQ(l.joints, 6);
+  ASSERT_TRUE(l.has_tau_ext());
+  EXPECT_EQ(l.tau_ext_Nm[0].back(), 3.0);
+  EXPECT_TRUE(l.has_temp());
+  EXPECT_NEAR(l.meta_number("rate_hz"), 500.0, 1e-9);
+  std::remove(file.c_str());
+}
+
+TEST(FfsimCli, bad_plant_file_exits_2_with_file_line_col) {
+  const std::string f = "/tmp/ffsim-bad-" + std::to_string(::getpid()) + ".yaml";
+  {
+    std::ofstream o(f);
+    o << "robot_file: " << FF_SOURCE_DIR << "/config/robots/industrial-6kg-1400mm.yaml\ntruth:\n  seed: banana\n";
+  }
+  int rc = 0;
+  std::string out = run_cli("--plant " + f + " --bus sim:nope", rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_EQ(out.rfind(f + ":3:", 0), 0U) << out;
+  out = run_cli("--plant " + f + " --check", rc);
+  EXPECT_EQ(rc, 2) << out;
+  std::remove(f.c_str());
+  out = run_cli("--plant " + fftest::demo_plant_path() + " --check", rc);
+  EXPECT_EQ(rc, 0) << out;
+  out = run_cli("--help", rc);
+  EXPECT_EQ(rc, 0);
+  EXPECT_NE(out.find("usage: ffsim"), std::string::npos);
+  out = run_cli("--plant " + fftest::demo_plant_path() + " --bus can0", rc);
+  EXPECT_EQ(rc, 2) << out;
+  out = run_cli("--plant " + fftest::demo_plant_path() + " --bus sim:x --period-us 5", rc);
+  EXPECT_EQ(rc, 2) << out;
+  out = run_cli("--bogus", rc);
+  EXPECT_EQ(rc, 2) << out;
+}
+
+TEST(FfsimCli, exits_cleanly_on_sigterm) {
+  fftest::FfsimProcess p;
+  const std::string name = "ffsim-sig-" + std::to_string(::getpid());
+  std::string e;
+  ASSERT_TRUE(p.start({"--plant", fftest::demo_plant_path(), "--bus", "sim:" + name, "--ctl", "/tmp/" + name + ".sock"}, e)) << e;
+  EXPECT_NE(p.ready_line().find("6 drives"), std::string::npos) << p.ready_line();
+  EXPECT_EQ(p.stop(), 0);
+  EXPECT_NE(::access(("/tmp/" + name + ".sock").c_str(), F_OK), 0) << "ctl socket left behind";
+  (void)drivers::unlink_sim_bus(name, e);
+}
+
+}  // namespace
