@@ -1,4 +1,7 @@
 ff_add_test(daemon_modes_test SOURCES modes_test.cpp LIBS ff_model)
+if(TARGET ff_notify)
+  ff_add_test(daemon_notify_test SOURCES notify_test.cpp LIBS ff_notify)
+endif()
 
 # Process-level tests of forcefreed (DESIGN.md contracts: exit 0 valid, 2 invalid with
 # FILE:LINE:COL: message, 1 runtime failure).
