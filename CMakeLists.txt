@@ -42,3 +42,5 @@ endif()
 if(FF_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+# Last: install rules and the Debian package see every target defined above.
+include(cmake/install.cmake)

@@ -1,0 +1,93 @@
+# Installation and the Debian package. Included at the END of the top-level CMakeLists.txt so
+# that every target exists by now; a binary whose target is not (yet) built by this tree is
+# skipped, so components written concurrently join the package by merely existing.
+#
+# Layout (prefix /usr, as in the .deb; systemd/README.md):
+#   /usr/bin/{forcefreed,ffsim,ffctl,ffmodel}
+#   /usr/share/forcefree/{robots,plants}/*.yaml    the shipped robot and plant files
+#   ${FF_SYSTEMD_UNITDIR}/forcefreed.service       /lib/systemd/system on Debian 12
+#   /usr/lib/sysusers.d/forcefree.conf, /usr/lib/tmpfiles.d/forcefree.conf
+#   /etc/default/forcefree                          a conffile
+#   /usr/share/doc/forcefree/README.systemd.md
+# The unit runs /usr/bin/forcefreed and reads /etc/default/forcefree: install with prefix
+# /usr (the .deb, or `DESTDIR=ROOT cmake --install build --prefix /usr`). The unit and
+# /etc/default destinations are absolute, so a plain `cmake --install` writes outside the
+# prefix: use DESTDIR, or point FF_SYSTEMD_UNITDIR / FF_DEFAULTS_DIR elsewhere.
+
+# Binaries.
+set(FF_INSTALLED_PROGRAMS "")
+foreach(program forcefreed ffsim ffctl ffmodel)
+  if(TARGET ${program})
+    install(TARGETS ${program} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+    list(APPEND FF_INSTALLED_PROGRAMS ${program})
+  endif()
+endforeach()
+
+# Shipped robot and plant files: the operator copies one robot to /etc/forcefree/robot.yaml.
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/config/robots ${PROJECT_SOURCE_DIR}/config/plants
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/forcefree
+        FILES_MATCHING PATTERN "*.yaml")
+
+# systemd: the unit where this system's systemd looks for packaged units (pkg-config
+# systemd's systemdsystemunitdir), else under the prefix.
+set(_ff_unitdir "${CMAKE_INSTALL_PREFIX}/lib/systemd/system")
+pkg_get_variable(_ff_pc_unitdir systemd systemdsystemunitdir)
+if(_ff_pc_unitdir)
+  set(_ff_unitdir "${_ff_pc_unitdir}")
+endif()
+set(FF_SYSTEMD_UNITDIR "${_ff_unitdir}" CACHE PATH "Where forcefreed.service is installed")
+set(FF_DEFAULTS_DIR "/etc/default" CACHE PATH "Where the forcefree defaults file is installed")
+install(FILES ${PROJECT_SOURCE_DIR}/systemd/forcefreed.service DESTINATION ${FF_SYSTEMD_UNITDIR})
+# sysusers.d and tmpfiles.d read /usr/lib (not lib/<multiarch>: not CMAKE_INSTALL_LIBDIR).
+install(FILES ${PROJECT_SOURCE_DIR}/systemd/forcefree.sysusers
+        DESTINATION lib/sysusers.d RENAME forcefree.conf)
+install(FILES ${PROJECT_SOURCE_DIR}/systemd/forcefree.tmpfiles
+        DESTINATION lib/tmpfiles.d RENAME forcefree.conf)
+install(FILES ${PROJECT_SOURCE_DIR}/systemd/forcefree.default
+        DESTINATION ${FF_DEFAULTS_DIR} RENAME forcefree)
+install(FILES ${PROJECT_SOURCE_DIR}/systemd/README.md
+        DESTINATION ${CMAKE_INSTALL_DOCDIR} RENAME README.systemd.md)
+
+# The install test: install into a DESTDIR, check every file is where the layout says, and
+# let systemd's own tools check the installed unit, sysusers and tmpfiles files.
+if(FF_BUILD_TESTS)
+  add_test(NAME install_layout
+           COMMAND ${CMAKE_COMMAND}
+             -DBUILD_DIR=${PROJECT_BINARY_DIR}
+             -DROOT=${PROJECT_BINARY_DIR}/install-test-root
+             "-DPROGRAMS=${FF_INSTALLED_PROGRAMS}"
+             -DBINDIR=${CMAKE_INSTALL_BINDIR}
+             -DDATADIR=${CMAKE_INSTALL_DATADIR}
+             -DDOCDIR=${CMAKE_INSTALL_DOCDIR}
+             -DUNITDIR=${FF_SYSTEMD_UNITDIR}
+             -DDEFAULTSDIR=${FF_DEFAULTS_DIR}
+             -P ${PROJECT_SOURCE_DIR}/tests/install/check_install.cmake)
+  set_tests_properties(install_layout PROPERTIES LABELS install
+                       SKIP_REGULAR_EXPRESSION "SKIPPED:")
+endif()
+
+# The Debian package: `cpack --config build/CPackConfig.cmake -G DEB` (systemd/README.md).
+set(CPACK_GENERATOR DEB)
+set(CPACK_PACKAGE_NAME forcefree)
+set(CPACK_PACKAGE_VENDOR forcefree)
+set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
+    "sensorless hand guiding (direct teaching) of industrial arms over CiA 402 / CAN")
+set(CPACK_PACKAGE_DESCRIPTION
+    "forcefreed, the 1 kHz real-time control daemon, with its systemd unit; ffsim, the\n drive emulator; ffctl, the teach-pendant client; ffmodel, the model lab; the shipped\n robot and plant files. The service is installed, never enabled or started.")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_MAINTAINER "forcefree developers <forcefree@localhost>")
+set(CPACK_DEBIAN_PACKAGE_SECTION misc)
+set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
+# Library dependencies from dpkg-shlibdeps (package dpkg-dev); systemd for the maintainer
+# scripts (systemd-sysusers, systemd-tmpfiles) and the unit.
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_DEPENDS systemd)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
+    ${PROJECT_SOURCE_DIR}/cmake/deb/conffiles
+    ${PROJECT_SOURCE_DIR}/cmake/deb/postinst
+    ${PROJECT_SOURCE_DIR}/cmake/deb/prerm
+    ${PROJECT_SOURCE_DIR}/cmake/deb/postrm)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
+include(CPack)
