@@ -74,7 +74,9 @@ set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
 set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
     "sensorless hand guiding (direct teaching) of industrial arms over CiA 402 / CAN")
 set(CPACK_PACKAGE_DESCRIPTION
-    "forcefreed, the 1 kHz real-time control daemon, with its systemd unit; ffsim, the\n drive emulator; ffctl, the teach-pendant client; ffmodel, the model lab; the shipped\n robot and plant files. The service is installed, never enabled or started.")
+    "forcefreed, the 1 kHz real-time control daemon, with its systemd unit; ffsim, the drive
+emulator; ffctl, the teach-pendant client; ffmodel, the model lab; the shipped robot and
+plant files. The service is installed, never enabled or started.")
 set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_MAINTAINER "forcefree developers <forcefree@localhost>")
