@@ -8,6 +8,7 @@
 #   ${FF_SYSTEMD_UNITDIR}/forcefreed.service       /lib/systemd/system on Debian 12
 #   /usr/lib/sysusers.d/forcefree.conf, /usr/lib/tmpfiles.d/forcefree.conf
 #   /etc/default/forcefree                          a conffile
+#   /etc/forcefree/                                 empty: the operator's robot.yaml goes here
 #   /usr/share/doc/forcefree/README.systemd.md
 # The unit runs /usr/bin/forcefreed and reads /etc/default/forcefree: install with prefix
 # /usr (the .deb, or `DESTDIR=ROOT cmake --install build --prefix /usr`). The unit and
@@ -45,6 +46,10 @@ install(FILES ${PROJECT_SOURCE_DIR}/systemd/forcefree.tmpfiles
         DESTINATION lib/tmpfiles.d RENAME forcefree.conf)
 install(FILES ${PROJECT_SOURCE_DIR}/systemd/forcefree.default
         DESTINATION ${FF_DEFAULTS_DIR} RENAME forcefree)
+# The (empty) folder the operator copies robot.yaml into: owned by the package, so the
+# postinst's `cp ... /etc/forcefree/robot.yaml` works before the service ever ran.
+set(FF_CONFIG_DIR "/etc/forcefree" CACHE PATH "Where the operator puts robot.yaml")
+install(DIRECTORY DESTINATION ${FF_CONFIG_DIR})
 install(FILES ${PROJECT_SOURCE_DIR}/systemd/README.md
         DESTINATION ${CMAKE_INSTALL_DOCDIR} RENAME README.systemd.md)
 
@@ -61,6 +66,7 @@ if(FF_BUILD_TESTS)
              -DDOCDIR=${CMAKE_INSTALL_DOCDIR}
              -DUNITDIR=${FF_SYSTEMD_UNITDIR}
              -DDEFAULTSDIR=${FF_DEFAULTS_DIR}
+             -DCONFIGDIR=${FF_CONFIG_DIR}
              -P ${PROJECT_SOURCE_DIR}/tests/install/check_install.cmake)
   set_tests_properties(install_layout PROPERTIES LABELS install
                        SKIP_REGULAR_EXPRESSION "SKIPPED:")

@@ -1,6 +1,6 @@
 # install_layout test (label install): install the build into a DESTDIR with prefix /usr, as
 # the .deb does, and check the result. Run by CTest with -DBUILD_DIR -DROOT -DPROGRAMS
-# -DBINDIR -DDATADIR -DDOCDIR -DUNITDIR -DDEFAULTSDIR (cmake/install.cmake).
+# -DBINDIR -DDATADIR -DDOCDIR -DUNITDIR -DDEFAULTSDIR -DCONFIGDIR (cmake/install.cmake).
 # systemd's own checks run when its tools are present, else the test reports SKIPPED.
 cmake_minimum_required(VERSION 3.25)  # policies for -P scripts (IN_LIST)
 file(REMOVE_RECURSE ${ROOT})
@@ -48,6 +48,14 @@ foreach(f IN LISTS shipped)
     message(FATAL_ERROR "unexpected file in usr/${DATADIR}/forcefree: ${f}")
   endif()
 endforeach()
+string(REGEX REPLACE "^/+" "" configdir "${CONFIGDIR}")
+if(NOT IS_DIRECTORY ${ROOT}/${configdir})
+  message(FATAL_ERROR "folder ${configdir} (for the operator's robot.yaml) not installed")
+endif()
+file(GLOB preset ${ROOT}/${configdir}/*)
+if(preset)
+  message(FATAL_ERROR "${configdir} must be empty (the operator picks the robot): ${preset}")
+endif()
 list(LENGTH expected n)
 message(STATUS "installed: ${n} files where expected (programs: ${PROGRAMS})")
 
