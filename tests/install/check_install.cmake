@@ -36,8 +36,9 @@ if(missing)
   message(FATAL_ERROR "not installed: ${missing}\ninstalled:\n  ${have}")
 endif()
 foreach(program IN LISTS PROGRAMS)
-  execute_process(COMMAND test -x ${ROOT}/usr/${BINDIR}/${program} RESULT_VARIABLE rc)
-  if(NOT rc EQUAL 0)  # if(IS_EXECUTABLE) needs CMake 3.29
+  # find_program finds executable files only (if(IS_EXECUTABLE) needs CMake 3.29).
+  find_program(exe NAMES ${program} PATHS ${ROOT}/usr/${BINDIR} NO_DEFAULT_PATH NO_CACHE)
+  if(NOT exe)
     message(FATAL_ERROR "usr/${BINDIR}/${program} is not executable")
   endif()
 endforeach()
