@@ -171,7 +171,7 @@ void Recorder::drain() {
   while (ring_.pop(s)) {
     if (last_seq_ != 0 && s.seq != last_seq_ + 1 && s.seq > last_seq_) {
       const std::uint64_t lost = s.seq - last_seq_ - 1;
-      stats_.lost_samples += lost;
+      stats_.dropped += lost;
       ++stats_.gaps;
       if (file_ != nullptr)
         std::fprintf(file_, "# gap: %llu samples lost before seq %llu (telemetry ring full: the disk or this thread stalled)\n",
@@ -184,7 +184,11 @@ void Recorder::drain() {
     if (s.mode == Mode::fault && last_mode_ != Mode::fault) write_flight_log(s.seq);
     last_mode_ = s.mode;
   }
-  if (file_ != nullptr) std::fflush(file_);
+  if (file_ != nullptr) {
+    std::fflush(file_);
+    const long pos = std::ftell(file_);
+    if (pos > 0) stats_.bytes = static_cast<std::uint64_t>(pos);
+  }
 }
 
 }  // namespace ff::daemon

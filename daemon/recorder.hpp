@@ -11,6 +11,7 @@
 #pragma once
 
 #include "daemon/control_api.hpp"
+#include "daemon/recorder_control.hpp"
 #include "log/log_v1.hpp"
 #include "model/robot_model.hpp"
 #include "rt/spsc_ring.hpp"
@@ -24,26 +25,6 @@
 #include <thread>
 
 namespace ff::daemon {
-
-struct RecorderStats {
-  bool recording = false;
-  std::string path;
-  std::uint64_t rows = 0;          // rows written to the current/last recording
-  std::uint64_t lost_samples = 0;  // seq gaps seen since start (ring full)
-  std::uint64_t gaps = 0;
-  std::uint64_t flight_logs = 0;
-  std::string last_flight_log;
-  std::string error;  // last write error
-};
-
-// What the pendant server needs of the recorder.
-class RecorderControl {
- public:
-  virtual ~RecorderControl() = default;
-  virtual bool start(std::string* path_or_error) = 0;  // a new log in the log directory
-  virtual bool stop(std::string* path_or_error) = 0;
-  virtual RecorderStats stats() = 0;
-};
 
 class Recorder : public RecorderControl {
  public:

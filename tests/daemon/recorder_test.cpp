@@ -59,7 +59,7 @@ TEST(Recorder, every_cycle_is_in_the_log_and_the_log_reads_back) {
   ASSERT_TRUE(rec.stop(&closed));
   const RecorderStats st = rec.stats();
   EXPECT_EQ(st.rows, static_cast<std::uint64_t>(kCycles));
-  EXPECT_EQ(st.lost_samples, 0u);
+  EXPECT_EQ(st.dropped, 0u);
   EXPECT_EQ(rig.cycle->telemetry().dropped(), 0u);
   const log::Log l = log::read_log_v1(path);
   EXPECT_EQ(l.rows, static_cast<std::size_t>(kCycles));
@@ -83,8 +83,8 @@ TEST(Recorder, a_stalled_recorder_loses_samples_visibly_and_the_cycle_goes_on) {
   rec.stop(&closed);
   const RecorderStats st = rec.stats();
   EXPECT_EQ(st.gaps, 1u);
-  EXPECT_EQ(st.lost_samples, rig.cycle->telemetry().dropped());
-  EXPECT_EQ(st.lost_samples, 10000u - 8192u);
+  EXPECT_EQ(st.dropped, rig.cycle->telemetry().dropped());
+  EXPECT_EQ(st.dropped, 10000u - 8192u);
   std::ifstream in(path);
   std::string line, gap;
   while (std::getline(in, line))
