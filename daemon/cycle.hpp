@@ -56,6 +56,8 @@ class ControlCycle {
   rt::SpscRing<Event, 256>& events() noexcept { return events_; }
   const rt::SeqLock<Status>& status() const noexcept { return status_; }
   Mode mode() const noexcept { return mode_; }
+  // Not RT: before the first step(), once the RT setup's outcome is known.
+  void set_rt_ok(bool ok) noexcept { rt_ok_ = ok; }
   const model::Model& model() const noexcept { return model_; }
 
  private:

@@ -48,6 +48,6 @@ ff_cli_test(forcefreed_rejects_config_without_value 2 ARGS --config STDERR "need
 ff_cli_test(forcefreed_requires_config 2 ARGS --check STDERR "--config FILE is required")
 ff_cli_test(forcefreed_reports_missing_file 2 ARGS --config /nonexistent/robot.yaml --check
             STDERR "cannot open")
-ff_cli_test(forcefreed_without_check_says_cycle_not_built 1
-            ARGS --config ${PROJECT_SOURCE_DIR}/config/robots/industrial-6kg-1400mm.yaml
-            STDERR "not built yet")
+ff_cli_test(forcefreed_reports_an_unusable_bus 1
+            ARGS --config ${PROJECT_SOURCE_DIR}/config/robots/industrial-6kg-1400mm.yaml --bus socketcan:ffnonexistent0
+            STDERR "socketcan:ffnonexistent0")
