@@ -38,7 +38,7 @@ class SeqLock {
       std::atomic_thread_fence(std::memory_order_acquire);
       if (seq_.load(std::memory_order_relaxed) == s0) {
         if (s0 == 0) return false;
-        std::memcpy(&out, buf.data(), sizeof(T));
+        std::memcpy(static_cast<void*>(&out), buf.data(), sizeof(T));  // T is trivially copyable (asserted)
         return true;
       }
     }

@@ -1,0 +1,1214 @@
+// The pendant server (see pendant_server.hpp for the threading contract and
+// pendant_protocol.hpp for the grammar). Everything here runs on the server thread except
+// the constructor, start(), stop() and counters().
+#include "daemon/pendant_server.hpp"
+
+#include "model/trajectory.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <fcntl.h>
+#include <grp.h>
+#include <poll.h>
+#include <pwd.h>
+#include <sys/eventfd.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <deque>
+#include <fstream>
+#include <map>
+#include <optional>
+#include <sstream>
+#include <variant>
+
+#ifndef FF_VERSION
+#define FF_VERSION "0.0.0"
+#endif
+
+namespace ff::daemon {
+
+using json = nlohmann::json;
+namespace proto = protocol;
+
+namespace {
+
+constexpr double kRadToDeg = 57.295779513082320876798;
+
+std::int64_t mono_ns() noexcept {
+  timespec ts{};
+  ::clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+std::string sys_error(const std::string& what) { return what + ": " + std::strerror(errno); }
+
+std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
+
+// A bad argument inside a command handler: becomes a bad_argument reply.
+struct ArgError {
+  std::string message;
+};
+// A refusal decided by the server (not the cycle): becomes a refused reply.
+struct Refusal {
+  std::string message;
+};
+
+// --- trajectories handed to the cycle --------------------------------------------------
+
+class PathTrajectory final : public JointTrajectory {
+ public:
+  PathTrajectory(std::vector<model::VecJ> pts, const std::vector<model::MotionLimits>& lim, double scale, int n)
+      : path_(std::move(pts), lim, scale), n_(n) {}
+  double duration_s() const noexcept override { return path_.duration_s(); }
+  void sample(double t_s, double* q, double* dq, double* ddq, int n) const noexcept override {
+    model::VecJ vq, vdq, vddq;  // fixed maximum size: no allocation
+    path_.sample(t_s, vq, vdq, vddq);
+    for (int j = 0; j < n && j < n_; ++j) {
+      q[j] = vq[j];
+      dq[j] = vdq[j];
+      ddq[j] = vddq[j];
+    }
+  }
+
+ private:
+  model::WaypointPath path_;
+  int n_;
+};
+
+// Per joint: held at q0, or one of model/trajectory.hpp's experiments.
+class ExperimentTrajectory final : public JointTrajectory {
+ public:
+  struct Hold {
+    double q0;
+  };
+  struct Steps {
+    model::ConstantVelocitySteps steps;
+    double q0, sign;  // sign -1: mirrored about q0 (the experiment runs downwards)
+  };
+  using Joint = std::variant<Hold, Steps, model::GrowingSine, model::Chirp>;
+
+  ExperimentTrajectory(std::vector<Joint> joints, double duration_s) : joints_(std::move(joints)), T_(duration_s) {}
+  double duration_s() const noexcept override { return T_; }
+  void sample(double t_s, double* q, double* dq, double* ddq, int n) const noexcept override {
+    const double t = std::min(t_s, T_);
+    for (int j = 0; j < n && j < static_cast<int>(joints_.size()); ++j) {
+      model::MotionSample s;
+      const Joint& jt = joints_[static_cast<size_t>(j)];
+      if (const auto* h = std::get_if<Hold>(&jt)) {
+        s.q = h->q0;
+      } else if (const auto* st = std::get_if<Steps>(&jt)) {
+        s = st->steps.sample(t);
+        s.q = st->q0 + st->sign * (s.q - st->q0);
+        s.dq *= st->sign;
+        s.ddq *= st->sign;
+      } else if (const auto* gs = std::get_if<model::GrowingSine>(&jt)) {
+        s = gs->sample(t);
+      } else if (const auto* ch = std::get_if<model::Chirp>(&jt)) {
+        s = ch->sample(t);
+      }
+      q[j] = s.q;
+      dq[j] = s.dq;
+      ddq[j] = s.ddq;
+    }
+  }
+
+ private:
+  std::vector<Joint> joints_;
+  double T_;
+};
+
+// --- argument access ---------------------------------------------------------------------
+
+void allow_keys(const json& req, std::initializer_list<std::string_view> keys) {
+  for (auto it = req.begin(); it != req.end(); ++it) {
+    const std::string& k = it.key();
+    if (k == "id" || k == "cmd") continue;
+    if (std::find(keys.begin(), keys.end(), k) == keys.end())
+      throw ArgError{"unknown argument '" + k + "' for " + req["cmd"].get<std::string>()};
+  }
+}
+
+double number(const json& v, std::string_view name) {
+  if (!v.is_number()) throw ArgError{std::string(name) + " must be a number"};
+  const double d = v.get<double>();
+  if (!std::isfinite(d)) throw ArgError{std::string(name) + " must be finite"};
+  return d;
+}
+
+double number_or(const json& req, const char* key, double dflt) {
+  return req.contains(key) ? number(req[key], key) : dflt;
+}
+
+std::string string_arg(const json& req, const char* key) {
+  if (!req.contains(key)) throw ArgError{std::string("missing argument '") + key + "'"};
+  if (!req[key].is_string()) throw ArgError{std::string(key) + " must be a string"};
+  return req[key].get<std::string>();
+}
+
+int joint_arg(const json& v, int n, std::string_view what) {
+  if (!v.is_number_integer()) throw ArgError{std::string(what) + " must be a joint number 1.." + std::to_string(n)};
+  const auto j = v.get<std::int64_t>();
+  if (j < 1 || j > n) throw ArgError{std::string(what) + " must be a joint number 1.." + std::to_string(n)};
+  return static_cast<int>(j - 1);
+}
+
+json bit_names(std::uint32_t bits, const auto& table) {
+  json a = json::array();
+  for (const auto& b : table)
+    if (bits & b.bit) a.push_back(b.name);
+  return a;
+}
+
+// A waypoint file name confined to the waypoint directory.
+bool valid_file_name(const std::string& f) {
+  if (f.empty() || f.size() > 64 || f[0] == '.') return false;
+  return std::all_of(f.begin(), f.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' || c == '_' || c == '-';
+  });
+}
+
+// Supplementary groups of a live process: /proc/PID/status "Groups:". nullopt if unreadable.
+std::optional<std::vector<gid_t>> proc_groups(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  if (!in) return std::nullopt;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("Groups:", 0) != 0) continue;
+    std::istringstream ls(line.substr(7));
+    std::vector<gid_t> g;
+    long v = 0;
+    while (ls >> v) g.push_back(static_cast<gid_t>(v));
+    return g;
+  }
+  return std::nullopt;
+}
+
+// The groups of a user by the group database (fallback when /proc is not readable).
+bool user_in_group(uid_t uid, gid_t primary, gid_t wanted) {
+  std::vector<char> buf(16384);
+  passwd pw{}, *res = nullptr;
+  if (::getpwuid_r(uid, &pw, buf.data(), buf.size(), &res) != 0 || res == nullptr) return false;
+  int ng = 64;
+  std::vector<gid_t> groups(static_cast<size_t>(ng));
+  if (::getgrouplist(pw.pw_name, primary, groups.data(), &ng) < 0) {
+    groups.resize(static_cast<size_t>(ng));
+    if (::getgrouplist(pw.pw_name, primary, groups.data(), &ng) < 0) return false;
+  }
+  groups.resize(static_cast<size_t>(ng));
+  return std::find(groups.begin(), groups.end(), wanted) != groups.end();
+}
+
+}  // namespace
+
+// --- the server --------------------------------------------------------------------------
+
+class PendantServer::Impl {
+ public:
+  Impl(ControlCycle& cycle, const model::Model& model, RecorderControl* rec, PendantConfig cfg)
+      : cycle_(cycle), model_(model), recorder_(rec), cfg_(std::move(cfg)), n_(model.joints()) {
+    for (int j = static_cast<int>(cfg_.joint_names.size()); j < n_; ++j) cfg_.joint_names.push_back("J" + std::to_string(j + 1));
+    for (int j = static_cast<int>(cfg_.node_ids.size()); j < n_; ++j) cfg_.node_ids.push_back(j + 1);
+  }
+  ~Impl() { stop(); }
+
+  bool start(std::string* error);
+  void stop();
+  Counters counters() const noexcept {
+    Counters c;
+    c.accepted = accepted_.load(std::memory_order_relaxed);
+    c.dropped_clients = dropped_clients_.load(std::memory_order_relaxed);
+    c.telemetry_lines_dropped = telemetry_dropped_.load(std::memory_order_relaxed);
+    c.busy_replies = busy_.load(std::memory_order_relaxed);
+    c.permission_refusals = denied_.load(std::memory_order_relaxed);
+    c.clients = nclients_.load(std::memory_order_relaxed);
+    return c;
+  }
+
+ private:
+  struct Client {
+    int fd = -1;
+    std::uint64_t id = 0;  // never 0 (0 = nobody in Status::enabling_client)
+    bool on_pendant = false, may_control = false;
+    uid_t uid = 0;
+    gid_t gid = 0;
+    pid_t pid = 0;
+    std::string line;  // the partial request line
+    bool discarding = false;
+    std::string out;
+    std::size_t pending = 0;
+    double rate_hz = 0.0;
+    std::int64_t next_telemetry_ns = 0;
+    bool enabled_ever = false;
+    bool dead = false;
+    std::uint64_t telemetry_dropped = 0;
+  };
+  struct Pending {
+    std::uint64_t client = 0;  // 0: internal (release of a vanished client)
+    json id;
+    CommandKind kind = CommandKind::set_mode;
+    std::int64_t deadline_ns = 0;
+    bool answered = false;  // busy already sent; a late reply only frees resources
+    double duration_s = 0.0;
+  };
+  struct Listener {
+    int fd = -1;
+    std::string path;
+    ino_t ino = 0;
+    dev_t dev = 0;
+  };
+
+  bool make_listener(const std::string& path, mode_t mode, bool set_group, Listener& l, std::string* error);
+  void close_listeners();
+  void run();
+  void accept_on(const Listener& l, bool pendant);
+  void read_client(Client& c);
+  void flush(Client& c);
+  void close_client(Client& c, const char* why);
+  void handle_line(Client& c, std::string_view line);
+  void dispatch(Client& c, const json& id, const json& req, const proto::CommandInfo& info);
+  void send_line(Client& c, const std::string& s);
+  void reply_ok(Client& c, const json& id, json result = json::object());
+  void reply_error(Client& c, const json& id, proto::Error e, std::string_view message);
+  void submit(Client* c, const json& id, Command cmd, double duration_s = 0.0);
+  void drain_cycle();
+  void on_reply(const CommandReply& r);
+  void expire_pending(std::int64_t now);
+  void push_telemetry(std::int64_t now);
+  int poll_timeout_ms(std::int64_t now) const;
+  Client* find_client(std::uint64_t id);
+  bool load_status(Status& st) const { return cycle_.status().load(st); }
+  json status_json(const Status& st, std::int64_t now) const;
+  json event_json(const Event& e) const;
+  json waypoints_json() const;
+  void cmd_set(Client& c, const json& id, const json& req);
+  void cmd_record(Client& c, const json& id, const json& req);
+  void cmd_waypoint(Client& c, const json& id, const json& req);
+  void cmd_play(Client& c, const json& id, const json& req);
+  void cmd_identify(Client& c, const json& id, const json& req);
+  bool may_control(uid_t uid, gid_t gid, pid_t pid) const;
+
+  ControlCycle& cycle_;
+  const model::Model& model_;
+  RecorderControl* recorder_;
+  PendantConfig cfg_;
+  int n_;
+
+  Listener pendant_, status_;
+  int wake_fd_ = -1;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  bool running_ = false;
+
+  std::vector<std::unique_ptr<Client>> clients_;
+  std::uint64_t next_client_id_ = 1;
+  std::uint32_t seq_ = 0;
+  std::map<std::uint32_t, Pending> pending_;
+  std::deque<Command> deferred_;  // internal commands the full ring did not take yet
+  std::deque<json> events_;
+  std::vector<std::array<double, kJ>> waypoints_;
+
+  std::atomic<std::uint64_t> accepted_{0}, dropped_clients_{0}, telemetry_dropped_{0}, busy_{0}, denied_{0}, nclients_{0};
+};
+
+bool PendantServer::Impl::make_listener(const std::string& path, mode_t mode, bool set_group, Listener& l, std::string* error) {
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  if (path.empty() || tmp.size() >= sizeof addr.sun_path) {
+    *error = "socket path '" + path + "' is empty or too long";
+    return false;
+  }
+  struct stat st {};
+  if (::lstat(path.c_str(), &st) == 0) {
+    if (!S_ISSOCK(st.st_mode)) {
+      *error = path + " exists and is not a socket; not removing it";
+      return false;
+    }
+    // A live daemon answers connect(); a stale socket refuses it.
+    const int probe = ::socket(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+    if (probe < 0) {
+      *error = sys_error("socket");
+      return false;
+    }
+    std::memcpy(addr.sun_path, path.c_str(), path.size() + 1);
+    const int rc = ::connect(probe, reinterpret_cast<const sockaddr*>(&addr), sizeof addr);
+    const int err = errno;
+    ::close(probe);
+    if (rc == 0 || err == EAGAIN || err == EINPROGRESS) {
+      *error = "another daemon is listening on " + path;
+      return false;
+    }
+    if (err != ECONNREFUSED) {
+      errno = err;
+      *error = sys_error("probing " + path);
+      return false;
+    }
+    if (::unlink(path.c_str()) != 0) {
+      *error = sys_error("removing stale socket " + path);
+      return false;
+    }
+  } else if (errno != ENOENT) {
+    *error = sys_error("lstat " + path);
+    return false;
+  }
+  if (::unlink(tmp.c_str()) != 0 && errno != ENOENT) {
+    *error = sys_error("unlink " + tmp);
+    return false;
+  }
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+  if (fd < 0) {
+    *error = sys_error("socket");
+    return false;
+  }
+  // Bind under a temporary name, set mode and group, then rename: the final path never
+  // exists with the wrong permissions.
+  std::memset(addr.sun_path, 0, sizeof addr.sun_path);
+  std::memcpy(addr.sun_path, tmp.c_str(), tmp.size() + 1);
+  auto fail = [&](const std::string& what) {
+    *error = sys_error(what);
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    return false;
+  };
+  if (::bind(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) return fail("bind " + tmp);
+  if (::chmod(tmp.c_str(), mode) != 0) return fail("chmod " + tmp);
+  if (set_group && ::chown(tmp.c_str(), static_cast<uid_t>(-1), cfg_.control_gid) != 0)
+    return fail("chown " + tmp + " to gid " + std::to_string(cfg_.control_gid));
+  if (::listen(fd, 64) != 0) return fail("listen " + tmp);
+  if (::rename(tmp.c_str(), path.c_str()) != 0) return fail("rename " + tmp + " to " + path);
+  if (::stat(path.c_str(), &st) != 0) return fail("stat " + path);
+  l.fd = fd;
+  l.path = path;
+  l.ino = st.st_ino;
+  l.dev = st.st_dev;
+  return true;
+}
+
+void PendantServer::Impl::close_listeners() {
+  for (Listener* l : {&pendant_, &status_}) {
+    if (l->fd < 0) continue;
+    ::close(l->fd);
+    l->fd = -1;
+    // Remove the file only if it is still ours (not a successor daemon's).
+    struct stat st {};
+    if (::stat(l->path.c_str(), &st) == 0 && st.st_ino == l->ino && st.st_dev == l->dev && ::unlink(l->path.c_str()) != 0)
+      std::fprintf(stderr, "forcefreed: pendant: %s\n", sys_error("unlink " + l->path).c_str());
+  }
+}
+
+bool PendantServer::Impl::start(std::string* error) {
+  std::string dummy;
+  if (!error) error = &dummy;
+  if (running_) {
+    *error = "already started";
+    return false;
+  }
+  if (!make_listener(cfg_.pendant_socket, 0660, cfg_.control_gid != static_cast<gid_t>(-1), pendant_, error)) return false;
+  if (!make_listener(cfg_.status_socket, 0666, false, status_, error)) {
+    close_listeners();
+    return false;
+  }
+  wake_fd_ = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  if (wake_fd_ < 0) {
+    *error = sys_error("eventfd");
+    close_listeners();
+    return false;
+  }
+  stop_.store(false, std::memory_order_relaxed);
+  try {
+    thread_ = std::thread([this] { run(); });
+  } catch (const std::exception& e) {
+    *error = std::string("server thread: ") + e.what();
+    ::close(wake_fd_);
+    wake_fd_ = -1;
+    close_listeners();
+    return false;
+  }
+  running_ = true;
+  return true;
+}
+
+void PendantServer::Impl::stop() {
+  if (!running_) return;
+  stop_.store(true, std::memory_order_release);
+  const std::uint64_t one = 1;
+  if (::write(wake_fd_, &one, sizeof one) != static_cast<ssize_t>(sizeof one))
+    std::fprintf(stderr, "forcefreed: pendant: %s\n", sys_error("eventfd write").c_str());
+  thread_.join();
+  running_ = false;
+  ::close(wake_fd_);
+  wake_fd_ = -1;
+  close_listeners();
+}
+
+bool PendantServer::Impl::may_control(uid_t uid, gid_t gid, pid_t pid) const {
+  if (uid == 0 || uid == ::geteuid()) return true;
+  const gid_t want = cfg_.control_gid;
+  if (want == static_cast<gid_t>(-1)) return false;
+  if (gid == want) return true;
+  if (auto g = proc_groups(pid)) return std::find(g->begin(), g->end(), want) != g->end();
+  return user_in_group(uid, gid, want);
+}
+
+PendantServer::Impl::Client* PendantServer::Impl::find_client(std::uint64_t id) {
+  for (auto& c : clients_)
+    if (c->id == id && !c->dead) return c.get();
+  return nullptr;
+}
+
+void PendantServer::Impl::accept_on(const Listener& l, bool pendant) {
+  for (int k = 0; k < 16; ++k) {  // bounded per round
+    const int fd = ::accept4(l.fd, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
+    if (fd < 0) {
+      if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR && errno != ECONNABORTED)
+        std::fprintf(stderr, "forcefreed: pendant: %s\n", sys_error("accept on " + l.path).c_str());
+      return;
+    }
+    ucred cr{};
+    socklen_t len = sizeof cr;
+    if (::getsockopt(fd, SOL_SOCKET, SO_PEERCRED, &cr, &len) != 0) {
+      std::fprintf(stderr, "forcefreed: pendant: %s\n", sys_error("SO_PEERCRED").c_str());
+      ::close(fd);
+      continue;
+    }
+    if (clients_.size() >= cfg_.max_clients) {
+      static const std::string full = R"({"id":null,"ok":false,"error":{"code":"busy","message":"too many clients"}})" "\n";
+      if (::send(fd, full.data(), full.size(), MSG_NOSIGNAL | MSG_DONTWAIT) < 0) {
+      }  // best effort: the client is refused either way
+      ::close(fd);
+      continue;
+    }
+    auto c = std::make_unique<Client>();
+    c->fd = fd;
+    c->id = next_client_id_++;
+    c->on_pendant = pendant;
+    c->uid = cr.uid;
+    c->gid = cr.gid;
+    c->pid = cr.pid;
+    c->may_control = may_control(cr.uid, cr.gid, cr.pid);
+    clients_.push_back(std::move(c));
+    accepted_.fetch_add(1, std::memory_order_relaxed);
+  }
+}
+
+void PendantServer::Impl::close_client(Client& c, const char* why) {
+  if (c.dead) return;
+  c.dead = true;
+  if (why) {
+    std::fprintf(stderr, "forcefreed: pendant: dropping client %llu (uid %u pid %d): %s\n",
+                 static_cast<unsigned long long>(c.id), c.uid, static_cast<int>(c.pid), why);
+    dropped_clients_.fetch_add(1, std::memory_order_relaxed);
+  }
+  if (::close(c.fd) != 0) std::fprintf(stderr, "forcefreed: pendant: %s\n", sys_error("close").c_str());
+  c.fd = -1;
+  if (c.enabled_ever) {  // a vanished pendant releases the enabling device at once
+    Command r;
+    r.kind = CommandKind::release;
+    r.client = c.id;
+    deferred_.push_back(r);
+  }
+}
+
+void PendantServer::Impl::send_line(Client& c, const std::string& s) {
+  if (c.dead) return;
+  if (c.out.size() + s.size() + 1 > cfg_.max_output_bytes) {
+    close_client(c, "output buffer full (the client does not read)");
+    return;
+  }
+  c.out += s;
+  c.out += '\n';
+  flush(c);
+}
+
+void PendantServer::Impl::flush(Client& c) {
+  while (!c.dead && !c.out.empty()) {
+    const ssize_t w = ::send(c.fd, c.out.data(), c.out.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      if (errno == EAGAIN || errno == EWOULDBLOCK) return;
+      close_client(c, errno == EPIPE || errno == ECONNRESET ? nullptr : "send failed");
+      return;
+    }
+    c.out.erase(0, static_cast<size_t>(w));
+  }
+}
+
+void PendantServer::Impl::reply_ok(Client& c, const json& id, json result) {
+  json r = json::object();
+  r["id"] = id;
+  r["ok"] = true;
+  for (auto it = result.begin(); it != result.end(); ++it) r[it.key()] = it.value();
+  send_line(c, dump(r));
+}
+
+void PendantServer::Impl::reply_error(Client& c, const json& id, proto::Error e, std::string_view message) {
+  if (e == proto::Error::busy) busy_.fetch_add(1, std::memory_order_relaxed);
+  json r = {{"id", id}, {"ok", false}, {"error", {{"code", proto::error_name(e)}, {"message", message}}}};
+  send_line(c, dump(r));
+}
+
+void PendantServer::Impl::read_client(Client& c) {
+  char buf[16384];
+  std::size_t budget = 64 * 1024;  // bounded per round: one client cannot starve the others
+  while (!c.dead && budget > 0) {
+    const ssize_t r = ::recv(c.fd, buf, std::min(sizeof buf, budget), MSG_DONTWAIT);
+    if (r < 0) {
+      if (errno == EINTR) continue;
+      if (errno != EAGAIN && errno != EWOULDBLOCK) close_client(c, errno == ECONNRESET ? nullptr : "recv failed");
+      return;
+    }
+    if (r == 0) {
+      close_client(c, nullptr);
+      return;
+    }
+    budget -= static_cast<size_t>(r);
+    std::string_view data(buf, static_cast<size_t>(r));
+    while (!data.empty() && !c.dead) {
+      const std::size_t nl = data.find('\n');
+      const std::string_view part = data.substr(0, nl);
+      if (c.discarding) {
+        if (nl != std::string_view::npos) c.discarding = false;
+      } else if (c.line.size() + part.size() > proto::kMaxLineBytes) {
+        c.line.clear();
+        c.discarding = nl == std::string_view::npos;
+        reply_error(c, nullptr, proto::Error::line_too_long, proto::error_info(proto::Error::line_too_long).text);
+      } else if (nl == std::string_view::npos) {
+        c.line.append(part);
+      } else {
+        c.line.append(part);
+        std::string line = std::move(c.line);
+        c.line.clear();
+        if (!line.empty() && line.back() == '\r') line.pop_back();
+        if (!line.empty()) handle_line(c, line);
+      }
+      if (nl == std::string_view::npos) break;
+      data.remove_prefix(nl + 1);
+    }
+  }
+}
+
+void PendantServer::Impl::handle_line(Client& c, std::string_view line) {
+  json req = json::parse(line.begin(), line.end(), nullptr, false);
+  if (req.is_discarded() || !req.is_object()) {
+    reply_error(c, nullptr, proto::Error::parse_error, "the line is not a JSON object");
+    return;
+  }
+  if (!req.contains("id") || !(req["id"].is_number() || req["id"].is_string())) {
+    reply_error(c, nullptr, proto::Error::bad_argument, "every request needs an id (number or string)");
+    return;
+  }
+  const json id = req["id"];
+  if (!req.contains("cmd") || !req["cmd"].is_string()) {
+    reply_error(c, id, proto::Error::bad_argument, "every request needs a cmd (string)");
+    return;
+  }
+  const std::string cmd = req["cmd"].get<std::string>();
+  const proto::CommandInfo* info = proto::find_command(cmd);
+  if (!info) {
+    reply_error(c, id, proto::Error::unknown_command, "no command '" + cmd + "' (see ffctl --help)");
+    return;
+  }
+  proto::Access access = info->access;
+  if (cmd == "waypoint" && req.contains("action") && req["action"] == "list") access = proto::Access::read_only;
+  const char* denied = nullptr;
+  if (access != proto::Access::read_only && !c.on_pendant) denied = "the status socket serves read-only commands only";
+  else if (access == proto::Access::control && !c.may_control) denied = "needs uid 0 or membership in the control group";
+  if (denied) {
+    denied_.fetch_add(1, std::memory_order_relaxed);
+    std::fprintf(stderr, "forcefreed: pendant: refused '%s' from uid %u gid %u pid %d on the %s socket: %s\n", cmd.c_str(),
+                 c.uid, c.gid, static_cast<int>(c.pid), c.on_pendant ? "pendant" : "status", denied);
+    reply_error(c, id, proto::Error::permission_denied, denied);
+    return;
+  }
+  try {
+    dispatch(c, id, req, *info);
+  } catch (const ArgError& e) {
+    reply_error(c, id, proto::Error::bad_argument, e.message);
+  } catch (const Refusal& e) {
+    reply_error(c, id, proto::Error::refused, e.message);
+  } catch (const std::exception& e) {
+    reply_error(c, id, proto::Error::internal, e.what());
+  }
+}
+
+void PendantServer::Impl::submit(Client* c, const json& id, Command cmd, double duration_s) {
+  if (c && c->pending >= cfg_.max_pending_per_client) {
+    delete cmd.trajectory;
+    reply_error(*c, id, proto::Error::busy, "too many requests in flight on this connection");
+    return;
+  }
+  cmd.seq = ++seq_;
+  cmd.client = c ? c->id : cmd.client;
+  if (!cycle_.commands().push(cmd)) {
+    delete cmd.trajectory;  // never reached the cycle
+    if (c) reply_error(*c, id, proto::Error::busy, "the control cycle's command ring is full");
+    return;
+  }
+  Pending p;
+  p.client = c ? c->id : 0;
+  p.id = id;
+  p.kind = cmd.kind;
+  p.deadline_ns = mono_ns() + std::chrono::nanoseconds(cfg_.reply_timeout).count();
+  p.answered = c == nullptr;
+  p.duration_s = duration_s;
+  pending_[cmd.seq] = std::move(p);
+  if (c) ++c->pending;
+}
+
+void PendantServer::Impl::dispatch(Client& c, const json& id, const json& req, const proto::CommandInfo& info) {
+  const std::string_view name = info.name;
+  Command cmd;
+  if (name == "status") {
+    allow_keys(req, {});
+    Status st;
+    if (!load_status(st)) {
+      reply_error(c, id, proto::Error::busy, "the control cycle has not published a status yet");
+      return;
+    }
+    reply_ok(c, id, status_json(st, mono_ns()));
+  } else if (name == "version") {
+    allow_keys(req, {});
+    reply_ok(c, id, {{"version", FF_VERSION}, {"protocol", proto::kVersion}, {"robot", model_.name()}, {"joints", n_}});
+  } else if (name == "events") {
+    allow_keys(req, {"n"});
+    const double n = number_or(req, "n", 50);
+    if (!(n >= 1 && n <= static_cast<double>(proto::kEventsKept))) throw ArgError{"n must be in 1..256"};
+    json a = json::array();
+    const std::size_t k = std::min(events_.size(), static_cast<std::size_t>(n));
+    for (std::size_t i = events_.size() - k; i < events_.size(); ++i) a.push_back(events_[i]);
+    reply_ok(c, id, {{"events", a}});
+  } else if (name == "subscribe") {
+    allow_keys(req, {"rate_hz"});
+    const double r = number_or(req, "rate_hz", proto::kDefaultSubscribeRate_Hz);
+    if (!(r > 0.0 && r <= proto::kMaxSubscribeRate_Hz)) throw ArgError{"rate_hz must be in (0, 100]"};
+    c.rate_hz = r;
+    c.next_telemetry_ns = mono_ns();
+    reply_ok(c, id, {{"rate_hz", r}});
+  } else if (name == "unsubscribe") {
+    allow_keys(req, {});
+    c.rate_hz = 0.0;
+    reply_ok(c, id, {{"telemetry_dropped", c.telemetry_dropped}});
+  } else if (name == "estop") {
+    allow_keys(req, {});
+    cmd.kind = CommandKind::estop;
+    submit(&c, id, cmd);
+  } else if (name == "mode") {
+    allow_keys(req, {"mode"});
+    const std::string m = string_arg(req, "mode");
+    if (m != "disabled" && m != "hold" && m != "teach")
+      throw ArgError{"mode must be disabled, hold or teach (play and identify bring their own trajectory)"};
+    cmd.kind = CommandKind::set_mode;
+    parse_mode(m, cmd.mode);
+    submit(&c, id, cmd);
+  } else if (name == "set") {
+    cmd_set(c, id, req);
+  } else if (name == "reset") {
+    allow_keys(req, {});
+    cmd.kind = CommandKind::reset;
+    submit(&c, id, cmd);
+  } else if (name == "enable") {
+    allow_keys(req, {});
+    cmd.kind = CommandKind::keepalive;
+    submit(&c, id, cmd);
+  } else if (name == "release") {
+    allow_keys(req, {});
+    cmd.kind = CommandKind::release;
+    submit(&c, id, cmd);
+  } else if (name == "record") {
+    cmd_record(c, id, req);
+  } else if (name == "waypoint") {
+    cmd_waypoint(c, id, req);
+  } else if (name == "play") {
+    cmd_play(c, id, req);
+  } else if (name == "identify") {
+    cmd_identify(c, id, req);
+  } else {
+    reply_error(c, id, proto::Error::internal, "command in the table but not implemented");
+  }
+}
+
+void PendantServer::Impl::cmd_set(Client& c, const json& id, const json& req) {
+  allow_keys(req, {"k", "speed_scale", "static_friction", "lock"});
+  if (req.size() != 3) throw ArgError{"set takes exactly one of k, speed_scale, static_friction, lock"};
+  Command cmd;
+  if (req.contains("k")) {
+    cmd.kind = CommandKind::set_k;
+    cmd.value = number(req["k"], "k");
+  } else if (req.contains("speed_scale")) {
+    cmd.kind = CommandKind::set_speed_scale;
+    cmd.value = number(req["speed_scale"], "speed_scale");
+  } else if (req.contains("static_friction")) {
+    const json& a = req["static_friction"];
+    if (!a.is_object() || !a.contains("joint") || !a.contains("method") || a.size() != 2)
+      throw ArgError{R"(static_friction must be {"joint": J|"all", "method": "sign|sigmoid|dither"})"};
+    cmd.kind = CommandKind::set_static_friction;
+    cmd.joint = a["joint"] == "all" ? -1 : joint_arg(a["joint"], n_, "static_friction.joint");
+    const auto& names = proto::kStaticFrictionNames;
+    const auto it = a["method"].is_string() ? std::find(names.begin(), names.end(), a["method"].get<std::string>()) : names.end();
+    if (it == names.end()) throw ArgError{"static_friction.method must be sign, sigmoid or dither"};
+    cmd.ivalue = static_cast<std::int32_t>(it - names.begin());
+  } else {
+    const json& a = req["lock"];
+    if (!a.is_object() || !a.contains("joint") || !a.contains("locked") || !a["locked"].is_boolean() || a.size() != 2)
+      throw ArgError{R"(lock must be {"joint": J, "locked": true|false})"};
+    cmd.kind = CommandKind::lock_joint;
+    cmd.joint = joint_arg(a["joint"], n_, "lock.joint");
+    cmd.ivalue = a["locked"].get<bool>() ? 1 : 0;
+  }
+  submit(&c, id, cmd);
+}
+
+void PendantServer::Impl::cmd_record(Client& c, const json& id, const json& req) {
+  allow_keys(req, {"action"});
+  const std::string action = string_arg(req, "action");
+  if (action != "start" && action != "stop") throw ArgError{"action must be start or stop"};
+  if (!recorder_) throw Refusal{"this daemon has no recorder"};
+  std::string s;
+  const bool ok = action == "start" ? recorder_->start(&s) : recorder_->stop(&s);
+  if (!ok) throw Refusal{s.empty() ? "the recorder refused" : s};
+  const RecorderStats st = recorder_->stats();
+  reply_ok(c, id, {{"path", s}, {"recording", st.recording}, {"rows", st.rows}, {"dropped", st.dropped}});
+}
+
+json PendantServer::Impl::waypoints_json() const {
+  json a = json::array();
+  for (std::size_t i = 0; i < waypoints_.size(); ++i) {
+    json q = json::array(), d = json::array();
+    for (int j = 0; j < n_; ++j) {
+      q.push_back(waypoints_[i][j]);
+      d.push_back(waypoints_[i][j] * kRadToDeg);
+    }
+    a.push_back({{"index", i + 1}, {"q_rad", q}, {"q_deg", d}});
+  }
+  return a;
+}
+
+void PendantServer::Impl::cmd_waypoint(Client& c, const json& id, const json& req) {
+  allow_keys(req, {"action", "file"});
+  const std::string action = string_arg(req, "action");
+  if (action == "add") {
+    Command cmd;
+    cmd.kind = CommandKind::capture_pose;
+    submit(&c, id, cmd);
+  } else if (action == "list") {
+    reply_ok(c, id, {{"waypoints", waypoints_json()}});
+  } else if (action == "clear") {
+    waypoints_.clear();
+    reply_ok(c, id, {{"count", 0}});
+  } else if (action == "save" || action == "load") {
+    std::string file = string_arg(req, "file");
+    if (!valid_file_name(file)) throw ArgError{"file must be a plain name of [A-Za-z0-9._-], not starting with '.'"};
+    if (file.find('.') == std::string::npos) file += ".json";
+    if (cfg_.waypoint_dir.empty()) throw Refusal{"this daemon has no waypoint directory"};
+    const std::string path = cfg_.waypoint_dir + "/" + file;
+    if (action == "save") {
+      json doc = {{"format", "forcefree waypoints v1"}, {"unit", "rad"}, {"joints", n_}, {"robot", model_.name()}};
+      json pts = json::array();
+      for (const auto& w : waypoints_) pts.push_back(std::vector<double>(w.begin(), w.begin() + n_));
+      doc["waypoints"] = pts;
+      const std::string tmp = path + ".tmp";
+      {
+        std::ofstream out(tmp, std::ios::trunc);
+        out << doc.dump(1) << "\n";
+        out.close();
+        if (!out) throw Refusal{"cannot write " + tmp};
+      }
+      if (::rename(tmp.c_str(), path.c_str()) != 0) throw Refusal{sys_error("rename to " + path)};
+      reply_ok(c, id, {{"file", file}, {"path", path}, {"count", waypoints_.size()}});
+    } else {
+      std::ifstream in(path);
+      if (!in) throw Refusal{"cannot open " + path};
+      std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+      if (text.size() > 1024 * 1024) throw Refusal{path + " is larger than 1 MiB"};
+      const json doc = json::parse(text, nullptr, false);
+      if (doc.is_discarded() || !doc.is_object() || !doc.contains("waypoints") || !doc["waypoints"].is_array())
+        throw Refusal{path + " is not a waypoint file (expected {\"waypoints\": [[q_rad..]..]})"};
+      std::vector<std::array<double, kJ>> pts;
+      for (const json& p : doc["waypoints"]) {
+        if (!p.is_array() || static_cast<int>(p.size()) != n_) throw Refusal{path + ": every waypoint needs " + std::to_string(n_) + " joint positions"};
+        std::array<double, kJ> q{};
+        for (int j = 0; j < n_; ++j) {
+          if (!p[static_cast<size_t>(j)].is_number()) throw Refusal{path + ": joint positions must be numbers"};
+          q[j] = p[static_cast<size_t>(j)].get<double>();
+          const model::JointModel& jm = model_.joint(j);
+          if (!(q[j] >= jm.pos_min_rad && q[j] <= jm.pos_max_rad))
+            throw Refusal{path + ": waypoint " + std::to_string(pts.size() + 1) + " puts joint " + std::to_string(j + 1) + " outside its limits"};
+        }
+        pts.push_back(q);
+      }
+      waypoints_ = std::move(pts);
+      reply_ok(c, id, {{"file", file}, {"count", waypoints_.size()}});
+    }
+  } else {
+    throw ArgError{"action must be add, list, clear, save or load"};
+  }
+}
+
+void PendantServer::Impl::cmd_play(Client& c, const json& id, const json& req) {
+  allow_keys(req, {"speed_scale"});
+  const double scale = number_or(req, "speed_scale", 1.0);
+  if (!(scale > 0.0 && scale <= 1.0)) throw ArgError{"speed_scale must be in (0, 1]"};
+  if (waypoints_.empty()) throw Refusal{"no waypoints (waypoint add, or waypoint load FILE)"};
+  Status st;
+  if (!load_status(st)) throw Refusal{"the control cycle has not published a pose yet"};
+  std::vector<model::VecJ> pts;
+  model::VecJ q(n_);
+  for (int j = 0; j < n_; ++j) q[j] = st.last.q[j];
+  pts.push_back(q);
+  for (const auto& w : waypoints_) {
+    for (int j = 0; j < n_; ++j) {
+      const model::JointModel& jm = model_.joint(j);
+      if (!(w[j] >= jm.pos_min_rad && w[j] <= jm.pos_max_rad)) throw Refusal{"a waypoint lies outside joint " + std::to_string(j + 1) + "'s limits"};
+      q[j] = w[j];
+    }
+    pts.push_back(q);
+  }
+  std::vector<model::MotionLimits> lim(static_cast<size_t>(n_));
+  for (int j = 0; j < n_; ++j) {
+    lim[static_cast<size_t>(j)].speed_rad_s = std::min(model_.joint(j).speed_max_rad_s, cfg_.playback_speed_limit_rad_s);
+    lim[static_cast<size_t>(j)].accel_rad_s2 = cfg_.playback_accel_rad_s2;
+    lim[static_cast<size_t>(j)].jerk_rad_s3 = cfg_.playback_jerk_rad_s3;
+  }
+  auto t = std::make_unique<PathTrajectory>(std::move(pts), lim, scale, n_);
+  Command cmd;
+  cmd.kind = CommandKind::play;
+  const double T = t->duration_s();
+  cmd.trajectory = t.release();  // the cycle owns it now; it comes back in CommandReply::retired
+  submit(&c, id, cmd, T);
+}
+
+void PendantServer::Impl::cmd_identify(Client& c, const json& id, const json& req) {
+  const std::string exp = string_arg(req, "experiment");
+  if (exp == "steps") allow_keys(req, {"experiment", "joints", "range_rad", "speeds_rad_s", "accel_rad_s2"});
+  else if (exp == "sine") allow_keys(req, {"experiment", "joints", "amplitude_rad", "growth_rad_s", "omega_rad_s", "duration_s"});
+  else if (exp == "chirp") allow_keys(req, {"experiment", "joints", "amplitude_rad", "omega0_rad_s", "sweep_rad_s2", "duration_s"});
+  else throw ArgError{"experiment must be steps, sine or chirp"};
+  if (!req.contains("joints") || !req["joints"].is_array() || req["joints"].empty()) throw ArgError{"joints must be a non-empty array of joint numbers"};
+  std::vector<bool> chosen(static_cast<size_t>(n_), false);
+  for (const json& j : req["joints"]) {
+    const int k = joint_arg(j, n_, "joints[]");
+    if (chosen[static_cast<size_t>(k)]) throw ArgError{"joint " + std::to_string(k + 1) + " given twice"};
+    chosen[static_cast<size_t>(k)] = true;
+  }
+  Status st;
+  if (!load_status(st)) throw Refusal{"the control cycle has not published a pose yet"};
+  const double duration = number_or(req, "duration_s", 20.0);
+  if (exp != "steps" && !(duration > 0.0 && duration <= 600.0)) throw ArgError{"duration_s must be in (0, 600]"};
+
+  std::vector<ExperimentTrajectory::Joint> joints;
+  double T = exp == "steps" ? 0.0 : duration;
+  for (int j = 0; j < n_; ++j) {
+    const double q0 = st.last.q[j];
+    if (!chosen[static_cast<size_t>(j)]) {
+      joints.emplace_back(ExperimentTrajectory::Hold{q0});
+      continue;
+    }
+    const model::JointModel& jm = model_.joint(j);
+    const double up = jm.pos_max_rad - cfg_.identify_margin_rad - q0, down = q0 - (jm.pos_min_rad + cfg_.identify_margin_rad);
+    const double vmax = cfg_.identify_speed_ratio * jm.speed_max_rad_s;
+    const std::string J = "joint " + std::to_string(j + 1);
+    if (exp == "steps") {
+      const double room = std::max(up, down);
+      const double range = std::min(number_or(req, "range_rad", 0.5), room);
+      if (!(range >= 0.05)) throw Refusal{J + " has less than 0.05 rad between its pose and the limit margin"};
+      std::vector<double> speeds{0.1, 0.2, 0.4};
+      if (req.contains("speeds_rad_s")) {
+        if (!req["speeds_rad_s"].is_array() || req["speeds_rad_s"].empty() || req["speeds_rad_s"].size() > 32)
+          throw ArgError{"speeds_rad_s must be an array of 1..32 speeds"};
+        speeds.clear();
+        for (const json& v : req["speeds_rad_s"]) speeds.push_back(number(v, "speeds_rad_s[]"));
+      }
+      for (double v : speeds)
+        if (!(v > 0.0 && v <= vmax)) throw ArgError{"speeds_rad_s for " + J + " must be in (0, " + std::to_string(vmax) + "]"};
+      const double acc = number_or(req, "accel_rad_s2", 1.0);
+      if (!(acc > 0.0 && acc <= 20.0)) throw ArgError{"accel_rad_s2 must be in (0, 20]"};
+      ExperimentTrajectory::Steps s{model::ConstantVelocitySteps(q0, q0 + range, speeds, acc), q0, up >= down ? 1.0 : -1.0};
+      T = std::max(T, s.steps.duration_s());
+      joints.emplace_back(std::move(s));
+    } else {
+      const double room = std::min(up, down);
+      const double amp = std::min(number_or(req, "amplitude_rad", exp == "sine" ? 0.3 : 0.2), room);
+      if (!(amp >= 0.01)) throw Refusal{J + " is within the limit margin: no room for an oscillation"};
+      if (exp == "sine") {
+        const double growth = number_or(req, "growth_rad_s", 0.05), w = number_or(req, "omega_rad_s", 2.0);
+        if (!(growth > 0.0) || !(w > 0.0)) throw ArgError{"growth_rad_s and omega_rad_s must be > 0"};
+        if (amp * w + growth > vmax) throw ArgError{J + ": amplitude_rad * omega_rad_s exceeds the speed limit " + std::to_string(vmax) + " rad/s"};
+        joints.emplace_back(model::GrowingSine{q0, 0.0, growth, w, amp});
+      } else {
+        const double w0 = number_or(req, "omega0_rad_s", 1.0), B = number_or(req, "sweep_rad_s2", 0.1);
+        if (!(w0 > 0.0) || !(B >= 0.0)) throw ArgError{"omega0_rad_s must be > 0, sweep_rad_s2 >= 0"};
+        if (amp * (w0 + 2.0 * B * duration) > vmax)
+          throw ArgError{J + ": amplitude_rad * (omega0 + 2 sweep duration) exceeds the speed limit " + std::to_string(vmax) + " rad/s"};
+        joints.emplace_back(model::Chirp{q0, amp, w0, B});
+      }
+    }
+  }
+  auto t = std::make_unique<ExperimentTrajectory>(std::move(joints), T);
+  Command cmd;
+  cmd.kind = CommandKind::identify;
+  cmd.trajectory = t.release();  // owned by the cycle until it comes back in `retired`
+  submit(&c, id, cmd, T);
+}
+
+json PendantServer::Impl::status_json(const Status& st, std::int64_t now) const {
+  const TelemetrySample& s = st.last;
+  json drives = json::array();
+  for (int j = 0; j < n_ && j < s.joints; ++j) {
+    const model::JointModel& jm = model_.joint(j);
+    const std::uint16_t f = s.flags[j];
+    const std::uint8_t sf = st.static_friction[j];
+    drives.push_back({
+        {"joint", j + 1},
+        {"name", cfg_.joint_names[static_cast<size_t>(j)]},
+        {"node", cfg_.node_ids[static_cast<size_t>(j)]},
+        {"state", s.drive_state[j]},
+        {"enabled", (f & kJointEnabled) != 0},
+        {"fresh", (f & kJointFresh) != 0},
+        {"locked", (f & kJointLocked) != 0},
+        {"drive_fault", (f & kJointDriveFault) != 0},
+        {"missed_cycles", st.consecutive_missed[j]},
+        {"q_rad", s.q[j]},
+        {"dq_rad_s", s.dq[j]},
+        {"current_A", s.current_A[j]},
+        {"current_model_A", s.current_model_A[j]},
+        {"temp_C", s.temp_C[j]},
+        {"tau_cmd_Nm", s.tau_cmd_Nm[j]},
+        {"flags", bit_names(f, proto::kJointFlagNames)},
+        {"static_friction", sf < proto::kStaticFrictionNames.size() ? proto::kStaticFrictionNames[sf] : "?"},
+        {"limits", {{"q_min_rad", st.pos_min_rad[j]}, {"q_max_rad", st.pos_max_rad[j]}, {"dq_max_rad_s", jm.speed_max_rad_s}}},
+    });
+  }
+  json r = {
+      {"mode", mode_name(s.mode)},
+      {"cycle", s.seq},
+      {"t_ns", s.t_ns},
+      {"age_ms", static_cast<double>(now - s.t_ns) * 1e-6},
+      {"fault_causes", bit_names(st.fault_causes, proto::kFaultNames)},
+      {"fault_latched", bit_names(st.fault_latched, proto::kFaultNames)},
+      {"k", st.k},
+      {"speed_scale", st.speed_scale},
+      {"enabling", {{"held", st.enabling_client != 0}, {"client", st.enabling_client},
+                    {"age_ms", st.enabling_client ? static_cast<double>(s.t_ns - st.last_keepalive_ns) * 1e-6 : 0.0}}},
+      {"trajectory", {{"t_s", st.trajectory_t_s}, {"duration_s", st.trajectory_duration_s}}},
+      {"waypoints", waypoints_.size()},
+      {"drives", drives},
+      {"rt", {{"ok", st.rt_ok}, {"overruns", st.overruns}, {"missed_deadlines", st.missed_deadlines},
+              {"telemetry_dropped", cycle_.telemetry().dropped()}, {"events_dropped", cycle_.events().dropped()}}},
+      {"server", {{"clients", clients_.size()}, {"telemetry_lines_dropped", telemetry_dropped_.load(std::memory_order_relaxed)},
+                  {"dropped_clients", dropped_clients_.load(std::memory_order_relaxed)}}},
+  };
+  if (recorder_) {
+    const RecorderStats rs = recorder_->stats();
+    r["recorder"] = {{"recording", rs.recording}, {"path", rs.path}, {"rows", rs.rows}, {"dropped", rs.dropped}, {"bytes", rs.bytes}};
+  } else {
+    r["recorder"] = nullptr;
+  }
+  return r;
+}
+
+json PendantServer::Impl::event_json(const Event& e) const {
+  const auto k = static_cast<std::size_t>(e.kind);
+  json j = {{"cycle", e.cycle},
+            {"t_ns", e.t_ns},
+            {"kind", k < proto::kEventKindNames.size() ? proto::kEventKindNames[k] : "?"},
+            {"mode", mode_name(e.to)},
+            {"reason", std::string(e.reason)}};
+  if (e.kind == EventKind::mode_changed) {
+    j["from"] = mode_name(e.from);
+    j["to"] = mode_name(e.to);
+  }
+  if (e.kind == EventKind::fault || e.kind == EventKind::mode_changed) j["fault_causes"] = bit_names(e.code, proto::kFaultNames);
+  else j["code"] = e.code;
+  j["joint"] = e.joint >= 0 ? json(e.joint + 1) : json(nullptr);
+  return j;
+}
+
+void PendantServer::Impl::on_reply(const CommandReply& r) {
+  delete r.retired;  // a trajectory the cycle gave back (refused, or replaced by a new one)
+  auto it = pending_.find(r.seq);
+  if (it == pending_.end()) return;
+  Pending p = std::move(it->second);
+  pending_.erase(it);
+  Client* c = find_client(p.client);
+  if (c && c->pending > 0) --c->pending;
+  if (p.answered || !c) return;
+  if (!r.ok) {
+    reply_error(*c, p.id, proto::Error::refused, r.reason.empty() ? "refused" : r.reason);
+    return;
+  }
+  json res = json::object();
+  switch (p.kind) {
+    case CommandKind::set_mode: res["transition"] = std::string(r.reason); break;
+    case CommandKind::keepalive:
+      c->enabled_ever = true;
+      res["holder"] = true;
+      break;
+    case CommandKind::capture_pose: {
+      std::array<double, kJ> q{};
+      std::copy(r.q.begin(), r.q.end(), q.begin());
+      waypoints_.push_back(q);
+      res["index"] = waypoints_.size();
+      res["q_rad"] = std::vector<double>(q.begin(), q.begin() + n_);
+      break;
+    }
+    case CommandKind::play:
+    case CommandKind::identify: res["duration_s"] = p.duration_s; break;
+    default: break;
+  }
+  reply_ok(*c, p.id, std::move(res));
+}
+
+void PendantServer::Impl::drain_cycle() {
+  CommandReply r;
+  while (cycle_.replies().pop(r)) on_reply(r);
+  Event e;
+  while (cycle_.events().pop(e)) {
+    json j = event_json(e);
+    if (cfg_.log_events)
+      std::fprintf(stderr, "forcefreed: event %s: %s\n", j["kind"].get<std::string>().c_str(), std::string(e.reason).c_str());
+    json line = j;
+    line["event"] = "cycle_event";
+    const std::string s = dump(line);
+    for (auto& c : clients_)
+      if (!c->dead && c->rate_hz > 0.0 && c->out.size() < cfg_.telemetry_backlog_bytes) send_line(*c, s);
+    events_.push_back(std::move(j));
+    if (events_.size() > proto::kEventsKept) events_.pop_front();
+  }
+  while (!deferred_.empty()) {
+    const Command cmd = deferred_.front();
+    Command copy = cmd;
+    copy.seq = ++seq_;
+    if (!cycle_.commands().push(copy)) break;  // retried next round
+    deferred_.pop_front();
+    Pending p;
+    p.answered = true;
+    p.kind = copy.kind;
+    p.deadline_ns = mono_ns() + std::chrono::nanoseconds(cfg_.reply_timeout).count();
+    pending_[copy.seq] = std::move(p);
+  }
+}
+
+void PendantServer::Impl::expire_pending(std::int64_t now) {
+  for (auto it = pending_.begin(); it != pending_.end();) {
+    Pending& p = it->second;
+    if (now < p.deadline_ns) {
+      ++it;
+      continue;
+    }
+    if (!p.answered) {
+      p.answered = true;
+      if (Client* c = find_client(p.client))
+        reply_error(*c, p.id, proto::Error::busy, "the control cycle did not answer in time");
+    }
+    // Keep the entry a while for a late reply (it may return a trajectory), then forget it.
+    if (now - p.deadline_ns > 10'000'000'000LL) {
+      if (Client* c = find_client(p.client); c && c->pending > 0) --c->pending;
+      it = pending_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
+void PendantServer::Impl::push_telemetry(std::int64_t now) {
+  std::string line;
+  for (auto& c : clients_) {
+    if (c->dead || c->rate_hz <= 0.0 || now < c->next_telemetry_ns) continue;
+    const auto period = static_cast<std::int64_t>(1e9 / c->rate_hz);
+    c->next_telemetry_ns += period;
+    if (c->next_telemetry_ns < now) c->next_telemetry_ns = now + period;
+    if (line.empty()) {
+      Status st;
+      if (!load_status(st)) return;
+      json j = status_json(st, now);
+      j["event"] = "telemetry";
+      line = dump(j);
+    }
+    if (c->out.size() + line.size() > cfg_.telemetry_backlog_bytes) {
+      ++c->telemetry_dropped;
+      telemetry_dropped_.fetch_add(1, std::memory_order_relaxed);
+      continue;
+    }
+    send_line(*c, line);
+  }
+}
+
+int PendantServer::Impl::poll_timeout_ms(std::int64_t now) const {
+  std::int64_t t = 20'000'000;  // events are drained at least every 20 ms
+  if (!pending_.empty() || !deferred_.empty()) t = 1'000'000;  // replies come through a ring, no fd
+  for (const auto& c : clients_)
+    if (!c->dead && c->rate_hz > 0.0) t = std::min(t, c->next_telemetry_ns - now);
+  return static_cast<int>(std::clamp<std::int64_t>((t + 999'999) / 1'000'000, 0, 20));
+}
+
+void PendantServer::Impl::run() {
+  std::vector<pollfd> fds;
+  while (!stop_.load(std::memory_order_acquire)) {
+    try {
+      fds.clear();
+      fds.push_back({wake_fd_, POLLIN, 0});
+      fds.push_back({pendant_.fd, POLLIN, 0});
+      fds.push_back({status_.fd, POLLIN, 0});
+      for (auto& c : clients_) {
+        short ev = 0;
+        if (c->pending < cfg_.max_pending_per_client) ev |= POLLIN;  // back-pressure
+        if (!c->out.empty()) ev |= POLLOUT;
+        fds.push_back({c->fd, ev, 0});
+      }
+      const int rc = ::poll(fds.data(), fds.size(), poll_timeout_ms(mono_ns()));
+      if (rc < 0 && errno != EINTR) {
+        std::fprintf(stderr, "forcefreed: pendant: %s\n", sys_error("poll").c_str());
+        ::usleep(10'000);
+        continue;
+      }
+      if (rc > 0) {
+        if (fds[1].revents & POLLIN) accept_on(pendant_, true);
+        if (fds[2].revents & POLLIN) accept_on(status_, false);
+        const std::size_t polled = fds.size() - 3;
+        for (std::size_t i = 0; i < polled && i < clients_.size(); ++i) {
+          Client& c = *clients_[i];
+          const short re = fds[i + 3].revents;
+          if (c.dead || re == 0) continue;
+          if (re & POLLNVAL) {
+            close_client(c, "invalid fd");
+            continue;
+          }
+          if (re & (POLLIN | POLLHUP | POLLERR)) read_client(c);
+          if (!c.dead && (re & POLLOUT)) flush(c);
+        }
+      }
+      const std::int64_t now = mono_ns();
+      drain_cycle();
+      expire_pending(now);
+      push_telemetry(now);
+      std::erase_if(clients_, [](const std::unique_ptr<Client>& c) { return c->dead; });
+      nclients_.store(clients_.size(), std::memory_order_relaxed);
+    } catch (const std::exception& e) {  // e.g. bad_alloc: log and keep serving
+      std::fprintf(stderr, "forcefreed: pendant: %s\n", e.what());
+    }
+  }
+  // Shutting down: release held enabling devices, then close.
+  for (auto& c : clients_) close_client(*c, nullptr);
+  drain_cycle();
+  clients_.clear();
+  nclients_.store(0, std::memory_order_relaxed);
+}
+
+// --- public wrapper ----------------------------------------------------------------------
+
+PendantServer::PendantServer(ControlCycle& cycle, const model::Model& model, RecorderControl* recorder, PendantConfig config)
+    : impl_(std::make_unique<Impl>(cycle, model, recorder, std::move(config))) {}
+PendantServer::~PendantServer() = default;
+bool PendantServer::start(std::string* error) { return impl_->start(error); }
+void PendantServer::stop() { impl_->stop(); }
+PendantServer::Counters PendantServer::counters() const noexcept { return impl_->counters(); }
+
+}  // namespace ff::daemon
