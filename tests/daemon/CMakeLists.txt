@@ -1,5 +1,8 @@
 ff_add_test(daemon_modes_test SOURCES modes_test.cpp LIBS ff_model)
 ff_add_test(daemon_cycle_test SOURCES cycle_test.cpp LIBS ff_daemon ff_config ff_alloc_counter)
+# The pendant server over real sockets against an in-process cycle at 1 kHz.
+find_package(nlohmann_json 3 REQUIRED)
+ff_add_test(daemon_pendant_server_test SOURCES pendant_server_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json)
 
 # Process-level tests of forcefreed (DESIGN.md contracts: exit 0 valid, 2 invalid with
 # FILE:LINE:COL: message, 1 runtime failure).
