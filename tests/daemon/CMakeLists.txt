@@ -3,6 +3,13 @@ ff_add_test(daemon_cycle_test SOURCES cycle_test.cpp LIBS ff_daemon ff_config ff
 # The pendant server over real sockets against an in-process cycle at 1 kHz.
 find_package(nlohmann_json 3 REQUIRED)
 ff_add_test(daemon_pendant_server_test SOURCES pendant_server_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json)
+# ffctl as a process against that in-process server.
+if(TARGET ffctl)
+  ff_add_test(daemon_ffctl_test SOURCES ffctl_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json
+              LABELS process)
+  target_compile_definitions(daemon_ffctl_test PRIVATE FFCTL_EXE="$<TARGET_FILE:ffctl>")
+  add_dependencies(daemon_ffctl_test ffctl)
+endif()
 
 # Process-level tests of forcefreed (DESIGN.md contracts: exit 0 valid, 2 invalid with
 # FILE:LINE:COL: message, 1 runtime failure).
