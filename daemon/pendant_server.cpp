@@ -900,8 +900,16 @@ void PendantServer::Impl::cmd_identify(Client& c, const json& id, const json& re
   }
   Status st;
   if (!load_status(st)) throw Refusal{"the control cycle has not published a pose yet"};
-  const double duration = number_or(req, "duration_s", 20.0);
+  double duration = number_or(req, "duration_s", 20.0);
   if (exp != "steps" && !(duration > 0.0 && duration <= 600.0)) throw ArgError{"duration_s must be in (0, 600]"};
+  // Oscillations end where the oscillating velocity is zero (phase (k + 1/2) pi), so the
+  // hold that follows takes over at (nearly) rest: duration_s is rounded up to that point.
+  constexpr double kPi = 3.14159265358979323846;
+  auto end_at_rest = [&](double w0, double B) {
+    const double phase = (w0 + B * duration) * duration;
+    const double target = (std::ceil(phase / kPi - 0.5 - 1e-9) + 0.5) * kPi;
+    return B > 0.0 ? (-w0 + std::sqrt(w0 * w0 + 4.0 * B * target)) / (2.0 * B) : target / w0;
+  };
 
   std::vector<ExperimentTrajectory::Joint> joints;
   double T = exp == "steps" ? 0.0 : duration;
@@ -940,11 +948,13 @@ void PendantServer::Impl::cmd_identify(Client& c, const json& id, const json& re
       if (exp == "sine") {
         const double growth = number_or(req, "growth_rad_s", 0.05), w = number_or(req, "omega_rad_s", 2.0);
         if (!(growth > 0.0) || !(w > 0.0)) throw ArgError{"growth_rad_s and omega_rad_s must be > 0"};
+        duration = T = end_at_rest(w, 0.0);
         if (amp * w + growth > vmax) throw ArgError{J + ": amplitude_rad * omega_rad_s exceeds the speed limit " + std::to_string(vmax) + " rad/s"};
         joints.emplace_back(model::GrowingSine{q0, 0.0, growth, w, amp});
       } else {
         const double w0 = number_or(req, "omega0_rad_s", 1.0), B = number_or(req, "sweep_rad_s2", 0.1);
         if (!(w0 > 0.0) || !(B >= 0.0)) throw ArgError{"omega0_rad_s must be > 0, sweep_rad_s2 >= 0"};
+        duration = T = end_at_rest(w0, B);
         if (amp * (w0 + 2.0 * B * duration) > vmax)
           throw ArgError{J + ": amplitude_rad * (omega0 + 2 sweep duration) exceeds the speed limit " + std::to_string(vmax) + " rad/s"};
         joints.emplace_back(model::Chirp{q0, amp, w0, B});
