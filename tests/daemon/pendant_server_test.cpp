@@ -104,6 +104,43 @@ TEST(PendantServer, bad_input_gets_an_error_and_the_connection_survives) {
   EXPECT_EQ(status_of(c)["mode"], "disabled");
 }
 
+TEST(PendantServer, hostile_input_never_takes_the_server_down) {
+  ServerRig rig;
+  LineClient c(rig.pendant);
+  std::string deep(2000, '[');
+  deep += std::string(2000, ']');
+  c.send_raw(deep + "\n");
+  EXPECT_EQ(error_code(json::parse(*c.line())), "parse_error");
+  c.send_raw(std::string("{\"id\":1,\"cmd\":\"sta\0tus\"}\n", 27));
+  EXPECT_FALSE(json::parse(*c.line())["ok"].get<bool>());
+  c.send_raw(R"({"id":1e999,"cmd":"set","k":1e999})" "\n");
+  EXPECT_FALSE(json::parse(*c.line())["ok"].get<bool>());
+  c.send_raw(R"({"id":2,"cmd":"set","static_friction":{"joint":"all","method":7}})" "\n");
+  EXPECT_EQ(error_code(json::parse(*c.line())), "bad_argument");
+  c.send_raw(R"({"id":3,"cmd":"identify","experiment":"chirp","joints":[1,1]})" "\n");
+  EXPECT_EQ(error_code(json::parse(*c.line())), "bad_argument");
+  c.send_raw(R"({"id":4,"cmd":"waypoint","action":"save","file":""})" "\n");
+  EXPECT_EQ(error_code(json::parse(*c.line())), "bad_argument");
+  // Many requests in one write, more than may be in flight through the cycle.
+  std::string burst;
+  for (int i = 0; i < 200; ++i) burst += json{{"id", 1000 + i}, {"cmd", i % 2 ? "version" : "reset"}}.dump() + "\n";
+  c.send_raw(burst);
+  int replies = 0;
+  while (replies < 200) {
+    auto l = c.line(2000);
+    ASSERT_TRUE(l.has_value()) << replies;
+    ++replies;
+  }
+  for (int i = 0; i < 100; ++i) c.send_raw("\n\r\n");  // empty lines are ignored
+  EXPECT_EQ(c.cmd("version")["ok"], true);
+  // Abrupt disconnects mid-line and mid-request.
+  for (int i = 0; i < 20; ++i) {
+    LineClient d(rig.pendant);
+    d.send_raw(i % 2 ? R"({"id":1,"cmd":"mode","mode":"hold"})" "\n" : R"({"id":1,"cmd":)");
+  }
+  EXPECT_EQ(c.cmd("version")["ok"], true);
+}
+
 TEST(PendantServer, oversized_line_is_discarded_and_the_connection_kept) {
   ServerRig rig;
   LineClient c(rig.pendant);
