@@ -198,6 +198,49 @@ TEST(PendantServer, a_stuck_subscriber_delays_neither_other_clients_nor_the_cycl
   EXPECT_EQ(other.cmd("set", {{"k", 0.8}})["ok"], true);
 }
 
+TEST(PendantServer, a_client_that_never_reads_its_replies_is_dropped_alone) {
+  ServerRig rig;
+  LineClient greedy(rig.pendant);
+  std::string burst;
+  for (int i = 0; i < 400; ++i) burst += json{{"id", i}, {"cmd", "status"}}.dump() + "\n";
+  LineClient other(rig.status);
+  // ~1 MB of status replies: beyond the socket buffer plus max_output_bytes.
+  for (int k = 0; k < 3 && rig.server->counters().dropped_clients == 0; ++k) {
+    try {
+      greedy.send_raw(burst);
+    } catch (const std::exception&) {
+      break;  // already dropped
+    }
+    std::this_thread::sleep_for(50ms);
+  }
+  EXPECT_EQ(rig.server->counters().dropped_clients, 1u);
+  EXPECT_EQ(other.cmd("version")["ok"], true);
+}
+
+TEST(PendantServer, clients_beyond_the_limit_are_turned_away_with_busy) {
+  PendantConfig cfg;
+  cfg.max_clients = 3;
+  ServerRig rig(cfg);
+  LineClient a(rig.status), b(rig.status), c(rig.status);
+  EXPECT_EQ(a.cmd("version")["ok"], true);
+  LineClient d(rig.status);
+  auto l = d.line(1000);
+  ASSERT_TRUE(l.has_value());
+  EXPECT_EQ(error_code(json::parse(*l)), "busy");
+  EXPECT_FALSE(d.line(200).has_value());  // closed
+  EXPECT_EQ(c.cmd("version")["ok"], true);
+}
+
+TEST(PendantServer, the_status_socket_serves_read_only_commands_only) {
+  ServerRig rig;
+  LineClient c(rig.status);
+  EXPECT_EQ(c.cmd("waypoint", {{"action", "list"}})["ok"], true);
+  EXPECT_EQ(c.cmd("events")["ok"], true);
+  for (const char* cmd : {"enable", "release", "reset", "estop", "play"})
+    EXPECT_EQ(error_code(c.cmd(cmd)), "permission_denied") << cmd;
+  EXPECT_EQ(error_code(c.cmd("waypoint", {{"action", "add"}})), "permission_denied");
+}
+
 TEST(PendantServer, subscription_pushes_telemetry_at_the_requested_rate) {
   ServerRig rig;
   LineClient c(rig.status);
