@@ -6,9 +6,15 @@ target_include_directories(ff_daemon PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_D
 target_link_libraries(ff_daemon PUBLIC ff_model ff_rt ff_log Threads::Threads)
 ff_set_warnings(ff_daemon)
 
-add_executable(forcefreed main.cpp)
-target_link_libraries(forcefreed PRIVATE ff_config)
-ff_set_warnings(forcefreed)
+# ff_pendant: the teach-pendant socket server (daemon/pendant_protocol.hpp), non-RT; JSON
+# stays out of ff_daemon (the cycle's library).
+find_package(nlohmann_json 3 REQUIRED)
+add_library(ff_pendant pendant_server.cpp)
+add_library(forcefree::pendant ALIAS ff_pendant)
+target_link_libraries(ff_pendant PUBLIC ff_daemon Threads::Threads PRIVATE nlohmann_json::nlohmann_json)
+target_compile_definitions(ff_pendant PRIVATE FF_VERSION="${PROJECT_VERSION}")
+ff_set_warnings(ff_pendant)
+
 
 # ff_daemon_io: the cycle's DriveIo over the CANopen master (real drives or ffsim).
 add_library(ff_daemon_io master_drive_io.cpp)
@@ -24,3 +30,7 @@ add_library(forcefree::notify ALIAS ff_notify)
 target_include_directories(ff_notify PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 target_link_libraries(ff_notify PRIVATE PkgConfig::LIBSYSTEMD)
 ff_set_warnings(ff_notify)
+
+add_executable(forcefreed main.cpp)
+target_link_libraries(forcefreed PRIVATE ff_config ff_daemon_io ff_pendant ff_notify)
+ff_set_warnings(forcefreed)

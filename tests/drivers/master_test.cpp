@@ -163,8 +163,10 @@ TEST(Master, late_tpdos_are_reported_late_not_missing) {
   RigOptions o;
   o.buses = 1;
   o.drives_per_bus = 1;
-  o.master.period = 8ms;  // startup deadline 6 ms > the drive's 3 ms answer time
-  o.tpdo_delay = 3ms;
+  // Wide margins so a loaded host (CTest -j, other builds) cannot turn late into missing:
+  // the drive answers 10 ms after SYNC, the cycle's deadline is 1 ms, the period 40 ms.
+  o.master.period = 40ms;  // startup deadline 30 ms > the drive's 10 ms answer time
+  o.tpdo_delay = 10ms;
   Rig rig(o);
   ASSERT_TRUE(rig.master) << rig.error;
   std::string err;
@@ -175,7 +177,7 @@ TEST(Master, late_tpdos_are_reported_late_not_missing) {
   for (int k = 0; k < 10; ++k) {
     const auto t0 = Clock::now();
     (void)rig.master->cycle(in, out, t0 + 1ms);  // deadline before the drive answers
-    std::this_thread::sleep_until(t0 + 8ms);
+    std::this_thread::sleep_until(t0 + 40ms);
     late += out.drive[0].freshness == Freshness::Late ? 1 : 0;
   }
   EXPECT_GE(late, 9);  // the first cycle has no late predecessor: Missing
