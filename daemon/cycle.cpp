@@ -203,7 +203,9 @@ void ControlCycle::handle(const Command& c) noexcept {
 
 std::uint32_t ControlCycle::supervise(std::int64_t missed) noexcept {
   std::uint32_t causes = 0;
+  fault_joint_ = -1;
   for (int j = 0; j < n_; ++j) {
+    const std::uint32_t before = causes;
     const JointActual& a = act_[j];
     const model::JointModel& jm = model_.joint(j);
     if (a.fault) causes |= kFaultDrive;
@@ -215,6 +217,7 @@ std::uint32_t ControlCycle::supervise(std::int64_t missed) noexcept {
     if (mode_ == Mode::hold && !a.enabled && enable_started_ns_ != 0 &&
         now_ns_ - enable_started_ns_ > cfg_.enable_timeout.count())
       causes |= kFaultDrive;  // the drive did not reach Operation enabled in time
+    if (causes != before && fault_joint_ < 0) fault_joint_ = j;
   }
   if (missed > cfg_.overrun_budget) causes |= kFaultOverrun;
   if (estop_) causes |= kFaultEstop;
@@ -275,10 +278,10 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
   while (commands_.pop(c)) handle(c);
 
   fault_present_ = supervise(missed);
-  if (rs.bus_error) fault_present_ |= kFaultDataLost;
+  if (rs.bus_error) fault_present_ |= kFaultBus;
   if (fault_present_ != 0 && mode_ != Mode::fault) {
     fault_latched_ = fault_present_;
-    event(EventKind::fault, "fault", fault_present_);
+    event(EventKind::fault, "fault", fault_present_, fault_joint_);
     enter(Mode::fault, "fault");
   }
   if (mode_ == Mode::teach && now_ns_ - last_keepalive_ns_ > cfg_.keepalive_timeout.count()) {
@@ -351,7 +354,11 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
     in.q_rad = a.q_rad;
     in.dq_rad_s = a.dq_rad_s;
     in.temp_C = temp_[j];
-    s.current_model_A[j] = model_.friction(j).current_from_torque_A(ws_.tau[j] + model_.friction(j).torque_Nm(in, {}));
+    // Friction is indeterminate at rest: the display uses a smooth Coulomb sign (tanh over
+    // ~0.5 deg/s) instead of letting velocity noise flip the model current by +-fc.
+    const model::JointFriction::Terms ft = model_.friction(j).terms(in, {});
+    const double friction = ft.coulomb_Nm * model::sigmoid_sign(a.dq_rad_s, 200.0) + ft.viscous_Nm + ft.other_Nm;
+    s.current_model_A[j] = model_.friction(j).current_from_torque_A(ws_.tau[j] + friction);
     std::uint16_t f = 0;
     if (a.fresh) f |= kJointFresh;
     if (locked_mask_ & (1u << j)) f |= kJointLocked;

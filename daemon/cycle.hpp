@@ -87,6 +87,7 @@ class ControlCycle {
   model::VecJ q_, dq_, temp_, q_hold_, tau_;
   std::array<double, kJ> tau_out_{};
   std::uint32_t fault_latched_ = 0, fault_present_ = 0;
+  int fault_joint_ = -1;  // first joint to blame in the last supervise(), -1: none
   bool estop_ = false;
   std::uint64_t overruns_ = 0, missed_total_ = 0;
 

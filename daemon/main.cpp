@@ -56,6 +56,8 @@ void usage(std::FILE* to) {
       "  --priority N          SCHED_FIFO priority of the cycle (default 80)\n"
       "  --cpu N               pin the cycle to CPU N (default: no affinity)\n"
       "  --period-us N         cycle period (default 1000)\n"
+      "  --max-missed N        consecutive cycles without drive data before a fault (default 3)\n"
+      "  --overrun-budget N    deadlines the cycle may miss at once before a fault (default 5)\n"
       "  --no-rt               development: allow enabling drives without real-time scheduling\n"
       "  --help-config         print the robot-file schema\n",
       to);
@@ -65,7 +67,7 @@ struct Options {
   std::string config, bus = "socketcan:can0", socket = "/run/forcefree/pendant.sock", status_socket, group = "forcefree",
               log_dir;
   bool check = false, no_rt = false;
-  int priority = 80, cpu = -1, period_us = 1000;
+  int priority = 80, cpu = -1, period_us = 1000, max_missed = 3, overrun_budget = 5;
 };
 
 // 0: parsed; otherwise the exit code.
@@ -115,6 +117,10 @@ int parse(int argc, char** argv, Options& o) {
       ok = number(o.cpu, 0, 1023);
     } else if (arg == "--period-us") {
       ok = number(o.period_us, 100, 100000);
+    } else if (arg == "--max-missed") {
+      ok = number(o.max_missed, 1, 1000);
+    } else if (arg == "--overrun-budget") {
+      ok = number(o.overrun_budget, 1, 100000);
     } else {
       std::cerr << "forcefreed: unknown argument '" << arg << "'\n";
       usage(stderr);
@@ -122,7 +128,9 @@ int parse(int argc, char** argv, Options& o) {
     }
     if (!ok) {
       std::cerr << "forcefreed: " << arg << " needs a value"
-                << (arg == "--priority" || arg == "--cpu" || arg == "--period-us" ? " (a number in range)" : "") << "\n";
+                << (arg == "--priority" || arg == "--cpu" || arg == "--period-us" || arg == "--max-missed" || arg == "--overrun-budget"
+                       ? " (a number in range)"
+                       : "") << "\n";
       usage(stderr);
       return kExitInvalid;
     }
@@ -208,6 +216,8 @@ int main(int argc, char** argv) {
 
   daemon::CycleConfig cc;
   cc.period = std::chrono::microseconds(opt.period_us);
+  cc.max_missed_cycles = static_cast<std::uint32_t>(opt.max_missed);
+  cc.overrun_budget = opt.overrun_budget;
   // Heap: the telemetry ring alone is several MB. rt_ok is decided once the RT thread runs.
   auto cycle = std::make_unique<daemon::ControlCycle>(*model, *io, cc, false);
   daemon::Recorder recorder(cycle->telemetry(), *model, opt.log_dir);

@@ -28,8 +28,11 @@ DriveIoStatus MasterDriveIo::read(std::array<JointActual, kJ>& out, std::int64_t
     o.temp_C = a.temp_C;
     since_temp_[i] = a.temp_fresh ? 0 : since_temp_[i] + 1;
     o.temp_valid = since_temp_[i] <= temp_valid_cycles_;
-    o.fresh = a.freshness == dr::Freshness::Fresh;
-    o.missed = master_->health(i).consecutive_missed;
+    // Late data (this SYNC's TPDO arrived after the deadline, seen one cycle old) is still
+    // data: only cycles with nothing new count towards the data-lost fault.
+    o.fresh = a.freshness != dr::Freshness::Missing;
+    missing_run_[i] = a.freshness == dr::Freshness::Missing ? missing_run_[i] + 1 : 0;
+    o.missed = missing_run_[i];
     o.enabled = a.state == State::OperationEnabled;
     o.fault = a.state == State::Fault || a.state == State::FaultReactionActive;
     o.state = static_cast<std::uint8_t>(a.state);

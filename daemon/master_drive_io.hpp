@@ -2,7 +2,8 @@
 // talks to when the drives are real (or ffsim: the master cannot tell them apart).
 //
 //   read()   Master::collect() until the deadline -> JointActual in SI (q, dq, current A,
-//            temperature degC), fresh, missed (consecutive), enabled, fault, state.
+//            temperature degC), fresh (this or the previous SYNC's data: late counts as
+//            data), missed (consecutive cycles with nothing new), enabled, fault, state.
 //            temp_valid: the temperature TPDO arrived within the last
 //            MasterDriveIoOptions::temp_valid_cycles cycles (default 100: the default mapping
 //            sends it every 40th SYNC).
@@ -64,6 +65,7 @@ class MasterDriveIo : public DriveIo {
   drivers::Actuals actuals_{};
   drivers::Targets targets_{};
   std::array<std::uint32_t, kJ> since_temp_{};
+  std::array<std::uint32_t, kJ> missing_run_{};
   drivers::CycleResult last_ = drivers::CycleResult::Ok;
 };
 

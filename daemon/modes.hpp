@@ -92,6 +92,7 @@ enum FaultCause : std::uint32_t {
   kFaultOverrun = 1u << 4,      // loop overrun beyond the budget
   kFaultEstop = 1u << 5,        // operator estop
   kFaultSpeed = 1u << 6,        // speed beyond the joint maximum
+  kFaultBus = 1u << 7,          // the bus reported an error (down, syscall failure)
 };
 
 }  // namespace ff::daemon

@@ -11,7 +11,9 @@ truth:
   substeps: 4
   ambient_C: 40
   initial_temperature_C: 40
-  drive: {watchdog_timeout_ms: 10, heartbeat_period_ms: 100}
+  # The demo runs on shared machines without PREEMPT_RT, where the daemon can stall for tens
+  # of ms; a cabinet keeps the 10 ms default.
+  drive: {watchdog_timeout_ms: 150, heartbeat_period_ms: 100}
   joints:
     - {name: J1, current_noise_A: 0.015,  current_quantum_A: 2.75e-4, velocity_noise_rad_s: 1.0e-4}
     - {name: J2, current_noise_A: 0.020,  current_quantum_A: 3.66e-4, velocity_noise_rad_s: 1.0e-4}
