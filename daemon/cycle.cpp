@@ -21,9 +21,11 @@ ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleCo
   teach_out_.tau_Nm = model::VecJ::Zero(n_);
 }
 
+// Every drive has answered at least once, has not been silent for long, and has no fault:
+// one late or missing cycle on a loaded bus does not refuse an enable.
 bool ControlCycle::drives_ready() const noexcept {
   for (int j = 0; j < n_; ++j)
-    if (!act_[j].fresh || act_[j].fault) return false;
+    if (!seen_[j] || act_[j].missed >= cfg_.max_missed_cycles || act_[j].fault) return false;
   return true;
 }
 
@@ -131,6 +133,13 @@ void ControlCycle::handle(const Command& c) noexcept {
       }
       estop_ = false;
       fault_present_ &= ~static_cast<std::uint32_t>(kFaultEstop);
+      if ((fault_present_ & ~static_cast<std::uint32_t>(kFaultDrive)) == 0 && (fault_present_ & kFaultDrive)) {
+        // Drive faults are cleared by a CiA 402 fault reset; the reply waits for the drives.
+        resetting_ = true;
+        reset_cmd_ = c;
+        reset_started_ns_ = now_ns_;
+        return;
+      }
       request_mode(Mode::disabled, &c);
       return;
     case CommandKind::set_k:
@@ -264,6 +273,7 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
   ++cycle_;
   const DriveIoStatus rs = io_.read(act_, deadline_ns);
   for (int j = 0; j < n_; ++j) {
+    seen_[j] = seen_[j] || act_[j].fresh;
     q_[j] = act_[j].q_rad;
     dq_[j] = act_[j].dq_rad_s;
     temp_[j] = model::friction_temperature_C(model_, j, act_[j].temp_C, act_[j].temp_valid);
@@ -290,6 +300,17 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
     enter(Mode::hold, "enabling keepalive lost");
   }
 
+  if (resetting_) {
+    if (mode_ != Mode::fault || fault_present_ == 0) {
+      resetting_ = false;
+      request_mode(Mode::disabled, &reset_cmd_);
+    } else if ((fault_present_ & ~static_cast<std::uint32_t>(kFaultDrive)) != 0 ||
+               now_ns_ - reset_started_ns_ > cfg_.enable_timeout.count()) {
+      resetting_ = false;
+      reply(reset_cmd_, false, "the drives stay in fault after a fault reset");
+    }
+  }
+
   PowerRequest power = PowerRequest::enable;
   switch (mode_) {
     case Mode::disabled:
@@ -298,7 +319,7 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
       break;
     case Mode::fault:
       tau_.setZero();
-      power = PowerRequest::quick_stop;
+      power = resetting_ ? PowerRequest::fault_reset : PowerRequest::quick_stop;
       break;
     case Mode::hold: hold_law(q_hold_, tau_); break;
     case Mode::teach: {

@@ -84,11 +84,15 @@ class ControlCycle {
   std::int64_t now_ns_ = 0;
   std::int64_t enable_started_ns_ = 0;
   std::array<JointActual, kJ> act_{};
+  std::array<bool, kJ> seen_{};  // the drive has sent data at least once
   model::VecJ q_, dq_, temp_, q_hold_, tau_;
   std::array<double, kJ> tau_out_{};
   std::uint32_t fault_latched_ = 0, fault_present_ = 0;
   int fault_joint_ = -1;  // first joint to blame in the last supervise(), -1: none
   bool estop_ = false;
+  bool resetting_ = false;  // a reset waiting for the drives' fault reset
+  Command reset_cmd_{};
+  std::int64_t reset_started_ns_ = 0;
   std::uint64_t overruns_ = 0, missed_total_ = 0;
 
   // teach

@@ -21,7 +21,8 @@ struct JointActual {
   std::uint32_t missed = 0;  // consecutive cycles without fresh data
 };
 
-enum class PowerRequest : std::uint8_t { disable, enable, quick_stop };
+// fault_reset: clear drive faults (CiA 402 fault reset) and leave the drives disabled.
+enum class PowerRequest : std::uint8_t { disable, enable, quick_stop, fault_reset };
 
 struct DriveIoStatus {
   bool bus_error = false;

@@ -259,6 +259,15 @@ int main(int argc, char** argv) {
   cycle->set_rt_ok(rt_ok);
   go.store(true, std::memory_order_release);
 
+  // Ready means every drive has answered: wait (at most 2 s) for fresh data from all.
+  for (int i = 0; i < 200; ++i) {
+    daemon::Status st;
+    bool all = cycle->status().load(st);
+    for (int j = 0; all && j < model->joints(); ++j) all = (st.last.flags[j] & daemon::kJointFresh) != 0;
+    if (all) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+
   if (!pendant.start(&err)) {
     std::cerr << "forcefreed: " << err << "\n";
     stop = true;

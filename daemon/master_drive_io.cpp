@@ -47,6 +47,7 @@ DriveIoStatus MasterDriveIo::write(const std::array<double, kJ>& tau_Nm, PowerRe
     case PowerRequest::disable: master_->set_power(dr::Power::disable); break;
     case PowerRequest::enable: master_->set_power(dr::Power::enable); break;
     case PowerRequest::quick_stop: master_->set_power(dr::Power::quick_stop); break;
+    case PowerRequest::fault_reset: master_->set_power(dr::Power::fault_reset); break;
   }
   for (int j = 0; j < n_; ++j) {
     const double t = tau_Nm[static_cast<std::size_t>(j)];

@@ -390,6 +390,10 @@ std::uint16_t Master::choose_controlword(DriveRt& d, bool quick_stop) noexcept {
     d.walking = false;
     return cia402::kCwQuickStop;
   }
+  if (p == Power::fault_reset) {
+    d.walking = false;
+    return s == State::Fault ? (toggle_ ? cia402::kCwFaultReset : cia402::kCwDisableVoltage) : cia402::kCwDisableVoltage;
+  }
   if (p == Power::disable) {
     d.walking = false;
     // No fault reset: controlword_towards(Fault, ..., false) is disable voltage.

@@ -182,12 +182,15 @@ struct MasterEvent {
   std::uint64_t cycle = 0;
 };
 
-enum class Power : std::uint8_t { disable, enable, quick_stop };
+// fault_reset: a drive in Fault gets the controlword fault-reset edge (CiA 402 transition 15)
+// and ends in Switch on disabled; other drives are disabled. Never enables.
+enum class Power : std::uint8_t { disable, enable, quick_stop, fault_reset };
 [[nodiscard]] constexpr std::string_view to_string(Power p) noexcept {
   switch (p) {
     case Power::disable: return "disable";
     case Power::enable: return "enable";
     case Power::quick_stop: return "quick_stop";
+    case Power::fault_reset: return "fault_reset";
   }
   return "?";
 }

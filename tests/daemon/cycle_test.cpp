@@ -156,6 +156,27 @@ TEST(Cycle, silent_drive_faults_within_three_cycles_and_reset_waits_for_the_caus
   EXPECT_EQ(rig.cycle->mode(), Mode::disabled);  // never back to torque by itself
 }
 
+TEST(Cycle, reset_clears_a_drive_fault_with_a_cia402_fault_reset) {
+  Rig rig;
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold).ok);
+  rig.run(20);
+  rig.io->set_fault(2, true);  // stays until the drive gets a fault reset
+  rig.run(2);
+  ASSERT_EQ(rig.cycle->mode(), Mode::fault);
+  Command reset;
+  reset.kind = CommandKind::reset;
+  reset.seq = ++rig.seq;
+  ASSERT_TRUE(rig.cycle->commands().push(reset));
+  rig.run(5);
+  CommandReply r;
+  bool replied = false;
+  while (rig.cycle->replies().pop(r))
+    if (r.seq == reset.seq) replied = r.ok;
+  EXPECT_TRUE(replied);
+  EXPECT_EQ(rig.cycle->mode(), Mode::disabled);
+}
+
 TEST(Cycle, estop_is_a_fault_left_by_reset_to_disabled) {
   Rig rig;
   rig.run(5);

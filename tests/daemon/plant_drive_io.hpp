@@ -41,6 +41,7 @@ class PlantDriveIo : public DriveIo {
 
   DriveIoStatus write(const std::array<double, kJ>& tau_Nm, PowerRequest power) noexcept override {
     for (int j = 0; j < joints(); ++j) {
+      if (power == PowerRequest::fault_reset) fault_[j] = false;
       const bool enable = power == PowerRequest::enable && !fault_[j];
       enabled_cycles_[j] = enable ? enabled_cycles_[j] + 1 : 0;
       const bool on = enabled_cycles_[j] >= kEnableCycles;

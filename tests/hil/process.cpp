@@ -76,20 +76,31 @@ RunResult run(const std::vector<std::string>& argv, std::chrono::milliseconds ti
   return r;
 }
 
-Process::Process(const std::vector<std::string>& argv) { pid_ = spawn(argv, &out_fd_, nullptr); }
+Process::Process(const std::vector<std::string>& argv) {
+  pid_ = spawn(argv, &out_fd_, nullptr);
+  reader_ = std::thread([this] {
+    char buf[4096];
+    for (;;) {
+      const ssize_t n = read(out_fd_, buf, sizeof buf);
+      if (n > 0) {
+        std::lock_guard lock(mu_);
+        output_.append(buf, static_cast<size_t>(n));
+      } else if (n == 0 || errno != EINTR) {
+        return;  // the child closed its end (exited)
+      }
+    }
+  });
+}
 
 Process::~Process() {
   if (status_ < 0 && pid_ > 0) stop(std::chrono::seconds(3));
+  if (reader_.joinable()) reader_.join();
   if (out_fd_ >= 0) close(out_fd_);
 }
 
-void Process::pump(int timeout_ms) {
-  pollfd p{out_fd_, POLLIN, 0};
-  if (poll(&p, 1, timeout_ms) > 0 && (p.revents & (POLLIN | POLLHUP))) {
-    char buf[4096];
-    const ssize_t n = read(out_fd_, buf, sizeof buf);
-    if (n > 0) output_.append(buf, static_cast<size_t>(n));
-  }
+std::string Process::output() const {
+  std::lock_guard lock(mu_);
+  return output_;
 }
 
 bool Process::running() {
@@ -105,28 +116,27 @@ bool Process::running() {
 bool Process::wait_for(const std::string& text, std::chrono::milliseconds timeout) {
   const auto until = std::chrono::steady_clock::now() + timeout;
   while (std::chrono::steady_clock::now() < until) {
-    if (output_.find(text) != std::string::npos) return true;
-    pump(50);
+    if (output().find(text) != std::string::npos) return true;
     if (!running()) {
-      pump(0);
-      return output_.find(text) != std::string::npos;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));  // the reader's last bytes
+      return output().find(text) != std::string::npos;
     }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
-  return output_.find(text) != std::string::npos;
+  return output().find(text) != std::string::npos;
 }
 
 int Process::stop(std::chrono::milliseconds timeout) {
   if (status_ >= 0) return status_;
   kill(pid_, SIGTERM);
   const auto until = std::chrono::steady_clock::now() + timeout;
-  while (running() && std::chrono::steady_clock::now() < until) pump(20);
+  while (running() && std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   if (running()) {
     kill(pid_, SIGKILL);
     int st = 0;
     waitpid(pid_, &st, 0);
     status_ = decode(st);
   }
-  pump(0);
   return status_;
 }
 

@@ -3,7 +3,9 @@
 #pragma once
 
 #include <chrono>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace ff::hil {
@@ -28,15 +30,16 @@ class Process {
   // Sends SIGTERM and waits for the exit status (128 + signal if killed).
   int stop(std::chrono::milliseconds timeout = std::chrono::seconds(5));
   bool running();
-  const std::string& output() const { return output_; }  // stdout + stderr so far
+  std::string output() const;  // stdout + stderr so far
   int pid() const { return pid_; }
 
  private:
-  void pump(int timeout_ms);
   int pid_ = -1;
   int out_fd_ = -1;
   int status_ = -1;
+  mutable std::mutex mu_;
   std::string output_;
+  std::thread reader_;  // drains the pipe so a chatty child never blocks on a full pipe
 };
 
 // A fresh temporary directory, removed with its contents on destruction.
