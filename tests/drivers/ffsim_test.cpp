@@ -7,6 +7,8 @@
 
 #include <cstdio>
 #include <fstream>
+#include <set>
+#include <sstream>
 
 #include "ffsim_rig.hpp"
 #include "log/log_v1.hpp"
@@ -371,6 +373,73 @@ TEST(FfsimCli, exits_cleanly_on_sigterm) {
   EXPECT_EQ(p.stop(), 0);
   EXPECT_NE(::access(("/tmp/" + name + ".sock").c_str(), F_OK), 0) << "ctl socket left behind";
   (void)drivers::unlink_sim_bus(name, e);
+}
+
+}  // namespace
+
+namespace {
+
+bool have_tshark() { return std::system("tshark --version > /dev/null 2>&1") == 0; }
+
+// The start-up and some cycles captured by ffsim (--capture, pcap LINKTYPE_CAN_SOCKETCAN) and
+// decoded by Wireshark's CANopen dissector.
+TEST(FfsimCapture, tshark_decodes_startup_and_cycles_as_canopen) {
+  const std::string pcap = "/tmp/ffsim-cap-" + std::to_string(::getpid()) + ".pcap";
+  int cycles = 0;
+  {
+    fftest::FfsimRig rig({"--capture", pcap});
+    ASSERT_TRUE(rig.io) << rig.error;
+    ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+    drivers::Actuals out{};
+    drivers::Targets in{};
+    rig.master().set_power(0, drivers::Power::enable);
+    for (; cycles < 60; ++cycles) (void)rig.cycle(out, in);
+    ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"emcy","node":3,"code":17168})"))["ok"], true);  // 0x4310
+    for (int k = 0; k < 5; ++k, ++cycles) (void)rig.cycle(out, in);
+    ASSERT_EQ(rig.proc.stop(), 0);  // flushes the capture
+  }
+  if (!have_tshark()) GTEST_SKIP() << "tshark not installed (scripts/install-deps test installs it)";
+  const std::string fields = "tshark -r " + pcap +
+                             " -d can.subdissector,canopen -T fields -E separator=';' -e canopen.cob_id -e canopen.function_code "
+                             "-e canopen.nmt_ctrl.cd -e canopen.sdo.main_idx -e canopen.em.err_code -e canopen.nmt_guard.state 2>/dev/null";
+  std::FILE* p = ::popen(fields.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string text;
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) text.append(buf, n);
+  ::pclose(p);
+  int syncs = 0, nmt_start = 0, emcy_4310 = 0, heartbeats = 0;
+  std::set<unsigned> tpdo1_nodes, rpdo1_nodes, sdo_idx;
+  std::istringstream in(text);
+  std::string line;
+  int lines = 0;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ';')) f.push_back(cell);
+    f.resize(6);
+    if (f[0].empty()) continue;
+    ++lines;
+    const unsigned id = static_cast<unsigned>(std::stoul(f[0], nullptr, 0));
+    if (id == 0x080) ++syncs;
+    if (id == 0x000 && f[2] == "0x01") ++nmt_start;  // NMT command specifier 1 = start
+    if (id >= 0x181 && id <= 0x186) tpdo1_nodes.insert(id - 0x180);
+    if (id >= 0x201 && id <= 0x206) rpdo1_nodes.insert(id - 0x200);
+    if (id >= 0x701 && id <= 0x706 && !f[5].empty()) ++heartbeats;  // decoded NMT state
+    if (!f[3].empty()) sdo_idx.insert(static_cast<unsigned>(std::stoul(f[3], nullptr, 0)));
+    if (id == 0x083 && !f[4].empty() && std::stoul(f[4], nullptr, 0) == 0x4310) ++emcy_4310;
+  }
+  ASSERT_GT(lines, 100) << text.substr(0, 2000);
+  EXPECT_GE(syncs, cycles);
+  EXPECT_GE(nmt_start, 1);
+  EXPECT_EQ(tpdo1_nodes.size(), 6U);
+  EXPECT_EQ(rpdo1_nodes.size(), 6U);
+  EXPECT_GE(heartbeats, 6);  // boot-ups at least
+  for (unsigned idx : {0x1400U, 0x1600U, 0x1800U, 0x1A00U, 0x6060U, 0x6061U, 0x6075U, 0x6093U}) EXPECT_TRUE(sdo_idx.count(idx)) << std::hex << idx;
+  EXPECT_EQ(emcy_4310, 1);
+  std::remove(pcap.c_str());
 }
 
 }  // namespace
