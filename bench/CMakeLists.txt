@@ -19,8 +19,10 @@ add_executable(bench_lab bench_lab.cpp)
 target_link_libraries(bench_lab PRIVATE ff_lab benchmark::benchmark)
 ff_set_warnings(bench_lab)
 
-# bench_drivers: one master cycle on the sim bus with 6 fake drives answering.
+# bench_drivers: one master cycle on the sim bus with 6 fake drives answering; ffsim's
+# real-time factor on the demo plant (master in lockstep, as fast as possible).
 add_executable(bench_drivers bench_drivers.cpp)
-target_link_libraries(bench_drivers PRIVATE forcefree::drivers benchmark::benchmark)
+target_link_libraries(bench_drivers PRIVATE forcefree::drivers ff_ffsim ff_daemon_io benchmark::benchmark)
+target_compile_definitions(bench_drivers PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_include_directories(bench_drivers PRIVATE ${PROJECT_SOURCE_DIR}/tests/drivers)
 ff_set_warnings(bench_drivers)

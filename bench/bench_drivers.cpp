@@ -14,7 +14,11 @@
 #include <cstdio>
 #include <vector>
 
+#include "config/plant_loader.hpp"
+#include "daemon/master_drive_io.hpp"
+#include "drivers/ffsim/emulator.hpp"
 #include "master_rig.hpp"
+#include "model/rnea.hpp"
 
 using namespace ff::drivers;
 using namespace ff::drivers::testing;
@@ -110,6 +114,78 @@ void BM_sim_bus_round_trip(benchmark::State& state) {
 }
 BENCHMARK(BM_sim_bus_round_trip)->UseManualTime()->Iterations(2000)->Unit(benchmark::kMicrosecond);
 
+double g_ffsim_rtf = 0, g_ffsim_cycle_us = 0, g_plant_step_us = 0;
+
+// ffsim's real-time factor: the 6-axis demo plant (config/plants/demo.yaml) behind 6 emulated
+// drives on a sim bus (emulator thread), the master in lockstep as fast as it goes (no pacing:
+// each cycle ends when every TPDO is in), all drives enabled holding gravity (RNEA in the
+// loop, as the daemon's hold law would). RTF = simulated seconds / wall seconds.
+void BM_ffsim_lockstep_demo_plant(benchmark::State& state) {
+  const auto r = ff::config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
+  if (!r.plant) {
+    state.SkipWithError("demo.yaml does not load");
+    return;
+  }
+  const std::string name = "bench-ffsim-" + std::to_string(getpid());
+  ff::ffsim::EmulatorOptions eo;
+  eo.bus = "sim:" + name;
+  eo.period = std::chrono::microseconds(1000);
+  std::string err;
+  auto em = ff::ffsim::Emulator::make(*r.plant, eo, err);
+  if (!em) {
+    state.SkipWithError(err.c_str());
+    return;
+  }
+  std::atomic<bool> stop{false};
+  em->boot();
+  std::thread emu([&] { em->run(stop); });
+  ff::daemon::MasterDriveIoOptions mo;
+  mo.master.period = eo.period;
+  auto io = ff::daemon::make_master_drive_io(r.plant->model, eo.bus, mo, err);
+  std::optional<ff::model::Model> model, truth;
+  bool ok = io && io->bring_up(err) && ff::config::build_plant(*r.plant, model, truth, &err);
+  if (ok) {
+    auto& m = io->master();
+    ff::model::Workspace ws(*model);
+    ff::model::VecJ q(6);
+    Targets in{};
+    Actuals out{};
+    m.set_power(Power::enable);
+    auto step = [&] {
+      (void)m.collect(out, Clock::now() + std::chrono::milliseconds(20));
+      for (int j = 0; j < 6; ++j) q[j] = out.drive[static_cast<std::size_t>(j)].q_rad;
+      ff::model::gravity_torque(*model, ws, q);
+      for (int j = 0; j < 6; ++j) in.drive[static_cast<std::size_t>(j)].tau_Nm = ws.tau[j];
+      (void)m.send_targets(in);
+    };
+    for (int k = 0; k < 50; ++k) step();  // enable
+    const auto steps0 = em->steps();
+    const auto t0 = Clock::now();
+    for (auto _ : state) step();
+    const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+    const double sim = static_cast<double>(em->steps() - steps0) * 1e-3;
+    g_ffsim_rtf = sim / wall;
+    g_ffsim_cycle_us = 1e6 * wall / static_cast<double>(state.iterations());
+    state.counters["rtf"] = g_ffsim_rtf;
+  } else {
+    state.SkipWithError(err.c_str());
+  }
+  io.reset();
+  stop.store(true);
+  emu.join();
+  em.reset();
+  (void)unlink_sim_bus(name, err);
+  // The plant alone (PlantSim::step of one 1 ms period, 4 substeps), for comparison.
+  if (truth) {
+    ff::model::PlantSim p(*truth, r.plant->options);
+    for (int j = 0; j < 6; ++j) p.set_current_command(j, 0.5);
+    const auto t1 = Clock::now();
+    for (int k = 0; k < 5000; ++k) p.step(std::chrono::milliseconds(1));
+    g_plant_step_us = std::chrono::duration<double, std::micro>(Clock::now() - t1).count() / 5000;
+  }
+}
+BENCHMARK(BM_ffsim_lockstep_demo_plant)->Iterations(5000)->Unit(benchmark::kMicrosecond);
+
 double percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
@@ -134,5 +210,10 @@ int main(int argc, char** argv) {
     std::printf("figure sim_bus_round_trip_p50_us: %.1f\n", percentile(g_rtt_us, 0.5));
     std::printf("figure sim_bus_round_trip_p999_us: %.1f\n", percentile(g_rtt_us, 0.999));
   }
+  if (g_ffsim_rtf > 0) {
+    std::printf("figure ffsim_real_time_factor_demo_6axis: %.1f\n", g_ffsim_rtf);
+    std::printf("figure ffsim_lockstep_cycle_us: %.1f\n", g_ffsim_cycle_us);
+  }
+  if (g_plant_step_us > 0) std::printf("figure plant_step_1ms_us: %.1f\n", g_plant_step_us);
   return 0;
 }
