@@ -1,5 +1,5 @@
 // ffsim: the vcan loopback emulator (DESIGN.md "Shape", drivers/ffsim/emulator.hpp).
-//   ffsim --plant PLANT.yaml --bus sim:NAME|socketcan:IFACE[,IFACE...] [--period-us N]
+//   ffsim --plant PLANT.yaml --bus sim:NAME|socketcan:IFACE[,IFACE...] [--period-us N] [--watchdog-ms N]
 //         [--capture FILE.pcap|FILE.log] [--ctl SOCKET] [--truth-log FILE] [--check]
 //   ffsim ctl [--ctl PATH | --bus BUS] CMD ...
 // Exit codes: 0 success, 1 runtime failure, 2 invalid input (plant file, arguments).
@@ -26,14 +26,15 @@ extern "C" void on_signal(int) { g_stop.store(true, std::memory_order_relaxed); 
 
 void usage(std::FILE* to) {
   std::fputs(
-      "usage: ffsim --plant PLANT.yaml --bus BUS [--period-us N] [--capture FILE] [--ctl SOCKET]\n"
-      "             [--truth-log FILE] [--check]\n"
+      "usage: ffsim --plant PLANT.yaml --bus BUS [--period-us N] [--watchdog-ms N] [--capture FILE]\n"
+      "             [--ctl SOCKET] [--truth-log FILE] [--check]\n"
       "       ffsim ctl [--ctl PATH | --bus BUS] CMD ...   (ffsim ctl --help for the commands)\n"
       "       ffsim --help | --help-plant\n"
       "  --plant FILE      plant file (config/plants/*.yaml): the arm, its truth and drive settings\n"
       "  --bus BUS         sim:NAME or socketcan:IFACE[,IFACE...] (joints split in order over the\n"
       "                    interfaces, ceil(J/B) each, like the master)\n"
       "  --period-us N     plant time per SYNC (lockstep; default 1000)\n"
+      "  --watchdog-ms N   drive-side watchdog, overrides the plant's truth.drive (0 = off; slow hosts)\n"
       "  --capture FILE    record the bus: .pcap (LINKTYPE_CAN_SOCKETCAN) or .log (candump)\n"
       "  --ctl SOCKET      control socket (default /tmp/ffsim-<bus name>.sock)\n"
       "  --truth-log FILE  log v1 of the simulation truth from the start\n"
@@ -86,11 +87,12 @@ int ctl_main(int argc, char** argv) {
 int main(int argc, char** argv) {
   if (argc >= 2 && std::string_view(argv[1]) == "ctl") return ctl_main(argc, argv);
   std::string plant_path, bus, capture, ctl_path, truth_log;
-  long period_us = 1000;
+  long period_us = 1000, watchdog_ms = -1;
   bool check = false;
   for (int i = 1; i < argc; ++i) {
     const std::string_view a = argv[i];
-    const bool takes = a == "--plant" || a == "--bus" || a == "--capture" || a == "--ctl" || a == "--truth-log" || a == "--period-us";
+    const bool takes = a == "--plant" || a == "--bus" || a == "--capture" || a == "--ctl" || a == "--truth-log" || a == "--period-us" ||
+                       a == "--watchdog-ms";
     if (a == "--help" || a == "-h") {
       usage(stdout);
       return kExitOk;
@@ -111,7 +113,15 @@ int main(int argc, char** argv) {
       else if (a == "--capture") capture = v;
       else if (a == "--ctl") ctl_path = v;
       else if (a == "--truth-log") truth_log = v;
-      else {
+      else if (a == "--watchdog-ms") {
+        char* end = nullptr;
+        errno = 0;
+        watchdog_ms = std::strtol(v.c_str(), &end, 10);
+        if (errno != 0 || end == v.c_str() || *end != '\0' || watchdog_ms < 0 || watchdog_ms > 60'000) {
+          std::fprintf(stderr, "ffsim: --watchdog-ms expects an integer in 0..60000, got '%s'\n", v.c_str());
+          return kExitInvalid;
+        }
+      } else {
         char* end = nullptr;
         errno = 0;
         period_us = std::strtol(v.c_str(), &end, 10);
@@ -167,13 +177,15 @@ int main(int argc, char** argv) {
   }
   std::signal(SIGPIPE, SIG_IGN);
 
+  ff::config::PlantDescription plant = *r.plant;
+  if (watchdog_ms >= 0) plant.drive.watchdog_timeout = std::chrono::milliseconds(watchdog_ms);
   ff::ffsim::EmulatorOptions o;
   o.bus = bus;
   o.period = std::chrono::microseconds(period_us);
   o.capture_path = capture;
   o.truth_log_path = truth_log;
   std::string error;
-  auto em = ff::ffsim::Emulator::make(*r.plant, o, error);
+  auto em = ff::ffsim::Emulator::make(plant, o, error);
   if (!em) {
     std::fprintf(stderr, "ffsim: %s\n", error.c_str());
     return kExitRuntime;

@@ -7,7 +7,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdlib>
+#include <sstream>
 #include <cstring>
 #include <string>
 #include <thread>
@@ -19,7 +22,16 @@
 
 namespace ff::fftest {
 
-inline std::string demo_plant_path() { return std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml"; }
+// Overrides for running inside the tests/vm guest: FF_FFSIM_EXE (the binary), FF_FFSIM_CONFIG
+// (a copy of config/ with plants/ and robots/), FF_RIG_SOCKETCAN=1 (vcan0..2 instead of a sim
+// bus), FF_RIG_PERIOD_MS (cycle period), FF_FFSIM_EXTRA (more ffsim arguments, separated by spaces or commas).
+inline std::string env_or(const char* name, const std::string& fallback) {
+  const char* v = std::getenv(name);
+  return v != nullptr && v[0] != '\0' ? std::string(v) : fallback;
+}
+inline std::string ffsim_exe() { return env_or("FF_FFSIM_EXE", FFSIM_EXE); }
+inline std::string demo_plant_path() { return env_or("FF_FFSIM_CONFIG", std::string(FF_SOURCE_DIR) + "/config") + "/plants/demo.yaml"; }
+inline bool on_socketcan() { return env_or("FF_RIG_SOCKETCAN", "0") == "1"; }
 
 // The child ffsim. start() waits for its ready line.
 class FfsimProcess {
@@ -31,8 +43,12 @@ class FfsimProcess {
       error = std::string("pipe2: ") + std::strerror(errno);
       return false;
     }
-    std::vector<std::string> argv_s{FFSIM_EXE};
+    std::vector<std::string> argv_s{ffsim_exe()};
     argv_s.insert(argv_s.end(), args.begin(), args.end());
+    std::string extra_s = env_or("FF_FFSIM_EXTRA", "");
+    std::replace(extra_s.begin(), extra_s.end(), ',', ' ');  // FF_VM_ENV cannot carry spaces
+    std::istringstream extra(extra_s);
+    for (std::string w; extra >> w;) argv_s.push_back(w);
     std::vector<char*> argv;
     for (auto& s : argv_s) argv.push_back(s.data());
     argv.push_back(nullptr);
@@ -90,9 +106,10 @@ class FfsimProcess {
 
 struct FfsimRig {
   std::string name = "ffsim-t" + std::to_string(::getpid()) + "-" + std::to_string(serial()++);
-  std::string bus = "sim:" + name;
+  // Three vcans in the VM: the 1 Mbit/s budget allows two drives per bus at 1 kHz.
+  std::string bus = on_socketcan() ? "socketcan:vcan0,vcan1,vcan2" : "sim:" + name;
   std::string ctl = "/tmp/" + name + ".sock";
-  std::chrono::microseconds period{2000};
+  std::chrono::microseconds period{std::chrono::milliseconds(std::max(1, std::atoi(env_or("FF_RIG_PERIOD_MS", "2").c_str())))};
   config::PlantDescription plant;
   FfsimProcess proc;
   std::unique_ptr<daemon::MasterDriveIo> io;
@@ -121,7 +138,7 @@ struct FfsimRig {
     io.reset();
     (void)proc.stop();
     std::string e;
-    (void)drivers::unlink_sim_bus(name, e);
+    if (!on_socketcan()) (void)drivers::unlink_sim_bus(name, e);
   }
   drivers::Master& master() { return io->master(); }
   // One master cycle at the period: collect until 3/4 period, hook(actuals, targets), send,

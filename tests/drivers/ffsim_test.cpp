@@ -30,7 +30,7 @@ std::vector<drivers::MasterEvent> drain(drivers::Master& m) {
 }
 
 std::string run_cli(const std::string& args, int& rc) {
-  const std::string cmd = std::string(FFSIM_EXE) + " " + args + " 2>&1";
+  const std::string cmd = fftest::ffsim_exe() + " " + args + " 2>&1";
   std::FILE* p = ::popen(cmd.c_str(), "r");
   if (p == nullptr) {
     rc = -1;

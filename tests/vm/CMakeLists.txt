@@ -15,3 +15,14 @@ if(TARGET test_bus AND TARGET test_master AND TARGET test_master_alloc)
     ENVIRONMENT "FF_VM_ENV=FF_RIG_SOCKETCAN=1 FF_RIG_PERIOD_MS=20;FF_VM_GTEST_ARGS=--gtest_filter=-Master.late_tpdos_are_reported_late_not_missing"
     SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS "vm" RUN_SERIAL TRUE)
 endif()
+
+# master + ffsim (two processes) on vcan0..2 in the guest: start-up to Operation enabled with
+# gravity hold, and the lockstep dynamics against the in-process plant. TCG jitter: 20 ms
+# period and a 500 ms drive watchdog.
+if(TARGET test_ffsim AND TARGET ffsim)
+  add_test(NAME vm_socketcan_ffsim
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-vm-tests.sh $<TARGET_FILE:test_ffsim>)
+  set_tests_properties(vm_socketcan_ffsim PROPERTIES
+    ENVIRONMENT "FF_VM_FILES=$<TARGET_FILE:ffsim>=/opt/ffsim/ffsim ${PROJECT_SOURCE_DIR}/config=/opt/ffsim/config;FF_VM_ENV=FF_RIG_SOCKETCAN=1 FF_RIG_PERIOD_MS=20 FF_FFSIM_EXE=/opt/ffsim/ffsim FF_FFSIM_CONFIG=/opt/ffsim/config FF_FFSIM_EXTRA=--watchdog-ms,500;FF_VM_GTEST_ARGS=--gtest_filter=Ffsim.all_six*:Ffsim.constant_torque*:Ffsim.injected_emcy*"
+    SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS "vm" RUN_SERIAL TRUE)
+endif()

@@ -3,6 +3,8 @@
 # so the SocketCAN half of the bus suite really runs (/work/shared/notes/vcan-vm.md).
 # Usage: run-vm-tests.sh BINARY [BINARY...]
 #   $FF_VM_GTEST_ARGS: gtest arguments for every binary; $FF_VM_ENV: "A=1 B=2" exported in the guest.
+#   $FF_VM_FILES: "SRC=DST ..." extra files or directories copied into the guest (not run; dynamic
+#   binaries get their libraries), e.g. the ffsim binary and the config/ it reads.
 # Exit: 0 all guest tests passed with no socketcan test skipped, 1 failure, 77 skipped (no
 # qemu / busybox-static / prepared kernel: run scripts/vm-prepare).
 set -euo pipefail
@@ -25,13 +27,22 @@ for applet in $(/bin/busybox --list); do
 done
 ln -sf ../bin/busybox "$root/sbin/modprobe"
 cp -a "$DIR/modules/lib/modules" "$root/lib/"
-for bin in "$@"; do
-  cp "$bin" "$root/tests/"
+copy_libs() {
   # Dynamic binaries: copy their libraries (and the loader) at the same paths.
-  ldd "$bin" | awk '$3 ~ /^\// {print $3} $1 ~ /^\// {print $1}' | while read -r lib; do
+  ldd "$1" 2>/dev/null | awk '$3 ~ /^\// {print $3} $1 ~ /^\// {print $1}' | while read -r lib; do
     mkdir -p "$root$(dirname "$lib")"
     cp -L "$lib" "$root$lib"
   done
+}
+for bin in "$@"; do
+  cp "$bin" "$root/tests/"
+  copy_libs "$bin"
+done
+for pair in ${FF_VM_FILES:-}; do
+  src=${pair%%=*} dst=${pair#*=}
+  mkdir -p "$root$(dirname "$dst")"
+  cp -a "$src" "$root$dst"
+  [ -f "$src" ] && [ -x "$src" ] && copy_libs "$src"
 done
 cat > "$root/init" <<INIT
 #!/bin/busybox sh
