@@ -113,7 +113,8 @@ TEST(Ffsim, constant_torque_on_joint_1_moves_it_exactly_as_the_in_process_plant)
   drivers::Targets in{};
   // J1 (vertical axis, no gravity torque) alone; the others stay braked.
   const double tau = 150.0;  // above J1's breakaway (fc = 0.821 A x 76 Nm/A ~ 62 Nm)
-  const int M = 150;         // cycles with the torque target
+  // 0.3 s of torque whatever the period (the VM runs 20 ms cycles).
+  const int M = std::max(5, static_cast<int>(std::chrono::milliseconds(300) / rig.period));
   rig.master().set_power(0, drivers::Power::enable);
   int sent = 0, extra = 0;
   for (int k = 0; k < 1000 && extra < 20; ++k) {
