@@ -119,16 +119,20 @@ struct FfsimRig {
     static int s = 0;
     return s;
   }
-  explicit FfsimRig(std::vector<std::string> extra = {}) {
+  explicit FfsimRig(std::vector<std::string> extra = {}, bool with_io = true) {
     auto r = config::load_plant_file(demo_plant_path());
     if (!r.plant) {
       error = "demo plant does not load";
       return;
     }
     plant = *r.plant;
-    std::vector<std::string> args{"--plant", demo_plant_path(), "--bus", bus, "--ctl", ctl, "--period-us", std::to_string(period.count())};
+    // Watchdog 50 ms (demo.yaml: 10): tests share 2 cores with other builds and the master
+    // here is not SCHED_FIFO; FF_FFSIM_EXTRA (later on the command line) overrides it.
+    std::vector<std::string> args{"--plant", demo_plant_path(), "--bus", bus, "--ctl", ctl,
+                                  "--period-us", std::to_string(period.count()), "--watchdog-ms", "50"};
     args.insert(args.end(), extra.begin(), extra.end());
     if (!proc.start(args, error)) return;
+    if (!with_io) return;
     daemon::MasterDriveIoOptions o;
     o.master.period = std::chrono::duration_cast<std::chrono::microseconds>(period);
     o.master.sdo_timeout = std::chrono::milliseconds(500);

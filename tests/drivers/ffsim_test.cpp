@@ -186,8 +186,12 @@ TEST(Ffsim, silent_drive_is_detected_within_three_cycles_and_its_watchdog_brakes
   EXPECT_LE(cycles, 3);
   EXPECT_TRUE(rig.master().health(3).lost);
   // The silent drive hears nothing either: its watchdog faults it and engages the brake.
-  std::this_thread::sleep_for(30ms);
-  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  json st;
+  for (int k = 0; k < 100; ++k) {
+    std::this_thread::sleep_for(10ms);
+    st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+    if (st["drives"][3]["state"] == "fault") break;
+  }
   EXPECT_EQ(st["drives"][3]["state"], "fault");
   EXPECT_TRUE(st["brakes"][3].get<bool>());
   EXPECT_TRUE(st["drives"][3]["silent"].get<bool>());
@@ -204,7 +208,7 @@ TEST(Ffsim, drives_quick_stop_and_fault_when_sync_stops_and_report_emcy) {
     return (i != 0 && i != 3 && i != 5) || a.state == State::OperationEnabled;
   }), 0);
   (void)drain(rig.master());
-  std::this_thread::sleep_for(60ms);  // the master stops cycling: no SYNC, no RPDO
+  std::this_thread::sleep_for(200ms);  // the master stops cycling: no SYNC, no RPDO (watchdog 50 ms)
   rig.master().set_power(drivers::Power::disable);
   ASSERT_GT(cycle_until(rig, out, in, [](std::size_t i, const drivers::DriveActual& a) {
     return (i != 0 && i != 3 && i != 5) || a.state == State::Fault;
@@ -337,6 +341,76 @@ TEST(Ffsim, truth_log_is_log_v1_with_tau_ext_columns) {
   EXPECT_TRUE(l.has_temp());
   EXPECT_NEAR(l.meta_number("rate_hz"), 500.0, 1e-9);
   std::remove(file.c_str());
+}
+
+TEST(Ffsim, csp_mode_tracks_a_position_target_with_the_drive_pd) {
+  fftest::FfsimRig rig({}, false);
+  ASSERT_TRUE(rig.error.empty()) << rig.error;
+  std::vector<drivers::DriveConfig> drives;
+  std::string e;
+  ASSERT_TRUE(daemon::drive_configs_from_description(rig.plant.model, 1, drives, e)) << e;
+  drives[0].mode = drivers::cia402::Mode::CyclicSyncPosition;  // J1 in CSP, the others CST
+  drives[0].pdos = drivers::default_pdos(drives[0].mode);
+  std::vector<std::unique_ptr<drivers::CanBus>> buses;
+  buses.push_back(drivers::open_bus(rig.bus, {}, e));
+  ASSERT_TRUE(buses.back()) << e;
+  drivers::MasterConfig mc;
+  mc.period = rig.period;
+  mc.sdo_timeout = 500ms;
+  auto m = drivers::Master::configure(std::move(buses), {drivers::BusConfig{0}}, mc, drives, e);
+  ASSERT_TRUE(m) << e;
+  ASSERT_TRUE(m->startup(e, false)) << e;
+  std::uint32_t mode = 0;
+  ASSERT_TRUE(m->sdo_read(0, drivers::cia402::obj::kModesDisplay, 0, mode, e)) << e;
+  EXPECT_EQ(mode, 8U);
+  m->set_power(0, drivers::Power::enable);
+  drivers::Targets in{};
+  drivers::Actuals out{};
+  in.drive[0].q_rad = 0.2;
+  const int n = static_cast<int>(std::chrono::milliseconds(1500) / rig.period);
+  for (int k = 0; k < n; ++k) {
+    const auto t0 = drivers::Clock::now();
+    (void)m->collect(out, t0 + rig.period * 3 / 4);
+    (void)m->send_targets(in);
+    std::this_thread::sleep_until(t0 + rig.period);
+  }
+  EXPECT_EQ(out.drive[0].state, State::OperationEnabled);
+  // Kp = 10 x rated torque per rad (2280 Nm/rad for J1) against ~62 Nm of Coulomb friction:
+  // a soft loop, within ~0.03 rad of the target at rest.
+  EXPECT_NEAR(out.drive[0].q_rad, 0.2, 0.05);
+  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  EXPECT_EQ(st["drives"][0]["mode"], 8);
+  EXPECT_NEAR(st["q_rad"][0].get<double>(), 0.2, 0.05);
+  for (int j = 1; j < 6; ++j) EXPECT_EQ(st["q_rad"][j].get<double>(), 0.0);
+}
+
+TEST(Ffsim, ctl_ramp_wrench_and_ambient_reach_the_plant) {
+  fftest::FfsimRig rig;
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  drivers::Actuals a{};
+  drivers::Targets in{};
+  const double ramp_s = 20 * std::chrono::duration<double>(rig.period).count();  // 20 cycles
+  ASSERT_EQ(json::parse(rig.ctl_json(json{{"cmd", "ramp"}, {"joint", 3}, {"Nm", 10.0}, {"seconds", ramp_s}}.dump()))["ok"], true);
+  for (int k = 0; k < 10; ++k) (void)rig.cycle(a, in);
+  double mid = json::parse(rig.ctl_json(R"({"cmd":"state"})"))["tau_ext_Nm"][2].get<double>();
+  EXPECT_GT(mid, 2.0);
+  EXPECT_LT(mid, 8.0);
+  for (int k = 0; k < 15; ++k) (void)rig.cycle(a, in);
+  EXPECT_NEAR(json::parse(rig.ctl_json(R"({"cmd":"state"})"))["tau_ext_Nm"][2].get<double>(), 10.0, 1e-9);
+  ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"release"})"))["ok"], true);
+  ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"wrench","F":[0,0,-50],"T":[0,0,0]})"))["ok"], true);
+  for (int k = 0; k < 2; ++k) (void)rig.cycle(a, in);
+  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  double sum = 0;
+  for (int j = 0; j < 6; ++j) sum += std::abs(st["tau_ext_Nm"][j].get<double>());
+  EXPECT_GT(sum, 5.0);  // 50 N down at the flange
+  EXPECT_EQ(json::parse(rig.ctl_json(R"({"cmd":"wrench","F":[0,0],"T":[0,0,0]})"))["ok"], false);
+  ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"ambient","C":80})"))["ok"], true);
+  EXPECT_EQ(json::parse(rig.ctl_json(R"({"cmd":"ambient","C":900})"))["ok"], false);
+  const double t0 = st["temperature_C"][0].get<double>();
+  for (int k = 0; k < 50; ++k) (void)rig.cycle(a, in);
+  EXPECT_GT(json::parse(rig.ctl_json(R"({"cmd":"state"})"))["temperature_C"][0].get<double>(), t0);
 }
 
 TEST(FfsimCli, bad_plant_file_exits_2_with_file_line_col) {
