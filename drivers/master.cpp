@@ -583,7 +583,8 @@ bool Master::run_state_machine(Goal g, std::string& error) {
       std::string who;
       for (std::size_t i = 0; i < drives_.size(); ++i) {
         const auto& a = act.drive[i];
-        if (reached(a)) continue;
+        // At the goal but its last TPDO1 was not in time (loaded host): not the reason.
+        if (reached(a) || (a.state == goal && drives_[i].health.fresh > 0)) continue;
         if (!who.empty()) who += "; ";
         if (drives_[i].health.fresh == 0) {
           who += drive_label(i) + ": no TPDO1 received";
@@ -595,6 +596,7 @@ bool Master::run_state_machine(Goal g, std::string& error) {
                  "), controlword " + hex(drives_[i].last_cw, 4) + " should give " + std::string(cia402::state_name(expect.state));
         }
       }
+      if (who.empty()) who = "every drive reached it, but not all TPDO1s arrived in time in one cycle";
       error = std::string(g == Goal::Disabled ? "shutdown" : "startup") + ": not " + std::string(cia402::state_name(goal)) +
               (g == Goal::DisabledOrFault ? " (or fault)" : "") + " after " +
               std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(cfg_.state_timeout).count()) + " ms: " + who;

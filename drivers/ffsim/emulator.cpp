@@ -299,11 +299,25 @@ std::size_t Emulator::poll(Clock::time_point until) {
   std::size_t handled = 0;
   can_frame f{};
   const std::size_t nb = buses_.size();
+  // Everything already queued on every bus, without waiting.
+  auto drain_all = [&] {
+    for (std::size_t b = 0; b < nb; ++b) {
+      while (buses_[b]->receive(f, Clock::time_point{}) == drivers::RecvStatus::Ok) {
+        std::lock_guard lock(mu_);
+        handle(b, f, Clock::now());
+        ++handled;
+      }
+    }
+  };
   for (;;) {
     auto now = Clock::now();
     if (now - last_tick_ >= std::chrono::microseconds(500)) {
+      // Frames queued while this process was not scheduled count as received: the watchdog
+      // judges the bus, not our own scheduling.
+      drain_all();
       std::lock_guard lock(mu_);
-      housekeeping(now);
+      housekeeping(Clock::now());
+      now = last_tick_;
     }
     if (now >= until) return handled;
     // One bus: block until a frame, the next tick or `until`. Several: short slices each.
@@ -314,14 +328,12 @@ std::size_t Emulator::poll(Clock::time_point until) {
     rr_ = (rr_ + 1) % nb;
     const drivers::RecvStatus st = buses_[b]->receive(f, wait_until);
     if (st == drivers::RecvStatus::Ok) {
-      std::lock_guard lock(mu_);
-      handle(b, f, Clock::now());
-      ++handled;
-      // Drain what else is queued on this bus without waiting.
-      while (buses_[b]->receive(f, Clock::time_point{}) == drivers::RecvStatus::Ok) {
+      {
+        std::lock_guard lock(mu_);
         handle(b, f, Clock::now());
         ++handled;
       }
+      drain_all();
     } else if (st != drivers::RecvStatus::Timeout) {
       // Down / error: counted by the bus; do not spin.
       std::this_thread::sleep_until(wait_until);

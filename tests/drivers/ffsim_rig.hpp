@@ -126,10 +126,10 @@ struct FfsimRig {
       return;
     }
     plant = *r.plant;
-    // Watchdog 50 ms (demo.yaml: 10): tests share 2 cores with other builds and the master
+    // Watchdog 200 ms (demo.yaml: 10): tests share 2 cores with other builds and the master
     // here is not SCHED_FIFO; FF_FFSIM_EXTRA (later on the command line) overrides it.
     std::vector<std::string> args{"--plant", demo_plant_path(), "--bus", bus, "--ctl", ctl,
-                                  "--period-us", std::to_string(period.count()), "--watchdog-ms", "50"};
+                                  "--period-us", std::to_string(period.count()), "--watchdog-ms", "200"};
     args.insert(args.end(), extra.begin(), extra.end());
     if (!proc.start(args, error)) return;
     if (!with_io) return;

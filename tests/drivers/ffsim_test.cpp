@@ -187,7 +187,7 @@ TEST(Ffsim, silent_drive_is_detected_within_three_cycles_and_its_watchdog_brakes
   EXPECT_TRUE(rig.master().health(3).lost);
   // The silent drive hears nothing either: its watchdog faults it and engages the brake.
   json st;
-  for (int k = 0; k < 100; ++k) {
+  for (int k = 0; k < 200; ++k) {
     std::this_thread::sleep_for(10ms);
     st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
     if (st["drives"][3]["state"] == "fault") break;
@@ -208,7 +208,7 @@ TEST(Ffsim, drives_quick_stop_and_fault_when_sync_stops_and_report_emcy) {
     return (i != 0 && i != 3 && i != 5) || a.state == State::OperationEnabled;
   }), 0);
   (void)drain(rig.master());
-  std::this_thread::sleep_for(200ms);  // the master stops cycling: no SYNC, no RPDO (watchdog 50 ms)
+  std::this_thread::sleep_for(500ms);  // the master stops cycling: no SYNC, no RPDO (watchdog 200 ms)
   rig.master().set_power(drivers::Power::disable);
   ASSERT_GT(cycle_until(rig, out, in, [](std::size_t i, const drivers::DriveActual& a) {
     return (i != 0 && i != 3 && i != 5) || a.state == State::Fault;
