@@ -413,6 +413,37 @@ TEST(Ffsim, ctl_ramp_wrench_and_ambient_reach_the_plant) {
   EXPECT_GT(json::parse(rig.ctl_json(R"({"cmd":"state"})"))["temperature_C"][0].get<double>(), t0);
 }
 
+TEST(Ffsim, heartbeats_and_nmt_reset_node_boot_up_in_pre_operational_with_factory_mapping) {
+  fftest::FfsimRig rig;
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  drivers::Actuals a{};
+  drivers::Targets in{};
+  const int n = static_cast<int>(std::chrono::milliseconds(350) / rig.period);
+  for (int k = 0; k < n; ++k) (void)rig.cycle(a, in);
+  for (std::size_t i = 0; i < 6; ++i) EXPECT_GE(rig.master().health(i).heartbeats, 2U) << i;  // every 100 ms
+  (void)drain(rig.master());
+  // NMT reset node 2 from a second node on the bus (the master has no reset call of its own).
+  std::string e;
+  auto tool = drivers::open_bus(rig.bus.starts_with("sim:") ? rig.bus : "socketcan:vcan0", {}, e);
+  ASSERT_TRUE(tool) << e;
+  ASSERT_EQ(tool->send(drivers::canopen::nmt_frame(drivers::canopen::NmtCommand::ResetNode, 2)), drivers::SendStatus::Ok);
+  bool boot = false;
+  for (int k = 0; k < 20 && !boot; ++k) {
+    (void)rig.cycle(a, in);
+    for (const auto& ev : drain(rig.master()))
+      boot = boot || (ev.kind == drivers::MasterEvent::Kind::Heartbeat && ev.node == 2 && ev.code == 0);
+  }
+  EXPECT_TRUE(boot);
+  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  EXPECT_EQ(st["drives"][1]["nmt"], "pre_operational");
+  EXPECT_EQ(st["drives"][1]["mode"], 0);
+  EXPECT_EQ(st["drives"][0]["nmt"], "operational");
+  std::uint32_t v = 0;
+  ASSERT_TRUE(rig.master().sdo_read(1, 0x1802, 2, v, e)) << e;
+  EXPECT_EQ(v, 40U);  // factory TPDO3 transmission type again
+}
+
 TEST(FfsimCli, bad_plant_file_exits_2_with_file_line_col) {
   const std::string f = "/tmp/ffsim-bad-" + std::to_string(::getpid()) + ".yaml";
   {
