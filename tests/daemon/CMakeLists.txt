@@ -1,5 +1,19 @@
 ff_add_test(daemon_modes_test SOURCES modes_test.cpp LIBS ff_model)
+ff_add_test(daemon_recorder_test SOURCES recorder_test.cpp LIBS ff_daemon ff_config)
 ff_add_test(daemon_cycle_test SOURCES cycle_test.cpp LIBS ff_daemon ff_config ff_alloc_counter)
+if(TARGET ff_notify)
+  ff_add_test(daemon_notify_test SOURCES notify_test.cpp LIBS ff_notify)
+endif()
+# The pendant server over real sockets against an in-process cycle at 1 kHz.
+find_package(nlohmann_json 3 REQUIRED)
+ff_add_test(daemon_pendant_server_test SOURCES pendant_server_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json)
+# ffctl as a process against that in-process server.
+if(TARGET ffctl)
+  ff_add_test(daemon_ffctl_test SOURCES ffctl_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json
+              LABELS process)
+  target_compile_definitions(daemon_ffctl_test PRIVATE FFCTL_EXE="$<TARGET_FILE:ffctl>")
+  add_dependencies(daemon_ffctl_test ffctl)
+endif()
 
 # Process-level tests of forcefreed (DESIGN.md contracts: exit 0 valid, 2 invalid with
 # FILE:LINE:COL: message, 1 runtime failure).
@@ -44,6 +58,6 @@ ff_cli_test(forcefreed_rejects_config_without_value 2 ARGS --config STDERR "need
 ff_cli_test(forcefreed_requires_config 2 ARGS --check STDERR "--config FILE is required")
 ff_cli_test(forcefreed_reports_missing_file 2 ARGS --config /nonexistent/robot.yaml --check
             STDERR "cannot open")
-ff_cli_test(forcefreed_without_check_says_cycle_not_built 1
-            ARGS --config ${PROJECT_SOURCE_DIR}/config/robots/industrial-6kg-1400mm.yaml
-            STDERR "not built yet")
+ff_cli_test(forcefreed_reports_an_unusable_bus 1
+            ARGS --config ${PROJECT_SOURCE_DIR}/config/robots/industrial-6kg-1400mm.yaml --bus socketcan:ffnonexistent0
+            STDERR "socketcan:ffnonexistent0")
