@@ -3,7 +3,9 @@
 //         [--capture FILE.pcap|FILE.log] [--ctl SOCKET] [--truth-log FILE] [--check]
 //   ffsim ctl [--ctl PATH | --bus BUS] CMD ...
 // Exit codes: 0 success, 1 runtime failure, 2 invalid input (plant file, arguments).
+#include <cerrno>
 #include <csignal>
+#include <cstdlib>
 #include <cstdio>
 #include <cstring>
 #include <iostream>
@@ -167,6 +169,10 @@ int main(int argc, char** argv) {
     return kExitInvalid;
   }
   if (ctl_path.empty()) ctl_path = ff::ffsim::default_ctl_path(bus);
+  if (!capture.empty() && !capture.ends_with(".pcap") && !capture.ends_with(".log")) {
+    std::fprintf(stderr, "ffsim: --capture '%s': expected FILE.pcap or FILE.log\n", capture.c_str());
+    return kExitInvalid;
+  }
 
   struct sigaction sa {};
   sa.sa_handler = on_signal;
@@ -175,7 +181,10 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "ffsim: sigaction: %s\n", std::strerror(errno));
     return kExitRuntime;
   }
-  std::signal(SIGPIPE, SIG_IGN);
+  if (std::signal(SIGPIPE, SIG_IGN) == SIG_ERR) {  // ctl clients that hang up must not kill us
+    std::fprintf(stderr, "ffsim: signal(SIGPIPE): %s\n", std::strerror(errno));
+    return kExitRuntime;
+  }
 
   ff::config::PlantDescription plant = *r.plant;
   if (watchdog_ms >= 0) plant.drive.watchdog_timeout = std::chrono::milliseconds(watchdog_ms);

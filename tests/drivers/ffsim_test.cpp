@@ -466,6 +466,8 @@ TEST(FfsimCli, bad_plant_file_exits_2_with_file_line_col) {
   EXPECT_EQ(rc, 2) << out;
   out = run_cli("--plant " + fftest::demo_plant_path() + " --bus sim:x --period-us 5", rc);
   EXPECT_EQ(rc, 2) << out;
+  out = run_cli("--plant " + fftest::demo_plant_path() + " --bus sim:x --capture out.txt", rc);
+  EXPECT_EQ(rc, 2) << out;
   out = run_cli("--bogus", rc);
   EXPECT_EQ(rc, 2) << out;
 }
