@@ -6,6 +6,6 @@ target_link_libraries(ff_ffsim PUBLIC ff_drivers ff_model ff_config ff_log PRIVA
 ff_set_warnings(ff_ffsim)
 
 add_executable(ffsim main.cpp)
-target_link_libraries(ffsim PRIVATE ff_ffsim)
+target_link_libraries(ffsim PRIVATE ff_ffsim ff_rt)
 ff_set_warnings(ffsim)
 install(TARGETS ffsim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

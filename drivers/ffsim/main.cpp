@@ -17,6 +17,7 @@
 #include "config/plant_loader.hpp"
 #include "drivers/ffsim/ctl.hpp"
 #include "drivers/ffsim/emulator.hpp"
+#include "rt/rt_thread.hpp"
 
 namespace {
 
@@ -28,8 +29,8 @@ extern "C" void on_signal(int) { g_stop.store(true, std::memory_order_relaxed); 
 
 void usage(std::FILE* to) {
   std::fputs(
-      "usage: ffsim --plant PLANT.yaml --bus BUS [--period-us N] [--watchdog-ms N] [--capture FILE]\n"
-      "             [--ctl SOCKET] [--truth-log FILE] [--check]\n"
+      "usage: ffsim --plant PLANT.yaml --bus BUS [--period-us N] [--watchdog-ms N] [--priority N]\n"
+      "             [--capture FILE] [--ctl SOCKET] [--truth-log FILE] [--check]\n"
       "       ffsim ctl [--ctl PATH | --bus BUS] CMD ...   (ffsim ctl --help for the commands)\n"
       "       ffsim --help | --help-plant\n"
       "  --plant FILE      plant file (config/plants/*.yaml): the arm, its truth and drive settings\n"
@@ -37,6 +38,8 @@ void usage(std::FILE* to) {
       "                    interfaces, ceil(J/B) each, like the master)\n"
       "  --period-us N     plant time per SYNC (lockstep; default 1000)\n"
       "  --watchdog-ms N   drive-side watchdog, overrides the plant's truth.drive (0 = off; slow hosts)\n"
+      "  --priority N      run the emulation thread SCHED_FIFO at N (below forcefreed's 80, e.g. 70);\n"
+      "                    without the permission it runs normally and says so\n"
       "  --capture FILE    record the bus: .pcap (LINKTYPE_CAN_SOCKETCAN) or .log (candump)\n"
       "  --ctl SOCKET      control socket (default /tmp/ffsim-<bus name>.sock)\n"
       "  --truth-log FILE  log v1 of the simulation truth from the start\n"
@@ -89,12 +92,12 @@ int ctl_main(int argc, char** argv) {
 int main(int argc, char** argv) {
   if (argc >= 2 && std::string_view(argv[1]) == "ctl") return ctl_main(argc, argv);
   std::string plant_path, bus, capture, ctl_path, truth_log;
-  long period_us = 1000, watchdog_ms = -1;
+  long period_us = 1000, watchdog_ms = -1, priority = 0;
   bool check = false;
   for (int i = 1; i < argc; ++i) {
     const std::string_view a = argv[i];
     const bool takes = a == "--plant" || a == "--bus" || a == "--capture" || a == "--ctl" || a == "--truth-log" || a == "--period-us" ||
-                       a == "--watchdog-ms";
+                       a == "--watchdog-ms" || a == "--priority";
     if (a == "--help" || a == "-h") {
       usage(stdout);
       return kExitOk;
@@ -115,7 +118,15 @@ int main(int argc, char** argv) {
       else if (a == "--capture") capture = v;
       else if (a == "--ctl") ctl_path = v;
       else if (a == "--truth-log") truth_log = v;
-      else if (a == "--watchdog-ms") {
+      else if (a == "--priority") {
+        char* end = nullptr;
+        errno = 0;
+        priority = std::strtol(v.c_str(), &end, 10);
+        if (errno != 0 || end == v.c_str() || *end != '\0' || priority < 1 || priority > 98) {
+          std::fprintf(stderr, "ffsim: --priority expects a SCHED_FIFO priority 1..98, got '%s'\n", v.c_str());
+          return kExitInvalid;
+        }
+      } else if (a == "--watchdog-ms") {
         char* end = nullptr;
         errno = 0;
         watchdog_ms = std::strtol(v.c_str(), &end, 10);
@@ -210,7 +221,21 @@ int main(int argc, char** argv) {
   std::printf("ffsim: ready: %zu drives (nodes %s) on %s, ctl %s, period %ld us\n", em->drive_count(), nodes.c_str(),
               bus.c_str(), ctl_path.c_str(), period_us);
   std::fflush(stdout);
-  em->run(g_stop);
+  if (priority > 0) {
+    ff::rt::RtConfig rc;
+    rc.priority = static_cast<int>(priority);
+    rc.lock_memory = false;  // the plant and the ctl server allocate; only the scheduling matters
+    ff::rt::RtThread t;
+    ff::rt::RtReport report;
+    if (!t.start(rc, [&em] { em->run(g_stop); }, true, report)) {
+      std::fprintf(stderr, "ffsim: cannot start the emulation thread: %s\n", report.summary().c_str());
+      return kExitRuntime;
+    }
+    if (!report.realtime) std::fprintf(stderr, "ffsim: not real-time: %s\n", report.summary().c_str());
+    t.join();
+  } else {
+    em->run(g_stop);
+  }
   server.reset();
   if (!em->close(error)) {
     std::fprintf(stderr, "ffsim: %s\n", error.c_str());
