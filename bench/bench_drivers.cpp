@@ -114,7 +114,8 @@ void BM_sim_bus_round_trip(benchmark::State& state) {
 }
 BENCHMARK(BM_sim_bus_round_trip)->UseManualTime()->Iterations(2000)->Unit(benchmark::kMicrosecond);
 
-double g_ffsim_rtf = 0, g_ffsim_cycle_us = 0, g_plant_step_us = 0;
+double g_ffsim_rtf = 0, g_ffsim_cycle_us = 0, g_plant_step_us = 0, g_paced_fresh = 0;
+std::uint32_t g_paced_worst_missed = 0;
 
 // ffsim's real-time factor: the 6-axis demo plant (config/plants/demo.yaml) behind 6 emulated
 // drives on a sim bus (emulator thread), the master in lockstep as fast as it goes (no pacing:
@@ -159,6 +160,25 @@ void BM_ffsim_lockstep_demo_plant(benchmark::State& state) {
       (void)m.send_targets(in);
     };
     for (int k = 0; k < 50; ++k) step();  // enable
+    // Paced like forcefreed first (1 kHz, bus deadline 60 % into the period): how often is a
+    // drive's TPDO1 not in time, and the longest run of such cycles (the daemon faults at 3).
+    {
+      std::uint64_t fresh = 0, total = 0;
+      auto next = Clock::now();
+      for (int k = 0; k < 3000; ++k) {
+        next += std::chrono::milliseconds(1);
+        const auto wake = Clock::now();
+        (void)m.collect(out, wake + std::chrono::microseconds(600));
+        for (std::size_t i = 0; i < 6; ++i) fresh += out.drive[i].freshness == Freshness::Fresh ? 1 : 0;
+        total += 6;
+        (void)m.send_targets(in);
+        std::this_thread::sleep_until(next);
+      }
+      std::uint32_t worst = 0;
+      for (std::size_t i = 0; i < 6; ++i) worst = std::max(worst, m.health(i).max_consecutive_missed);
+      g_paced_fresh = static_cast<double>(fresh) / static_cast<double>(total);
+      g_paced_worst_missed = worst;
+    }
     const auto steps0 = em->steps();
     const auto t0 = Clock::now();
     for (auto _ : state) step();
@@ -215,5 +235,9 @@ int main(int argc, char** argv) {
     std::printf("figure ffsim_lockstep_cycle_us: %.1f\n", g_ffsim_cycle_us);
   }
   if (g_plant_step_us > 0) std::printf("figure plant_step_1ms_us: %.1f\n", g_plant_step_us);
+  if (g_paced_fresh > 0) {
+    std::printf("figure ffsim_paced_1khz_fresh_ratio: %.4f\n", g_paced_fresh);
+    std::printf("figure ffsim_paced_1khz_max_consecutive_missed: %u\n", g_paced_worst_missed);
+  }
   return 0;
 }
