@@ -7,13 +7,22 @@
 //   {"cmd":"ramp","joint":J,"Nm":X,"seconds":S}          ramp it from its value to X (sim time)
 //   {"cmd":"wrench","F":[fx,fy,fz],"T":[tx,ty,tz]}        wrench at the flange
 //   {"cmd":"hand","target":[x,y,z] | "offset":[dx,dy,dz],
-//    "stiffness":N_per_m,"damping":N_s_per_m,"max_force":N}  spring pulling the TCP (the hand)
+//    "stiffness":N_per_m,"damping":N_s_per_m,"max_force":N}  spring pulling the TCP (the hand);
+//                                                       omitted: the previous hand's values, first
+//                                                       500 N/m, 20 N s/m, 200 N; offset: from the
+//                                                       TCP now
 //   {"cmd":"release"}                                   every external force off
 //   {"cmd":"ambient","C":X}
 //   {"cmd":"silent","node":N,"on":bool}                 the node stops answering entirely
 //   {"cmd":"emcy","node":N,"code":C}                    send an EMCY and go to Fault
 //   {"cmd":"sdo-mute","node":N,"on":bool}
-//   {"cmd":"state"}                                     true state (q, dq, tau_ext, drives, ...)
+//   {"cmd":"state"}                                     true state: t_s, steps, syncs, q_rad, dq_rad_s,
+//                                                       ddq_rad_s2, current_A, tau_motor_Nm,
+//                                                       tau_friction_Nm, tau_ext_Nm, temperature_C,
+//                                                       stuck, brakes, tcp_m, hand, truth_log,
+//                                                       drives[{joint,name,node,bus,nmt,state,
+//                                                       statusword,mode,silent,sdo_mute,last_emcy,
+//                                                       watchdog_trips,current_command_A}]
 //   {"cmd":"truth-log","action":"start","file":F} | {"cmd":"truth-log","action":"stop"}
 // The CLI `ffsim ctl [--ctl PATH | --bus BUS] CMD ARGS...` builds these from words
 // (ctl_args_to_json) and prints the reply.
