@@ -7,6 +7,8 @@
 
 #include <cstdio>
 #include <fstream>
+#include <set>
+#include <sstream>
 
 #include "ffsim_rig.hpp"
 #include "log/log_v1.hpp"
@@ -28,7 +30,7 @@ std::vector<drivers::MasterEvent> drain(drivers::Master& m) {
 }
 
 std::string run_cli(const std::string& args, int& rc) {
-  const std::string cmd = std::string(FFSIM_EXE) + " " + args + " 2>&1";
+  const std::string cmd = fftest::ffsim_exe() + " " + args + " 2>&1";
   std::FILE* p = ::popen(cmd.c_str(), "r");
   if (p == nullptr) {
     rc = -1;
@@ -111,7 +113,8 @@ TEST(Ffsim, constant_torque_on_joint_1_moves_it_exactly_as_the_in_process_plant)
   drivers::Targets in{};
   // J1 (vertical axis, no gravity torque) alone; the others stay braked.
   const double tau = 150.0;  // above J1's breakaway (fc = 0.821 A x 76 Nm/A ~ 62 Nm)
-  const int M = 150;         // cycles with the torque target
+  // 0.3 s of torque whatever the period (the VM runs 20 ms cycles).
+  const int M = std::max(5, static_cast<int>(std::chrono::milliseconds(300) / rig.period));
   rig.master().set_power(0, drivers::Power::enable);
   int sent = 0, extra = 0;
   for (int k = 0; k < 1000 && extra < 20; ++k) {
@@ -183,8 +186,12 @@ TEST(Ffsim, silent_drive_is_detected_within_three_cycles_and_its_watchdog_brakes
   EXPECT_LE(cycles, 3);
   EXPECT_TRUE(rig.master().health(3).lost);
   // The silent drive hears nothing either: its watchdog faults it and engages the brake.
-  std::this_thread::sleep_for(30ms);
-  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  json st;
+  for (int k = 0; k < 200; ++k) {
+    std::this_thread::sleep_for(10ms);
+    st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+    if (st["drives"][3]["state"] == "fault") break;
+  }
   EXPECT_EQ(st["drives"][3]["state"], "fault");
   EXPECT_TRUE(st["brakes"][3].get<bool>());
   EXPECT_TRUE(st["drives"][3]["silent"].get<bool>());
@@ -201,7 +208,7 @@ TEST(Ffsim, drives_quick_stop_and_fault_when_sync_stops_and_report_emcy) {
     return (i != 0 && i != 3 && i != 5) || a.state == State::OperationEnabled;
   }), 0);
   (void)drain(rig.master());
-  std::this_thread::sleep_for(60ms);  // the master stops cycling: no SYNC, no RPDO
+  std::this_thread::sleep_for(500ms);  // the master stops cycling: no SYNC, no RPDO (watchdog 200 ms)
   rig.master().set_power(drivers::Power::disable);
   ASSERT_GT(cycle_until(rig, out, in, [](std::size_t i, const drivers::DriveActual& a) {
     return (i != 0 && i != 3 && i != 5) || a.state == State::Fault;
@@ -336,6 +343,107 @@ TEST(Ffsim, truth_log_is_log_v1_with_tau_ext_columns) {
   std::remove(file.c_str());
 }
 
+TEST(Ffsim, csp_mode_tracks_a_position_target_with_the_drive_pd) {
+  fftest::FfsimRig rig({}, false);
+  ASSERT_TRUE(rig.error.empty()) << rig.error;
+  std::vector<drivers::DriveConfig> drives;
+  std::string e;
+  ASSERT_TRUE(daemon::drive_configs_from_description(rig.plant.model, 1, drives, e)) << e;
+  drives[0].mode = drivers::cia402::Mode::CyclicSyncPosition;  // J1 in CSP, the others CST
+  drives[0].pdos = drivers::default_pdos(drives[0].mode);
+  std::vector<std::unique_ptr<drivers::CanBus>> buses;
+  buses.push_back(drivers::open_bus(rig.bus, {}, e));
+  ASSERT_TRUE(buses.back()) << e;
+  drivers::MasterConfig mc;
+  mc.period = rig.period;
+  mc.sdo_timeout = 500ms;
+  auto m = drivers::Master::configure(std::move(buses), {drivers::BusConfig{0}}, mc, drives, e);
+  ASSERT_TRUE(m) << e;
+  ASSERT_TRUE(m->startup(e, false)) << e;
+  std::uint32_t mode = 0;
+  ASSERT_TRUE(m->sdo_read(0, drivers::cia402::obj::kModesDisplay, 0, mode, e)) << e;
+  EXPECT_EQ(mode, 8U);
+  m->set_power(0, drivers::Power::enable);
+  drivers::Targets in{};
+  drivers::Actuals out{};
+  in.drive[0].q_rad = 0.2;
+  const int n = static_cast<int>(std::chrono::milliseconds(1500) / rig.period);
+  for (int k = 0; k < n; ++k) {
+    const auto t0 = drivers::Clock::now();
+    (void)m->collect(out, t0 + rig.period * 3 / 4);
+    (void)m->send_targets(in);
+    std::this_thread::sleep_until(t0 + rig.period);
+  }
+  EXPECT_EQ(out.drive[0].state, State::OperationEnabled);
+  // Kp = 10 x rated torque per rad (2280 Nm/rad for J1) against ~62 Nm of Coulomb friction:
+  // a soft loop, within ~0.03 rad of the target at rest.
+  EXPECT_NEAR(out.drive[0].q_rad, 0.2, 0.05);
+  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  EXPECT_EQ(st["drives"][0]["mode"], 8);
+  EXPECT_NEAR(st["q_rad"][0].get<double>(), 0.2, 0.05);
+  for (int j = 1; j < 6; ++j) EXPECT_EQ(st["q_rad"][j].get<double>(), 0.0);
+}
+
+TEST(Ffsim, ctl_ramp_wrench_and_ambient_reach_the_plant) {
+  fftest::FfsimRig rig;
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  drivers::Actuals a{};
+  drivers::Targets in{};
+  const double ramp_s = 20 * std::chrono::duration<double>(rig.period).count();  // 20 cycles
+  ASSERT_EQ(json::parse(rig.ctl_json(json{{"cmd", "ramp"}, {"joint", 3}, {"Nm", 10.0}, {"seconds", ramp_s}}.dump()))["ok"], true);
+  for (int k = 0; k < 10; ++k) (void)rig.cycle(a, in);
+  double mid = json::parse(rig.ctl_json(R"({"cmd":"state"})"))["tau_ext_Nm"][2].get<double>();
+  EXPECT_GT(mid, 2.0);
+  EXPECT_LT(mid, 8.0);
+  for (int k = 0; k < 15; ++k) (void)rig.cycle(a, in);
+  EXPECT_NEAR(json::parse(rig.ctl_json(R"({"cmd":"state"})"))["tau_ext_Nm"][2].get<double>(), 10.0, 1e-9);
+  ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"release"})"))["ok"], true);
+  ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"wrench","F":[0,0,-50],"T":[0,0,0]})"))["ok"], true);
+  for (int k = 0; k < 2; ++k) (void)rig.cycle(a, in);
+  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  double sum = 0;
+  for (int j = 0; j < 6; ++j) sum += std::abs(st["tau_ext_Nm"][j].get<double>());
+  EXPECT_GT(sum, 5.0);  // 50 N down at the flange
+  EXPECT_EQ(json::parse(rig.ctl_json(R"({"cmd":"wrench","F":[0,0],"T":[0,0,0]})"))["ok"], false);
+  ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"ambient","C":80})"))["ok"], true);
+  EXPECT_EQ(json::parse(rig.ctl_json(R"({"cmd":"ambient","C":900})"))["ok"], false);
+  const double t0 = st["temperature_C"][0].get<double>();
+  for (int k = 0; k < 50; ++k) (void)rig.cycle(a, in);
+  EXPECT_GT(json::parse(rig.ctl_json(R"({"cmd":"state"})"))["temperature_C"][0].get<double>(), t0);
+}
+
+TEST(Ffsim, heartbeats_and_nmt_reset_node_boot_up_in_pre_operational_with_factory_mapping) {
+  fftest::FfsimRig rig;
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  drivers::Actuals a{};
+  drivers::Targets in{};
+  const int n = static_cast<int>(std::chrono::milliseconds(350) / rig.period);
+  for (int k = 0; k < n; ++k) (void)rig.cycle(a, in);
+  for (std::size_t i = 0; i < 6; ++i) EXPECT_GE(rig.master().health(i).heartbeats, 2U) << i;  // every 100 ms
+  (void)drain(rig.master());
+  // NMT reset node 2 from a second node on the bus (the master has no reset call of its own).
+  std::string e;
+  auto tool = drivers::open_bus(rig.bus.starts_with("sim:") ? rig.bus : "socketcan:vcan0", {}, e);
+  ASSERT_TRUE(tool) << e;
+  ASSERT_EQ(tool->send(drivers::canopen::nmt_frame(drivers::canopen::NmtCommand::ResetNode, 2)), drivers::SendStatus::Ok);
+  bool boot = false;
+  for (int k = 0; k < 20 && !boot; ++k) {
+    (void)rig.cycle(a, in);
+    for (const auto& ev : drain(rig.master()))
+      boot = boot || (ev.kind == drivers::MasterEvent::Kind::Heartbeat && ev.node == 2 && ev.code == 0);
+  }
+  EXPECT_TRUE(boot);
+  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  EXPECT_EQ(st["drives"][1]["nmt"], "pre_operational");
+  EXPECT_EQ(st["drives"][1]["mode"], 0);
+  EXPECT_EQ(st["drives"][0]["nmt"], "operational");
+  std::uint32_t v = 0;
+  ASSERT_TRUE(rig.master().sdo_read(1, 0x1802, 2, v, e)) << e;
+  EXPECT_EQ(v, 40U);  // factory TPDO3 transmission type again
+}
+
 TEST(FfsimCli, bad_plant_file_exits_2_with_file_line_col) {
   const std::string f = "/tmp/ffsim-bad-" + std::to_string(::getpid()) + ".yaml";
   {
@@ -358,6 +466,8 @@ TEST(FfsimCli, bad_plant_file_exits_2_with_file_line_col) {
   EXPECT_EQ(rc, 2) << out;
   out = run_cli("--plant " + fftest::demo_plant_path() + " --bus sim:x --period-us 5", rc);
   EXPECT_EQ(rc, 2) << out;
+  out = run_cli("--plant " + fftest::demo_plant_path() + " --bus sim:x --capture out.txt", rc);
+  EXPECT_EQ(rc, 2) << out;
   out = run_cli("--bogus", rc);
   EXPECT_EQ(rc, 2) << out;
 }
@@ -371,6 +481,73 @@ TEST(FfsimCli, exits_cleanly_on_sigterm) {
   EXPECT_EQ(p.stop(), 0);
   EXPECT_NE(::access(("/tmp/" + name + ".sock").c_str(), F_OK), 0) << "ctl socket left behind";
   (void)drivers::unlink_sim_bus(name, e);
+}
+
+}  // namespace
+
+namespace {
+
+bool have_tshark() { return std::system("tshark --version > /dev/null 2>&1") == 0; }
+
+// The start-up and some cycles captured by ffsim (--capture, pcap LINKTYPE_CAN_SOCKETCAN) and
+// decoded by Wireshark's CANopen dissector.
+TEST(FfsimCapture, tshark_decodes_startup_and_cycles_as_canopen) {
+  const std::string pcap = "/tmp/ffsim-cap-" + std::to_string(::getpid()) + ".pcap";
+  int cycles = 0;
+  {
+    fftest::FfsimRig rig({"--capture", pcap});
+    ASSERT_TRUE(rig.io) << rig.error;
+    ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+    drivers::Actuals out{};
+    drivers::Targets in{};
+    rig.master().set_power(0, drivers::Power::enable);
+    for (; cycles < 60; ++cycles) (void)rig.cycle(out, in);
+    ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"emcy","node":3,"code":17168})"))["ok"], true);  // 0x4310
+    for (int k = 0; k < 5; ++k, ++cycles) (void)rig.cycle(out, in);
+    ASSERT_EQ(rig.proc.stop(), 0);  // flushes the capture
+  }
+  if (!have_tshark()) GTEST_SKIP() << "tshark not installed (scripts/install-deps test installs it)";
+  const std::string fields = "tshark -r " + pcap +
+                             " -d can.subdissector,canopen -T fields -E separator=';' -e canopen.cob_id -e canopen.function_code "
+                             "-e canopen.nmt_ctrl.cd -e canopen.sdo.main_idx -e canopen.em.err_code -e canopen.nmt_guard.state 2>/dev/null";
+  std::FILE* p = ::popen(fields.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string text;
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) text.append(buf, n);
+  ::pclose(p);
+  int syncs = 0, nmt_start = 0, emcy_4310 = 0, heartbeats = 0;
+  std::set<unsigned> tpdo1_nodes, rpdo1_nodes, sdo_idx;
+  std::istringstream in(text);
+  std::string line;
+  int lines = 0;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ';')) f.push_back(cell);
+    f.resize(6);
+    if (f[0].empty()) continue;
+    ++lines;
+    const unsigned id = static_cast<unsigned>(std::stoul(f[0], nullptr, 0));
+    if (id == 0x080) ++syncs;
+    if (id == 0x000 && f[2] == "0x01") ++nmt_start;  // NMT command specifier 1 = start
+    if (id >= 0x181 && id <= 0x186) tpdo1_nodes.insert(id - 0x180);
+    if (id >= 0x201 && id <= 0x206) rpdo1_nodes.insert(id - 0x200);
+    if (id >= 0x701 && id <= 0x706 && !f[5].empty()) ++heartbeats;  // decoded NMT state
+    if (!f[3].empty()) sdo_idx.insert(static_cast<unsigned>(std::stoul(f[3], nullptr, 0)));
+    if (id == 0x083 && !f[4].empty() && std::stoul(f[4], nullptr, 0) == 0x4310) ++emcy_4310;
+  }
+  ASSERT_GT(lines, 100) << text.substr(0, 2000);
+  EXPECT_GE(syncs, cycles);
+  EXPECT_GE(nmt_start, 1);
+  EXPECT_EQ(tpdo1_nodes.size(), 6U);
+  EXPECT_EQ(rpdo1_nodes.size(), 6U);
+  EXPECT_GE(heartbeats, 6);  // boot-ups at least
+  for (unsigned idx : {0x1400U, 0x1600U, 0x1800U, 0x1A00U, 0x6060U, 0x6061U, 0x6075U, 0x6093U}) EXPECT_TRUE(sdo_idx.count(idx)) << std::hex << idx;
+  EXPECT_EQ(emcy_4310, 1);
+  std::remove(pcap.c_str());
 }
 
 }  // namespace
