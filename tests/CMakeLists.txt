@@ -1,16 +1,23 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# ff_add_test(name SOURCES... LIBS ...): one gtest binary, its tests registered with CTest.
+# ff_add_test(name SOURCES... LIBS ... [LABELS ...] [SERIAL]): one gtest binary, its tests
+# registered with CTest. SERIAL: tests that exchange frames or messages with deadlines (the
+# bus, the master, ffsim, the daemon's processes) run alone, so CTest -j on a 2-core host
+# cannot starve them into spurious timeouts.
 function(ff_add_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "SERIAL" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     FF_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
   ff_set_warnings(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${T_LABELS}")
+  if(T_SERIAL)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${T_LABELS}" RUN_SERIAL TRUE)
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${T_LABELS}")
+  endif()
 endfunction()
 
 foreach(dir model config drivers rt daemon tools hil vm)

@@ -6,11 +6,11 @@ if(TARGET ff_notify)
 endif()
 # The pendant server over real sockets against an in-process cycle at 1 kHz.
 find_package(nlohmann_json 3 REQUIRED)
-ff_add_test(daemon_pendant_server_test SOURCES pendant_server_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json)
+ff_add_test(daemon_pendant_server_test SOURCES pendant_server_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json SERIAL)
 # ffctl as a process against that in-process server.
 if(TARGET ffctl)
   ff_add_test(daemon_ffctl_test SOURCES ffctl_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json
-              LABELS process)
+              LABELS process SERIAL)
   target_compile_definitions(daemon_ffctl_test PRIVATE FFCTL_EXE="$<TARGET_FILE:ffctl>")
   add_dependencies(daemon_ffctl_test ffctl)
 endif()
