@@ -2,16 +2,15 @@
 // (modified DH, Craig: paper 000 eq. 4-6). RT-safe: noexcept, no allocation.
 #pragma once
 
+#include "model/fast_trig.hpp"
 #include "model/robot_model.hpp"
-
-#include <cmath>
 
 namespace ff::model {
 
 // {i-1}_R_i = RotX(alpha) RotZ(theta), theta = offset + direction q (eq. 5, Table III).
 inline void joint_rotation(const JointModel& j, double q, Eigen::Matrix3d& R) noexcept {
   double s = 0.0, c = 1.0;
-  ::sincos(j.theta_offset_rad + j.direction * q, &s, &c);
+  fast_sincos(j.theta_offset_rad + j.direction * q, &s, &c);
   R.col(0) = c * j.parent_R_fixed.col(0) + s * j.parent_R_fixed.col(1);
   R.col(1) = -s * j.parent_R_fixed.col(0) + c * j.parent_R_fixed.col(1);
   R.col(2) = j.parent_R_fixed.col(2);

@@ -181,3 +181,29 @@ TEST(Effects, sensor_effects_change_the_current_not_the_torque) {
 
 }  // namespace
 }  // namespace ff::model
+
+#include "model/fast_trig.hpp"
+
+namespace ff::model {
+namespace {
+
+TEST(FastTrig, matches_libm_to_a_few_ulp_over_every_quadrant) {
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> u(-50.0, 50.0);
+  double worst = 0.0;
+  for (int i = 0; i < 200000; ++i) {
+    const double x = u(rng);
+    double s = 0, c = 0;
+    fast_sincos(x, &s, &c);
+    worst = std::max({worst, std::abs(s - std::sin(x)), std::abs(c - std::cos(x))});
+  }
+  for (double x : {0.0, -0.0, M_PI / 4, M_PI / 2, M_PI, -M_PI, 1.5 * M_PI, 1e4, -1e4}) {
+    double s = 0, c = 0;
+    fast_sincos(x, &s, &c);
+    worst = std::max({worst, std::abs(s - std::sin(x)), std::abs(c - std::cos(x))});
+  }
+  EXPECT_LT(worst, 5e-16);
+}
+
+}  // namespace
+}  // namespace ff::model
