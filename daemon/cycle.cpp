@@ -21,6 +21,8 @@ ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleCo
   teach_out_.tau_Nm = model::VecJ::Zero(n_);
 }
 
+ControlCycle::~ControlCycle() { delete trajectory_; }
+
 bool ControlCycle::drives_ready() const noexcept {
   for (int j = 0; j < n_; ++j)
     if (!act_[j].fresh || act_[j].fault) return false;

@@ -44,6 +44,10 @@ class ControlCycle {
  public:
   // Not RT.
   ControlCycle(const model::Model& model, DriveIo& io, const CycleConfig& config, bool rt_ok);
+  // Not RT. Deletes the trajectory it still owns (the last play/identify is never retired).
+  ~ControlCycle();
+  ControlCycle(const ControlCycle&) = delete;
+  ControlCycle& operator=(const ControlCycle&) = delete;
 
   // RT. now_ns: this cycle's wake-up (CLOCK_MONOTONIC); deadline_ns: until when read() may
   // wait for the drives; missed: deadlines the periodic clock skipped before this cycle.

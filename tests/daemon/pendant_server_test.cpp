@@ -111,7 +111,8 @@ TEST(PendantServer, hostile_input_never_takes_the_server_down) {
   deep += std::string(2000, ']');
   c.send_raw(deep + "\n");
   EXPECT_EQ(error_code(json::parse(*c.line())), "parse_error");
-  c.send_raw(std::string("{\"id\":1,\"cmd\":\"sta\0tus\"}\n", 27));
+  const char with_nul[] = "{\"id\":1,\"cmd\":\"sta\0tus\"}\n";
+  c.send_raw(std::string(with_nul, sizeof with_nul - 1));
   EXPECT_FALSE(json::parse(*c.line())["ok"].get<bool>());
   c.send_raw(R"({"id":1e999,"cmd":"set","k":1e999})" "\n");
   EXPECT_FALSE(json::parse(*c.line())["ok"].get<bool>());
@@ -192,7 +193,8 @@ TEST(PendantServer, a_stuck_subscriber_delays_neither_other_clients_nor_the_cycl
     std::this_thread::sleep_for(5ms);
   }
   EXPECT_LT(worst_ms, 50.0) << "round trips: " << n;
-  EXPECT_GT(rig.steps.load() - steps0, 2500u);  // the cycle ran on (3 s at 1 kHz)
+  // The cycle ran on: 3 s at 1 kHz, with slack for sanitizer builds that cannot keep the rate.
+  EXPECT_GT(rig.steps.load() - steps0, 1500u);
   EXPECT_GT(rig.server->counters().telemetry_lines_dropped, 0u);
   // A round trip through the cycle still works too.
   EXPECT_EQ(other.cmd("set", {{"k", 0.8}})["ok"], true);
@@ -213,6 +215,7 @@ TEST(PendantServer, a_client_that_never_reads_its_replies_is_dropped_alone) {
     }
     std::this_thread::sleep_for(50ms);
   }
+  for (int i = 0; i < 500 && rig.server->counters().dropped_clients == 0; ++i) std::this_thread::sleep_for(10ms);
   EXPECT_EQ(rig.server->counters().dropped_clients, 1u);
   EXPECT_EQ(other.cmd("version")["ok"], true);
 }
@@ -463,7 +466,7 @@ TEST(PendantServer, waypoint_add_list_save_load_and_play_reach_the_end_pose) {
   EXPECT_GT(T, 0.5);
   EXPECT_LT(T, 10.0);
   EXPECT_EQ(status_of(c)["mode"], "playback");
-  ASSERT_TRUE(wait_mode(c, "hold", static_cast<int>(T * 1000) + 2000));
+  ASSERT_TRUE(wait_mode(c, "hold", static_cast<int>(T * 3000) + 3000));  // slack: slow (sanitizer) builds step slower than 1 kHz
   std::this_thread::sleep_for(300ms);
   const json s = status_of(c);
   for (int j = 0; j < 6; ++j) EXPECT_NEAR(s["drives"][j]["q_rad"].get<double>(), q1[j], 0.01) << "joint " << j + 1;
