@@ -54,6 +54,9 @@ struct Command {
   std::int32_t ivalue = 0;
   double value = 0.0;
   JointTrajectory* trajectory = nullptr;
+  // CLOCK_MONOTONIC ns after which the cycle refuses the command unexecuted (0: never), so a
+  // request its sender already answered `busy` is never acted on late.
+  std::int64_t expires_ns = 0;
 };
 
 struct CommandReply {

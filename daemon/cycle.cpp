@@ -97,6 +97,10 @@ void ControlCycle::request_mode(Mode to, const Command* c) noexcept {
 }
 
 void ControlCycle::handle(const Command& c) noexcept {
+  if (c.expires_ns != 0 && now_ns_ > c.expires_ns) {
+    reply(c, false, "expired before the cycle could take it", c.trajectory);
+    return;
+  }
   switch (c.kind) {
     case CommandKind::set_mode:
       if (c.mode == Mode::playback || c.mode == Mode::identify) {

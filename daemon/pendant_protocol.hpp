@@ -99,7 +99,7 @@ inline constexpr std::array<ErrorInfo, 8> kErrors{{
     {Error::bad_argument, "bad_argument", "a missing, unknown or ill-typed argument"},
     {Error::permission_denied, "permission_denied", "this peer or socket may not send this command"},
     {Error::refused, "refused", "the state machine refused the request (the message says why)"},
-    {Error::busy, "busy", "the control cycle did not accept or answer the request in time"},
+    {Error::busy, "busy", "the control cycle did not take the request in time; it was not executed"},
     {Error::internal, "internal", "an internal error (a bug, or the host ran out of a resource)"},
 }};
 

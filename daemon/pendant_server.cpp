@@ -41,6 +41,7 @@ namespace proto = protocol;
 namespace {
 
 constexpr double kRadToDeg = 57.295779513082320876798;
+constexpr std::int64_t kReplyGrace_ns = 50'000'000;  // a reply's way back after the cycle handled it
 
 std::int64_t mono_ns() noexcept {
   timespec ts{};
@@ -647,6 +648,8 @@ void PendantServer::Impl::submit(Client* c, const json& id, Command cmd, double 
   }
   cmd.seq = ++seq_;
   cmd.client = c ? c->id : cmd.client;
+  const std::int64_t now = mono_ns();
+  cmd.expires_ns = now + std::chrono::nanoseconds(cfg_.reply_timeout).count();
   if (!cycle_.commands().push(cmd)) {
     delete cmd.trajectory;  // never reached the cycle
     if (c) reply_error(*c, id, proto::Error::busy, "the control cycle's command ring is full");
@@ -656,7 +659,8 @@ void PendantServer::Impl::submit(Client* c, const json& id, Command cmd, double 
   p.client = c ? c->id : 0;
   p.id = id;
   p.kind = cmd.kind;
-  p.deadline_ns = mono_ns() + std::chrono::nanoseconds(cfg_.reply_timeout).count();
+  // busy only once the cycle can no longer act on it: expiry plus a reply's way back.
+  p.deadline_ns = cmd.expires_ns + kReplyGrace_ns;
   p.answered = c == nullptr;
   p.duration_s = duration_s;
   pending_[cmd.seq] = std::move(p);

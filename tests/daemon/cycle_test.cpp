@@ -101,6 +101,22 @@ TEST(Cycle, teach_from_disabled_is_refused_with_a_reason) {
   EXPECT_NE(r.reason.find("enable first"), std::string_view::npos);
 }
 
+TEST(Cycle, an_expired_command_is_refused_unexecuted) {
+  Rig rig;
+  rig.run(5);
+  Command c;
+  c.kind = CommandKind::set_mode;
+  c.mode = Mode::hold;
+  c.expires_ns = rig.now - 1;
+  const CommandReply r = rig.send(c);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.reason.find("expired"), std::string_view::npos);
+  EXPECT_EQ(rig.cycle->mode(), Mode::disabled);
+  c.expires_ns = rig.now + kPeriodNs;
+  EXPECT_TRUE(rig.send(c).ok);
+  EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+}
+
 TEST(Cycle, hold_keeps_the_pose_against_gravity) {
   Rig rig;
   rig.run(5);

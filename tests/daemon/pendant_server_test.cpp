@@ -366,6 +366,23 @@ TEST(PendantServer, members_of_the_control_group_may_control) {
   EXPECT_NEAR(status_of(c)["k"].get<double>(), 0.85, 1e-12);
 }
 
+TEST(PendantServer, a_stalled_cycle_gets_busy_and_never_executes_the_command_late) {
+  ServerRig rig;
+  LineClient c(rig.pendant);
+  rig.paused = true;
+  const auto t0 = std::chrono::steady_clock::now();
+  const json r = c.cmd("mode", {{"mode", "hold"}});
+  const auto waited = std::chrono::steady_clock::now() - t0;
+  EXPECT_EQ(error_code(r), "busy") << r.dump();
+  EXPECT_GE(waited, 200ms);
+  EXPECT_LT(waited, 1s);
+  EXPECT_EQ(c.cmd("version")["ok"], true);  // the server itself stays responsive
+  rig.paused = false;
+  std::this_thread::sleep_for(50ms);
+  EXPECT_EQ(c.cmd("status")["mode"], "disabled");
+  EXPECT_EQ(c.cmd("mode", {{"mode", "hold"}})["ok"], true);
+}
+
 TEST(PendantServer, estop_then_reset_through_the_socket) {
   ServerRig rig;
   LineClient c(rig.pendant);

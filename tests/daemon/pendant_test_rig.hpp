@@ -73,6 +73,7 @@ struct ServerRig {
   std::unique_ptr<PendantServer> server;
   std::string dir, pendant, status, waypoints;
   std::atomic<bool> stop{false};
+  std::atomic<bool> paused{false};  // a stalled cycle (no steps) while set
   std::atomic<std::uint64_t> steps{0};
   std::thread rt;
 
@@ -91,8 +92,10 @@ struct ServerRig {
       std::int64_t next = now_ns();
       while (!stop.load(std::memory_order_acquire)) {
         const std::int64_t t = now_ns();
-        cycle->step(t, t + 500'000, 0);
-        steps.fetch_add(1, std::memory_order_relaxed);
+        if (!paused.load(std::memory_order_acquire)) {
+          cycle->step(t, t + 500'000, 0);
+          steps.fetch_add(1, std::memory_order_relaxed);
+        }
         next += 1'000'000;
         if (next < t) next = t + 1'000'000;
         timespec ts{static_cast<time_t>(next / 1'000'000'000), static_cast<long>(next % 1'000'000'000)};
