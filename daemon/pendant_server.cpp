@@ -295,6 +295,25 @@ class PendantServer::Impl {
   void cmd_play(Client& c, const json& id, const json& req);
   void cmd_identify(Client& c, const json& id, const json& req);
   bool may_control(uid_t uid, gid_t gid, pid_t pid) const;
+  // At most kLogBurst refusal lines per second reach the journal; the rest are counted.
+  bool log_allowed() {
+    static constexpr int kLogBurst = 20;
+    const std::int64_t now = mono_ns();
+    if (now - log_window_ns_ >= 1'000'000'000) {
+      if (log_suppressed_ > 0) std::fprintf(stderr, "forcefreed: pendant: %d refusal messages suppressed\n", log_suppressed_);
+      log_window_ns_ = now;
+      log_count_ = 0;
+      log_suppressed_ = 0;
+    }
+    if (log_count_ < kLogBurst) {
+      ++log_count_;
+      return true;
+    }
+    ++log_suppressed_;
+    return false;
+  }
+  std::int64_t log_window_ns_ = 0;
+  int log_count_ = 0, log_suppressed_ = 0;
 
   ControlCycle& cycle_;
   const model::Model& model_;
@@ -624,8 +643,9 @@ void PendantServer::Impl::handle_line(Client& c, std::string_view line) {
   else if (access == proto::Access::control && !c.may_control) denied = "needs uid 0 or membership in the control group";
   if (denied) {
     denied_.fetch_add(1, std::memory_order_relaxed);
-    std::fprintf(stderr, "forcefreed: pendant: refused '%s' from uid %u gid %u pid %d on the %s socket: %s\n", cmd.c_str(),
-                 c.uid, c.gid, static_cast<int>(c.pid), c.on_pendant ? "pendant" : "status", denied);
+    if (log_allowed())
+      std::fprintf(stderr, "forcefreed: pendant: refused '%s' from uid %u gid %u pid %d on the %s socket: %s\n", cmd.c_str(),
+                   c.uid, c.gid, static_cast<int>(c.pid), c.on_pendant ? "pendant" : "status", denied);
     reply_error(c, id, proto::Error::permission_denied, denied);
     return;
   }
@@ -1015,7 +1035,8 @@ json PendantServer::Impl::status_json(const Status& st, std::int64_t now) const 
       {"waypoints", waypoints_.size()},
       {"drives", drives},
       {"rt", {{"ok", st.rt_ok}, {"overruns", st.overruns}, {"missed_deadlines", st.missed_deadlines},
-              {"telemetry_dropped", cycle_.telemetry().dropped()}, {"events_dropped", cycle_.events().dropped()}}},
+              {"telemetry_dropped", cycle_.telemetry().dropped()}, {"events_dropped", cycle_.events().dropped()},
+              {"commands_dropped", cycle_.commands().dropped()}, {"replies_dropped", cycle_.replies().dropped()}}},
       {"server", {{"clients", clients_.size()}, {"telemetry_lines_dropped", telemetry_dropped_.load(std::memory_order_relaxed)},
                   {"dropped_clients", dropped_clients_.load(std::memory_order_relaxed)}}},
   };

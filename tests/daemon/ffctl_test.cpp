@@ -94,6 +94,11 @@ TEST(Ffctl, exit_codes_follow_the_contract) {
   EXPECT_EQ(ffctl(rig, {"mode", "fly"}).rc, 2);
   EXPECT_EQ(ffctl(rig, {"set", "k", "abc"}).rc, 2);
   EXPECT_EQ(ffctl(rig, {"frobnicate"}).rc, 2);
+  EXPECT_EQ(ffctl(rig, {"identify", "steps"}).rc, 2);  // no --joints
+  EXPECT_EQ(ffctl(rig, {"identify", "steps", "--joints", "1,x"}).rc, 2);
+  EXPECT_EQ(ffctl(rig, {"waypoint", "save"}).rc, 2);
+  EXPECT_EQ(ffctl(rig, {"--bogus", "status"}).rc, 2);
+  EXPECT_EQ(ffctl(rig, {"identify", "steps", "--joints", "1"}).rc, 3);  // not in hold: refused
   const Result refused = ffctl(rig, {"mode", "teach"});
   EXPECT_EQ(refused.rc, 3);
   EXPECT_NE(refused.err.find("enable first"), std::string::npos) << refused.err;

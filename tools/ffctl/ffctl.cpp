@@ -467,6 +467,7 @@ int teach(Conn& c) {
   if (!r) return no_answer(c);
   std::int64_t next_keepalive = mono_ms();
   int exit_code = proto::kExitOk;
+  int not_teach = 0;
   while (!g_interrupted.load()) {
     const std::int64_t now = mono_ms();
     if (now >= next_keepalive) {
@@ -487,7 +488,9 @@ int teach(Conn& c) {
     if (l->value("event", "") != "telemetry") continue;
     std::cout << kHome << table(*l) << "enabling held by ffctl teach; Ctrl-C releases\n" << std::flush;
     const std::string m = l->value("mode", "");
-    if (m != "teach") {
+    // Two lines in a row: one snapshot may predate the mode change by a cycle.
+    not_teach = m != "teach" ? not_teach + 1 : 0;
+    if (not_teach >= 2) {
       std::fprintf(stderr, "\nffctl: teach ended: mode is %s\n", m.c_str());
       exit_code = proto::kExitRefused;
       break;
