@@ -141,6 +141,31 @@ TEST(Ffctl, watch_once_prints_one_table) {
   EXPECT_EQ(r.out.find("\x1b["), std::string::npos);  // no escapes with --once
 }
 
+TEST(Ffctl, watch_exits_1_when_the_daemon_goes_away_and_0_on_ctrl_c) {
+  ServerRig rig;
+  Proc w = spawn({"--socket", rig.status, "watch", "--rate", "20"});
+  std::this_thread::sleep_for(300ms);
+  kill(w.pid, SIGINT);
+  Result r = finish(w);
+  EXPECT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.out.find("\x1b[H"), std::string::npos);  // it refreshed in place
+  w = spawn({"--socket", rig.status, "watch"});
+  std::this_thread::sleep_for(300ms);
+  rig.server->stop();
+  r = finish(w);
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("went away"), std::string::npos) << r.err;
+}
+
+TEST(Ffctl, help_is_available_for_every_command) {
+  ServerRig rig;
+  for (const char* c : {"status", "teach", "identify", "waypoint"}) {
+    const Result r = ffctl(rig, {c, "--help"});
+    EXPECT_EQ(r.rc, 0) << c;
+    EXPECT_NE(r.out.find("usage: ffctl"), std::string::npos);
+  }
+}
+
 TEST(Ffctl, teach_holds_the_enabling_device_until_ctrl_c_then_holds) {
   ServerRig rig;
   ASSERT_EQ(ffctl(rig, {"mode", "hold"}).rc, 0);

@@ -531,6 +531,11 @@ int run(int argc, char** argv) {
   if (i >= argc) throw Usage{"no command given"};
   const std::string cmd = argv[i++];
   std::vector<std::string> args(argv + i, argv + argc);
+  for (const std::string& a : args)
+    if (a == "--help" || a == "-h") {
+      usage(stdout);
+      return proto::kExitOk;
+    }
 
   struct sigaction sa {};
   sa.sa_handler = on_signal;  // no SA_RESTART: poll() returns EINTR
