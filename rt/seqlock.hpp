@@ -1,13 +1,15 @@
 // Single-writer seqlock for a trivially copyable snapshot (status read by the socket
 // server while the cycle writes it). The payload is stored as relaxed atomic words, so the
 // concurrent copy is not a data race; the sequence number (odd while writing) tells a
-// reader to retry. Writer: RT-safe, wait-free. Reader: lock-free, retries while torn.
+// reader to retry. Writer: RT-safe, wait-free. Reader: lock-free, retries while torn (yielding
+// every 64 tries; not RT).
 #pragma once
 
 #include <array>
 #include <atomic>
 #include <cstdint>
 #include <cstring>
+#include <thread>
 #include <type_traits>
 
 namespace ff::rt {
@@ -31,7 +33,10 @@ class SeqLock {
   // Returns false only if no value was ever stored.
   bool load(T& out) const noexcept {
     std::array<std::uint64_t, kWords> buf{};
-    for (;;) {
+    for (unsigned tries = 1;; ++tries) {
+      // Non-RT readers give the core back now and then: a writer preempted mid-store (no
+      // SCHED_FIFO in tests) must not be starved by a reader spinning on the same core.
+      if (tries % 64 == 0) std::this_thread::yield();
       const std::uint64_t s0 = seq_.load(std::memory_order_acquire);
       if (s0 & 1) continue;
       for (std::size_t i = 0; i < kWords; ++i) buf[i] = words_[i].load(std::memory_order_relaxed);

@@ -8,6 +8,7 @@
 #include <grp.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 
@@ -180,19 +181,21 @@ TEST(PendantServer, a_stuck_subscriber_delays_neither_other_clients_nor_the_cycl
   stuck.send_raw(R"({"id":1,"cmd":"subscribe","rate_hz":100})" "\n");  // and never reads again
   LineClient other(rig.pendant);
   const std::uint64_t steps0 = rig.steps.load();
-  double worst_ms = 0.0;
+  std::vector<double> rtt_ms;
   const auto t0 = std::chrono::steady_clock::now();
-  int n = 0;
   while (std::chrono::steady_clock::now() - t0 < 3s) {
     const auto a = std::chrono::steady_clock::now();
     const json r = other.cmd("version");
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count();
+    rtt_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count());
     ASSERT_EQ(r["ok"], true);
-    worst_ms = std::max(worst_ms, ms);
-    ++n;
     std::this_thread::sleep_for(5ms);
   }
-  EXPECT_LT(worst_ms, 50.0) << "round trips: " << n;
+  // A server blocked on the stuck client would stall every round trip; allow the odd
+  // scheduling hiccup of a loaded 2-core machine in the worst case, not in the 99th percentile.
+  std::sort(rtt_ms.begin(), rtt_ms.end());
+  const double p99 = rtt_ms[rtt_ms.size() * 99 / 100], worst = rtt_ms.back();
+  EXPECT_LT(p99, 20.0) << "round trips: " << rtt_ms.size();
+  EXPECT_LT(worst, 250.0);
   // The cycle ran on: 3 s at 1 kHz, with slack for sanitizer builds that cannot keep the rate.
   EXPECT_GT(rig.steps.load() - steps0, 1500u);
   EXPECT_GT(rig.server->counters().telemetry_lines_dropped, 0u);
