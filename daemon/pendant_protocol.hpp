@@ -20,6 +20,9 @@
 // Pushed lines. Have "event" instead of "id" and are never replies:
 //   {"event": "telemetry", <the status result keys>}   while subscribed
 //   {"event": "cycle_event", <one events entry>}        while subscribed
+// busy: the cycle's ring was full, 16 requests were in flight on the connection, or the cycle
+// did not answer within 200 ms; commands carry an expiry the cycle enforces, so a busy
+// request was not executed and never will be (safe to retry).
 // Units are in key names (q_rad, dq_rad_s, current_A, temp_C, tau_cmd_Nm, t_ns, age_ms);
 // SI inside, the *_deg keys are for display only.
 //

@@ -596,7 +596,7 @@ void PendantServer::Impl::read_client(Client& c) {
       const std::string_view part = data.substr(0, nl);
       if (c.discarding) {
         if (nl != std::string_view::npos) c.discarding = false;
-      } else if (c.line.size() + part.size() > proto::kMaxLineBytes) {
+      } else if (c.line.size() + part.size() > proto::kMaxLineBytes + 1) {  // + 1: a '\r' before the '\n' 
         c.line.clear();
         c.discarding = nl == std::string_view::npos;
         reply_error(c, nullptr, proto::Error::line_too_long, proto::error_info(proto::Error::line_too_long).text);
@@ -607,7 +607,10 @@ void PendantServer::Impl::read_client(Client& c) {
         std::string line = std::move(c.line);
         c.line.clear();
         if (!line.empty() && line.back() == '\r') line.pop_back();
-        if (!line.empty()) handle_line(c, line);
+        if (line.size() > proto::kMaxLineBytes)
+          reply_error(c, nullptr, proto::Error::line_too_long, proto::error_info(proto::Error::line_too_long).text);
+        else if (!line.empty())
+          handle_line(c, line);
       }
       if (nl == std::string_view::npos) break;
       data.remove_prefix(nl + 1);

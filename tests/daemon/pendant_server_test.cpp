@@ -160,6 +160,10 @@ TEST(PendantServer, oversized_line_is_discarded_and_the_connection_kept) {
   ASSERT_EQ(ok.size(), protocol::kMaxLineBytes);
   c.send_raw(ok + "\n");
   EXPECT_EQ(error_code(json::parse(*c.line())), "bad_argument");  // unknown key x, but parsed
+  c.send_raw(ok + "\r\n");  // the '\r' does not count
+  EXPECT_EQ(error_code(json::parse(*c.line())), "bad_argument");
+  c.send_raw(ok + "z\n");  // one byte too many
+  EXPECT_EQ(error_code(json::parse(*c.line())), "line_too_long");
   EXPECT_EQ(status_of(c)["ok"], true);
 }
 
