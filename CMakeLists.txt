@@ -20,13 +20,14 @@ include(GNUInstallDirs)
 include(cmake/warnings.cmake)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(YAML REQUIRED IMPORTED_TARGET yaml-0.1)
 find_package(Threads REQUIRED)
 
 # One library target per component; dependencies run one way (DESIGN.md):
-# model (pure) <- config <- drivers, rt <- daemon, tools.
-foreach(component model config rt drivers daemon tools)
+# model (pure) <- config <- drivers, rt <- daemon, tools; log (format v1) <- daemon, tools.
+foreach(component model config log rt drivers daemon tools)
   if(EXISTS ${PROJECT_SOURCE_DIR}/${component}/CMakeLists.txt)
     add_subdirectory(${component})
   endif()
@@ -42,3 +43,5 @@ endif()
 if(FF_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+# Last: install rules and the Debian package see every target defined above.
+include(cmake/install.cmake)

@@ -60,6 +60,8 @@ class ControlCycle {
   rt::SpscRing<Event, 256>& events() noexcept { return events_; }
   const rt::SeqLock<Status>& status() const noexcept { return status_; }
   Mode mode() const noexcept { return mode_; }
+  // Not RT: before the first step(), once the RT setup's outcome is known.
+  void set_rt_ok(bool ok) noexcept { rt_ok_ = ok; }
   const model::Model& model() const noexcept { return model_; }
 
  private:
@@ -89,6 +91,7 @@ class ControlCycle {
   model::VecJ q_, dq_, temp_, q_hold_, tau_;
   std::array<double, kJ> tau_out_{};
   std::uint32_t fault_latched_ = 0, fault_present_ = 0;
+  int fault_joint_ = -1;  // first joint to blame in the last supervise(), -1: none
   bool estop_ = false;
   std::uint64_t overruns_ = 0, missed_total_ = 0;
 

@@ -15,6 +15,7 @@
 #pragma once
 
 #include "daemon/cycle.hpp"
+#include "daemon/recorder_control.hpp"
 #include "daemon/pendant_protocol.hpp"
 
 #include <sys/types.h>
@@ -28,25 +29,6 @@
 #include <vector>
 
 namespace ff::daemon {
-
-struct RecorderStats {
-  bool recording = false;
-  std::string path;                 // current or last log file
-  std::uint64_t rows = 0;           // samples written
-  std::uint64_t dropped = 0;        // samples lost (telemetry ring full)
-  std::uint64_t bytes = 0;
-};
-
-// Implemented by the daemon's recorder. Not RT; called on the server thread.
-class RecorderControl {
- public:
-  virtual ~RecorderControl() = default;
-  // true: recording, *path_or_error = the log file; false: *path_or_error = why not.
-  virtual bool start(std::string* path_or_error) = 0;
-  // true: stopped, *path_or_error = the closed log file; false: why not (e.g. not recording).
-  virtual bool stop(std::string* path_or_error) = 0;
-  virtual RecorderStats stats() = 0;
-};
 
 struct PendantConfig {
   std::string pendant_socket{protocol::kDefaultPendantSocket};

@@ -55,7 +55,13 @@ class FakeRecorder : public RecorderControl {
     *p = path_;
     return true;
   }
-  RecorderStats stats() override { return {recording_, path_, 1000u * static_cast<unsigned>(n_), 0, 0}; }
+  RecorderStats stats() override {
+    RecorderStats st;
+    st.recording = recording_;
+    st.path = path_;
+    st.rows = 1000u * static_cast<unsigned>(n_);
+    return st;
+  }
 
  private:
   bool recording_ = false;
