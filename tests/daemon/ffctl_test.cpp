@@ -3,6 +3,7 @@
 #include "pendant_test_rig.hpp"
 
 #include <gtest/gtest.h>
+#include <poll.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -60,9 +61,21 @@ std::string slurp(int fd) {
   return s;
 }
 
-Result finish(Proc p) {
+// Reads what the process printed until something arrived or timeout_ms passed.
+std::string first_output(const Proc& p, int timeout_ms = 5000) {
+  pollfd f{p.out, POLLIN, 0};
+  std::string s;
+  if (poll(&f, 1, timeout_ms) > 0) {
+    char b[4096];
+    const ssize_t r = read(p.out, b, sizeof b);
+    if (r > 0) s.assign(b, static_cast<size_t>(r));
+  }
+  return s;
+}
+
+Result finish(Proc p, std::string seen = "") {
   Result r;
-  r.out = slurp(p.out);  // small outputs: the pipes do not fill
+  r.out = seen + slurp(p.out);  // small outputs: the pipes do not fill
   r.err = slurp(p.err);
   int st = 0;
   waitpid(p.pid, &st, 0);
@@ -143,16 +156,17 @@ TEST(Ffctl, watch_once_prints_one_table) {
 
 TEST(Ffctl, watch_exits_1_when_the_daemon_goes_away_and_0_on_ctrl_c) {
   ServerRig rig;
+  // Waits for the first frame, not a fixed time: a loaded CI machine starts processes slowly.
   Proc w = spawn({"--socket", rig.status, "watch", "--rate", "20"});
-  std::this_thread::sleep_for(300ms);
+  std::string seen = first_output(w);
   kill(w.pid, SIGINT);
-  Result r = finish(w);
+  Result r = finish(w, seen);
   EXPECT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.out.find("\x1b[H"), std::string::npos);  // it refreshed in place
   w = spawn({"--socket", rig.status, "watch"});
-  std::this_thread::sleep_for(300ms);
+  seen = first_output(w);
   rig.server->stop();
-  r = finish(w);
+  r = finish(w, seen);
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find("went away"), std::string::npos) << r.err;
 }
@@ -172,10 +186,11 @@ TEST(Ffctl, teach_holds_the_enabling_device_until_ctrl_c_then_holds) {
   std::this_thread::sleep_for(50ms);
   Proc p = spawn({"--socket", rig.pendant, "teach"});
   LineClient obs(rig.status);
-  std::this_thread::sleep_for(700ms);  // well beyond the 200 ms keepalive timeout
+  const std::string seen = first_output(p);  // the first table: teach was accepted
+  std::this_thread::sleep_for(500ms);         // well beyond the 200 ms keepalive timeout
   EXPECT_EQ(obs.cmd("status")["mode"], "teach");
   kill(p.pid, SIGINT);
-  const Result r = finish(p);
+  const Result r = finish(p, seen);
   EXPECT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.out.find("released"), std::string::npos);
   const json s = obs.cmd("status");
