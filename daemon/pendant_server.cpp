@@ -1045,7 +1045,9 @@ json PendantServer::Impl::status_json(const Status& st, std::int64_t now) const 
   };
   if (recorder_) {
     const RecorderStats rs = recorder_->stats();
-    r["recorder"] = {{"recording", rs.recording}, {"path", rs.path}, {"rows", rs.rows}, {"dropped", rs.dropped}, {"bytes", rs.bytes}};
+    r["recorder"] = {{"recording", rs.recording}, {"path", rs.path},          {"rows", rs.rows},
+                     {"dropped", rs.dropped},     {"bytes", rs.bytes},        {"gaps", rs.gaps},
+                     {"flight_logs", rs.flight_logs}, {"last_flight_log", rs.last_flight_log}, {"error", rs.error}};
   } else {
     r["recorder"] = nullptr;
   }
