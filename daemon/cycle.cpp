@@ -21,6 +21,8 @@ ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleCo
   teach_out_.tau_Nm = model::VecJ::Zero(n_);
 }
 
+ControlCycle::~ControlCycle() { delete trajectory_; }
+
 // Every drive has answered at least once, has not been silent for long, and has no fault:
 // one late or missing cycle on a loaded bus does not refuse an enable.
 bool ControlCycle::drives_ready() const noexcept {
@@ -97,6 +99,10 @@ void ControlCycle::request_mode(Mode to, const Command* c) noexcept {
 }
 
 void ControlCycle::handle(const Command& c) noexcept {
+  if (c.expires_ns != 0 && now_ns_ > c.expires_ns) {
+    reply(c, false, "expired before the cycle could take it", c.trajectory);
+    return;
+  }
   switch (c.kind) {
     case CommandKind::set_mode:
       if (c.mode == Mode::playback || c.mode == Mode::identify) {

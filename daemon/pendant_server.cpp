@@ -41,6 +41,7 @@ namespace proto = protocol;
 namespace {
 
 constexpr double kRadToDeg = 57.295779513082320876798;
+constexpr std::int64_t kReplyGrace_ns = 50'000'000;  // a reply's way back after the cycle handled it
 
 std::int64_t mono_ns() noexcept {
   timespec ts{};
@@ -294,6 +295,25 @@ class PendantServer::Impl {
   void cmd_play(Client& c, const json& id, const json& req);
   void cmd_identify(Client& c, const json& id, const json& req);
   bool may_control(uid_t uid, gid_t gid, pid_t pid) const;
+  // At most kLogBurst refusal lines per second reach the journal; the rest are counted.
+  bool log_allowed() {
+    static constexpr int kLogBurst = 20;
+    const std::int64_t now = mono_ns();
+    if (now - log_window_ns_ >= 1'000'000'000) {
+      if (log_suppressed_ > 0) std::fprintf(stderr, "forcefreed: pendant: %d refusal messages suppressed\n", log_suppressed_);
+      log_window_ns_ = now;
+      log_count_ = 0;
+      log_suppressed_ = 0;
+    }
+    if (log_count_ < kLogBurst) {
+      ++log_count_;
+      return true;
+    }
+    ++log_suppressed_;
+    return false;
+  }
+  std::int64_t log_window_ns_ = 0;
+  int log_count_ = 0, log_suppressed_ = 0;
 
   ControlCycle& cycle_;
   const model::Model& model_;
@@ -576,7 +596,7 @@ void PendantServer::Impl::read_client(Client& c) {
       const std::string_view part = data.substr(0, nl);
       if (c.discarding) {
         if (nl != std::string_view::npos) c.discarding = false;
-      } else if (c.line.size() + part.size() > proto::kMaxLineBytes) {
+      } else if (c.line.size() + part.size() > proto::kMaxLineBytes + 1) {  // + 1: a '\r' before the '\n' 
         c.line.clear();
         c.discarding = nl == std::string_view::npos;
         reply_error(c, nullptr, proto::Error::line_too_long, proto::error_info(proto::Error::line_too_long).text);
@@ -587,7 +607,10 @@ void PendantServer::Impl::read_client(Client& c) {
         std::string line = std::move(c.line);
         c.line.clear();
         if (!line.empty() && line.back() == '\r') line.pop_back();
-        if (!line.empty()) handle_line(c, line);
+        if (line.size() > proto::kMaxLineBytes)
+          reply_error(c, nullptr, proto::Error::line_too_long, proto::error_info(proto::Error::line_too_long).text);
+        else if (!line.empty())
+          handle_line(c, line);
       }
       if (nl == std::string_view::npos) break;
       data.remove_prefix(nl + 1);
@@ -623,8 +646,9 @@ void PendantServer::Impl::handle_line(Client& c, std::string_view line) {
   else if (access == proto::Access::control && !c.may_control) denied = "needs uid 0 or membership in the control group";
   if (denied) {
     denied_.fetch_add(1, std::memory_order_relaxed);
-    std::fprintf(stderr, "forcefreed: pendant: refused '%s' from uid %u gid %u pid %d on the %s socket: %s\n", cmd.c_str(),
-                 c.uid, c.gid, static_cast<int>(c.pid), c.on_pendant ? "pendant" : "status", denied);
+    if (log_allowed())
+      std::fprintf(stderr, "forcefreed: pendant: refused '%s' from uid %u gid %u pid %d on the %s socket: %s\n", cmd.c_str(),
+                   c.uid, c.gid, static_cast<int>(c.pid), c.on_pendant ? "pendant" : "status", denied);
     reply_error(c, id, proto::Error::permission_denied, denied);
     return;
   }
@@ -647,6 +671,8 @@ void PendantServer::Impl::submit(Client* c, const json& id, Command cmd, double 
   }
   cmd.seq = ++seq_;
   cmd.client = c ? c->id : cmd.client;
+  const std::int64_t now = mono_ns();
+  cmd.expires_ns = now + std::chrono::nanoseconds(cfg_.reply_timeout).count();
   if (!cycle_.commands().push(cmd)) {
     delete cmd.trajectory;  // never reached the cycle
     if (c) reply_error(*c, id, proto::Error::busy, "the control cycle's command ring is full");
@@ -656,7 +682,8 @@ void PendantServer::Impl::submit(Client* c, const json& id, Command cmd, double 
   p.client = c ? c->id : 0;
   p.id = id;
   p.kind = cmd.kind;
-  p.deadline_ns = mono_ns() + std::chrono::nanoseconds(cfg_.reply_timeout).count();
+  // busy only once the cycle can no longer act on it: expiry plus a reply's way back.
+  p.deadline_ns = cmd.expires_ns + kReplyGrace_ns;
   p.answered = c == nullptr;
   p.duration_s = duration_s;
   pending_[cmd.seq] = std::move(p);
@@ -1011,13 +1038,16 @@ json PendantServer::Impl::status_json(const Status& st, std::int64_t now) const 
       {"waypoints", waypoints_.size()},
       {"drives", drives},
       {"rt", {{"ok", st.rt_ok}, {"overruns", st.overruns}, {"missed_deadlines", st.missed_deadlines},
-              {"telemetry_dropped", cycle_.telemetry().dropped()}, {"events_dropped", cycle_.events().dropped()}}},
+              {"telemetry_dropped", cycle_.telemetry().dropped()}, {"events_dropped", cycle_.events().dropped()},
+              {"commands_dropped", cycle_.commands().dropped()}, {"replies_dropped", cycle_.replies().dropped()}}},
       {"server", {{"clients", clients_.size()}, {"telemetry_lines_dropped", telemetry_dropped_.load(std::memory_order_relaxed)},
                   {"dropped_clients", dropped_clients_.load(std::memory_order_relaxed)}}},
   };
   if (recorder_) {
     const RecorderStats rs = recorder_->stats();
-    r["recorder"] = {{"recording", rs.recording}, {"path", rs.path}, {"rows", rs.rows}, {"dropped", rs.dropped}, {"bytes", rs.bytes}};
+    r["recorder"] = {{"recording", rs.recording}, {"path", rs.path},          {"rows", rs.rows},
+                     {"dropped", rs.dropped},     {"bytes", rs.bytes},        {"gaps", rs.gaps},
+                     {"flight_logs", rs.flight_logs}, {"last_flight_log", rs.last_flight_log}, {"error", rs.error}};
   } else {
     r["recorder"] = nullptr;
   }

@@ -3,6 +3,7 @@
 #include "pendant_test_rig.hpp"
 
 #include <gtest/gtest.h>
+#include <poll.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -60,9 +61,21 @@ std::string slurp(int fd) {
   return s;
 }
 
-Result finish(Proc p) {
+// Reads what the process printed until something arrived or timeout_ms passed.
+std::string first_output(const Proc& p, int timeout_ms = 5000) {
+  pollfd f{p.out, POLLIN, 0};
+  std::string s;
+  if (poll(&f, 1, timeout_ms) > 0) {
+    char b[4096];
+    const ssize_t r = read(p.out, b, sizeof b);
+    if (r > 0) s.assign(b, static_cast<size_t>(r));
+  }
+  return s;
+}
+
+Result finish(Proc p, std::string seen = "") {
   Result r;
-  r.out = slurp(p.out);  // small outputs: the pipes do not fill
+  r.out = seen + slurp(p.out);  // small outputs: the pipes do not fill
   r.err = slurp(p.err);
   int st = 0;
   waitpid(p.pid, &st, 0);
@@ -94,6 +107,11 @@ TEST(Ffctl, exit_codes_follow_the_contract) {
   EXPECT_EQ(ffctl(rig, {"mode", "fly"}).rc, 2);
   EXPECT_EQ(ffctl(rig, {"set", "k", "abc"}).rc, 2);
   EXPECT_EQ(ffctl(rig, {"frobnicate"}).rc, 2);
+  EXPECT_EQ(ffctl(rig, {"identify", "steps"}).rc, 2);  // no --joints
+  EXPECT_EQ(ffctl(rig, {"identify", "steps", "--joints", "1,x"}).rc, 2);
+  EXPECT_EQ(ffctl(rig, {"waypoint", "save"}).rc, 2);
+  EXPECT_EQ(ffctl(rig, {"--bogus", "status"}).rc, 2);
+  EXPECT_EQ(ffctl(rig, {"identify", "steps", "--joints", "1"}).rc, 3);  // not in hold: refused
   const Result refused = ffctl(rig, {"mode", "teach"});
   EXPECT_EQ(refused.rc, 3);
   EXPECT_NE(refused.err.find("enable first"), std::string::npos) << refused.err;
@@ -136,16 +154,43 @@ TEST(Ffctl, watch_once_prints_one_table) {
   EXPECT_EQ(r.out.find("\x1b["), std::string::npos);  // no escapes with --once
 }
 
+TEST(Ffctl, watch_exits_1_when_the_daemon_goes_away_and_0_on_ctrl_c) {
+  ServerRig rig;
+  // Waits for the first frame, not a fixed time: a loaded CI machine starts processes slowly.
+  Proc w = spawn({"--socket", rig.status, "watch", "--rate", "20"});
+  std::string seen = first_output(w);
+  kill(w.pid, SIGINT);
+  Result r = finish(w, seen);
+  EXPECT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.out.find("\x1b[H"), std::string::npos);  // it refreshed in place
+  w = spawn({"--socket", rig.status, "watch"});
+  seen = first_output(w);
+  rig.server->stop();
+  r = finish(w, seen);
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("went away"), std::string::npos) << r.err;
+}
+
+TEST(Ffctl, help_is_available_for_every_command) {
+  ServerRig rig;
+  for (const char* c : {"status", "teach", "identify", "waypoint"}) {
+    const Result r = ffctl(rig, {c, "--help"});
+    EXPECT_EQ(r.rc, 0) << c;
+    EXPECT_NE(r.out.find("usage: ffctl"), std::string::npos);
+  }
+}
+
 TEST(Ffctl, teach_holds_the_enabling_device_until_ctrl_c_then_holds) {
   ServerRig rig;
   ASSERT_EQ(ffctl(rig, {"mode", "hold"}).rc, 0);
   std::this_thread::sleep_for(50ms);
   Proc p = spawn({"--socket", rig.pendant, "teach"});
   LineClient obs(rig.status);
-  std::this_thread::sleep_for(700ms);  // well beyond the 200 ms keepalive timeout
+  const std::string seen = first_output(p);  // the first table: teach was accepted
+  std::this_thread::sleep_for(500ms);         // well beyond the 200 ms keepalive timeout
   EXPECT_EQ(obs.cmd("status")["mode"], "teach");
   kill(p.pid, SIGINT);
-  const Result r = finish(p);
+  const Result r = finish(p, seen);
   EXPECT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.out.find("released"), std::string::npos);
   const json s = obs.cmd("status");

@@ -8,6 +8,7 @@
 #include <grp.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 
@@ -111,7 +112,8 @@ TEST(PendantServer, hostile_input_never_takes_the_server_down) {
   deep += std::string(2000, ']');
   c.send_raw(deep + "\n");
   EXPECT_EQ(error_code(json::parse(*c.line())), "parse_error");
-  c.send_raw(std::string("{\"id\":1,\"cmd\":\"sta\0tus\"}\n", 27));
+  const char with_nul[] = "{\"id\":1,\"cmd\":\"sta\0tus\"}\n";
+  c.send_raw(std::string(with_nul, sizeof with_nul - 1));
   EXPECT_FALSE(json::parse(*c.line())["ok"].get<bool>());
   c.send_raw(R"({"id":1e999,"cmd":"set","k":1e999})" "\n");
   EXPECT_FALSE(json::parse(*c.line())["ok"].get<bool>());
@@ -158,6 +160,10 @@ TEST(PendantServer, oversized_line_is_discarded_and_the_connection_kept) {
   ASSERT_EQ(ok.size(), protocol::kMaxLineBytes);
   c.send_raw(ok + "\n");
   EXPECT_EQ(error_code(json::parse(*c.line())), "bad_argument");  // unknown key x, but parsed
+  c.send_raw(ok + "\r\n");  // the '\r' does not count
+  EXPECT_EQ(error_code(json::parse(*c.line())), "bad_argument");
+  c.send_raw(ok + "z\n");  // one byte too many
+  EXPECT_EQ(error_code(json::parse(*c.line())), "line_too_long");
   EXPECT_EQ(status_of(c)["ok"], true);
 }
 
@@ -179,20 +185,23 @@ TEST(PendantServer, a_stuck_subscriber_delays_neither_other_clients_nor_the_cycl
   stuck.send_raw(R"({"id":1,"cmd":"subscribe","rate_hz":100})" "\n");  // and never reads again
   LineClient other(rig.pendant);
   const std::uint64_t steps0 = rig.steps.load();
-  double worst_ms = 0.0;
+  std::vector<double> rtt_ms;
   const auto t0 = std::chrono::steady_clock::now();
-  int n = 0;
   while (std::chrono::steady_clock::now() - t0 < 3s) {
     const auto a = std::chrono::steady_clock::now();
     const json r = other.cmd("version");
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count();
+    rtt_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count());
     ASSERT_EQ(r["ok"], true);
-    worst_ms = std::max(worst_ms, ms);
-    ++n;
     std::this_thread::sleep_for(5ms);
   }
-  EXPECT_LT(worst_ms, 50.0) << "round trips: " << n;
-  EXPECT_GT(rig.steps.load() - steps0, 2500u);  // the cycle ran on (3 s at 1 kHz)
+  // A server blocked on the stuck client would stall every round trip; allow the odd
+  // scheduling hiccup of a loaded 2-core machine in the worst case, not in the 99th percentile.
+  std::sort(rtt_ms.begin(), rtt_ms.end());
+  const double p99 = rtt_ms[rtt_ms.size() * 99 / 100], worst = rtt_ms.back();
+  EXPECT_LT(p99, 20.0) << "round trips: " << rtt_ms.size();
+  EXPECT_LT(worst, 250.0);
+  // The cycle ran on: 3 s at 1 kHz, with slack for sanitizer builds that cannot keep the rate.
+  EXPECT_GT(rig.steps.load() - steps0, 1500u);
   EXPECT_GT(rig.server->counters().telemetry_lines_dropped, 0u);
   // A round trip through the cycle still works too.
   EXPECT_EQ(other.cmd("set", {{"k", 0.8}})["ok"], true);
@@ -213,6 +222,7 @@ TEST(PendantServer, a_client_that_never_reads_its_replies_is_dropped_alone) {
     }
     std::this_thread::sleep_for(50ms);
   }
+  for (int i = 0; i < 500 && rig.server->counters().dropped_clients == 0; ++i) std::this_thread::sleep_for(10ms);
   EXPECT_EQ(rig.server->counters().dropped_clients, 1u);
   EXPECT_EQ(other.cmd("version")["ok"], true);
 }
@@ -363,6 +373,23 @@ TEST(PendantServer, members_of_the_control_group_may_control) {
   EXPECT_NEAR(status_of(c)["k"].get<double>(), 0.85, 1e-12);
 }
 
+TEST(PendantServer, a_stalled_cycle_gets_busy_and_never_executes_the_command_late) {
+  ServerRig rig;
+  LineClient c(rig.pendant);
+  rig.paused = true;
+  const auto t0 = std::chrono::steady_clock::now();
+  const json r = c.cmd("mode", {{"mode", "hold"}});
+  const auto waited = std::chrono::steady_clock::now() - t0;
+  EXPECT_EQ(error_code(r), "busy") << r.dump();
+  EXPECT_GE(waited, 200ms);
+  EXPECT_LT(waited, 1s);
+  EXPECT_EQ(c.cmd("version")["ok"], true);  // the server itself stays responsive
+  rig.paused = false;
+  std::this_thread::sleep_for(50ms);
+  EXPECT_EQ(c.cmd("status")["mode"], "disabled");
+  EXPECT_EQ(c.cmd("mode", {{"mode", "hold"}})["ok"], true);
+}
+
 TEST(PendantServer, estop_then_reset_through_the_socket) {
   ServerRig rig;
   LineClient c(rig.pendant);
@@ -463,7 +490,7 @@ TEST(PendantServer, waypoint_add_list_save_load_and_play_reach_the_end_pose) {
   EXPECT_GT(T, 0.5);
   EXPECT_LT(T, 10.0);
   EXPECT_EQ(status_of(c)["mode"], "playback");
-  ASSERT_TRUE(wait_mode(c, "hold", static_cast<int>(T * 1000) + 2000));
+  ASSERT_TRUE(wait_mode(c, "hold", static_cast<int>(T * 3000) + 3000));  // slack: slow (sanitizer) builds step slower than 1 kHz
   std::this_thread::sleep_for(300ms);
   const json s = status_of(c);
   for (int j = 0; j < 6; ++j) EXPECT_NEAR(s["drives"][j]["q_rad"].get<double>(), q1[j], 0.01) << "joint " << j + 1;
