@@ -15,6 +15,9 @@ ff_set_warnings(ff_lab)
 # scoring, candidate fits, config splicing). Used by the ffmodel executable and the lab tests.
 add_library(ff_modellab
   cli.cpp
+  engine.cpp
+  config_write.cpp
+  output.cpp
   cmd_model.cpp
   cmd_dynamics.cpp
   cmd_compare.cpp

@@ -1,6 +1,81 @@
+// ffmodel compare --config C --log L [--validate L2] [--diff-window N] [--skip-bad-rows] [--json]
 #include "tools/ffmodel/cli.hpp"
 #include "tools/ffmodel/commands.hpp"
+#include "tools/ffmodel/engine.hpp"
+
+#include <iostream>
 
 namespace ff::ffmodel {
-int cmd_compare(int, char**, int) { throw CliError(kExitRuntime, "not implemented yet"); }
+
+namespace {
+constexpr const char* kHelp =
+    "usage: ffmodel compare --config C --log L [--validate L2] [--joints 1,4,6] [--diff-window N]\n"
+    "                       [--skip-bad-rows] [--json]\n"
+    "Error of the model on a log (residual = measured - predicted, in the log's effort unit: A for\n"
+    "i{j}_A logs, Nm for tau{j}_Nm logs). Prediction = RNEA(q, dq, ddq) + friction (table + effects),\n"
+    "converted with Kt (kt_ratio, i0) for current logs. ddq: the log's column, else a central\n"
+    "difference of dq over +-N samples using the time stamps (--diff-window N, default 15).\n"
+    "Samples with |dq| < max(0.01 rad/s, 1 % of the joint's speed limit) are excluded from the\n"
+    "scores (friction is indeterminate at rest) and counted (excluded_at_rest); rmse_all uses all.\n"
+    "Per joint: rmse, nrmse (rmse / std of measured), r2, max_abs, noise (estimated from the log:\n"
+    "robust second difference), whiteness (ACF lags 1..25 inside the 99.9 % band), bins (residual by\n"
+    "velocity, position, temperature if logged, acceleration, time), worst (described regions).\n"
+    "--validate L2: the same figures on a second log, side by side (identification vs validation).\n";
+}
+
+int cmd_compare(int argc, char** argv, int first) {
+  const Args a = parse_args(argc, argv, first, {"config", "log", "validate", "diff-window", "joints"},
+                            {"json", "skip-bad-rows"});
+  if (a.help) {
+    std::cout << kHelp;
+    return kExitOk;
+  }
+  const LoadedRobot r = load_robot(a.get("config"));
+  LogLoadOptions lo;
+  lo.diff_window = a.get_int("diff-window", 15, 1, 100000);
+  lo.skip_bad_rows = a.flag("skip-bad-rows");
+  const log::Log lg = load_log(a.get("log"), r.model, lo);
+  const std::vector<int> joints = parse_joints(a.get_or("joints", "all"), r.model.joints());
+  if (stderr_is_tty()) std::cerr << "predicting " << lg.rows << " rows...\n";
+  const Prediction p = predict(r.model, lg);
+  Json j = compare_json(r.model, lg, p, joints);
+  j["diff_window"] = lo.diff_window;
+  j["ddq_source"] = lg.has_ddq() ? "log column or central difference" : "central difference";
+  if (a.has("validate")) {
+    const log::Log lv = load_log(a.get("validate"), r.model, lo);
+    const Prediction pv = predict(r.model, lv);
+    const Json jv = compare_json(r.model, lv, pv, joints);
+    for (std::size_t k = 0; k < joints.size(); ++k) {
+      const Json& v = jv["joints"][k];
+      j["joints"][k]["validation"] = {{"rmse", v["rmse"]}, {"nrmse", v["nrmse"]}, {"r2", v["r2"]},
+                                      {"max_abs", v["max_abs"]}, {"noise", v["noise"]}, {"n", v["n"]},
+                                      {"white", v["whiteness"]["white"]}};
+    }
+    j["validate_log"] = lv.file;
+  }
+  if (a.flag("json")) {
+    print_json(j);
+    return kExitOk;
+  }
+  const std::string unit = j["effort_unit"];
+  std::cout << r.model.name() << " on " << lg.file << ": " << lg.rows << " rows, effort in " << unit
+            << ", diff window " << lo.diff_window << (lg.skipped_rows ? fmt(", %zu bad rows skipped", lg.skipped_rows) : "")
+            << "\n";
+  std::cout << "joint  rmse        nrmse   r2       max_abs     noise       rmse/noise  white  at_rest"
+            << (a.has("validate") ? "  | val_rmse    val_nrmse" : "") << "\n";
+  for (const auto& o : j["joints"]) {
+    auto d = [](const Json& x) { return x.is_number() ? x.get<double>() : std::nan(""); };
+    std::cout << fmt("J%-5d %-10.4g  %-6.3f  %-7.4f  %-10.4g  %-10.4g  %-10.3g  %-5s  %zu", o["joint"].get<int>(),
+                     d(o["rmse"]), d(o["nrmse"]), d(o["r2"]), d(o["max_abs"]), d(o["noise"]), d(o["rmse_over_noise"]),
+                     o["whiteness"]["white"].get<bool>() ? "yes" : "no", o["excluded_at_rest"].get<std::size_t>());
+    if (o.contains("validation"))
+      std::cout << fmt("  | %-10.4g  %-6.3f", d(o["validation"]["rmse"]), d(o["validation"]["nrmse"]));
+    std::cout << "\n";
+  }
+  std::cout << "worst:\n";
+  for (const auto& o : j["joints"])
+    for (const auto& w : o["worst"]) std::cout << "  " << w.get<std::string>() << "\n";
+  return kExitOk;
+}
+
 }  // namespace ff::ffmodel

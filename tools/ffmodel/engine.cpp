@@ -1,0 +1,986 @@
+#include "tools/ffmodel/engine.hpp"
+
+#include "model/rnea.hpp"
+#include "tools/ffmodel/lab/differentiate.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <numeric>
+
+namespace ff::ffmodel {
+
+namespace {
+constexpr double kTwoPi = 6.28318530717958647692;
+constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+using JU = std::size_t;
+inline JU u(int i) { return static_cast<JU>(i); }
+}  // namespace
+
+double rest_threshold_rad_s(const model::Model& m, int joint) {
+  return std::max(kRestMinRadS, kRestSpeedFraction * m.joint(joint).speed_max_rad_s);
+}
+
+double effort_per_Nm(const model::Model& m, int joint, log::EffortKind kind) {
+  return kind == log::EffortKind::current_A ? 1.0 / m.friction(joint).kt_effective_Nm_per_A() : 1.0;
+}
+
+log::Log load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options) {
+  log::ReadOptions ro;
+  ro.skip_bad_rows = options.skip_bad_rows;
+  ro.load_tau_cmd = false;
+  ro.load_tau_ext = false;
+  ro.load_mode = false;
+  ro.load_seq = false;
+  log::Log lg;
+  try {
+    lg = log::read_log_v1(path, ro);
+  } catch (const log::LogError& e) {
+    throw CliError(kExitInvalid, e.what());
+  }
+  if (lg.joints != m.joints())
+    throw CliError(kExitInvalid, path + ":1:1: the log has " + std::to_string(lg.joints) + " joints, the config (" +
+                                     m.name() + ") has " + std::to_string(m.joints()));
+  if (options.diff_window < 1) throw CliError(kExitInvalid, "--diff-window must be >= 1");
+  lab::ensure_ddq(lg, options.diff_window);
+  return lg;
+}
+
+Prediction predict(const model::Model& m, const log::Log& lg) {
+  const int n = m.joints();
+  Prediction p;
+  p.joints = n;
+  p.rows = lg.rows;
+  p.kind = lg.effort_kind;
+  auto alloc = [&](auto& v) {
+    v.assign(u(n), {});
+    for (auto& x : v) x.resize(lg.rows);
+  };
+  alloc(p.tau_rb_Nm);
+  alloc(p.friction_Nm);
+  alloc(p.predicted);
+  alloc(p.residual);
+  alloc(p.temp_C);
+  alloc(p.moving);
+  p.rest_threshold_rad_s.resize(u(n));
+  p.excluded_at_rest.assign(u(n), 0);
+  for (int j = 0; j < n; ++j) p.rest_threshold_rad_s[u(j)] = rest_threshold_rad_s(m, j);
+  model::Workspace ws(m);
+  model::VecJ q(n), dq(n), ddq(n);
+  std::vector<std::array<double, model::kMaxEffectsPerJoint>> states(u(n));
+  for (auto& s : states) s.fill(0.0);
+  for (std::size_t r = 0; r < lg.rows; ++r) {
+    for (int j = 0; j < n; ++j) {
+      q[j] = lg.q_rad[u(j)][r];
+      dq[j] = lg.dq_rad_s[u(j)][r];
+      ddq[j] = lg.ddq_rad_s2[u(j)][r];
+    }
+    model::inverse_dynamics(m, ws, q, dq, ddq);
+    const double dt = r == 0 ? 0.0 : lg.t_s[r] - lg.t_s[r - 1];
+    for (int j = 0; j < n; ++j) {
+      const auto& f = m.friction(j);
+      model::EffectInput in;
+      in.q_rad = q[j];
+      in.dq_rad_s = dq[j];
+      in.ddq_rad_s2 = ddq[j];
+      in.temp_C = lg.has_temp() ? lg.temp_C[u(j)][r] : m.joint(j).fixed_temperature_C;
+      in.load_Nm = ws.tau[j];
+      std::span<double> st(states[u(j)].data(), u(f.effect_count()));
+      if (dt > 0.0) f.advance_states(in, st, dt);
+      const double tf = f.torque_Nm(in, st);
+      p.tau_rb_Nm[u(j)][r] = ws.tau[j];
+      p.friction_Nm[u(j)][r] = tf;
+      p.temp_C[u(j)][r] = in.temp_C;
+      const double pred = lg.effort_kind == log::EffortKind::current_A ? f.current_from_torque_A(ws.tau[j] + tf)
+                                                                         : ws.tau[j] + tf;
+      p.predicted[u(j)][r] = pred;
+      p.residual[u(j)][r] = lg.effort[u(j)][r] - pred;
+      const bool mv = std::abs(dq[j]) >= p.rest_threshold_rad_s[u(j)];
+      p.moving[u(j)][r] = mv ? 1 : 0;
+      if (!mv) ++p.excluded_at_rest[u(j)];
+    }
+  }
+  p.hold = lab::hold_mask(lg);
+  return p;
+}
+
+// ---- compare ----------------------------------------------------------------------------
+JointScore score_joint(const log::Log& lg, const Prediction& p, int j) {
+  JointScore s;
+  s.joint = j + 1;
+  s.moving = lab::fit_stats(lg.effort[u(j)], p.predicted[u(j)], p.moving[u(j)]);
+  s.all = lab::fit_stats(lg.effort[u(j)], p.predicted[u(j)]);
+  s.noise = lab::estimate_noise(lg.effort[u(j)], p.hold);
+  lab::WhitenessOptions wo;
+  wo.decimation = lab::decimation_for(lg);
+  wo.z = kWhitenessZ;
+  s.whiteness = lab::whiteness_test(p.residual[u(j)], wo, p.hold, p.moving[u(j)]);
+  s.excluded_at_rest = p.excluded_at_rest[u(j)];
+  return s;
+}
+
+namespace {
+
+Json bins_json(const std::vector<lab::Bin>& bins) {
+  Json a = Json::array();
+  for (const auto& b : bins)
+    a.push_back({{"lo", num(b.lo)}, {"hi", num(b.hi)}, {"count", b.count}, {"mean_residual", num(b.mean_residual)},
+                 {"rmse", num(b.rmse)}, {"mean_measured", num(b.mean_measured)}});
+  return a;
+}
+
+Json whiteness_json(const lab::Whiteness& w) {
+  return {{"white", w.white}, {"fraction_outside", num(w.fraction_outside)}, {"max_abs_acf", num(w.max_abs_acf)},
+          {"lags", w.lags}, {"band", num(w.band)}, {"n", w.n}, {"decimation", w.decimation}};
+}
+
+}  // namespace
+
+Json compare_json(const model::Model& m, const log::Log& lg, const Prediction& p, const std::vector<int>& joints0) {
+  (void)m;
+  const std::string unit(log::effort_unit(lg.effort_kind));
+  Json out;
+  out["effort_unit"] = unit;
+  out["log"] = lg.file;
+  out["rows"] = lg.rows;
+  out["skipped_rows"] = lg.skipped_rows;
+  out["ddq_source"] = "log or central difference";
+  Json joints = Json::array();
+  for (int j : joints0) {
+    const JointScore s = score_joint(lg, p, j);
+    Json o;
+    o["joint"] = j + 1;
+    o["rmse"] = num(s.moving.rmse);
+    o["nrmse"] = num(s.moving.nrmse);
+    o["r2"] = num(s.moving.r2);
+    o["max_abs"] = num(s.moving.max_abs);
+    o["mean_residual"] = num(s.moving.mean_residual);
+    o["n"] = s.moving.n;
+    o["rmse_all"] = num(s.all.rmse);
+    o["excluded_at_rest"] = s.excluded_at_rest;
+    o["rest_threshold_rad_s"] = num(p.rest_threshold_rad_s[u(j)]);
+    o["noise"] = num(s.noise.sigma);
+    o["rmse_over_noise"] = num(s.noise.sigma > 0 ? s.moving.rmse / s.noise.sigma : kNaN);
+    o["whiteness"] = whiteness_json(s.whiteness);
+    const auto& mv = p.moving[u(j)];
+    const auto& res = p.residual[u(j)];
+    const auto& meas = lg.effort[u(j)];
+    Json bins;
+    const auto vb = lab::bin_residual(lg.dq_rad_s[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
+    const auto pb = lab::bin_residual(lg.q_rad[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
+    const auto ab = lab::bin_residual(lg.ddq_rad_s2[u(j)], res, meas, 8, lab::BinSpacing::equal_count, mv);
+    const auto tb = lab::bin_residual(lg.t_s, res, meas, 10, lab::BinSpacing::equal_width, mv);
+    bins["velocity_rad_s"] = bins_json(vb);
+    bins["position_rad"] = bins_json(pb);
+    if (lg.has_temp())
+      bins["temperature_C"] = bins_json(lab::bin_residual(lg.temp_C[u(j)], res, meas, 6, lab::BinSpacing::equal_width, mv));
+    bins["acceleration_rad_s2"] = bins_json(ab);
+    bins["time_s"] = bins_json(tb);
+    o["bins"] = bins;
+    Json worst = Json::array();
+    const std::string jn = "joint " + std::to_string(j + 1) + ", ";
+    for (std::size_t k : lab::worst_bins(vb, 2)) worst.push_back(jn + lab::describe_bin(vb[k], "dq", "rad/s", unit));
+    for (std::size_t k : lab::worst_bins(pb, 1)) worst.push_back(jn + lab::describe_bin(pb[k], "q", "rad", unit));
+    lab::SegmentOptions so;
+    so.count = 2;
+    so.effort_unit = unit;
+    so.window = std::max<std::size_t>(50, lg.rows / 40);
+    for (const auto& seg : lab::worst_segments(lg.t_s, lg.dq_rad_s[u(j)], meas, p.predicted[u(j)], so, mv))
+      worst.push_back(jn + seg.description);
+    o["worst"] = worst;
+    joints.push_back(o);
+  }
+  out["joints"] = joints;
+  return out;
+}
+
+// ---- candidate machinery ----------------------------------------------------------------
+namespace {
+
+// Columns of the existing linear friction parameters of one joint (re-fitted jointly with
+// every candidate, and by add): table fc, fv, fb, ft (those non-zero in some set), and the
+// linear parameters of the joint's torque effects. Values in Nm per unit parameter (table
+// parameters in table units), times effort_per_Nm at use.
+struct BaseColumn {
+  enum Kind { table_fc, table_fv, table_fb, table_ft, effect_linear } kind;
+  int effect_index = -1;  // effect_linear
+  int k = 0;              // index into linear_part
+  std::string effect;     // vocabulary name it belongs to
+  std::string name;
+};
+
+std::vector<BaseColumn> base_columns(const model::JointFriction& f) {
+  std::vector<BaseColumn> cols;
+  bool fc = false, fv = false, fb = false, ft = false;
+  for (const auto& s : f.table().sets) {
+    fc |= s.fc != 0.0;
+    fv |= s.fv != 0.0;
+    fb |= s.fb != 0.0;
+    ft |= s.ft != 0.0;
+  }
+  if (fc) cols.push_back({BaseColumn::table_fc, -1, 0, "coulomb", "table fc"});
+  if (fv) cols.push_back({BaseColumn::table_fv, -1, 0, "viscous", "table fv"});
+  if (fb) cols.push_back({BaseColumn::table_fb, -1, 0, "velocity_poly", "table fb"});
+  if (ft) cols.push_back({BaseColumn::table_ft, -1, 0, "velocity_poly", "table ft"});
+  for (int e = 0; e < f.effect_count(); ++e) {
+    const auto kind = f.effect(e).kind;
+    if (kind == model::EffectKind::current_offset || kind == model::EffectKind::torque_constant) continue;
+    const auto lp = model::linear_part(kind);
+    const auto& info = model::effect_info(kind);
+    for (int k = 0; k < lp.count; ++k)
+      cols.push_back({BaseColumn::effect_linear, e, k, std::string(info.name),
+                      std::string(info.name) + " " + std::string(info.params[u(lp.index[u(k)])].name)});
+  }
+  return cols;
+}
+
+struct JointView {
+  const model::Model* m = nullptr;
+  const log::Log* lg = nullptr;
+  const Prediction* p = nullptr;
+  int j = 0;
+  double epn = 1.0;  // effort per Nm
+  std::vector<BaseColumn> base;
+  const std::vector<double>* payload_Y = nullptr;  // [row * joints * 4 + j * 4 + k]
+};
+
+void fill_base(const JointView& v, std::size_t r, double* out) {
+  const auto& f = v.m->friction(v.j);
+  const double dq = v.lg->dq_rad_s[u(v.j)][r];
+  const double vt = dq * f.rad_s_to_table_velocity();
+  const double sc = f.table_effort_to_Nm() * v.epn;
+  const double sg = model::sign_of(dq);
+  model::EffectInput in;
+  in.q_rad = v.lg->q_rad[u(v.j)][r];
+  in.dq_rad_s = dq;
+  in.ddq_rad_s2 = v.lg->ddq_rad_s2[u(v.j)][r];
+  in.temp_C = v.p->temp_C[u(v.j)][r];
+  in.load_Nm = v.p->tau_rb_Nm[u(v.j)][r];
+  for (std::size_t c = 0; c < v.base.size(); ++c) {
+    const auto& b = v.base[c];
+    switch (b.kind) {
+      case BaseColumn::table_fc: out[c] = sg * sc; break;
+      case BaseColumn::table_fv: out[c] = vt * sc; break;
+      case BaseColumn::table_fb: out[c] = sg * vt * vt * sc; break;
+      case BaseColumn::table_ft: out[c] = vt * vt * vt * sc; break;
+      case BaseColumn::effect_linear: {
+        std::array<double, model::kMaxEffectParams> row{};
+        model::effect_regressor(f.effect(b.effect_index), in, 0.0, row);
+        out[c] = row[u(b.k)] * v.epn;
+        break;
+      }
+    }
+  }
+}
+
+// One shape of a candidate: fills its columns for a row.
+struct Shape {
+  std::string label;
+  std::map<std::string, double> fixed;  // shape parameters, catalogue names
+  std::function<void(std::size_t, double*)> fill;
+};
+struct CandidateDef {
+  model::EffectKind kind;
+  int ncols = 0;
+  std::vector<double> lower;  // per candidate column
+  std::vector<Shape> shapes;
+  // Catalogue parameters from the shape and the fitted column coefficients.
+  std::function<std::map<std::string, double>(const Shape&, const double*)> params;
+};
+
+std::vector<double> dahl_series(const log::Log& lg, int j, double s_per_rad) {
+  model::Effect e;
+  e.kind = model::EffectKind::hysteresis;
+  e.p[0] = s_per_rad;
+  e.p[1] = 1.0;
+  std::vector<double> out(lg.rows);
+  double state = 0.0;
+  for (std::size_t r = 0; r < lg.rows; ++r) {
+    if (r > 0) {
+      model::EffectInput in;
+      in.dq_rad_s = lg.dq_rad_s[u(j)][r];
+      state = model::effect_advance_state(e, in, state, lg.t_s[r] - lg.t_s[r - 1]);
+    }
+    out[r] = state;
+  }
+  return out;
+}
+
+bool table_has(const model::JointFriction& f, int which) {
+  for (const auto& s : f.table().sets) {
+    if (which == 0 && s.fc != 0.0) return true;
+    if (which == 1 && s.fv != 0.0) return true;
+    if (which == 2 && (s.fb != 0.0 || s.ft != 0.0)) return true;
+  }
+  return false;
+}
+
+// Candidate definitions for a joint. `skipped` collects the effects not tried and why.
+std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::string>* skipped,
+                                         std::vector<std::shared_ptr<std::vector<double>>>* storage,
+                                         std::optional<model::EffectKind> only = std::nullopt) {
+  using K = model::EffectKind;
+  const auto& f = v.m->friction(v.j);
+  const log::Log& lg = *v.lg;
+  const int j = v.j;
+  const double epn = v.epn;
+  const bool current_log = lg.effort_kind == log::EffortKind::current_A;
+  std::vector<CandidateDef> defs;
+  auto skip = [&](K k, const std::string& why) {
+    if (skipped) skipped->push_back(std::string(model::effect_info(k).name) + ": " + why);
+  };
+  auto wanted = [&](K k) { return !only || *only == k; };
+  const auto& dqv = lg.dq_rad_s[u(j)];
+  const auto& qv = lg.q_rad[u(j)];
+  const auto& ddqv = lg.ddq_rad_s2[u(j)];
+  const auto& tv = v.p->temp_C[u(j)];
+  const auto& rb = v.p->tau_rb_Nm[u(j)];
+  const auto& pred = v.p->predicted[u(j)];
+  for (const auto& info : model::effect_catalog()) {
+    const K k = info.kind;
+    if (info.truth_only || !wanted(k)) continue;
+    if (info.scope == model::EffectScope::joint && f.has_effect(k)) continue;  // the model has it
+    CandidateDef d;
+    d.kind = k;
+    switch (k) {
+      case K::coulomb: {
+        if (table_has(f, 0)) continue;  // the table's fc is the Coulomb term
+        d.ncols = 1;
+        d.lower = {0.0};
+        for (double b : {0.0, 5.0, 10.0, 20.0, 50.0, 100.0})
+          d.shapes.push_back({"b_s_per_rad=" + fmt("%g", b), {{"b_s_per_rad", b}, {"v_offset_rad_s", 0.0}},
+                              [&dqv, b, epn](std::size_t r, double* o) {
+                                o[0] = (b > 0 ? std::tanh(0.5 * b * dqv[r]) : model::sign_of(dqv[r])) * epn;
+                              }});
+        d.params = [](const Shape& s, const double* th) {
+          auto p = s.fixed;
+          p["fc_Nm"] = th[0];
+          return p;
+        };
+        break;
+      }
+      case K::viscous:
+        if (table_has(f, 1)) continue;
+        d.ncols = 1;
+        d.lower = {0.0};
+        d.shapes.push_back({"", {}, [&dqv, epn](std::size_t r, double* o) { o[0] = dqv[r] * epn; }});
+        d.params = [](const Shape&, const double* th) { return std::map<std::string, double>{{"fv_Nm_s_per_rad", th[0]}}; };
+        break;
+      case K::velocity_poly:
+        if (table_has(f, 2)) continue;
+        d.ncols = 2;
+        d.lower = {kNegInf, kNegInf};
+        d.shapes.push_back({"", {}, [&dqv, epn](std::size_t r, double* o) {
+                              const double x = dqv[r];
+                              o[0] = x * std::abs(x) * epn;
+                              o[1] = x * x * x * epn;
+                            }});
+        d.params = [](const Shape&, const double* th) {
+          return std::map<std::string, double>{{"fb_Nm_s2_per_rad2", th[0]}, {"ft_Nm_s3_per_rad3", th[1]}};
+        };
+        break;
+      case K::stribeck:
+        d.ncols = 1;
+        d.lower = {0.0};
+        for (double ex : {1.0, 2.0})
+          for (double vs : {0.02, 0.035, 0.05, 0.07, 0.1, 0.15, 0.22, 0.33, 0.5, 0.75}) {
+            d.shapes.push_back({fmt("vs_rad_s=%g,exponent=%g", vs, ex), {{"vs_rad_s", vs}, {"exponent", ex}},
+                                [&dqv, vs, ex, epn](std::size_t r, double* o) {
+                                  const double x = dqv[r];
+                                  o[0] = model::sign_of(x) * std::exp(-std::pow(std::abs(x) / vs, ex)) * epn;
+                                }});
+          }
+        d.params = [](const Shape& s, const double* th) {
+          auto p = s.fixed;
+          p["delta_fs_Nm"] = th[0];
+          return p;
+        };
+        break;
+      case K::temperature_viscous: {
+        if (!lg.has_temp()) {
+          skip(k, "the log has no temperature columns");
+          continue;
+        }
+        double lo = tv.empty() ? 0.0 : tv[0], hi = lo, sum = 0.0;
+        for (double x : tv) {
+          lo = std::min(lo, x);
+          hi = std::max(hi, x);
+          sum += x;
+        }
+        if (hi - lo < 2.0) {
+          skip(k, fmt("temperature range %.2f K < 2 K", hi - lo));
+          continue;
+        }
+        const double ref = sum / static_cast<double>(tv.size());
+        d.ncols = 1;
+        d.lower = {kNegInf};
+        d.shapes.push_back({"", {{"reference_C", ref}}, [&dqv, &tv, ref, epn](std::size_t r, double* o) {
+                              o[0] = (tv[r] - ref) * dqv[r] * epn;
+                            }});
+        d.params = [](const Shape& s, const double* th) {
+          auto p = s.fixed;
+          p["dfv_dT_Nm_s_per_rad_K"] = th[0];
+          return p;
+        };
+        break;
+      }
+      case K::position_ripple:
+        d.ncols = 6;
+        d.lower.assign(6, kNegInf);
+        for (int per : {2, 3, 4, 6, 8, 10, 12, 16, 20, 24, 30, 36, 40, 50, 60, 72, 90, 100, 120}) {
+          const double period = kTwoPi / per;
+          d.shapes.push_back({fmt("period_rad=2pi/%d", per), {{"period_rad", period}},
+                              [&qv, period, epn](std::size_t r, double* o) {
+                                const double x = kTwoPi * qv[r] / period;
+                                for (int h = 1; h <= 3; ++h) {
+                                  o[2 * (h - 1)] = std::sin(h * x) * epn;
+                                  o[2 * (h - 1) + 1] = std::cos(h * x) * epn;
+                                }
+                              }});
+        }
+        d.params = [](const Shape& s, const double* th) {
+          auto p = s.fixed;
+          const char* names[6] = {"a1_Nm", "b1_Nm", "a2_Nm", "b2_Nm", "a3_Nm", "b3_Nm"};
+          for (int i = 0; i < 6; ++i) p[names[i]] = th[i];
+          return p;
+        };
+        break;
+      case K::inertia:
+        d.ncols = 1;
+        d.lower = {kNegInf};
+        d.shapes.push_back({"", {}, [&ddqv, epn](std::size_t r, double* o) { o[0] = ddqv[r] * epn; }});
+        d.params = [](const Shape&, const double* th) { return std::map<std::string, double>{{"j_kg_m2", th[0]}}; };
+        break;
+      case K::payload: {
+        if (!v.payload_Y) {
+          skip(k, "payload regressor not computed");
+          continue;
+        }
+        const std::vector<double>* Y = v.payload_Y;
+        const std::size_t stride = u(v.m->joints()) * 4;
+        d.ncols = 4;
+        d.lower = {0.0, kNegInf, kNegInf, kNegInf};
+        d.shapes.push_back({"", {}, [Y, stride, j, epn](std::size_t r, double* o) {
+                              for (int c = 0; c < 4; ++c) o[c] = (*Y)[r * stride + u(j) * 4 + u(c)] * epn;
+                            }});
+        d.params = [](const Shape&, const double* th) {
+          const double mkg = th[0];
+          const double inv = mkg > 1e-9 ? 1.0 / mkg : 0.0;
+          return std::map<std::string, double>{
+              {"mass_kg", mkg}, {"cx_m", th[1] * inv}, {"cy_m", th[2] * inv}, {"cz_m", th[3] * inv}};
+        };
+        break;
+      }
+      case K::torque_constant: {
+        if (!current_log) {
+          skip(k, "a torque log has no current to scale");
+          continue;
+        }
+        const double i0 = f.current_offset_A();
+        const double ratio = f.kt_effective_Nm_per_A() / f.kt_Nm_per_A();
+        d.ncols = 1;
+        d.lower = {-0.9};
+        d.shapes.push_back({"", {}, [&pred, i0](std::size_t r, double* o) { o[0] = pred[r] - i0; }});
+        d.params = [ratio](const Shape&, const double* th) {
+          return std::map<std::string, double>{{"kt_ratio", ratio / (1.0 + th[0])}};
+        };
+        break;
+      }
+      case K::current_offset: {
+        if (!current_log) {
+          skip(k, "a torque log has no current sensor");
+          continue;
+        }
+        const double i0 = f.current_offset_A();
+        d.ncols = 1;
+        d.lower = {kNegInf};
+        d.shapes.push_back({"", {}, [](std::size_t, double* o) { o[0] = 1.0; }});
+        d.params = [i0](const Shape&, const double* th) { return std::map<std::string, double>{{"i0_A", i0 + th[0]}}; };
+        break;
+      }
+      case K::load_friction:
+        d.ncols = 1;
+        d.lower = {0.0};
+        d.shapes.push_back({"", {}, [&dqv, &rb, epn](std::size_t r, double* o) {
+                              o[0] = std::abs(rb[r]) * model::sign_of(dqv[r]) * epn;
+                            }});
+        d.params = [](const Shape&, const double* th) { return std::map<std::string, double>{{"mu", th[0]}}; };
+        break;
+      case K::hysteresis:
+        d.ncols = 1;
+        d.lower = {0.0};
+        for (double s : {20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0}) {
+          auto series = std::make_shared<std::vector<double>>(dahl_series(lg, j, s));
+          storage->push_back(series);
+          const std::vector<double>* sp = series.get();
+          d.shapes.push_back({fmt("sigma_over_fc_per_rad=%g", s), {{"sigma_over_fc_per_rad", s}},
+                              [sp, epn](std::size_t r, double* o) { o[0] = (*sp)[r] * epn; }});
+        }
+        d.params = [](const Shape& s, const double* th) {
+          const double fc = std::max(th[0], 1e-9);
+          return std::map<std::string, double>{{"fc_Nm", fc},
+                                               {"sigma_Nm_per_rad", s.fixed.at("sigma_over_fc_per_rad") * fc}};
+        };
+        break;
+      case K::lugre: continue;
+    }
+    defs.push_back(std::move(d));
+  }
+  return defs;
+}
+
+std::vector<double> payload_columns(const model::Model& m, const log::Log& lg) {
+  const int n = m.joints();
+  std::vector<double> Y(lg.rows * u(n) * 4);
+  model::Workspace ws(m);
+  model::VecJ q(n), dq(n), ddq(n);
+  model::PayloadRegressor R(n, model::kPayloadParams);
+  for (std::size_t r = 0; r < lg.rows; ++r) {
+    for (int j = 0; j < n; ++j) {
+      q[j] = lg.q_rad[u(j)][r];
+      dq[j] = lg.dq_rad_s[u(j)][r];
+      ddq[j] = lg.ddq_rad_s2[u(j)][r];
+    }
+    model::payload_regressor(m, ws, q, dq, ddq, R);
+    for (int j = 0; j < n; ++j)
+      for (int c = 0; c < 4; ++c) Y[(r * u(n) + u(j)) * 4 + u(c)] = R(j, c);
+  }
+  return Y;
+}
+
+struct Evaluated {
+  double ss_after = 0.0;      // held-out, nested shape selection
+  int best_shape = 0;         // on the full data
+  Eigen::VectorXd theta;      // full-data fit at best_shape, [base | candidate]
+  lab::LsResult full;
+};
+
+std::vector<double> lower_bounds(std::size_t nb, const std::vector<double>& cand) {
+  std::vector<double> lo(nb, kNegInf);
+  lo.insert(lo.end(), cand.begin(), cand.end());
+  return lo;
+}
+
+// Per-fold accumulators of [base | shape columns] against the residual, moving rows only.
+std::vector<lab::LsAccumulator> fold_accumulators(const JointView& v, int ncols,
+                                                  const std::function<void(std::size_t, double*)>* fill) {
+  const std::size_t nb = v.base.size();
+  const int p = static_cast<int>(nb) + ncols;
+  std::vector<lab::LsAccumulator> folds;
+  for (int f = 0; f < kFolds; ++f) folds.emplace_back(std::max(p, 1));
+  std::vector<double> x(u(std::max(p, 1)), 0.0);
+  const auto& mv = v.p->moving[u(v.j)];
+  const auto& res = v.p->residual[u(v.j)];
+  const std::size_t n = v.lg->rows;
+  for (std::size_t r = 0; r < n; ++r) {
+    if (!mv[r]) continue;
+    fill_base(v, r, x.data());
+    if (fill && ncols > 0) (*fill)(r, x.data() + nb);
+    const int fold = static_cast<int>((r * kFolds) / n);
+    folds[u(fold)].add_row(x, res[r]);
+  }
+  return folds;
+}
+
+lab::LsAccumulator merged(const std::vector<lab::LsAccumulator>& folds, int except) {
+  lab::LsAccumulator acc(folds[0].params());
+  for (int f = 0; f < static_cast<int>(folds.size()); ++f)
+    if (f != except) acc.merge(folds[u(f)]);
+  return acc;
+}
+
+// Nested CV over shapes: for each held-out fold the shape is chosen by training RSS.
+Evaluated evaluate(const std::vector<std::vector<lab::LsAccumulator>>& per_shape, const std::vector<double>& lower) {
+  Evaluated e;
+  const int S = static_cast<int>(per_shape.size());
+  for (int f = 0; f < kFolds; ++f) {
+    double best_train = std::numeric_limits<double>::infinity();
+    double held = 0.0;
+    for (int s = 0; s < S; ++s) {
+      const lab::LsAccumulator train = merged(per_shape[u(s)], f);
+      if (train.rows() == 0) continue;
+      const lab::LsResult r = lab::solve_bounded(train, lower);
+      const double tr = train.rss(r.params);
+      if (tr < best_train) {
+        best_train = tr;
+        held = per_shape[u(s)][u(f)].rows() ? per_shape[u(s)][u(f)].rss(r.params) : 0.0;
+      }
+    }
+    e.ss_after += held;
+  }
+  double best = std::numeric_limits<double>::infinity();
+  for (int s = 0; s < S; ++s) {
+    const lab::LsAccumulator all = merged(per_shape[u(s)], -1);
+    if (all.rows() == 0) continue;
+    lab::LsResult r = lab::solve_bounded(all, lower);
+    const double rss = all.rss(r.params);
+    if (rss < best) {
+      best = rss;
+      e.best_shape = s;
+      e.theta = r.params;
+      e.full = std::move(r);
+    }
+  }
+  return e;
+}
+
+double ss_of(const std::vector<lab::LsAccumulator>& folds) {
+  double s = 0.0;
+  for (const auto& f : folds) s += f.rows() ? f.yty() : 0.0;
+  return s;
+}
+
+std::size_t rows_of(const std::vector<lab::LsAccumulator>& folds) {
+  std::size_t s = 0;
+  for (const auto& f : folds) s += f.rows();
+  return s;
+}
+
+}  // namespace
+
+// ---- diagnose ---------------------------------------------------------------------------
+std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, const Prediction& p,
+                                     const std::vector<int>& joints0) {
+  const std::vector<double> Y = payload_columns(m, lg);
+  std::vector<JointDiagnosis> out;
+  for (int j : joints0) {
+    JointDiagnosis d;
+    d.joint0 = j;
+    d.score = score_joint(lg, p, j);
+    const double sigma = d.score.noise.sigma;
+    d.at_noise_floor = d.score.moving.n == 0 ||
+                       (d.score.moving.rmse <= kNoiseFloorFactor * sigma && d.score.whiteness.white);
+    JointView v;
+    v.m = &m;
+    v.lg = &lg;
+    v.p = &p;
+    v.j = j;
+    v.epn = effort_per_Nm(m, j, lg.effort_kind);
+    v.base = base_columns(m.friction(j));
+    v.payload_Y = &Y;
+    std::vector<std::shared_ptr<std::vector<double>>> storage;
+    const auto defs = candidate_defs(v, &d.skipped, &storage);
+    const std::size_t nb = v.base.size();
+    // Base only (re-fitted existing friction): the reference every candidate must beat.
+    std::vector<std::vector<lab::LsAccumulator>> base_folds{fold_accumulators(v, 0, nullptr)};
+    const double ss_before = ss_of(base_folds[0]);
+    const std::size_t n_moving = rows_of(base_folds[0]);
+    const double ss_base = nb > 0 ? evaluate(base_folds, std::vector<double>(nb, kNegInf)).ss_after : ss_before;
+    struct Kept {
+      CandidateFit fit;
+      const CandidateDef* def;
+      int shape;
+      lab::LsResult full;
+    };
+    std::vector<Kept> kept;
+    for (const auto& def : defs) {
+      std::vector<std::vector<lab::LsAccumulator>> per_shape;
+      for (const auto& s : def.shapes) per_shape.push_back(fold_accumulators(v, def.ncols, &s.fill));
+      const auto lower = lower_bounds(nb, def.lower);
+      Evaluated e = evaluate(per_shape, lower);
+      CandidateFit c;
+      c.effect = std::string(model::effect_info(def.kind).name);
+      c.joint0 = j;
+      c.explained = ss_before > 0 ? (ss_base - e.ss_after) / ss_before : 0.0;
+      c.rmse_after = n_moving ? std::sqrt(e.ss_after / static_cast<double>(n_moving)) : 0.0;
+      if (e.theta.size() > 0) {
+        const Shape& sh = def.shapes[u(e.best_shape)];
+        c.params = def.params(sh, e.theta.data() + nb);
+        c.shape = sh.label;
+      }
+      c.why = std::string(model::effect_info(def.kind).physics);
+      c.claimed = !d.at_noise_floor && c.explained >= kClaimExplained;
+      kept.push_back({c, &def, e.best_shape, std::move(e.full)});
+    }
+    std::sort(kept.begin(), kept.end(), [](const Kept& a, const Kept& b) { return a.fit.explained > b.fit.explained; });
+    // Ambiguity 1: a claimed candidate's parameter nearly collinear with an existing friction
+    // parameter (the data cannot tell the new effect from re-scaled existing friction).
+    for (const auto& k : kept) {
+      if (!k.fit.claimed) continue;
+      for (const auto& pr : lab::correlated_pairs(k.full, 0.95)) {
+        const int a = std::min(pr.i, pr.j), b = std::max(pr.i, pr.j);
+        if (a < static_cast<int>(nb) && b >= static_cast<int>(nb)) {
+          d.ambiguous.push_back({{k.fit.effect, v.base[u(a)].effect},
+                                 fmt("near-collinear regressors: the %s fit and the existing %s are correlated "
+                                     "(r = %.3f)",
+                                     k.fit.effect.c_str(), v.base[u(a)].name.c_str(), pr.correlation)});
+          break;
+        }
+      }
+    }
+    // Ambiguity 2: two claimed candidates with near-equal held-out scores (within 10 % of the
+    // better one) or whose joint fit has near-collinear parameters.
+    for (std::size_t a = 0; a < kept.size(); ++a) {
+      if (!kept[a].fit.claimed) continue;
+      for (std::size_t b = a + 1; b < kept.size(); ++b) {
+        if (!kept[b].fit.claimed) continue;
+        const double ea = kept[a].fit.explained, eb = kept[b].fit.explained;
+        if (eb < 0.5 * ea) continue;
+        std::string reason;
+        if (ea - eb <= 0.1 * ea) reason = fmt("near-equal held-out scores (%.3f vs %.3f)", ea, eb);
+        // Joint fit [base | A | B] at their best shapes.
+        const CandidateDef& da = *kept[a].def;
+        const CandidateDef& db = *kept[b].def;
+        const Shape& sa = da.shapes[u(kept[a].shape)];
+        const Shape& sb = db.shapes[u(kept[b].shape)];
+        const int nab = da.ncols + db.ncols;
+        std::function<void(std::size_t, double*)> both = [&](std::size_t r, double* o) {
+          sa.fill(r, o);
+          sb.fill(r, o + da.ncols);
+        };
+        const auto folds = fold_accumulators(v, nab, &both);
+        auto lower = lower_bounds(nb, da.lower);
+        lower.insert(lower.end(), db.lower.begin(), db.lower.end());
+        const lab::LsResult jr = lab::solve_bounded(merged(folds, -1), lower);
+        for (const auto& pr : lab::correlated_pairs(jr, 0.95)) {
+          const int lo = std::min(pr.i, pr.j), hi = std::max(pr.i, pr.j);
+          const int sa0 = static_cast<int>(nb), sb0 = sa0 + da.ncols;
+          if (lo >= sa0 && lo < sb0 && hi >= sb0) {
+            reason += (reason.empty() ? "" : "; ") +
+                      fmt("near-collinear regressors (parameter correlation %.3f)", pr.correlation);
+            break;
+          }
+        }
+        if (!reason.empty()) d.ambiguous.push_back({{kept[a].fit.effect, kept[b].fit.effect}, reason});
+      }
+    }
+    for (auto& k : kept) d.candidates.push_back(std::move(k.fit));
+    out.push_back(std::move(d));
+  }
+  return out;
+}
+
+Json diagnose_json(const log::Log& lg, const std::vector<JointDiagnosis>& ds) {
+  Json out;
+  out["effort_unit"] = std::string(log::effort_unit(lg.effort_kind));
+  out["log"] = lg.file;
+  out["rows"] = lg.rows;
+  out["claim_threshold_explained"] = kClaimExplained;
+  out["noise_floor_factor"] = kNoiseFloorFactor;
+  out["folds"] = kFolds;
+  Json joints = Json::array();
+  for (const auto& d : ds) {
+    Json o;
+    o["joint"] = d.joint0 + 1;
+    o["status"] = d.at_noise_floor ? "at_noise_floor" : "model_incomplete";
+    o["rmse"] = num(d.score.moving.rmse);
+    o["noise"] = num(d.score.noise.sigma);
+    o["rmse_over_noise"] = num(d.score.noise.sigma > 0 ? d.score.moving.rmse / d.score.noise.sigma : kNaN);
+    o["whiteness"] = whiteness_json(d.score.whiteness);
+    o["excluded_at_rest"] = d.score.excluded_at_rest;
+    Json cands = Json::array();
+    for (const auto& c : d.candidates) {
+      Json params;
+      for (const auto& [k, val] : c.params) params[k] = num(val);
+      cands.push_back({{"effect", c.effect}, {"explained", num(c.explained)}, {"rmse_after", num(c.rmse_after)},
+                       {"params", params}, {"why", c.why}, {"claimed", c.claimed}, {"shape", c.shape}});
+    }
+    o["candidates"] = cands;
+    Json amb = Json::array();
+    for (const auto& a : d.ambiguous) amb.push_back({{"effects", a.effects}, {"reason", a.reason}});
+    o["ambiguous"] = amb;
+    o["not_tried"] = d.skipped;
+    joints.push_back(o);
+  }
+  out["joints"] = joints;
+  return out;
+}
+
+std::vector<int> parse_joints(const std::string& text, int joints) {
+  std::vector<int> out;
+  if (text == "all") {
+    for (int j = 0; j < joints; ++j) out.push_back(j);
+    return out;
+  }
+  for (double x : parse_number_list("joints", text)) {
+    const int j = static_cast<int>(x);
+    if (static_cast<double>(j) != x || j < 1 || j > joints)
+      throw CliError(kExitInvalid, fmt("joint %g: expected 1..%d", x, joints));
+    if (std::find(out.begin(), out.end(), j - 1) == out.end()) out.push_back(j - 1);
+  }
+  return out;
+}
+
+}  // namespace ff::ffmodel
+
+// ---- add --------------------------------------------------------------------------------
+namespace ff::ffmodel {
+
+namespace {
+
+double moving_rmse(const log::Log& lg, const Prediction& p, int j) {
+  return lab::fit_stats(lg.effort[u(j)], p.predicted[u(j)], p.moving[u(j)]).rmse;
+}
+
+// Applies fitted base deltas to joint j's friction (table sets and linear effect params).
+void apply_base(model::JointFriction& f, const std::vector<BaseColumn>& base, const double* delta,
+                std::vector<model::FrictionSet>& sets_out, std::vector<model::EffectSpec>& effects_out) {
+  model::FrictionTable t = f.table();
+  for (std::size_t c = 0; c < base.size(); ++c) {
+    const auto& b = base[c];
+    for (auto& s : t.sets) {
+      if (b.kind == BaseColumn::table_fc) s.fc += delta[c];
+      if (b.kind == BaseColumn::table_fv) s.fv += delta[c];
+      if (b.kind == BaseColumn::table_fb) s.fb += delta[c];
+      if (b.kind == BaseColumn::table_ft) s.ft += delta[c];
+    }
+  }
+  f.set_table(t);
+  sets_out = t.sets;
+  for (std::size_t c = 0; c < base.size(); ++c) {
+    const auto& b = base[c];
+    if (b.kind != BaseColumn::effect_linear) continue;
+    model::Effect e = f.effect(b.effect_index);
+    const auto lp = model::linear_part(e.kind);
+    e.p[u(lp.index[u(b.k)])] += delta[c];
+    std::string err;
+    f.add_effect(e, &err);  // replaces the parameters
+  }
+  effects_out.clear();
+  for (int e = 0; e < f.effect_count(); ++e) effects_out.push_back(f.effect(e).to_spec());
+}
+
+}  // namespace
+
+AddResult add_effect(const model::Model& m, const log::Log& lg, const std::string& effect,
+                     const std::vector<int>& joints0) {
+  const model::EffectInfo* info = model::find_effect(effect);
+  if (!info) {
+    std::string names;
+    for (const auto& e : model::effect_catalog())
+      if (!e.truth_only) names += (names.empty() ? "" : ", ") + std::string(e.name);
+    throw CliError(kExitInvalid, "unknown effect '" + effect + "' (one of: " + names + ")");
+  }
+  if (info->truth_only) throw CliError(kExitInvalid, "effect '" + effect + "' exists only in plant truth files");
+  if (joints0.empty()) throw CliError(kExitInvalid, "no joints given");
+  const Prediction p = predict(m, lg);
+  AddResult res;
+  res.effect = effect;
+  res.joints0 = joints0;
+  res.fitted = m;
+  const int n = m.joints();
+  res.new_sets.resize(u(n));
+  res.new_effect_params.resize(u(n));
+  res.added_spec.resize(u(n));
+  for (int j : joints0) res.rmse_before.push_back(moving_rmse(lg, p, j));
+  std::vector<double> Y;
+  if (info->kind == model::EffectKind::payload) Y = payload_columns(m, lg);
+
+  std::vector<JointView> views;
+  for (int j : joints0) {
+    JointView v;
+    v.m = &m;
+    v.lg = &lg;
+    v.p = &p;
+    v.j = j;
+    v.epn = effort_per_Nm(m, j, lg.effort_kind);
+    v.base = base_columns(m.friction(j));
+    v.payload_Y = Y.empty() ? nullptr : &Y;
+    views.push_back(v);
+  }
+  std::vector<std::shared_ptr<std::vector<double>>> storage;
+  if (info->scope == model::EffectScope::joint) {
+    for (auto& v : views) {
+      if (m.friction(v.j).has_effect(info->kind))
+        throw CliError(kExitInvalid, fmt("joint %d already has effect '%s'", v.j + 1, effect.c_str()));
+      std::vector<std::string> skipped;
+      const auto defs = candidate_defs(v, &skipped, &storage, info->kind);
+      if (defs.empty())
+        throw CliError(kExitInvalid, fmt("effect '%s' cannot be added to joint %d: %s", effect.c_str(), v.j + 1,
+                                         skipped.empty() ? "the model already has this term (friction table)"
+                                                         : skipped[0].c_str()));
+      const CandidateDef& def = defs[0];
+      const std::size_t nb = v.base.size();
+      const auto lower = lower_bounds(nb, def.lower);
+      double best = std::numeric_limits<double>::infinity();
+      lab::LsResult best_r;
+      int best_s = 0;
+      for (std::size_t s = 0; s < def.shapes.size(); ++s) {
+        const auto acc = merged(fold_accumulators(v, def.ncols, &def.shapes[s].fill), -1);
+        if (acc.rows() == 0) throw CliError(kExitInvalid, fmt("joint %d: no moving samples in the log", v.j + 1));
+        lab::LsResult r = lab::solve_bounded(acc, lower);
+        const double rss = acc.rss(r.params);
+        if (rss < best) {
+          best = rss;
+          best_r = std::move(r);
+          best_s = static_cast<int>(s);
+        }
+      }
+      auto params = def.params(def.shapes[u(best_s)], best_r.params.data() + nb);
+      model::JointFriction f = res.fitted.friction(v.j);
+      apply_base(f, v.base, best_r.params.data(), res.new_sets[u(v.j)], res.new_effect_params[u(v.j)]);
+      model::EffectSpec spec;
+      spec.effect = effect;
+      spec.params = params;
+      model::Effect e;
+      std::string err;
+      if (!model::Effect::from_spec(spec, &e, &err)) {
+        // Clamp into the catalogue's ranges (a bound the fit reached).
+        for (std::size_t i = 0; i < info->params.size(); ++i) {
+          auto it = spec.params.find(std::string(info->params[i].name));
+          if (it != spec.params.end())
+            it->second = std::clamp(it->second, info->params[i].min, info->params[i].max);
+        }
+        if (!model::Effect::from_spec(spec, &e, &err)) throw CliError(kExitRuntime, "fitted " + effect + ": " + err);
+      }
+      if (!f.add_effect(e, &err)) throw CliError(kExitRuntime, err);
+      res.fitted.set_friction(v.j, f);
+      res.added_spec[u(v.j)] = spec;
+      if (views.size() == 1) res.params = spec.params;
+      else
+        for (const auto& [k, val] : spec.params) res.params["joint" + std::to_string(v.j + 1) + "." + k] = val;
+    }
+  } else {
+    // Arm level (payload): one fit over the stacked rows of every joint, each joint with its
+    // own re-fitted friction columns (block diagonal) and the shared payload parameters.
+    std::size_t nb_total = 0;
+    std::vector<std::size_t> offset;
+    for (const auto& v : views) {
+      offset.push_back(nb_total);
+      nb_total += v.base.size();
+    }
+    const int p_all = static_cast<int>(nb_total) + 4;
+    lab::LsAccumulator acc(p_all);
+    std::vector<double> x(u(p_all));
+    std::vector<double> bx(16);
+    for (std::size_t vi = 0; vi < views.size(); ++vi) {
+      const auto& v = views[vi];
+      const auto defs = candidate_defs(v, nullptr, &storage, info->kind);
+      const auto& fill = defs.at(0).shapes.at(0).fill;
+      for (std::size_t r = 0; r < lg.rows; ++r) {
+        if (!p.moving[u(v.j)][r]) continue;
+        std::fill(x.begin(), x.end(), 0.0);
+        fill_base(v, r, bx.data());
+        for (std::size_t c = 0; c < v.base.size(); ++c) x[offset[vi] + c] = bx[c];
+        fill(r, x.data() + nb_total);
+        acc.add_row(x, p.residual[u(v.j)][r]);
+      }
+    }
+    std::vector<double> lower(u(p_all), kNegInf);
+    lower[nb_total] = 0.0;
+    const lab::LsResult r = lab::solve_bounded(acc, lower);
+    const double mkg = r.params[static_cast<Eigen::Index>(nb_total)];
+    Eigen::Vector3d first = r.params.segment<3>(static_cast<Eigen::Index>(nb_total) + 1);
+    for (std::size_t vi = 0; vi < views.size(); ++vi) {
+      const auto& v = views[vi];
+      model::JointFriction f = res.fitted.friction(v.j);
+      apply_base(f, v.base, r.params.data() + offset[vi], res.new_sets[u(v.j)], res.new_effect_params[u(v.j)]);
+      res.fitted.set_friction(v.j, f);
+    }
+    model::PayloadDescription pl = m.payload();
+    const double m_tot = pl.mass_kg + mkg;
+    if (m_tot > 1e-9) pl.com_m = (pl.mass_kg * pl.com_m + first) / m_tot;
+    pl.mass_kg = m_tot;
+    res.fitted.set_payload(pl);
+    res.payload = pl;
+    const double inv = mkg > 1e-9 ? 1.0 / mkg : 0.0;
+    res.params = {{"mass_kg", mkg}, {"cx_m", first[0] * inv}, {"cy_m", first[1] * inv}, {"cz_m", first[2] * inv}};
+  }
+  const Prediction after = predict(res.fitted, lg);
+  for (int j : joints0) res.rmse_after.push_back(moving_rmse(lg, after, j));
+  return res;
+}
+
+}  // namespace ff::ffmodel
