@@ -12,3 +12,7 @@ if(TARGET ffmodel)
   target_compile_definitions(test_ffmodel_model_dynamics PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
   add_dependencies(test_ffmodel_model_dynamics ffmodel)
 endif()
+if(TARGET ff_modellab)
+  # The proof on simulated data with a hidden effect (in-process PlantSim).
+  ff_add_test(test_lab_hidden_effect SOURCES lab_hidden_effect_test.cpp LIBS ff_modellab ff_config ff_model LABELS lab)
+endif()

@@ -58,6 +58,21 @@ std::string insert_key(const std::string& text, const std::string& file, const s
       out.insert(close, (map->entries.empty() ? "" : ", ") + key + ": " + value);
       return out;
     }
+  } else if (!map->entries.empty()) {
+    // A block mapping whose last value is a block collection (e.g. friction.sets): a new line
+    // after the line where the mapping's last scalar ends, at the keys' indentation.
+    const config::Node& k0 = map->entries.front().key;
+    const std::size_t kb = offset_of(text, k0.line, k0.col);
+    const std::size_t lb0 = text.rfind('\n', kb == 0 ? 0 : kb - 1);
+    const std::size_t lb = lb0 == std::string::npos ? 0 : lb0 + 1;
+    const std::string lead = text.substr(lb, kb - lb);
+    if (lead.find_first_not_of(' ') == std::string::npos) {
+      std::size_t eol = text.find('\n', last_byte(*map));
+      if (eol == std::string::npos) eol = text.size();
+      std::string out = text;
+      out.insert(eol, "\n" + lead + key + ": " + value);
+      return out;
+    }
   }
   throw CliError(kExitRuntime, file + ": cannot add '" + key + "' to '" + path + "' (layout not supported)");
 }

@@ -102,6 +102,14 @@ Prediction predict(const model::Model& m, const log::Log& lg) {
       if (!mv) ++p.excluded_at_rest[u(j)];
     }
   }
+  // A joint that moves only in a few short bursts (a held joint slipping) gives no usable
+  // friction data: below kMinMovingSamples (or 2 % of the rows) it is treated as at rest.
+  const std::size_t min_moving = std::max<std::size_t>(kMinMovingSamples, lg.rows / 50);
+  for (int j = 0; j < n; ++j) {
+    if (lg.rows - p.excluded_at_rest[u(j)] >= min_moving) continue;
+    std::fill(p.moving[u(j)].begin(), p.moving[u(j)].end(), std::uint8_t{0});
+    p.excluded_at_rest[u(j)] = lg.rows;
+  }
   p.hold = lab::hold_mask(lg);
   return p;
 }
@@ -236,6 +244,26 @@ std::vector<BaseColumn> base_columns(const model::JointFriction& f) {
   return cols;
 }
 
+// Lower bounds of the base deltas so that the re-fitted values stay valid: table fc, fv >= 0
+// in every set (the schema), effect parameters >= their catalogue minimum.
+std::vector<double> base_lower(const model::JointFriction& f, const std::vector<BaseColumn>& base) {
+  std::vector<double> lo;
+  for (const auto& b : base) {
+    double l = kNegInf;
+    if (b.kind == BaseColumn::table_fc || b.kind == BaseColumn::table_fv) {
+      l = std::numeric_limits<double>::infinity();
+      for (const auto& s : f.table().sets) l = std::min(l, -(b.kind == BaseColumn::table_fc ? s.fc : s.fv));
+    } else if (b.kind == BaseColumn::effect_linear) {
+      const model::Effect& e = f.effect(b.effect_index);
+      const int idx = model::linear_part(e.kind).index[u(b.k)];
+      const double mn = model::effect_info(e.kind).params[u(idx)].min;
+      if (std::isfinite(mn)) l = mn - e.p[u(idx)];
+    }
+    lo.push_back(l);
+  }
+  return lo;
+}
+
 struct JointView {
   const model::Model* m = nullptr;
   const log::Log* lg = nullptr;
@@ -308,6 +336,14 @@ std::vector<double> dahl_series(const log::Log& lg, int j, double s_per_rad) {
   return out;
 }
 
+// n values from lo to hi, geometric; with_zero prepends 0.
+std::vector<double> geometric(double lo, double hi, int n, bool with_zero) {
+  std::vector<double> v;
+  if (with_zero) v.push_back(0.0);
+  for (int i = 0; i < n; ++i) v.push_back(lo * std::pow(hi / lo, static_cast<double>(i) / (n - 1)));
+  return v;
+}
+
 bool table_has(const model::JointFriction& f, int which) {
   for (const auto& s : f.table().sets) {
     if (which == 0 && s.fc != 0.0) return true;
@@ -320,7 +356,7 @@ bool table_has(const model::JointFriction& f, int which) {
 // Candidate definitions for a joint. `skipped` collects the effects not tried and why.
 std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::string>* skipped,
                                          std::vector<std::shared_ptr<std::vector<double>>>* storage,
-                                         std::optional<model::EffectKind> only = std::nullopt) {
+                                         std::optional<model::EffectKind> only = std::nullopt, bool dense = false) {
   using K = model::EffectKind;
   const auto& f = v.m->friction(v.j);
   const log::Log& lg = *v.lg;
@@ -349,7 +385,7 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
         if (table_has(f, 0)) continue;  // the table's fc is the Coulomb term
         d.ncols = 1;
         d.lower = {0.0};
-        for (double b : {0.0, 5.0, 10.0, 20.0, 50.0, 100.0})
+        for (double b : dense ? geometric(2.0, 200.0, 16, true) : std::vector<double>{0.0, 5.0, 10.0, 20.0, 50.0, 100.0})
           d.shapes.push_back({"b_s_per_rad=" + fmt("%g", b), {{"b_s_per_rad", b}, {"v_offset_rad_s", 0.0}},
                               [&dqv, b, epn](std::size_t r, double* o) {
                                 o[0] = (b > 0 ? std::tanh(0.5 * b * dqv[r]) : model::sign_of(dqv[r])) * epn;
@@ -384,8 +420,9 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
       case K::stribeck:
         d.ncols = 1;
         d.lower = {0.0};
-        for (double ex : {1.0, 2.0})
-          for (double vs : {0.02, 0.035, 0.05, 0.07, 0.1, 0.15, 0.22, 0.33, 0.5, 0.75}) {
+        for (double ex : dense ? std::vector<double>{0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5} : std::vector<double>{1.0, 2.0})
+          for (double vs : dense ? geometric(0.015, 1.0, 24, false)
+                                 : std::vector<double>{0.02, 0.035, 0.05, 0.07, 0.1, 0.15, 0.22, 0.33, 0.5, 0.75}) {
             d.shapes.push_back({fmt("vs_rad_s=%g,exponent=%g", vs, ex), {{"vs_rad_s", vs}, {"exponent", ex}},
                                 [&dqv, vs, ex, epn](std::size_t r, double* o) {
                                   const double x = dqv[r];
@@ -511,7 +548,8 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
       case K::hysteresis:
         d.ncols = 1;
         d.lower = {0.0};
-        for (double s : {20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0}) {
+        for (double s : dense ? geometric(10.0, 5000.0, 28, false)
+                              : std::vector<double>{20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0}) {
           auto series = std::make_shared<std::vector<double>>(dahl_series(lg, j, s));
           storage->push_back(series);
           const std::vector<double>* sp = series.get();
@@ -557,16 +595,17 @@ struct Evaluated {
   lab::LsResult full;
 };
 
-std::vector<double> lower_bounds(std::size_t nb, const std::vector<double>& cand) {
-  std::vector<double> lo(nb, kNegInf);
+std::vector<double> lower_bounds(const JointView& v, const std::vector<double>& cand) {
+  std::vector<double> lo = base_lower(v.m->friction(v.j), v.base);
   lo.insert(lo.end(), cand.begin(), cand.end());
   return lo;
 }
 
 // Per-fold accumulators of [base | shape columns] against the residual, moving rows only.
 std::vector<lab::LsAccumulator> fold_accumulators(const JointView& v, int ncols,
-                                                  const std::function<void(std::size_t, double*)>* fill) {
-  const std::size_t nb = v.base.size();
+                                                  const std::function<void(std::size_t, double*)>* fill,
+                                                  bool with_base = true) {
+  const std::size_t nb = with_base ? v.base.size() : 0;
   const int p = static_cast<int>(nb) + ncols;
   std::vector<lab::LsAccumulator> folds;
   for (int f = 0; f < kFolds; ++f) folds.emplace_back(std::max(p, 1));
@@ -576,7 +615,7 @@ std::vector<lab::LsAccumulator> fold_accumulators(const JointView& v, int ncols,
   const std::size_t n = v.lg->rows;
   for (std::size_t r = 0; r < n; ++r) {
     if (!mv[r]) continue;
-    fill_base(v, r, x.data());
+    if (nb > 0) fill_base(v, r, x.data());
     if (fill && ncols > 0) (*fill)(r, x.data() + nb);
     const int fold = static_cast<int>((r * kFolds) / n);
     folds[u(fold)].add_row(x, res[r]);
@@ -663,11 +702,14 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
     std::vector<std::shared_ptr<std::vector<double>>> storage;
     const auto defs = candidate_defs(v, &d.skipped, &storage);
     const std::size_t nb = v.base.size();
-    // Base only (re-fitted existing friction): the reference every candidate must beat.
-    std::vector<std::vector<lab::LsAccumulator>> base_folds{fold_accumulators(v, 0, nullptr)};
-    const double ss_before = ss_of(base_folds[0]);
-    const std::size_t n_moving = rows_of(base_folds[0]);
-    const double ss_base = nb > 0 ? evaluate(base_folds, std::vector<double>(nb, kNegInf)).ss_after : ss_before;
+    // Candidates are scored ALONE on the residual (the existing friction is not re-fitted in
+    // the cross-validation: with contiguous time blocks of a speed-stepped experiment a
+    // re-fitted eq. (9) polynomial extrapolates to the held-out speeds, and every candidate
+    // would then "explain" that extrapolation error). add re-fits them jointly.
+    const auto res_folds = fold_accumulators(v, 1, nullptr, false);
+    const double ss_before = ss_of(res_folds);
+    const std::size_t n_moving = rows_of(res_folds);
+    const double ss_base = ss_before;
     struct Kept {
       CandidateFit fit;
       const CandidateDef* def;
@@ -677,9 +719,8 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
     std::vector<Kept> kept;
     for (const auto& def : defs) {
       std::vector<std::vector<lab::LsAccumulator>> per_shape;
-      for (const auto& s : def.shapes) per_shape.push_back(fold_accumulators(v, def.ncols, &s.fill));
-      const auto lower = lower_bounds(nb, def.lower);
-      Evaluated e = evaluate(per_shape, lower);
+      for (const auto& s : def.shapes) per_shape.push_back(fold_accumulators(v, def.ncols, &s.fill, false));
+      Evaluated e = evaluate(per_shape, def.lower);
       CandidateFit c;
       c.effect = std::string(model::effect_info(def.kind).name);
       c.joint0 = j;
@@ -687,7 +728,7 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
       c.rmse_after = n_moving ? std::sqrt(e.ss_after / static_cast<double>(n_moving)) : 0.0;
       if (e.theta.size() > 0) {
         const Shape& sh = def.shapes[u(e.best_shape)];
-        c.params = def.params(sh, e.theta.data() + nb);
+        c.params = def.params(sh, e.theta.data());
         c.shape = sh.label;
       }
       c.why = std::string(model::effect_info(def.kind).physics);
@@ -698,8 +739,10 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
     // Ambiguity 1: a claimed candidate's parameter nearly collinear with an existing friction
     // parameter (the data cannot tell the new effect from re-scaled existing friction).
     for (const auto& k : kept) {
-      if (!k.fit.claimed) continue;
-      for (const auto& pr : lab::correlated_pairs(k.full, 0.95)) {
+      if (!k.fit.claimed || nb == 0) continue;
+      const auto folds = fold_accumulators(v, k.def->ncols, &k.def->shapes[u(k.shape)].fill, true);
+      const lab::LsResult full = lab::solve_bounded(merged(folds, -1), lower_bounds(v, k.def->lower));
+      for (const auto& pr : lab::correlated_pairs(full, 0.95)) {
         const int a = std::min(pr.i, pr.j), b = std::max(pr.i, pr.j);
         if (a < static_cast<int>(nb) && b >= static_cast<int>(nb)) {
           d.ambiguous.push_back({{k.fit.effect, v.base[u(a)].effect},
@@ -731,7 +774,7 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
           sb.fill(r, o + da.ncols);
         };
         const auto folds = fold_accumulators(v, nab, &both);
-        auto lower = lower_bounds(nb, da.lower);
+        auto lower = lower_bounds(v, da.lower);
         lower.insert(lower.end(), db.lower.begin(), db.lower.end());
         const lab::LsResult jr = lab::solve_bounded(merged(folds, -1), lower);
         for (const auto& pr : lab::correlated_pairs(jr, 0.95)) {
@@ -886,14 +929,14 @@ AddResult add_effect(const model::Model& m, const log::Log& lg, const std::strin
       if (m.friction(v.j).has_effect(info->kind))
         throw CliError(kExitInvalid, fmt("joint %d already has effect '%s'", v.j + 1, effect.c_str()));
       std::vector<std::string> skipped;
-      const auto defs = candidate_defs(v, &skipped, &storage, info->kind);
+      const auto defs = candidate_defs(v, &skipped, &storage, info->kind, true);
       if (defs.empty())
         throw CliError(kExitInvalid, fmt("effect '%s' cannot be added to joint %d: %s", effect.c_str(), v.j + 1,
                                          skipped.empty() ? "the model already has this term (friction table)"
                                                          : skipped[0].c_str()));
       const CandidateDef& def = defs[0];
       const std::size_t nb = v.base.size();
-      const auto lower = lower_bounds(nb, def.lower);
+      const auto lower = lower_bounds(v, def.lower);
       double best = std::numeric_limits<double>::infinity();
       lab::LsResult best_r;
       int best_s = 0;
@@ -941,6 +984,13 @@ AddResult add_effect(const model::Model& m, const log::Log& lg, const std::strin
       offset.push_back(nb_total);
       nb_total += v.base.size();
     }
+    // Rows weighted by 1 / noise^2 of their joint (estimated from the log), so that joints with
+    // large currents do not dominate the shared payload parameters.
+    std::vector<double> weight;
+    for (const auto& v : views) {
+      const double s = lab::estimate_noise(lg.effort[u(v.j)], p.hold).sigma;
+      weight.push_back(s > 0 ? 1.0 / (s * s) : 1.0);
+    }
     const int p_all = static_cast<int>(nb_total) + 4;
     lab::LsAccumulator acc(p_all);
     std::vector<double> x(u(p_all));
@@ -955,10 +1005,14 @@ AddResult add_effect(const model::Model& m, const log::Log& lg, const std::strin
         fill_base(v, r, bx.data());
         for (std::size_t c = 0; c < v.base.size(); ++c) x[offset[vi] + c] = bx[c];
         fill(r, x.data() + nb_total);
-        acc.add_row(x, p.residual[u(v.j)][r]);
+        acc.add_row(x, p.residual[u(v.j)][r], weight[vi]);
       }
     }
     std::vector<double> lower(u(p_all), kNegInf);
+    for (std::size_t vi = 0; vi < views.size(); ++vi) {
+      const auto bl = base_lower(m.friction(views[vi].j), views[vi].base);
+      std::copy(bl.begin(), bl.end(), lower.begin() + static_cast<std::ptrdiff_t>(offset[vi]));
+    }
     lower[nb_total] = 0.0;
     const lab::LsResult r = lab::solve_bounded(acc, lower);
     const double mkg = r.params[static_cast<Eigen::Index>(nb_total)];

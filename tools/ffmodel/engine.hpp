@@ -35,6 +35,9 @@ namespace ff::ffmodel {
 
 inline constexpr double kRestMinRadS = 0.01;
 inline constexpr double kRestSpeedFraction = 0.01;
+// A joint with fewer moving samples than this (or than 2 % of the rows) is treated as at rest
+// everywhere (a held joint that slips in short bursts carries no usable friction data).
+inline constexpr std::size_t kMinMovingSamples = 200;
 
 double rest_threshold_rad_s(const model::Model& m, int joint);
 

@@ -1,0 +1,376 @@
+// The proof of the model lab on data with a hidden effect (label `lab`): a truth model = the
+// shipped industrial robot + ONE effect the config lacks (or none), simulated with known current
+// noise sigma along an experiment chosen per effect; the lab must rank the hidden effect first on
+// the right joint, claim nothing on the other moving joints, bring the rmse to <= 1.3 sigma after
+// `add`, and call every joint at_noise_floor when nothing is hidden. The truth differs in FORM
+// from the candidate where physics allows (LuGre truth vs the Dahl candidate, Stribeck exponent
+// 1.3 vs the candidate grid {1, 2}, two-harmonic ripple, Kt error seen through gravity).
+// Effect sizes 3-30x the noise (log-uniform), random seeds; >= 95 % of seeds must pass.
+#include "lab_sim.hpp"
+
+#include "tools/ffmodel/engine.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <cstdio>
+#include <random>
+
+namespace ff {
+namespace {
+
+using model::EffectKind;
+using model::VecJ;
+
+static int kSeeds = std::getenv("FF_LAB_SEEDS") ? std::atoi(std::getenv("FF_LAB_SEEDS")) : 20;
+constexpr double kRequiredPassRate = 0.95;
+
+struct Case {
+  model::Model truth;
+  model::Model config;
+  testing::Reference ref;
+  testing::SimOptions sim;
+  std::vector<int> target_joints0;  // where the effect acts (empty: null case)
+  std::vector<int> moving_joints0;
+  std::string effect;               // expected candidate ("" for null)
+  std::string note;
+};
+
+// Noise: 1 % of each joint's rated current (the shipped file: 0.01-0.04 A).
+std::vector<double> noise_for(const model::Model& m) {
+  std::vector<double> s;
+  for (int j = 0; j < m.joints(); ++j) s.push_back(0.01 * m.joint(j).rated_current_A);
+  return s;
+}
+
+double log_uniform(std::mt19937_64& rng, double lo, double hi) {
+  std::uniform_real_distribution<double> d(std::log(lo), std::log(hi));
+  return std::exp(d(rng));
+}
+
+VecJ home_pose() {
+  VecJ h(6);
+  h << 0.0, 0.4, -0.5, 0.0, 0.6, 0.0;
+  return h;
+}
+
+// Constant-velocity steps (paper 000 Fig. 4) on the given joints (each over +-range about home).
+// The travel is chosen so that every speed fits into the log (at most +-range).
+testing::Reference cv_steps(std::vector<int> joints, double range, std::vector<double> speeds, double accel,
+                            double duration_s) {
+  double inv = 0.0;
+  for (double v : speeds) inv += 1.0 / v + 1.0 / accel;
+  const double half = std::min(range, 0.9 * duration_s / (4.0 * inv));
+  std::vector<model::ConstantVelocitySteps> gens;
+  for (std::size_t i = 0; i < joints.size(); ++i) gens.emplace_back(-half, half, speeds, accel);
+  return [joints, gens](double t, VecJ& q, VecJ& dq, VecJ& ddq) {
+    q = home_pose();
+    dq = VecJ::Zero(6);
+    ddq = VecJ::Zero(6);
+    for (std::size_t i = 0; i < joints.size(); ++i) {
+      const double period = gens[i].duration_s();
+      // Offset each joint's schedule so they do not reverse together.
+      const double tt = std::fmod(t + 0.37 * static_cast<double>(i) * period, period);
+      const auto s = gens[i].sample(tt);
+      q[joints[i]] += s.q;
+      dq[joints[i]] = s.dq;
+      ddq[joints[i]] = s.ddq;
+    }
+  };
+}
+
+// Growing sines (thesis 001 eq. 5.1) on the given joints.
+testing::Reference growing_sines(std::vector<int> joints, double a0, double a, double w, double a_max) {
+  return [=](double t, VecJ& q, VecJ& dq, VecJ& ddq) {
+    q = home_pose();
+    dq = VecJ::Zero(6);
+    ddq = VecJ::Zero(6);
+    for (std::size_t i = 0; i < joints.size(); ++i) {
+      model::GrowingSine g{0.0, a0, a, w * (1.0 + 0.23 * static_cast<double>(i)), a_max};
+      const auto s = g.sample(t);
+      q[joints[i]] += s.q;
+      dq[joints[i]] = s.dq;
+      ddq[joints[i]] = s.ddq;
+    }
+  };
+}
+
+// Chirps (thesis 001 eq. 5.2-5.3) on the given joints.
+testing::Reference chirps(std::vector<int> joints, double a0, double w0, double B) {
+  return [=](double t, VecJ& q, VecJ& dq, VecJ& ddq) {
+    q = home_pose();
+    dq = VecJ::Zero(6);
+    ddq = VecJ::Zero(6);
+    for (std::size_t i = 0; i < joints.size(); ++i) {
+      model::Chirp g{0.0, a0, w0 * (1.0 + 0.31 * static_cast<double>(i)), B};
+      const auto s = g.sample(t);
+      q[joints[i]] += s.q;
+      dq[joints[i]] = s.dq;
+      ddq[joints[i]] = s.ddq;
+    }
+  };
+}
+
+// Slow multi-sines on J2, J3, J5 (and J1): the gravity load changes (payload, Kt, offset).
+testing::Reference pose_sweep() {
+  return [](double t, VecJ& q, VecJ& dq, VecJ& ddq) {
+    q = home_pose();
+    dq = VecJ::Zero(6);
+    ddq = VecJ::Zero(6);
+    const struct { int j; double amp, w, ph; } s[] = {{1, 0.5, 0.9, 0.0}, {2, 0.6, 0.7, 1.0}, {4, 0.6, 1.3, 0.5}, {0, 0.5, 1.1, 2.0}};
+    for (const auto& x : s) {
+      q[x.j] += x.amp * std::sin(x.w * t + x.ph);
+      dq[x.j] = x.amp * x.w * std::cos(x.w * t + x.ph);
+      ddq[x.j] = -x.amp * x.w * x.w * std::sin(x.w * t + x.ph);
+    }
+  };
+}
+
+model::Model with_effect(model::Model m, int j, const model::EffectSpec& spec) {
+  model::Effect e;
+  std::string err;
+  if (!model::Effect::from_spec(spec, &e, &err)) throw std::runtime_error(err);
+  auto f = m.friction(j);
+  if (!f.add_effect(e, &err)) throw std::runtime_error(err);
+  m.set_friction(j, f);
+  return m;
+}
+
+Case make_case(const std::string& effect, std::uint64_t seed) {
+  std::mt19937_64 rng(seed * 7919 + std::hash<std::string>{}(effect));
+  const model::RobotDescription d = testing::industrial_description();
+  Case c;
+  c.config = testing::build(d);
+  c.truth = c.config;
+  c.sim.seed = seed;
+  c.sim.current_noise_A = noise_for(c.config);
+  c.effect = effect;
+  const double k = log_uniform(rng, 3.0, 30.0);  // effect size / noise
+  auto pick = [&rng](std::vector<int> v) { return v[std::uniform_int_distribution<std::size_t>(0, v.size() - 1)(rng)]; };
+  auto sigma = [&c](int j) { return c.sim.current_noise_A[static_cast<std::size_t>(j)]; };
+  auto kt = [&c](int j) { return c.config.friction(j).kt_effective_Nm_per_A(); };
+  auto witness = [](int j) { return j == 0 ? 3 : (j == 3 ? 5 : 0); };
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  c.sim.duration_s = 16.0;
+  if (effect == "stribeck") c.sim.duration_s = 20.0;
+  if (effect == "stribeck") {
+    // J1, J4 (paper 000: strong Stribeck on J1, J4, J6). Not J6 here: its link inertia is so
+    // small that the stick-slip accelerations (~1e3 rad/s^2) make the plant's per-substep
+    // friction (evaluated at the velocity before the step) differ from the logged state.
+    const int j = pick({0, 3});
+    const double vs = 0.08 + 0.17 * U(rng);
+    c.truth = with_effect(c.truth, j, {"stribeck", {{"delta_fs_Nm", k * sigma(j) * kt(j)}, {"vs_rad_s", vs}, {"exponent", 1.3}}});
+    c.ref = cv_steps({j, witness(j)}, 0.5, {0.6, 0.35, 0.2, 0.12, 0.08, 0.05}, 4.0, c.sim.duration_s);
+    c.target_joints0 = {j};
+    c.moving_joints0 = {j, witness(j)};
+    c.note = "vs " + std::to_string(vs);
+  } else if (effect == "velocity_poly") {
+    // The config lacks the table's fb, ft on this joint; the truth has a velocity_poly effect.
+    const int j = pick({0, 3, 5});
+    auto dd = d;
+    auto& s = dd.joints[static_cast<std::size_t>(j)].friction.sets[0];
+    s.fb = 0.0;
+    s.ft = 0.0;
+    c.config = testing::build(dd);
+    c.truth = c.config;
+    const double vmax = 1.5;
+    const double amp = k * sigma(j) * kt(j);  // at vmax
+    const double share = U(rng);
+    c.truth = with_effect(c.truth, j, {"velocity_poly", {{"fb_Nm_s2_per_rad2", share * amp / (vmax * vmax)},
+                                                         {"ft_Nm_s3_per_rad3", (1 - share) * amp / (vmax * vmax * vmax)}}});
+    c.ref = cv_steps({j, witness(j)}, 0.8, {1.5, 1.0, 0.6, 0.3, 0.15}, 6.0, c.sim.duration_s);
+    c.target_joints0 = {j};
+    c.moving_joints0 = {j, witness(j)};
+  } else if (effect == "load_friction") {
+    const int j = pick({1, 2});
+    // |load| is about the gravity torque: G2 ~ 150-300 Nm, G3 ~ 30-60 Nm at these poses.
+    const double load = j == 1 ? 200.0 : 45.0;
+    c.truth = with_effect(c.truth, j, {"load_friction", {{"mu", k * sigma(j) * kt(j) / load}}});
+    // Large travel so that the gravity load (and so the load friction) changes a lot; with a
+    // nearly constant load, load friction is indistinguishable from a larger Coulomb term.
+    c.sim.duration_s = 24.0;
+    c.ref = cv_steps({j, j == 1 ? 2 : 1}, 1.0, {0.8, 0.4}, 3.0, c.sim.duration_s);
+    c.target_joints0 = {j};
+    c.moving_joints0 = {1, 2};
+  } else if (effect == "hysteresis") {
+    // LuGre truth (bristle damping 0.2 fc Nm s/rad, 3 % Stribeck rise) vs the Dahl candidate.
+    const int j = pick({0, 3, 5});
+    const double fc = k * sigma(j) * kt(j);
+    const double x0 = 0.004 + 0.012 * U(rng);  // pre-sliding distance, rad
+    c.truth = with_effect(c.truth, j, {"lugre", {{"sigma0_Nm_per_rad", fc / x0}, {"sigma1_Nm_s_per_rad", 0.2 * fc},
+                                                 {"fc_Nm", fc}, {"fs_Nm", 1.03 * fc}, {"vs_rad_s", 0.1}}});
+    c.ref = growing_sines({j, witness(j)}, 0.02, 0.02, 2.0 * M_PI * 0.6, 0.3);
+    c.target_joints0 = {j};
+    c.moving_joints0 = {j, witness(j)};
+  } else if (effect == "inertia") {
+    // Joints with a large own inertia: the plant applies the effect from the previous
+    // substep's acceleration, which is stable only for j below the joint's inertia.
+    // J1 only: its own inertia (turret + arm about the vertical) is large enough for an
+    // effect of 3-30 sigma at j <= 0.25 M11; on J2 (gravity, coupling to J3) the plant's
+    // explicit inertia effect made the simulation itself unstable or inaccurate.
+    const int j = 0;
+    const double amax = 0.25 * std::pow(2.0 * M_PI * 1.2, 2);  // of the chirp below at its end
+    model::Workspace ws(c.config);
+    model::mass_matrix(c.config, ws, home_pose());
+    const double jmax = 0.25 * ws.M(j, j);  // plant stability (see above)
+    const double jk = std::min(k * sigma(j) * kt(j) / amax, jmax);
+    c.truth = with_effect(c.truth, j, {"inertia", {{"j_kg_m2", jk}}});
+    c.note = "j " + std::to_string(jk) + " kg m^2 = " + std::to_string(jk * amax / (sigma(j) * kt(j))) + " sigma at amax";
+    // A chirp, not a sine: for a pure sine ddq = -w^2 (q - q0) and inertia could not be told
+    // from any position-dependent torque.
+    const int w = j == 0 ? 3 : 2;
+    c.ref = chirps({j, w}, 0.25, 2.0 * M_PI * 0.3, 2.0 * M_PI * 0.9 / c.sim.duration_s);
+    c.target_joints0 = {j};
+    c.moving_joints0 = {j, w};
+  } else if (effect == "temperature_viscous") {
+    const int j = pick({0, 3});
+    // Paper 000 Fig. 6: viscous friction falls as the joint warms (dfv/dT < 0). The joint starts
+    // cold (15 C) and warms towards the table's 40 C, so the total viscous term stays positive.
+    const double dT = 12.0, vmax = 0.6;  // typical |T - 40| and speed
+    c.truth = with_effect(c.truth, j, {"temperature_viscous", {{"dfv_dT_Nm_s_per_rad_K", -k * sigma(j) * kt(j) / (dT * vmax)},
+                                                               {"reference_C", 40.0}}});
+    c.sim.initial_temperature_C = 15.0;
+    c.sim.ambient_C = 38.0;
+    c.sim.thermal_capacity_J_per_K = 40.0;  // time constant 16 s
+    c.sim.log_temperature = true;
+    c.ref = cv_steps({j, witness(j)}, 0.5, {0.2, 0.4, 0.6}, 4.0, c.sim.duration_s);
+    c.target_joints0 = {j};
+    c.moving_joints0 = {j, witness(j)};
+  } else if (effect == "position_ripple") {
+    const int j = pick({0, 3});  // not J6: see stribeck
+    const int per = pick({8, 12, 16, 20, 24, 30, 36});
+    const double amp = k * sigma(j) * kt(j);
+    const double ph1 = 2 * M_PI * U(rng), ph2 = 2 * M_PI * U(rng), r2 = 0.3 + 0.4 * U(rng);
+    c.truth = with_effect(c.truth, j, {"position_ripple", {{"period_rad", 2 * M_PI / per},
+                                                           {"a1_Nm", amp * std::cos(ph1)}, {"b1_Nm", amp * std::sin(ph1)},
+                                                           {"a2_Nm", r2 * amp * std::cos(ph2)}, {"b2_Nm", r2 * amp * std::sin(ph2)}}});
+    c.ref = cv_steps({j, witness(j)}, 0.6, {0.1, 0.2, 0.35}, 3.0, c.sim.duration_s);
+    c.target_joints0 = {j};
+    c.moving_joints0 = {j, witness(j)};
+    c.note = "period 2pi/" + std::to_string(per);
+  } else if (effect == "payload") {
+    const double mass = log_uniform(rng, 1.0, 6.0);
+    model::PayloadDescription p;
+    p.mass_kg = mass;
+    p.com_m = Eigen::Vector3d(0.0, 0.0, 0.05 + 0.1 * U(rng));
+    c.truth.set_payload(p);
+    c.ref = pose_sweep();
+    // The payload acts on every joint that moves here (J1 through its inertia, J2, J3, J5
+    // through gravity): it must rank first on each.
+    c.target_joints0 = {0, 1, 2, 4};
+    c.moving_joints0 = {0, 1, 2, 4};
+    c.note = "mass " + std::to_string(mass);
+  } else if (effect == "torque_constant") {
+    const int j = pick({1, 2});
+    // I_true = tau / (Kt r): the current error is (1/r - 1) I; I_rms ~ 2.5 A (J2), 0.8 A (J3).
+    const double irms = j == 1 ? 2.5 : 0.8;
+    const double eps = std::min(0.3, k * sigma(j) / irms) * (U(rng) < 0.5 ? -1.0 : 1.0);
+    c.truth = with_effect(c.truth, j, {"torque_constant", {{"kt_ratio", 1.0 / (1.0 + eps)}}});
+    c.ref = pose_sweep();
+    c.target_joints0 = {j};
+    c.moving_joints0 = {0, 1, 2, 4};
+  } else if (effect == "current_offset") {
+    const int j = pick({0, 1, 2, 4});
+    c.truth = with_effect(c.truth, j, {"current_offset", {{"i0_A", k * sigma(j) * (U(rng) < 0.5 ? -1.0 : 1.0)}}});
+    c.ref = pose_sweep();
+    c.target_joints0 = {j};
+    c.moving_joints0 = {0, 1, 2, 4};
+  } else if (effect == "none") {
+    c.effect = "";
+    c.ref = pose_sweep();
+    c.moving_joints0 = {0, 1, 2, 4};
+  } else {
+    throw std::runtime_error("no case for " + effect);
+  }
+  return c;
+}
+
+struct Outcome {
+  bool pass = true;
+  std::string why;
+};
+
+Outcome run_case(const Case& c) {
+  Outcome o;
+  auto fail = [&o](const std::string& s) {
+    o.pass = false;
+    o.why += (o.why.empty() ? "" : "; ") + s;
+  };
+  const log::Log lg = testing::simulate(c.truth, c.config, c.ref, c.sim);
+  if (const char* dump = std::getenv("FF_LAB_DUMP")) testing::write_log(lg, dump);
+  const ffmodel::Prediction p = ffmodel::predict(c.config, lg);
+  const auto diag = ffmodel::diagnose(c.config, lg, p, c.moving_joints0);
+  const bool verbose = std::getenv("FF_LAB_VERBOSE") != nullptr;
+  for (const auto& d : diag) {
+    if (verbose) {
+      std::printf("    J%d rmse %.4g noise %.4g white %d n %zu:", d.joint0 + 1, d.score.moving.rmse, d.score.noise.sigma,
+                  d.score.whiteness.white ? 1 : 0, d.score.moving.n);
+      for (std::size_t k = 0; k < std::min<std::size_t>(4, d.candidates.size()); ++k)
+        std::printf(" %s %.3f (%s)", d.candidates[k].effect.c_str(), d.candidates[k].explained, d.candidates[k].shape.c_str());
+      std::printf("\n");
+    }
+    const bool target = std::find(c.target_joints0.begin(), c.target_joints0.end(), d.joint0) != c.target_joints0.end();
+    const std::string top = d.candidates.empty() ? "-" : d.candidates[0].effect;
+    const double top_ex = d.candidates.empty() ? 0.0 : d.candidates[0].explained;
+    const std::string jn = "J" + std::to_string(d.joint0 + 1);
+    if (c.effect.empty()) {
+      if (!d.at_noise_floor)
+        fail(jn + " not at noise floor (rmse/sigma " + std::to_string(d.score.moving.rmse / d.score.noise.sigma) +
+             ", white " + std::to_string(d.score.whiteness.white) + ", top " + top + " " + std::to_string(top_ex) + ")");
+      for (const auto& cand : d.candidates)
+        if (cand.claimed) fail(jn + " claims " + cand.effect);
+      continue;
+    }
+    if (target) {
+      if (top != c.effect || !d.candidates[0].claimed)
+        fail(jn + " top is " + top + " (" + std::to_string(top_ex) + "), expected " + c.effect);
+    } else {
+      // Payload acts on every joint: there only payload may be claimed elsewhere.
+      for (const auto& cand : d.candidates)
+        if (cand.claimed && !(c.effect == "payload" && cand.effect == "payload"))
+          fail(jn + " (no effect) claims " + cand.effect + " " + std::to_string(cand.explained));
+    }
+  }
+  if (!c.effect.empty()) {
+    const bool arm = c.effect == "payload";
+    std::vector<int> joints = arm ? std::vector<int>{0, 1, 2, 3, 4, 5} : c.target_joints0;
+    const auto add = ffmodel::add_effect(c.config, lg, c.effect, joints);
+    for (std::size_t k = 0; k < joints.size(); ++k) {
+      const int j = joints[k];
+      if (std::find(c.moving_joints0.begin(), c.moving_joints0.end(), j) == c.moving_joints0.end()) continue;
+      const double s = c.sim.current_noise_A[static_cast<std::size_t>(j)];
+      if (!(add.rmse_after[k] <= 1.3 * s))
+        fail("J" + std::to_string(j + 1) + " after add rmse " + std::to_string(add.rmse_after[k] / s) + " sigma");
+    }
+  }
+  return o;
+}
+
+void run_effect(const std::string& effect, int seeds = kSeeds) {
+  int passed = 0;
+  for (int s = 1; s <= seeds; ++s) {
+    const Case c = make_case(effect, static_cast<std::uint64_t>(s));
+    const Outcome o = run_case(c);
+    if (o.pass) ++passed;
+    else std::printf("  %s seed %d FAIL (%s): %s\n", effect.c_str(), s, c.note.c_str(), o.why.c_str());
+  }
+  const double rate = static_cast<double>(passed) / seeds;
+  std::printf("pass rate %s: %d/%d = %.0f %%\n", effect.c_str(), passed, seeds, 100.0 * rate);
+  EXPECT_GE(rate, kRequiredPassRate) << effect;
+}
+
+TEST(HiddenEffect, null_case_is_at_noise_floor_everywhere) { run_effect("none"); }
+TEST(HiddenEffect, stribeck) { run_effect("stribeck"); }
+TEST(HiddenEffect, velocity_poly) { run_effect("velocity_poly"); }
+TEST(HiddenEffect, load_friction) { run_effect("load_friction"); }
+TEST(HiddenEffect, hysteresis_lugre_truth) { run_effect("hysteresis"); }
+TEST(HiddenEffect, inertia) { run_effect("inertia"); }
+TEST(HiddenEffect, temperature_viscous) { run_effect("temperature_viscous"); }
+TEST(HiddenEffect, position_ripple) { run_effect("position_ripple"); }
+TEST(HiddenEffect, payload) { run_effect("payload"); }
+TEST(HiddenEffect, torque_constant) { run_effect("torque_constant"); }
+TEST(HiddenEffect, current_offset) { run_effect("current_offset"); }
+
+}  // namespace
+}  // namespace ff
