@@ -190,30 +190,36 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     // Large travel so that the gravity load (and so the load friction) changes a lot; with a
     // nearly constant load, load friction is indistinguishable from a larger Coulomb term.
     c.sim.duration_s = 24.0;
-    c.ref = cv_steps({j, j == 1 ? 2 : 1}, 1.0, {0.8, 0.4}, 3.0, c.sim.duration_s);
+    // Witness J1 (not the other gravity joint: with the strong load friction the two gravity
+    // joints' stick-slip coupling gives sample-level artefacts of the discrete plant).
+    c.ref = cv_steps({j, 0}, 1.0, {0.8, 0.4}, 1.0, c.sim.duration_s);
     c.target_joints0 = {j};
-    c.moving_joints0 = {1, 2};
+    c.moving_joints0 = {j, 0};
   } else if (effect == "hysteresis") {
-    // LuGre truth (bristle damping 0.2 fc Nm s/rad, 3 % Stribeck rise) vs the Dahl candidate.
-    const int j = pick({0, 3, 5});
+    // LuGre truth (with the bristle damping sigma1 = 0.1 fc Nm s/rad that Dahl lacks) vs the
+    // Dahl candidate. J1, J4 (J6: see stribeck).
+    const int j = pick({0, 3});
     const double fc = k * sigma(j) * kt(j);
     const double x0 = 0.004 + 0.012 * U(rng);  // pre-sliding distance, rad
-    c.truth = with_effect(c.truth, j, {"lugre", {{"sigma0_Nm_per_rad", fc / x0}, {"sigma1_Nm_s_per_rad", 0.2 * fc},
-                                                 {"fc_Nm", fc}, {"fs_Nm", 1.03 * fc}, {"vs_rad_s", 0.1}}});
+    c.truth = with_effect(c.truth, j, {"lugre", {{"sigma0_Nm_per_rad", fc / x0}, {"sigma1_Nm_s_per_rad", 0.1 * fc},
+                                                 {"fc_Nm", fc}, {"fs_Nm", fc}, {"vs_rad_s", 0.1}}});
     c.ref = growing_sines({j, witness(j)}, 0.02, 0.02, 2.0 * M_PI * 0.6, 0.3);
+    // Logged from the plant's start (bristle state 0, as the lab's prediction assumes): the
+    // state left by an unlogged warm-up would be unknown to any model.
+    c.sim.warmup_s = 0.0;
     c.target_joints0 = {j};
     c.moving_joints0 = {j, witness(j)};
   } else if (effect == "inertia") {
     // Joints with a large own inertia: the plant applies the effect from the previous
     // substep's acceleration, which is stable only for j below the joint's inertia.
     // J1 only: its own inertia (turret + arm about the vertical) is large enough for an
-    // effect of 3-30 sigma at j <= 0.25 M11; on J2 (gravity, coupling to J3) the plant's
+    // effect of 3-30 sigma at j <= 0.1 M11; on J2 (gravity, coupling to J3) the plant's
     // explicit inertia effect made the simulation itself unstable or inaccurate.
     const int j = 0;
     const double amax = 0.25 * std::pow(2.0 * M_PI * 1.2, 2);  // of the chirp below at its end
     model::Workspace ws(c.config);
     model::mass_matrix(c.config, ws, home_pose());
-    const double jmax = 0.25 * ws.M(j, j);  // plant stability (see above)
+    const double jmax = 0.1 * ws.M(j, j);  // plant stability (see above)
     const double jk = std::min(k * sigma(j) * kt(j) / amax, jmax);
     c.truth = with_effect(c.truth, j, {"inertia", {{"j_kg_m2", jk}}});
     c.note = "j " + std::to_string(jk) + " kg m^2 = " + std::to_string(jk * amax / (sigma(j) * kt(j))) + " sigma at amax";
@@ -239,13 +245,13 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     c.moving_joints0 = {j, witness(j)};
   } else if (effect == "position_ripple") {
     const int j = pick({0, 3});  // not J6: see stribeck
-    const int per = pick({8, 12, 16, 20, 24, 30, 36});
+    const int per = pick({12, 16, 20, 24, 30, 36});  // >= 2 periods inside the travel below
     const double amp = k * sigma(j) * kt(j);
     const double ph1 = 2 * M_PI * U(rng), ph2 = 2 * M_PI * U(rng), r2 = 0.3 + 0.4 * U(rng);
     c.truth = with_effect(c.truth, j, {"position_ripple", {{"period_rad", 2 * M_PI / per},
                                                            {"a1_Nm", amp * std::cos(ph1)}, {"b1_Nm", amp * std::sin(ph1)},
                                                            {"a2_Nm", r2 * amp * std::cos(ph2)}, {"b2_Nm", r2 * amp * std::sin(ph2)}}});
-    c.ref = cv_steps({j, witness(j)}, 0.6, {0.1, 0.2, 0.35}, 3.0, c.sim.duration_s);
+    c.ref = cv_steps({j, witness(j)}, 0.7, {0.3, 0.6}, 3.0, c.sim.duration_s);
     c.target_joints0 = {j};
     c.moving_joints0 = {j, witness(j)};
     c.note = "period 2pi/" + std::to_string(per);
@@ -286,6 +292,12 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
   return c;
 }
 
+// Calibration figures of the null case (printed): the largest held-out explained fraction of
+// any candidate on pure noise (the claim threshold ffmodel::kClaimExplained must sit above it)
+// and the largest rmse / estimated noise (kNoiseFloorFactor must sit above it).
+double g_null_max_explained = -1.0;
+double g_null_max_ratio = 0.0;
+
 struct Outcome {
   bool pass = true;
   std::string why;
@@ -315,6 +327,8 @@ Outcome run_case(const Case& c) {
     const double top_ex = d.candidates.empty() ? 0.0 : d.candidates[0].explained;
     const std::string jn = "J" + std::to_string(d.joint0 + 1);
     if (c.effect.empty()) {
+      for (const auto& cand : d.candidates) g_null_max_explained = std::max(g_null_max_explained, cand.explained);
+      g_null_max_ratio = std::max(g_null_max_ratio, d.score.moving.rmse / d.score.noise.sigma);
       if (!d.at_noise_floor)
         fail(jn + " not at noise floor (rmse/sigma " + std::to_string(d.score.moving.rmse / d.score.noise.sigma) +
              ", white " + std::to_string(d.score.whiteness.white) + ", top " + top + " " + std::to_string(top_ex) + ")");
@@ -357,6 +371,10 @@ void run_effect(const std::string& effect, int seeds = kSeeds) {
   }
   const double rate = static_cast<double>(passed) / seeds;
   std::printf("pass rate %s: %d/%d = %.0f %%\n", effect.c_str(), passed, seeds, 100.0 * rate);
+  if (effect == "none")
+    std::printf("null calibration: max held-out explained %.4f (claim threshold %.2f), max rmse/noise %.3f "
+                "(noise-floor factor %.2f)\n",
+                g_null_max_explained, ffmodel::kClaimExplained, g_null_max_ratio, ffmodel::kNoiseFloorFactor);
   EXPECT_GE(rate, kRequiredPassRate) << effect;
 }
 

@@ -89,11 +89,18 @@ inline log::Log simulate(const model::Model& truth, const model::Model& config, 
   lg.meta["rate_hz"] = std::to_string(o.rate_hz);
   const auto period = std::chrono::nanoseconds(static_cast<long long>(1e9 / o.rate_hz));
   const double dt = 1.0 / o.rate_hz;
-  model::VecJ a(n);
+  model::VecJ a(n), dq_prev = model::VecJ::Zero(n);
+  std::array<bool, model::kMaxJoints> stuck_before{};
   for (std::size_t k = 0; k < rows + warm; ++k) {
     const double t = static_cast<double>(k) * dt;
     const model::PlantMeasurement meas = plant.measure();
     // Log this instant.
+    bool stick_event = false;  // a joint stuck or broke free during the period that ended now
+    for (int j = 0; j < n; ++j) {
+      const auto ju = static_cast<std::size_t>(j);
+      stick_event |= plant.state().stuck[ju] != stuck_before[ju];
+      stuck_before[ju] = plant.state().stuck[ju];
+    }
     if (k >= warm) {
     lg.t_s.push_back(t);
     for (int j = 0; j < n; ++j) {
@@ -101,10 +108,17 @@ inline log::Log simulate(const model::Model& truth, const model::Model& config, 
       lg.q_rad[ju].push_back(meas.q_rad[j]);
       lg.dq_rad_s[ju].push_back(meas.dq_rad_s[j]);
       lg.effort[ju].push_back(meas.current_A[j]);
-      lg.ddq_rad_s2[ju].push_back(plant.state().ddq_rad_s2[j]);
+      // The plant's ddq (last substep), except at stick events (a joint stuck or broke free in
+      // this period): there the plant zeroes the stuck joint's ddq although the coupled solve
+      // of the other joints used another value, and the period's average dq change is the
+      // consistent figure.
+      lg.ddq_rad_s2[ju].push_back(k == 0 ? 0.0
+                                  : (stick_event ? (meas.dq_rad_s[j] - dq_prev[j]) / dt
+                                                 : plant.state().ddq_rad_s2[j]));
       if (o.log_temperature) lg.temp_C[ju].push_back(meas.temperature_C[j]);
     }
     }
+    dq_prev = meas.dq_rad_s;
     // Computed torque on the config model + its friction feedforward, then step.
     ref(t + dt, qd, dqd, ddqd);
     for (int j = 0; j < n; ++j)

@@ -59,6 +59,7 @@ Prediction predict(const model::Model& m, const log::Log& lg) {
     for (auto& x : v) x.resize(lg.rows);
   };
   alloc(p.tau_rb_Nm);
+  alloc(p.load_Nm);
   alloc(p.friction_Nm);
   alloc(p.predicted);
   alloc(p.residual);
@@ -77,6 +78,10 @@ Prediction predict(const model::Model& m, const log::Log& lg) {
       dq[j] = lg.dq_rad_s[u(j)][r];
       ddq[j] = lg.ddq_rad_s2[u(j)][r];
     }
+    // Load of the load_friction effect: C dq + G, as model::PlantSim defines it (the gear's
+    // static and velocity load; the inertial part is not included).
+    model::inverse_dynamics(m, ws, q, dq, model::VecJ::Zero(n));
+    for (int j = 0; j < n; ++j) p.load_Nm[u(j)][r] = ws.tau[j];
     model::inverse_dynamics(m, ws, q, dq, ddq);
     const double dt = r == 0 ? 0.0 : lg.t_s[r] - lg.t_s[r - 1];
     for (int j = 0; j < n; ++j) {
@@ -86,7 +91,7 @@ Prediction predict(const model::Model& m, const log::Log& lg) {
       in.dq_rad_s = dq[j];
       in.ddq_rad_s2 = ddq[j];
       in.temp_C = lg.has_temp() ? lg.temp_C[u(j)][r] : m.joint(j).fixed_temperature_C;
-      in.load_Nm = ws.tau[j];
+      in.load_Nm = p.load_Nm[u(j)][r];
       std::span<double> st(states[u(j)].data(), u(f.effect_count()));
       if (dt > 0.0) f.advance_states(in, st, dt);
       const double tf = f.torque_Nm(in, st);
@@ -285,7 +290,7 @@ void fill_base(const JointView& v, std::size_t r, double* out) {
   in.dq_rad_s = dq;
   in.ddq_rad_s2 = v.lg->ddq_rad_s2[u(v.j)][r];
   in.temp_C = v.p->temp_C[u(v.j)][r];
-  in.load_Nm = v.p->tau_rb_Nm[u(v.j)][r];
+  in.load_Nm = v.p->load_Nm[u(v.j)][r];
   for (std::size_t c = 0; c < v.base.size(); ++c) {
     const auto& b = v.base[c];
     switch (b.kind) {
@@ -356,7 +361,8 @@ bool table_has(const model::JointFriction& f, int which) {
 // Candidate definitions for a joint. `skipped` collects the effects not tried and why.
 std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::string>* skipped,
                                          std::vector<std::shared_ptr<std::vector<double>>>* storage,
-                                         std::optional<model::EffectKind> only = std::nullopt, bool dense = false) {
+                                         std::optional<model::EffectKind> only = std::nullopt, bool dense = false,
+                                         bool with_base = false) {
   using K = model::EffectKind;
   const auto& f = v.m->friction(v.j);
   const log::Log& lg = *v.lg;
@@ -372,7 +378,7 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
   const auto& qv = lg.q_rad[u(j)];
   const auto& ddqv = lg.ddq_rad_s2[u(j)];
   const auto& tv = v.p->temp_C[u(j)];
-  const auto& rb = v.p->tau_rb_Nm[u(j)];
+  const auto& rb = v.p->load_Nm[u(j)];
   const auto& pred = v.p->predicted[u(j)];
   for (const auto& info : model::effect_catalog()) {
     const K k = info.kind;
@@ -450,24 +456,41 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
           skip(k, fmt("temperature range %.2f K < 2 K", hi - lo));
           continue;
         }
-        const double ref = sum / static_cast<double>(tv.size());
-        d.ncols = 1;
-        d.lower = {kNegInf};
-        d.shapes.push_back({"", {{"reference_C", ref}}, [&dqv, &tv, ref, epn](std::size_t r, double* o) {
-                              o[0] = (tv[r] - ref) * dqv[r] * epn;
+        // dfv (T - Tref) v has two degrees of freedom, dfv and dfv Tref: columns (T - Tm) v and v
+        // (Tm = mean temperature, for conditioning); Tref = Tm - theta1 / theta0. When the
+        // joint's viscous term is re-fitted with it (add: base has fv) only the first column.
+        const double tm = sum / static_cast<double>(tv.size());
+        const bool base_fv = with_base && table_has(f, 1);
+        d.ncols = base_fv ? 1 : 2;
+        d.lower.assign(u(d.ncols), kNegInf);
+        d.shapes.push_back({"", {{"reference_C", tm}}, [&dqv, &tv, tm, epn, base_fv](std::size_t r, double* o) {
+                              o[0] = (tv[r] - tm) * dqv[r] * epn;
+                              if (!base_fv) o[1] = dqv[r] * epn;
                             }});
-        d.params = [](const Shape& s, const double* th) {
-          auto p = s.fixed;
-          p["dfv_dT_Nm_s_per_rad_K"] = th[0];
-          return p;
+        d.params = [tm, base_fv](const Shape&, const double* th) {
+          double ref = tm;
+          if (!base_fv && std::abs(th[0]) > 0) ref = std::clamp(tm - th[1] / th[0], -50.0, 200.0);
+          return std::map<std::string, double>{{"dfv_dT_Nm_s_per_rad_K", th[0]}, {"reference_C", ref}};
         };
         break;
       }
-      case K::position_ripple:
+      case K::position_ripple: {
+        // Only periods that repeat at least twice inside the logged range of moving samples:
+        // over a shorter range a slow sine/cosine series fits any smooth error (an offset, a
+        // gravity error) and "periodic in angle" cannot be told from it.
+        double qlo = std::numeric_limits<double>::infinity(), qhi = -qlo;
+        const auto& mv = v.p->moving[u(j)];
+        for (std::size_t r = 0; r < qv.size(); ++r)
+          if (mv[r]) {
+            qlo = std::min(qlo, qv[r]);
+            qhi = std::max(qhi, qv[r]);
+          }
+        const double range = qhi > qlo ? qhi - qlo : 0.0;
         d.ncols = 6;
         d.lower.assign(6, kNegInf);
         for (int per : {2, 3, 4, 6, 8, 10, 12, 16, 20, 24, 30, 36, 40, 50, 60, 72, 90, 100, 120}) {
           const double period = kTwoPi / per;
+          if (range < 2.0 * period) continue;
           d.shapes.push_back({fmt("period_rad=2pi/%d", per), {{"period_rad", period}},
                               [&qv, period, epn](std::size_t r, double* o) {
                                 const double x = kTwoPi * qv[r] / period;
@@ -483,7 +506,12 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
           for (int i = 0; i < 6; ++i) p[names[i]] = th[i];
           return p;
         };
+        if (d.shapes.empty()) {
+          skip(k, fmt("the joint moved over %.3f rad only: no grid period repeats twice", range));
+          continue;
+        }
         break;
+      }
       case K::inertia:
         d.ncols = 1;
         d.lower = {kNegInf};
@@ -929,7 +957,7 @@ AddResult add_effect(const model::Model& m, const log::Log& lg, const std::strin
       if (m.friction(v.j).has_effect(info->kind))
         throw CliError(kExitInvalid, fmt("joint %d already has effect '%s'", v.j + 1, effect.c_str()));
       std::vector<std::string> skipped;
-      const auto defs = candidate_defs(v, &skipped, &storage, info->kind, true);
+      const auto defs = candidate_defs(v, &skipped, &storage, info->kind, true, true);
       if (defs.empty())
         throw CliError(kExitInvalid, fmt("effect '%s' cannot be added to joint %d: %s", effect.c_str(), v.j + 1,
                                          skipped.empty() ? "the model already has this term (friction table)"
