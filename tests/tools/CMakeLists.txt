@@ -16,3 +16,15 @@ if(TARGET ff_modellab)
   # The proof on simulated data with a hidden effect (in-process PlantSim).
   ff_add_test(test_lab_hidden_effect SOURCES lab_hidden_effect_test.cpp LIBS ff_modellab ff_config ff_model LABELS lab)
 endif()
+if(TARGET ffmodel)
+  ff_add_test(test_ffmodel_panda_realdata SOURCES ffmodel_panda_realdata_test.cpp
+              LIBS nlohmann_json::nlohmann_json LABELS realdata)
+  target_compile_definitions(test_ffmodel_panda_realdata PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
+  add_dependencies(test_ffmodel_panda_realdata ffmodel)
+endif()
+if(TARGET ffmodel)
+  ff_add_test(test_ffmodel_lab_process SOURCES ffmodel_lab_process_test.cpp
+              LIBS ff_config ff_model ff_log nlohmann_json::nlohmann_json LABELS process)
+  target_compile_definitions(test_ffmodel_lab_process PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
+  add_dependencies(test_ffmodel_lab_process ffmodel)
+endif()
