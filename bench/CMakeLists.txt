@@ -16,5 +16,6 @@ ff_set_warnings(bench_model)
 # bench_lab: model lab core (log v1 parse of a generated 600 000-row log, streamed LS on a
 # 600 000 x 10 regressor vs numpy's lstsq). Prints "figure ..." and "ratio ls_vs_numpy: ..." lines.
 add_executable(bench_lab bench_lab.cpp)
-target_link_libraries(bench_lab PRIVATE ff_lab benchmark::benchmark)
+target_link_libraries(bench_lab PRIVATE ff_lab ff_modellab benchmark::benchmark)
+target_compile_definitions(bench_lab PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 ff_set_warnings(bench_lab)

@@ -1,4 +1,6 @@
-// Benchmarks of the model lab core (tools/ffmodel/lab):
+// Benchmarks of the model lab core (tools/ffmodel/lab) and the ffmodel engine:
+//   - compare + diagnose (in process, as the commands run them) on the generated log with the
+//     shipped industrial robot: wall and CPU seconds, peak RSS (target < 2 s, < 1 GB);
 //   - parsing a generated 600 000-row, 6-joint v1 log (current effort, temperatures,
 //     commanded torques, mode, seq: what the recorder writes), MB/s and rows/s, peak RSS;
 //   - the streamed least-squares core on a 600 000 x 10 regressor, and numpy's
@@ -19,8 +21,10 @@
 #include <string>
 #include <vector>
 
-#include "tools/ffmodel/lab/least_squares.hpp"
 #include "log/log_v1.hpp"
+#include "tools/ffmodel/cli.hpp"
+#include "tools/ffmodel/engine.hpp"
+#include "tools/ffmodel/lab/least_squares.hpp"
 
 namespace {
 
@@ -218,6 +222,28 @@ void print_figures() {
   std::printf("figure parse_s: %.3f s\n", best);
   std::printf("figure parsed_columns_MB: %.0f MB\n", static_cast<double>(stored_doubles) * 8.0 / 1e6);
   std::printf("figure peak_rss_after_parse_MB: %.0f MB\n", peak_rss_MB());
+
+  // compare + diagnose on the same log with the shipped 6-joint robot.
+  {
+    const auto lr = ff::ffmodel::load_robot(std::string(FF_SOURCE_DIR) + "/config/robots/industrial-6kg-1400mm.yaml");
+    const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = cpu_seconds();
+    const ff::log::Log log = ff::ffmodel::load_log(g_log.string(), lr.model, {});
+    const double t_load = seconds_since(t0);
+    const ff::ffmodel::Prediction p = ff::ffmodel::predict(lr.model, log);
+    const double t_pred = seconds_since(t0);
+    std::vector<int> joints{0, 1, 2, 3, 4, 5};
+    const auto cj = ff::ffmodel::compare_json(lr.model, log, p, joints);
+    const double t_cmp = seconds_since(t0);
+    const auto d = ff::ffmodel::diagnose(lr.model, log, p, joints);
+    const auto dj = ff::ffmodel::diagnose_json(log, d);
+    const double wall = seconds_since(t0), cpu = cpu_seconds() - c0;
+    std::printf("figure compare_diagnose_600k_6j_s: %.2f s wall (%.2f s CPU; read+ddq %.2f, predict %.2f, compare %.2f, "
+                "diagnose %.2f)\n",
+                wall, cpu, t_load, t_pred - t_load, t_cmp - t_pred, wall - t_cmp);
+    std::printf("figure compare_diagnose_peak_rss_MB: %.0f MB\n", peak_rss_MB());
+    benchmark::DoNotOptimize(cj.size() + dj.size());
+  }
 
   // Least squares core.
   generate_regressor();

@@ -276,7 +276,8 @@ struct JointView {
   int j = 0;
   double epn = 1.0;  // effort per Nm
   std::vector<BaseColumn> base;
-  const std::vector<double>* payload_Y = nullptr;  // [row * joints * 4 + j * 4 + k]
+  const std::vector<double>* payload_Y = nullptr;  // [(row / stride) * joints * 4 + j * 4 + k]
+  std::size_t stride = 1;                           // rows used: every stride-th
 };
 
 void fill_base(const JointView& v, std::size_t r, double* out) {
@@ -525,10 +526,11 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
         }
         const std::vector<double>* Y = v.payload_Y;
         const std::size_t stride = u(v.m->joints()) * 4;
+        const std::size_t rs = v.stride;
         d.ncols = 4;
         d.lower = {0.0, kNegInf, kNegInf, kNegInf};
-        d.shapes.push_back({"", {}, [Y, stride, j, epn](std::size_t r, double* o) {
-                              for (int c = 0; c < 4; ++c) o[c] = (*Y)[r * stride + u(j) * 4 + u(c)] * epn;
+        d.shapes.push_back({"", {}, [Y, stride, rs, j, epn](std::size_t r, double* o) {
+                              for (int c = 0; c < 4; ++c) o[c] = (*Y)[(r / rs) * stride + u(j) * 4 + u(c)] * epn;
                             }});
         d.params = [](const Shape&, const double* th) {
           const double mkg = th[0];
@@ -597,13 +599,13 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
   return defs;
 }
 
-std::vector<double> payload_columns(const model::Model& m, const log::Log& lg) {
+std::vector<double> payload_columns(const model::Model& m, const log::Log& lg, std::size_t stride = 1) {
   const int n = m.joints();
-  std::vector<double> Y(lg.rows * u(n) * 4);
+  std::vector<double> Y(((lg.rows + stride - 1) / stride) * u(n) * 4);
   model::Workspace ws(m);
   model::VecJ q(n), dq(n), ddq(n);
   model::PayloadRegressor R(n, model::kPayloadParams);
-  for (std::size_t r = 0; r < lg.rows; ++r) {
+  for (std::size_t r = 0; r < lg.rows; r += stride) {
     for (int j = 0; j < n; ++j) {
       q[j] = lg.q_rad[u(j)][r];
       dq[j] = lg.dq_rad_s[u(j)][r];
@@ -611,7 +613,7 @@ std::vector<double> payload_columns(const model::Model& m, const log::Log& lg) {
     }
     model::payload_regressor(m, ws, q, dq, ddq, R);
     for (int j = 0; j < n; ++j)
-      for (int c = 0; c < 4; ++c) Y[(r * u(n) + u(j)) * 4 + u(c)] = R(j, c);
+      for (int c = 0; c < 4; ++c) Y[((r / stride) * u(n) + u(j)) * 4 + u(c)] = R(j, c);
   }
   return Y;
 }
@@ -641,7 +643,7 @@ std::vector<lab::LsAccumulator> fold_accumulators(const JointView& v, int ncols,
   const auto& mv = v.p->moving[u(v.j)];
   const auto& res = v.p->residual[u(v.j)];
   const std::size_t n = v.lg->rows;
-  for (std::size_t r = 0; r < n; ++r) {
+  for (std::size_t r = 0; r < n; r += v.stride) {
     if (!mv[r]) continue;
     if (nb > 0) fill_base(v, r, x.data());
     if (fill && ncols > 0) (*fill)(r, x.data() + nb);
@@ -710,7 +712,11 @@ std::size_t rows_of(const std::vector<lab::LsAccumulator>& folds) {
 // ---- diagnose ---------------------------------------------------------------------------
 std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, const Prediction& p,
                                      const std::vector<int>& joints0) {
-  const std::vector<double> Y = payload_columns(m, lg);
+  // Long logs: the candidate search uses every stride-th row (at most kDiagnoseMaxRows rows;
+  // neighbouring samples of a 1 kHz log carry nearly the same information). The folds stay
+  // contiguous time blocks; the scores (rmse, noise, whiteness) use every row.
+  const std::size_t stride = std::max<std::size_t>(1, (lg.rows + kDiagnoseMaxRows - 1) / kDiagnoseMaxRows);
+  const std::vector<double> Y = payload_columns(m, lg, stride);
   std::vector<JointDiagnosis> out;
   for (int j : joints0) {
     JointDiagnosis d;
@@ -727,6 +733,7 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
     v.epn = effort_per_Nm(m, j, lg.effort_kind);
     v.base = base_columns(m.friction(j));
     v.payload_Y = &Y;
+    v.stride = stride;
     std::vector<std::shared_ptr<std::vector<double>>> storage;
     const auto defs = candidate_defs(v, &d.skipped, &storage);
     const std::size_t nb = v.base.size();

@@ -94,6 +94,8 @@ Json compare_json(const model::Model& m, const log::Log& log, const Prediction& 
 inline constexpr double kClaimExplained = 0.03;
 inline constexpr double kNoiseFloorFactor = 1.3;
 inline constexpr int kFolds = 5;
+// Long logs: diagnose's candidate search uses every k-th row so that at most this many remain.
+inline constexpr std::size_t kDiagnoseMaxRows = 60000;
 
 struct CandidateFit {
   std::string effect;
