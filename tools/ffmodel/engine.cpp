@@ -59,7 +59,9 @@ Prediction predict(const model::Model& m, const log::Log& lg) {
     for (auto& x : v) x.resize(lg.rows);
   };
   alloc(p.tau_rb_Nm);
-  alloc(p.load_Nm);
+  bool need_load = false;
+  for (int j = 0; j < n; ++j) need_load |= m.friction(j).has_effect(model::EffectKind::load_friction);
+  if (need_load) alloc(p.load_Nm);
   alloc(p.friction_Nm);
   alloc(p.predicted);
   alloc(p.residual);
@@ -79,9 +81,12 @@ Prediction predict(const model::Model& m, const log::Log& lg) {
       ddq[j] = lg.ddq_rad_s2[u(j)][r];
     }
     // Load of the load_friction effect: C dq + G, as model::PlantSim defines it (the gear's
-    // static and velocity load; the inertial part is not included).
-    model::inverse_dynamics(m, ws, q, dq, model::VecJ::Zero(n));
-    for (int j = 0; j < n; ++j) p.load_Nm[u(j)][r] = ws.tau[j];
+    // static and velocity load; the inertial part is not included). Only when a joint has the
+    // effect (diagnose and add compute it for the rows they use otherwise).
+    if (need_load) {
+      model::inverse_dynamics(m, ws, q, dq, model::VecJ::Zero(n));
+      for (int j = 0; j < n; ++j) p.load_Nm[u(j)][r] = ws.tau[j];
+    }
     model::inverse_dynamics(m, ws, q, dq, ddq);
     const double dt = r == 0 ? 0.0 : lg.t_s[r] - lg.t_s[r - 1];
     for (int j = 0; j < n; ++j) {
@@ -91,7 +96,7 @@ Prediction predict(const model::Model& m, const log::Log& lg) {
       in.dq_rad_s = dq[j];
       in.ddq_rad_s2 = ddq[j];
       in.temp_C = lg.has_temp() ? lg.temp_C[u(j)][r] : m.joint(j).fixed_temperature_C;
-      in.load_Nm = p.load_Nm[u(j)][r];
+      in.load_Nm = need_load ? p.load_Nm[u(j)][r] : 0.0;
       std::span<double> st(states[u(j)].data(), u(f.effect_count()));
       if (dt > 0.0) f.advance_states(in, st, dt);
       const double tf = f.torque_Nm(in, st);
@@ -183,7 +188,7 @@ Json compare_json(const model::Model& m, const log::Log& lg, const Prediction& p
     Json bins;
     const auto vb = lab::bin_residual(lg.dq_rad_s[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
     const auto pb = lab::bin_residual(lg.q_rad[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
-    const auto ab = lab::bin_residual(lg.ddq_rad_s2[u(j)], res, meas, 8, lab::BinSpacing::equal_count, mv);
+    const auto ab = lab::bin_residual(lg.ddq_rad_s2[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
     const auto tb = lab::bin_residual(lg.t_s, res, meas, 10, lab::BinSpacing::equal_width, mv);
     bins["velocity_rad_s"] = bins_json(vb);
     bins["position_rad"] = bins_json(pb);
@@ -278,6 +283,7 @@ struct JointView {
   std::vector<BaseColumn> base;
   const std::vector<double>* payload_Y = nullptr;  // [(row / stride) * joints * 4 + j * 4 + k]
   std::size_t stride = 1;                           // rows used: every stride-th
+  const std::vector<std::vector<double>>* load = nullptr;  // C dq + G [joint][row] (rows used)
 };
 
 void fill_base(const JointView& v, std::size_t r, double* out) {
@@ -291,7 +297,7 @@ void fill_base(const JointView& v, std::size_t r, double* out) {
   in.dq_rad_s = dq;
   in.ddq_rad_s2 = v.lg->ddq_rad_s2[u(v.j)][r];
   in.temp_C = v.p->temp_C[u(v.j)][r];
-  in.load_Nm = v.p->load_Nm[u(v.j)][r];
+  in.load_Nm = (*v.load)[u(v.j)][r];
   for (std::size_t c = 0; c < v.base.size(); ++c) {
     const auto& b = v.base[c];
     switch (b.kind) {
@@ -324,19 +330,20 @@ struct CandidateDef {
   std::function<std::map<std::string, double>(const Shape&, const double*)> params;
 };
 
-std::vector<double> dahl_series(const log::Log& lg, int j, double s_per_rad) {
+// The Dahl state (fc = 1) along the log, at every stride-th row (long logs in diagnose: the
+// state is advanced over stride samples at once with the velocity of the row, exact for
+// constant velocity, an approximation otherwise).
+std::vector<double> dahl_series(const log::Log& lg, int j, double s_per_rad, std::size_t stride) {
   model::Effect e;
   e.kind = model::EffectKind::hysteresis;
   e.p[0] = s_per_rad;
   e.p[1] = 1.0;
-  std::vector<double> out(lg.rows);
+  std::vector<double> out(lg.rows, 0.0);
   double state = 0.0;
-  for (std::size_t r = 0; r < lg.rows; ++r) {
-    if (r > 0) {
-      model::EffectInput in;
-      in.dq_rad_s = lg.dq_rad_s[u(j)][r];
-      state = model::effect_advance_state(e, in, state, lg.t_s[r] - lg.t_s[r - 1]);
-    }
+  for (std::size_t r = stride; r < lg.rows; r += stride) {
+    model::EffectInput in;
+    in.dq_rad_s = lg.dq_rad_s[u(j)][r];
+    state = model::effect_advance_state(e, in, state, lg.t_s[r] - lg.t_s[r - stride]);
     out[r] = state;
   }
   return out;
@@ -379,7 +386,7 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
   const auto& qv = lg.q_rad[u(j)];
   const auto& ddqv = lg.ddq_rad_s2[u(j)];
   const auto& tv = v.p->temp_C[u(j)];
-  const auto& rb = v.p->load_Nm[u(j)];
+  const auto& rb = (*v.load)[u(j)];
   const auto& pred = v.p->predicted[u(j)];
   for (const auto& info : model::effect_catalog()) {
     const K k = info.kind;
@@ -580,7 +587,7 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
         d.lower = {0.0};
         for (double s : dense ? geometric(10.0, 5000.0, 28, false)
                               : std::vector<double>{20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0}) {
-          auto series = std::make_shared<std::vector<double>>(dahl_series(lg, j, s));
+          auto series = std::make_shared<std::vector<double>>(dahl_series(lg, j, s, v.stride));
           storage->push_back(series);
           const std::vector<double>* sp = series.get();
           d.shapes.push_back({fmt("sigma_over_fc_per_rad=%g", s), {{"sigma_over_fc_per_rad", s}},
@@ -597,6 +604,25 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
     defs.push_back(std::move(d));
   }
   return defs;
+}
+
+// C dq + G at the rows used (every stride-th; others 0), or the prediction's when it has it.
+std::vector<std::vector<double>> load_columns(const model::Model& m, const log::Log& lg, const Prediction& p,
+                                              std::size_t stride) {
+  if (!p.load_Nm.empty()) return p.load_Nm;
+  const int n = m.joints();
+  std::vector<std::vector<double>> L(u(n), std::vector<double>(lg.rows, 0.0));
+  model::Workspace ws(m);
+  model::VecJ q(n), dq(n);
+  for (std::size_t r = 0; r < lg.rows; r += stride) {
+    for (int j = 0; j < n; ++j) {
+      q[j] = lg.q_rad[u(j)][r];
+      dq[j] = lg.dq_rad_s[u(j)][r];
+    }
+    model::inverse_dynamics(m, ws, q, dq, model::VecJ::Zero(n));
+    for (int j = 0; j < n; ++j) L[u(j)][r] = ws.tau[j];
+  }
+  return L;
 }
 
 std::vector<double> payload_columns(const model::Model& m, const log::Log& lg, std::size_t stride = 1) {
@@ -717,6 +743,7 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
   // contiguous time blocks; the scores (rmse, noise, whiteness) use every row.
   const std::size_t stride = std::max<std::size_t>(1, (lg.rows + kDiagnoseMaxRows - 1) / kDiagnoseMaxRows);
   const std::vector<double> Y = payload_columns(m, lg, stride);
+  const auto load = load_columns(m, lg, p, stride);
   std::vector<JointDiagnosis> out;
   for (int j : joints0) {
     JointDiagnosis d;
@@ -734,6 +761,7 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
     v.base = base_columns(m.friction(j));
     v.payload_Y = &Y;
     v.stride = stride;
+    v.load = &load;
     std::vector<std::shared_ptr<std::vector<double>>> storage;
     const auto defs = candidate_defs(v, &d.skipped, &storage);
     const std::size_t nb = v.base.size();
@@ -945,6 +973,7 @@ AddResult add_effect(const model::Model& m, const log::Log& lg, const std::strin
   for (int j : joints0) res.rmse_before.push_back(moving_rmse(lg, p, j));
   std::vector<double> Y;
   if (info->kind == model::EffectKind::payload) Y = payload_columns(m, lg);
+  const auto load = load_columns(m, lg, p, 1);
 
   std::vector<JointView> views;
   for (int j : joints0) {
@@ -956,6 +985,7 @@ AddResult add_effect(const model::Model& m, const log::Log& lg, const std::strin
     v.epn = effort_per_Nm(m, j, lg.effort_kind);
     v.base = base_columns(m.friction(j));
     v.payload_Y = Y.empty() ? nullptr : &Y;
+    v.load = &load;
     views.push_back(v);
   }
   std::vector<std::shared_ptr<std::vector<double>>> storage;

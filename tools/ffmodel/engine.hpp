@@ -58,7 +58,8 @@ struct Prediction {
   log::EffortKind kind = log::EffortKind::current_A;
   // [joint][row]
   std::vector<std::vector<double>> tau_rb_Nm;    // RNEA
-  std::vector<std::vector<double>> load_Nm;      // C dq + G (load_friction's load, as PlantSim)
+  std::vector<std::vector<double>> load_Nm;      // C dq + G (load_friction's load, as PlantSim);
+                                                 // only when a joint has load_friction, else empty
   std::vector<std::vector<double>> friction_Nm;  // JointFriction::torque_Nm
   std::vector<std::vector<double>> predicted;    // effort units
   std::vector<std::vector<double>> residual;     // measured - predicted

@@ -221,11 +221,13 @@ std::vector<Bin> bin_residual(std::span<const double> x, std::span<const double>
     if (use(mask, i)) xs.push_back(x[i]);
   }
   if (xs.empty()) return bins;
-  std::sort(xs.begin(), xs.end());
+  // Equal width needs the range only; equal count the order statistics (sort).
+  if (spacing == BinSpacing::equal_count) std::sort(xs.begin(), xs.end());
   // Edges e[0..k]; a sample goes into the bin b with e[b] <= x < e[b+1] (the last closed).
   std::vector<double> edges(nb + 1);
-  const double lo = xs.front();
-  const double hi = xs.back();
+  const auto [lo_it, hi_it] = std::minmax_element(xs.begin(), xs.end());
+  const double lo = *lo_it;
+  const double hi = *hi_it;
   for (std::size_t b = 0; b <= nb; ++b) {
     if (spacing == BinSpacing::equal_width) {
       edges[b] = lo + (hi - lo) * static_cast<double>(b) / static_cast<double>(nb);
