@@ -11,6 +11,8 @@
 #include <gtest/gtest.h>
 
 #include <memory>
+#include <sys/resource.h>
+#include <thread>
 
 namespace ff::daemon {
 namespace {
@@ -301,6 +303,45 @@ TEST(Cycle, step_allocates_nothing_in_any_mode) {
   count_run(50);                       // fault
   EXPECT_EQ(rig.cycle->mode(), Mode::fault);
   EXPECT_EQ(allocations, 0u);
+}
+
+}  // namespace
+}  // namespace ff::daemon
+
+namespace ff::daemon {
+namespace {
+
+// After warm-up the cycle thread takes no page faults: minor faults of the thread
+// (getrusage RUSAGE_THREAD) stay flat over 5000 cycles in hold and teach.
+TEST(Cycle, takes_no_page_faults_after_warm_up) {
+  Rig rig;
+  long faults = -1;
+  std::thread t([&] {
+    rig.run(5);
+    rig.mode(Mode::hold);
+    rig.run(1000);
+    rig.keepalive();
+    rig.mode(Mode::teach);
+    int k = 0;
+    auto ka = [&] {
+      if (k++ % 20 == 0) rig.keepalive();
+    };
+    rig.run(1000, ka);  // warm-up: every code path and buffer touched once
+    rig.drain();
+    rusage before{}, after{};
+    getrusage(RUSAGE_THREAD, &before);
+    for (int i = 0; i < 5000; ++i) {
+      ka();
+      rig.cycle->step(rig.now, rig.now + kPeriodNs / 2, 0);
+      rig.now += kPeriodNs;
+      if (i % 1000 == 999) rig.drain();
+    }
+    getrusage(RUSAGE_THREAD, &after);
+    faults = after.ru_minflt - before.ru_minflt;
+  });
+  t.join();
+  EXPECT_EQ(rig.cycle->mode(), Mode::teach);
+  EXPECT_EQ(faults, 0);
 }
 
 }  // namespace
