@@ -29,6 +29,21 @@ log::LogColumns columns(int joints) {
   return c;
 }
 
+// One log row of a telemetry sample, time relative to t0_ns.
+log::LogRow to_row(const TelemetrySample& s, std::int64_t t0_ns) {
+  const auto n = static_cast<size_t>(s.joints);
+  log::LogRow row;
+  row.t_s = static_cast<double>(s.t_ns - t0_ns) * 1e-9;
+  row.q_rad = {s.q.data(), n};
+  row.dq_rad_s = {s.dq.data(), n};
+  row.effort = {s.current_A.data(), n};
+  row.temp_C = {s.temp_C.data(), n};
+  row.tau_cmd_Nm = {s.tau_cmd_Nm.data(), n};
+  row.mode = mode_name(s.mode);
+  row.seq = static_cast<std::int64_t>(s.seq);
+  return row;
+}
+
 }  // namespace
 
 Recorder::Recorder(Ring& telemetry, const model::Model& model, std::string log_dir, std::size_t flight_samples)
@@ -112,18 +127,8 @@ RecorderStats Recorder::stats() {
 void Recorder::write_sample(const TelemetrySample& s) {
   if (!writer_) return;
   if (t0_ns_ == 0) t0_ns_ = s.t_ns;
-  const int n = s.joints;
-  log::LogRow row;
-  row.t_s = static_cast<double>(s.t_ns - t0_ns_) * 1e-9;
-  row.q_rad = {s.q.data(), static_cast<size_t>(n)};
-  row.dq_rad_s = {s.dq.data(), static_cast<size_t>(n)};
-  row.effort = {s.current_A.data(), static_cast<size_t>(n)};
-  row.temp_C = {s.temp_C.data(), static_cast<size_t>(n)};
-  row.tau_cmd_Nm = {s.tau_cmd_Nm.data(), static_cast<size_t>(n)};
-  row.mode = mode_name(s.mode);
-  row.seq = static_cast<std::int64_t>(s.seq);
   try {
-    writer_->write(row);
+    writer_->write(to_row(s, t0_ns_));
     ++stats_.rows;
   } catch (const std::exception& e) {
     stats_.error = e.what();
@@ -142,18 +147,8 @@ void Recorder::write_flight_log(std::uint64_t fault_seq) {
   }
   const std::int64_t t0 = recent_.empty() ? 0 : recent_.front().t_ns;
   for (const TelemetrySample& s : recent_) {
-    const int n = s.joints;
-    log::LogRow row;
-    row.t_s = static_cast<double>(s.t_ns - t0) * 1e-9;
-    row.q_rad = {s.q.data(), static_cast<size_t>(n)};
-    row.dq_rad_s = {s.dq.data(), static_cast<size_t>(n)};
-    row.effort = {s.current_A.data(), static_cast<size_t>(n)};
-    row.temp_C = {s.temp_C.data(), static_cast<size_t>(n)};
-    row.tau_cmd_Nm = {s.tau_cmd_Nm.data(), static_cast<size_t>(n)};
-    row.mode = mode_name(s.mode);
-    row.seq = static_cast<std::int64_t>(s.seq);
     try {
-      w->write(row);
+      w->write(to_row(s, t0));
     } catch (const std::exception& e) {
       stats_.error = e.what();
       break;
