@@ -10,6 +10,6 @@ add_library(ff_drivers
 )
 add_library(forcefree::drivers ALIAS ff_drivers)
 target_include_directories(ff_drivers PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
-target_link_libraries(ff_drivers PUBLIC Threads::Threads PRIVATE rt)
+target_link_libraries(ff_drivers PUBLIC ff_rt Threads::Threads PRIVATE rt)
 ff_set_warnings(ff_drivers)
 add_subdirectory(ffsim)

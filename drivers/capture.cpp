@@ -67,7 +67,7 @@ bool Capture::tap(const can_frame& frame, std::uint8_t iface, Direction dir) noe
   timespec ts{};
   (void)clock_gettime(CLOCK_REALTIME, &ts);  // vDSO; cannot fail with a valid clock id
   const Record r{frame, static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000LL + ts.tv_nsec, iface, dir};
-  if (ring_.try_push(r)) return true;
+  if (ring_.push(r)) return true;
   dropped_.fetch_add(1, std::memory_order_relaxed);
   return false;
 }
@@ -129,7 +129,7 @@ void Capture::run() noexcept {
   Record r{};
   for (;;) {
     bool any = false;
-    while (ring_.try_pop(r)) {
+    while (ring_.pop(r)) {
       write_record(r);
       any = true;
     }
@@ -138,7 +138,7 @@ void Capture::run() noexcept {
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
     }
   }
-  while (ring_.try_pop(r)) write_record(r);
+  while (ring_.pop(r)) write_record(r);
 }
 
 bool Capture::close(std::string& error) {

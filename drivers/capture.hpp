@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "drivers/can_bus.hpp"
-#include "drivers/spsc_ring.hpp"
+#include "rt/spsc_ring.hpp"
 
 namespace ff::drivers {
 
@@ -55,7 +55,7 @@ class Capture {
   std::FILE* file_ = nullptr;
   CaptureFormat format_ = CaptureFormat::Pcap;
   std::vector<std::string> ifaces_;
-  SpscRing<Record, 8192> ring_;
+  rt::SpscRing<Record, 8192> ring_;
   std::thread writer_;
   std::atomic<bool> stop_{false};
   std::atomic<bool> write_failed_{false};

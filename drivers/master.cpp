@@ -143,7 +143,7 @@ std::unique_ptr<Master> Master::configure(std::vector<std::unique_ptr<CanBus>> b
 
 // ---------------------------------------------------------------- RT cycle ----------------------
 void Master::push_event(const MasterEvent& e) noexcept {
-  if (!events_.try_push(e)) ++counters_.events_dropped;
+  if (!events_.push(e)) ++counters_.events_dropped;
 }
 
 void Master::store_object(DriveRt& d, const co::MappedObject& o, std::int64_t v) noexcept {

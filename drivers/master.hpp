@@ -50,7 +50,7 @@
 #include "drivers/can_bus.hpp"
 #include "drivers/cia402.hpp"
 #include "drivers/pdo_config.hpp"
-#include "drivers/spsc_ring.hpp"
+#include "rt/spsc_ring.hpp"
 
 namespace ff::drivers {
 
@@ -245,7 +245,7 @@ class Master {
   [[nodiscard]] bool running() const noexcept { return phase_ == Phase::Running; }
 
   // Non-RT consumer of EMCY / heartbeat / state / communication events.
-  bool pop_event(MasterEvent& out) noexcept { return events_.try_pop(out); }
+  bool pop_event(MasterEvent& out) noexcept { return events_.pop(out); }
 
   // Non-RT SDO client (expedited). On failure error says timeout or the abort code and text.
   bool sdo_write(std::size_t drive, std::uint16_t index, std::uint8_t sub, std::uint32_t value,
@@ -314,7 +314,7 @@ class Master {
   std::array<std::array<std::int8_t, 128>, kMaxBuses> drive_of_node_{};
   std::array<std::uint16_t, kMaxBuses> pending_{};
   std::array<std::atomic<Power>, kMaxDrives> power_{};  // set_power() (any thread) -> send_targets()  // due TPDOs not yet received, per bus
-  SpscRing<MasterEvent, 256> events_;
+  rt::SpscRing<MasterEvent, 256> events_;
   MasterCounters counters_;
   Phase phase_ = Phase::Idle;
   std::uint8_t sync_counter_ = 0;
