@@ -6,12 +6,14 @@
 #include "kdl_chain.hpp"
 
 #include "model/compensation.hpp"
+#include "model/cpu_dispatch.hpp"
 #include "model/rnea.hpp"
 
 #include <benchmark/benchmark.h>
 #include <kdl/chainidsolver_recursive_newton_euler.hpp>
 
 #include <random>
+#include <vector>
 
 namespace {
 
@@ -114,11 +116,18 @@ BENCHMARK(BM_kdl_rne)->Repetitions(9)->ReportAggregatesOnly(true);
 }  // namespace
 
 int main(int argc, char** argv) {
-  benchmark::Initialize(&argc, argv);
+  // Repetitions of ours and KDL's interleaved in random order, so that a load change on this
+  // shared machine hits both sides of a ratio alike (a flag given on the command line wins).
+  std::vector<char*> args(argv, argv + argc);
+  char interleave[] = "--benchmark_enable_random_interleaving=true";
+  args.insert(args.begin() + 1, interleave);
+  int args_n = static_cast<int>(args.size());
+  benchmark::Initialize(&args_n, args.data());
   ff::bench::MedianReporter reporter;
   benchmark::RunSpecifiedBenchmarks(&reporter);
   const double rnea = reporter.median_ns("BM_rnea_full"), grav = reporter.median_ns("BM_gravity");
   const double teach = reporter.median_ns("BM_teach_law_6j"), kdl = reporter.median_ns("BM_kdl_rne");
+  std::printf("figure hot_path_isa: %s (model/cpu_dispatch.hpp; KDL as Debian builds it)\n", hot_path_isa());
   std::printf("figure rnea_full_median_ns: %.1f\n", rnea);
   std::printf("figure gravity_median_ns: %.1f\n", grav);
   std::printf("figure teach_law_6j_median_ns: %.1f (target <= 1000)\n", teach);

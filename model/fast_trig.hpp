@@ -10,7 +10,7 @@
 
 namespace ff::model {
 
-inline void fast_sincos(double x, double* s_out, double* c_out) noexcept {
+[[gnu::always_inline]] inline void fast_sincos(double x, double* s_out, double* c_out) noexcept {
   constexpr double kTwoOverPi = 6.36619772367581382433e-01;
   constexpr double kPio2_1 = 1.57079632673412561417e+00;   // first 33 bits of pi/2
   constexpr double kPio2_2 = 6.07710050630396597660e-11;   // next 33 bits

@@ -8,7 +8,8 @@
 namespace ff::model {
 
 // {i-1}_R_i = RotX(alpha) RotZ(theta), theta = offset + direction q (eq. 5, Table III).
-inline void joint_rotation(const JointModel& j, double q, Eigen::Matrix3d& R) noexcept {
+// Always inlined so that each clone of a caller (model/cpu_dispatch.hpp) compiles it for its ISA.
+[[gnu::always_inline]] inline void joint_rotation(const JointModel& j, double q, Eigen::Matrix3d& R) noexcept {
   double s = 0.0, c = 1.0;
   fast_sincos(j.theta_offset_rad + j.direction * q, &s, &c);
   R.col(0) = c * j.parent_R_fixed.col(0) + s * j.parent_R_fixed.col(1);

@@ -1,5 +1,6 @@
 #include "model/rnea.hpp"
 
+#include "model/cpu_dispatch.hpp"
 #include "model/kinematics.hpp"
 
 namespace ff::model {
@@ -8,13 +9,13 @@ namespace {
 const Eigen::Vector3d kZ = Eigen::Vector3d::UnitZ();
 
 // Orientation part of forward kinematics only: {i-1}_R_i (enough for the recursion).
-void joint_rotations(const Model& m, Workspace& ws, const VecJ& q) noexcept {
+FF_HOT_CLONES void joint_rotations(const Model& m, Workspace& ws, const VecJ& q) noexcept {
   for (int i = 0; i < m.joints(); ++i) joint_rotation(m.joint(i), q[i], ws.parent_R[i]);
 }
 
 // Outward recursion (Craig 6.45-6.49) for given velocities, then the inward one
 // (6.50-6.52). `with_velocity` false skips the w, dw terms (they are zero).
-void rnea(const Model& m, Workspace& ws, const VecJ* dq, const VecJ* ddq, bool with_gravity) noexcept {
+FF_HOT_CLONES void rnea(const Model& m, Workspace& ws, const VecJ* dq, const VecJ* ddq, bool with_gravity) noexcept {
   const int n = m.joints();
   Eigen::Vector3d w = Eigen::Vector3d::Zero(), dw = Eigen::Vector3d::Zero();
   // Gravity enters as an upward acceleration of the base (Craig 6.5, "dv0 = -g").
