@@ -64,7 +64,8 @@ void PlantSim::reset(const VecJ& q_rad) noexcept {
 }
 
 void PlantSim::step(std::chrono::nanoseconds period) noexcept {
-  const int k = std::max(options_.substeps, 1);
+  const auto needed = static_cast<int>((period + kMaxSubstep - std::chrono::nanoseconds(1)) / kMaxSubstep);
+  const int k = std::max({options_.substeps, needed, 1});
   const double h = std::chrono::duration<double>(period).count() / k;
   for (int i = 0; i < k; ++i) substep(h);
 }

@@ -2,7 +2,8 @@
 // ffsim wraps it with CiA 402 drives; the model lab's tests run it in-process. Written once.
 //
 //  - rigid-body forward dynamics of the truth model (model/rnea.hpp), semi-implicit Euler
-//    over `substeps` per period;
+//    over `substeps` per period, and never a substep longer than kMaxSubstep (the explicit
+//    friction and coupling terms diverge at a few ms: a 20 ms period once gave NaN);
 //  - true friction from the effects library (the truth may hold effects the controller's
 //    model lacks), stateful effects (Dahl, LuGre) advanced every substep;
 //  - stiction (Karnopp): a joint at rest stays stuck while the torque needed to hold it is
@@ -40,6 +41,10 @@ struct PlantJointOptions {
   double thermal_capacity_J_per_K = 3000.0;
   double thermal_resistance_K_per_W = 0.4;
 };
+
+// Longest integration substep: longer periods are split further (stable, and a 20 ms step
+// then moves the arm as twenty 1 ms steps do).
+inline constexpr std::chrono::nanoseconds kMaxSubstep{250'000};
 
 struct PlantOptions {
   int substeps = 4;

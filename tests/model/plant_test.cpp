@@ -3,6 +3,7 @@
 #include "model/plant.hpp"
 
 #include "model/kinematics.hpp"
+#include "model/rnea.hpp"
 #include "random_robot.hpp"
 
 #include <gtest/gtest.h>
@@ -154,6 +155,28 @@ TEST(Plant, hand_spring_pulls_the_tcp_towards_its_target) {
   for (int k = 0; k < 1500; ++k) p.step(1ms);
   forward_kinematics(m, ws, p.state().q_rad);
   EXPECT_LT((ws.base_T_tcp.translation() - hand.target_m).norm(), 0.05);
+}
+
+// A 20 ms period (ffsim in a slow VM) once integrated in 5 ms substeps and diverged to NaN:
+// substeps are capped at kMaxSubstep, so one 20 ms step is exactly twenty 1 ms steps.
+TEST(Plant, a_long_period_moves_the_arm_as_the_same_time_in_short_periods_does) {
+  const Model m = testing::build_or_die(testing::random_robot(8, 6));
+  PlantSim coarse(m, ideal()), fine(m, ideal());
+  Workspace ws(m);
+  for (int k = 0; k < 50; ++k) {  // 1 s, the arm falling with J1 pushed hard
+    gravity_torque(m, ws, coarse.state().q_rad);
+    for (int j = 0; j < 6; ++j) {
+      const double tau = 0.5 * ws.tau[j] + (j == 0 ? 200.0 : 0.0);
+      coarse.set_torque_command(j, tau);
+      fine.set_torque_command(j, tau);
+    }
+    coarse.step(20ms);
+    for (int i = 0; i < 20; ++i) fine.step(1ms);
+  }
+  ASSERT_TRUE(coarse.state().q_rad.allFinite() && coarse.state().dq_rad_s.allFinite());
+  EXPECT_GT(fine.state().dq_rad_s.cwiseAbs().maxCoeff(), 1.0);  // it did move fast
+  EXPECT_LT((coarse.state().q_rad - fine.state().q_rad).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((coarse.state().dq_rad_s - fine.state().dq_rad_s).cwiseAbs().maxCoeff(), 1e-9);
 }
 
 }  // namespace
