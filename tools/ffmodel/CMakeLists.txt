@@ -5,6 +5,8 @@ add_library(ff_lab
   lab/differentiate.cpp
   lab/stats.cpp
   lab/least_squares.cpp
+  lab/static_holds.cpp
+  lab/student_t.cpp
 )
 add_library(forcefree::lab ALIAS ff_lab)
 target_include_directories(ff_lab PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
