@@ -27,6 +27,7 @@ add_library(ff_modellab
   cmd_add.cpp
   cmd_identify.cpp
   cmd_report.cpp
+  kt_calibration.cpp
 )
 target_link_libraries(ff_modellab PUBLIC ff_lab ff_model ff_config nlohmann_json::nlohmann_json)
 ff_set_warnings(ff_modellab)

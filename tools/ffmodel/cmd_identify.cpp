@@ -1,14 +1,17 @@
-// ffmodel identify --config C --log L --out C2: paper 000 II.D friction identification.
+// ffmodel identify --config C --log L --out C2: paper 000 II.D friction identification, and
+// with --payload-log the Kt calibration from static holds (kt_calibration.hpp, thesis 001 eq. 6.4).
 #include "tools/ffmodel/cli.hpp"
 #include "tools/ffmodel/commands.hpp"
 #include "tools/ffmodel/config_write.hpp"
 #include "tools/ffmodel/engine.hpp"
+#include "tools/ffmodel/kt_calibration.hpp"
 #include "tools/ffmodel/output.hpp"
 
 #include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <limits>
+#include <stdexcept>
 
 namespace ff::ffmodel {
 
@@ -28,20 +31,228 @@ constexpr const char* kHelp =
     "Reported alongside: the thesis 001 eq. (6.5) bounded fit tau_f = fc sign(v) + fv v + J ddq (all >= 0,\n"
     "Nm). Writes C2 with the new sets spliced into C (structure and comments kept) and records a revision\n"
     "(rmse per joint before/after, command, time) in --history DIR (default: C2's directory,\n"
-    "ffmodel-history/). Kt calibration from static holds with a known payload (thesis 001 eq. 6.4) is not\n"
-    "implemented yet.\n";
+    "ffmodel-history/).\n"
+    "\n"
+    "Kt calibration from static holds with a known payload (thesis 001 eq. 6.4, the payload's weight in place\n"
+    "of the F/T sensor):\n"
+    "  ffmodel identify --config C --log L --payload-log L2 --payload-mass M --payload-com X,Y,Z --out C2\n"
+    "                   [--friction] [--holds T0:T1,..] [--payload-holds T0:T1,..] [--hold-speed V[,V..]]\n"
+    "                   [--hold-min-s S] [--hold-settle-s S] [--pose-tol-deg D] [--kt-min-signal K]\n"
+    "                   [--kt-max-rel-se R]\n"
+    "Run the same hold program twice in position control: L without, L2 with a known extra payload of M kg\n"
+    "whose centre of mass is at X,Y,Z m in the flange frame (inertia does not matter at rest). Both logs\n"
+    "must be current logs (i{j}_A); --joints limits the joints calibrated. Holds are found automatically:\n"
+    "rows where every joint has |dq| below --hold-speed (rad/s; one value or one per joint; default 0.005),\n"
+    "lasting --hold-min-s (default 1.0) after dropping the first --hold-settle-s (default 0.2), with no\n"
+    "joint creeping more than the pose tolerance; the current is averaged over each. Or list them: --holds\n"
+    "(windows of L) / --payload-holds (of L2) in seconds of t_s. Holds within --pose-tol-deg (default\n"
+    "0.5, every joint) are one pose; a pose must be held in both logs. Per joint, the current difference\n"
+    "with - without is fitted to the payload's gravity torque dG(q) (RNEA) through the origin, dI = dG/Kt:\n"
+    "static friction at rest, the current offset and the arm's own gravity errors cancel in the difference;\n"
+    "holds are matched by the joint's approach direction and directions averaged, so approach every pose\n"
+    "from both sides. A pose counts for a joint when |dG|/Kt >= K (--kt-min-signal, default 3) times the\n"
+    "pose's own current uncertainty. A joint with fewer than 3 such poses is reported not observable, with\n"
+    "the reason (e.g. an axis parallel to gravity); fewer than 3 poses held in both logs is an error (2).\n"
+    "Printed: Kt per joint (effective, Kt x kt_ratio), its standard error and 95 % interval (Student t,\n"
+    "poses - 1 degrees of freedom), the poses used. Written into C2's drive.kt_joint_Nm_per_A (divided by a\n"
+    "configured torque_constant kt_ratio) when the relative standard error is <= R (--kt-max-rel-se,\n"
+    "default 0.05) and the configured value is outside the 95 % interval. Friction tables in A keep their\n"
+    "values. The friction of L is identified (with the new Kt) only with --friction: the approach moves of\n"
+    "a hold program are no friction experiment. Use >= 5 poses that tilt the joints, each approached from\n"
+    "both sides.\n";
 
 struct SetFit {
   model::FrictionSet set;
   std::size_t n = 0;
   double rmse_table_units = 0.0;
 };
+
+constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+
+double positive_number(const Args& a, const std::string& name, double fallback, bool allow_zero = false) {
+  if (!a.has(name)) return fallback;
+  const std::vector<double> v = parse_number_list(name, a.get(name));
+  if (v.size() != 1 || !(allow_zero ? v[0] >= 0.0 : v[0] > 0.0))
+    throw CliError(kExitInvalid, "--" + name + " expects one number " + (allow_zero ? ">= 0" : "> 0") + ", got '" + a.get(name) + "'");
+  return v[0];
+}
+
+// "T0:T1,T2:T3" (seconds of the log's t_s).
+std::vector<std::pair<double, double>> parse_windows(const std::string& option, const std::string& text) {
+  std::vector<std::pair<double, double>> w;
+  std::size_t pos = 0;
+  while (pos <= text.size()) {
+    const std::size_t comma = text.find(',', pos);
+    const std::string item = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+    const std::size_t colon = item.find(':');
+    if (colon == std::string::npos)
+      throw CliError(kExitInvalid, "--" + option + ": window " + std::to_string(w.size() + 1) + " ('" + item +
+                                       "') is not T_BEGIN:T_END in seconds");
+    const double t0 = parse_number_list(option, item.substr(0, colon)).at(0);
+    const double t1 = parse_number_list(option, item.substr(colon + 1)).at(0);
+    if (!(t1 > t0))
+      throw CliError(kExitInvalid, "--" + option + ": window " + std::to_string(w.size() + 1) + " ('" + item + "') ends before it starts");
+    w.emplace_back(t0, t1);
+    if (comma == std::string::npos) break;
+    pos = comma + 1;
+  }
+  return w;
+}
+
+// The Kt calibration of identify (options checked, holds found or listed, fit). nullopt without
+// --payload-log.
+std::optional<KtCalibration> kt_calibration(const Args& a, const model::Model& m, const log::Log& lg,
+                                            const LogLoadOptions& lo, const std::vector<int>& joints) {
+  static const char* kNeedsPayloadLog[] = {"payload-mass", "payload-com", "holds", "payload-holds", "hold-speed",
+                                           "hold-min-s", "hold-settle-s", "pose-tol-deg", "kt-min-signal", "kt-max-rel-se"};
+  if (!a.has("payload-log")) {
+    for (const char* k : kNeedsPayloadLog)
+      if (a.has(k)) throw CliError(kExitInvalid, std::string("--") + k + " belongs to the Kt calibration: it needs --payload-log");
+    return std::nullopt;
+  }
+  const int n = m.joints();
+  KtPayload pl;
+  if (!a.has("payload-mass") || !a.has("payload-com"))
+    throw CliError(kExitInvalid, "--payload-log needs the payload it carries: --payload-mass KG and --payload-com X,Y,Z (m, flange frame)");
+  pl.mass_kg = positive_number(a, "payload-mass", 0.0);
+  const std::vector<double> com = parse_number_list("payload-com", a.get("payload-com"));
+  if (com.size() != 3) throw CliError(kExitInvalid, "--payload-com expects 3 numbers X,Y,Z in m (flange frame), got " + std::to_string(com.size()));
+  pl.com_m = Eigen::Vector3d(com[0], com[1], com[2]);
+  {
+    std::error_code ec;
+    if (std::filesystem::weakly_canonical(a.get("payload-log"), ec) == std::filesystem::weakly_canonical(a.get("log"), ec))
+      throw CliError(kExitInvalid, "--payload-log names the same file as --log: the holds with the payload must be a second run");
+  }
+  const log::Log l2 = load_log(a.get("payload-log"), m, lo);
+  for (const log::Log* x : {&lg, &l2})
+    if (x->effort_kind != log::EffortKind::current_A)
+      throw CliError(kExitInvalid, x->file + ":1:1: Kt calibration needs motor-current logs (i{j}_A), this log has tau{j}_Nm");
+  lab::StaticHoldOptions ho;
+  if (a.has("hold-speed")) {
+    ho.speed_threshold_rad_s = parse_number_list("hold-speed", a.get("hold-speed"));
+    if (ho.speed_threshold_rad_s.size() == 1) ho.speed_threshold_rad_s.assign(static_cast<std::size_t>(n), ho.speed_threshold_rad_s[0]);
+    if (ho.speed_threshold_rad_s.size() != static_cast<std::size_t>(n))
+      throw CliError(kExitInvalid, "--hold-speed expects 1 or " + std::to_string(n) + " numbers (rad/s)");
+    for (double v : ho.speed_threshold_rad_s)
+      if (!(v > 0.0)) throw CliError(kExitInvalid, "--hold-speed values must be > 0 rad/s");
+  } else {
+    ho.speed_threshold_rad_s.assign(static_cast<std::size_t>(n), lab::kHoldSpeedRadS);
+  }
+  ho.min_duration_s = positive_number(a, "hold-min-s", ho.min_duration_s);
+  ho.settle_s = positive_number(a, "hold-settle-s", ho.settle_s, true);
+  KtOptions ko;
+  ko.pose_tolerance_rad = positive_number(a, "pose-tol-deg", kKtDefaultPoseTolDeg) * kDegToRad;
+  ho.max_drift_rad = ko.pose_tolerance_rad;
+  ko.min_signal = positive_number(a, "kt-min-signal", ko.min_signal);
+  ko.max_rel_std_error = positive_number(a, "kt-max-rel-se", ko.max_rel_std_error);
+  ko.joints0 = joints;
+  auto holds = [&](const log::Log& x, const char* option) {
+    if (!a.has(option)) return lab::find_static_holds(x, ho);
+    lab::StaticHoldScan s;
+    for (const auto& [t0, t1] : parse_windows(option, a.get(option))) {
+      try {
+        s.holds.push_back(lab::static_hold_in_window(x, t0, t1, ho));
+      } catch (const std::invalid_argument& e) {
+        throw CliError(kExitInvalid, std::string("--") + option + " (" + x.file + "): " + e.what());
+      }
+    }
+    return s;
+  };
+  return calibrate_kt(m, holds(lg, "holds"), holds(l2, "payload-holds"), pl, ko);
+}
+
+Json holds_json(const std::vector<lab::StaticHold>& holds) {
+  Json a = Json::array();
+  for (const auto& h : holds) {
+    Json q = Json::array(), i = Json::array();
+    for (std::size_t j = 0; j < h.q_rad.size(); ++j) {
+      q.push_back(num(h.q_rad[j] / kDegToRad));
+      i.push_back(num(h.effort[j]));
+    }
+    a.push_back({{"t_begin_s", num(h.t_begin_s)}, {"t_end_s", num(h.t_end_s)}, {"rows", h.end - h.begin},
+                 {"source", h.source}, {"q_deg", q}, {"i_A", i}, {"approach", h.approach}});
+  }
+  return a;
+}
+
+Json kt_json(const KtCalibration& c, const std::string& log_without, const std::string& log_with) {
+  Json j;
+  j["method"] = "static holds without/with a known payload: dI = dG(q) / Kt per joint (thesis 001 eq. 6.4 without F/T sensor)";
+  j["payload"] = {{"mass_kg", num(c.payload.mass_kg)}, {"com_m", vector3_json(c.payload.com_m)}};
+  j["log_without"] = log_without;
+  j["log_with"] = log_with;
+  j["holds_without"] = holds_json(c.without);
+  j["holds_with"] = holds_json(c.with);
+  j["rejected_without"] = c.rejected_without;
+  j["rejected_with"] = c.rejected_with;
+  Json poses = Json::array();
+  for (const auto& p : c.poses) {
+    Json q = Json::array();
+    for (double x : p.q_with_rad) q.push_back(num(x / kDegToRad));
+    poses.push_back({{"pose", p.id}, {"q_deg", q}, {"holds_without", p.without}, {"holds_with", p.with},
+                     {"delta_i_A", vec_json(p.y_A)}, {"uncertainty_A", vec_json(p.u_A)}, {"delta_G_Nm", vec_json(p.dG_Nm)},
+                     {"x_Nm", vec_json(p.x_Nm)}, {"approach", p.approach}});
+  }
+  j["poses"] = poses;
+  j["unpaired"] = c.unpaired;
+  Json js = Json::array();
+  for (const auto& r : c.joints) {
+    Json o;
+    o["joint"] = r.joint0 + 1;
+    o["observable"] = r.observable;
+    o["kt_config_Nm_per_A"] = num(r.kt_config_Nm_per_A);
+    if (r.observable) {
+      o["kt_Nm_per_A"] = num(r.kt_Nm_per_A);
+      o["std_error_Nm_per_A"] = num(r.std_error_Nm_per_A);
+      o["ci95_Nm_per_A"] = num(r.ci95_Nm_per_A);
+      o["dof"] = r.dof;
+      o["change"] = num(r.kt_Nm_per_A / r.kt_config_Nm_per_A - 1.0);
+      o["poses"] = r.poses;
+      o["residual_A"] = vec_json(r.residual_A);
+      o["rms_residual_A"] = num(r.rms_residual_A);
+    }
+    o["written"] = r.written;
+    if (r.written) o["kt_drive_Nm_per_A"] = num(r.kt_drive_Nm_per_A);
+    if (!r.reason.empty()) o["reason"] = r.reason;
+    js.push_back(o);
+  }
+  j["joints"] = js;
+  return j;
+}
+
+void print_kt(const KtCalibration& c, const std::string& log_without, const std::string& log_with) {
+  std::cout << "Kt calibration from static holds (thesis 001 eq. 6.4, a known payload in place of the F/T sensor)\n";
+  std::cout << fmt("payload %.4g kg, COM [%.4g, %.4g, %.4g] m (flange); holds: %zu without (%s), %zu with (%s); %zu poses paired\n",
+                   c.payload.mass_kg, c.payload.com_m[0], c.payload.com_m[1], c.payload.com_m[2], c.without.size(),
+                   log_without.c_str(), c.with.size(), log_with.c_str(), c.poses.size());
+  for (const auto& p : c.poses) {
+    std::string q;
+    for (double x : p.q_with_rad) q += fmt("%s%.2f", q.empty() ? "" : ", ", x / kDegToRad);
+    std::cout << fmt("  pose %-3d q [%s] deg, %zu + %zu holds\n", p.id, q.c_str(), p.without.size(), p.with.size());
+  }
+  for (const auto& s : c.unpaired) std::cout << "  unpaired: " << s << "\n";
+  std::cout << "Joint  Kt config  Kt identified  std.err   95 % +-   change    poses\n";
+  for (const auto& r : c.joints) {
+    std::string poses;
+    for (int id : r.poses) poses += (poses.empty() ? "" : ",") + std::to_string(id);
+    if (r.observable && std::isfinite(r.std_error_Nm_per_A))
+      std::cout << fmt("J%-5d %-10.4g %-14.5g %-9.3g %-9.3g %+7.2f %%  %s", r.joint0 + 1, r.kt_config_Nm_per_A, r.kt_Nm_per_A,
+                       r.std_error_Nm_per_A, r.ci95_Nm_per_A, 100.0 * (r.kt_Nm_per_A / r.kt_config_Nm_per_A - 1.0),
+                       poses.c_str());
+    else
+      std::cout << fmt("J%-5d %-10.4g %-14s %-9s %-9s %-9s  %s", r.joint0 + 1, r.kt_config_Nm_per_A, "-", "-", "-", "-",
+                       poses.c_str());
+    std::cout << (r.written ? fmt("  written: kt_joint_Nm_per_A %.6g", r.kt_drive_Nm_per_A) : "  " + r.reason) << "\n";
+  }
+}
 }  // namespace
 
 int cmd_identify(int argc, char** argv, int first) {
   const Args a = parse_args(argc, argv, first,
-                            {"config", "log", "out", "history", "bin-width-K", "min-samples", "diff-window", "joints"},
-                            {"json", "in-place", "skip-bad-rows"});
+                            {"config", "log", "out", "history", "bin-width-K", "min-samples", "diff-window", "joints",
+                             "payload-log", "payload-mass", "payload-com", "holds", "payload-holds", "hold-speed",
+                             "hold-min-s", "hold-settle-s", "pose-tol-deg", "kt-min-signal", "kt-max-rel-se"},
+                            {"json", "in-place", "skip-bad-rows", "friction"});
   if (a.help) {
     std::cout << kHelp;
     return kExitOk;
@@ -53,23 +264,48 @@ int cmd_identify(int argc, char** argv, int first) {
       throw CliError(kExitRefused, "refusing to overwrite the input config " + config + " (pass --in-place to allow it)");
   }
   const LoadedRobot r = load_robot(config);
-  const model::Model& m = r.model;
-  const int n = m.joints();
+  const model::Model& m0 = r.model;
+  const int n = m0.joints();
   LogLoadOptions lo;
   lo.diff_window = a.get_int("diff-window", 15, 1, 100000);
   lo.skip_bad_rows = a.flag("skip-bad-rows");
-  const log::Log lg = load_log(a.get("log"), m, lo);
+  const log::Log lg = load_log(a.get("log"), m0, lo);
   const std::vector<int> joints = parse_joints(a.get_or("joints", "all"), n);
   const double width = a.has("bin-width-K") ? parse_number_list("bin-width-K", a.get("bin-width-K")).at(0) : 5.0;
   if (!(width > 0)) throw CliError(kExitInvalid, "--bin-width-K must be > 0");
   const int min_samples = a.get_int("min-samples", 2000, 10, 100000000);
-  const Prediction p = predict(m, lg);
 
-  model::Model fitted = m;
   ConfigEdit edit;
   edit.joints.resize(static_cast<std::size_t>(n));
+  // Kt first (thesis 001 eq. 6.4 with a payload): the friction below is fitted with the new Kt.
+  const std::optional<KtCalibration> kt = kt_calibration(a, m0, lg, lo, joints);
+  // A hold program's approach moves are no friction experiment: with --payload-log only on request.
+  const bool friction_wanted = !kt || a.flag("friction");
+  model::Model m = m0;
+  if (kt) {
+    model::RobotDescription d = r.description;
+    bool changed = false;
+    for (const auto& kj : kt->joints)
+      if (kj.written) {
+        d.joints[static_cast<std::size_t>(kj.joint0)].kt_joint_Nm_per_A = kj.kt_drive_Nm_per_A;
+        JointEdit je;
+        je.kt_joint_Nm_per_A = kj.kt_drive_Nm_per_A;
+        edit.joints[static_cast<std::size_t>(kj.joint0)] = je;
+        changed = true;
+      }
+    if (changed) {
+      std::string err;
+      auto rebuilt = model::Model::build(d, &err);
+      if (!rebuilt) throw CliError(kExitRuntime, "the model with the calibrated Kt does not build: " + err);
+      m = std::move(*rebuilt);
+    }
+  }
+  const Prediction p0 = predict(m0, lg);
+  const Prediction p = kt ? predict(m, lg) : p0;
+
+  model::Model fitted = m;
   Json jj = Json::array();
-  for (int j : joints) {
+  for (int j : friction_wanted ? joints : std::vector<int>{}) {
     const auto ju = static_cast<std::size_t>(j);
     const auto& f = m.friction(j);
     const double to_Nm = f.table_effort_to_Nm();
@@ -163,7 +399,7 @@ int cmd_identify(int argc, char** argv, int first) {
       model::JointFriction nf = f;
       nf.set_table(t);
       fitted.set_friction(j, nf);
-      JointEdit je;
+      JointEdit je = edit.joints[ju].value_or(JointEdit{});
       je.sets = t.sets;
       je.replace_sets = true;
       edit.joints[ju] = je;
@@ -175,7 +411,7 @@ int cmd_identify(int argc, char** argv, int first) {
   const Prediction after = predict(fitted, lg);
   std::vector<double> rb, ra;
   for (int j = 0; j < n; ++j) {
-    rb.push_back(score_joint(lg, p, j).moving.rmse);
+    rb.push_back(score_joint(lg, p0, j).moving.rmse);
     ra.push_back(score_joint(lg, after, j).moving.rmse);
   }
   const std::string unit(log::effort_unit(lg.effort_kind));
@@ -190,9 +426,25 @@ int cmd_identify(int argc, char** argv, int first) {
   j["joints"] = jj;
   j["out"] = out;
   j["revision_file"] = rev;
-  j["kt_calibration"] = "not implemented";
+  if (!friction_wanted) j["friction"] = "not identified (--payload-log without --friction)";
+  if (kt) {
+    j["kt_calibration"] = kt_json(*kt, lg.file, a.get("payload-log"));
+    Json rmse = Json::array();
+    for (int jn = 0; jn < n; ++jn)
+      rmse.push_back({{"joint", jn + 1}, {"rmse_before", num(rb[static_cast<std::size_t>(jn)])},
+                      {"rmse_after", num(ra[static_cast<std::size_t>(jn)])}});
+    j["kt_calibration"]["rmse_log"] = rmse;
+  } else {
+    j["kt_calibration"] = "not requested (--payload-log)";
+  }
   if (a.flag("json")) {
     print_json(j);
+    return kExitOk;
+  }
+  if (kt) print_kt(*kt, lg.file, a.get("payload-log"));
+  if (!friction_wanted) {
+    std::cout << "friction: not identified (add --friction to fit it from --log too); written " << out << "; revision "
+              << rev << "\n";
     return kExitOk;
   }
   std::cout << "Friction identification (paper 000 Table IV layout, eq. 9 in the table's units)\n";

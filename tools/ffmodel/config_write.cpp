@@ -140,6 +140,11 @@ std::string apply_config_edit(const std::string& text_in, const std::string& fil
       if (!edit.joints[j]) continue;
       const JointEdit& je = *edit.joints[j];
       const std::string jp = "joints[" + std::to_string(j) + "].friction";
+      if (je.kt_joint_Nm_per_A) {
+        const std::string kp = "joints[" + std::to_string(j) + "].drive.kt_joint_Nm_per_A";
+        if (!set_number(kp, *je.kt_joint_Nm_per_A))
+          throw CliError(kExitRuntime, file + ": '" + kp + "' is missing; cannot write " + number_text(*je.kt_joint_Nm_per_A));
+      }
       if (je.sets && !je.replace_sets) {
         for (std::size_t k = 0; k < je.sets->size(); ++k) {
           const auto& s = (*je.sets)[k];

@@ -20,6 +20,8 @@ struct JointEdit {
   std::vector<model::EffectSpec> effect_params;
   // An effect to append under friction.effects.
   std::optional<model::EffectSpec> add_effect;
+  // New drive.kt_joint_Nm_per_A (identify's Kt calibration); the key must exist (schema: required).
+  std::optional<double> kt_joint_Nm_per_A;
 };
 
 struct ConfigEdit {
