@@ -15,6 +15,8 @@ endif()
 if(TARGET ff_modellab)
   # The proof on simulated data with a hidden effect (in-process PlantSim).
   ff_add_test(test_lab_hidden_effect SOURCES lab_hidden_effect_test.cpp LIBS ff_modellab ff_config ff_model LABELS lab)
+  # Kt calibration from static holds with a known payload (in-process PlantSim, thesis 001 eq. 6.4).
+  ff_add_test(test_lab_kt_calibration SOURCES lab_kt_calibration_test.cpp LIBS ff_modellab ff_config ff_model LABELS lab)
 endif()
 if(TARGET ffmodel)
   ff_add_test(test_ffmodel_panda_realdata SOURCES ffmodel_panda_realdata_test.cpp
@@ -27,6 +29,12 @@ if(TARGET ffmodel)
               LIBS ff_config ff_model ff_log nlohmann_json::nlohmann_json LABELS process)
   target_compile_definitions(test_ffmodel_lab_process PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
   add_dependencies(test_ffmodel_lab_process ffmodel)
+endif()
+if(TARGET ffmodel)
+  ff_add_test(test_ffmodel_kt_process SOURCES ffmodel_kt_process_test.cpp
+              LIBS ff_lab ff_config ff_model ff_log nlohmann_json::nlohmann_json LABELS process)
+  target_compile_definitions(test_ffmodel_kt_process PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
+  add_dependencies(test_ffmodel_kt_process ffmodel)
 endif()
 find_package(PNG)
 if(TARGET ffmodel AND PNG_FOUND)

@@ -39,6 +39,7 @@ struct SimOptions {
   double rate_hz = 1000.0;
   std::uint64_t seed = 1;
   std::vector<double> current_noise_A;  // per joint (known sigma)
+  std::vector<double> velocity_noise_rad_s;  // per joint; empty: none
   double initial_temperature_C = 40.0;
   double ambient_C = 40.0;
   double thermal_capacity_J_per_K = 3000.0;
@@ -61,6 +62,7 @@ inline log::Log simulate(const model::Model& truth, const model::Model& config, 
   for (int j = 0; j < n; ++j) {
     auto& jo = po.joint[static_cast<std::size_t>(j)];
     jo.current_noise_A = o.current_noise_A.at(static_cast<std::size_t>(j));
+    if (!o.velocity_noise_rad_s.empty()) jo.velocity_noise_rad_s = o.velocity_noise_rad_s.at(static_cast<std::size_t>(j));
     jo.current_bandwidth_Hz = 1e5;
     jo.thermal_capacity_J_per_K = o.thermal_capacity_J_per_K;
   }
