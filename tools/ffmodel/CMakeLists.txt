@@ -5,6 +5,8 @@ add_library(ff_lab
   lab/differentiate.cpp
   lab/stats.cpp
   lab/least_squares.cpp
+  lab/static_holds.cpp
+  lab/student_t.cpp
 )
 add_library(forcefree::lab ALIAS ff_lab)
 target_include_directories(ff_lab PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
@@ -25,6 +27,7 @@ add_library(ff_modellab
   cmd_add.cpp
   cmd_identify.cpp
   cmd_report.cpp
+  kt_calibration.cpp
 )
 target_link_libraries(ff_modellab PUBLIC ff_lab ff_model ff_config nlohmann_json::nlohmann_json)
 ff_set_warnings(ff_modellab)
