@@ -55,6 +55,27 @@ TEST(LatencyHistogram, percentiles_and_counts_above) {
   EXPECT_EQ(h.percentile_us(1.0), 20000.0);
 }
 
+TEST(LatencyHistogram, the_difference_of_two_copies_describes_the_interval_between_them) {
+  static LatencyHistogram h;
+  static HistogramCounts before, after;
+  for (int i = 0; i < 100; ++i) h.record(900us);  // earlier phase, with the larger max
+  h.copy_to(before);
+  EXPECT_EQ(before.count, 100u);
+  for (int i = 0; i < 99; ++i) h.record(20us);
+  h.record(40500ns);
+  h.copy_to(after);
+  const HistogramCounts d = after.since(before);
+  EXPECT_EQ(d.count, 100u);
+  EXPECT_EQ(d.percentile_us(0.5), 21.0);
+  EXPECT_EQ(d.count_from_us(40), 1u);
+  // The maximum did not rise: the upper edge of the highest bin of the interval, not 900 us.
+  EXPECT_EQ(d.max_ns, 41'000);
+  h.record(5ms);  // now it rises: exact
+  h.copy_to(after);
+  EXPECT_EQ(after.since(before).max_ns, 5'000'000);
+  EXPECT_EQ(HistogramCounts{}.since(HistogramCounts{}).count, 0u);
+}
+
 TEST(PeriodicClock, on_time_cycles_advance_by_one_period) {
   constexpr auto a = advance_deadline(10ms, 10ms + 300us, 1ms);
   static_assert(a.next == 11ms && a.missed == 0);
