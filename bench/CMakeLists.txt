@@ -34,3 +34,14 @@ add_executable(bench_latency bench_latency.cpp)
 target_compile_definitions(bench_latency PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(bench_latency PRIVATE ff_daemon ff_config ff_rt)
 ff_set_warnings(bench_latency)
+
+# bench_daemon: the daemon's cycle (master + ControlCycle + RtLoop, as forcefreed wires them)
+# against ffsim's 6 drives on a sim bus: compute time in hold and teach, and the pendant
+# socket under a flood with its effect on the cycle's latency (own output, see the file header).
+find_package(nlohmann_json 3 REQUIRED)
+add_executable(bench_daemon bench_daemon.cpp)
+target_compile_definitions(bench_daemon PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}" FFSIM_EXE="$<TARGET_FILE:ffsim>")
+target_include_directories(bench_daemon PRIVATE ${PROJECT_SOURCE_DIR}/tests/drivers)
+target_link_libraries(bench_daemon PRIVATE ff_daemon_io ff_pendant ff_ffsim ff_config ff_rt nlohmann_json::nlohmann_json)
+add_dependencies(bench_daemon ffsim)
+ff_set_warnings(bench_daemon)
