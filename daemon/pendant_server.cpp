@@ -42,6 +42,9 @@ namespace {
 
 constexpr double kRadToDeg = 57.295779513082320876798;
 constexpr std::int64_t kReplyGrace_ns = 50'000'000;  // a reply's way back after the cycle handled it
+constexpr std::size_t kReadChunk = 16384;  // per client and round (read_client)
+constexpr int kLinesPerRound = 4;          // requests per client and round (read_client)
+static_assert(kReadChunk > proto::kMaxLineBytes + 1, "an overlong line must fit in one buffer to be seen");
 
 std::int64_t mono_ns() noexcept {
   timespec ts{};
@@ -241,8 +244,9 @@ class PendantServer::Impl {
     uid_t uid = 0;
     gid_t gid = 0;
     pid_t pid = 0;
-    std::string line;  // the partial request line
+    std::string in;    // received, not yet handled (complete lines and a partial one)
     bool discarding = false;
+    bool eof = false;  // the client closed its side: handle what is buffered, then close
     std::string out;
     std::size_t pending = 0;
     double rate_hz = 0.0;
@@ -271,6 +275,10 @@ class PendantServer::Impl {
   void run();
   void accept_on(const Listener& l, bool pendant);
   void read_client(Client& c);
+  void handle_buffered(Client& c);
+  bool has_buffered_line(const Client& c) const {
+    return !c.dead && c.pending < cfg_.max_pending_per_client && c.in.find('\n') != std::string::npos;
+  }
   void flush(Client& c);
   void close_client(Client& c, const char* why);
   void handle_line(Client& c, std::string_view line);
@@ -575,47 +583,56 @@ void PendantServer::Impl::reply_error(Client& c, const json& id, proto::Error e,
   send_line(c, dump(r));
 }
 
+// Fairness under a flood (many clients, each at its maximum rate): per round a client gets
+// one recv of at most kReadChunk bytes and at most kLinesPerRound requests handled; the rest
+// waits in its buffer and socket (back-pressure on the sender). A round therefore costs at
+// most clients x kLinesPerRound requests, and the enabling keepalive is answered every round.
 void PendantServer::Impl::read_client(Client& c) {
-  char buf[16384];
-  std::size_t budget = 64 * 1024;  // bounded per round: one client cannot starve the others
-  while (!c.dead && budget > 0) {
-    const ssize_t r = ::recv(c.fd, buf, std::min(sizeof buf, budget), MSG_DONTWAIT);
-    if (r < 0) {
-      if (errno == EINTR) continue;
-      if (errno != EAGAIN && errno != EWOULDBLOCK) close_client(c, errno == ECONNRESET ? nullptr : "recv failed");
+  if (!c.eof && c.in.size() < kReadChunk) {
+    char buf[kReadChunk];
+    ssize_t r = 0;
+    do r = ::recv(c.fd, buf, sizeof buf, MSG_DONTWAIT);
+    while (r < 0 && errno == EINTR);
+    if (r < 0 && errno != EAGAIN && errno != EWOULDBLOCK) {
+      close_client(c, errno == ECONNRESET ? nullptr : "recv failed");
       return;
     }
-    if (r == 0) {
-      close_client(c, nullptr);
-      return;
+    if (r == 0) c.eof = true;
+    if (r > 0) c.in.append(buf, static_cast<size_t>(r));
+  }
+  handle_buffered(c);
+}
+
+void PendantServer::Impl::handle_buffered(Client& c) {
+  std::size_t pos = 0;
+  for (int handled = 0; !c.dead && handled < kLinesPerRound && c.pending < cfg_.max_pending_per_client;) {
+    const std::size_t nl = c.in.find('\n', pos);
+    if (nl == std::string::npos) break;
+    std::string_view line(c.in.data() + pos, nl - pos);
+    pos = nl + 1;
+    if (c.discarding) {  // the tail of a line already answered with line_too_long
+      c.discarding = false;
+      continue;
     }
-    budget -= static_cast<size_t>(r);
-    std::string_view data(buf, static_cast<size_t>(r));
-    while (!data.empty() && !c.dead) {
-      const std::size_t nl = data.find('\n');
-      const std::string_view part = data.substr(0, nl);
-      if (c.discarding) {
-        if (nl != std::string_view::npos) c.discarding = false;
-      } else if (c.line.size() + part.size() > proto::kMaxLineBytes + 1) {  // + 1: a '\r' before the '\n' 
-        c.line.clear();
-        c.discarding = nl == std::string_view::npos;
-        reply_error(c, nullptr, proto::Error::line_too_long, proto::error_info(proto::Error::line_too_long).text);
-      } else if (nl == std::string_view::npos) {
-        c.line.append(part);
-      } else {
-        c.line.append(part);
-        std::string line = std::move(c.line);
-        c.line.clear();
-        if (!line.empty() && line.back() == '\r') line.pop_back();
-        if (line.size() > proto::kMaxLineBytes)
-          reply_error(c, nullptr, proto::Error::line_too_long, proto::error_info(proto::Error::line_too_long).text);
-        else if (!line.empty())
-          handle_line(c, line);
-      }
-      if (nl == std::string_view::npos) break;
-      data.remove_prefix(nl + 1);
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    if (line.size() > proto::kMaxLineBytes) {
+      reply_error(c, nullptr, proto::Error::line_too_long, proto::error_info(proto::Error::line_too_long).text);
+      ++handled;
+    } else if (!line.empty()) {
+      handle_line(c, line);
+      ++handled;
     }
   }
+  if (c.dead) return;
+  c.in.erase(0, pos);
+  // An unfinished line already over the limit: answer once, then drop bytes up to its end.
+  if (c.in.find('\n') == std::string::npos && (c.discarding || c.in.size() > proto::kMaxLineBytes + 1)) {
+    if (!c.discarding)
+      reply_error(c, nullptr, proto::Error::line_too_long, proto::error_info(proto::Error::line_too_long).text);
+    c.discarding = true;
+    c.in.clear();
+  }
+  if (c.eof && !has_buffered_line(c)) close_client(c, nullptr);
 }
 
 void PendantServer::Impl::handle_line(Client& c, std::string_view line) {
@@ -1184,8 +1201,10 @@ void PendantServer::Impl::push_telemetry(std::int64_t now) {
 int PendantServer::Impl::poll_timeout_ms(std::int64_t now) const {
   std::int64_t t = 20'000'000;  // events are drained at least every 20 ms
   if (!pending_.empty() || !deferred_.empty()) t = 1'000'000;  // replies come through a ring, no fd
-  for (const auto& c : clients_)
+  for (const auto& c : clients_) {
     if (!c->dead && c->rate_hz > 0.0) t = std::min(t, c->next_telemetry_ns - now);
+    if (has_buffered_line(*c)) t = 0;  // requests left over from the last round
+  }
   return static_cast<int>(std::clamp<std::int64_t>((t + 999'999) / 1'000'000, 0, 20));
 }
 
@@ -1209,19 +1228,20 @@ void PendantServer::Impl::run() {
         ::usleep(10'000);
         continue;
       }
-      if (rc > 0) {
-        if (fds[1].revents & POLLIN) accept_on(pendant_, true);
-        if (fds[2].revents & POLLIN) accept_on(status_, false);
-        const std::size_t polled = fds.size() - 3;
+      if (rc > 0 && (fds[1].revents & POLLIN)) accept_on(pendant_, true);
+      if (rc > 0 && (fds[2].revents & POLLIN)) accept_on(status_, false);
+      {
+        const std::size_t polled = fds.size() - 3;  // clients accepted just now come next round
         for (std::size_t i = 0; i < polled && i < clients_.size(); ++i) {
           Client& c = *clients_[i];
-          const short re = fds[i + 3].revents;
-          if (c.dead || re == 0) continue;
+          const short re = rc > 0 ? fds[i + 3].revents : 0;
+          if (c.dead) continue;
           if (re & POLLNVAL) {
             close_client(c, "invalid fd");
             continue;
           }
           if (re & (POLLIN | POLLHUP | POLLERR)) read_client(c);
+          else if (has_buffered_line(c)) handle_buffered(c);
           if (!c.dead && (re & POLLOUT)) flush(c);
         }
       }

@@ -5,6 +5,8 @@
 #include "pendant_test_rig.hpp"
 
 #include <gtest/gtest.h>
+
+#include <thread>
 #include <grp.h>
 #include <sys/wait.h>
 
@@ -225,6 +227,47 @@ TEST(PendantServer, a_client_that_never_reads_its_replies_is_dropped_alone) {
   for (int i = 0; i < 500 && rig.server->counters().dropped_clients == 0; ++i) std::this_thread::sleep_for(10ms);
   EXPECT_EQ(rig.server->counters().dropped_clients, 1u);
   EXPECT_EQ(other.cmd("version")["ok"], true);
+}
+
+// A flood of requests (any local user may write to the status socket) must not starve the
+// pendant: the server handles a bounded number of requests per client and round, so a
+// request arriving after a flood is answered before most of the flood. Order is read from
+// the replies' "cycle" (the status snapshot each reply was built from).
+TEST(PendantServer, a_flood_on_the_status_socket_does_not_starve_the_pendant) {
+  ServerRig rig;
+  constexpr int kFlooders = 8, kBurst = 300;
+  std::vector<std::unique_ptr<LineClient>> flooders;
+  for (int f = 0; f < kFlooders; ++f) flooders.push_back(std::make_unique<LineClient>(rig.status));
+  LineClient pendant(rig.pendant);
+  ASSERT_EQ(pendant.cmd("version")["ok"], true);  // connected and served once
+  std::string burst;
+  for (int i = 0; i < kBurst; ++i) burst += json{{"id", i}, {"cmd", "status"}}.dump() + "\n";
+  for (auto& f : flooders) f->send_raw(burst);
+  const json mine = pendant.cmd("status");
+  ASSERT_EQ(mine["ok"], true);
+  const auto my_cycle = mine["cycle"].get<std::uint64_t>();
+  std::vector<int> later(kFlooders, 0), answered(kFlooders, 0);
+  std::vector<std::thread> readers;
+  for (int f = 0; f < kFlooders; ++f)
+    readers.emplace_back([&, f] {
+      for (int i = 0; i < kBurst; ++i) {
+        const auto l = flooders[f]->line(10000);
+        if (!l) return;
+        const json r = json::parse(*l, nullptr, false);
+        if (!r.is_object() || r["ok"] != true) continue;
+        ++answered[f];
+        if (r["cycle"].get<std::uint64_t>() > my_cycle) ++later[f];
+      }
+    });
+  for (auto& t : readers) t.join();
+  int total_later = 0, total = 0;
+  for (int f = 0; f < kFlooders; ++f) {
+    total_later += later[f];
+    total += answered[f];
+  }
+  std::printf("flood: %d of %d requests answered after the pendant's\n", total_later, total);
+  EXPECT_EQ(total, kFlooders * kBurst);  // the flood is served too, nothing lost
+  EXPECT_GT(total_later, total / 2);
 }
 
 TEST(PendantServer, clients_beyond_the_limit_are_turned_away_with_busy) {
