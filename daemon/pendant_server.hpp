@@ -10,7 +10,8 @@
 // CommandReply asynchronously and is answered `busy` after reply_timeout. A slow client
 // never delays others: sockets are non-blocking, each client's output is bounded (telemetry
 // lines are dropped and counted once it holds telemetry_backlog_bytes; a client whose
-// output exceeds max_output_bytes is dropped) and so is what is read from it per round.
+// output exceeds max_output_bytes is dropped) and so are the bytes read and the requests
+// handled per client and round (a flood cannot starve the enabling keepalive).
 // RecorderControl's methods are called on the server thread: they must return promptly.
 #pragma once
 
