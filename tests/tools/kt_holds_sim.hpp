@@ -79,16 +79,6 @@ inline Reference hold_reference(const HoldProgram& prog) {
   };
 }
 
-inline model::Model with_effect_spec(model::Model m, int j, const model::EffectSpec& spec) {
-  model::Effect e;
-  std::string err;
-  if (!model::Effect::from_spec(spec, &e, &err)) throw std::runtime_error(err);
-  auto f = m.friction(j);
-  if (!f.add_effect(e, &err)) throw std::runtime_error(err);
-  m.set_friction(j, f);
-  return m;
-}
-
 // Poses of the industrial arm inside its limits that tilt J2-J5 differently (rad).
 inline std::vector<model::VecJ> industrial_hold_poses() {
   const double p[][6] = {{0.0, 0.3, -0.4, 0.0, 0.8, 0.0},   {0.3, 0.8, -0.9, 0.6, 1.0, 0.5},
@@ -124,11 +114,11 @@ inline KtHoldData simulate_kt_holds(const std::vector<double>& kt_ratio, const m
   for (int j = 0; j < d.config.joints(); ++j) {
     const auto ju = static_cast<std::size_t>(j);
     d.noise_A.push_back(0.01 * d.config.joint(j).rated_current_A);
-    if (kt_ratio[ju] != 1.0) d.truth = with_effect_spec(d.truth, j, {"torque_constant", {{"kt_ratio", kt_ratio[ju]}}});
+    if (kt_ratio[ju] != 1.0) d.truth = with_effect(d.truth, j, {"torque_constant", {{"kt_ratio", kt_ratio[ju]}}});
     if (j >= 1 && j <= 4) {
       const auto& f = d.config.friction(j);
       const double fc_Nm = f.table_at(f.table().sets.front().temperature_C).fc * f.table_effort_to_Nm();
-      d.truth = with_effect_spec(d.truth, j, {"stribeck", {{"delta_fs_Nm", 0.4 * fc_Nm}, {"vs_rad_s", 0.02}, {"exponent", 1.3}}});
+      d.truth = with_effect(d.truth, j, {"stribeck", {{"delta_fs_Nm", 0.4 * fc_Nm}, {"vs_rad_s", 0.02}, {"exponent", 1.3}}});
     }
   }
   SimOptions o;

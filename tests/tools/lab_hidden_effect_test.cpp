@@ -127,16 +127,6 @@ testing::Reference pose_sweep() {
   };
 }
 
-model::Model with_effect(model::Model m, int j, const model::EffectSpec& spec) {
-  model::Effect e;
-  std::string err;
-  if (!model::Effect::from_spec(spec, &e, &err)) throw std::runtime_error(err);
-  auto f = m.friction(j);
-  if (!f.add_effect(e, &err)) throw std::runtime_error(err);
-  m.set_friction(j, f);
-  return m;
-}
-
 Case make_case(const std::string& effect, std::uint64_t seed) {
   std::mt19937_64 rng(seed * 7919 + std::hash<std::string>{}(effect));
   const model::RobotDescription d = testing::industrial_description();
@@ -160,7 +150,7 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     // friction (evaluated at the velocity before the step) differ from the logged state.
     const int j = pick({0, 3});
     const double vs = 0.08 + 0.17 * U(rng);
-    c.truth = with_effect(c.truth, j, {"stribeck", {{"delta_fs_Nm", k * sigma(j) * kt(j)}, {"vs_rad_s", vs}, {"exponent", 1.3}}});
+    c.truth = testing::with_effect(c.truth, j, {"stribeck", {{"delta_fs_Nm", k * sigma(j) * kt(j)}, {"vs_rad_s", vs}, {"exponent", 1.3}}});
     c.ref = cv_steps({j, witness(j)}, 0.5, {0.6, 0.35, 0.2, 0.12, 0.08, 0.05}, 4.0, c.sim.duration_s);
     c.target_joints0 = {j};
     c.moving_joints0 = {j, witness(j)};
@@ -177,7 +167,7 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     const double vmax = 1.5;
     const double amp = k * sigma(j) * kt(j);  // at vmax
     const double share = U(rng);
-    c.truth = with_effect(c.truth, j, {"velocity_poly", {{"fb_Nm_s2_per_rad2", share * amp / (vmax * vmax)},
+    c.truth = testing::with_effect(c.truth, j, {"velocity_poly", {{"fb_Nm_s2_per_rad2", share * amp / (vmax * vmax)},
                                                          {"ft_Nm_s3_per_rad3", (1 - share) * amp / (vmax * vmax * vmax)}}});
     c.ref = cv_steps({j, witness(j)}, 0.8, {1.5, 1.0, 0.6, 0.3, 0.15}, 6.0, c.sim.duration_s);
     c.target_joints0 = {j};
@@ -186,7 +176,7 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     const int j = pick({1, 2});
     // |load| is about the gravity torque: G2 ~ 150-300 Nm, G3 ~ 30-60 Nm at these poses.
     const double load = j == 1 ? 200.0 : 45.0;
-    c.truth = with_effect(c.truth, j, {"load_friction", {{"mu", k * sigma(j) * kt(j) / load}}});
+    c.truth = testing::with_effect(c.truth, j, {"load_friction", {{"mu", k * sigma(j) * kt(j) / load}}});
     // Large travel so that the gravity load (and so the load friction) changes a lot; with a
     // nearly constant load, load friction is indistinguishable from a larger Coulomb term.
     c.sim.duration_s = 24.0;
@@ -201,7 +191,7 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     const int j = pick({0, 3});
     const double fc = k * sigma(j) * kt(j);
     const double x0 = 0.004 + 0.012 * U(rng);  // pre-sliding distance, rad
-    c.truth = with_effect(c.truth, j, {"lugre", {{"sigma0_Nm_per_rad", fc / x0}, {"sigma1_Nm_s_per_rad", 0.1 * fc},
+    c.truth = testing::with_effect(c.truth, j, {"lugre", {{"sigma0_Nm_per_rad", fc / x0}, {"sigma1_Nm_s_per_rad", 0.1 * fc},
                                                  {"fc_Nm", fc}, {"fs_Nm", fc}, {"vs_rad_s", 0.1}}});
     c.ref = growing_sines({j, witness(j)}, 0.02, 0.02, 2.0 * M_PI * 0.6, 0.3);
     // Logged from the plant's start (bristle state 0, as the lab's prediction assumes): the
@@ -221,7 +211,7 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     model::mass_matrix(c.config, ws, home_pose());
     const double jmax = 0.1 * ws.M(j, j);  // plant stability (see above)
     const double jk = std::min(k * sigma(j) * kt(j) / amax, jmax);
-    c.truth = with_effect(c.truth, j, {"inertia", {{"j_kg_m2", jk}}});
+    c.truth = testing::with_effect(c.truth, j, {"inertia", {{"j_kg_m2", jk}}});
     c.note = "j " + std::to_string(jk) + " kg m^2 = " + std::to_string(jk * amax / (sigma(j) * kt(j))) + " sigma at amax";
     // A chirp, not a sine: for a pure sine ddq = -w^2 (q - q0) and inertia could not be told
     // from any position-dependent torque.
@@ -234,7 +224,7 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     // Paper 000 Fig. 6: viscous friction falls as the joint warms (dfv/dT < 0). The joint starts
     // cold (15 C) and warms towards the table's 40 C, so the total viscous term stays positive.
     const double dT = 12.0, vmax = 0.6;  // typical |T - 40| and speed
-    c.truth = with_effect(c.truth, j, {"temperature_viscous", {{"dfv_dT_Nm_s_per_rad_K", -k * sigma(j) * kt(j) / (dT * vmax)},
+    c.truth = testing::with_effect(c.truth, j, {"temperature_viscous", {{"dfv_dT_Nm_s_per_rad_K", -k * sigma(j) * kt(j) / (dT * vmax)},
                                                                {"reference_C", 40.0}}});
     c.sim.initial_temperature_C = 15.0;
     c.sim.ambient_C = 38.0;
@@ -248,7 +238,7 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     const int per = pick({12, 16, 20, 24, 30, 36});  // >= 2 periods inside the travel below
     const double amp = k * sigma(j) * kt(j);
     const double ph1 = 2 * M_PI * U(rng), ph2 = 2 * M_PI * U(rng), r2 = 0.3 + 0.4 * U(rng);
-    c.truth = with_effect(c.truth, j, {"position_ripple", {{"period_rad", 2 * M_PI / per},
+    c.truth = testing::with_effect(c.truth, j, {"position_ripple", {{"period_rad", 2 * M_PI / per},
                                                            {"a1_Nm", amp * std::cos(ph1)}, {"b1_Nm", amp * std::sin(ph1)},
                                                            {"a2_Nm", r2 * amp * std::cos(ph2)}, {"b2_Nm", r2 * amp * std::sin(ph2)}}});
     c.ref = cv_steps({j, witness(j)}, 0.7, {0.3, 0.6}, 3.0, c.sim.duration_s);
@@ -272,13 +262,13 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     // I_true = tau / (Kt r): the current error is (1/r - 1) I; I_rms ~ 2.5 A (J2), 0.8 A (J3).
     const double irms = j == 1 ? 2.5 : 0.8;
     const double eps = std::min(0.3, k * sigma(j) / irms) * (U(rng) < 0.5 ? -1.0 : 1.0);
-    c.truth = with_effect(c.truth, j, {"torque_constant", {{"kt_ratio", 1.0 / (1.0 + eps)}}});
+    c.truth = testing::with_effect(c.truth, j, {"torque_constant", {{"kt_ratio", 1.0 / (1.0 + eps)}}});
     c.ref = pose_sweep();
     c.target_joints0 = {j};
     c.moving_joints0 = {0, 1, 2, 4};
   } else if (effect == "current_offset") {
     const int j = pick({0, 1, 2, 4});
-    c.truth = with_effect(c.truth, j, {"current_offset", {{"i0_A", k * sigma(j) * (U(rng) < 0.5 ? -1.0 : 1.0)}}});
+    c.truth = testing::with_effect(c.truth, j, {"current_offset", {{"i0_A", k * sigma(j) * (U(rng) < 0.5 ? -1.0 : 1.0)}}});
     c.ref = pose_sweep();
     c.target_joints0 = {j};
     c.moving_joints0 = {0, 1, 2, 4};

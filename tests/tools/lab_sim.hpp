@@ -51,6 +51,17 @@ struct SimOptions {
 };
 
 // Runs the plant of `truth` along `ref`, controlled with `config`'s model; returns the log.
+// The model with one more effect on joint j (a plant truth with a hidden effect).
+inline model::Model with_effect(model::Model m, int j, const model::EffectSpec& spec) {
+  model::Effect e;
+  std::string err;
+  if (!model::Effect::from_spec(spec, &e, &err)) throw std::runtime_error(err);
+  auto f = m.friction(j);
+  if (!f.add_effect(e, &err)) throw std::runtime_error(err);
+  m.set_friction(j, f);
+  return m;
+}
+
 inline log::Log simulate(const model::Model& truth, const model::Model& config, const Reference& ref,
                          const SimOptions& o) {
   const int n = truth.joints();
