@@ -294,7 +294,11 @@ class PendantServer::Impl {
   int poll_timeout_ms(std::int64_t now) const;
   Client* find_client(std::uint64_t id);
   bool load_status(Status& st) const { return cycle_.status().load(st); }
-  json status_json(const Status& st, std::int64_t now) const;
+  json status_json(const Status& st) const;  // without age_ms (see status_line)
+  // `{"age_ms":..,<head>,...status...}`: the status body is built once per poll round and
+  // cycle snapshot and shared by every status reply and telemetry line of that round (a
+  // flood of status requests costs a string copy each, not a JSON build).
+  std::string status_line(const Status& st, std::int64_t now, const std::string& head);
   json event_json(const Event& e) const;
   json waypoints_json() const;
   void cmd_set(Client& c, const json& id, const json& req);
@@ -338,6 +342,9 @@ class PendantServer::Impl {
   std::vector<std::unique_ptr<Client>> clients_;
   std::uint64_t next_client_id_ = 1;
   std::uint32_t seq_ = 0;
+  std::uint64_t round_ = 0;  // poll rounds of run()
+  std::string status_body_;
+  std::uint64_t body_round_ = 0, body_cycle_ = 0;
   std::map<std::uint32_t, Pending> pending_;
   std::deque<Command> deferred_;  // internal commands the full ring did not take yet
   std::deque<json> events_;
@@ -717,7 +724,7 @@ void PendantServer::Impl::dispatch(Client& c, const json& id, const json& req, c
       reply_error(c, id, proto::Error::busy, "the control cycle has not published a status yet");
       return;
     }
-    reply_ok(c, id, status_json(st, mono_ns()));
+    send_line(c, status_line(st, mono_ns(), "\"id\":" + dump(id) + ",\"ok\":true"));
   } else if (name == "version") {
     allow_keys(req, {});
     reply_ok(c, id, {{"version", FF_VERSION}, {"protocol", proto::kVersion}, {"robot", model_.name()}, {"joints", n_}});
@@ -1012,7 +1019,18 @@ void PendantServer::Impl::cmd_identify(Client& c, const json& id, const json& re
   submit(&c, id, cmd, T);
 }
 
-json PendantServer::Impl::status_json(const Status& st, std::int64_t now) const {
+std::string PendantServer::Impl::status_line(const Status& st, std::int64_t now, const std::string& head) {
+  if (body_round_ != round_ || body_cycle_ != st.last.seq || status_body_.size() < 2) {
+    status_body_ = dump(status_json(st));
+    body_round_ = round_;
+    body_cycle_ = st.last.seq;
+  }
+  std::string line = "{\"age_ms\":" + dump(static_cast<double>(now - st.last.t_ns) * 1e-6) + "," + head + ",";
+  line.append(status_body_, 1);  // the body's members and its closing brace
+  return line;
+}
+
+json PendantServer::Impl::status_json(const Status& st) const {
   const TelemetrySample& s = st.last;
   json drives = json::array();
   for (int j = 0; j < n_ && j < s.joints; ++j) {
@@ -1044,7 +1062,6 @@ json PendantServer::Impl::status_json(const Status& st, std::int64_t now) const 
       {"mode", mode_name(s.mode)},
       {"cycle", s.seq},
       {"t_ns", s.t_ns},
-      {"age_ms", static_cast<double>(now - s.t_ns) * 1e-6},
       {"fault_causes", bit_names(st.fault_causes, proto::kFaultNames)},
       {"fault_latched", bit_names(st.fault_latched, proto::kFaultNames)},
       {"k", st.k},
@@ -1185,9 +1202,7 @@ void PendantServer::Impl::push_telemetry(std::int64_t now) {
     if (line.empty()) {
       Status st;
       if (!load_status(st)) return;
-      json j = status_json(st, now);
-      j["event"] = "telemetry";
-      line = dump(j);
+      line = status_line(st, now, "\"event\":\"telemetry\"");
     }
     if (c->out.size() + line.size() > cfg_.telemetry_backlog_bytes) {
       ++c->telemetry_dropped;
@@ -1212,6 +1227,7 @@ void PendantServer::Impl::run() {
   std::vector<pollfd> fds;
   while (!stop_.load(std::memory_order_acquire)) {
     try {
+      ++round_;
       fds.clear();
       fds.push_back({wake_fd_, POLLIN, 0});
       fds.push_back({pendant_.fd, POLLIN, 0});
