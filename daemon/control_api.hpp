@@ -4,6 +4,7 @@
 //   pendant server --Command-->  [ring]  --> cycle --CommandReply--> [ring] --> server
 //   cycle --TelemetrySample--> [ring] --> recorder (log v1, flight recorder)
 //   cycle --Event--> [ring] --> server (events command, stderr/journal)
+//   DriveIo --DriveEvent--> cycle (pop_event() inside step(): EMCY, NMT, ...) --> Event
 //   cycle --Status--> [seqlock] --> server (status, subscribe, watch), notifier (watchdog)
 //
 // Units: SI (rad, rad/s, A, Nm, degC); times in ns of CLOCK_MONOTONIC.
@@ -87,13 +88,31 @@ struct TelemetrySample {
   std::array<std::uint8_t, kJ> drive_state{};  // drivers::cia402::State
 };
 
+// What a drive reported (EMCY, heartbeat, ...), as the DriveIo hands it to the cycle.
+enum class DriveEventKind : std::uint8_t {
+  none,
+  emcy,           // code: EMCY error code (0x0000: error reset / no error), error_register, vendor
+  nmt,            // code: NMT state from the heartbeat (changes and every boot-up)
+  state,          // code: drivers::cia402::State the drive entered (Fault, Fault reaction active)
+};
+
+struct DriveEvent {
+  DriveEventKind kind = DriveEventKind::none;
+  int joint = -1;  // 0-based
+  std::uint8_t node = 0;
+  std::uint8_t error_register = 0;  // emcy: object 0x1001
+  std::uint16_t code = 0;
+  std::array<std::uint8_t, 5> vendor{};  // emcy: manufacturer-specific bytes
+  std::string_view name, text;  // the code's entry in the drivers' tables (static storage)
+};
+
 enum class EventKind : std::uint8_t {
   mode_changed,     // from, to
   refused,          // a request the state machine refused (reason)
   fault,            // cause bits in `code`, joint if one is to blame
   keepalive_lost,   // teach -> hold after the enabling timeout
   overrun,          // code = missed deadlines
-  drive_event,      // EMCY / heartbeat / state change from the master (code, joint)
+  drive_event,      // DriveEvent from the drives (code = drive.code, joint)
   trajectory_done,
 };
 
@@ -105,6 +124,8 @@ struct Event {
   std::uint32_t code = 0;
   int joint = -1;
   std::string_view reason;
+  // drive_event: what the drive sent; fault / mode_changed into fault: the EMCY that caused it.
+  DriveEvent drive{};
 };
 
 // The latest state for status queries, written by the cycle every cycle.
@@ -112,6 +133,7 @@ struct Status {
   TelemetrySample last;
   std::uint32_t fault_causes = 0;      // present causes (fault mode)
   std::uint32_t fault_latched = 0;     // causes that entered fault
+  DriveEvent fault_emcy{};             // the first EMCY with an error since entering fault (kind none: none)
   std::uint64_t enabling_client = 0;   // 0: nobody holds the enabling device
   std::int64_t last_keepalive_ns = 0;
   double k = 0.0, speed_scale = 1.0;

@@ -41,7 +41,8 @@ void ControlCycle::reply(const Command& c, bool ok, std::string_view reason, Joi
   replies_.push(r);  // a full ring means the server is gone: the cycle goes on
 }
 
-void ControlCycle::event(EventKind k, std::string_view reason, std::uint32_t code, int joint) noexcept {
+void ControlCycle::event(EventKind k, std::string_view reason, std::uint32_t code, int joint,
+                         const DriveEvent* drive) noexcept {
   Event e;
   e.kind = k;
   e.cycle = cycle_;
@@ -50,7 +51,33 @@ void ControlCycle::event(EventKind k, std::string_view reason, std::uint32_t cod
   e.code = code;
   e.joint = joint;
   e.reason = reason;
+  if (drive) e.drive = *drive;
   events_.push(e);
+}
+
+namespace {
+constexpr std::string_view drive_event_reason(DriveEventKind k) noexcept {
+  switch (k) {
+    case DriveEventKind::emcy: return "EMCY";
+    case DriveEventKind::nmt: return "NMT state";
+    case DriveEventKind::state: return "drive state";
+    case DriveEventKind::none: break;
+  }
+  return "drive event";
+}
+}  // namespace
+
+// Every drive event into the ring; remembers the first EMCY with an error for supervision.
+void ControlCycle::drive_events() noexcept {
+  cycle_emcy_ = DriveEvent{};
+  emcy_trip_ = false;
+  DriveEvent d;
+  for (int k = 0; k < kDriveEventsPerCycle && io_.pop_event(d); ++k) {
+    event(EventKind::drive_event, drive_event_reason(d.kind), d.code, d.joint, &d);
+    if (d.kind != DriveEventKind::emcy || d.code == 0x0000 || cycle_emcy_.kind != DriveEventKind::none) continue;
+    cycle_emcy_ = d;
+    emcy_trip_ = mode_ != Mode::disabled && mode_ != Mode::fault;
+  }
 }
 
 void ControlCycle::enter(Mode to, std::string_view reason) noexcept {
@@ -63,6 +90,7 @@ void ControlCycle::enter(Mode to, std::string_view reason) noexcept {
   e.to = to;
   e.reason = reason;
   e.code = fault_latched_;
+  if (to == Mode::fault) e.drive = fault_emcy_;
   events_.push(e);
   const Mode from = mode_;
   mode_ = to;
@@ -93,7 +121,10 @@ void ControlCycle::request_mode(Mode to, const Command* c) noexcept {
     if (c) reply(*c, false, r.reason);
     return;
   }
-  if (mode_ == Mode::fault && to == Mode::disabled) fault_latched_ = 0;
+  if (mode_ == Mode::fault && to == Mode::disabled) {
+    fault_latched_ = 0;
+    fault_emcy_ = DriveEvent{};
+  }
   enter(to, r.name);
   if (c) reply(*c, true, r.name);
 }
@@ -289,16 +320,25 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
     missed_total_ += static_cast<std::uint64_t>(missed);
     event(EventKind::overrun, "deadlines missed", static_cast<std::uint32_t>(missed));
   }
+  drive_events();
 
   Command c;
   while (commands_.pop(c)) handle(c);
 
   fault_present_ = supervise(missed);
   if (rs.bus_error) fault_present_ |= kFaultBus;
+  if (emcy_trip_) {
+    fault_present_ |= kFaultDrive;  // for this cycle: reset needs only the drive's own fault gone
+    if (fault_joint_ < 0) fault_joint_ = cycle_emcy_.joint;
+  }
   if (fault_present_ != 0 && mode_ != Mode::fault) {
     fault_latched_ = fault_present_;
-    event(EventKind::fault, "fault", fault_present_, fault_joint_);
-    enter(Mode::fault, "fault");
+    fault_emcy_ = cycle_emcy_;
+    const bool emcy = fault_emcy_.kind != DriveEventKind::none;
+    event(EventKind::fault, emcy ? "drive EMCY" : "fault", fault_present_, fault_joint_, emcy ? &fault_emcy_ : nullptr);
+    enter(Mode::fault, emcy ? "drive EMCY" : "fault");
+  } else if (mode_ == Mode::fault && fault_emcy_.kind == DriveEventKind::none) {
+    fault_emcy_ = cycle_emcy_;  // a late EMCY explains the fault (e.g. after the statusword)
   }
   if (mode_ == Mode::teach && now_ns_ - last_keepalive_ns_ > cfg_.keepalive_timeout.count()) {
     event(EventKind::keepalive_lost, "enabling keepalive lost: hold");
@@ -401,6 +441,7 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
   st.last = s;
   st.fault_causes = fault_present_;
   st.fault_latched = fault_latched_;
+  st.fault_emcy = fault_emcy_;
   st.enabling_client = enabling_client_;
   st.last_keepalive_ns = last_keepalive_ns_;
   st.k = teach_.k;

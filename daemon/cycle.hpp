@@ -13,6 +13,9 @@
 //   identify   tau = RNEA(q, dq, ddq_d + wn^2 e + 2 zeta wn de) + friction(dq_d); at its end,
 //              hold at the last point.
 //   fault      quick stop, zero torque; left only by reset once the cause is gone.
+// Drive events (DriveIo::pop_event(), at most kDriveEventsPerCycle a cycle) become
+// drive_event events; an EMCY with an error (code != 0x0000) while torque is on (hold, teach,
+// playback, identify) is a drive fault, and the fault's events and status carry that EMCY.
 // Torque is never enabled automatically: only a command (enable/hold) leaves disabled.
 #pragma once
 
@@ -60,6 +63,7 @@ class ControlCycle {
   rt::SpscRing<Event, 256>& events() noexcept { return events_; }
   const rt::SeqLock<Status>& status() const noexcept { return status_; }
   Mode mode() const noexcept { return mode_; }
+  static constexpr int kDriveEventsPerCycle = 16;  // the rest waits in the DriveIo for the next cycle
   // Not RT: before the first step(), once the RT setup's outcome is known.
   void set_rt_ok(bool ok) noexcept { rt_ok_ = ok; }
   const model::Model& model() const noexcept { return model_; }
@@ -68,11 +72,13 @@ class ControlCycle {
   void handle(const Command& c) noexcept;
   void request_mode(Mode to, const Command* c) noexcept;
   void enter(Mode to, std::string_view reason) noexcept;
+  void drive_events() noexcept;
   std::uint32_t supervise(std::int64_t missed) noexcept;
   void hold_law(const model::VecJ& q_hold, model::VecJ& tau) noexcept;
   void tracking_law(model::VecJ& tau) noexcept;
   void reply(const Command& c, bool ok, std::string_view reason, JointTrajectory* retired = nullptr) noexcept;
-  void event(EventKind k, std::string_view reason, std::uint32_t code = 0, int joint = -1) noexcept;
+  void event(EventKind k, std::string_view reason, std::uint32_t code = 0, int joint = -1,
+             const DriveEvent* drive = nullptr) noexcept;
   void publish(std::int64_t now_ns) noexcept;
   bool drives_ready() const noexcept;
 
@@ -93,6 +99,9 @@ class ControlCycle {
   std::array<double, kJ> tau_out_{};
   std::uint32_t fault_latched_ = 0, fault_present_ = 0;
   int fault_joint_ = -1;  // first joint to blame in the last supervise(), -1: none
+  DriveEvent cycle_emcy_{};  // the first EMCY with an error this cycle (kind none: none)
+  bool emcy_trip_ = false;   // ... and it came while torque was on
+  DriveEvent fault_emcy_{};  // the first EMCY with an error since entering fault
   bool estop_ = false;
   bool resetting_ = false;  // a reset waiting for the drives' fault reset
   Command reset_cmd_{};

@@ -35,6 +35,12 @@ class DriveIo {
   virtual DriveIoStatus read(std::array<JointActual, kJ>& out, std::int64_t deadline_ns) noexcept = 0;
   // Torque targets [Nm, q coordinates] and what the drives' power state machines should do.
   virtual DriveIoStatus write(const std::array<double, kJ>& tau_Nm, PowerRequest power) noexcept = 0;
+  // RT. The next thing a drive reported (EMCY, NMT, ...) since the last call; false: none.
+  // Called by the cycle after read(), and by nobody else while the cycle runs.
+  virtual bool pop_event(DriveEvent& out) noexcept {
+    (void)out;
+    return false;
+  }
 };
 
 }  // namespace ff::daemon

@@ -58,6 +58,58 @@ DriveIoStatus MasterDriveIo::write(const std::array<double, kJ>& tau_Nm, PowerRe
   return st;
 }
 
+DriveEvent to_drive_event(const dr::MasterEvent& e) noexcept {
+  namespace co = dr::canopen;
+  DriveEvent d;
+  d.joint = e.drive;
+  d.node = e.node;
+  d.code = e.code;
+  switch (e.kind) {
+    case dr::MasterEvent::Kind::Emcy: {
+      const co::CodeEntry& c = co::emcy_entry(e.code);
+      d.kind = DriveEventKind::emcy;
+      d.error_register = e.error_register;
+      d.vendor = e.vendor;
+      d.name = c.name;
+      d.text = c.text;
+      break;
+    }
+    case dr::MasterEvent::Kind::Heartbeat: {
+      const co::CodeEntry* c = co::find_code(co::kHeartbeatStates, e.code);
+      d.kind = DriveEventKind::nmt;
+      d.name = c ? c->name : "unknown";
+      d.text = c ? c->text : "Unknown NMT state";
+      break;
+    }
+    case dr::MasterEvent::Kind::StateChange:
+      // Only entries into a fault: status shows the state every cycle.
+      for (const auto& s : dr::cia402::kStates)
+        if (static_cast<std::uint16_t>(s.state) == e.code && (s.state == State::Fault || s.state == State::FaultReactionActive)) {
+          d.kind = DriveEventKind::state;
+          d.name = s.name;
+          d.text = s.text;
+        }
+      break;
+    case dr::MasterEvent::Kind::CommLost:
+    case dr::MasterEvent::Kind::CommRestored:
+      // The master flags a drive after MasterConfig::stop_after_missed (3) cycles, whatever
+      // --max-missed says: on a loaded host that flaps and would flood the stream. The
+      // cycle's own data_lost fault (with the joint) is the report.
+      break;
+  }
+  return d;
+}
+
+bool MasterDriveIo::pop_event(DriveEvent& out) noexcept {
+  dr::MasterEvent e;
+  while (master_->pop_event(e)) {
+    if (e.drive >= n_) continue;
+    out = to_drive_event(e);
+    if (out.kind != DriveEventKind::none) return true;
+  }
+  return false;
+}
+
 bool drive_configs_from_description(const model::RobotDescription& robot, std::size_t bus_count,
                                     std::vector<dr::DriveConfig>& out, std::string& error) {
   out.clear();

@@ -8,7 +8,13 @@
 //            MasterDriveIoOptions::temp_valid_cycles cycles (default 100: the default mapping
 //            sends it every 40th SYNC).
 //   write()  Master::set_power(request) + send_targets() with the joint torques.
-// Both are RT (noexcept, no allocation). bring_up()/shut_down() are not RT and run before and
+//   pop_event()  the master's event ring: EMCY, heartbeat NMT states, state changes into
+//            Fault / Fault reaction active, with the code's name and text from the drivers'
+//            tables (canopen::kEmcyCodes, kHeartbeatStates, cia402::kStates). Other state
+//            changes and the master's communication lost / restored are skipped (status and
+//            the cycle's data_lost fault report those; see to_drive_event). The cycle is the
+//            ring's one consumer: nobody else may pop it while cycling.
+// All three are RT (noexcept, no allocation). bring_up()/shut_down() are not RT and run before and
 // after the cycle: NMT + SDO configuration + NMT start, drives left in Switch on disabled
 // (Master::startup(error, false)); torque is enabled only by write() with PowerRequest::enable.
 //
@@ -48,6 +54,7 @@ class MasterDriveIo : public DriveIo {
   int joints() const noexcept override { return n_; }
   DriveIoStatus read(std::array<JointActual, kJ>& out, std::int64_t deadline_ns) noexcept override;
   DriveIoStatus write(const std::array<double, kJ>& tau_Nm, PowerRequest power) noexcept override;
+  bool pop_event(DriveEvent& out) noexcept override;
 
   // Not RT: configure and start the drives, left disabled (Switch on disabled, or Fault).
   bool bring_up(std::string& error) { return master_->startup(error, false); }
@@ -68,6 +75,10 @@ class MasterDriveIo : public DriveIo {
   std::array<std::uint32_t, kJ> missing_run_{};
   drivers::CycleResult last_ = drivers::CycleResult::Ok;
 };
+
+// A master event as the cycle sees it (name/text from the drivers' tables); kind none for
+// the events pop_event() skips. RT.
+DriveEvent to_drive_event(const drivers::MasterEvent& e) noexcept;
 
 // The DriveConfig of every joint and the bus index rule above; false + error on a joint the
 // drive block cannot describe. Not RT.

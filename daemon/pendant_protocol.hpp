@@ -29,10 +29,13 @@
 // Commands (access: R read-only, any socket; S stop, anyone on the pendant socket; C
 // control: pendant socket and peer uid 0, the daemon's own uid, or a member of the control
 // group, checked by SO_PEERCRED + the peer's groups):
-//   status                          R  -> mode, fault_causes, fault_latched, k, speed_scale,
+//   status                          R  -> mode, fault_causes, fault_latched, fault_emcy, k, speed_scale,
 //                                        enabling, trajectory, drives[], rt, recorder, server
 //   version                         R  -> version, protocol, robot, joints
-//   events      [n]                 R  -> events[] (last n <= kEventsKept, oldest first)
+//   events      [n]                 R  -> events[] (last n <= kEventsKept, oldest first); a
+//                                        drive_event, and a fault an EMCY caused, carry
+//                                        "drive": {event, joint, node, code, code_hex, name,
+//                                        text, error_register, vendor}
 //   subscribe   [rate_hz]           R  -> telemetry lines at rate_hz in (0, 100], default 10
 //   unsubscribe                     R
 //   estop                           S  -> fault (estop); left by reset
@@ -188,6 +191,10 @@ inline constexpr std::array<std::string_view, 3> kStaticFrictionNames{{"sign", "
 // daemon/control_api.hpp EventKind, in enum order.
 inline constexpr std::array<std::string_view, 7> kEventKindNames{
     {"mode_changed", "refused", "fault", "keepalive_lost", "overrun", "drive_event", "trajectory_done"}};
+
+// daemon/control_api.hpp DriveEventKind, in enum order (the "event" key of a "drive" object).
+inline constexpr std::array<std::string_view, 4> kDriveEventNames{
+    {"none", "emcy", "nmt", "state"}};
 
 // ffctl's exit codes (DESIGN.md "Contracts").
 inline constexpr int kExitOk = 0, kExitRuntime = 1, kExitInvalid = 2, kExitRefused = 3;

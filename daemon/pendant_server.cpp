@@ -168,6 +168,39 @@ json bit_names(std::uint32_t bits, const auto& table) {
   return a;
 }
 
+// What a drive reported (events' "drive", status' "fault_emcy").
+json drive_json(const DriveEvent& d) {
+  const auto k = static_cast<std::size_t>(d.kind);
+  char hex[8];
+  std::snprintf(hex, sizeof hex, "0x%04X", static_cast<unsigned>(d.code));
+  json j = {{"event", k < proto::kDriveEventNames.size() ? proto::kDriveEventNames[k] : "?"},
+            {"joint", d.joint >= 0 ? json(d.joint + 1) : json(nullptr)},
+            {"node", d.node},
+            {"code", d.code},
+            {"code_hex", hex},
+            {"name", std::string(d.name)},
+            {"text", std::string(d.text)}};
+  if (d.kind == DriveEventKind::emcy) {
+    j["error_register"] = d.error_register;
+    j["vendor"] = std::vector<int>(d.vendor.begin(), d.vendor.end());
+  }
+  return j;
+}
+
+// "<label>: 0x2310 Continuous over current, error register 0x03, node 3" and the like.
+std::string drive_reason(std::string_view label, const DriveEvent& d) {
+  char buf[160];
+  const int n = static_cast<int>(d.text.size());
+  switch (d.kind) {
+    case DriveEventKind::emcy:
+      std::snprintf(buf, sizeof buf, "0x%04X %.*s, error register 0x%02X", static_cast<unsigned>(d.code), n, d.text.data(),
+                    static_cast<unsigned>(d.error_register));
+      break;
+    default: std::snprintf(buf, sizeof buf, "%.*s", n, d.text.data()); break;
+  }
+  return std::string(label) + ": " + buf + ", node " + std::to_string(d.node);
+}
+
 // A waypoint file name confined to the waypoint directory.
 bool valid_file_name(const std::string& f) {
   if (f.empty() || f.size() > 64 || f[0] == '.') return false;
@@ -1030,6 +1063,7 @@ json PendantServer::Impl::status_json(const Status& st, std::int64_t now) const 
       {"age_ms", static_cast<double>(now - s.t_ns) * 1e-6},
       {"fault_causes", bit_names(st.fault_causes, proto::kFaultNames)},
       {"fault_latched", bit_names(st.fault_latched, proto::kFaultNames)},
+      {"fault_emcy", st.fault_emcy.kind == DriveEventKind::none ? json(nullptr) : drive_json(st.fault_emcy)},
       {"k", st.k},
       {"speed_scale", st.speed_scale},
       {"enabling", {{"held", st.enabling_client != 0}, {"client", st.enabling_client},
@@ -1060,7 +1094,8 @@ json PendantServer::Impl::event_json(const Event& e) const {
             {"t_ns", e.t_ns},
             {"kind", k < proto::kEventKindNames.size() ? proto::kEventKindNames[k] : "?"},
             {"mode", mode_name(e.to)},
-            {"reason", std::string(e.reason)}};
+            {"reason", e.drive.kind == DriveEventKind::none ? std::string(e.reason) : drive_reason(e.reason, e.drive)}};
+  if (e.drive.kind != DriveEventKind::none) j["drive"] = drive_json(e.drive);
   if (e.kind == EventKind::mode_changed) {
     j["from"] = mode_name(e.from);
     j["to"] = mode_name(e.to);
@@ -1113,7 +1148,7 @@ void PendantServer::Impl::drain_cycle() {
   while (cycle_.events().pop(e)) {
     json j = event_json(e);
     if (cfg_.log_events)
-      std::fprintf(stderr, "forcefreed: event %s: %s\n", j["kind"].get<std::string>().c_str(), std::string(e.reason).c_str());
+      std::fprintf(stderr, "forcefreed: event %s: %s\n", j["kind"].get<std::string>().c_str(), j["reason"].get<std::string>().c_str());
     json line = j;
     line["event"] = "cycle_event";
     const std::string s = dump(line);

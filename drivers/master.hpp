@@ -27,7 +27,8 @@
 // unless the drive reports Operation enabled AND its power request is `enable`.
 // startup(error) / startup(error, true) keeps the older all-in-one behaviour: the drives are
 // walked to Operation enabled inside startup() and the power request is `enable` afterwards.
-//   pop_event()                                  -- ONE non-RT consumer thread (SPSC ring).
+//   pop_event()                                  -- ONE consumer thread (SPSC ring, wait-free:
+//                                                  RT-safe; forcefreed's cycle drains it).
 //   health(), actual state accessors, counters() -- the RT thread, or anyone once cycling stops.
 //
 // Per cycle (cycle() = collect() then send_targets()):
@@ -244,7 +245,7 @@ class Master {
   // True once the running phase started (startup() succeeded) and until shutdown().
   [[nodiscard]] bool running() const noexcept { return phase_ == Phase::Running; }
 
-  // Non-RT consumer of EMCY / heartbeat / state / communication events.
+  // The one consumer of EMCY / heartbeat / state / communication events (RT-safe).
   bool pop_event(MasterEvent& out) noexcept { return events_.pop(out); }
 
   // Non-RT SDO client (expedited). On failure error says timeout or the abort code and text.

@@ -6,6 +6,7 @@
 
 #include "alloc_counter.hpp"
 #include "config/plant_loader.hpp"
+#include "drivers/canopen.hpp"
 #include "plant_drive_io.hpp"
 
 #include <gtest/gtest.h>
@@ -81,6 +82,17 @@ struct Rig {
     Event e;
     while (cycle->events().pop(e)) {
     }
+  }
+  std::vector<Event> events() {
+    std::vector<Event> out;
+    Event e;
+    while (cycle->events().pop(e)) out.push_back(e);
+    return out;
+  }
+  Status status() const {
+    Status st;
+    EXPECT_TRUE(cycle->status().load(st));
+    return st;
   }
   double q(int j) const { return plant->state().q_rad[j]; }
   double dq(int j) const { return plant->state().dq_rad_s[j]; }
@@ -208,6 +220,154 @@ TEST(Cycle, estop_is_a_fault_left_by_reset_to_disabled) {
   c.kind = CommandKind::reset;
   EXPECT_TRUE(rig.send(c).ok);
   EXPECT_EQ(rig.cycle->mode(), Mode::disabled);
+}
+
+// An EMCY as MasterDriveIo reports it: name and text from the drivers' table.
+DriveEvent emcy(int joint, std::uint16_t code, std::uint8_t error_register = 0x03) {
+  const drivers::canopen::CodeEntry& c = drivers::canopen::emcy_entry(code);
+  DriveEvent e;
+  e.kind = DriveEventKind::emcy;
+  e.joint = joint;
+  e.node = static_cast<std::uint8_t>(joint + 1);
+  e.code = code;
+  e.error_register = error_register;
+  e.name = c.name;
+  e.text = c.text;
+  return e;
+}
+
+const Event* find(const std::vector<Event>& ev, EventKind k) {
+  for (const Event& e : ev)
+    if (e.kind == k) return &e;
+  return nullptr;
+}
+
+// The fake drive does not change its statusword: the EMCY alone must fault the cycle.
+TEST(Cycle, an_emcy_in_hold_faults_and_the_events_and_status_carry_its_code_and_text) {
+  Rig rig;
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold).ok);
+  rig.run(50);
+  rig.drain();
+  rig.io->report(emcy(2, 0x2310));
+  const std::int64_t t_emcy = rig.now;
+  rig.run(1);
+  EXPECT_EQ(rig.cycle->mode(), Mode::fault);
+  rig.run(2);
+  for (int j = 0; j < rig.model->joints(); ++j) EXPECT_EQ(rig.io->last_tau(j), 0.0) << "joint " << j;
+  const std::vector<Event> ev = rig.events();
+  const Event* d = find(ev, EventKind::drive_event);
+  ASSERT_NE(d, nullptr);
+  EXPECT_EQ(d->drive.kind, DriveEventKind::emcy);
+  EXPECT_EQ(d->code, 0x2310u);
+  EXPECT_EQ(d->drive.code, 0x2310);
+  EXPECT_EQ(d->drive.text, "Continuous over current");
+  EXPECT_EQ(d->drive.error_register, 0x03);
+  EXPECT_EQ(d->drive.node, 3);
+  EXPECT_EQ(d->joint, 2);
+  EXPECT_EQ(d->t_ns, t_emcy);
+  EXPECT_EQ(d->from, Mode::hold);  // the mode it came in
+  const Event* f = find(ev, EventKind::fault);
+  ASSERT_NE(f, nullptr);
+  EXPECT_EQ(f->code, static_cast<std::uint32_t>(kFaultDrive));
+  EXPECT_EQ(f->joint, 2);
+  EXPECT_EQ(f->reason, "drive EMCY");
+  EXPECT_EQ(f->drive.code, 0x2310);
+  const Event* m = find(ev, EventKind::mode_changed);
+  ASSERT_NE(m, nullptr);
+  EXPECT_EQ(m->to, Mode::fault);
+  EXPECT_EQ(m->drive.code, 0x2310);
+  Status st = rig.status();
+  EXPECT_EQ(st.fault_latched, static_cast<std::uint32_t>(kFaultDrive));
+  EXPECT_EQ(st.fault_emcy.kind, DriveEventKind::emcy);
+  EXPECT_EQ(st.fault_emcy.code, 0x2310);
+  // The EMCY is an edge: once it has passed, reset goes to disabled and forgets it.
+  Command reset;
+  reset.kind = CommandKind::reset;
+  EXPECT_TRUE(rig.send(reset).ok);
+  EXPECT_EQ(rig.cycle->mode(), Mode::disabled);
+  st = rig.status();
+  EXPECT_EQ(st.fault_emcy.kind, DriveEventKind::none);
+  EXPECT_EQ(st.fault_latched, 0u);
+}
+
+TEST(Cycle, an_emcy_while_disabled_an_error_reset_and_nmt_are_reported_without_a_fault) {
+  Rig rig;
+  rig.run(5);
+  rig.drain();
+  rig.io->report(emcy(0, 0x4310, 0x09));  // no torque: nothing to take away
+  rig.run(2);
+  EXPECT_EQ(rig.cycle->mode(), Mode::disabled);
+  std::vector<Event> ev = rig.events();
+  ASSERT_EQ(ev.size(), 1u);
+  EXPECT_EQ(ev[0].kind, EventKind::drive_event);
+  EXPECT_EQ(ev[0].drive.text, "Excess temperature drive");
+  ASSERT_TRUE(rig.mode(Mode::hold).ok);
+  rig.run(50);
+  rig.drain();
+  rig.io->report(emcy(1, 0x0000, 0x00));  // error reset / no error
+  DriveEvent nmt;
+  nmt.kind = DriveEventKind::nmt;
+  nmt.joint = 4;
+  nmt.code = 0x7F;
+  rig.io->report(nmt);
+  rig.run(2);
+  EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+  ev = rig.events();
+  ASSERT_EQ(ev.size(), 2u);
+  EXPECT_EQ(ev[0].drive.code, 0x0000);
+  EXPECT_EQ(ev[0].drive.text, "Error reset or no error");
+  EXPECT_EQ(ev[1].drive.kind, DriveEventKind::nmt);
+  EXPECT_EQ(ev[1].joint, 4);
+  EXPECT_EQ(find(ev, EventKind::fault), nullptr);
+}
+
+// The statusword fault may come a cycle before the EMCY that explains it.
+TEST(Cycle, an_emcy_after_a_drive_fault_is_recorded_as_the_faults_emcy) {
+  Rig rig;
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold).ok);
+  rig.run(50);
+  rig.io->set_fault(1, true);
+  rig.run(1);
+  ASSERT_EQ(rig.cycle->mode(), Mode::fault);
+  EXPECT_EQ(rig.status().fault_emcy.kind, DriveEventKind::none);
+  rig.io->report(emcy(1, 0x3210, 0x05));
+  rig.io->report(emcy(1, 0x2310));  // a second one does not replace the first
+  rig.run(1);
+  const Status st = rig.status();
+  EXPECT_EQ(st.fault_emcy.code, 0x3210);
+  EXPECT_EQ(st.fault_emcy.text, "DC link over-voltage");
+}
+
+TEST(Cycle, drive_events_are_taken_at_most_kDriveEventsPerCycle_a_cycle_and_none_is_lost) {
+  Rig rig;
+  rig.run(5);
+  rig.drain();
+  for (int i = 0; i < 40; ++i) rig.io->report(emcy(i % 6, static_cast<std::uint16_t>(0x1000 + i)));
+  rig.run(1);
+  EXPECT_EQ(rig.events().size(), static_cast<std::size_t>(ControlCycle::kDriveEventsPerCycle));
+  rig.run(2);
+  const std::vector<Event> rest = rig.events();
+  ASSERT_EQ(rest.size(), 40u - ControlCycle::kDriveEventsPerCycle);
+  EXPECT_EQ(rest.back().drive.code, 0x1000 + 39);
+}
+
+TEST(Cycle, an_emcy_fault_allocates_nothing) {
+  Rig rig;
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold).ok);
+  rig.run(100);
+  rig.io->report(emcy(3, 0x8110));
+  std::size_t allocations = 0;
+  {
+    ff::testing::AllocationScope scope;
+    rig.run(20);
+    allocations = scope.count();
+  }
+  EXPECT_EQ(rig.cycle->mode(), Mode::fault);
+  EXPECT_EQ(rig.status().fault_emcy.code, 0x8110);
+  EXPECT_EQ(allocations, 0u);
 }
 
 // Paper 000 III.B and IV.A with the demo plant, joint 1 (a yaw joint: no gravity torque

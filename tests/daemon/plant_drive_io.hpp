@@ -1,7 +1,8 @@
 // A DriveIo backed by the in-process plant (model::PlantSim) for unit tests of the cycle:
 // lockstep like ffsim (one plant period per cycle), torque targets act from the next cycle
 // (CiA 301 synchronous RPDO), brakes hold while a drive is not enabled, enabling takes a
-// few cycles like the CiA 402 power state machine, and a drive can be made silent.
+// few cycles like the CiA 402 power state machine, and a drive can be made silent or made
+// to report events (EMCY, ...) through pop_event().
 #pragma once
 
 #include "daemon/drive_io.hpp"
@@ -53,6 +54,14 @@ class PlantDriveIo : public DriveIo {
     return {};
   }
 
+  bool pop_event(DriveEvent& out) noexcept override {
+    if (events_head_ == events_tail_) return false;
+    out = events_[events_head_++ % events_.size()];
+    return true;
+  }
+  // Queued for the cycle's next pop_event() (no more than 64 pending).
+  void report(const DriveEvent& e) { events_[events_tail_++ % events_.size()] = e; }
+
   void set_silent(int j, bool s) { silent_[j] = s; }
   void set_fault(int j, bool f) { fault_[j] = f; }
   double last_tau(int j) const { return last_tau_[j]; }
@@ -64,6 +73,8 @@ class PlantDriveIo : public DriveIo {
   std::array<int, kJ> enabled_cycles_{};
   std::array<bool, kJ> silent_{}, fault_{};
   std::array<double, kJ> last_tau_{};
+  std::array<DriveEvent, 64> events_{};
+  std::size_t events_head_ = 0, events_tail_ = 0;
 };
 
 }  // namespace ff::daemon::testing

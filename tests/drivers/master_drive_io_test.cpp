@@ -177,6 +177,45 @@ TEST(MasterDriveIo, fault_is_reset_only_by_a_new_enable_request) {
   }), 0);
 }
 
+std::vector<daemon::DriveEvent> pop_all(daemon::MasterDriveIo& io) {
+  std::vector<daemon::DriveEvent> out;
+  daemon::DriveEvent e;
+  while (io.pop_event(e)) out.push_back(e);
+  return out;
+}
+
+// The fake drive sends EMCY 0x2310 (error register 0x03) when it faults.
+TEST(MasterDriveIo, reports_emcy_and_fault_entry_with_the_text_of_the_drivers_tables) {
+  const auto robot = demo_robot();
+  IoRig rig(robot);
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  std::array<double, daemon::kJ> tau{};
+  ASSERT_GT(rig.until(tau, PowerRequest::enable, [](const JointActual& a, int) { return a.enabled; }), 0);
+  // Start-up and enabling walk every drive through several states: none of them is an event.
+  for (const auto& e : pop_all(*rig.io)) EXPECT_NE(e.kind, daemon::DriveEventKind::state) << e.name;
+  rig.fakes->set_fault(3, true);
+  ASSERT_GT(rig.until(tau, PowerRequest::enable, [](const JointActual& a, int j) { return j != 2 || a.fault; }), 0);
+  int emcy = 0, fault = 0;
+  for (const auto& e : pop_all(*rig.io)) {
+    if (e.kind == daemon::DriveEventKind::emcy) {
+      ++emcy;
+      EXPECT_EQ(e.joint, 2);
+      EXPECT_EQ(e.node, 3);
+      EXPECT_EQ(e.code, 0x2310);
+      EXPECT_EQ(e.error_register, 0x03);
+      EXPECT_EQ(e.name, "overcurrent");
+      EXPECT_EQ(e.text, "Continuous over current");
+    } else if (e.kind == daemon::DriveEventKind::state) {
+      ++fault;
+      EXPECT_EQ(e.joint, 2);
+      EXPECT_EQ(e.name, "fault");
+    }
+  }
+  EXPECT_EQ(emcy, 1);
+  EXPECT_EQ(fault, 1);
+}
+
 TEST(MasterDriveIo, silent_drive_counts_missed_cycles) {
   const auto robot = demo_robot();
   IoRig rig(robot);
@@ -184,12 +223,15 @@ TEST(MasterDriveIo, silent_drive_counts_missed_cycles) {
   ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
   std::array<double, daemon::kJ> tau{};
   for (int k = 0; k < 5; ++k) (void)rig.step(tau, PowerRequest::disable);
+  (void)pop_all(*rig.io);  // start-up's NMT states
   rig.fakes->set_silent(5, true);
   for (int k = 0; k < 4; ++k) (void)rig.step(tau, PowerRequest::disable);
   EXPECT_FALSE(rig.act[4].fresh);
   EXPECT_GE(rig.act[4].missed, 3U);
   EXPECT_TRUE(rig.act[0].fresh);
   EXPECT_EQ(rig.io->last_result(), drivers::CycleResult::CommLost);
+  // The master's 3-cycle "communication lost" is not forwarded (the cycle's data_lost is).
+  EXPECT_TRUE(pop_all(*rig.io).empty());
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // Process-level tests: ffsim (the demo plant) + forcefreed on a sim: bus, driven through
 // ffctl and ffsim ctl exactly as an operator and a test bench would. Mode transitions
-// (allowed and refused), the enabling keepalive, fault entry and reset, the socket
+// (allowed and refused), the enabling keepalive, fault entry and reset, drive EMCYs in the
+// event stream, the socket
 // protocol (invalid input, many clients, permission refusals), recorder completeness, and
 // hand guiding at process level.
 //
@@ -169,6 +170,60 @@ TEST(Hil, a_silent_drive_faults_and_reset_waits_until_it_is_back) {
   RunResult reset = rig.ffctl({"reset"});
   EXPECT_EQ(reset.rc, 0) << reset.out << reset.err;
   EXPECT_TRUE(rig.wait_mode("disabled"));  // never back to torque by itself
+}
+
+// ffsim's drive sends the EMCY and goes to Fault; the daemon must show the code and its
+// meaning, not only "drive".
+TEST(Hil, an_injected_emcy_faults_and_events_show_its_code_text_and_node) {
+  Rig rig;
+  ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+  ASSERT_TRUE(rig.wait_mode("hold"));
+  std::this_thread::sleep_for(300ms);
+  const RunResult inject = rig.sim({"emcy", "3", "0x2310"});
+  ASSERT_EQ(inject.rc, 0) << inject.out << inject.err;
+  ASSERT_TRUE(rig.wait_mode("fault")) << rig.events();
+  std::this_thread::sleep_for(100ms);  // the server drains the cycle's events every <= 20 ms
+  const RunResult r = rig.ffctl({"--json", "events", "256"});
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const json ev = json::parse(r.out, nullptr, false);
+  ASSERT_TRUE(ev.is_object() && ev.contains("events")) << r.out;
+  const json* emcy = nullptr;
+  const json* fault = nullptr;
+  for (const json& e : ev["events"]) {
+    if (e.value("kind", "") == "drive_event" && e.contains("drive") && e["drive"].value("event", "") == "emcy" &&
+        e["drive"].value("code", 0) == 0x2310 && !emcy)
+      emcy = &e;
+    if (e.value("kind", "") == "fault" && !fault) fault = &e;
+  }
+  ASSERT_NE(emcy, nullptr) << rig.events();
+  const json& d = (*emcy)["drive"];
+  EXPECT_EQ(d.value("code_hex", ""), "0x2310");
+  EXPECT_EQ(d.value("text", ""), "Continuous over current");
+  EXPECT_EQ(d.value("node", 0), 3);
+  EXPECT_EQ(d["joint"], 3);
+  EXPECT_EQ(d.value("error_register", 0) & 0x03, 0x03);  // generic + current
+  EXPECT_EQ((*emcy)["joint"], 3);
+  EXPECT_GT(emcy->value("t_ns", 0ll), 0);
+  EXPECT_NE(emcy->value("reason", "").find("0x2310 Continuous over current"), std::string::npos) << emcy->dump();
+  // ffsim sends the EMCY before the Fault statusword, so the fault entry carries it.
+  ASSERT_NE(fault, nullptr) << rig.events();
+  ASSERT_TRUE(fault->contains("drive")) << fault->dump();
+  EXPECT_EQ((*fault)["drive"].value("code", 0), 0x2310);
+  EXPECT_NE(fault->value("reason", "").find("EMCY: 0x2310"), std::string::npos) << fault->dump();
+  // The fault record in status keeps the EMCY after the events have scrolled by.
+  const json st = rig.status();
+  ASSERT_TRUE(st["fault_emcy"].is_object()) << st.dump();
+  EXPECT_EQ(st["fault_emcy"].value("code", 0), 0x2310);
+  // The operator's view: the text lines of ffctl events name it too.
+  const RunResult text = rig.ffctl({"events"});
+  EXPECT_NE(text.out.find("EMCY: 0x2310 Continuous over current"), std::string::npos) << text.out;
+  // The daemon logged it to the journal.
+  EXPECT_TRUE(rig.daemon->wait_for("0x2310 Continuous over current", 2s)) << rig.daemon->output();
+  // Reset clears the drive fault (CiA 402 fault reset) and the record.
+  const RunResult reset = rig.ffctl({"reset"});
+  EXPECT_EQ(reset.rc, 0) << reset.out << reset.err;
+  EXPECT_TRUE(rig.wait_mode("disabled"));
+  EXPECT_TRUE(rig.status()["fault_emcy"].is_null());
 }
 
 TEST(Hil, estop_is_a_fault_that_reset_clears_to_disabled) {
