@@ -256,6 +256,11 @@ std::string table(const json& s) {
   o << line;
   const std::string fc = join(s.value("fault_causes", json::array())), fl = join(s.value("fault_latched", json::array()));
   o << "faults " << (fc.empty() ? "-" : fc) << "  latched " << (fl.empty() ? "-" : fl) << "\n";
+  if (s.contains("fault_emcy") && s["fault_emcy"].is_object()) {
+    const json& e = s["fault_emcy"];
+    o << "fault EMCY " << e.value("code_hex", "?") << " " << e.value("text", "") << " (joint "
+      << (e["joint"].is_number() ? std::to_string(e["joint"].get<int>()) : "?") << ", node " << e.value("node", 0) << ")\n";
+  }
   o << "joint  name        pos[deg]  vel[deg/s]    cur[A]  model[A]  temp[C]  flags\n";
   for (const json& j : s.value("drives", json::array())) {
     std::string flags;
@@ -297,6 +302,7 @@ void print_reply(const std::string& cmd, const json& r) {
       std::printf("%10llu  %-15s %-9s %s", static_cast<unsigned long long>(e.value("cycle", 0ull)),
                   e.value("kind", "").c_str(), e.value("mode", "").c_str(), e.value("reason", "").c_str());
       if (e.contains("fault_causes") && !e["fault_causes"].empty()) std::printf(" [%s]", join(e["fault_causes"]).c_str());
+      if (e.contains("joint") && e["joint"].is_number()) std::printf(" (joint %d)", e["joint"].get<int>());
       std::printf("\n");
     }
   } else if (cmd == "waypoint" && r.contains("waypoints")) {
