@@ -94,6 +94,7 @@ enum class DriveEventKind : std::uint8_t {
   emcy,           // code: EMCY error code (0x0000: error reset / no error), error_register, vendor
   nmt,            // code: NMT state from the heartbeat (changes and every boot-up)
   state,          // code: drivers::cia402::State the drive entered (Fault, Fault reaction active)
+  comm,           // code: 1 = no data for --max-missed cycles in a row, 0 = data again
 };
 
 struct DriveEvent {

@@ -61,6 +61,7 @@ constexpr std::string_view drive_event_reason(DriveEventKind k) noexcept {
     case DriveEventKind::emcy: return "EMCY";
     case DriveEventKind::nmt: return "NMT state";
     case DriveEventKind::state: return "drive state";
+    case DriveEventKind::comm: return "drive communication";
     case DriveEventKind::none: break;
   }
   return "drive event";

@@ -204,7 +204,9 @@ int main(int argc, char** argv) {
   }
 
   // Drives: open the buses, configure, leave them disabled.
-  std::unique_ptr<daemon::MasterDriveIo> io = daemon::make_master_drive_io(*r.robot, opt.bus, err);
+  daemon::MasterDriveIoOptions mo;
+  mo.master.stop_after_missed = static_cast<std::uint32_t>(opt.max_missed);  // comm events = data_lost's rule
+  std::unique_ptr<daemon::MasterDriveIo> io = daemon::make_master_drive_io(*r.robot, opt.bus, mo, err);
   if (!io) {
     std::cerr << "forcefreed: " << opt.bus << ": " << err << "\n";
     return kExitRuntime;

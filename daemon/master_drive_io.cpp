@@ -91,11 +91,16 @@ DriveEvent to_drive_event(const dr::MasterEvent& e) noexcept {
         }
       break;
     case dr::MasterEvent::Kind::CommLost:
-    case dr::MasterEvent::Kind::CommRestored:
-      // The master flags a drive after MasterConfig::stop_after_missed (3) cycles, whatever
-      // --max-missed says: on a loaded host that flaps and would flood the stream. The
-      // cycle's own data_lost fault (with the joint) is the report.
+    case dr::MasterEvent::Kind::CommRestored: {
+      // After MasterConfig::stop_after_missed cycles without data: forcefreed sets it to
+      // --max-missed, so this reports what the cycle's data_lost supervision acts on.
+      const bool lost = e.kind == dr::MasterEvent::Kind::CommLost;
+      d.kind = DriveEventKind::comm;
+      d.code = lost ? 1 : 0;
+      d.name = lost ? "comm_lost" : "comm_restored";
+      d.text = lost ? "No data from the drive for the configured number of cycles" : "Data from the drive again";
       break;
+    }
   }
   return d;
 }

@@ -193,8 +193,8 @@ inline constexpr std::array<std::string_view, 7> kEventKindNames{
     {"mode_changed", "refused", "fault", "keepalive_lost", "overrun", "drive_event", "trajectory_done"}};
 
 // daemon/control_api.hpp DriveEventKind, in enum order (the "event" key of a "drive" object).
-inline constexpr std::array<std::string_view, 4> kDriveEventNames{
-    {"none", "emcy", "nmt", "state"}};
+inline constexpr std::array<std::string_view, 5> kDriveEventNames{
+    {"none", "emcy", "nmt", "state", "comm"}};
 
 // ffctl's exit codes (DESIGN.md "Contracts").
 inline constexpr int kExitOk = 0, kExitRuntime = 1, kExitInvalid = 2, kExitRefused = 3;

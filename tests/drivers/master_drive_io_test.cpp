@@ -230,8 +230,20 @@ TEST(MasterDriveIo, silent_drive_counts_missed_cycles) {
   EXPECT_GE(rig.act[4].missed, 3U);
   EXPECT_TRUE(rig.act[0].fresh);
   EXPECT_EQ(rig.io->last_result(), drivers::CycleResult::CommLost);
-  // The master's 3-cycle "communication lost" is not forwarded (the cycle's data_lost is).
-  EXPECT_TRUE(pop_all(*rig.io).empty());
+  // One comm_lost for the silent drive (after stop_after_missed cycles), one comm_restored
+  // when it talks again.
+  auto lost = pop_all(*rig.io);
+  ASSERT_EQ(lost.size(), 1U);
+  EXPECT_EQ(lost[0].kind, daemon::DriveEventKind::comm);
+  EXPECT_EQ(lost[0].code, 1);
+  EXPECT_EQ(lost[0].joint, 4);
+  EXPECT_EQ(lost[0].name, "comm_lost");
+  rig.fakes->set_silent(5, false);
+  for (int k = 0; k < 3; ++k) (void)rig.step(tau, PowerRequest::disable);
+  auto back = pop_all(*rig.io);
+  ASSERT_EQ(back.size(), 1U);
+  EXPECT_EQ(back[0].kind, daemon::DriveEventKind::comm);
+  EXPECT_EQ(back[0].code, 0);
 }
 
 }  // namespace
