@@ -340,12 +340,13 @@ class PendantServer::Impl {
   void cmd_play(Client& c, const json& id, const json& req);
   void cmd_identify(Client& c, const json& id, const json& req);
   bool may_control(uid_t uid, gid_t gid, pid_t pid) const;
-  // At most kLogBurst refusal lines per second reach the journal; the rest are counted.
+  // At most kLogBurst lines per second (refusals, events, dropped clients) reach the journal;
+  // the rest are counted and the count is logged (a flood must not flood the journal too).
   bool log_allowed() {
     static constexpr int kLogBurst = 20;
     const std::int64_t now = mono_ns();
     if (now - log_window_ns_ >= 1'000'000'000) {
-      if (log_suppressed_ > 0) std::fprintf(stderr, "forcefreed: pendant: %d refusal messages suppressed\n", log_suppressed_);
+      if (log_suppressed_ > 0) std::fprintf(stderr, "forcefreed: pendant: %d journal lines suppressed (over %d a second)\n", log_suppressed_, kLogBurst);
       log_window_ns_ = now;
       log_count_ = 0;
       log_suppressed_ = 0;
@@ -571,7 +572,8 @@ void PendantServer::Impl::close_client(Client& c, const char* why) {
   if (c.dead) return;
   c.dead = true;
   if (why) {
-    std::fprintf(stderr, "forcefreed: pendant: dropping client %llu (uid %u pid %d): %s\n",
+    if (log_allowed())
+      std::fprintf(stderr, "forcefreed: pendant: dropping client %llu (uid %u pid %d): %s\n",
                  static_cast<unsigned long long>(c.id), c.uid, static_cast<int>(c.pid), why);
     dropped_clients_.fetch_add(1, std::memory_order_relaxed);
   }
@@ -1181,7 +1183,7 @@ void PendantServer::Impl::drain_cycle() {
   Event e;
   while (cycle_.events().pop(e)) {
     json j = event_json(e);
-    if (cfg_.log_events)
+    if (cfg_.log_events && (e.kind == EventKind::fault || log_allowed()))  // a fault always
       std::fprintf(stderr, "forcefreed: event %s: %s\n", j["kind"].get<std::string>().c_str(), j["reason"].get<std::string>().c_str());
     json line = j;
     line["event"] = "cycle_event";
