@@ -1,7 +1,7 @@
 #include "log/log_v1.hpp"
+#include "log/populate.hpp"
 
 #include <fcntl.h>
-#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -10,9 +10,12 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <exception>
+#include <memory>
 #include <optional>
 #include <set>
 #include <system_error>
+#include <thread>
 
 namespace ff::log {
 
@@ -136,6 +139,58 @@ Classified classify(std::string_view name) noexcept {
   return {};
 }
 
+// The exact case of decimal-to-binary conversion (W. D. Clinger, "How to read floating point
+// numbers accurately", PLDI 1990): a decimal m 10^e with integer m <= 2^53 and |e| <= 22 is
+// m * 10^e or m / 10^-e in one IEEE operation, correctly rounded because both operands are
+// exact doubles -- the value std::from_chars returns. Numbers written with %.9g (what
+// LogWriter and most loggers write) are this case. Reads [-]digits[.digits][(e|E)[+|-]digits]
+// from p and returns the end, or nullptr for anything else (the caller uses std::from_chars).
+const char* parse_simple_double(const char* p, const char* end, double* out) noexcept {
+  static constexpr double kPow10[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
+                                      1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+  const bool neg = p != end && *p == '-';
+  if (neg) ++p;
+  std::uint64_t m = 0;
+  int digits = 0;  // significant digits in m (leading zeros not counted)
+  int exp10 = 0;
+  bool any = false;
+  for (; p != end && static_cast<unsigned>(*p - '0') < 10; ++p) {
+    any = true;
+    if (m == 0 && *p == '0') continue;
+    if (++digits > 19) return nullptr;
+    m = 10 * m + static_cast<unsigned>(*p - '0');
+  }
+  if (p != end && *p == '.') {
+    ++p;
+    for (; p != end && static_cast<unsigned>(*p - '0') < 10; ++p) {
+      any = true;
+      --exp10;
+      if (m == 0 && *p == '0') continue;
+      if (++digits > 19) return nullptr;
+      m = 10 * m + static_cast<unsigned>(*p - '0');
+    }
+  }
+  if (!any) return nullptr;
+  if (p != end && (*p == 'e' || *p == 'E')) {
+    const char* q = p + 1;
+    bool eneg = false;
+    if (q != end && (*q == '+' || *q == '-')) eneg = *q++ == '-';
+    if (q == end || static_cast<unsigned>(*q - '0') >= 10) return nullptr;
+    int e = 0;
+    for (; q != end && static_cast<unsigned>(*q - '0') < 10; ++q) {
+      if (e > 1000) return nullptr;
+      e = 10 * e + (*q - '0');
+    }
+    exp10 += eneg ? -e : e;
+    p = q;
+  }
+  if (m > (std::uint64_t{1} << 53) || exp10 < -22 || exp10 > 22) return nullptr;
+  const double x = static_cast<double>(m);
+  const double v = exp10 < 0 ? x / kPow10[-exp10] : x * kPow10[exp10];
+  *out = neg ? -v : v;
+  return p;
+}
+
 enum class Dest : std::uint8_t { skip, number, mode, seq };
 
 struct ColumnPlan {
@@ -143,6 +198,8 @@ struct ColumnPlan {
   Dest dest = Dest::skip;
   std::vector<double>* target = nullptr;  // Dest::number
   std::size_t slot = 0;                   // index into the row buffer
+  Group group = Group::unknown;           // Dest::number: where target lives in a Log
+  int joint = 0;
 };
 
 // A row-level problem: column index (0-based) and message.
@@ -151,35 +208,281 @@ struct RowIssue {
   std::string message;
 };
 
-class Parser {
+[[noreturn]] void throw_io(const std::string& file, const std::string& what, int err) {
+  throw LogError(file, 0, 0, "", what + ": " + std::strerror(err));
+}
+
+// The lines of a log: a text in memory, or a byte range of a file read with pread into one
+// buffer that is reused (the file is not mapped: on a virtualised host every first touch of
+// a mapped page traps to the hypervisor, see populate.hpp; reading into a buffer that stays
+// mapped costs a copy only). A line (without "\n" and one trailing "\r") stays valid until the
+// next call. A line longer than the buffer grows it.
+class LineReader {
  public:
-  Parser(std::string_view text, const std::string& file, const ReadOptions& opt)
-      : text_(text), file_(file), opt_(opt) {
-    log_.file = file;
-    if (text_.substr(0, 3) == "\xEF\xBB\xBF") pos_ = 3;  // UTF-8 byte order mark
+  explicit LineReader(std::string_view text) : data_(text.data()), len_(text.size()), total_(text.size()) {
+    if (text.substr(0, 3) == "\xEF\xBB\xBF") pos_ = 3;  // UTF-8 byte order mark
+  }
+  // Bytes [begin, end) of the open file fd (size total); begin 0 skips a byte order mark.
+  LineReader(int fd, const std::string& file, std::uint64_t begin, std::uint64_t end, std::uint64_t total,
+             std::size_t piece)
+      : fd_(fd), file_(&file), total_(total), file_pos_(begin), end_(end), buf_(std::max<std::size_t>(piece, 4096)) {
+    data_ = buf_.data();
+    if (begin == 0) {
+      refill();
+      if (std::string_view(data_, len_).substr(0, 3) == "\xEF\xBB\xBF") pos_ = 3;
+    }
   }
 
-  // For a page-aligned mmap'ed text: drop the pages already parsed (MADV_DONTNEED), so the
-  // peak resident memory is the parsed columns plus one chunk of the file.
-  void release_parsed_pages(bool on) noexcept { release_ = on; }
+  bool next(std::string_view& line) {
+    while (true) {
+      const char* base = data_ + pos_;
+      const std::size_t left = len_ - pos_;
+      const void* nl = left ? std::memchr(base, '\n', left) : nullptr;
+      if (nl || at_end()) {
+        if (left == 0) return false;
+        std::size_t n = nl ? static_cast<std::size_t>(static_cast<const char*>(nl) - base) : left;
+        pos_ += n + (nl ? 1 : 0);
+        if (n > 0 && base[n - 1] == '\r') --n;
+        line = std::string_view(base, n);
+        return true;
+      }
+      refill();
+    }
+  }
+
+  std::uint64_t position() const noexcept { return fd_ < 0 ? pos_ : file_pos_ - (len_ - pos_); }
+  std::uint64_t remaining() const noexcept { return (fd_ < 0 ? len_ : end_) - position(); }
+  std::uint64_t total() const noexcept { return total_; }
+
+ private:
+  bool at_end() const noexcept { return fd_ < 0 || file_pos_ >= end_; }
+
+  void refill() {
+    if (pos_ > 0) {
+      std::memmove(buf_.data(), buf_.data() + pos_, len_ - pos_);
+      len_ -= pos_;
+      pos_ = 0;
+    }
+    if (len_ == buf_.size()) buf_.resize(2 * buf_.size());
+    data_ = buf_.data();
+    const auto want = static_cast<std::size_t>(std::min<std::uint64_t>(buf_.size() - len_, end_ - file_pos_));
+    ssize_t k = 0;
+    do {
+      k = ::pread(fd_, buf_.data() + len_, want, static_cast<off_t>(file_pos_));
+    } while (k < 0 && errno == EINTR);
+    if (k < 0) throw_io(*file_, "cannot read", errno);
+    if (k == 0) {
+      end_ = file_pos_;  // the file shrank: what was read is all there is
+      return;
+    }
+    len_ += static_cast<std::size_t>(k);
+    file_pos_ += static_cast<std::uint64_t>(k);
+  }
+
+  int fd_ = -1;
+  const std::string* file_ = nullptr;
+  const char* data_ = nullptr;
+  std::size_t pos_ = 0;
+  std::size_t len_ = 0;
+  std::uint64_t total_ = 0;
+  std::uint64_t file_pos_ = 0;
+  std::uint64_t end_ = 0;
+  std::vector<char> buf_;
+};
+
+// Where a number column of a given group and joint lives in a Log.
+std::vector<double>* column_of(Log& log, Group g, int joint) noexcept {
+  std::vector<std::vector<double>>* grp = nullptr;
+  switch (g) {
+    case Group::t: return &log.t_s;
+    case Group::q: grp = &log.q_rad; break;
+    case Group::dq: grp = &log.dq_rad_s; break;
+    case Group::ddq: grp = &log.ddq_rad_s2; break;
+    case Group::current: case Group::torque: grp = &log.effort; break;
+    case Group::temp: grp = &log.temp_C; break;
+    case Group::tau_cmd: grp = &log.tau_cmd_Nm; break;
+    case Group::tau_ext: grp = &log.tau_ext_Nm; break;
+    default: return nullptr;
+  }
+  return &(*grp)[static_cast<std::size_t>(joint - 1)];
+}
+
+class Parser {
+ public:
+  Parser(LineReader reader, const std::string& file, const ReadOptions& opt)
+      : in_(std::move(reader)), file_(file), opt_(opt) {
+    log_.file = file;
+  }
+
+  // A parser for a later part of the same file's data rows (after the header `head` read):
+  // same columns, its own Log; line numbers count from the part's first line.
+  Parser(const Parser& head, LineReader reader)
+      : in_(std::move(reader)), file_(head.file_), opt_(head.opt_), in_parts_(true) {
+    log_.file = head.log_.file;
+    log_.joints = head.log_.joints;
+    log_.effort_kind = head.log_.effort_kind;
+    for (auto g : {&Log::q_rad, &Log::dq_rad_s, &Log::effort, &Log::ddq_rad_s2, &Log::temp_C, &Log::tau_cmd_Nm,
+                   &Log::tau_ext_Nm})
+      (log_.*g).resize((head.log_.*g).size());
+    plan_ = head.plan_;
+    for (auto& p : plan_)
+      if (p.dest == Dest::number) p.target = column_of(log_, p.group, p.joint);
+    t_column_ = head.t_column_;
+    row_values_.resize(head.row_values_.size());
+  }
 
   Log run() {
     read_preamble_and_header();
     read_rows();
+    finish();
+    return std::move(log_);
+  }
+
+  // read_log_v1: the header, then the data rows in `parts` byte ranges parsed at the same
+  // time (the first by this parser, on the calling thread), joined in file order.
+  Log run_parts(int fd, std::uint64_t total, std::size_t piece, std::size_t parts) {
+    read_preamble_and_header();
+    in_parts_ = true;
+    const std::uint64_t data = in_.position();
+    std::vector<std::uint64_t> cut = split_points(fd, data, total, parts);
+    if (cut.size() <= 2) {
+      read_rows();
+      finish();
+      return std::move(log_);
+    }
+    const std::size_t n = cut.size() - 1;
+    std::vector<std::unique_ptr<Parser>> rest;
+    for (std::size_t k = 1; k < n; ++k)
+      rest.push_back(std::make_unique<Parser>(*this, LineReader(fd, file_, cut[k], cut[k + 1], total, piece)));
+    std::vector<std::exception_ptr> errors(n);
+    std::vector<std::thread> threads;
+    {
+      // Joins the threads however this scope is left.
+      struct Joiner {
+        std::vector<std::thread>& t;
+        ~Joiner() {
+          for (auto& x : t)
+            if (x.joinable()) x.join();
+        }
+      } joiner{threads};
+      for (std::size_t k = 1; k < n; ++k) {
+        Parser* part = rest[k - 1].get();
+        std::exception_ptr* err = &errors[k];
+        auto work = [part, err]() {
+          try {
+            part->read_rows();
+          } catch (...) {
+            *err = std::current_exception();
+          }
+        };
+        try {
+          threads.emplace_back(work);
+        } catch (const std::system_error&) {
+          work();  // no thread available: parse it here
+        }
+      }
+      in_ = LineReader(fd, file_, data, cut[1], total, piece);
+      reserve_bytes_ = total - data;  // room for every part: the merge appends in place
+      try {
+        read_rows();
+      } catch (...) {
+        errors[0] = std::current_exception();
+      }
+    }
+    // In file order: the first part's error, else a step back in time across the boundary,
+    // else the next part's error (each part stops at its first error), ... as one pass would.
+    if (errors[0]) std::rethrow_exception(errors[0]);
+    for (std::size_t k = 1; k < n; ++k) {
+      Parser& part = *rest[k - 1];
+      const std::size_t base = line_no_;
+      // (A part that failed later still kept its first row: its columns may not be complete.)
+      if (part.have_first_row_ && log_.rows > 0 && part.first_t_ < log_.t_s.back()) {
+        char buf[96];
+        std::snprintf(buf, sizeof buf, "time goes backwards: t_s = %.9g after %.9g", part.first_t_,
+                      log_.t_s.back());
+        fail(base + part.first_row_line_, t_column_ + 1, plan_[t_column_].name, buf);
+      }
+      if (errors[k]) {
+        try {
+          std::rethrow_exception(errors[k]);
+        } catch (const LogError& e) {
+          if (e.line() == 0) throw;
+          throw LogError(e.file(), e.line() + base, e.column(), e.column_name(), e.message());
+        }
+      }
+      append(part);
+      line_no_ = base + part.line_no_;
+    }
+    finish();
     return std::move(log_);
   }
 
  private:
-  // Next line [begin, end) without the newline (and without a trailing '\r').
+  // Part boundaries: `parts` near-equal byte ranges of [data, total), each cut just after a
+  // newline; fewer when the data is short.
+  std::vector<std::uint64_t> split_points(int fd, std::uint64_t data, std::uint64_t total, std::size_t parts) const {
+    std::vector<std::uint64_t> cut{data};
+    const std::uint64_t len = total - data;
+    char buf[4096];
+    for (std::size_t k = 1; k < parts; ++k) {
+      std::uint64_t at = std::max(cut.back(), data + len / parts * k);
+      bool found = false;
+      while (!found && at < total) {
+        ssize_t r = 0;
+        do {
+          r = ::pread(fd, buf, sizeof buf, static_cast<off_t>(at));
+        } while (r < 0 && errno == EINTR);
+        if (r < 0) throw_io(file_, "cannot read", errno);
+        if (r == 0) break;
+        const void* nl = std::memchr(buf, '\n', static_cast<std::size_t>(r));
+        if (nl) {
+          at += static_cast<std::uint64_t>(static_cast<const char*>(nl) - buf) + 1;
+          found = true;
+        } else {
+          at += static_cast<std::uint64_t>(r);
+        }
+      }
+      if (!found || at >= total) break;
+      cut.push_back(at);
+    }
+    cut.push_back(total);
+    return cut;
+  }
+
+  // Appends a later part's rows (same columns); mode ids are renumbered in order of first
+  // appearance over the whole file. Throws TooManyModes when they would exceed the 65535 a
+  // row can name: the caller re-reads in one pass for the exact error.
+  void append(Parser& part) {
+    Log& o = part.log_;
+    std::vector<std::uint16_t> remap(o.mode_names.size());
+    std::size_t names = log_.mode_names.size();
+    for (std::size_t i = 0; i < o.mode_names.size(); ++i) {
+      std::size_t id = 0;
+      while (id < log_.mode_names.size() && log_.mode_names[id] != o.mode_names[i]) ++id;
+      if (id == log_.mode_names.size()) id = names++;
+      remap[i] = static_cast<std::uint16_t>(std::min<std::size_t>(id, 65535));
+    }
+    if (names > 65535) throw TooManyModes{};
+    for (std::size_t i = 0; i < o.mode_names.size(); ++i)
+      if (remap[i] >= log_.mode_names.size()) log_.mode_names.push_back(std::move(o.mode_names[i]));
+    for (std::size_t c = 0; c < plan_.size(); ++c) {
+      if (plan_[c].dest != Dest::number) continue;
+      const auto& src = *part.plan_[c].target;
+      plan_[c].target->insert(plan_[c].target->end(), src.begin(), src.end());
+    }
+    for (std::uint16_t m : o.mode) log_.mode.push_back(remap[m]);
+    log_.seq.insert(log_.seq.end(), o.seq.begin(), o.seq.end());
+    for (auto& [k, v] : o.meta) log_.meta[k] = std::move(v);
+    log_.rows += o.rows;
+  }
+
+ public:
+  struct TooManyModes {};
+
+ private:
+  // Next line and its number.
   bool next_line(std::string_view& line) {
-    if (pos_ >= text_.size()) return false;
-    const char* base = text_.data() + pos_;
-    const std::size_t left = text_.size() - pos_;
-    const void* nl = std::memchr(base, '\n', left);
-    std::size_t len = nl ? static_cast<std::size_t>(static_cast<const char*>(nl) - base) : left;
-    pos_ += len + (nl ? 1 : 0);
-    if (len > 0 && base[len - 1] == '\r') --len;
-    line = std::string_view(base, len);
+    if (!in_.next(line)) return false;
     ++line_no_;
     return true;
   }
@@ -223,8 +526,8 @@ class Parser {
     }
     if (!have_header) {
       fail(line_no_ + 1, 1, "",
-           text_.empty() ? "empty file: expected a header line (t_s,q1_rad,...)"
-                         : "no header line: expected a header line (t_s,q1_rad,...)");
+           in_.total() == 0 ? "empty file: expected a header line (t_s,q1_rad,...)"
+                            : "no header line: expected a header line (t_s,q1_rad,...)");
     }
     header_line_ = line_no_;
     plan_header(line);
@@ -393,6 +696,8 @@ class Parser {
       }
       p.dest = Dest::number;
       p.slot = slots++;
+      p.group = g;
+      p.joint = cls[c].joint;
       if (g == Group::t) {
         p.target = &log_.t_s;
         t_column_ = c;
@@ -404,10 +709,10 @@ class Parser {
   }
 
   void reserve_for(std::size_t first_row_bytes) {
-    const std::size_t left = text_.size() - pos_ + first_row_bytes;
+    const std::size_t left = (reserve_bytes_ ? reserve_bytes_ : static_cast<std::size_t>(in_.remaining())) + first_row_bytes;
     const std::size_t estimate = left / std::max<std::size_t>(first_row_bytes + 1, 1) * 21 / 20 + 16;
     for (auto& p : plan_) {
-      if (p.dest == Dest::number) p.target->reserve(estimate);
+      if (p.dest == Dest::number) reserve_populated(*p.target, estimate);
     }
     if (opt_.load_mode) log_.mode.reserve(has_dest(Dest::mode) ? estimate : 0);
     if (opt_.load_seq) log_.seq.reserve(has_dest(Dest::seq) ? estimate : 0);
@@ -423,6 +728,51 @@ class Parser {
 
   // Parses one data row into row_values_/row_mode_/row_seq_. Returns an issue or nothing.
   std::optional<RowIssue> parse_row(std::string_view line) {
+    if (fast_row(line)) return std::nullopt;
+    return parse_row_general(line);
+  }
+
+  // The common case in one pass: every field exactly a number (no blanks, no '+') or, for
+  // the text and skipped columns, anything without a comma, and the right field count. It
+  // accepts a subset of what parse_row_general accepts, with the same values (the same
+  // std::from_chars on the same characters: a number never extends over a comma); anything
+  // else (blanks, '+', a bad or missing field) goes to parse_row_general, which decides.
+  bool fast_row(std::string_view line) noexcept {
+    const std::size_t ncols = plan_.size();
+    const char* p = line.data();
+    const char* const end = p + line.size();
+    for (std::size_t c = 0; c < ncols; ++c) {
+      const ColumnPlan& plan = plan_[c];
+      const bool last = c + 1 == ncols;
+      const char* q = p;
+      if (plan.dest == Dest::number) {
+        if (p == end || *p == '+') return false;
+        double x = 0.0;
+        q = parse_simple_double(p, end, &x);
+        if (!q) {
+          const auto r = std::from_chars(p, end, x);
+          if (r.ec != std::errc() || !std::isfinite(x)) return false;
+          q = r.ptr;
+        }
+        row_values_[plan.slot] = x;
+      } else if (plan.dest == Dest::seq) {
+        std::int64_t v = 0;
+        const auto r = std::from_chars(p, end, v);
+        if (r.ec != std::errc()) return false;
+        q = r.ptr;
+        row_seq_ = v;
+      } else {
+        while (q != end && *q != ',') ++q;
+        if (plan.dest == Dest::mode) row_mode_ = trim(std::string_view(p, static_cast<std::size_t>(q - p)));
+      }
+      if (last) return q == end;
+      if (q == end || *q != ',') return false;
+      p = q + 1;
+    }
+    return true;
+  }
+
+  std::optional<RowIssue> parse_row_general(std::string_view line) {
     const std::size_t ncols = plan_.size();
     const char* p = line.data();
     const char* const end = line.data() + line.size();
@@ -486,10 +836,12 @@ class Parser {
     return RowIssue{c, std::move(msg)};
   }
 
+  // Rows go to the columns through a small column-major stage (kStage rows, cache-resident),
+  // appended a block at a time: one sequential copy per column instead of one store per
+  // column and row scattered over as many output streams.
   void commit_row() {
-    for (const auto& p : plan_) {
-      if (p.dest == Dest::number) p.target->push_back(row_values_[p.slot]);
-    }
+    for (std::size_t k = 0; k < numbers_.size(); ++k) stage_[k * kStage + staged_] = row_values_[numbers_[k].second];
+    if (++staged_ == kStage) flush_stage();
     if (opt_.load_mode && mode_present_) {
       std::size_t id = 0;
       while (id < log_.mode_names.size() && log_.mode_names[id] != row_mode_) ++id;
@@ -514,10 +866,15 @@ class Parser {
   void read_rows() {
     mode_present_ = has_dest(Dest::mode);
     seq_present_ = has_dest(Dest::seq);
+    numbers_.clear();
+    for (const auto& p : plan_)
+      if (p.dest == Dest::number) numbers_.emplace_back(p.target, p.slot);
+    stage_.assign(numbers_.size() * kStage, 0.0);
+    staged_ = 0;
     std::string_view line;
     bool reserved = false;
-    bool have_t = false;
-    double last_t = 0.0;
+    bool have_t = !log_.t_s.empty();
+    double last_t = have_t ? log_.t_s.back() : 0.0;
     while (next_line(line)) {
       if (line.empty()) continue;
       if (line[0] == '#') {
@@ -525,7 +882,6 @@ class Parser {
         continue;
       }
       if (blank(line)) continue;
-      if (release_) release_before(line.data());
       if (!reserved) {
         reserve_for(line.size());
         reserved = true;
@@ -544,13 +900,31 @@ class Parser {
       if (mode_present_ && opt_.load_mode && log_.mode_names.size() == 65535 &&
           std::find(log_.mode_names.begin(), log_.mode_names.end(), row_mode_) ==
               log_.mode_names.end()) {
+        if (in_parts_) throw TooManyModes{};  // where the 65536th is depends on earlier parts
         handle_issue(RowIssue{mode_column(), "too many distinct mode values (65535)"});
         continue;
+      }
+      if (!have_t) {
+        first_row_line_ = line_no_;
+        first_t_ = t;
+        have_first_row_ = true;
       }
       have_t = true;
       last_t = t;
       commit_row();
     }
+    flush_stage();
+  }
+
+  void flush_stage() {
+    for (std::size_t k = 0; k < numbers_.size(); ++k) {
+      const double* b = stage_.data() + k * kStage;
+      numbers_[k].first->insert(numbers_[k].first->end(), b, b + staged_);
+    }
+    staged_ = 0;
+  }
+
+  void finish() {
     if (log_.rows == 0) {
       if (log_.skipped_rows > 0) {
         fail(line_no_ + 1, 1, "",
@@ -562,18 +936,6 @@ class Parser {
     }
   }
 
-  void release_before(const char* line_start) noexcept {
-    const auto at = static_cast<std::size_t>(line_start - text_.data());
-    if (at - released_ < opt_.release_chunk_bytes) return;
-    const auto page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
-    const std::size_t upto = at / page * page;
-    if (upto <= released_) return;
-    // Only pages strictly before the current line: nothing parsed later points into them
-    // (metadata and mode names are copied).
-    ::madvise(const_cast<char*>(text_.data()) + released_, upto - released_, MADV_DONTNEED);
-    released_ = upto;
-  }
-
   std::size_t mode_column() const noexcept {
     for (std::size_t c = 0; c < plan_.size(); ++c) {
       if (plan_[c].dest == Dest::mode) return c;
@@ -581,79 +943,69 @@ class Parser {
     return 0;
   }
 
-  std::string_view text_;
+  LineReader in_;
   const std::string& file_;
   const ReadOptions& opt_;
+  bool in_parts_ = false;  // one of several parts: the mode limit is checked at the join
   Log log_;
-  std::size_t pos_ = 0;
   std::size_t line_no_ = 0;
   std::size_t header_line_ = 0;
+  std::size_t first_row_line_ = 0;  // line and time stamp of the first row kept
+  double first_t_ = 0.0;
+  bool have_first_row_ = false;
+  std::size_t reserve_bytes_ = 0;   // bytes the columns are reserved for (0: what is left)
   std::vector<ColumnPlan> plan_;
+  std::vector<std::pair<std::vector<double>*, std::size_t>> numbers_;  // number columns: target, slot
+  static constexpr std::size_t kStage = 256;
+  std::vector<double> stage_;  // [number column k][row in the stage]
+  std::size_t staged_ = 0;
   std::size_t t_column_ = 0;
   std::vector<double> row_values_;
   std::string_view row_mode_;
   std::int64_t row_seq_ = 0;
   bool mode_present_ = false;
   bool seq_present_ = false;
-  bool release_ = false;
-  std::size_t released_ = 0;
 };
 
-// RAII read-only mapping of a whole file.
-class MappedFile {
- public:
-  explicit MappedFile(const std::string& path) {
-    fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd_ < 0) throw LogError(path, 0, 0, "", std::string("cannot open: ") + std::strerror(errno));
-    struct stat st {};
-    if (::fstat(fd_, &st) != 0) {
-      const int e = errno;
-      ::close(fd_);
-      throw LogError(path, 0, 0, "", std::string("cannot stat: ") + std::strerror(e));
-    }
-    if (!S_ISREG(st.st_mode)) {
-      ::close(fd_);
-      throw LogError(path, 0, 0, "", "not a regular file");
-    }
-    size_ = static_cast<std::size_t>(st.st_size);
-    if (size_ > 0) {
-      void* m = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd_, 0);
-      if (m == MAP_FAILED) {
-        const int e = errno;
-        ::close(fd_);
-        throw LogError(path, 0, 0, "", std::string("cannot mmap: ") + std::strerror(e));
-      }
-      data_ = m;
-      ::madvise(data_, size_, MADV_SEQUENTIAL);
-    }
+// RAII file descriptor.
+struct Fd {
+  int fd = -1;
+  ~Fd() {
+    if (fd >= 0) ::close(fd);
   }
-  ~MappedFile() {
-    if (data_) ::munmap(data_, size_);
-    if (fd_ >= 0) ::close(fd_);
-  }
-  MappedFile(const MappedFile&) = delete;
-  MappedFile& operator=(const MappedFile&) = delete;
-  std::string_view text() const noexcept {
-    return data_ ? std::string_view(static_cast<const char*>(data_), size_) : std::string_view();
-  }
-
- private:
-  int fd_ = -1;
-  void* data_ = nullptr;
-  std::size_t size_ = 0;
 };
+
+// Below this many data bytes per part, parsing in parts does not pay for the threads.
+constexpr std::uint64_t kMinPartBytes = std::uint64_t{4} << 20;
 
 }  // namespace
 
 Log parse_log_v1(std::string_view text, const std::string& file, const ReadOptions& options) {
-  return Parser(text, file, options).run();
+  return Parser(LineReader(text), file, options).run();
 }
 
 Log read_log_v1(const std::string& path, const ReadOptions& options) {
-  MappedFile f(path);
-  Parser parser(f.text(), path, options);
-  parser.release_parsed_pages(!f.text().empty() && options.release_chunk_bytes > 0);
-  return parser.run();
+  Fd f;
+  f.fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (f.fd < 0) throw_io(path, "cannot open", errno);
+  struct stat st {};
+  if (::fstat(f.fd, &st) != 0) throw_io(path, "cannot stat", errno);
+  if (!S_ISREG(st.st_mode)) throw LogError(path, 0, 0, "", "not a regular file");
+  const auto size = static_cast<std::uint64_t>(st.st_size);
+  const std::size_t piece = options.release_chunk_bytes > 0 ? options.release_chunk_bytes : std::size_t{1} << 20;
+  std::size_t parts = options.threads > 0 ? options.threads : std::max(1u, std::thread::hardware_concurrency());
+  // The one-pass semantics of skip_bad_rows (a skipped row does not move "the previous time
+  // stamp") need the rows in order: one part.
+  if (options.skip_bad_rows) parts = 1;
+  parts = static_cast<std::size_t>(std::min<std::uint64_t>(parts, std::max<std::uint64_t>(1, size / kMinPartBytes)));
+  if (parts > 1) {
+    try {
+      return Parser(LineReader(f.fd, path, 0, size, size, piece), path, options).run_parts(f.fd, size, piece, parts);
+    } catch (const Parser::TooManyModes&) {
+      // fall through: one pass reports the row that names the 65536th mode
+    }
+  }
+  return Parser(LineReader(f.fd, path, 0, size, size, piece), path, options).run();
 }
 
 // ---------------------------------------------------------------------------------------

@@ -28,10 +28,12 @@
 // field; I/O errors report line 0 ("FILE: message"). With ReadOptions::skip_bad_rows, a bad
 // data row is skipped and counted instead (header errors are always fatal).
 //
-// Memory: the file is mmap'ed and parsed in one pass straight into column-major vectors, one
-// per column the analysis uses (doubles; unknown and unrequested optional columns are not
-// stored). 600 000 rows x 6 joints with q, dq, i, temp = 25 columns is 120 MB. Pages of the
-// mapping already parsed are released as the parse goes (ReadOptions::release_chunk_bytes).
+// Memory: the file is read (pread) in pieces into one buffer (ReadOptions::release_chunk_bytes)
+// and parsed straight into column-major vectors, one per column the analysis uses (doubles;
+// unknown and unrequested optional columns are not stored). 600 000 rows x 6 joints with q,
+// dq, i, temp = 25 columns is 120 MB. read_log_v1 parses a large file in parts at the same time
+// (ReadOptions::threads), joined in file order: the result, errors included, is that of one
+// pass.
 #pragma once
 
 #include <cstdint>
@@ -116,12 +118,16 @@ struct ReadOptions {
   bool load_tau_ext = true;
   bool load_mode = true;
   bool load_seq = true;
-  // read_log_v1 only: pages of the mapping already parsed are released (MADV_DONTNEED) every
-  // this many bytes, so the resident file data stays bounded. 0: never release.
-  std::size_t release_chunk_bytes = std::size_t{32} << 20;
+  // read_log_v1 only: the file is read in pieces of this many bytes into a buffer that is
+  // reused (a longer line grows it), so the resident file data stays bounded. 0: 1 MiB.
+  std::size_t release_chunk_bytes = std::size_t{1} << 20;
+  // read_log_v1 only: a file of several MB is cut into up to this many parts (at line ends)
+  // parsed on as many threads. 0: one per hardware thread; 1: one pass. skip_bad_rows reads
+  // in one pass.
+  std::size_t threads = 0;
 };
 
-// Reads a log file (mmap). Throws LogError (also for I/O errors, line 0).
+// Reads a log file. Throws LogError (also for I/O errors, line 0).
 Log read_log_v1(const std::string& path, const ReadOptions& options = {});
 
 // Parses log text already in memory; `file` is used in messages only.

@@ -5,8 +5,11 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -388,7 +391,7 @@ void write_file(const std::filesystem::path& path, const std::string& text) {
 }
 
 TEST(LogV1, file_reader_equals_text_parser_with_page_release_and_handles_empty_files) {
-  // A few hundred kB, releasing parsed pages every 4 kB: the mmap path must see every byte.
+  // A few hundred kB read in 4 kB pieces: lines cross the pieces, the reader must see every byte.
   std::string text = "# forcefree log v1\n# rate_hz: 1000\nt_s,q1_rad,dq1_rad_s,i1_A,mode\n";
   for (int i = 0; i < 20000; ++i) {
     text += std::to_string(0.001 * i) + "," + std::to_string(std::sin(i * 0.01)) + "," +
@@ -419,6 +422,129 @@ TEST(LogV1, file_reader_equals_text_parser_with_page_release_and_handles_empty_f
   }
   std::filesystem::remove(path);
   EXPECT_THROW(read_log_v1(std::filesystem::temp_directory_path().string()), LogError);
+}
+
+// Numbers in every spelling the recorder, printf and hand edits produce: the reader's exact
+// decimal fast path must give std::from_chars' value (bit for bit) or leave it to from_chars.
+TEST(LogV1, numbers_read_exactly_as_from_chars_in_every_spelling) {
+  std::vector<std::string> texts = {"0", "-0", "0.0", "-0.000", "5.", ".5", "-.5", "007", "1e22", "1e23", "1e-22",
+                                    "1e-23", "9007199254740992", "9007199254740993", "9007199254740993e-5",
+                                    "123456789012345678901", "0.000433382967", "5.92190144e-06", "1E+05",
+                                    "2.2250738585072014e-308", "4.9e-324", "1.7976931348623157e308",
+                                    "0.1", "0.30000000000000004", "3.14159265358979323846264338327950288"};
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> mant(-1.0, 1.0);
+  std::uniform_int_distribution<int> ex(-30, 30);
+  for (int i = 0; i < 20000; ++i) {
+    char buf[64];
+    const double x = mant(rng) * std::pow(10.0, ex(rng));
+    switch (i % 6) {
+      case 0: std::snprintf(buf, sizeof buf, "%.9g", x); break;
+      case 1: std::snprintf(buf, sizeof buf, "%.17g", x); break;
+      case 2: std::snprintf(buf, sizeof buf, "%g", x); break;
+      case 3: std::snprintf(buf, sizeof buf, "%.3f", x); break;
+      case 4: std::snprintf(buf, sizeof buf, "%.12e", x); break;
+      default: std::snprintf(buf, sizeof buf, "%.15g", x); break;
+    }
+    texts.emplace_back(buf);
+  }
+  std::string text = "t_s,q1_rad,dq1_rad_s,i1_A\n";
+  for (std::size_t i = 0; i < texts.size(); ++i) text += "0," + texts[i] + ",0,0\n";
+  const Log log = parse_log_v1(text, "mem.csv");
+  ASSERT_EQ(log.rows, texts.size());
+  for (std::size_t i = 0; i < texts.size(); ++i) {
+    double want = 0.0;
+    const auto r = std::from_chars(texts[i].data(), texts[i].data() + texts[i].size(), want);
+    ASSERT_EQ(r.ec, std::errc()) << texts[i];
+    EXPECT_EQ(std::memcmp(&want, &log.q_rad[0][i], sizeof want), 0) << texts[i];
+  }
+}
+
+// A log of `rows` rows (t, one joint, mode, seq) with comments inside the data.
+std::string big_log(std::size_t rows) {
+  std::string text = "# forcefree log v1\n# rate_hz: 1000\nt_s,q1_rad,dq1_rad_s,i1_A,mode,seq\n";
+  text.reserve(rows * 48);
+  char buf[160];
+  for (std::size_t i = 0; i < rows; ++i) {
+    if (i % 50000 == 7) text += "# note: " + std::to_string(i) + "\n";
+    std::snprintf(buf, sizeof buf, "%.9g,%.9g,%.9g,%.9g,%s,%zu\n", 0.001 * static_cast<double>(i),
+                  std::sin(0.001 * static_cast<double>(i)), std::cos(0.37 * static_cast<double>(i)), -1e-3 * static_cast<double>(i % 977),
+                  i % 7 == 0 ? "teach" : (i > rows / 2 && i % 5 == 0 ? "playback" : "hold"), i);
+    text += buf;
+  }
+  return text;
+}
+
+TEST(LogV1, reading_in_parts_equals_one_pass) {
+  const std::string text = big_log(400000);  // ~16 MB: up to 4 parts
+  const auto path = temp_path("ff_lab_parts.csv");
+  write_file(path, text);
+  ReadOptions one;
+  one.threads = 1;
+  const Log a = read_log_v1(path.string(), one);
+  for (std::size_t parts : {2u, 3u, 4u}) {
+    ReadOptions opt;
+    opt.threads = parts;
+    opt.release_chunk_bytes = 65536;
+    const Log b = read_log_v1(path.string(), opt);
+    EXPECT_EQ(b.rows, a.rows);
+    EXPECT_EQ(b.t_s, a.t_s);
+    EXPECT_EQ(b.q_rad, a.q_rad);
+    EXPECT_EQ(b.dq_rad_s, a.dq_rad_s);
+    EXPECT_EQ(b.effort, a.effort);
+    EXPECT_EQ(b.mode, a.mode);
+    EXPECT_EQ(b.mode_names, a.mode_names);
+    EXPECT_EQ(b.seq, a.seq);
+    EXPECT_EQ(b.meta, a.meta);
+  }
+  EXPECT_EQ(a.rows, 400000u);
+  EXPECT_EQ(a.meta.at("note"), "350007");
+  std::filesystem::remove(path);
+}
+
+// An error anywhere (a bad field, time going backwards inside a part or exactly where a part
+// begins) is reported as one pass reports it: same line, column and message.
+TEST(LogV1, reading_in_parts_reports_the_first_error_of_the_file) {
+  const std::string good = big_log(250000);  // ~10 MB: two parts
+  // Offsets of the data lines, to break the rows around where the second part begins.
+  const std::size_t data = good.find('\n', good.find("t_s,")) + 1;
+  std::vector<std::size_t> starts;
+  for (std::size_t at = data; at < good.size(); at = good.find('\n', at) + 1) starts.push_back(at);
+  const std::size_t cut = good.find('\n', data + (good.size() - data) / 2) + 1;
+  const std::size_t mid = static_cast<std::size_t>(std::lower_bound(starts.begin(), starts.end(), cut) - starts.begin());
+  const auto path = temp_path("ff_lab_parts_err.csv");
+  auto errors_of = [&](const std::string& text) {
+    write_file(path, text);
+    std::vector<std::string> out;
+    for (std::size_t threads : {1u, 2u}) {
+      ReadOptions opt;
+      opt.threads = threads;
+      try {
+        read_log_v1(path.string(), opt);
+        out.emplace_back("no error");
+      } catch (const LogError& e) {
+        out.push_back(std::to_string(e.line()) + ":" + std::to_string(e.column()) + ":" + e.message());
+      }
+    }
+    return out;
+  };
+  for (std::size_t row : {std::size_t{10}, mid - 1, mid, mid + 1, starts.size() - 3}) {
+    // The row's time stamp before the previous row's.
+    std::string back = good;
+    const std::size_t comma = back.find(',', starts[row]);
+    back.replace(starts[row], comma - starts[row], "0.0001");
+    const auto e1 = errors_of(back);
+    EXPECT_EQ(e1[0], e1[1]) << "row " << row;
+    EXPECT_NE(e1[0].find("time goes backwards"), std::string::npos) << e1[0];
+    // A bad number in the row, and one more later in the file.
+    std::string bad = good;
+    bad.insert(bad.find(',', starts[row]) + 1, "x");
+    bad.insert(bad.find(',', starts[starts.size() - 2]) + 1, "y");
+    const auto e2 = errors_of(bad);
+    EXPECT_EQ(e2[0], e2[1]) << "row " << row;
+    EXPECT_NE(e2[0].find("not a number 'x"), std::string::npos) << e2[0];
+  }
+  std::filesystem::remove(path);
 }
 
 TEST(LogV1, never_crashes_on_random_bytes_or_mutated_logs) {
