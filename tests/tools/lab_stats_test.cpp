@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -201,6 +202,100 @@ TEST(WorstSegments, finds_the_window_where_the_model_is_low_and_describes_it) {
   EXPECT_NE(segs[0].description.find("model 40 % low"), std::string::npos) << segs[0].description;
   EXPECT_NE(segs[0].description.find("positive"), std::string::npos) << segs[0].description;
   EXPECT_EQ(describe_relative_error(0.12), "model 12 % high");
+}
+
+
+// The statistics as written in one plain pass each (sort-free median by std::nth_element, one
+// loop per lag, std::upper_bound per sample): the library must give the same bits.
+namespace reference {
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const std::size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid), v.end());
+  double m = v[mid];
+  if (v.size() % 2 == 0) m = 0.5 * (m + *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid)));
+  return m;
+}
+
+double noise_sigma(const std::vector<double>& y) {
+  std::vector<double> v;
+  for (std::size_t i = 0; i < y.size(); ++i)
+    if (!(i > 0 && y[i] == y[i - 1])) v.push_back(y[i]);
+  if (v.size() < 3) return 0.0;
+  std::vector<double> d;
+  for (std::size_t k = 1; k + 1 < v.size(); ++k) d.push_back(v[k + 1] - 2.0 * v[k] + v[k - 1]);
+  const double med = median(d);
+  std::vector<double> a;
+  for (double x : d) a.push_back(std::abs(x - med));
+  const double mad = median(a);
+  if (mad > 0.0) return 1.4826 * mad / std::sqrt(6.0);
+  double ss = 0.0;
+  for (double x : d) ss += x * x;
+  return std::sqrt(ss / static_cast<double>(d.size()) / 6.0);
+}
+
+std::vector<double> acf(std::vector<double> r, int lags) {
+  double mean = 0.0;
+  for (double x : r) mean += x;
+  mean /= static_cast<double>(r.size());
+  for (auto& x : r) x -= mean;
+  double c0 = 0.0;
+  for (double x : r) c0 += x * x;
+  std::vector<double> out;
+  for (int k = 1; k <= lags; ++k) {
+    double c = 0.0;
+    for (std::size_t i = 0; i + static_cast<std::size_t>(k) < r.size(); ++i) c += r[i] * r[i + static_cast<std::size_t>(k)];
+    out.push_back(c / c0);
+  }
+  return out;
+}
+
+}  // namespace reference
+
+TEST(Statistics, equal_a_plain_one_pass_implementation_bit_for_bit) {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  for (std::size_t n : {std::size_t{3}, std::size_t{4}, std::size_t{101}, std::size_t{1000}, std::size_t{200001}}) {
+    for (int kind = 0; kind < 3; ++kind) {
+      std::vector<double> y(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        const double x = 5.0 * std::sin(1e-3 * static_cast<double>(i)) + 0.02 * nd(rng);
+        y[i] = kind == 0 ? x : kind == 1 ? std::round(x * 20.0) / 20.0 : (i % 3 == 0 ? 0.0 : -0.0);  // plain, quantised, zeros
+      }
+      EXPECT_EQ(estimate_noise(y).sigma, reference::noise_sigma(y)) << n << " " << kind;
+      WhitenessOptions wo;
+      wo.max_lag = 30;
+      const Whiteness w = whiteness_test(y, wo);
+      if (w.lags > 0 && kind == 0) {
+        EXPECT_EQ(w.acf, reference::acf(y, w.lags)) << n;  // no exact repeats to drop in y
+      }
+      const std::vector<double> x(y.begin(), y.end());
+      std::vector<double> res(n), meas(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        res[i] = nd(rng);
+        meas[i] = nd(rng);
+      }
+      const auto bins = bin_residual(x, res, meas, 7);
+      // Per-bin sums in sample order with std::upper_bound over the inner edges.
+      std::vector<double> edges;
+      for (const auto& b : bins) edges.push_back(b.lo);
+      edges.push_back(bins.back().hi);
+      std::vector<double> sr(7, 0.0);
+      std::vector<std::size_t> cnt(7, 0);
+      for (std::size_t i = 0; i < n; ++i) {
+        const auto b = static_cast<std::size_t>(std::upper_bound(edges.begin() + 1, edges.end() - 1, x[i]) - (edges.begin() + 1));
+        sr[b] += res[i];
+        ++cnt[b];
+      }
+      for (std::size_t b = 0; b < 7; ++b) {
+        EXPECT_EQ(bins[b].count, cnt[b]) << n << " " << kind << " bin " << b;
+        if (cnt[b]) {
+          EXPECT_EQ(bins[b].mean_residual, sr[b] / static_cast<double>(cnt[b]));
+        }
+      }
+    }
+  }
 }
 
 }  // namespace

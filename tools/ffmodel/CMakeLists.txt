@@ -8,7 +8,7 @@ add_library(ff_lab
 )
 add_library(forcefree::lab ALIAS ff_lab)
 target_include_directories(ff_lab PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
-target_link_libraries(ff_lab PUBLIC ff_log Eigen3::Eigen)
+target_link_libraries(ff_lab PUBLIC ff_log Eigen3::Eigen Threads::Threads)
 ff_set_warnings(ff_lab)
 
 # ff_modellab: the ffmodel commands' engine joining a robot model with a log (prediction,

@@ -4,6 +4,8 @@
 #include <stdexcept>
 
 #include "log/log_v1.hpp"
+#include "log/populate.hpp"
+#include "tools/ffmodel/lab/parallel.hpp"
 
 namespace ff::lab {
 
@@ -14,7 +16,7 @@ std::vector<double> central_difference(std::span<const double> t_s, std::span<co
   }
   if (half_window < 1) throw std::invalid_argument("central_difference: half_window must be >= 1");
   const std::size_t len = x.size();
-  std::vector<double> d(len, 0.0);
+  std::vector<double> d = ff::log::populated_vector<double>(len);
   if (len < 2) return d;
   const auto big_n = static_cast<std::size_t>(half_window);
   const std::size_t last = len - 1;
@@ -46,9 +48,9 @@ std::vector<double> central_difference(std::span<const double> t_s, std::span<co
 bool ensure_ddq(Log& log, int half_window) {
   if (log.has_ddq()) return false;
   log.ddq_rad_s2.resize(log.dq_rad_s.size());
-  for (std::size_t j = 0; j < log.dq_rad_s.size(); ++j) {
+  parallel_for(log.dq_rad_s.size(), [&](std::size_t j) {
     log.ddq_rad_s2[j] = central_difference(log.t_s, log.dq_rad_s[j], half_window);
-  }
+  });
   return true;
 }
 

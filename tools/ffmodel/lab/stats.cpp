@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <utility>
 #include <limits>
 #include <numeric>
 #include <stdexcept>
@@ -21,11 +23,11 @@ void check_mask(Mask m, std::size_t n, const char* what) {
 }
 bool use(Mask m, std::size_t i) noexcept { return m.empty() || m[i] != 0; }
 
-// Samples that are not held (per `hold`, or y-equality if `hold` is empty) and not masked.
-std::vector<double> unheld(std::span<const double> y, Mask hold, Mask mask,
-                           std::size_t* removed) {
-  std::vector<double> out;
-  out.reserve(y.size());
+// Samples that are not held (per `hold`, or y-equality if `hold` is empty) and not masked,
+// into `out` (resized; its storage is kept for the next call).
+void unheld(std::span<const double> y, Mask hold, Mask mask, std::size_t* removed, std::vector<double>& out) {
+  out.resize(y.size());
+  std::size_t n = 0;
   std::size_t rem = 0;
   for (std::size_t i = 0; i < y.size(); ++i) {
     const bool held = hold.empty() ? (i > 0 && y[i] == y[i - 1]) : hold[i] != 0;
@@ -34,22 +36,85 @@ std::vector<double> unheld(std::span<const double> y, Mask hold, Mask mask,
       continue;
     }
     if (!use(mask, i)) continue;
-    out.push_back(y[i]);
+    out[n++] = y[i];
   }
+  out.resize(n);
   if (removed) *removed = rem;
-  return out;
 }
 
-double median_inplace(std::vector<double>& v) {
+// Per-thread work buffers: series of a whole log are several MB, and fresh pages cost a fault
+// each (log/populate.hpp); these keep their storage between calls.
+std::vector<double>& scratch(int which) {
+  thread_local std::vector<double> buf[1];
+  return buf[which];
+}
+
+// Order key of a finite double: unsigned integers in the order of the values (-0 just
+// below +0, which compare equal as doubles and are interchangeable below).
+inline std::uint64_t order_key(double x) noexcept {
+  std::uint64_t b = 0;
+  std::memcpy(&b, &x, sizeof b);
+  return (b >> 63) ? ~b : (b | (std::uint64_t{1} << 63));
+}
+
+// The k-th smallest of v (0-based, k < size) and, when want_below, the (k-1)-th (k >= 1):
+// exact, as std::nth_element gives, in about two passes. The top 16 bits of the order key
+// pick the bucket holding rank k (one histogram pass), its members are gathered and
+// nth_element'ed (a bucket is a 1/16 slice of one binary exponent: small for real data, the
+// whole series only when nearly every value is equal). Leaves v unchanged.
+std::pair<double, double> select_kth(const std::vector<double>& v, std::size_t k, bool want_below) {
+  constexpr int kShift = 48;
+  std::vector<std::uint32_t> hist(std::size_t{1} << (64 - kShift), 0);
+  for (double x : v) ++hist[order_key(x) >> kShift];
+  std::size_t below = 0, bucket = 0;
+  while (below + hist[bucket] <= k) below += hist[bucket++];
+  std::vector<double> members;
+  members.reserve(hist[bucket]);
+  double max_below = -std::numeric_limits<double>::infinity();
+  bool have_below = false;
+  for (double x : v) {
+    const std::uint64_t b = order_key(x) >> kShift;
+    if (b == bucket) {
+      members.push_back(x);
+    } else if (want_below && b < bucket && (!have_below || x > max_below)) {
+      max_below = x;
+      have_below = true;
+    }
+  }
+  const std::size_t kk = k - below;
+  std::nth_element(members.begin(), members.begin() + static_cast<std::ptrdiff_t>(kk), members.end());
+  const double kth = members[kk];
+  double prev = kth;
+  if (want_below) prev = kk > 0 ? *std::max_element(members.begin(), members.begin() + static_cast<std::ptrdiff_t>(kk)) : max_below;
+  return {kth, prev};
+}
+
+// Median (mean of the two middle values for an even count); 0 for none. v is unchanged.
+double median_of(const std::vector<double>& v) {
   if (v.empty()) return 0.0;
   const std::size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid), v.end());
-  double m = v[mid];
-  if (v.size() % 2 == 0) {
-    const double lower = *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid));
-    m = 0.5 * (m + lower);
+  const auto [m, lower] = select_kth(v, mid, v.size() % 2 == 0);
+  return v.size() % 2 == 0 ? 0.5 * (m + lower) : m;
+}
+
+// Range of the used samples as std::minmax_element gives it: the first smallest and the last
+// largest (they can differ from others only in the sign of a zero). Returns the count.
+std::size_t masked_range(std::span<const double> x, Mask mask, double* lo_out, double* hi_out) noexcept {
+  std::size_t i = 0;
+  while (i < x.size() && !use(mask, i)) ++i;
+  if (i == x.size()) return 0;
+  double lo = x[i], hi = x[i];
+  std::size_t used = 1;
+  for (++i; i < x.size(); ++i) {
+    if (!use(mask, i)) continue;
+    const double v = x[i];
+    ++used;
+    lo = v < lo ? v : lo;
+    hi = v < hi ? hi : v;
   }
-  return m;
+  *lo_out = lo;
+  *hi_out = hi;
+  return used;
 }
 
 // Number formatting for descriptions: 3 significant digits, optionally signed.
@@ -132,20 +197,25 @@ NoiseEstimate estimate_noise(std::span<const double> y, Mask hold, Mask mask) {
   check_mask(hold, y.size(), "estimate_noise");
   check_mask(mask, y.size(), "estimate_noise");
   NoiseEstimate e;
-  const std::vector<double> v = unheld(y, hold, mask, &e.repeats_removed);
+  std::vector<double>& v = scratch(0);
+  unheld(y, hold, mask, &e.repeats_removed, v);
   e.n_used = v.size();
   if (v.size() < 3) return e;
-  std::vector<double> d(v.size() - 2);
-  for (std::size_t k = 1; k + 1 < v.size(); ++k) d[k - 1] = v[k + 1] - 2.0 * v[k] + v[k - 1];
-  std::vector<double> work = d;
-  const double med = median_inplace(work);
-  for (auto& x : work) x = std::abs(x - med);
-  const double mad = median_inplace(work);
+  // d in place of v: d[k-1] needs v[k-1..k+1], and v[k-1] is not needed after it.
+  std::vector<double>& d = v;
+  double ss = 0.0;  // for the MAD = 0 fallback, summed in the same order as d
+  for (std::size_t k = 1; k + 1 < v.size(); ++k) {
+    const double x = v[k + 1] - 2.0 * v[k] + v[k - 1];
+    d[k - 1] = x;
+    ss += x * x;
+  }
+  d.resize(d.size() - 2);
+  const double med = median_of(d);
+  for (auto& x : d) x = std::abs(x - med);
+  const double mad = median_of(d);
   if (mad > 0.0) {
     e.sigma = 1.4826 * mad / std::sqrt(6.0);
   } else {
-    double ss = 0.0;
-    for (double x : d) ss += x * x;
     e.sigma = std::sqrt(ss / static_cast<double>(d.size()) / 6.0);
   }
   return e;
@@ -157,10 +227,13 @@ Whiteness whiteness_test(std::span<const double> residual, const WhitenessOption
   check_mask(mask, residual.size(), "whiteness_test");
   Whiteness w;
   w.decimation = std::max(1, options.decimation);
-  const std::vector<double> v = unheld(residual, hold, mask, nullptr);
-  std::vector<double> r;
-  r.reserve(v.size() / static_cast<std::size_t>(w.decimation) + 1);
-  for (std::size_t i = 0; i < v.size(); i += static_cast<std::size_t>(w.decimation)) r.push_back(v[i]);
+  std::vector<double>& r = scratch(0);
+  unheld(residual, hold, mask, nullptr, r);
+  if (w.decimation > 1) {
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < r.size(); i += static_cast<std::size_t>(w.decimation)) r[n++] = r[i];
+    r.resize(n);
+  }
   w.n = r.size();
   const int lags = static_cast<int>(std::min<std::size_t>(
       static_cast<std::size_t>(std::max(0, options.max_lag)), r.size() / 4));
@@ -172,12 +245,32 @@ Whiteness whiteness_test(std::span<const double> residual, const WhitenessOption
   w.lags = lags;
   w.band = options.z / std::sqrt(static_cast<double>(r.size()));
   w.acf.resize(static_cast<std::size_t>(lags), 0.0);
+  // c(k) = sum_i r_i r_{i+k}, each summed over i in increasing order (as one loop per lag
+  // would), eight lags per pass over r so that their sums proceed side by side.
+  const std::size_t n = r.size();
+  std::vector<double> c(static_cast<std::size_t>(lags) + 1, 0.0);
+  for (std::size_t k0 = 1; k0 <= static_cast<std::size_t>(lags); k0 += 8) {
+    const std::size_t g = std::min<std::size_t>(8, static_cast<std::size_t>(lags) + 1 - k0);
+    double acc[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    const std::size_t full = n - (k0 + g - 1);  // i below this: every lag of the group in range
+    std::size_t i = 0;
+    if (g == 8) {
+      for (; i < full; ++i) {
+        const double a = r[i];
+        const double* b = &r[i + k0];
+        for (std::size_t t = 0; t < 8; ++t) acc[t] += a * b[t];
+      }
+    }
+    for (; i < n; ++i) {
+      for (std::size_t t = 0; t < g; ++t)
+        if (i + k0 + t < n) acc[t] += r[i] * r[i + k0 + t];
+    }
+    for (std::size_t t = 0; t < g; ++t) c[k0 + t] = acc[t];
+  }
   int outside = 0;
   for (int k = 1; k <= lags; ++k) {
-    double c = 0.0;
     const auto ku = static_cast<std::size_t>(k);
-    for (std::size_t i = 0; i + ku < r.size(); ++i) c += r[i] * r[i + ku];
-    const double rho = c0 > 0.0 ? c / c0 : 0.0;
+    const double rho = c0 > 0.0 ? c[ku] / c0 : 0.0;
     w.acf[ku - 1] = rho;
     w.max_abs_acf = std::max(w.max_abs_acf, std::abs(rho));
     if (std::abs(rho) > w.band) ++outside;
@@ -198,7 +291,7 @@ int decimation_for(const Log& log) {
       const double d = log.t_s[i] - log.t_s[i - 1];
       if (d > 0.0) dt.push_back(d);
     }
-    const double med = median_inplace(dt);
+    const double med = median_of(dt);
     if (med > 0.0) rate_hz = 1.0 / med;
   }
   if (rate_hz <= 0.0) return 1;
@@ -215,19 +308,26 @@ std::vector<Bin> bin_residual(std::span<const double> x, std::span<const double>
   if (k < 1) throw std::invalid_argument("bin_residual: k must be >= 1");
   const auto nb = static_cast<std::size_t>(k);
   std::vector<Bin> bins(nb);
-  std::vector<double> xs;
-  xs.reserve(x.size());
-  for (std::size_t i = 0; i < x.size(); ++i) {
-    if (use(mask, i)) xs.push_back(x[i]);
-  }
-  if (xs.empty()) return bins;
   // Equal width needs the range only; equal count the order statistics (sort).
-  if (spacing == BinSpacing::equal_count) std::sort(xs.begin(), xs.end());
+  std::vector<double> xs;
+  double lo = std::numeric_limits<double>::infinity();
+  double hi = -lo;
+  std::size_t used = 0;
+  if (spacing == BinSpacing::equal_count) {
+    xs.reserve(x.size());
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      if (use(mask, i)) xs.push_back(x[i]);
+    }
+    if (xs.empty()) return bins;
+    std::sort(xs.begin(), xs.end());
+    lo = xs.front();
+    hi = xs.back();
+  } else {
+    used = masked_range(x, mask, &lo, &hi);
+    if (used == 0) return bins;
+  }
   // Edges e[0..k]; a sample goes into the bin b with e[b] <= x < e[b+1] (the last closed).
   std::vector<double> edges(nb + 1);
-  const auto [lo_it, hi_it] = std::minmax_element(xs.begin(), xs.end());
-  const double lo = *lo_it;
-  const double hi = *hi_it;
   for (std::size_t b = 0; b <= nb; ++b) {
     if (spacing == BinSpacing::equal_width) {
       edges[b] = lo + (hi - lo) * static_cast<double>(b) / static_cast<double>(nb);
@@ -237,17 +337,52 @@ std::vector<Bin> bin_residual(std::span<const double> x, std::span<const double>
     }
   }
   edges[nb] = hi;
+  // b = number of inner edges e[1..k-1] <= x (what upper_bound over them gives; the edges are
+  // non-decreasing), found from a first guess (x - lo) / width and corrected against the edges.
+  const bool even = spacing == BinSpacing::equal_width && hi > lo;
+  const double per_unit = even ? static_cast<double>(nb) / (hi - lo) : 0.0;
   std::vector<double> sum_r(nb, 0.0), sum_m(nb, 0.0), sum_am(nb, 0.0), sum_r2(nb, 0.0);
+  // The sums of the bin of the previous sample are held in locals while the samples stay in
+  // it (neighbouring samples mostly do); each bin still sums its samples in order.
+  std::size_t cur = nb;
+  double ar = 0.0, am = 0.0, aam = 0.0, ar2 = 0.0;
+  std::size_t ac = 0;
+  auto store = [&]() {
+    if (cur == nb) return;
+    sum_r[cur] = ar;
+    sum_m[cur] = am;
+    sum_am[cur] = aam;
+    sum_r2[cur] = ar2;
+    bins[cur].count = ac;
+  };
   for (std::size_t i = 0; i < x.size(); ++i) {
     if (!use(mask, i)) continue;
-    const auto it = std::upper_bound(edges.begin() + 1, edges.end() - 1, x[i]);
-    const auto b = static_cast<std::size_t>(it - (edges.begin() + 1));
-    bins[b].count++;
-    sum_r[b] += residual[i];
-    sum_m[b] += measured[i];
-    sum_am[b] += std::abs(measured[i]);
-    sum_r2[b] += residual[i] * residual[i];
+    std::size_t b = 0;
+    if (even) {
+      const double g = (x[i] - lo) * per_unit;
+      b = g <= 0.0 ? 0 : std::min(nb - 1, static_cast<std::size_t>(g));
+      while (b > 0 && edges[b] > x[i]) --b;
+      while (b + 1 < nb && edges[b + 1] <= x[i]) ++b;
+    } else {
+      const auto it = std::upper_bound(edges.begin() + 1, edges.end() - 1, x[i]);
+      b = static_cast<std::size_t>(it - (edges.begin() + 1));
+    }
+    if (b != cur) {
+      store();
+      cur = b;
+      ar = sum_r[b];
+      am = sum_m[b];
+      aam = sum_am[b];
+      ar2 = sum_r2[b];
+      ac = bins[b].count;
+    }
+    ++ac;
+    ar += residual[i];
+    am += measured[i];
+    aam += std::abs(measured[i]);
+    ar2 += residual[i] * residual[i];
   }
+  store();
   for (std::size_t b = 0; b < nb; ++b) {
     bins[b].lo = edges[b];
     bins[b].hi = edges[b + 1];
