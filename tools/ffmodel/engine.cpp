@@ -1,7 +1,9 @@
 #include "tools/ffmodel/engine.hpp"
 
+#include "log/populate.hpp"
 #include "model/rnea.hpp"
 #include "tools/ffmodel/lab/differentiate.hpp"
+#include "tools/ffmodel/lab/parallel.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -50,68 +52,83 @@ log::Log load_log(const std::string& path, const model::Model& m, const LogLoadO
 
 Prediction predict(const model::Model& m, const log::Log& lg) {
   const int n = m.joints();
+  const std::size_t rows = lg.rows;
   Prediction p;
   p.joints = n;
-  p.rows = lg.rows;
+  p.rows = rows;
   p.kind = lg.effort_kind;
-  auto alloc = [&](auto& v) {
-    v.assign(u(n), {});
-    for (auto& x : v) x.resize(lg.rows);
-  };
-  alloc(p.tau_rb_Nm);
   bool need_load = false;
   for (int j = 0; j < n; ++j) need_load |= m.friction(j).has_effect(model::EffectKind::load_friction);
-  if (need_load) alloc(p.load_Nm);
-  alloc(p.friction_Nm);
-  alloc(p.predicted);
-  alloc(p.residual);
-  alloc(p.temp_C);
-  alloc(p.moving);
+  p.tau_rb_Nm.resize(u(n));
+  if (need_load) p.load_Nm.resize(u(n));
+  for (auto* g : {&p.friction_Nm, &p.predicted, &p.residual, &p.temp_C}) g->resize(u(n));
+  p.moving.resize(u(n));
   p.rest_threshold_rad_s.resize(u(n));
   p.excluded_at_rest.assign(u(n), 0);
   for (int j = 0; j < n; ++j) p.rest_threshold_rad_s[u(j)] = rest_threshold_rad_s(m, j);
-  model::Workspace ws(m);
-  model::VecJ q(n), dq(n), ddq(n);
-  std::vector<std::array<double, model::kMaxEffectsPerJoint>> states(u(n));
-  for (auto& s : states) s.fill(0.0);
-  for (std::size_t r = 0; r < lg.rows; ++r) {
-    for (int j = 0; j < n; ++j) {
-      q[j] = lg.q_rad[u(j)][r];
-      dq[j] = lg.dq_rad_s[u(j)][r];
-      ddq[j] = lg.ddq_rad_s2[u(j)][r];
+  for (int j = 0; j < n; ++j) {
+    p.tau_rb_Nm[u(j)] = log::populated_vector<double>(rows);
+    if (need_load) p.load_Nm[u(j)] = log::populated_vector<double>(rows);
+  }
+  // 1. Rigid body, rows in contiguous blocks (independent rows, one workspace per block).
+  //    Load of the load_friction effect: C dq + G, as model::PlantSim defines it (the gear's
+  //    static and velocity load; the inertial part is not included). Only when a joint has the
+  //    effect (diagnose and add compute it for the rows they use otherwise).
+  const std::size_t blocks = std::max<std::size_t>(1, std::min<std::size_t>(64, rows / 4096));
+  lab::parallel_for(blocks, [&](std::size_t b) {
+    model::Workspace ws(m);
+    model::VecJ q(n), dq(n), ddq(n);
+    for (std::size_t r = lab::block_begin(rows, blocks, b); r < lab::block_begin(rows, blocks, b + 1); ++r) {
+      for (int j = 0; j < n; ++j) {
+        q[j] = lg.q_rad[u(j)][r];
+        dq[j] = lg.dq_rad_s[u(j)][r];
+        ddq[j] = lg.ddq_rad_s2[u(j)][r];
+      }
+      if (need_load) {
+        model::inverse_dynamics(m, ws, q, dq, model::VecJ::Zero(n));
+        for (int j = 0; j < n; ++j) p.load_Nm[u(j)][r] = ws.tau[j];
+      }
+      model::inverse_dynamics(m, ws, q, dq, ddq);
+      for (int j = 0; j < n; ++j) p.tau_rb_Nm[u(j)][r] = ws.tau[j];
     }
-    // Load of the load_friction effect: C dq + G, as model::PlantSim defines it (the gear's
-    // static and velocity load; the inertial part is not included). Only when a joint has the
-    // effect (diagnose and add compute it for the rows they use otherwise).
-    if (need_load) {
-      model::inverse_dynamics(m, ws, q, dq, model::VecJ::Zero(n));
-      for (int j = 0; j < n; ++j) p.load_Nm[u(j)][r] = ws.tau[j];
-    }
-    model::inverse_dynamics(m, ws, q, dq, ddq);
-    const double dt = r == 0 ? 0.0 : lg.t_s[r] - lg.t_s[r - 1];
-    for (int j = 0; j < n; ++j) {
-      const auto& f = m.friction(j);
+  });
+  // 2. Friction and the prediction, one joint at a time (stateful effects are advanced along
+  //    the time stamps, so rows in order).
+  lab::parallel_for(u(n), [&](std::size_t ju) {
+    const int j = static_cast<int>(ju);
+    const auto& f = m.friction(j);
+    auto& fr = p.friction_Nm[ju] = log::populated_vector<double>(rows);
+    auto& pr = p.predicted[ju] = log::populated_vector<double>(rows);
+    auto& rs = p.residual[ju] = log::populated_vector<double>(rows);
+    auto& tc = p.temp_C[ju] = log::populated_vector<double>(rows);
+    auto& mvv = p.moving[ju] = log::populated_vector<std::uint8_t>(rows);
+    const auto& tau_rb = p.tau_rb_Nm[ju];
+    std::array<double, model::kMaxEffectsPerJoint> states{};
+    std::span<double> st(states.data(), u(f.effect_count()));
+    const double thr = p.rest_threshold_rad_s[ju];
+    std::size_t excluded = 0;
+    for (std::size_t r = 0; r < rows; ++r) {
+      const double dt = r == 0 ? 0.0 : lg.t_s[r] - lg.t_s[r - 1];
       model::EffectInput in;
-      in.q_rad = q[j];
-      in.dq_rad_s = dq[j];
-      in.ddq_rad_s2 = ddq[j];
-      in.temp_C = lg.has_temp() ? lg.temp_C[u(j)][r] : m.joint(j).fixed_temperature_C;
-      in.load_Nm = need_load ? p.load_Nm[u(j)][r] : 0.0;
-      std::span<double> st(states[u(j)].data(), u(f.effect_count()));
+      in.q_rad = lg.q_rad[ju][r];
+      in.dq_rad_s = lg.dq_rad_s[ju][r];
+      in.ddq_rad_s2 = lg.ddq_rad_s2[ju][r];
+      in.temp_C = lg.has_temp() ? lg.temp_C[ju][r] : m.joint(j).fixed_temperature_C;
+      in.load_Nm = need_load ? p.load_Nm[ju][r] : 0.0;
       if (dt > 0.0) f.advance_states(in, st, dt);
       const double tf = f.torque_Nm(in, st);
-      p.tau_rb_Nm[u(j)][r] = ws.tau[j];
-      p.friction_Nm[u(j)][r] = tf;
-      p.temp_C[u(j)][r] = in.temp_C;
-      const double pred = lg.effort_kind == log::EffortKind::current_A ? f.current_from_torque_A(ws.tau[j] + tf)
-                                                                         : ws.tau[j] + tf;
-      p.predicted[u(j)][r] = pred;
-      p.residual[u(j)][r] = lg.effort[u(j)][r] - pred;
-      const bool mv = std::abs(dq[j]) >= p.rest_threshold_rad_s[u(j)];
-      p.moving[u(j)][r] = mv ? 1 : 0;
-      if (!mv) ++p.excluded_at_rest[u(j)];
+      fr[r] = tf;
+      tc[r] = in.temp_C;
+      const double pred = lg.effort_kind == log::EffortKind::current_A ? f.current_from_torque_A(tau_rb[r] + tf)
+                                                                         : tau_rb[r] + tf;
+      pr[r] = pred;
+      rs[r] = lg.effort[ju][r] - pred;
+      const bool mv = std::abs(in.dq_rad_s) >= thr;
+      mvv[r] = mv ? 1 : 0;
+      if (!mv) ++excluded;
     }
-  }
+    p.excluded_at_rest[ju] = excluded;
+  });
   // A joint that moves only in a few short bursts (a held joint slipping) gives no usable
   // friction data: below kMinMovingSamples (or 2 % of the rows) it is treated as at rest.
   const std::size_t min_moving = std::max<std::size_t>(kMinMovingSamples, lg.rows / 50);
@@ -165,9 +182,36 @@ Json compare_json(const model::Model& m, const log::Log& lg, const Prediction& p
   out["rows"] = lg.rows;
   out["skipped_rows"] = lg.skipped_rows;
   out["ddq_source"] = "log or central difference";
+  // The figures of each joint (independent: computed side by side), then the JSON in order.
+  struct Figures {
+    JointScore s;
+    std::vector<lab::Bin> vb, pb, ab, tb, temp;
+    std::vector<lab::Segment> segments;
+  };
+  std::vector<Figures> fig(joints0.size());
+  lab::SegmentOptions so;
+  so.count = 2;
+  so.effort_unit = unit;
+  so.window = std::max<std::size_t>(50, lg.rows / 40);
+  lab::parallel_for(joints0.size(), [&](std::size_t k) {
+    const int j = joints0[k];
+    Figures& g = fig[k];
+    g.s = score_joint(lg, p, j);
+    const auto& mv = p.moving[u(j)];
+    const auto& res = p.residual[u(j)];
+    const auto& meas = lg.effort[u(j)];
+    g.vb = lab::bin_residual(lg.dq_rad_s[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
+    g.pb = lab::bin_residual(lg.q_rad[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
+    g.ab = lab::bin_residual(lg.ddq_rad_s2[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
+    g.tb = lab::bin_residual(lg.t_s, res, meas, 10, lab::BinSpacing::equal_width, mv);
+    if (lg.has_temp()) g.temp = lab::bin_residual(lg.temp_C[u(j)], res, meas, 6, lab::BinSpacing::equal_width, mv);
+    g.segments = lab::worst_segments(lg.t_s, lg.dq_rad_s[u(j)], meas, p.predicted[u(j)], so, mv);
+  });
   Json joints = Json::array();
-  for (int j : joints0) {
-    const JointScore s = score_joint(lg, p, j);
+  for (std::size_t k = 0; k < joints0.size(); ++k) {
+    const int j = joints0[k];
+    const Figures& g = fig[k];
+    const JointScore& s = g.s;
     Json o;
     o["joint"] = j + 1;
     o["rmse"] = num(s.moving.rmse);
@@ -182,31 +226,18 @@ Json compare_json(const model::Model& m, const log::Log& lg, const Prediction& p
     o["noise"] = num(s.noise.sigma);
     o["rmse_over_noise"] = num(s.noise.sigma > 0 ? s.moving.rmse / s.noise.sigma : kNaN);
     o["whiteness"] = whiteness_json(s.whiteness);
-    const auto& mv = p.moving[u(j)];
-    const auto& res = p.residual[u(j)];
-    const auto& meas = lg.effort[u(j)];
     Json bins;
-    const auto vb = lab::bin_residual(lg.dq_rad_s[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
-    const auto pb = lab::bin_residual(lg.q_rad[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
-    const auto ab = lab::bin_residual(lg.ddq_rad_s2[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
-    const auto tb = lab::bin_residual(lg.t_s, res, meas, 10, lab::BinSpacing::equal_width, mv);
-    bins["velocity_rad_s"] = bins_json(vb);
-    bins["position_rad"] = bins_json(pb);
-    if (lg.has_temp())
-      bins["temperature_C"] = bins_json(lab::bin_residual(lg.temp_C[u(j)], res, meas, 6, lab::BinSpacing::equal_width, mv));
-    bins["acceleration_rad_s2"] = bins_json(ab);
-    bins["time_s"] = bins_json(tb);
+    bins["velocity_rad_s"] = bins_json(g.vb);
+    bins["position_rad"] = bins_json(g.pb);
+    if (lg.has_temp()) bins["temperature_C"] = bins_json(g.temp);
+    bins["acceleration_rad_s2"] = bins_json(g.ab);
+    bins["time_s"] = bins_json(g.tb);
     o["bins"] = bins;
     Json worst = Json::array();
     const std::string jn = "joint " + std::to_string(j + 1) + ", ";
-    for (std::size_t k : lab::worst_bins(vb, 2)) worst.push_back(jn + lab::describe_bin(vb[k], "dq", "rad/s", unit));
-    for (std::size_t k : lab::worst_bins(pb, 1)) worst.push_back(jn + lab::describe_bin(pb[k], "q", "rad", unit));
-    lab::SegmentOptions so;
-    so.count = 2;
-    so.effort_unit = unit;
-    so.window = std::max<std::size_t>(50, lg.rows / 40);
-    for (const auto& seg : lab::worst_segments(lg.t_s, lg.dq_rad_s[u(j)], meas, p.predicted[u(j)], so, mv))
-      worst.push_back(jn + seg.description);
+    for (std::size_t b : lab::worst_bins(g.vb, 2)) worst.push_back(jn + lab::describe_bin(g.vb[b], "dq", "rad/s", unit));
+    for (std::size_t b : lab::worst_bins(g.pb, 1)) worst.push_back(jn + lab::describe_bin(g.pb[b], "q", "rad", unit));
+    for (const auto& seg : g.segments) worst.push_back(jn + seg.description);
     o["worst"] = worst;
     joints.push_back(o);
   }
@@ -283,7 +314,8 @@ struct JointView {
   std::vector<BaseColumn> base;
   const std::vector<double>* payload_Y = nullptr;  // [(row / stride) * joints * 4 + j * 4 + k]
   std::size_t stride = 1;                           // rows used: every stride-th
-  const std::vector<std::vector<double>>* load = nullptr;  // C dq + G [joint][row] (rows used)
+  const std::vector<std::vector<double>>* load = nullptr;  // C dq + G [joint][row / load_stride]
+  std::size_t load_stride = 1;
 };
 
 void fill_base(const JointView& v, std::size_t r, double* out) {
@@ -297,7 +329,7 @@ void fill_base(const JointView& v, std::size_t r, double* out) {
   in.dq_rad_s = dq;
   in.ddq_rad_s2 = v.lg->ddq_rad_s2[u(v.j)][r];
   in.temp_C = v.p->temp_C[u(v.j)][r];
-  in.load_Nm = (*v.load)[u(v.j)][r];
+  in.load_Nm = (*v.load)[u(v.j)][r / v.load_stride];
   for (std::size_t c = 0; c < v.base.size(); ++c) {
     const auto& b = v.base[c];
     switch (b.kind) {
@@ -330,21 +362,21 @@ struct CandidateDef {
   std::function<std::map<std::string, double>(const Shape&, const double*)> params;
 };
 
-// The Dahl state (fc = 1) along the log, at every stride-th row (long logs in diagnose: the
-// state is advanced over stride samples at once with the velocity of the row, exact for
-// constant velocity, an approximation otherwise).
+// The Dahl state (fc = 1) along the log, at every stride-th row, [row / stride] (long logs in
+// diagnose: the state is advanced over stride samples at once with the velocity of the row,
+// exact for constant velocity, an approximation otherwise).
 std::vector<double> dahl_series(const log::Log& lg, int j, double s_per_rad, std::size_t stride) {
   model::Effect e;
   e.kind = model::EffectKind::hysteresis;
   e.p[0] = s_per_rad;
   e.p[1] = 1.0;
-  std::vector<double> out(lg.rows, 0.0);
+  std::vector<double> out((lg.rows + stride - 1) / stride, 0.0);
   double state = 0.0;
   for (std::size_t r = stride; r < lg.rows; r += stride) {
     model::EffectInput in;
     in.dq_rad_s = lg.dq_rad_s[u(j)][r];
     state = model::effect_advance_state(e, in, state, lg.t_s[r] - lg.t_s[r - stride]);
-    out[r] = state;
+    out[r / stride] = state;
   }
   return out;
 }
@@ -387,6 +419,7 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
   const auto& ddqv = lg.ddq_rad_s2[u(j)];
   const auto& tv = v.p->temp_C[u(j)];
   const auto& rb = (*v.load)[u(j)];
+  const std::size_t ls = v.load_stride;
   const auto& pred = v.p->predicted[u(j)];
   for (const auto& info : model::effect_catalog()) {
     const K k = info.kind;
@@ -577,8 +610,8 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
       case K::load_friction:
         d.ncols = 1;
         d.lower = {0.0};
-        d.shapes.push_back({"", {}, [&dqv, &rb, epn](std::size_t r, double* o) {
-                              o[0] = std::abs(rb[r]) * model::sign_of(dqv[r]) * epn;
+        d.shapes.push_back({"", {}, [&dqv, &rb, ls, epn](std::size_t r, double* o) {
+                              o[0] = std::abs(rb[r / ls]) * model::sign_of(dqv[r]) * epn;
                             }});
         d.params = [](const Shape&, const double* th) { return std::map<std::string, double>{{"mu", th[0]}}; };
         break;
@@ -590,8 +623,9 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
           auto series = std::make_shared<std::vector<double>>(dahl_series(lg, j, s, v.stride));
           storage->push_back(series);
           const std::vector<double>* sp = series.get();
+          const std::size_t rs = v.stride;
           d.shapes.push_back({fmt("sigma_over_fc_per_rad=%g", s), {{"sigma_over_fc_per_rad", s}},
-                              [sp, epn](std::size_t r, double* o) { o[0] = (*sp)[r] * epn; }});
+                              [sp, rs, epn](std::size_t r, double* o) { o[0] = (*sp)[r / rs] * epn; }});
         }
         d.params = [](const Shape& s, const double* th) {
           const double fc = std::max(th[0], 1e-9);
@@ -606,41 +640,59 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
   return defs;
 }
 
-// C dq + G at the rows used (every stride-th; others 0), or the prediction's when it has it.
+// C dq + G at the rows used (every stride-th, [row / stride]). Empty when the prediction has
+// it (every row): see load_of.
 std::vector<std::vector<double>> load_columns(const model::Model& m, const log::Log& lg, const Prediction& p,
                                               std::size_t stride) {
-  if (!p.load_Nm.empty()) return p.load_Nm;
+  if (!p.load_Nm.empty()) return {};
   const int n = m.joints();
-  std::vector<std::vector<double>> L(u(n), std::vector<double>(lg.rows, 0.0));
-  model::Workspace ws(m);
-  model::VecJ q(n), dq(n);
-  for (std::size_t r = 0; r < lg.rows; r += stride) {
-    for (int j = 0; j < n; ++j) {
-      q[j] = lg.q_rad[u(j)][r];
-      dq[j] = lg.dq_rad_s[u(j)][r];
+  const std::size_t used = (lg.rows + stride - 1) / stride;
+  std::vector<std::vector<double>> L(u(n), std::vector<double>(used, 0.0));
+  const std::size_t blocks = std::max<std::size_t>(1, std::min<std::size_t>(64, used / 1024));
+  lab::parallel_for(blocks, [&](std::size_t b) {
+    model::Workspace ws(m);
+    model::VecJ q(n), dq(n);
+    for (std::size_t k = lab::block_begin(used, blocks, b); k < lab::block_begin(used, blocks, b + 1); ++k) {
+      const std::size_t r = k * stride;
+      for (int j = 0; j < n; ++j) {
+        q[j] = lg.q_rad[u(j)][r];
+        dq[j] = lg.dq_rad_s[u(j)][r];
+      }
+      model::inverse_dynamics(m, ws, q, dq, model::VecJ::Zero(n));
+      for (int j = 0; j < n; ++j) L[u(j)][k] = ws.tau[j];
     }
-    model::inverse_dynamics(m, ws, q, dq, model::VecJ::Zero(n));
-    for (int j = 0; j < n; ++j) L[u(j)][r] = ws.tau[j];
-  }
+  });
   return L;
+}
+
+// Points a view at the load columns: the prediction's (every row) or load_columns' own.
+void load_of(JointView& v, const Prediction& p, const std::vector<std::vector<double>>& own, std::size_t stride) {
+  v.load = p.load_Nm.empty() ? &own : &p.load_Nm;
+  v.load_stride = p.load_Nm.empty() ? stride : 1;
 }
 
 std::vector<double> payload_columns(const model::Model& m, const log::Log& lg, std::size_t stride = 1) {
   const int n = m.joints();
-  std::vector<double> Y(((lg.rows + stride - 1) / stride) * u(n) * 4);
-  model::Workspace ws(m);
-  model::VecJ q(n), dq(n), ddq(n);
-  model::PayloadRegressor R(n, model::kPayloadParams);
-  for (std::size_t r = 0; r < lg.rows; r += stride) {
-    for (int j = 0; j < n; ++j) {
-      q[j] = lg.q_rad[u(j)][r];
-      dq[j] = lg.dq_rad_s[u(j)][r];
-      ddq[j] = lg.ddq_rad_s2[u(j)][r];
+  const std::size_t used = (lg.rows + stride - 1) / stride;
+  std::vector<double> Y(used * u(n) * 4);
+  // Rows in contiguous blocks side by side (independent rows).
+  const std::size_t blocks = std::max<std::size_t>(1, std::min<std::size_t>(64, used / 1024));
+  lab::parallel_for(blocks, [&](std::size_t b) {
+    model::Workspace ws(m);
+    model::VecJ q(n), dq(n), ddq(n);
+    model::PayloadRegressor R(n, model::kPayloadParams);
+    for (std::size_t k = lab::block_begin(used, blocks, b); k < lab::block_begin(used, blocks, b + 1); ++k) {
+      const std::size_t r = k * stride;
+      for (int j = 0; j < n; ++j) {
+        q[j] = lg.q_rad[u(j)][r];
+        dq[j] = lg.dq_rad_s[u(j)][r];
+        ddq[j] = lg.ddq_rad_s2[u(j)][r];
+      }
+      model::payload_regressor(m, ws, q, dq, ddq, R);
+      for (int j = 0; j < n; ++j)
+        for (int c = 0; c < 4; ++c) Y[(k * u(n) + u(j)) * 4 + u(c)] = R(j, c);
     }
-    model::payload_regressor(m, ws, q, dq, ddq, R);
-    for (int j = 0; j < n; ++j)
-      for (int c = 0; c < 4; ++c) Y[((r / stride) * u(n) + u(j)) * 4 + u(c)] = R(j, c);
-  }
+  });
   return Y;
 }
 
@@ -744,8 +796,10 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
   const std::size_t stride = std::max<std::size_t>(1, (lg.rows + kDiagnoseMaxRows - 1) / kDiagnoseMaxRows);
   const std::vector<double> Y = payload_columns(m, lg, stride);
   const auto load = load_columns(m, lg, p, stride);
-  std::vector<JointDiagnosis> out;
-  for (int j : joints0) {
+  // Joints are independent: diagnosed side by side, each into its own slot.
+  std::vector<JointDiagnosis> out(joints0.size());
+  lab::parallel_for(joints0.size(), [&](std::size_t slot) {
+    const int j = joints0[slot];
     JointDiagnosis d;
     d.joint0 = j;
     d.score = score_joint(lg, p, j);
@@ -761,7 +815,7 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
     v.base = base_columns(m.friction(j));
     v.payload_Y = &Y;
     v.stride = stride;
-    v.load = &load;
+    load_of(v, p, load, stride);
     std::vector<std::shared_ptr<std::vector<double>>> storage;
     const auto defs = candidate_defs(v, &d.skipped, &storage);
     const std::size_t nb = v.base.size();
@@ -853,8 +907,8 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
       }
     }
     for (auto& k : kept) d.candidates.push_back(std::move(k.fit));
-    out.push_back(std::move(d));
-  }
+    out[slot] = std::move(d);
+  });
   return out;
 }
 
@@ -985,7 +1039,7 @@ AddResult add_effect(const model::Model& m, const log::Log& lg, const std::strin
     v.epn = effort_per_Nm(m, j, lg.effort_kind);
     v.base = base_columns(m.friction(j));
     v.payload_Y = Y.empty() ? nullptr : &Y;
-    v.load = &load;
+    load_of(v, p, load, 1);
     views.push_back(v);
   }
   std::vector<std::shared_ptr<std::vector<double>>> storage;
