@@ -58,11 +58,9 @@ inline std::uint64_t order_key(double x) noexcept {
 }
 
 // The k-th smallest of v (0-based, k < size) and, when want_below, the (k-1)-th (k >= 1):
-// exact, as std::nth_element gives, in about two passes. The top 16 bits of the order key
-// pick the bucket holding rank k (one histogram pass), its members are gathered and
-// nth_element'ed (a bucket is a 1/16 slice of one binary exponent: small for real data, the
-// whole series only when nearly every value is equal). Leaves v unchanged.
-std::pair<double, double> select_kth(const std::vector<double>& v, std::size_t k, bool want_below) {
+// exact, as std::nth_element gives, by the histogram of the top 16 bits of the order key: the
+// bucket holding rank k is gathered and nth_element'ed. Leaves v unchanged.
+std::pair<double, double> select_kth_histogram(const std::vector<double>& v, std::size_t k, bool want_below) {
   constexpr int kShift = 48;
   std::vector<std::uint32_t> hist(std::size_t{1} << (64 - kShift), 0);
   for (double x : v) ++hist[order_key(x) >> kShift];
@@ -89,6 +87,53 @@ std::pair<double, double> select_kth(const std::vector<double>& v, std::size_t k
   return {kth, prev};
 }
 
+// The same, usually in one pass (Floyd and Rivest, "Expected time bounds for selection",
+// CACM 18(3), 1975): two order statistics of an even sample bracket rank k; one pass counts the
+// values below the bracket and gathers those inside, whose nth_element is the answer when rank
+// k landed inside (else the histogram method decides).
+std::pair<double, double> select_kth(const std::vector<double>& v, std::size_t k, bool want_below) {
+  const std::size_t n = v.size();
+  constexpr std::size_t kSample = 4096;
+  if (n < 16 * kSample) return select_kth_histogram(v, k, want_below);
+  std::vector<double> sample(kSample);
+  for (std::size_t i = 0; i < kSample; ++i) sample[i] = v[i * n / kSample];
+  const double p = static_cast<double>(k) / static_cast<double>(n);
+  const double spread = 4.0 * std::sqrt(static_cast<double>(kSample) * p * (1.0 - p)) + 8.0;
+  const auto lo_rank = static_cast<std::size_t>(std::max(0.0, p * kSample - spread));
+  const auto hi_rank = static_cast<std::size_t>(std::min(kSample - 1.0, p * kSample + spread));
+  std::nth_element(sample.begin(), sample.begin() + static_cast<std::ptrdiff_t>(lo_rank), sample.end());
+  const double a = sample[lo_rank];
+  std::nth_element(sample.begin() + static_cast<std::ptrdiff_t>(lo_rank), sample.begin() + static_cast<std::ptrdiff_t>(hi_rank),
+                   sample.end());
+  const double b = sample[hi_rank];
+  std::size_t below = 0;
+  // Room for twice the expected count; no call inside the loop (the running values stay in
+  // registers), no branch on the common outcomes.
+  std::vector<double> members(2 * n / kSample * (hi_rank - lo_rank + 1) + 64);
+  double* const out = members.data();
+  const std::size_t cap = members.size();
+  std::size_t m = 0;
+  for (double x : v) {
+    below += static_cast<std::size_t>(x < a);
+    const auto in = static_cast<std::size_t>((x >= a) & (x <= b));
+    out[m < cap ? m : cap - 1] = x;  // kept only when inside (m advances); m >= cap: overflow
+    m += in;
+  }
+  if (m >= cap || k < below || k >= below + m || (want_below && k == below && below == 0))
+    return select_kth_histogram(v, k, want_below);
+  members.resize(m);
+  const std::size_t kk = k - below;
+  std::nth_element(members.begin(), members.begin() + static_cast<std::ptrdiff_t>(kk), members.end());
+  const double kth = members[kk];
+  double prev = kth;
+  if (want_below && kk > 0) prev = *std::max_element(members.begin(), members.begin() + static_cast<std::ptrdiff_t>(kk));
+  if (want_below && kk == 0) {  // rank k - 1 is the largest value below the bracket
+    prev = -std::numeric_limits<double>::infinity();
+    for (double x : v) prev = x < a && x > prev ? x : prev;
+  }
+  return {kth, prev};
+}
+
 // Median (mean of the two middle values for an even count); 0 for none. v is unchanged.
 double median_of(const std::vector<double>& v) {
   if (v.empty()) return 0.0;
@@ -98,23 +143,55 @@ double median_of(const std::vector<double>& v) {
 }
 
 // Range of the used samples as std::minmax_element gives it: the first smallest and the last
-// largest (they can differ from others only in the sign of a zero). Returns the count.
-std::size_t masked_range(std::span<const double> x, Mask mask, double* lo_out, double* hi_out) noexcept {
+// largest. Four running minima/maxima side by side (the extremes of distinct values do not
+// depend on the order); equal values are equal bits except a zero's sign, which is then taken
+// from the first (smallest) or last (largest) zero.
+struct Range {
+  double lo = 0.0;
+  double hi = 0.0;
+  std::size_t used = 0;
+};
+Range masked_range(std::span<const double> x, Mask mask) noexcept {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  double lo[4] = {kInf, kInf, kInf, kInf};
+  double hi[4] = {-kInf, -kInf, -kInf, -kInf};
+  std::size_t used = 0;
+  const std::size_t n = x.size();
   std::size_t i = 0;
-  while (i < x.size() && !use(mask, i)) ++i;
-  if (i == x.size()) return 0;
-  double lo = x[i], hi = x[i];
-  std::size_t used = 1;
-  for (++i; i < x.size(); ++i) {
+  for (; i + 4 <= n; i += 4) {
+    for (std::size_t t = 0; t < 4; ++t) {
+      if (!use(mask, i + t)) continue;
+      const double v = x[i + t];
+      ++used;
+      lo[t] = v < lo[t] ? v : lo[t];
+      hi[t] = hi[t] < v ? v : hi[t];
+    }
+  }
+  for (; i < n; ++i) {
     if (!use(mask, i)) continue;
     const double v = x[i];
     ++used;
-    lo = v < lo ? v : lo;
-    hi = v < hi ? hi : v;
+    lo[0] = v < lo[0] ? v : lo[0];
+    hi[0] = hi[0] < v ? v : hi[0];
   }
-  *lo_out = lo;
-  *hi_out = hi;
-  return used;
+  if (used == 0) return {};
+  Range r{std::min(std::min(lo[0], lo[1]), std::min(lo[2], lo[3])), std::max(std::max(hi[0], hi[1]), std::max(hi[2], hi[3])),
+          used};
+  if (r.lo == 0.0) {
+    for (std::size_t k = 0; k < n; ++k)
+      if (use(mask, k) && x[k] == 0.0) {
+        r.lo = x[k];
+        break;
+      }
+  }
+  if (r.hi == 0.0) {
+    for (std::size_t k = n; k-- > 0;)
+      if (use(mask, k) && x[k] == 0.0) {
+        r.hi = x[k];
+        break;
+      }
+  }
+  return r;
 }
 
 // Number formatting for descriptions: 3 significant digits, optionally signed.
@@ -312,7 +389,6 @@ std::vector<Bin> bin_residual(std::span<const double> x, std::span<const double>
   std::vector<double> xs;
   double lo = std::numeric_limits<double>::infinity();
   double hi = -lo;
-  std::size_t used = 0;
   if (spacing == BinSpacing::equal_count) {
     xs.reserve(x.size());
     for (std::size_t i = 0; i < x.size(); ++i) {
@@ -323,8 +399,10 @@ std::vector<Bin> bin_residual(std::span<const double> x, std::span<const double>
     lo = xs.front();
     hi = xs.back();
   } else {
-    used = masked_range(x, mask, &lo, &hi);
-    if (used == 0) return bins;
+    const Range rg = masked_range(x, mask);
+    if (rg.used == 0) return bins;
+    lo = rg.lo;
+    hi = rg.hi;
   }
   // Edges e[0..k]; a sample goes into the bin b with e[b] <= x < e[b+1] (the last closed).
   std::vector<double> edges(nb + 1);
