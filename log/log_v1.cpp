@@ -139,6 +139,22 @@ Classified classify(std::string_view name) noexcept {
   return {};
 }
 
+// Eight ASCII digits at p as their value (first digit most significant), or false. Byte-wise
+// in a 64-bit word: the check is that each byte is 0x3 in the high nibble and stays so after
+// adding 6 (low nibble <= 9); pairs, quads and the eight digits are then combined by three
+// multiply-add steps (10, 100, 10^4) with masks, no carries between the lanes.
+inline bool eight_digits(const char* p, std::uint64_t* out) noexcept {
+  std::uint64_t v = 0;
+  std::memcpy(&v, p, sizeof v);
+  constexpr std::uint64_t kHigh = 0xF0F0F0F0F0F0F0F0ull, kZeros = 0x3030303030303030ull;
+  if ((v & kHigh) != kZeros || ((v + 0x0606060606060606ull) & kHigh) != kZeros) return false;
+  std::uint64_t d = v - kZeros;                                   // bytes 0..9, first digit lowest
+  d = ((d * 10) + (d >> 8)) & 0x00FF00FF00FF00FFull;              // 16-bit lanes: 2 digits
+  d = ((d * 100) + (d >> 16)) & 0x0000FFFF0000FFFFull;            // 32-bit lanes: 4 digits
+  *out = ((d * 10000) + (d >> 32)) & 0xFFFFFFFFull;               // 8 digits
+  return true;
+}
+
 // The exact case of decimal-to-binary conversion (W. D. Clinger, "How to read floating point
 // numbers accurately", PLDI 1990): a decimal m 10^e with integer m <= 2^53 and |e| <= 22 is
 // m * 10^e or m / 10^-e in one IEEE operation, correctly rounded because both operands are
@@ -150,25 +166,31 @@ const char* parse_simple_double(const char* p, const char* end, double* out) noe
                                       1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
   const bool neg = p != end && *p == '-';
   if (neg) ++p;
-  std::uint64_t m = 0;
-  int digits = 0;  // significant digits in m (leading zeros not counted)
+  std::uint64_t m = 0;  // kept below 10^19 (fits; larger ones go to from_chars)
   int exp10 = 0;
   bool any = false;
-  for (; p != end && static_cast<unsigned>(*p - '0') < 10; ++p) {
-    any = true;
-    if (m == 0 && *p == '0') continue;
-    if (++digits > 19) return nullptr;
-    m = 10 * m + static_cast<unsigned>(*p - '0');
-  }
+  // Digits into m, eight at a time where possible; `scale` counts them into exp10 (fraction).
+  auto digits = [&](int scale) -> bool {
+    std::uint64_t eight = 0;
+    while (end - p >= 8 && eight_digits(p, &eight)) {
+      if (m >= 10000000000ull) return false;
+      m = m * 100000000ull + eight;
+      exp10 -= 8 * scale;
+      p += 8;
+      any = true;
+    }
+    for (; p != end && static_cast<unsigned>(*p - '0') < 10; ++p) {
+      if (m >= 1000000000000000000ull) return false;
+      m = 10 * m + static_cast<unsigned>(*p - '0');
+      exp10 -= scale;
+      any = true;
+    }
+    return true;
+  };
+  if (!digits(0)) return nullptr;
   if (p != end && *p == '.') {
     ++p;
-    for (; p != end && static_cast<unsigned>(*p - '0') < 10; ++p) {
-      any = true;
-      --exp10;
-      if (m == 0 && *p == '0') continue;
-      if (++digits > 19) return nullptr;
-      m = 10 * m + static_cast<unsigned>(*p - '0');
-    }
+    if (!digits(1)) return nullptr;
   }
   if (!any) return nullptr;
   if (p != end && (*p == 'e' || *p == 'E')) {
