@@ -16,7 +16,7 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 LsAccumulator::LsAccumulator(int params) : p_(params) {
   if (params < 1) throw std::invalid_argument("LsAccumulator: params must be >= 1");
   t_ = Eigen::MatrixXd::Zero(p_ + 1, p_ + 1);
-  block_.resize(kBlock, p_ + 1);
+  work_.resize(p_ + 1 + kBlock, p_ + 1);
 }
 
 void LsAccumulator::add_row(std::span<const double> x, double y, double w) {
@@ -32,9 +32,9 @@ void LsAccumulator::add_row(std::span<const double> x, double y, double w) {
     if (!std::isfinite(x[static_cast<std::size_t>(k)])) {
       throw std::invalid_argument("LsAccumulator::add_row: non-finite regressor");
     }
-    block_(fill_, k) = sw * x[static_cast<std::size_t>(k)];
+    work_(p_ + 1 + fill_, k) = sw * x[static_cast<std::size_t>(k)];
   }
-  block_(fill_, p_) = sw * y;
+  work_(p_ + 1 + fill_, p_) = sw * y;
   ++fill_;
   ++n_;
   sum_w_ += w;
@@ -55,7 +55,17 @@ void LsAccumulator::absorb(const Eigen::Ref<const Eigen::MatrixXd>& rows) const 
 
 void LsAccumulator::flush() const {
   if (fill_ == 0) return;
-  absorb(block_.topRows(fill_));
+  const Eigen::Index q = p_ + 1;
+  if (fill_ == kBlock) {
+    // A full block is already below the factor's place in work_: the same [T; rows] matrix
+    // absorb() would build (same size, so the same QR arithmetic), without the copy.
+    work_.topRows(q) = t_;
+    Eigen::HouseholderQR<Eigen::Ref<Eigen::MatrixXd>> qr(work_);  // in place
+    t_ = work_.topRows(q).triangularView<Eigen::Upper>();
+    derived_dirty_ = true;
+  } else {
+    absorb(work_.middleRows(q, fill_));
+  }
   fill_ = 0;
 }
 

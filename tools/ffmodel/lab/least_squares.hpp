@@ -64,8 +64,9 @@ class LsAccumulator {
   int p_;
   std::size_t n_ = 0;
   double sum_w_ = 0.0;
-  mutable Eigen::MatrixXd t_;      // (p+1) x (p+1) upper triangular [R z; 0 rho]
-  mutable Eigen::MatrixXd block_;  // kBlock x (p+1) rows [sqrt(w) x, sqrt(w) y]
+  mutable Eigen::MatrixXd t_;     // (p+1) x (p+1) upper triangular [R z; 0 rho]
+  mutable Eigen::MatrixXd work_;  // (p+1 + kBlock) x (p+1): below the first p+1 rows, the
+                                  // buffered rows [sqrt(w) x, sqrt(w) y]
   mutable int fill_ = 0;
   mutable bool derived_dirty_ = true;
   mutable Eigen::MatrixXd a_;
