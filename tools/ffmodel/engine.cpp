@@ -721,12 +721,16 @@ std::vector<lab::LsAccumulator> fold_accumulators(const JointView& v, int ncols,
   const auto& mv = v.p->moving[u(v.j)];
   const auto& res = v.p->residual[u(v.j)];
   const std::size_t n = v.lg->rows;
+  // Row r is in fold floor(r kFolds / n): fold f starts at the first r with r kFolds >= f n.
+  std::size_t fold = 0;
+  auto fold_start = [n](std::size_t f) { return (f * n + kFolds - 1) / kFolds; };
+  std::size_t next = fold_start(1);
   for (std::size_t r = 0; r < n; r += v.stride) {
     if (!mv[r]) continue;
+    while (r >= next) next = fold_start(++fold + 1);
     if (nb > 0) fill_base(v, r, x.data());
     if (fill && ncols > 0) (*fill)(r, x.data() + nb);
-    const int fold = static_cast<int>((r * kFolds) / n);
-    folds[u(fold)].add_row(x, res[r]);
+    folds[fold].add_row(x, res[r]);
   }
   return folds;
 }
@@ -796,17 +800,34 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
   const std::size_t stride = std::max<std::size_t>(1, (lg.rows + kDiagnoseMaxRows - 1) / kDiagnoseMaxRows);
   const std::vector<double> Y = payload_columns(m, lg, stride);
   const auto load = load_columns(m, lg, p, stride);
-  // Joints are independent: diagnosed side by side, each into its own slot.
-  std::vector<JointDiagnosis> out(joints0.size());
-  lab::parallel_for(joints0.size(), [&](std::size_t slot) {
-    const int j = joints0[slot];
+  // Work of one joint; the steps below run side by side over joints, then over the joints'
+  // candidates (the bulk), then over joints again; every result goes to its own slot.
+  struct Kept {
+    CandidateFit fit;
+    const CandidateDef* def = nullptr;
+    int shape = 0;
+    lab::LsResult full;
+  };
+  struct JointWork {
     JointDiagnosis d;
+    JointView v;
+    std::vector<std::shared_ptr<std::vector<double>>> storage;
+    std::vector<CandidateDef> defs;
+    double ss_before = 0.0;
+    std::size_t n_moving = 0;
+    std::vector<Kept> kept;  // one per def, in def order
+  };
+  std::vector<std::unique_ptr<JointWork>> work(joints0.size());
+  lab::parallel_for(joints0.size(), [&](std::size_t slot) {
+    auto w = std::make_unique<JointWork>();
+    const int j = joints0[slot];
+    JointDiagnosis& d = w->d;
     d.joint0 = j;
     d.score = score_joint(lg, p, j);
     const double sigma = d.score.noise.sigma;
     d.at_noise_floor = d.score.moving.n == 0 ||
                        (d.score.moving.rmse <= kNoiseFloorFactor * sigma && d.score.whiteness.white);
-    JointView v;
+    JointView& v = w->v;
     v.m = &m;
     v.lg = &lg;
     v.p = &p;
@@ -816,42 +837,55 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
     v.payload_Y = &Y;
     v.stride = stride;
     load_of(v, p, load, stride);
-    std::vector<std::shared_ptr<std::vector<double>>> storage;
-    const auto defs = candidate_defs(v, &d.skipped, &storage);
-    const std::size_t nb = v.base.size();
+    w->defs = candidate_defs(v, &d.skipped, &w->storage);
     // Candidates are scored ALONE on the residual (the existing friction is not re-fitted in
     // the cross-validation: with contiguous time blocks of a speed-stepped experiment a
     // re-fitted eq. (9) polynomial extrapolates to the held-out speeds, and every candidate
     // would then "explain" that extrapolation error). add re-fits them jointly.
     const auto res_folds = fold_accumulators(v, 1, nullptr, false);
-    const double ss_before = ss_of(res_folds);
-    const std::size_t n_moving = rows_of(res_folds);
+    w->ss_before = ss_of(res_folds);
+    w->n_moving = rows_of(res_folds);
+    w->kept.resize(w->defs.size());
+    work[slot] = std::move(w);
+  });
+  // Every (joint, candidate), the ones with more regressor work first (balance).
+  std::vector<std::pair<std::size_t, std::size_t>> tasks;
+  for (std::size_t k = 0; k < work.size(); ++k)
+    for (std::size_t i = 0; i < work[k]->defs.size(); ++i) tasks.emplace_back(k, i);
+  auto cost = [&](const std::pair<std::size_t, std::size_t>& t) {
+    const CandidateDef& def = work[t.first]->defs[t.second];
+    return def.shapes.size() * u(def.ncols + 2) * u(def.ncols + 2);
+  };
+  std::stable_sort(tasks.begin(), tasks.end(), [&](const auto& a, const auto& b) { return cost(a) > cost(b); });
+  lab::parallel_for(tasks.size(), [&](std::size_t t) {
+    JointWork& w = *work[tasks[t].first];
+    const CandidateDef& def = w.defs[tasks[t].second];
+    std::vector<std::vector<lab::LsAccumulator>> per_shape;
+    for (const auto& s : def.shapes) per_shape.push_back(fold_accumulators(w.v, def.ncols, &s.fill, false));
+    Evaluated e = evaluate(per_shape, def.lower);
+    const double ss_before = w.ss_before;
     const double ss_base = ss_before;
-    struct Kept {
-      CandidateFit fit;
-      const CandidateDef* def;
-      int shape;
-      lab::LsResult full;
-    };
-    std::vector<Kept> kept;
-    for (const auto& def : defs) {
-      std::vector<std::vector<lab::LsAccumulator>> per_shape;
-      for (const auto& s : def.shapes) per_shape.push_back(fold_accumulators(v, def.ncols, &s.fill, false));
-      Evaluated e = evaluate(per_shape, def.lower);
-      CandidateFit c;
-      c.effect = std::string(model::effect_info(def.kind).name);
-      c.joint0 = j;
-      c.explained = ss_before > 0 ? (ss_base - e.ss_after) / ss_before : 0.0;
-      c.rmse_after = n_moving ? std::sqrt(e.ss_after / static_cast<double>(n_moving)) : 0.0;
-      if (e.theta.size() > 0) {
-        const Shape& sh = def.shapes[u(e.best_shape)];
-        c.params = def.params(sh, e.theta.data());
-        c.shape = sh.label;
-      }
-      c.why = std::string(model::effect_info(def.kind).physics);
-      c.claimed = !d.at_noise_floor && c.explained >= kClaimExplained;
-      kept.push_back({c, &def, e.best_shape, std::move(e.full)});
+    CandidateFit c;
+    c.effect = std::string(model::effect_info(def.kind).name);
+    c.joint0 = w.v.j;
+    c.explained = ss_before > 0 ? (ss_base - e.ss_after) / ss_before : 0.0;
+    c.rmse_after = w.n_moving ? std::sqrt(e.ss_after / static_cast<double>(w.n_moving)) : 0.0;
+    if (e.theta.size() > 0) {
+      const Shape& sh = def.shapes[u(e.best_shape)];
+      c.params = def.params(sh, e.theta.data());
+      c.shape = sh.label;
     }
+    c.why = std::string(model::effect_info(def.kind).physics);
+    c.claimed = !w.d.at_noise_floor && c.explained >= kClaimExplained;
+    w.kept[tasks[t].second] = {c, &def, e.best_shape, std::move(e.full)};
+  });
+  std::vector<JointDiagnosis> out(joints0.size());
+  lab::parallel_for(joints0.size(), [&](std::size_t slot) {
+    JointWork& w = *work[slot];
+    JointDiagnosis& d = w.d;
+    const JointView& v = w.v;
+    std::vector<Kept>& kept = w.kept;
+    const std::size_t nb = v.base.size();
     std::sort(kept.begin(), kept.end(), [](const Kept& a, const Kept& b) { return a.fit.explained > b.fit.explained; });
     // Ambiguity 1: a claimed candidate's parameter nearly collinear with an existing friction
     // parameter (the data cannot tell the new effect from re-scaled existing friction).
