@@ -470,11 +470,20 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
         for (double ex : dense ? std::vector<double>{0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5} : std::vector<double>{1.0, 2.0})
           for (double vs : dense ? geometric(0.015, 1.0, 24, false)
                                  : std::vector<double>{0.02, 0.035, 0.05, 0.07, 0.1, 0.15, 0.22, 0.33, 0.5, 0.75}) {
-            d.shapes.push_back({fmt("vs_rad_s=%g,exponent=%g", vs, ex), {{"vs_rad_s", vs}, {"exponent", ex}},
-                                [&dqv, vs, ex, epn](std::size_t r, double* o) {
-                                  const double x = dqv[r];
-                                  o[0] = model::sign_of(x) * std::exp(-std::pow(std::abs(x) / vs, ex)) * epn;
-                                }});
+            // Exponent 1: pow(a, 1) is a (glibc's pow is within 0.52 ulp of the exact result, and a
+            // is a double: nothing else is that close), so the call is skipped.
+            if (ex == 1.0)
+              d.shapes.push_back({fmt("vs_rad_s=%g,exponent=%g", vs, ex), {{"vs_rad_s", vs}, {"exponent", ex}},
+                                  [&dqv, vs, epn](std::size_t r, double* o) {
+                                    const double x = dqv[r];
+                                    o[0] = model::sign_of(x) * std::exp(-(std::abs(x) / vs)) * epn;
+                                  }});
+            else
+              d.shapes.push_back({fmt("vs_rad_s=%g,exponent=%g", vs, ex), {{"vs_rad_s", vs}, {"exponent", ex}},
+                                  [&dqv, vs, ex, epn](std::size_t r, double* o) {
+                                    const double x = dqv[r];
+                                    o[0] = model::sign_of(x) * std::exp(-std::pow(std::abs(x) / vs, ex)) * epn;
+                                  }});
           }
         d.params = [](const Shape& s, const double* th) {
           auto p = s.fixed;

@@ -151,7 +151,7 @@ struct Range {
   double hi = 0.0;
   std::size_t used = 0;
 };
-Range masked_range(std::span<const double> x, Mask mask) noexcept {
+[[gnu::noinline]] Range masked_range(std::span<const double> x, Mask mask) noexcept {
   constexpr double kInf = std::numeric_limits<double>::infinity();
   double lo[4] = {kInf, kInf, kInf, kInf};
   double hi[4] = {-kInf, -kInf, -kInf, -kInf};
@@ -192,6 +192,39 @@ Range masked_range(std::span<const double> x, Mask mask) noexcept {
       }
   }
   return r;
+}
+
+// Per-bin sums of bin_residual; `bin_of` maps a value to its bin. The sums of the bin of the
+// previous sample are held in locals while the samples stay in it (neighbouring samples
+// mostly do); each bin still sums its samples in order. A function of its own so that the
+// running sums stay in registers.
+struct BinSums {
+  double r = 0.0, m = 0.0, am = 0.0, r2 = 0.0;
+  std::size_t count = 0;
+};
+template <class BinOf>
+[[gnu::noinline]] void sum_bins(std::span<const double> x, std::span<const double> residual,
+                                std::span<const double> measured, Mask mask, const std::vector<double>& edges,
+                                std::vector<BinSums>& sums, BinOf bin_of) {
+  (void)edges;
+  const std::size_t nb = sums.size();
+  std::size_t cur = nb;
+  BinSums a;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (!use(mask, i)) continue;
+    const std::size_t b = bin_of(x[i]);
+    if (b != cur) {
+      if (cur != nb) sums[cur] = a;
+      cur = b;
+      a = sums[b];
+    }
+    ++a.count;
+    a.r += residual[i];
+    a.m += measured[i];
+    a.am += std::abs(measured[i]);
+    a.r2 += residual[i] * residual[i];
+  }
+  if (cur != nb) sums[cur] = a;
 }
 
 // Number formatting for descriptions: 3 significant digits, optionally signed.
@@ -419,48 +452,28 @@ std::vector<Bin> bin_residual(std::span<const double> x, std::span<const double>
   // non-decreasing), found from a first guess (x - lo) / width and corrected against the edges.
   const bool even = spacing == BinSpacing::equal_width && hi > lo;
   const double per_unit = even ? static_cast<double>(nb) / (hi - lo) : 0.0;
-  std::vector<double> sum_r(nb, 0.0), sum_m(nb, 0.0), sum_am(nb, 0.0), sum_r2(nb, 0.0);
-  // The sums of the bin of the previous sample are held in locals while the samples stay in
-  // it (neighbouring samples mostly do); each bin still sums its samples in order.
-  std::size_t cur = nb;
-  double ar = 0.0, am = 0.0, aam = 0.0, ar2 = 0.0;
-  std::size_t ac = 0;
-  auto store = [&]() {
-    if (cur == nb) return;
-    sum_r[cur] = ar;
-    sum_m[cur] = am;
-    sum_am[cur] = aam;
-    sum_r2[cur] = ar2;
-    bins[cur].count = ac;
-  };
-  for (std::size_t i = 0; i < x.size(); ++i) {
-    if (!use(mask, i)) continue;
-    std::size_t b = 0;
-    if (even) {
-      const double g = (x[i] - lo) * per_unit;
-      b = g <= 0.0 ? 0 : std::min(nb - 1, static_cast<std::size_t>(g));
-      while (b > 0 && edges[b] > x[i]) --b;
-      while (b + 1 < nb && edges[b + 1] <= x[i]) ++b;
-    } else {
-      const auto it = std::upper_bound(edges.begin() + 1, edges.end() - 1, x[i]);
-      b = static_cast<std::size_t>(it - (edges.begin() + 1));
-    }
-    if (b != cur) {
-      store();
-      cur = b;
-      ar = sum_r[b];
-      am = sum_m[b];
-      aam = sum_am[b];
-      ar2 = sum_r2[b];
-      ac = bins[b].count;
-    }
-    ++ac;
-    ar += residual[i];
-    am += measured[i];
-    aam += std::abs(measured[i]);
-    ar2 += residual[i] * residual[i];
+  std::vector<BinSums> sums(nb);
+  if (even) {
+    sum_bins(x, residual, measured, mask, edges, sums, [&](double xi) {
+      const double g = (xi - lo) * per_unit;
+      std::size_t b = g <= 0.0 ? 0 : std::min(nb - 1, static_cast<std::size_t>(g));
+      while (b > 0 && edges[b] > xi) --b;
+      while (b + 1 < nb && edges[b + 1] <= xi) ++b;
+      return b;
+    });
+  } else {
+    sum_bins(x, residual, measured, mask, edges, sums, [&](double xi) {
+      return static_cast<std::size_t>(std::upper_bound(edges.begin() + 1, edges.end() - 1, xi) - (edges.begin() + 1));
+    });
   }
-  store();
+  std::vector<double> sum_r(nb), sum_m(nb), sum_am(nb), sum_r2(nb);
+  for (std::size_t b = 0; b < nb; ++b) {
+    sum_r[b] = sums[b].r;
+    sum_m[b] = sums[b].m;
+    sum_am[b] = sums[b].am;
+    sum_r2[b] = sums[b].r2;
+    bins[b].count = sums[b].count;
+  }
   for (std::size_t b = 0; b < nb; ++b) {
     bins[b].lo = edges[b];
     bins[b].hi = edges[b + 1];
