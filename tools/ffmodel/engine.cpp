@@ -544,10 +544,18 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
           d.shapes.push_back({fmt("period_rad=2pi/%d", per), {{"period_rad", period}},
                               [&qv, period, epn](std::size_t r, double* o) {
                                 const double x = kTwoPi * qv[r] / period;
-                                for (int h = 1; h <= 3; ++h) {
-                                  o[2 * (h - 1)] = std::sin(h * x) * epn;
-                                  o[2 * (h - 1) + 1] = std::cos(h * x) * epn;
-                                }
+                                // Harmonics 2 and 3 from sin x, cos x by the double- and
+                                // triple-angle identities (a few ulp from sin(2x) etc., far
+                                // below the log's 9 digits; one sincos per row instead of three).
+                                const double s1 = std::sin(x), c1 = std::cos(x);
+                                const double s2 = 2.0 * s1 * c1, c2 = (c1 - s1) * (c1 + s1);
+                                const double s3 = s2 * c1 + c2 * s1, c3 = c2 * c1 - s2 * s1;
+                                o[0] = s1 * epn;
+                                o[1] = c1 * epn;
+                                o[2] = s2 * epn;
+                                o[3] = c2 * epn;
+                                o[4] = s3 * epn;
+                                o[5] = c3 * epn;
                               }});
         }
         d.params = [](const Shape& s, const double* th) {
