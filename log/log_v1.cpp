@@ -10,6 +10,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <atomic>
 #include <exception>
 #include <memory>
 #include <optional>
@@ -373,73 +374,123 @@ class Parser {
       return std::move(log_);
     }
     const std::size_t n = cut.size() - 1;
-    std::vector<std::unique_ptr<Parser>> rest;
-    for (std::size_t k = 1; k < n; ++k)
-      rest.push_back(std::make_unique<Parser>(*this, LineReader(fd, file_, cut[k], cut[k + 1], total, piece)));
-    std::vector<std::exception_ptr> errors(n);
-    std::vector<std::thread> threads;
+    auto reader = [&](std::size_t k) { return LineReader(fd, file_, cut[k], cut[k + 1], total, piece); };
+    // 1. The data rows of each part (the lines the parse takes as rows), counted side by side:
+    //    the columns get their final size and every part writes its rows in place.
+    std::vector<std::size_t> base(n + 1, 0);
     {
-      // Joins the threads however this scope is left.
-      struct Joiner {
-        std::vector<std::thread>& t;
-        ~Joiner() {
-          for (auto& x : t)
-            if (x.joinable()) x.join();
-        }
-      } joiner{threads};
-      for (std::size_t k = 1; k < n; ++k) {
-        Parser* part = rest[k - 1].get();
-        std::exception_ptr* err = &errors[k];
-        auto work = [part, err]() {
-          try {
-            part->read_rows();
-          } catch (...) {
-            *err = std::current_exception();
-          }
-        };
-        try {
-          threads.emplace_back(work);
-        } catch (const std::system_error&) {
-          work();  // no thread available: parse it here
-        }
-      }
-      in_ = LineReader(fd, file_, data, cut[1], total, piece);
-      reserve_bytes_ = total - data;  // room for every part: the merge appends in place
-      try {
-        read_rows();
-      } catch (...) {
-        errors[0] = std::current_exception();
-      }
+      std::vector<std::size_t> rows(n, 0);
+      rethrow_first(side_by_side(n, n, [&](std::size_t k) { rows[k] = count_rows(reader(k)); }));
+      for (std::size_t k = 0; k < n; ++k) base[k + 1] = base[k] + rows[k];
     }
+    const std::size_t total_rows = base[n];
+    std::vector<std::vector<double>*> columns;
+    for (auto& p : plan_)
+      if (p.dest == Dest::number) columns.push_back(p.target);
+    rethrow_first(side_by_side(columns.size(), n, [&](std::size_t c) {
+      *columns[c] = populated_vector<double>(total_rows);
+    }));
+    // 2. The parts side by side (the first by this parser), each into rows [base k, base k+1).
+    std::vector<std::unique_ptr<Parser>> rest;
+    for (std::size_t k = 1; k < n; ++k) {
+      rest.push_back(std::make_unique<Parser>(*this, reader(k)));
+      rest.back()->write_in_place(plan_, base[k], base[k + 1]);
+    }
+    in_ = reader(0);
+    write_in_place(plan_, 0, base[1]);
+    const std::vector<std::exception_ptr> errors = side_by_side(n, n, [&](std::size_t k) {
+      (k == 0 ? *this : *rest[k - 1]).read_rows();
+    });
     // In file order: the first part's error, else a step back in time across the boundary,
     // else the next part's error (each part stops at its first error), ... as one pass would.
     if (errors[0]) std::rethrow_exception(errors[0]);
+    if (log_.rows != base[1]) throw Reread{};  // the file changed under us
     for (std::size_t k = 1; k < n; ++k) {
       Parser& part = *rest[k - 1];
-      const std::size_t base = line_no_;
+      const std::size_t lines = line_no_;
       // (A part that failed later still kept its first row: its columns may not be complete.)
-      if (part.have_first_row_ && log_.rows > 0 && part.first_t_ < log_.t_s.back()) {
+      if (part.have_first_row_ && base[k] > 0 && part.first_t_ < log_.t_s[base[k] - 1]) {
         char buf[96];
         std::snprintf(buf, sizeof buf, "time goes backwards: t_s = %.9g after %.9g", part.first_t_,
-                      log_.t_s.back());
-        fail(base + part.first_row_line_, t_column_ + 1, plan_[t_column_].name, buf);
+                      log_.t_s[base[k] - 1]);
+        fail(lines + part.first_row_line_, t_column_ + 1, plan_[t_column_].name, buf);
       }
       if (errors[k]) {
         try {
           std::rethrow_exception(errors[k]);
         } catch (const LogError& e) {
           if (e.line() == 0) throw;
-          throw LogError(e.file(), e.line() + base, e.column(), e.column_name(), e.message());
+          throw LogError(e.file(), e.line() + lines, e.column(), e.column_name(), e.message());
         }
       }
+      if (part.log_.rows != base[k + 1] - base[k]) throw Reread{};
       append(part);
-      line_no_ = base + part.line_no_;
+      line_no_ = lines + part.line_no_;
     }
     finish();
     return std::move(log_);
   }
 
+  // Thrown where one pass must decide (read_log_v1 re-reads the file in one pass).
+  struct Reread {};
+
  private:
+  // Data rows in a reader's range: the lines read_rows parses (not empty, '#' or blank).
+  static std::size_t count_rows(LineReader in) {
+    std::size_t rows = 0;
+    std::string_view line;
+    while (in.next(line)) {
+      if (line.empty() || line[0] == '#') continue;
+      if (line[0] == ' ' || line[0] == '\t' || line[0] == '\r') {
+        if (blank(line)) continue;
+      }
+      ++rows;
+    }
+    return rows;
+  }
+
+  // fn(i) for i in [0, tasks) on up to `threads` threads (this one included); the exception of
+  // each task is returned in its slot.
+  template <class Fn>
+  static std::vector<std::exception_ptr> side_by_side(std::size_t tasks, std::size_t threads, Fn&& fn) {
+    std::vector<std::exception_ptr> errors(tasks);
+    std::atomic<std::size_t> next{0};
+    auto run = [&]() {
+      for (std::size_t i; (i = next.fetch_add(1)) < tasks;) {
+        try {
+          fn(i);
+        } catch (...) {
+          errors[i] = std::current_exception();
+        }
+      }
+    };
+    std::vector<std::thread> pool;
+    for (std::size_t t = 1; t < std::min(threads, tasks); ++t) {
+      try {
+        pool.emplace_back(run);
+      } catch (const std::system_error&) {
+        break;  // fewer threads: the others take the tasks
+      }
+    }
+    run();
+    for (auto& t : pool) t.join();
+    return errors;
+  }
+
+  static void rethrow_first(const std::vector<std::exception_ptr>& errors) {
+    for (const auto& e : errors)
+      if (e) std::rethrow_exception(e);
+  }
+
+  // Rows go into the columns of `plan` (sized already), rows [begin, end) of them.
+  void write_in_place(const std::vector<ColumnPlan>& plan, std::size_t begin, std::size_t end) {
+    for (std::size_t c = 0; c < plan_.size(); ++c)
+      if (plan_[c].dest == Dest::number) plan_[c].target = plan[c].target;
+    in_place_ = true;
+    place_next_ = begin;
+    place_end_ = end;
+  }
+
   // Part boundaries: `parts` near-equal byte ranges of [data, total), each cut just after a
   // newline; fewer when the data is short.
   std::vector<std::uint64_t> split_points(int fd, std::uint64_t data, std::uint64_t total, std::size_t parts) const {
@@ -471,9 +522,9 @@ class Parser {
     return cut;
   }
 
-  // Appends a later part's rows (same columns); mode ids are renumbered in order of first
-  // appearance over the whole file. Throws TooManyModes when they would exceed the 65535 a
-  // row can name: the caller re-reads in one pass for the exact error.
+  // Appends a later part's modes, seq and metadata (its numbers are in place); mode ids are
+  // renumbered in order of first appearance over the whole file. Throws Reread when they would
+  // exceed the 65535 a row can name: one pass finds the exact error row.
   void append(Parser& part) {
     Log& o = part.log_;
     std::vector<std::uint16_t> remap(o.mode_names.size());
@@ -484,24 +535,15 @@ class Parser {
       if (id == log_.mode_names.size()) id = names++;
       remap[i] = static_cast<std::uint16_t>(std::min<std::size_t>(id, 65535));
     }
-    if (names > 65535) throw TooManyModes{};
+    if (names > 65535) throw Reread{};
     for (std::size_t i = 0; i < o.mode_names.size(); ++i)
       if (remap[i] >= log_.mode_names.size()) log_.mode_names.push_back(std::move(o.mode_names[i]));
-    for (std::size_t c = 0; c < plan_.size(); ++c) {
-      if (plan_[c].dest != Dest::number) continue;
-      const auto& src = *part.plan_[c].target;
-      plan_[c].target->insert(plan_[c].target->end(), src.begin(), src.end());
-    }
     for (std::uint16_t m : o.mode) log_.mode.push_back(remap[m]);
     log_.seq.insert(log_.seq.end(), o.seq.begin(), o.seq.end());
     for (auto& [k, v] : o.meta) log_.meta[k] = std::move(v);
     log_.rows += o.rows;
   }
 
- public:
-  struct TooManyModes {};
-
- private:
   // Next line and its number.
   bool next_line(std::string_view& line) {
     if (!in_.next(line)) return false;
@@ -734,7 +776,7 @@ class Parser {
     const std::size_t left = (reserve_bytes_ ? reserve_bytes_ : static_cast<std::size_t>(in_.remaining())) + first_row_bytes;
     const std::size_t estimate = left / std::max<std::size_t>(first_row_bytes + 1, 1) * 21 / 20 + 16;
     for (auto& p : plan_) {
-      if (p.dest == Dest::number) reserve_populated(*p.target, estimate);
+      if (p.dest == Dest::number && !in_place_) reserve_populated(*p.target, estimate);
     }
     if (opt_.load_mode) log_.mode.reserve(has_dest(Dest::mode) ? estimate : 0);
     if (opt_.load_seq) log_.seq.reserve(has_dest(Dest::seq) ? estimate : 0);
@@ -895,8 +937,8 @@ class Parser {
     staged_ = 0;
     std::string_view line;
     bool reserved = false;
-    bool have_t = !log_.t_s.empty();
-    double last_t = have_t ? log_.t_s.back() : 0.0;
+    bool have_t = false;
+    double last_t = 0.0;
     while (next_line(line)) {
       if (line.empty()) continue;
       if (line[0] == '#') {
@@ -922,7 +964,7 @@ class Parser {
       if (mode_present_ && opt_.load_mode && log_.mode_names.size() == 65535 &&
           std::find(log_.mode_names.begin(), log_.mode_names.end(), row_mode_) ==
               log_.mode_names.end()) {
-        if (in_parts_) throw TooManyModes{};  // where the 65536th is depends on earlier parts
+        if (in_parts_) throw Reread{};  // where the 65536th is depends on earlier parts
         handle_issue(RowIssue{mode_column(), "too many distinct mode values (65535)"});
         continue;
       }
@@ -939,9 +981,16 @@ class Parser {
   }
 
   void flush_stage() {
-    for (std::size_t k = 0; k < numbers_.size(); ++k) {
-      const double* b = stage_.data() + k * kStage;
-      numbers_[k].first->insert(numbers_[k].first->end(), b, b + staged_);
+    if (in_place_) {
+      if (staged_ > place_end_ - place_next_) throw Reread{};  // more rows than counted
+      for (std::size_t k = 0; k < numbers_.size(); ++k)
+        std::memcpy(numbers_[k].first->data() + place_next_, stage_.data() + k * kStage, staged_ * sizeof(double));
+      place_next_ += staged_;
+    } else {
+      for (std::size_t k = 0; k < numbers_.size(); ++k) {
+        const double* b = stage_.data() + k * kStage;
+        numbers_[k].first->insert(numbers_[k].first->end(), b, b + staged_);
+      }
     }
     staged_ = 0;
   }
@@ -969,6 +1018,9 @@ class Parser {
   const std::string& file_;
   const ReadOptions& opt_;
   bool in_parts_ = false;  // one of several parts: the mode limit is checked at the join
+  bool in_place_ = false;  // numbers written into columns sized already, rows [next, end)
+  std::size_t place_next_ = 0;
+  std::size_t place_end_ = 0;
   Log log_;
   std::size_t line_no_ = 0;
   std::size_t header_line_ = 0;
@@ -1023,8 +1075,8 @@ Log read_log_v1(const std::string& path, const ReadOptions& options) {
   if (parts > 1) {
     try {
       return Parser(LineReader(f.fd, path, 0, size, size, piece), path, options).run_parts(f.fd, size, piece, parts);
-    } catch (const Parser::TooManyModes&) {
-      // fall through: one pass reports the row that names the 65536th mode
+    } catch (const Parser::Reread&) {
+      // fall through: one pass decides (the row naming the 65536th mode; a file that changed)
     }
   }
   return Parser(LineReader(f.fd, path, 0, size, size, piece), path, options).run();
