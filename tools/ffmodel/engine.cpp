@@ -66,10 +66,10 @@ Prediction predict(const model::Model& m, const log::Log& lg) {
   p.rest_threshold_rad_s.resize(u(n));
   p.excluded_at_rest.assign(u(n), 0);
   for (int j = 0; j < n; ++j) p.rest_threshold_rad_s[u(j)] = rest_threshold_rad_s(m, j);
-  for (int j = 0; j < n; ++j) {
-    p.tau_rb_Nm[u(j)] = log::populated_vector<double>(rows);
-    if (need_load) p.load_Nm[u(j)] = log::populated_vector<double>(rows);
-  }
+  lab::parallel_for(u(n), [&](std::size_t ju) {
+    p.tau_rb_Nm[ju] = log::populated_vector<double>(rows);
+    if (need_load) p.load_Nm[ju] = log::populated_vector<double>(rows);
+  });
   // 1. Rigid body, rows in contiguous blocks (independent rows, one workspace per block).
   //    Load of the load_friction effect: C dq + G, as model::PlantSim defines it (the gear's
   //    static and velocity load; the inertial part is not included). Only when a joint has the
@@ -896,70 +896,100 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
     c.claimed = !w.d.at_noise_floor && c.explained >= kClaimExplained;
     w.kept[tasks[t].second] = {c, &def, e.best_shape, std::move(e.full)};
   });
-  std::vector<JointDiagnosis> out(joints0.size());
-  lab::parallel_for(joints0.size(), [&](std::size_t slot) {
-    JointWork& w = *work[slot];
-    JointDiagnosis& d = w.d;
-    const JointView& v = w.v;
-    std::vector<Kept>& kept = w.kept;
-    const std::size_t nb = v.base.size();
+  // The ambiguity checks of every joint (a claimed candidate against the existing friction;
+  // pairs of claimed candidates) as one task list too; their findings are collected in the
+  // order the checks are listed, per joint.
+  struct Check {
+    std::size_t joint = 0;
+    std::size_t a = 0;
+    std::size_t b = 0;   // == a: candidate a against the existing friction
+    std::optional<Ambiguity> found;
+  };
+  std::vector<Check> checks;
+  for (std::size_t k = 0; k < work.size(); ++k) {
+    std::vector<Kept>& kept = work[k]->kept;
     std::sort(kept.begin(), kept.end(), [](const Kept& a, const Kept& b) { return a.fit.explained > b.fit.explained; });
     // Ambiguity 1: a claimed candidate's parameter nearly collinear with an existing friction
     // parameter (the data cannot tell the new effect from re-scaled existing friction).
-    for (const auto& k : kept) {
-      if (!k.fit.claimed || nb == 0) continue;
-      const auto folds = fold_accumulators(v, k.def->ncols, &k.def->shapes[u(k.shape)].fill, true);
-      const lab::LsResult full = lab::solve_bounded(merged(folds, -1), lower_bounds(v, k.def->lower));
-      for (const auto& pr : lab::correlated_pairs(full, 0.95)) {
-        const int a = std::min(pr.i, pr.j), b = std::max(pr.i, pr.j);
-        if (a < static_cast<int>(nb) && b >= static_cast<int>(nb)) {
-          d.ambiguous.push_back({{k.fit.effect, v.base[u(a)].effect},
-                                 fmt("near-collinear regressors: the %s fit and the existing %s are correlated "
-                                     "(r = %.3f)",
-                                     k.fit.effect.c_str(), v.base[u(a)].name.c_str(), pr.correlation)});
-          break;
-        }
-      }
-    }
+    for (std::size_t a = 0; a < kept.size(); ++a)
+      if (kept[a].fit.claimed && !work[k]->v.base.empty()) checks.push_back({k, a, a, std::nullopt});
     // Ambiguity 2: two claimed candidates with near-equal held-out scores (within 10 % of the
     // better one) or whose joint fit has near-collinear parameters.
     for (std::size_t a = 0; a < kept.size(); ++a) {
       if (!kept[a].fit.claimed) continue;
       for (std::size_t b = a + 1; b < kept.size(); ++b) {
         if (!kept[b].fit.claimed) continue;
-        const double ea = kept[a].fit.explained, eb = kept[b].fit.explained;
-        if (eb < 0.5 * ea) continue;
-        std::string reason;
-        if (ea - eb <= 0.1 * ea) reason = fmt("near-equal held-out scores (%.3f vs %.3f)", ea, eb);
-        // Joint fit [base | A | B] at their best shapes.
-        const CandidateDef& da = *kept[a].def;
-        const CandidateDef& db = *kept[b].def;
-        const Shape& sa = da.shapes[u(kept[a].shape)];
-        const Shape& sb = db.shapes[u(kept[b].shape)];
-        const int nab = da.ncols + db.ncols;
-        std::function<void(std::size_t, double*)> both = [&](std::size_t r, double* o) {
-          sa.fill(r, o);
-          sb.fill(r, o + da.ncols);
-        };
-        const auto folds = fold_accumulators(v, nab, &both);
-        auto lower = lower_bounds(v, da.lower);
-        lower.insert(lower.end(), db.lower.begin(), db.lower.end());
-        const lab::LsResult jr = lab::solve_bounded(merged(folds, -1), lower);
-        for (const auto& pr : lab::correlated_pairs(jr, 0.95)) {
-          const int lo = std::min(pr.i, pr.j), hi = std::max(pr.i, pr.j);
-          const int sa0 = static_cast<int>(nb), sb0 = sa0 + da.ncols;
-          if (lo >= sa0 && lo < sb0 && hi >= sb0) {
-            reason += (reason.empty() ? "" : "; ") +
-                      fmt("near-collinear regressors (parameter correlation %.3f)", pr.correlation);
-            break;
-          }
-        }
-        if (!reason.empty()) d.ambiguous.push_back({{kept[a].fit.effect, kept[b].fit.effect}, reason});
+        if (kept[b].fit.explained < 0.5 * kept[a].fit.explained) continue;
+        checks.push_back({k, a, b, std::nullopt});
       }
     }
-    for (auto& k : kept) d.candidates.push_back(std::move(k.fit));
-    out[slot] = std::move(d);
+  }
+  std::vector<std::size_t> order(checks.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  auto check_cost = [&](std::size_t i) {
+    const Check& c = checks[i];
+    const auto& kept = work[c.joint]->kept;
+    const std::size_t cols = work[c.joint]->v.base.size() + u(kept[c.a].def->ncols) + (c.b != c.a ? u(kept[c.b].def->ncols) : 0);
+    return (cols + 1) * (cols + 1);
+  };
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return check_cost(x) > check_cost(y); });
+  lab::parallel_for(order.size(), [&](std::size_t oi) {
+    Check& c = checks[order[oi]];
+    const JointWork& w = *work[c.joint];
+    const JointView& v = w.v;
+    const std::vector<Kept>& kept = w.kept;
+    const std::size_t nb = v.base.size();
+    if (c.a == c.b) {
+      const Kept& k = kept[c.a];
+      const auto folds = fold_accumulators(v, k.def->ncols, &k.def->shapes[u(k.shape)].fill, true);
+      const lab::LsResult full = lab::solve_bounded(merged(folds, -1), lower_bounds(v, k.def->lower));
+      for (const auto& pr : lab::correlated_pairs(full, 0.95)) {
+        const int a = std::min(pr.i, pr.j), b = std::max(pr.i, pr.j);
+        if (a < static_cast<int>(nb) && b >= static_cast<int>(nb)) {
+          c.found = Ambiguity{{k.fit.effect, v.base[u(a)].effect},
+                              fmt("near-collinear regressors: the %s fit and the existing %s are correlated "
+                                  "(r = %.3f)",
+                                  k.fit.effect.c_str(), v.base[u(a)].name.c_str(), pr.correlation)};
+          break;
+        }
+      }
+      return;
+    }
+    const double ea = kept[c.a].fit.explained, eb = kept[c.b].fit.explained;
+    std::string reason;
+    if (ea - eb <= 0.1 * ea) reason = fmt("near-equal held-out scores (%.3f vs %.3f)", ea, eb);
+    // Joint fit [base | A | B] at their best shapes.
+    const CandidateDef& da = *kept[c.a].def;
+    const CandidateDef& db = *kept[c.b].def;
+    const Shape& sa = da.shapes[u(kept[c.a].shape)];
+    const Shape& sb = db.shapes[u(kept[c.b].shape)];
+    const int nab = da.ncols + db.ncols;
+    std::function<void(std::size_t, double*)> both = [&](std::size_t r, double* o) {
+      sa.fill(r, o);
+      sb.fill(r, o + da.ncols);
+    };
+    const auto folds = fold_accumulators(v, nab, &both);
+    auto lower = lower_bounds(v, da.lower);
+    lower.insert(lower.end(), db.lower.begin(), db.lower.end());
+    const lab::LsResult jr = lab::solve_bounded(merged(folds, -1), lower);
+    for (const auto& pr : lab::correlated_pairs(jr, 0.95)) {
+      const int lo = std::min(pr.i, pr.j), hi = std::max(pr.i, pr.j);
+      const int sa0 = static_cast<int>(nb), sb0 = sa0 + da.ncols;
+      if (lo >= sa0 && lo < sb0 && hi >= sb0) {
+        reason += (reason.empty() ? "" : "; ") + fmt("near-collinear regressors (parameter correlation %.3f)", pr.correlation);
+        break;
+      }
+    }
+    if (!reason.empty()) c.found = Ambiguity{{kept[c.a].fit.effect, kept[c.b].fit.effect}, reason};
   });
+  std::vector<JointDiagnosis> out(joints0.size());
+  for (std::size_t k = 0; k < work.size(); ++k) {
+    JointDiagnosis& d = work[k]->d;
+    for (auto& c : checks)
+      if (c.joint == k && c.found) d.ambiguous.push_back(std::move(*c.found));
+    for (auto& kp : work[k]->kept) d.candidates.push_back(std::move(kp.fit));
+    out[k] = std::move(d);
+  }
   return out;
 }
 
