@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstring>
 #include <atomic>
+#include <bit>
 #include <exception>
 #include <memory>
 #include <optional>
@@ -145,6 +146,7 @@ Classified classify(std::string_view name) noexcept {
 // adding 6 (low nibble <= 9); pairs, quads and the eight digits are then combined by three
 // multiply-add steps (10, 100, 10^4) with masks, no carries between the lanes.
 inline bool eight_digits(const char* p, std::uint64_t* out) noexcept {
+  if constexpr (std::endian::native != std::endian::little) return false;  // lanes assume it
   std::uint64_t v = 0;
   std::memcpy(&v, p, sizeof v);
   constexpr std::uint64_t kHigh = 0xF0F0F0F0F0F0F0F0ull, kZeros = 0x3030303030303030ull;
