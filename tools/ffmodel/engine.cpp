@@ -36,6 +36,7 @@ log::Log load_log(const std::string& path, const model::Model& m, const LogLoadO
   ro.load_tau_ext = false;
   ro.load_mode = false;
   ro.load_seq = false;
+  ro.threads = lab::worker_count();
   log::Log lg;
   try {
     lg = log::read_log_v1(path, ro);
