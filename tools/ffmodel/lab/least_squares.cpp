@@ -27,14 +27,15 @@ void LsAccumulator::add_row(std::span<const double> x, double y, double w) {
   if (!(w >= 0.0) || !std::isfinite(w) || !std::isfinite(y)) {
     throw std::invalid_argument("LsAccumulator::add_row: y and w must be finite, w >= 0");
   }
-  const double sw = std::sqrt(w);
+  const double sw = w == 1.0 ? 1.0 : std::sqrt(w);  // (1 * v is v: the unweighted rows skip it)
+  double* row = work_.data() + (p_ + 1 + fill_);  // column-major: entry k at row[k * ld]
+  const Eigen::Index ld = work_.rows();
   for (int k = 0; k < p_; ++k) {
-    if (!std::isfinite(x[static_cast<std::size_t>(k)])) {
-      throw std::invalid_argument("LsAccumulator::add_row: non-finite regressor");
-    }
-    work_(p_ + 1 + fill_, k) = sw * x[static_cast<std::size_t>(k)];
+    const double v = x[static_cast<std::size_t>(k)];
+    if (!std::isfinite(v)) throw std::invalid_argument("LsAccumulator::add_row: non-finite regressor");
+    row[k * ld] = w == 1.0 ? v : sw * v;
   }
-  work_(p_ + 1 + fill_, p_) = sw * y;
+  row[p_ * ld] = w == 1.0 ? y : sw * y;
   ++fill_;
   ++n_;
   sum_w_ += w;
