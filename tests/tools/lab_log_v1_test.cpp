@@ -424,6 +424,29 @@ TEST(LogV1, file_reader_equals_text_parser_with_page_release_and_handles_empty_f
   EXPECT_THROW(read_log_v1(std::filesystem::temp_directory_path().string()), LogError);
 }
 
+TEST(LogV1, file_reader_takes_lines_longer_than_its_piece) {
+  // 3000 ignored columns: header and rows of ~12 kB, read in 4 kB pieces.
+  std::string head = "t_s,q1_rad,dq1_rad_s,i1_A";
+  std::string tail;
+  for (int c = 0; c < 3000; ++c) {
+    head += ",x" + std::to_string(c);
+    tail += ",1.5";
+  }
+  std::string text = head + "\n";
+  for (int i = 0; i < 50; ++i) text += std::to_string(i) + ",0.5,-0.25," + std::to_string(i % 7) + tail + "\n";
+  const auto path = temp_path("ff_lab_longlines.csv");
+  write_file(path, text);
+  ReadOptions opt;
+  opt.release_chunk_bytes = 4096;
+  const Log a = read_log_v1(path.string(), opt);
+  const Log b = parse_log_v1(text, path.string());
+  EXPECT_EQ(a.rows, 50u);
+  EXPECT_EQ(a.t_s, b.t_s);
+  EXPECT_EQ(a.effort, b.effort);
+  EXPECT_EQ(a.ignored_columns.size(), 3000u);
+  std::filesystem::remove(path);
+}
+
 // Numbers in every spelling the recorder, printf and hand edits produce: the reader's exact
 // decimal fast path must give std::from_chars' value (bit for bit) or leave it to from_chars.
 TEST(LogV1, numbers_read_exactly_as_from_chars_in_every_spelling) {
