@@ -1,7 +1,9 @@
 #include "tools/ffmodel/engine.hpp"
 
+#include "log/populate.hpp"
 #include "model/rnea.hpp"
 #include "tools/ffmodel/lab/differentiate.hpp"
+#include "tools/ffmodel/lab/parallel.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -34,6 +36,7 @@ log::Log load_log(const std::string& path, const model::Model& m, const LogLoadO
   ro.load_tau_ext = false;
   ro.load_mode = false;
   ro.load_seq = false;
+  ro.threads = lab::worker_count();
   log::Log lg;
   try {
     lg = log::read_log_v1(path, ro);
@@ -50,68 +53,83 @@ log::Log load_log(const std::string& path, const model::Model& m, const LogLoadO
 
 Prediction predict(const model::Model& m, const log::Log& lg) {
   const int n = m.joints();
+  const std::size_t rows = lg.rows;
   Prediction p;
   p.joints = n;
-  p.rows = lg.rows;
+  p.rows = rows;
   p.kind = lg.effort_kind;
-  auto alloc = [&](auto& v) {
-    v.assign(u(n), {});
-    for (auto& x : v) x.resize(lg.rows);
-  };
-  alloc(p.tau_rb_Nm);
   bool need_load = false;
   for (int j = 0; j < n; ++j) need_load |= m.friction(j).has_effect(model::EffectKind::load_friction);
-  if (need_load) alloc(p.load_Nm);
-  alloc(p.friction_Nm);
-  alloc(p.predicted);
-  alloc(p.residual);
-  alloc(p.temp_C);
-  alloc(p.moving);
+  p.tau_rb_Nm.resize(u(n));
+  if (need_load) p.load_Nm.resize(u(n));
+  for (auto* g : {&p.friction_Nm, &p.predicted, &p.residual, &p.temp_C}) g->resize(u(n));
+  p.moving.resize(u(n));
   p.rest_threshold_rad_s.resize(u(n));
   p.excluded_at_rest.assign(u(n), 0);
   for (int j = 0; j < n; ++j) p.rest_threshold_rad_s[u(j)] = rest_threshold_rad_s(m, j);
-  model::Workspace ws(m);
-  model::VecJ q(n), dq(n), ddq(n);
-  std::vector<std::array<double, model::kMaxEffectsPerJoint>> states(u(n));
-  for (auto& s : states) s.fill(0.0);
-  for (std::size_t r = 0; r < lg.rows; ++r) {
-    for (int j = 0; j < n; ++j) {
-      q[j] = lg.q_rad[u(j)][r];
-      dq[j] = lg.dq_rad_s[u(j)][r];
-      ddq[j] = lg.ddq_rad_s2[u(j)][r];
+  lab::parallel_for(u(n), [&](std::size_t ju) {
+    p.tau_rb_Nm[ju] = log::populated_vector<double>(rows);
+    if (need_load) p.load_Nm[ju] = log::populated_vector<double>(rows);
+  });
+  // 1. Rigid body, rows in contiguous blocks (independent rows, one workspace per block).
+  //    Load of the load_friction effect: C dq + G, as model::PlantSim defines it (the gear's
+  //    static and velocity load; the inertial part is not included). Only when a joint has the
+  //    effect (diagnose and add compute it for the rows they use otherwise).
+  const std::size_t blocks = std::max<std::size_t>(1, std::min<std::size_t>(64, rows / 4096));
+  lab::parallel_for(blocks, [&](std::size_t b) {
+    model::Workspace ws(m);
+    model::VecJ q(n), dq(n), ddq(n);
+    for (std::size_t r = lab::block_begin(rows, blocks, b); r < lab::block_begin(rows, blocks, b + 1); ++r) {
+      for (int j = 0; j < n; ++j) {
+        q[j] = lg.q_rad[u(j)][r];
+        dq[j] = lg.dq_rad_s[u(j)][r];
+        ddq[j] = lg.ddq_rad_s2[u(j)][r];
+      }
+      if (need_load) {
+        model::inverse_dynamics(m, ws, q, dq, model::VecJ::Zero(n));
+        for (int j = 0; j < n; ++j) p.load_Nm[u(j)][r] = ws.tau[j];
+      }
+      model::inverse_dynamics(m, ws, q, dq, ddq);
+      for (int j = 0; j < n; ++j) p.tau_rb_Nm[u(j)][r] = ws.tau[j];
     }
-    // Load of the load_friction effect: C dq + G, as model::PlantSim defines it (the gear's
-    // static and velocity load; the inertial part is not included). Only when a joint has the
-    // effect (diagnose and add compute it for the rows they use otherwise).
-    if (need_load) {
-      model::inverse_dynamics(m, ws, q, dq, model::VecJ::Zero(n));
-      for (int j = 0; j < n; ++j) p.load_Nm[u(j)][r] = ws.tau[j];
-    }
-    model::inverse_dynamics(m, ws, q, dq, ddq);
-    const double dt = r == 0 ? 0.0 : lg.t_s[r] - lg.t_s[r - 1];
-    for (int j = 0; j < n; ++j) {
-      const auto& f = m.friction(j);
+  });
+  // 2. Friction and the prediction, one joint at a time (stateful effects are advanced along
+  //    the time stamps, so rows in order).
+  lab::parallel_for(u(n), [&](std::size_t ju) {
+    const int j = static_cast<int>(ju);
+    const auto& f = m.friction(j);
+    auto& fr = p.friction_Nm[ju] = log::populated_vector<double>(rows);
+    auto& pr = p.predicted[ju] = log::populated_vector<double>(rows);
+    auto& rs = p.residual[ju] = log::populated_vector<double>(rows);
+    auto& tc = p.temp_C[ju] = log::populated_vector<double>(rows);
+    auto& mvv = p.moving[ju] = log::populated_vector<std::uint8_t>(rows);
+    const auto& tau_rb = p.tau_rb_Nm[ju];
+    std::array<double, model::kMaxEffectsPerJoint> states{};
+    std::span<double> st(states.data(), u(f.effect_count()));
+    const double thr = p.rest_threshold_rad_s[ju];
+    std::size_t excluded = 0;
+    for (std::size_t r = 0; r < rows; ++r) {
+      const double dt = r == 0 ? 0.0 : lg.t_s[r] - lg.t_s[r - 1];
       model::EffectInput in;
-      in.q_rad = q[j];
-      in.dq_rad_s = dq[j];
-      in.ddq_rad_s2 = ddq[j];
-      in.temp_C = lg.has_temp() ? lg.temp_C[u(j)][r] : m.joint(j).fixed_temperature_C;
-      in.load_Nm = need_load ? p.load_Nm[u(j)][r] : 0.0;
-      std::span<double> st(states[u(j)].data(), u(f.effect_count()));
+      in.q_rad = lg.q_rad[ju][r];
+      in.dq_rad_s = lg.dq_rad_s[ju][r];
+      in.ddq_rad_s2 = lg.ddq_rad_s2[ju][r];
+      in.temp_C = lg.has_temp() ? lg.temp_C[ju][r] : m.joint(j).fixed_temperature_C;
+      in.load_Nm = need_load ? p.load_Nm[ju][r] : 0.0;
       if (dt > 0.0) f.advance_states(in, st, dt);
       const double tf = f.torque_Nm(in, st);
-      p.tau_rb_Nm[u(j)][r] = ws.tau[j];
-      p.friction_Nm[u(j)][r] = tf;
-      p.temp_C[u(j)][r] = in.temp_C;
-      const double pred = lg.effort_kind == log::EffortKind::current_A ? f.current_from_torque_A(ws.tau[j] + tf)
-                                                                         : ws.tau[j] + tf;
-      p.predicted[u(j)][r] = pred;
-      p.residual[u(j)][r] = lg.effort[u(j)][r] - pred;
-      const bool mv = std::abs(dq[j]) >= p.rest_threshold_rad_s[u(j)];
-      p.moving[u(j)][r] = mv ? 1 : 0;
-      if (!mv) ++p.excluded_at_rest[u(j)];
+      fr[r] = tf;
+      tc[r] = in.temp_C;
+      const double pred = lg.effort_kind == log::EffortKind::current_A ? f.current_from_torque_A(tau_rb[r] + tf)
+                                                                         : tau_rb[r] + tf;
+      pr[r] = pred;
+      rs[r] = lg.effort[ju][r] - pred;
+      const bool mv = std::abs(in.dq_rad_s) >= thr;
+      mvv[r] = mv ? 1 : 0;
+      if (!mv) ++excluded;
     }
-  }
+    p.excluded_at_rest[ju] = excluded;
+  });
   // A joint that moves only in a few short bursts (a held joint slipping) gives no usable
   // friction data: below kMinMovingSamples (or 2 % of the rows) it is treated as at rest.
   const std::size_t min_moving = std::max<std::size_t>(kMinMovingSamples, lg.rows / 50);
@@ -165,9 +183,36 @@ Json compare_json(const model::Model& m, const log::Log& lg, const Prediction& p
   out["rows"] = lg.rows;
   out["skipped_rows"] = lg.skipped_rows;
   out["ddq_source"] = "log or central difference";
+  // The figures of each joint (independent: computed side by side), then the JSON in order.
+  struct Figures {
+    JointScore s;
+    std::vector<lab::Bin> vb, pb, ab, tb, temp;
+    std::vector<lab::Segment> segments;
+  };
+  std::vector<Figures> fig(joints0.size());
+  lab::SegmentOptions so;
+  so.count = 2;
+  so.effort_unit = unit;
+  so.window = std::max<std::size_t>(50, lg.rows / 40);
+  lab::parallel_for(joints0.size(), [&](std::size_t k) {
+    const int j = joints0[k];
+    Figures& g = fig[k];
+    g.s = score_joint(lg, p, j);
+    const auto& mv = p.moving[u(j)];
+    const auto& res = p.residual[u(j)];
+    const auto& meas = lg.effort[u(j)];
+    g.vb = lab::bin_residual(lg.dq_rad_s[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
+    g.pb = lab::bin_residual(lg.q_rad[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
+    g.ab = lab::bin_residual(lg.ddq_rad_s2[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
+    g.tb = lab::bin_residual(lg.t_s, res, meas, 10, lab::BinSpacing::equal_width, mv);
+    if (lg.has_temp()) g.temp = lab::bin_residual(lg.temp_C[u(j)], res, meas, 6, lab::BinSpacing::equal_width, mv);
+    g.segments = lab::worst_segments(lg.t_s, lg.dq_rad_s[u(j)], meas, p.predicted[u(j)], so, mv);
+  });
   Json joints = Json::array();
-  for (int j : joints0) {
-    const JointScore s = score_joint(lg, p, j);
+  for (std::size_t k = 0; k < joints0.size(); ++k) {
+    const int j = joints0[k];
+    const Figures& g = fig[k];
+    const JointScore& s = g.s;
     Json o;
     o["joint"] = j + 1;
     o["rmse"] = num(s.moving.rmse);
@@ -182,31 +227,18 @@ Json compare_json(const model::Model& m, const log::Log& lg, const Prediction& p
     o["noise"] = num(s.noise.sigma);
     o["rmse_over_noise"] = num(s.noise.sigma > 0 ? s.moving.rmse / s.noise.sigma : kNaN);
     o["whiteness"] = whiteness_json(s.whiteness);
-    const auto& mv = p.moving[u(j)];
-    const auto& res = p.residual[u(j)];
-    const auto& meas = lg.effort[u(j)];
     Json bins;
-    const auto vb = lab::bin_residual(lg.dq_rad_s[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
-    const auto pb = lab::bin_residual(lg.q_rad[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
-    const auto ab = lab::bin_residual(lg.ddq_rad_s2[u(j)], res, meas, 8, lab::BinSpacing::equal_width, mv);
-    const auto tb = lab::bin_residual(lg.t_s, res, meas, 10, lab::BinSpacing::equal_width, mv);
-    bins["velocity_rad_s"] = bins_json(vb);
-    bins["position_rad"] = bins_json(pb);
-    if (lg.has_temp())
-      bins["temperature_C"] = bins_json(lab::bin_residual(lg.temp_C[u(j)], res, meas, 6, lab::BinSpacing::equal_width, mv));
-    bins["acceleration_rad_s2"] = bins_json(ab);
-    bins["time_s"] = bins_json(tb);
+    bins["velocity_rad_s"] = bins_json(g.vb);
+    bins["position_rad"] = bins_json(g.pb);
+    if (lg.has_temp()) bins["temperature_C"] = bins_json(g.temp);
+    bins["acceleration_rad_s2"] = bins_json(g.ab);
+    bins["time_s"] = bins_json(g.tb);
     o["bins"] = bins;
     Json worst = Json::array();
     const std::string jn = "joint " + std::to_string(j + 1) + ", ";
-    for (std::size_t k : lab::worst_bins(vb, 2)) worst.push_back(jn + lab::describe_bin(vb[k], "dq", "rad/s", unit));
-    for (std::size_t k : lab::worst_bins(pb, 1)) worst.push_back(jn + lab::describe_bin(pb[k], "q", "rad", unit));
-    lab::SegmentOptions so;
-    so.count = 2;
-    so.effort_unit = unit;
-    so.window = std::max<std::size_t>(50, lg.rows / 40);
-    for (const auto& seg : lab::worst_segments(lg.t_s, lg.dq_rad_s[u(j)], meas, p.predicted[u(j)], so, mv))
-      worst.push_back(jn + seg.description);
+    for (std::size_t b : lab::worst_bins(g.vb, 2)) worst.push_back(jn + lab::describe_bin(g.vb[b], "dq", "rad/s", unit));
+    for (std::size_t b : lab::worst_bins(g.pb, 1)) worst.push_back(jn + lab::describe_bin(g.pb[b], "q", "rad", unit));
+    for (const auto& seg : g.segments) worst.push_back(jn + seg.description);
     o["worst"] = worst;
     joints.push_back(o);
   }
@@ -283,7 +315,8 @@ struct JointView {
   std::vector<BaseColumn> base;
   const std::vector<double>* payload_Y = nullptr;  // [(row / stride) * joints * 4 + j * 4 + k]
   std::size_t stride = 1;                           // rows used: every stride-th
-  const std::vector<std::vector<double>>* load = nullptr;  // C dq + G [joint][row] (rows used)
+  const std::vector<std::vector<double>>* load = nullptr;  // C dq + G [joint][row / load_stride]
+  std::size_t load_stride = 1;
 };
 
 void fill_base(const JointView& v, std::size_t r, double* out) {
@@ -297,7 +330,7 @@ void fill_base(const JointView& v, std::size_t r, double* out) {
   in.dq_rad_s = dq;
   in.ddq_rad_s2 = v.lg->ddq_rad_s2[u(v.j)][r];
   in.temp_C = v.p->temp_C[u(v.j)][r];
-  in.load_Nm = (*v.load)[u(v.j)][r];
+  in.load_Nm = (*v.load)[u(v.j)][r / v.load_stride];
   for (std::size_t c = 0; c < v.base.size(); ++c) {
     const auto& b = v.base[c];
     switch (b.kind) {
@@ -330,21 +363,21 @@ struct CandidateDef {
   std::function<std::map<std::string, double>(const Shape&, const double*)> params;
 };
 
-// The Dahl state (fc = 1) along the log, at every stride-th row (long logs in diagnose: the
-// state is advanced over stride samples at once with the velocity of the row, exact for
-// constant velocity, an approximation otherwise).
+// The Dahl state (fc = 1) along the log, at every stride-th row, [row / stride] (long logs in
+// diagnose: the state is advanced over stride samples at once with the velocity of the row,
+// exact for constant velocity, an approximation otherwise).
 std::vector<double> dahl_series(const log::Log& lg, int j, double s_per_rad, std::size_t stride) {
   model::Effect e;
   e.kind = model::EffectKind::hysteresis;
   e.p[0] = s_per_rad;
   e.p[1] = 1.0;
-  std::vector<double> out(lg.rows, 0.0);
+  std::vector<double> out((lg.rows + stride - 1) / stride, 0.0);
   double state = 0.0;
   for (std::size_t r = stride; r < lg.rows; r += stride) {
     model::EffectInput in;
     in.dq_rad_s = lg.dq_rad_s[u(j)][r];
     state = model::effect_advance_state(e, in, state, lg.t_s[r] - lg.t_s[r - stride]);
-    out[r] = state;
+    out[r / stride] = state;
   }
   return out;
 }
@@ -387,6 +420,7 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
   const auto& ddqv = lg.ddq_rad_s2[u(j)];
   const auto& tv = v.p->temp_C[u(j)];
   const auto& rb = (*v.load)[u(j)];
+  const std::size_t ls = v.load_stride;
   const auto& pred = v.p->predicted[u(j)];
   for (const auto& info : model::effect_catalog()) {
     const K k = info.kind;
@@ -437,11 +471,20 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
         for (double ex : dense ? std::vector<double>{0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5} : std::vector<double>{1.0, 2.0})
           for (double vs : dense ? geometric(0.015, 1.0, 24, false)
                                  : std::vector<double>{0.02, 0.035, 0.05, 0.07, 0.1, 0.15, 0.22, 0.33, 0.5, 0.75}) {
-            d.shapes.push_back({fmt("vs_rad_s=%g,exponent=%g", vs, ex), {{"vs_rad_s", vs}, {"exponent", ex}},
-                                [&dqv, vs, ex, epn](std::size_t r, double* o) {
-                                  const double x = dqv[r];
-                                  o[0] = model::sign_of(x) * std::exp(-std::pow(std::abs(x) / vs, ex)) * epn;
-                                }});
+            // Exponent 1: pow(a, 1) is a (glibc's pow is within 0.52 ulp of the exact result, and a
+            // is a double: nothing else is that close), so the call is skipped.
+            if (ex == 1.0)
+              d.shapes.push_back({fmt("vs_rad_s=%g,exponent=%g", vs, ex), {{"vs_rad_s", vs}, {"exponent", ex}},
+                                  [&dqv, vs, epn](std::size_t r, double* o) {
+                                    const double x = dqv[r];
+                                    o[0] = model::sign_of(x) * std::exp(-(std::abs(x) / vs)) * epn;
+                                  }});
+            else
+              d.shapes.push_back({fmt("vs_rad_s=%g,exponent=%g", vs, ex), {{"vs_rad_s", vs}, {"exponent", ex}},
+                                  [&dqv, vs, ex, epn](std::size_t r, double* o) {
+                                    const double x = dqv[r];
+                                    o[0] = model::sign_of(x) * std::exp(-std::pow(std::abs(x) / vs, ex)) * epn;
+                                  }});
           }
         d.params = [](const Shape& s, const double* th) {
           auto p = s.fixed;
@@ -502,10 +545,18 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
           d.shapes.push_back({fmt("period_rad=2pi/%d", per), {{"period_rad", period}},
                               [&qv, period, epn](std::size_t r, double* o) {
                                 const double x = kTwoPi * qv[r] / period;
-                                for (int h = 1; h <= 3; ++h) {
-                                  o[2 * (h - 1)] = std::sin(h * x) * epn;
-                                  o[2 * (h - 1) + 1] = std::cos(h * x) * epn;
-                                }
+                                // Harmonics 2 and 3 from sin x, cos x by the double- and
+                                // triple-angle identities (a few ulp from sin(2x) etc., far
+                                // below the log's 9 digits; one sincos per row instead of three).
+                                const double s1 = std::sin(x), c1 = std::cos(x);
+                                const double s2 = 2.0 * s1 * c1, c2 = (c1 - s1) * (c1 + s1);
+                                const double s3 = s2 * c1 + c2 * s1, c3 = c2 * c1 - s2 * s1;
+                                o[0] = s1 * epn;
+                                o[1] = c1 * epn;
+                                o[2] = s2 * epn;
+                                o[3] = c2 * epn;
+                                o[4] = s3 * epn;
+                                o[5] = c3 * epn;
                               }});
         }
         d.params = [](const Shape& s, const double* th) {
@@ -577,8 +628,8 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
       case K::load_friction:
         d.ncols = 1;
         d.lower = {0.0};
-        d.shapes.push_back({"", {}, [&dqv, &rb, epn](std::size_t r, double* o) {
-                              o[0] = std::abs(rb[r]) * model::sign_of(dqv[r]) * epn;
+        d.shapes.push_back({"", {}, [&dqv, &rb, ls, epn](std::size_t r, double* o) {
+                              o[0] = std::abs(rb[r / ls]) * model::sign_of(dqv[r]) * epn;
                             }});
         d.params = [](const Shape&, const double* th) { return std::map<std::string, double>{{"mu", th[0]}}; };
         break;
@@ -590,8 +641,9 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
           auto series = std::make_shared<std::vector<double>>(dahl_series(lg, j, s, v.stride));
           storage->push_back(series);
           const std::vector<double>* sp = series.get();
+          const std::size_t rs = v.stride;
           d.shapes.push_back({fmt("sigma_over_fc_per_rad=%g", s), {{"sigma_over_fc_per_rad", s}},
-                              [sp, epn](std::size_t r, double* o) { o[0] = (*sp)[r] * epn; }});
+                              [sp, rs, epn](std::size_t r, double* o) { o[0] = (*sp)[r / rs] * epn; }});
         }
         d.params = [](const Shape& s, const double* th) {
           const double fc = std::max(th[0], 1e-9);
@@ -606,41 +658,59 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
   return defs;
 }
 
-// C dq + G at the rows used (every stride-th; others 0), or the prediction's when it has it.
+// C dq + G at the rows used (every stride-th, [row / stride]). Empty when the prediction has
+// it (every row): see load_of.
 std::vector<std::vector<double>> load_columns(const model::Model& m, const log::Log& lg, const Prediction& p,
                                               std::size_t stride) {
-  if (!p.load_Nm.empty()) return p.load_Nm;
+  if (!p.load_Nm.empty()) return {};
   const int n = m.joints();
-  std::vector<std::vector<double>> L(u(n), std::vector<double>(lg.rows, 0.0));
-  model::Workspace ws(m);
-  model::VecJ q(n), dq(n);
-  for (std::size_t r = 0; r < lg.rows; r += stride) {
-    for (int j = 0; j < n; ++j) {
-      q[j] = lg.q_rad[u(j)][r];
-      dq[j] = lg.dq_rad_s[u(j)][r];
+  const std::size_t used = (lg.rows + stride - 1) / stride;
+  std::vector<std::vector<double>> L(u(n), std::vector<double>(used, 0.0));
+  const std::size_t blocks = std::max<std::size_t>(1, std::min<std::size_t>(64, used / 1024));
+  lab::parallel_for(blocks, [&](std::size_t b) {
+    model::Workspace ws(m);
+    model::VecJ q(n), dq(n);
+    for (std::size_t k = lab::block_begin(used, blocks, b); k < lab::block_begin(used, blocks, b + 1); ++k) {
+      const std::size_t r = k * stride;
+      for (int j = 0; j < n; ++j) {
+        q[j] = lg.q_rad[u(j)][r];
+        dq[j] = lg.dq_rad_s[u(j)][r];
+      }
+      model::inverse_dynamics(m, ws, q, dq, model::VecJ::Zero(n));
+      for (int j = 0; j < n; ++j) L[u(j)][k] = ws.tau[j];
     }
-    model::inverse_dynamics(m, ws, q, dq, model::VecJ::Zero(n));
-    for (int j = 0; j < n; ++j) L[u(j)][r] = ws.tau[j];
-  }
+  });
   return L;
+}
+
+// Points a view at the load columns: the prediction's (every row) or load_columns' own.
+void load_of(JointView& v, const Prediction& p, const std::vector<std::vector<double>>& own, std::size_t stride) {
+  v.load = p.load_Nm.empty() ? &own : &p.load_Nm;
+  v.load_stride = p.load_Nm.empty() ? stride : 1;
 }
 
 std::vector<double> payload_columns(const model::Model& m, const log::Log& lg, std::size_t stride = 1) {
   const int n = m.joints();
-  std::vector<double> Y(((lg.rows + stride - 1) / stride) * u(n) * 4);
-  model::Workspace ws(m);
-  model::VecJ q(n), dq(n), ddq(n);
-  model::PayloadRegressor R(n, model::kPayloadParams);
-  for (std::size_t r = 0; r < lg.rows; r += stride) {
-    for (int j = 0; j < n; ++j) {
-      q[j] = lg.q_rad[u(j)][r];
-      dq[j] = lg.dq_rad_s[u(j)][r];
-      ddq[j] = lg.ddq_rad_s2[u(j)][r];
+  const std::size_t used = (lg.rows + stride - 1) / stride;
+  std::vector<double> Y(used * u(n) * 4);
+  // Rows in contiguous blocks side by side (independent rows).
+  const std::size_t blocks = std::max<std::size_t>(1, std::min<std::size_t>(64, used / 1024));
+  lab::parallel_for(blocks, [&](std::size_t b) {
+    model::Workspace ws(m);
+    model::VecJ q(n), dq(n), ddq(n);
+    model::PayloadRegressor R(n, model::kPayloadParams);
+    for (std::size_t k = lab::block_begin(used, blocks, b); k < lab::block_begin(used, blocks, b + 1); ++k) {
+      const std::size_t r = k * stride;
+      for (int j = 0; j < n; ++j) {
+        q[j] = lg.q_rad[u(j)][r];
+        dq[j] = lg.dq_rad_s[u(j)][r];
+        ddq[j] = lg.ddq_rad_s2[u(j)][r];
+      }
+      model::payload_regressor(m, ws, q, dq, ddq, R);
+      for (int j = 0; j < n; ++j)
+        for (int c = 0; c < 4; ++c) Y[(k * u(n) + u(j)) * 4 + u(c)] = R(j, c);
     }
-    model::payload_regressor(m, ws, q, dq, ddq, R);
-    for (int j = 0; j < n; ++j)
-      for (int c = 0; c < 4; ++c) Y[((r / stride) * u(n) + u(j)) * 4 + u(c)] = R(j, c);
-  }
+  });
   return Y;
 }
 
@@ -669,12 +739,16 @@ std::vector<lab::LsAccumulator> fold_accumulators(const JointView& v, int ncols,
   const auto& mv = v.p->moving[u(v.j)];
   const auto& res = v.p->residual[u(v.j)];
   const std::size_t n = v.lg->rows;
+  // Row r is in fold floor(r kFolds / n): fold f starts at the first r with r kFolds >= f n.
+  std::size_t fold = 0;
+  auto fold_start = [n](std::size_t f) { return (f * n + kFolds - 1) / kFolds; };
+  std::size_t next = fold_start(1);
   for (std::size_t r = 0; r < n; r += v.stride) {
     if (!mv[r]) continue;
+    while (r >= next) next = fold_start(++fold + 1);
     if (nb > 0) fill_base(v, r, x.data());
     if (fill && ncols > 0) (*fill)(r, x.data() + nb);
-    const int fold = static_cast<int>((r * kFolds) / n);
-    folds[u(fold)].add_row(x, res[r]);
+    folds[fold].add_row(x, res[r]);
   }
   return folds;
 }
@@ -744,15 +818,34 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
   const std::size_t stride = std::max<std::size_t>(1, (lg.rows + kDiagnoseMaxRows - 1) / kDiagnoseMaxRows);
   const std::vector<double> Y = payload_columns(m, lg, stride);
   const auto load = load_columns(m, lg, p, stride);
-  std::vector<JointDiagnosis> out;
-  for (int j : joints0) {
+  // Work of one joint; the steps below run side by side over joints, then over the joints'
+  // candidates (the bulk), then over joints again; every result goes to its own slot.
+  struct Kept {
+    CandidateFit fit;
+    const CandidateDef* def = nullptr;
+    int shape = 0;
+    lab::LsResult full;
+  };
+  struct JointWork {
     JointDiagnosis d;
+    JointView v;
+    std::vector<std::shared_ptr<std::vector<double>>> storage;
+    std::vector<CandidateDef> defs;
+    double ss_before = 0.0;
+    std::size_t n_moving = 0;
+    std::vector<Kept> kept;  // one per def, in def order
+  };
+  std::vector<std::unique_ptr<JointWork>> work(joints0.size());
+  lab::parallel_for(joints0.size(), [&](std::size_t slot) {
+    auto w = std::make_unique<JointWork>();
+    const int j = joints0[slot];
+    JointDiagnosis& d = w->d;
     d.joint0 = j;
     d.score = score_joint(lg, p, j);
     const double sigma = d.score.noise.sigma;
     d.at_noise_floor = d.score.moving.n == 0 ||
                        (d.score.moving.rmse <= kNoiseFloorFactor * sigma && d.score.whiteness.white);
-    JointView v;
+    JointView& v = w->v;
     v.m = &m;
     v.lg = &lg;
     v.p = &p;
@@ -761,99 +854,142 @@ std::vector<JointDiagnosis> diagnose(const model::Model& m, const log::Log& lg, 
     v.base = base_columns(m.friction(j));
     v.payload_Y = &Y;
     v.stride = stride;
-    v.load = &load;
-    std::vector<std::shared_ptr<std::vector<double>>> storage;
-    const auto defs = candidate_defs(v, &d.skipped, &storage);
-    const std::size_t nb = v.base.size();
+    load_of(v, p, load, stride);
+    w->defs = candidate_defs(v, &d.skipped, &w->storage);
     // Candidates are scored ALONE on the residual (the existing friction is not re-fitted in
     // the cross-validation: with contiguous time blocks of a speed-stepped experiment a
     // re-fitted eq. (9) polynomial extrapolates to the held-out speeds, and every candidate
     // would then "explain" that extrapolation error). add re-fits them jointly.
     const auto res_folds = fold_accumulators(v, 1, nullptr, false);
-    const double ss_before = ss_of(res_folds);
-    const std::size_t n_moving = rows_of(res_folds);
+    w->ss_before = ss_of(res_folds);
+    w->n_moving = rows_of(res_folds);
+    w->kept.resize(w->defs.size());
+    work[slot] = std::move(w);
+  });
+  // Every (joint, candidate), the ones with more regressor work first (balance).
+  std::vector<std::pair<std::size_t, std::size_t>> tasks;
+  for (std::size_t k = 0; k < work.size(); ++k)
+    for (std::size_t i = 0; i < work[k]->defs.size(); ++i) tasks.emplace_back(k, i);
+  auto cost = [&](const std::pair<std::size_t, std::size_t>& t) {
+    const CandidateDef& def = work[t.first]->defs[t.second];
+    return def.shapes.size() * u(def.ncols + 2) * u(def.ncols + 2);
+  };
+  std::stable_sort(tasks.begin(), tasks.end(), [&](const auto& a, const auto& b) { return cost(a) > cost(b); });
+  lab::parallel_for(tasks.size(), [&](std::size_t t) {
+    JointWork& w = *work[tasks[t].first];
+    const CandidateDef& def = w.defs[tasks[t].second];
+    std::vector<std::vector<lab::LsAccumulator>> per_shape;
+    for (const auto& s : def.shapes) per_shape.push_back(fold_accumulators(w.v, def.ncols, &s.fill, false));
+    Evaluated e = evaluate(per_shape, def.lower);
+    const double ss_before = w.ss_before;
     const double ss_base = ss_before;
-    struct Kept {
-      CandidateFit fit;
-      const CandidateDef* def;
-      int shape;
-      lab::LsResult full;
-    };
-    std::vector<Kept> kept;
-    for (const auto& def : defs) {
-      std::vector<std::vector<lab::LsAccumulator>> per_shape;
-      for (const auto& s : def.shapes) per_shape.push_back(fold_accumulators(v, def.ncols, &s.fill, false));
-      Evaluated e = evaluate(per_shape, def.lower);
-      CandidateFit c;
-      c.effect = std::string(model::effect_info(def.kind).name);
-      c.joint0 = j;
-      c.explained = ss_before > 0 ? (ss_base - e.ss_after) / ss_before : 0.0;
-      c.rmse_after = n_moving ? std::sqrt(e.ss_after / static_cast<double>(n_moving)) : 0.0;
-      if (e.theta.size() > 0) {
-        const Shape& sh = def.shapes[u(e.best_shape)];
-        c.params = def.params(sh, e.theta.data());
-        c.shape = sh.label;
-      }
-      c.why = std::string(model::effect_info(def.kind).physics);
-      c.claimed = !d.at_noise_floor && c.explained >= kClaimExplained;
-      kept.push_back({c, &def, e.best_shape, std::move(e.full)});
+    CandidateFit c;
+    c.effect = std::string(model::effect_info(def.kind).name);
+    c.joint0 = w.v.j;
+    c.explained = ss_before > 0 ? (ss_base - e.ss_after) / ss_before : 0.0;
+    c.rmse_after = w.n_moving ? std::sqrt(e.ss_after / static_cast<double>(w.n_moving)) : 0.0;
+    if (e.theta.size() > 0) {
+      const Shape& sh = def.shapes[u(e.best_shape)];
+      c.params = def.params(sh, e.theta.data());
+      c.shape = sh.label;
     }
+    c.why = std::string(model::effect_info(def.kind).physics);
+    c.claimed = !w.d.at_noise_floor && c.explained >= kClaimExplained;
+    w.kept[tasks[t].second] = {c, &def, e.best_shape, std::move(e.full)};
+  });
+  // The ambiguity checks of every joint (a claimed candidate against the existing friction;
+  // pairs of claimed candidates) as one task list too; their findings are collected in the
+  // order the checks are listed, per joint.
+  struct Check {
+    std::size_t joint = 0;
+    std::size_t a = 0;
+    std::size_t b = 0;   // == a: candidate a against the existing friction
+    std::optional<Ambiguity> found;
+  };
+  std::vector<Check> checks;
+  for (std::size_t k = 0; k < work.size(); ++k) {
+    std::vector<Kept>& kept = work[k]->kept;
     std::sort(kept.begin(), kept.end(), [](const Kept& a, const Kept& b) { return a.fit.explained > b.fit.explained; });
     // Ambiguity 1: a claimed candidate's parameter nearly collinear with an existing friction
     // parameter (the data cannot tell the new effect from re-scaled existing friction).
-    for (const auto& k : kept) {
-      if (!k.fit.claimed || nb == 0) continue;
-      const auto folds = fold_accumulators(v, k.def->ncols, &k.def->shapes[u(k.shape)].fill, true);
-      const lab::LsResult full = lab::solve_bounded(merged(folds, -1), lower_bounds(v, k.def->lower));
-      for (const auto& pr : lab::correlated_pairs(full, 0.95)) {
-        const int a = std::min(pr.i, pr.j), b = std::max(pr.i, pr.j);
-        if (a < static_cast<int>(nb) && b >= static_cast<int>(nb)) {
-          d.ambiguous.push_back({{k.fit.effect, v.base[u(a)].effect},
-                                 fmt("near-collinear regressors: the %s fit and the existing %s are correlated "
-                                     "(r = %.3f)",
-                                     k.fit.effect.c_str(), v.base[u(a)].name.c_str(), pr.correlation)});
-          break;
-        }
-      }
-    }
+    for (std::size_t a = 0; a < kept.size(); ++a)
+      if (kept[a].fit.claimed && !work[k]->v.base.empty()) checks.push_back({k, a, a, std::nullopt});
     // Ambiguity 2: two claimed candidates with near-equal held-out scores (within 10 % of the
     // better one) or whose joint fit has near-collinear parameters.
     for (std::size_t a = 0; a < kept.size(); ++a) {
       if (!kept[a].fit.claimed) continue;
       for (std::size_t b = a + 1; b < kept.size(); ++b) {
         if (!kept[b].fit.claimed) continue;
-        const double ea = kept[a].fit.explained, eb = kept[b].fit.explained;
-        if (eb < 0.5 * ea) continue;
-        std::string reason;
-        if (ea - eb <= 0.1 * ea) reason = fmt("near-equal held-out scores (%.3f vs %.3f)", ea, eb);
-        // Joint fit [base | A | B] at their best shapes.
-        const CandidateDef& da = *kept[a].def;
-        const CandidateDef& db = *kept[b].def;
-        const Shape& sa = da.shapes[u(kept[a].shape)];
-        const Shape& sb = db.shapes[u(kept[b].shape)];
-        const int nab = da.ncols + db.ncols;
-        std::function<void(std::size_t, double*)> both = [&](std::size_t r, double* o) {
-          sa.fill(r, o);
-          sb.fill(r, o + da.ncols);
-        };
-        const auto folds = fold_accumulators(v, nab, &both);
-        auto lower = lower_bounds(v, da.lower);
-        lower.insert(lower.end(), db.lower.begin(), db.lower.end());
-        const lab::LsResult jr = lab::solve_bounded(merged(folds, -1), lower);
-        for (const auto& pr : lab::correlated_pairs(jr, 0.95)) {
-          const int lo = std::min(pr.i, pr.j), hi = std::max(pr.i, pr.j);
-          const int sa0 = static_cast<int>(nb), sb0 = sa0 + da.ncols;
-          if (lo >= sa0 && lo < sb0 && hi >= sb0) {
-            reason += (reason.empty() ? "" : "; ") +
-                      fmt("near-collinear regressors (parameter correlation %.3f)", pr.correlation);
-            break;
-          }
-        }
-        if (!reason.empty()) d.ambiguous.push_back({{kept[a].fit.effect, kept[b].fit.effect}, reason});
+        if (kept[b].fit.explained < 0.5 * kept[a].fit.explained) continue;
+        checks.push_back({k, a, b, std::nullopt});
       }
     }
-    for (auto& k : kept) d.candidates.push_back(std::move(k.fit));
-    out.push_back(std::move(d));
+  }
+  std::vector<std::size_t> order(checks.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  auto check_cost = [&](std::size_t i) {
+    const Check& c = checks[i];
+    const auto& kept = work[c.joint]->kept;
+    const std::size_t cols = work[c.joint]->v.base.size() + u(kept[c.a].def->ncols) + (c.b != c.a ? u(kept[c.b].def->ncols) : 0);
+    return (cols + 1) * (cols + 1);
+  };
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return check_cost(x) > check_cost(y); });
+  lab::parallel_for(order.size(), [&](std::size_t oi) {
+    Check& c = checks[order[oi]];
+    const JointWork& w = *work[c.joint];
+    const JointView& v = w.v;
+    const std::vector<Kept>& kept = w.kept;
+    const std::size_t nb = v.base.size();
+    if (c.a == c.b) {
+      const Kept& k = kept[c.a];
+      const auto folds = fold_accumulators(v, k.def->ncols, &k.def->shapes[u(k.shape)].fill, true);
+      const lab::LsResult full = lab::solve_bounded(merged(folds, -1), lower_bounds(v, k.def->lower));
+      for (const auto& pr : lab::correlated_pairs(full, 0.95)) {
+        const int a = std::min(pr.i, pr.j), b = std::max(pr.i, pr.j);
+        if (a < static_cast<int>(nb) && b >= static_cast<int>(nb)) {
+          c.found = Ambiguity{{k.fit.effect, v.base[u(a)].effect},
+                              fmt("near-collinear regressors: the %s fit and the existing %s are correlated "
+                                  "(r = %.3f)",
+                                  k.fit.effect.c_str(), v.base[u(a)].name.c_str(), pr.correlation)};
+          break;
+        }
+      }
+      return;
+    }
+    const double ea = kept[c.a].fit.explained, eb = kept[c.b].fit.explained;
+    std::string reason;
+    if (ea - eb <= 0.1 * ea) reason = fmt("near-equal held-out scores (%.3f vs %.3f)", ea, eb);
+    // Joint fit [base | A | B] at their best shapes.
+    const CandidateDef& da = *kept[c.a].def;
+    const CandidateDef& db = *kept[c.b].def;
+    const Shape& sa = da.shapes[u(kept[c.a].shape)];
+    const Shape& sb = db.shapes[u(kept[c.b].shape)];
+    const int nab = da.ncols + db.ncols;
+    std::function<void(std::size_t, double*)> both = [&](std::size_t r, double* o) {
+      sa.fill(r, o);
+      sb.fill(r, o + da.ncols);
+    };
+    const auto folds = fold_accumulators(v, nab, &both);
+    auto lower = lower_bounds(v, da.lower);
+    lower.insert(lower.end(), db.lower.begin(), db.lower.end());
+    const lab::LsResult jr = lab::solve_bounded(merged(folds, -1), lower);
+    for (const auto& pr : lab::correlated_pairs(jr, 0.95)) {
+      const int lo = std::min(pr.i, pr.j), hi = std::max(pr.i, pr.j);
+      const int sa0 = static_cast<int>(nb), sb0 = sa0 + da.ncols;
+      if (lo >= sa0 && lo < sb0 && hi >= sb0) {
+        reason += (reason.empty() ? "" : "; ") + fmt("near-collinear regressors (parameter correlation %.3f)", pr.correlation);
+        break;
+      }
+    }
+    if (!reason.empty()) c.found = Ambiguity{{kept[c.a].fit.effect, kept[c.b].fit.effect}, reason};
+  });
+  std::vector<JointDiagnosis> out(joints0.size());
+  for (std::size_t k = 0; k < work.size(); ++k) {
+    JointDiagnosis& d = work[k]->d;
+    for (auto& c : checks)
+      if (c.joint == k && c.found) d.ambiguous.push_back(std::move(*c.found));
+    for (auto& kp : work[k]->kept) d.candidates.push_back(std::move(kp.fit));
+    out[k] = std::move(d);
   }
   return out;
 }
@@ -985,7 +1121,7 @@ AddResult add_effect(const model::Model& m, const log::Log& lg, const std::strin
     v.epn = effort_per_Nm(m, j, lg.effort_kind);
     v.base = base_columns(m.friction(j));
     v.payload_Y = Y.empty() ? nullptr : &Y;
-    v.load = &load;
+    load_of(v, p, load, 1);
     views.push_back(v);
   }
   std::vector<std::shared_ptr<std::vector<double>>> storage;

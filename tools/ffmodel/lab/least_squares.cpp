@@ -16,7 +16,7 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 LsAccumulator::LsAccumulator(int params) : p_(params) {
   if (params < 1) throw std::invalid_argument("LsAccumulator: params must be >= 1");
   t_ = Eigen::MatrixXd::Zero(p_ + 1, p_ + 1);
-  block_.resize(kBlock, p_ + 1);
+  work_.resize(p_ + 1 + kBlock, p_ + 1);
 }
 
 void LsAccumulator::add_row(std::span<const double> x, double y, double w) {
@@ -27,14 +27,15 @@ void LsAccumulator::add_row(std::span<const double> x, double y, double w) {
   if (!(w >= 0.0) || !std::isfinite(w) || !std::isfinite(y)) {
     throw std::invalid_argument("LsAccumulator::add_row: y and w must be finite, w >= 0");
   }
-  const double sw = std::sqrt(w);
+  const double sw = w == 1.0 ? 1.0 : std::sqrt(w);  // (1 * v is v: the unweighted rows skip it)
+  double* row = work_.data() + (p_ + 1 + fill_);  // column-major: entry k at row[k * ld]
+  const Eigen::Index ld = work_.rows();
   for (int k = 0; k < p_; ++k) {
-    if (!std::isfinite(x[static_cast<std::size_t>(k)])) {
-      throw std::invalid_argument("LsAccumulator::add_row: non-finite regressor");
-    }
-    block_(fill_, k) = sw * x[static_cast<std::size_t>(k)];
+    const double v = x[static_cast<std::size_t>(k)];
+    if (!std::isfinite(v)) throw std::invalid_argument("LsAccumulator::add_row: non-finite regressor");
+    row[k * ld] = w == 1.0 ? v : sw * v;
   }
-  block_(fill_, p_) = sw * y;
+  row[p_ * ld] = w == 1.0 ? y : sw * y;
   ++fill_;
   ++n_;
   sum_w_ += w;
@@ -55,7 +56,17 @@ void LsAccumulator::absorb(const Eigen::Ref<const Eigen::MatrixXd>& rows) const 
 
 void LsAccumulator::flush() const {
   if (fill_ == 0) return;
-  absorb(block_.topRows(fill_));
+  const Eigen::Index q = p_ + 1;
+  if (fill_ == kBlock) {
+    // A full block is already below the factor's place in work_: the same [T; rows] matrix
+    // absorb() would build (same size, so the same QR arithmetic), without the copy.
+    work_.topRows(q) = t_;
+    Eigen::HouseholderQR<Eigen::Ref<Eigen::MatrixXd>> qr(work_);  // in place
+    t_ = work_.topRows(q).triangularView<Eigen::Upper>();
+    derived_dirty_ = true;
+  } else {
+    absorb(work_.middleRows(q, fill_));
+  }
   fill_ = 0;
 }
 
