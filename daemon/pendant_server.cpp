@@ -266,6 +266,7 @@ class PendantServer::Impl {
     c.busy_replies = busy_.load(std::memory_order_relaxed);
     c.permission_refusals = denied_.load(std::memory_order_relaxed);
     c.clients = nclients_.load(std::memory_order_relaxed);
+    c.requests = requests_.load(std::memory_order_relaxed);
     return c;
   }
 
@@ -384,7 +385,7 @@ class PendantServer::Impl {
   std::deque<json> events_;
   std::vector<std::array<double, kJ>> waypoints_;
 
-  std::atomic<std::uint64_t> accepted_{0}, dropped_clients_{0}, telemetry_dropped_{0}, busy_{0}, denied_{0}, nclients_{0};
+  std::atomic<std::uint64_t> accepted_{0}, dropped_clients_{0}, telemetry_dropped_{0}, busy_{0}, denied_{0}, nclients_{0}, requests_{0};
 };
 
 bool PendantServer::Impl::make_listener(const std::string& path, mode_t mode, bool set_group, Listener& l, std::string* error) {
@@ -678,6 +679,7 @@ void PendantServer::Impl::handle_buffered(Client& c) {
 }
 
 void PendantServer::Impl::handle_line(Client& c, std::string_view line) {
+  requests_.fetch_add(1, std::memory_order_relaxed);
   json req = json::parse(line.begin(), line.end(), nullptr, false);
   if (req.is_discarded() || !req.is_object()) {
     reply_error(c, nullptr, proto::Error::parse_error, "the line is not a JSON object");
@@ -1060,7 +1062,8 @@ std::string PendantServer::Impl::status_line(const Status& st, std::int64_t now,
     body_round_ = round_;
     body_cycle_ = st.last.seq;
   }
-  std::string line = "{\"age_ms\":" + dump(static_cast<double>(now - st.last.t_ns) * 1e-6) + "," + head + ",";
+  std::string line = "{\"age_ms\":" + dump(static_cast<double>(now - st.last.t_ns) * 1e-6) + "," + head +
+                     ",\"served\":" + std::to_string(requests_.load(std::memory_order_relaxed)) + ",";
   line.append(status_body_, 1);  // the body's members and its closing brace
   return line;
 }

@@ -70,6 +70,7 @@ class PendantServer {
   struct Counters {
     std::uint64_t accepted = 0, dropped_clients = 0, telemetry_lines_dropped = 0;
     std::uint64_t busy_replies = 0, permission_refusals = 0, clients = 0;
+    std::uint64_t requests = 0;  // request lines handled (valid or not)
   };
   Counters counters() const noexcept;  // any thread
 

@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 #include <fstream>
 
@@ -232,42 +233,42 @@ TEST(PendantServer, a_client_that_never_reads_its_replies_is_dropped_alone) {
 // A flood of requests (any local user may write to the status socket) must not starve the
 // pendant: the server handles a bounded number of requests per client and round, so a
 // request arriving after a flood is answered before most of the flood. Order is read from
-// the replies' "cycle" (the status snapshot each reply was built from).
+// the replies' "served" (the server's count of handled requests).
 TEST(PendantServer, a_flood_on_the_status_socket_does_not_starve_the_pendant) {
   ServerRig rig;
-  constexpr int kFlooders = 8, kBurst = 300;
+  constexpr int kFlooders = 8, kBurst = 80;  // 80 replies (~220 KB) stay below max_output_bytes
   std::vector<std::unique_ptr<LineClient>> flooders;
   for (int f = 0; f < kFlooders; ++f) flooders.push_back(std::make_unique<LineClient>(rig.status));
   LineClient pendant(rig.pendant);
   ASSERT_EQ(pendant.cmd("version")["ok"], true);  // connected and served once
-  std::string burst;
-  for (int i = 0; i < kBurst; ++i) burst += json{{"id", i}, {"cmd", "status"}}.dump() + "\n";
-  for (auto& f : flooders) f->send_raw(burst);
-  const json mine = pendant.cmd("status");
-  ASSERT_EQ(mine["ok"], true);
-  const auto my_cycle = mine["cycle"].get<std::uint64_t>();
-  std::vector<int> later(kFlooders, 0), answered(kFlooders, 0);
+  // Each flooder reads its replies as they come.
+  std::vector<std::vector<std::uint64_t>> served(kFlooders);
   std::vector<std::thread> readers;
   for (int f = 0; f < kFlooders; ++f)
     readers.emplace_back([&, f] {
       for (int i = 0; i < kBurst; ++i) {
         const auto l = flooders[f]->line(10000);
         if (!l) return;
-        const json r = json::parse(*l, nullptr, false);
-        if (!r.is_object() || r["ok"] != true) continue;
-        ++answered[f];
-        if (r["cycle"].get<std::uint64_t>() > my_cycle) ++later[f];
+        const std::size_t at = l->find("\"served\":");
+        if (at != std::string::npos && l->find("\"ok\":true") != std::string::npos)
+          served[f].push_back(std::strtoull(l->c_str() + at + 9, nullptr, 10));
       }
     });
+  std::string burst;
+  for (int i = 0; i < kBurst; ++i) burst += json{{"id", i}, {"cmd", "status"}}.dump() + "\n";
+  for (auto& f : flooders) f->send_raw(burst);
+  const json mine = pendant.cmd("status");
   for (auto& t : readers) t.join();
-  int total_later = 0, total = 0;
-  for (int f = 0; f < kFlooders; ++f) {
-    total_later += later[f];
-    total += answered[f];
+  ASSERT_EQ(mine["ok"], true);
+  const auto my_turn = mine["served"].get<std::uint64_t>();
+  std::size_t later = 0, total = 0;
+  for (const auto& v : served) {
+    total += v.size();
+    later += static_cast<std::size_t>(std::count_if(v.begin(), v.end(), [&](std::uint64_t s) { return s > my_turn; }));
   }
-  std::printf("flood: %d of %d requests answered after the pendant's\n", total_later, total);
-  EXPECT_EQ(total, kFlooders * kBurst);  // the flood is served too, nothing lost
-  EXPECT_GT(total_later, total / 2);
+  std::printf("flood: %zu of %zu requests handled after the pendant's\n", later, total);
+  EXPECT_EQ(total, static_cast<std::size_t>(kFlooders * kBurst));  // the flood is served too, nothing lost
+  EXPECT_GT(later, total / 2);
 }
 
 TEST(PendantServer, clients_beyond_the_limit_are_turned_away_with_busy) {
