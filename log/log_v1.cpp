@@ -1,5 +1,7 @@
 #include "log/log_v1.hpp"
+
 #include "log/populate.hpp"
+#include "log/side_by_side.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -449,39 +451,6 @@ class Parser {
       ++rows;
     }
     return rows;
-  }
-
-  // fn(i) for i in [0, tasks) on up to `threads` threads (this one included); the exception of
-  // each task is returned in its slot.
-  template <class Fn>
-  static std::vector<std::exception_ptr> side_by_side(std::size_t tasks, std::size_t threads, Fn&& fn) {
-    std::vector<std::exception_ptr> errors(tasks);
-    std::atomic<std::size_t> next{0};
-    auto run = [&]() {
-      for (std::size_t i; (i = next.fetch_add(1)) < tasks;) {
-        try {
-          fn(i);
-        } catch (...) {
-          errors[i] = std::current_exception();
-        }
-      }
-    };
-    std::vector<std::thread> pool;
-    for (std::size_t t = 1; t < std::min(threads, tasks); ++t) {
-      try {
-        pool.emplace_back(run);
-      } catch (const std::system_error&) {
-        break;  // fewer threads: the others take the tasks
-      }
-    }
-    run();
-    for (auto& t : pool) t.join();
-    return errors;
-  }
-
-  static void rethrow_first(const std::vector<std::exception_ptr>& errors) {
-    for (const auto& e : errors)
-      if (e) std::rethrow_exception(e);
   }
 
   // Rows go into the columns of `plan` (sized already), rows [begin, end) of them.

@@ -3,14 +3,12 @@
 // what belongs to them, so the results do not depend on the thread count or the schedule.
 #pragma once
 
+#include "log/side_by_side.hpp"
+
 #include <algorithm>
-#include <atomic>
 #include <cstddef>
 #include <cstdlib>
-#include <exception>
-#include <system_error>
 #include <thread>
-#include <vector>
 
 namespace ff::lab {
 
@@ -32,29 +30,7 @@ void parallel_for(std::size_t n, Fn&& fn, std::size_t max_threads = 0) {
     for (std::size_t i = 0; i < n; ++i) fn(i);
     return;
   }
-  std::atomic<std::size_t> next{0};
-  std::vector<std::exception_ptr> errors(n);
-  auto run = [&]() {
-    for (std::size_t i; (i = next.fetch_add(1)) < n;) {
-      try {
-        fn(i);
-      } catch (...) {
-        errors[i] = std::current_exception();
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (std::size_t t = 1; t < threads; ++t) {
-    try {
-      pool.emplace_back(run);
-    } catch (const std::system_error&) {
-      break;  // fewer threads: the others take the items
-    }
-  }
-  run();
-  for (auto& t : pool) t.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
+  log::rethrow_first(log::side_by_side(n, threads, fn));
 }
 
 // [begin, end) of block b when `rows` are cut into `blocks` near-equal contiguous blocks.
