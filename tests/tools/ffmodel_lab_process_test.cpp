@@ -74,12 +74,19 @@ TEST(FfmodelCompare, json_contract_and_text) {
   // J1 has the hidden effect: well above its noise; J4 at its noise.
   EXPECT_GT(j["joints"][0]["rmse"].get<double>(), 2.0 * j["joints"][0]["noise"].get<double>());
   EXPECT_LT(j["joints"][3]["rmse"].get<double>(), 1.3 * j["joints"][3]["noise"].get<double>());
+  // Joints that never moved have no scores (null), not a perfect 0.
+  for (int k : {1, 2, 4, 5}) {
+    EXPECT_EQ(j["joints"][k]["n"], 0) << k;
+    EXPECT_TRUE(j["joints"][k]["rmse"].is_null()) << k;
+    EXPECT_TRUE(j["joints"][k]["r2"].is_null()) << k;
+  }
   const auto v = run_process(kExe + " compare --config " + kIndustrial + " --log " + sim_log() + " --validate " + sim_log() + " --json");
   ASSERT_EQ(v.rc, 0) << v.err;
   EXPECT_TRUE(Json::parse(v.out)["joints"][0].contains("validation"));
   const auto t = run_process(kExe + " compare --config " + kIndustrial + " --log " + sim_log());
   EXPECT_EQ(t.rc, 0);
   EXPECT_NE(t.out.find("rmse"), std::string::npos);
+  EXPECT_NE(t.out.find("J2     -           (never moved"), std::string::npos) << t.out;
 }
 
 TEST(FfmodelDiagnose, finds_the_hidden_stribeck_and_says_why) {

@@ -65,6 +65,11 @@ int cmd_compare(int argc, char** argv, int first) {
             << (a.has("validate") ? "  | val_rmse    val_nrmse" : "") << "\n";
   for (const auto& o : j["joints"]) {
     auto d = [](const Json& x) { return x.is_number() ? x.get<double>() : std::nan(""); };
+    if (o["n"].get<std::size_t>() == 0) {
+      std::cout << fmt("J%-5d -           (never moved: all %zu rows at rest, nothing to score)\n", o["joint"].get<int>(),
+                       o["excluded_at_rest"].get<std::size_t>());
+      continue;
+    }
     std::cout << fmt("J%-5d %-10.4g  %-6.3f  %-7.4f  %-10.4g  %-10.4g  %-10.3g  %-5s  %zu", o["joint"].get<int>(),
                      d(o["rmse"]), d(o["nrmse"]), d(o["r2"]), d(o["max_abs"]), d(o["noise"]), d(o["rmse_over_noise"]),
                      o["whiteness"]["white"].get<bool>() ? "yes" : "no", o["excluded_at_rest"].get<std::size_t>());

@@ -215,17 +215,18 @@ Json compare_json(const model::Model& m, const log::Log& lg, const Prediction& p
     const JointScore& s = g.s;
     Json o;
     o["joint"] = j + 1;
-    o["rmse"] = num(s.moving.rmse);
-    o["nrmse"] = num(s.moving.nrmse);
-    o["r2"] = num(s.moving.r2);
-    o["max_abs"] = num(s.moving.max_abs);
-    o["mean_residual"] = num(s.moving.mean_residual);
+    const bool moved = s.moving.n > 0;  // a joint that never moved has no scores (null), not 0
+    o["rmse"] = num(moved ? s.moving.rmse : kNaN);
+    o["nrmse"] = num(moved ? s.moving.nrmse : kNaN);
+    o["r2"] = num(moved ? s.moving.r2 : kNaN);
+    o["max_abs"] = num(moved ? s.moving.max_abs : kNaN);
+    o["mean_residual"] = num(moved ? s.moving.mean_residual : kNaN);
     o["n"] = s.moving.n;
     o["rmse_all"] = num(s.all.rmse);
     o["excluded_at_rest"] = s.excluded_at_rest;
     o["rest_threshold_rad_s"] = num(p.rest_threshold_rad_s[u(j)]);
     o["noise"] = num(s.noise.sigma);
-    o["rmse_over_noise"] = num(s.noise.sigma > 0 ? s.moving.rmse / s.noise.sigma : kNaN);
+    o["rmse_over_noise"] = num(moved && s.noise.sigma > 0 ? s.moving.rmse / s.noise.sigma : kNaN);
     o["whiteness"] = whiteness_json(s.whiteness);
     Json bins;
     bins["velocity_rad_s"] = bins_json(g.vb);
