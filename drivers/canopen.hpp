@@ -182,37 +182,30 @@ struct SdoRequest {
   std::uint32_t value = 0;
   std::uint8_t size = 0;  // 1..4 bytes; 0 = size not indicated (upload response only)
 };
+// Every SDO frame: 8 bytes, the command specifier, the index and sub-index; data zero.
+[[nodiscard]] constexpr can_frame sdo_frame(canid_t id, std::uint8_t command, std::uint16_t index, std::uint8_t sub) noexcept {
+  can_frame f{};
+  f.can_id = id;
+  f.len = 8;
+  f.data[0] = command;
+  put_le(&f.data[1], index, 2);
+  f.data[3] = sub;
+  return f;
+}
 // Download (write) request: ccs = 1, e = 1, s = 1, n = 4 - size -> 0x23/0x27/0x2B/0x2F.
 [[nodiscard]] constexpr can_frame sdo_download_request(std::uint8_t node, const SdoRequest& r) noexcept {
-  can_frame f{};
-  f.can_id = sdo_rx_id(node);
-  f.len = 8;
   const unsigned size = r.size >= 1 && r.size <= 4 ? r.size : 4U;
-  f.data[0] = static_cast<std::uint8_t>(0x20U | ((4U - size) << 2) | 0x03U);
-  put_le(&f.data[1], r.index, 2);
-  f.data[3] = r.sub;
+  can_frame f = sdo_frame(sdo_rx_id(node), static_cast<std::uint8_t>(0x20U | ((4U - size) << 2) | 0x03U), r.index, r.sub);
   put_le(&f.data[4], r.value, size);
   return f;
 }
 // Upload (read) request: ccs = 2 -> 0x40.
 [[nodiscard]] constexpr can_frame sdo_upload_request(std::uint8_t node, std::uint16_t index, std::uint8_t sub) noexcept {
-  can_frame f{};
-  f.can_id = sdo_rx_id(node);
-  f.len = 8;
-  f.data[0] = 0x40;
-  put_le(&f.data[1], index, 2);
-  f.data[3] = sub;
-  return f;
+  return sdo_frame(sdo_rx_id(node), 0x40, index, sub);
 }
 // Server side (the emulator, fake drives): download response scs = 3 -> 0x60.
 [[nodiscard]] constexpr can_frame sdo_download_response(std::uint8_t node, std::uint16_t index, std::uint8_t sub) noexcept {
-  can_frame f{};
-  f.can_id = sdo_tx_id(node);
-  f.len = 8;
-  f.data[0] = 0x60;
-  put_le(&f.data[1], index, 2);
-  f.data[3] = sub;
-  return f;
+  return sdo_frame(sdo_tx_id(node), 0x60, index, sub);
 }
 // Expedited upload response: scs = 2, e = 1, s = 1 -> 0x43/0x47/0x4B/0x4F.
 [[nodiscard]] constexpr can_frame sdo_upload_response(std::uint8_t node, const SdoRequest& r) noexcept {
@@ -223,12 +216,7 @@ struct SdoRequest {
 }
 // Abort transfer: cs = 4 -> 0x80, abort code LE in bytes 4..7. Either side may send it.
 [[nodiscard]] constexpr can_frame sdo_abort(canid_t id, std::uint16_t index, std::uint8_t sub, std::uint32_t code) noexcept {
-  can_frame f{};
-  f.can_id = id;
-  f.len = 8;
-  f.data[0] = 0x80;
-  put_le(&f.data[1], index, 2);
-  f.data[3] = sub;
+  can_frame f = sdo_frame(id, 0x80, index, sub);
   put_le(&f.data[4], code, 4);
   return f;
 }

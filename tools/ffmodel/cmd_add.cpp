@@ -50,9 +50,7 @@ int cmd_add(int argc, char** argv, int first) {
       throw CliError(kExitRefused, "refusing to overwrite the input config " + config +
                                        " (--out names the same file; pass --in-place to allow it)");
   }
-  LogLoadOptions lo;
-  lo.diff_window = a.get_int("diff-window", 15, 1, 100000);
-  lo.skip_bad_rows = a.flag("skip-bad-rows");
+  const LogLoadOptions lo = LogLoadOptions::from_args(a);
   const log::Log lg = load_log(a.get("log"), r.model, lo);
   if (stderr_is_tty()) std::cerr << "fitting " << a.get("effect") << " on " << lg.rows << " rows...\n";
   const AddResult res = add_effect(r.model, lg, a.get("effect"), joints);

@@ -31,9 +31,7 @@ int cmd_compare(int argc, char** argv, int first) {
     return kExitOk;
   }
   const LoadedRobot r = load_robot(a.get("config"));
-  LogLoadOptions lo;
-  lo.diff_window = a.get_int("diff-window", 15, 1, 100000);
-  lo.skip_bad_rows = a.flag("skip-bad-rows");
+  const LogLoadOptions lo = LogLoadOptions::from_args(a);
   const log::Log lg = load_log(a.get("log"), r.model, lo);
   const std::vector<int> joints = parse_joints(a.get_or("joints", "all"), r.model.joints());
   if (stderr_is_tty()) std::cerr << "predicting " << lg.rows << " rows...\n";

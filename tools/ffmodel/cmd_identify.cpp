@@ -266,9 +266,7 @@ int cmd_identify(int argc, char** argv, int first) {
   const LoadedRobot r = load_robot(config);
   const model::Model& m0 = r.model;
   const int n = m0.joints();
-  LogLoadOptions lo;
-  lo.diff_window = a.get_int("diff-window", 15, 1, 100000);
-  lo.skip_bad_rows = a.flag("skip-bad-rows");
+  const LogLoadOptions lo = LogLoadOptions::from_args(a);
   const log::Log lg = load_log(a.get("log"), m0, lo);
   const std::vector<int> joints = parse_joints(a.get_or("joints", "all"), n);
   const double width = a.has("bin-width-K") ? parse_number_list("bin-width-K", a.get("bin-width-K")).at(0) : 5.0;

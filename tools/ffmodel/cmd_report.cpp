@@ -151,9 +151,7 @@ int cmd_report(int argc, char** argv, int first) {
   }
   const LoadedRobot r = load_robot(a.get("config"));
   const std::string out = a.get("out");
-  LogLoadOptions lo;
-  lo.diff_window = a.get_int("diff-window", 15, 1, 100000);
-  lo.skip_bad_rows = a.flag("skip-bad-rows");
+  const LogLoadOptions lo = LogLoadOptions::from_args(a);
   const log::Log lg = load_log(a.get("log"), r.model, lo);
   const std::vector<int> joints = parse_joints(a.get_or("joints", "all"), r.model.joints());
   const Prediction p = predict(r.model, lg);

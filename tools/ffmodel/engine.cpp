@@ -29,6 +29,13 @@ double effort_per_Nm(const model::Model& m, int joint, log::EffortKind kind) {
   return kind == log::EffortKind::current_A ? 1.0 / m.friction(joint).kt_effective_Nm_per_A() : 1.0;
 }
 
+LogLoadOptions LogLoadOptions::from_args(const Args& a) {
+  LogLoadOptions o;
+  o.diff_window = a.get_int("diff-window", 15, 1, 100000);
+  o.skip_bad_rows = a.flag("skip-bad-rows");
+  return o;
+}
+
 log::Log load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options) {
   log::ReadOptions ro;
   ro.skip_bad_rows = options.skip_bad_rows;

@@ -48,6 +48,8 @@ double effort_per_Nm(const model::Model& m, int joint, log::EffortKind kind);
 struct LogLoadOptions {
   int diff_window = 15;
   bool skip_bad_rows = false;
+  // --diff-window N (1..100000, default 15) and --skip-bad-rows of every log-reading command.
+  static LogLoadOptions from_args(const Args& a);
 };
 // Reads a log and checks its joint count against the model; fills ddq. LogError -> CliError(2).
 log::Log load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options);
