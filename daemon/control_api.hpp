@@ -21,6 +21,11 @@ namespace ff::daemon {
 
 inline constexpr int kJ = model::kMaxJoints;
 
+// A set of joints, one bit per joint (locks, recovery): as wide as the joint arrays.
+using JointMask = std::uint32_t;
+static_assert(kJ <= 32, "JointMask has one bit per joint");
+constexpr JointMask joint_bit(int j) noexcept { return JointMask{1} << static_cast<unsigned>(j); }
+
 // A joint trajectory the cycle can follow (playback paths, identification experiments).
 // Built and destroyed by non-RT threads; sample() is RT-safe.
 class JointTrajectory {
@@ -74,6 +79,7 @@ enum JointFlag : std::uint16_t {
   kJointLocked = 1 << 1,
   kJointEnabled = 1 << 2,   // drive in Operation enabled
   kJointDriveFault = 1 << 3,
+  kJointRecovery = 1 << 4,  // outside its range: may only be moved back in (modes.hpp "Recovery")
   // bits 8..15: model::TeachFlag of the teaching law
 };
 
@@ -138,7 +144,8 @@ struct Status {
   std::uint64_t enabling_client = 0;   // 0: nobody holds the enabling device
   std::int64_t last_keepalive_ns = 0;
   double k = 0.0, speed_scale = 1.0;
-  std::uint8_t locked_mask = 0;
+  JointMask locked_mask = 0;    // locked joints (cleared on fault and disable)
+  JointMask recovery_mask = 0;  // joints in recovery (modes.hpp "Recovery")
   std::array<std::uint8_t, kJ> static_friction{};
   double trajectory_t_s = 0.0, trajectory_duration_s = 0.0;
   std::uint64_t overruns = 0, missed_deadlines = 0;

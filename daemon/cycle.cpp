@@ -10,10 +10,24 @@ namespace {
 constexpr double kTwoPi = 6.28318530717958647692;
 }
 
+namespace {
+FaultLimits fault_limits(const CycleConfig& c) noexcept {
+  FaultLimits l;
+  l.max_missed_cycles = c.max_missed_cycles;
+  l.hard_limit_margin_rad = c.hard_limit_margin_rad;
+  l.overspeed_ratio = c.overspeed_ratio;
+  l.overrun_budget = c.overrun_budget;
+  l.enable_timeout_ns = c.enable_timeout.count();
+  return l;
+}
+}  // namespace
+
 ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleConfig& config, bool rt_ok)
-    : model_(model), io_(io), cfg_(config), rt_ok_(rt_ok), n_(model.joints()), ws_(model) {
+    : model_(model), io_(io), cfg_(config), rt_ok_(rt_ok), n_(model.joints()), ws_(model),
+      faults_(model, fault_limits(config)) {
   q_ = model::VecJ::Zero(n_);
   dq_ = model::VecJ::Zero(n_);
+  ddq_est_ = model::VecJ::Zero(n_);
   temp_ = model::VecJ::Zero(n_);
   q_hold_ = model::VecJ::Zero(n_);
   tau_ = model::VecJ::Zero(n_);
@@ -21,7 +35,10 @@ ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleCo
   teach_out_.tau_Nm = model::VecJ::Zero(n_);
 }
 
-ControlCycle::~ControlCycle() { delete trajectory_; }
+ControlCycle::~ControlCycle() {
+  delete trajectory_;
+  for (int i = 0; i < orphan_count_; ++i) delete orphans_[static_cast<std::size_t>(i)];
+}
 
 // Every drive has answered at least once, has not been silent for long, and has no fault:
 // one late or missing cycle on a loaded bus does not refuse an enable.
@@ -38,7 +55,19 @@ void ControlCycle::reply(const Command& c, bool ok, std::string_view reason, Joi
   r.reason = reason;
   r.retired = retired;
   for (int j = 0; j < n_; ++j) r.q[j] = q_[j];
-  replies_.push(r);  // a full ring means the server is gone: the cycle goes on
+  if (replies_.push(r) || retired == nullptr) return;  // a full ring means the server is gone: the cycle goes on
+  // ... but the trajectory must not leak: it goes back in a reply of its own later.
+  if (orphan_count_ < kMaxOrphans) orphans_[static_cast<std::size_t>(orphan_count_++)] = retired;
+}
+
+// Replies with seq 0 (no request) that only hand back a trajectory for the server to delete.
+void ControlCycle::flush_orphans() noexcept {
+  while (orphan_count_ > 0) {
+    CommandReply r;
+    r.retired = orphans_[static_cast<std::size_t>(orphan_count_ - 1)];
+    if (!replies_.push(r)) return;
+    --orphan_count_;
+  }
 }
 
 void ControlCycle::event(EventKind k, std::string_view reason, std::uint32_t code, int joint,
@@ -68,16 +97,13 @@ constexpr std::string_view drive_event_reason(DriveEventKind k) noexcept {
 }
 }  // namespace
 
-// Every drive event into the ring; remembers the first EMCY with an error for supervision.
+// Every drive event into the ring; the fault monitor sees the EMCYs.
 void ControlCycle::drive_events() noexcept {
-  cycle_emcy_ = DriveEvent{};
-  emcy_trip_ = false;
+  faults_.begin_cycle();
   DriveEvent d;
   for (int k = 0; k < kDriveEventsPerCycle && io_.pop_event(d); ++k) {
     event(EventKind::drive_event, drive_event_reason(d.kind), d.code, d.joint, &d);
-    if (d.kind != DriveEventKind::emcy || d.code == 0x0000 || cycle_emcy_.kind != DriveEventKind::none) continue;
-    cycle_emcy_ = d;
-    emcy_trip_ = mode_ != Mode::disabled && mode_ != Mode::fault;
+    faults_.note_drive_event(d, torque_on(mode_));
   }
 }
 
@@ -90,8 +116,8 @@ void ControlCycle::enter(Mode to, std::string_view reason) noexcept {
   e.from = mode_;
   e.to = to;
   e.reason = reason;
-  e.code = fault_latched_;
-  if (to == Mode::fault) e.drive = fault_emcy_;
+  e.code = faults_.latched();
+  if (to == Mode::fault) e.drive = faults_.fault_emcy();
   events_.push(e);
   const Mode from = mode_;
   mode_ = to;
@@ -103,7 +129,16 @@ void ControlCycle::enter(Mode to, std::string_view reason) noexcept {
       shaper_.primed = (from == Mode::hold);
       teach_start_ns_ = now_ns_;
       break;
-    case Mode::disabled: enable_started_ns_ = 0; break;
+    case Mode::fault:
+      // Nothing of the faulted cycle survives into the next teach (a NaN in the shaper would).
+      shaper_.tau_Nm.setZero();
+      shaper_.primed = false;
+      locked_mask_ = 0;
+      break;
+    case Mode::disabled:
+      enable_started_ns_ = 0;
+      locked_mask_ = 0;
+      break;
     default: break;
   }
   if (from == Mode::disabled && to == Mode::hold) enable_started_ns_ = now_ns_;
@@ -115,17 +150,14 @@ void ControlCycle::request_mode(Mode to, const Command* c) noexcept {
   tc.rt_ok = rt_ok_;
   tc.enabling_held = enabling_client_ != 0 && now_ns_ - last_keepalive_ns_ <= cfg_.keepalive_timeout.count();
   tc.has_path = trajectory_ != nullptr;
-  tc.fault_cause_gone = fault_present_ == 0;
+  tc.fault_cause_gone = faults_.present() == 0;
   const TransitionResult r = check_transition(mode_, to, tc);
   if (!r.allowed) {
     event(EventKind::refused, r.reason);
     if (c) reply(*c, false, r.reason);
     return;
   }
-  if (mode_ == Mode::fault && to == Mode::disabled) {
-    fault_latched_ = 0;
-    fault_emcy_ = DriveEvent{};
-  }
+  if (mode_ == Mode::fault && to == Mode::disabled) faults_.clear_latched();
   enter(to, r.name);
   if (c) reply(*c, true, r.name);
 }
@@ -160,7 +192,7 @@ void ControlCycle::handle(const Command& c) noexcept {
       }
       reply(c, true, "");
       return;
-    case CommandKind::estop:
+    case CommandKind::estop:  // also request_estop(), which no queue can delay
       estop_ = true;
       reply(c, true, "");
       return;
@@ -170,8 +202,8 @@ void ControlCycle::handle(const Command& c) noexcept {
         return;
       }
       estop_ = false;
-      fault_present_ &= ~static_cast<std::uint32_t>(kFaultEstop);
-      if ((fault_present_ & ~static_cast<std::uint32_t>(kFaultDrive)) == 0 && (fault_present_ & kFaultDrive)) {
+      faults_.acknowledge_estop();
+      if ((faults_.present() & ~static_cast<std::uint32_t>(kFaultDrive)) == 0 && (faults_.present() & kFaultDrive)) {
         // Drive faults are cleared by a CiA 402 fault reset; the reply waits for the drives.
         resetting_ = true;
         reset_cmd_ = c;
@@ -210,11 +242,15 @@ void ControlCycle::handle(const Command& c) noexcept {
         reply(c, false, "joint out of range");
         return;
       }
+      if (mode_ == Mode::fault) {
+        reply(c, false, "locks clear on fault: reset first");
+        return;
+      }
       if (c.ivalue) {
-        locked_mask_ |= static_cast<std::uint8_t>(1u << c.joint);
+        locked_mask_ |= joint_bit(c.joint);
         q_hold_[c.joint] = q_[c.joint];
       } else {
-        locked_mask_ &= static_cast<std::uint8_t>(~(1u << c.joint));
+        locked_mask_ &= ~joint_bit(c.joint);
       }
       reply(c, true, "");
       return;
@@ -228,6 +264,10 @@ void ControlCycle::handle(const Command& c) noexcept {
       }
       if (mode_ != Mode::hold) {
         reply(c, false, "change to hold first", t);
+        return;
+      }
+      if (recovery_ != 0) {
+        reply(c, false, "a joint is outside its range (recovery): teach it back in first", t);
         return;
       }
       std::array<double, kJ> q0{}, dq0{}, ddq0{};
@@ -248,29 +288,6 @@ void ControlCycle::handle(const Command& c) noexcept {
   }
 }
 
-std::uint32_t ControlCycle::supervise(std::int64_t missed) noexcept {
-  std::uint32_t causes = 0;
-  fault_joint_ = -1;
-  for (int j = 0; j < n_; ++j) {
-    const std::uint32_t before = causes;
-    const JointActual& a = act_[j];
-    const model::JointModel& jm = model_.joint(j);
-    if (a.fault) causes |= kFaultDrive;
-    if (a.missed >= cfg_.max_missed_cycles) causes |= kFaultDataLost;
-    if (!std::isfinite(a.q_rad) || !std::isfinite(a.dq_rad_s) || !std::isfinite(a.current_A)) causes |= kFaultNonFinite;
-    if (a.q_rad < jm.pos_min_rad - cfg_.hard_limit_margin_rad || a.q_rad > jm.pos_max_rad + cfg_.hard_limit_margin_rad)
-      causes |= kFaultHardLimit;
-    if (std::abs(a.dq_rad_s) > cfg_.overspeed_ratio * jm.speed_max_rad_s) causes |= kFaultSpeed;
-    if (mode_ == Mode::hold && !a.enabled && enable_started_ns_ != 0 &&
-        now_ns_ - enable_started_ns_ > cfg_.enable_timeout.count())
-      causes |= kFaultDrive;  // the drive did not reach Operation enabled in time
-    if (causes != before && fault_joint_ < 0) fault_joint_ = j;
-  }
-  if (missed > cfg_.overrun_budget) causes |= kFaultOverrun;
-  if (estop_) causes |= kFaultEstop;
-  return causes;
-}
-
 void ControlCycle::hold_law(const model::VecJ& q_hold, model::VecJ& tau) noexcept {
   const double wn = kTwoPi * cfg_.hold_bandwidth_Hz, z = cfg_.hold_damping_ratio;
   model::mass_matrix(model_, ws_, q_);
@@ -278,6 +295,32 @@ void ControlCycle::hold_law(const model::VecJ& q_hold, model::VecJ& tau) noexcep
   tau = ws_.M * a;
   model::gravity_torque(model_, ws_, q_);
   tau += ws_.tau;
+}
+
+// Computed torque for the locked subset given the free joints' motion (cycle.hpp): writes
+// only the locked joints' rows of tau.
+void ControlCycle::lock_law(model::VecJ& tau) noexcept {
+  const double wn = kTwoPi * cfg_.hold_bandwidth_Hz, z = cfg_.hold_damping_ratio;
+  model::VecJ a(n_);
+  for (int j = 0; j < n_; ++j)
+    a[j] = (locked_mask_ & joint_bit(j)) ? wn * wn * (q_hold_[j] - q_[j]) - 2.0 * z * wn * dq_[j] : ddq_est_[j];
+  model::inverse_dynamics(model_, ws_, q_, dq_, a);
+  for (int j = 0; j < n_; ++j)
+    if (locked_mask_ & joint_bit(j)) tau[j] = ws_.tau[j];
+}
+
+// Joints in recovery in teach (cycle.hpp): they can only be moved back towards their range.
+void ControlCycle::recovery_law(model::VecJ& tau) noexcept {
+  const double wn = kTwoPi * cfg_.hold_bandwidth_Hz, z = cfg_.hold_damping_ratio;
+  model::mass_matrix(model_, ws_, q_);
+  for (int j = 0; j < n_; ++j) {
+    if (!(recovery_ & joint_bit(j)) || (locked_mask_ & joint_bit(j))) continue;
+    const double s = recovery_bound_[j] > model_.joint(j).pos_max_rad ? 1.0 : -1.0;  // outward
+    const double v_out = s * dq_[j], p = s * (q_[j] - recovery_bound_[j]);
+    const double inward_compensation = v_out < 0.0 ? teach_out_.friction_Nm[j] : 0.0;
+    const double wall = ws_.M(j, j) * (wn * wn * std::max(p, 0.0) + 2.0 * z * wn * std::max(v_out, 0.0));
+    tau[j] = teach_out_.gravity_Nm[j] + inward_compensation - s * wall;
+  }
 }
 
 void ControlCycle::tracking_law(model::VecJ& tau) noexcept {
@@ -306,68 +349,73 @@ void ControlCycle::tracking_law(model::VecJ& tau) noexcept {
   }
 }
 
-void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int64_t missed) noexcept {
-  now_ns_ = now_ns;
-  ++cycle_;
+DriveIoStatus ControlCycle::read_drives(std::int64_t deadline_ns) noexcept {
   const DriveIoStatus rs = io_.read(act_, deadline_ns);
+  const double dt = std::chrono::duration<double>(cfg_.period).count();
+  const double alpha = cfg_.lock_accel_cutoff_Hz > 0.0 ? 1.0 - std::exp(-kTwoPi * cfg_.lock_accel_cutoff_Hz * dt) : 0.0;
   for (int j = 0; j < n_; ++j) {
     seen_[j] = seen_[j] || act_[j].fresh;
     q_[j] = act_[j].q_rad;
     dq_[j] = act_[j].dq_rad_s;
     temp_[j] = model::friction_temperature_C(model_, j, act_[j].temp_C, act_[j].temp_valid);
+    // Low-passed derivative of dq (the lock law's feed-forward); a non-finite dq is a fault
+    // and must not stay in the filter.
+    const double raw = (dq_[j] - dq_prev_[j]) / dt;
+    ddq_est_[j] = std::isfinite(raw) ? ddq_est_[j] + alpha * (raw - ddq_est_[j]) : 0.0;
+    if (!std::isfinite(ddq_est_[j])) ddq_est_[j] = 0.0;
+    dq_prev_[j] = std::isfinite(dq_[j]) ? dq_[j] : 0.0;
   }
-  if (missed > 0) {
-    ++overruns_;
-    missed_total_ += static_cast<std::uint64_t>(missed);
-    event(EventKind::overrun, "deadlines missed", static_cast<std::uint32_t>(missed));
-  }
-  drive_events();
+  return rs;
+}
 
+void ControlCycle::count_overruns(std::int64_t missed) noexcept {
+  if (missed <= 0) return;
+  ++overruns_;
+  missed_total_ += static_cast<std::uint64_t>(missed);
+  event(EventKind::overrun, "deadlines missed", static_cast<std::uint32_t>(missed));
+}
+
+void ControlCycle::take_commands() noexcept {
+  flush_orphans();
   Command c;
   while (commands_.pop(c)) handle(c);
+  // After the commands: a reset in this batch cannot swallow an estop that came with it.
+  if (estop_request_.exchange(false, std::memory_order_acq_rel)) estop_ = true;
+}
 
-  fault_present_ = supervise(missed);
-  if (rs.bus_error) fault_present_ |= kFaultBus;
-  if (emcy_trip_) {
-    fault_present_ |= kFaultDrive;  // for this cycle: reset needs only the drive's own fault gone
-    if (fault_joint_ < 0) fault_joint_ = cycle_emcy_.joint;
-  }
-  if (fault_present_ != 0 && mode_ != Mode::fault) {
-    fault_latched_ = fault_present_;
-    fault_emcy_ = cycle_emcy_;
-    const bool emcy = fault_emcy_.kind != DriveEventKind::none;
-    event(EventKind::fault, emcy ? "drive EMCY" : "fault", fault_present_, fault_joint_, emcy ? &fault_emcy_ : nullptr);
-    enter(Mode::fault, emcy ? "drive EMCY" : "fault");
-  } else if (mode_ == Mode::fault && fault_emcy_.kind == DriveEventKind::none) {
-    fault_emcy_ = cycle_emcy_;  // a late EMCY explains the fault (e.g. after the statusword)
-  }
-  if (mode_ == Mode::teach && now_ns_ - last_keepalive_ns_ > cfg_.keepalive_timeout.count()) {
-    event(EventKind::keepalive_lost, "enabling keepalive lost: hold");
-    enabling_client_ = 0;
-    enter(Mode::hold, "enabling keepalive lost");
-  }
+void ControlCycle::check_keepalive() noexcept {
+  if (mode_ != Mode::teach || now_ns_ - last_keepalive_ns_ <= cfg_.keepalive_timeout.count()) return;
+  event(EventKind::keepalive_lost, "enabling keepalive lost: hold");
+  enabling_client_ = 0;
+  enter(Mode::hold, "enabling keepalive lost");
+}
 
-  if (resetting_) {
-    if (mode_ != Mode::fault || fault_present_ == 0) {
-      resetting_ = false;
-      request_mode(Mode::disabled, &reset_cmd_);
-    } else if ((fault_present_ & ~static_cast<std::uint32_t>(kFaultDrive)) != 0 ||
-               now_ns_ - reset_started_ns_ > cfg_.enable_timeout.count()) {
-      resetting_ = false;
-      reply(reset_cmd_, false, "the drives stay in fault after a fault reset");
+// Recovery (modes.hpp): with torque off, every joint outside its range is in recovery, its
+// bound where it rests; with torque on, the bound follows the joint only inwards, and the
+// recovery ends once the joint is inside its range.
+void ControlCycle::update_recovery() noexcept {
+  const bool on = torque_on(mode_);
+  for (int j = 0; j < n_; ++j) {
+    const model::JointModel& jm = model_.joint(j);
+    const double q = q_[j];
+    if (!std::isfinite(q)) continue;
+    const bool outside = q < jm.pos_min_rad || q > jm.pos_max_rad;
+    const JointMask bit = joint_bit(j);
+    if (!outside) {
+      recovery_ &= ~bit;
+    } else if (!on) {
+      recovery_ |= bit;
+      recovery_bound_[j] = q;
+    } else if (recovery_ & bit) {
+      recovery_bound_[j] = q > jm.pos_max_rad ? std::min(recovery_bound_[j], q) : std::max(recovery_bound_[j], q);
     }
   }
+}
 
-  PowerRequest power = PowerRequest::enable;
+void ControlCycle::control_law() noexcept {
   switch (mode_) {
     case Mode::disabled:
-      tau_.setZero();
-      power = PowerRequest::disable;
-      break;
-    case Mode::fault:
-      tau_.setZero();
-      power = resetting_ ? PowerRequest::fault_reset : PowerRequest::quick_stop;
-      break;
+    case Mode::fault: tau_.setZero(); break;
     case Mode::hold: hold_law(q_hold_, tau_); break;
     case Mode::teach: {
       model::TeachInput in;
@@ -377,27 +425,80 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
       in.t = std::chrono::nanoseconds(now_ns_ - teach_start_ns_);
       model::teach_torque(model_, ws_, teach_, in, cfg_.period, shaper_, teach_out_);
       tau_ = teach_out_.tau_Nm;
-      if (locked_mask_ != 0) {
-        model::VecJ held(n_);
-        hold_law(q_hold_, held);
-        for (int j = 0; j < n_; ++j)
-          if (locked_mask_ & (1u << j)) tau_[j] = held[j];
-      }
+      if (recovery_ != 0) recovery_law(tau_);
+      if (locked_mask_ != 0) lock_law(tau_);
       break;
     }
     case Mode::playback:
     case Mode::identify: tracking_law(tau_); break;
   }
+}
+
+// Saturation at Kt * I_peak; a non-finite command stays non-finite here, for the monitor.
+void ControlCycle::clamp_torque() noexcept {
   for (int j = 0; j < n_; ++j) {
     const model::JointModel& jm = model_.joint(j);
     const double peak = jm.kt_joint_Nm_per_A * jm.peak_current_A;
-    double t = std::clamp(tau_[j], -peak, peak);
-    if (!std::isfinite(t)) {
-      t = 0.0;
-      fault_present_ |= kFaultNonFinite;
-    }
-    tau_out_[j] = t;
+    if (std::isfinite(tau_[j])) tau_[j] = std::clamp(tau_[j], -peak, peak);
   }
+}
+
+void ControlCycle::supervise(const DriveIoStatus& rs, std::int64_t missed) noexcept {
+  FaultInputs in;
+  in.mode = mode_;
+  in.now_ns = now_ns_;
+  in.enable_started_ns = enable_started_ns_;
+  in.act = &act_;
+  in.tau_cmd_Nm = &tau_;
+  in.missed_deadlines = missed;
+  in.bus_error = rs.bus_error;
+  in.estop = estop_;
+  in.recovery = recovery_;
+  in.recovery_bound_rad = &recovery_bound_;
+  if (!faults_.evaluate(in)) return;
+  const bool emcy = faults_.has_emcy();
+  event(EventKind::fault, emcy ? "drive EMCY" : "fault", faults_.present(), faults_.blamed_joint(),
+        emcy ? &faults_.fault_emcy() : nullptr);
+  enter(Mode::fault, emcy ? "drive EMCY" : "fault");
+}
+
+void ControlCycle::progress_reset() noexcept {
+  if (!resetting_) return;
+  const std::uint32_t present = faults_.present();
+  if (mode_ != Mode::fault || present == 0) {
+    resetting_ = false;
+    request_mode(Mode::disabled, &reset_cmd_);
+  } else if ((present & ~static_cast<std::uint32_t>(kFaultDrive)) != 0 ||
+             now_ns_ - reset_started_ns_ > cfg_.enable_timeout.count()) {
+    resetting_ = false;
+    reply(reset_cmd_, false, "the drives stay in fault after a fault reset");
+  }
+}
+
+// What goes to the drives: the law's torque only in a torque mode, and never a non-finite one.
+PowerRequest ControlCycle::output_for_mode() noexcept {
+  PowerRequest power = PowerRequest::enable;
+  if (mode_ == Mode::disabled) power = PowerRequest::disable;
+  if (mode_ == Mode::fault) power = resetting_ ? PowerRequest::fault_reset : PowerRequest::quick_stop;
+  const bool on = power == PowerRequest::enable;
+  for (int j = 0; j < n_; ++j) tau_out_[j] = on && std::isfinite(tau_[j]) ? tau_[j] : 0.0;
+  return power;
+}
+
+void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int64_t missed) noexcept {
+  now_ns_ = now_ns;
+  ++cycle_;
+  const DriveIoStatus rs = read_drives(deadline_ns);
+  count_overruns(missed);
+  drive_events();
+  take_commands();
+  check_keepalive();
+  update_recovery();
+  control_law();
+  clamp_torque();
+  supervise(rs, missed);
+  progress_reset();
+  const PowerRequest power = output_for_mode();
   io_.write(tau_out_, power);
   publish(now_ns);
 }
@@ -408,7 +509,7 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
   s.t_ns = now_ns;
   s.mode = mode_;
   s.joints = static_cast<std::uint8_t>(n_);
-  s.fault = fault_latched_;
+  s.fault = faults_.latched();
   // Model current for the live table: rigid body at zero acceleration + friction.
   model::inverse_dynamics(model_, ws_, q_, dq_, model::VecJ::Zero(n_));
   for (int j = 0; j < n_; ++j) {
@@ -429,7 +530,8 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
     s.current_model_A[j] = model_.friction(j).current_from_torque_A(ws_.tau[j] + friction);
     std::uint16_t f = 0;
     if (a.fresh) f |= kJointFresh;
-    if (locked_mask_ & (1u << j)) f |= kJointLocked;
+    if (locked_mask_ & joint_bit(j)) f |= kJointLocked;
+    if (recovery_ & joint_bit(j)) f |= kJointRecovery;
     if (a.enabled) f |= kJointEnabled;
     if (a.fault) f |= kJointDriveFault;
     if (mode_ == Mode::teach) f |= static_cast<std::uint16_t>(teach_out_.flags[j] << 8);
@@ -440,14 +542,15 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
 
   Status& st = snapshot_;
   st.last = s;
-  st.fault_causes = fault_present_;
-  st.fault_latched = fault_latched_;
-  st.fault_emcy = fault_emcy_;
+  st.fault_causes = faults_.present();
+  st.fault_latched = faults_.latched();
+  st.fault_emcy = faults_.fault_emcy();
   st.enabling_client = enabling_client_;
   st.last_keepalive_ns = last_keepalive_ns_;
   st.k = teach_.k;
   st.speed_scale = teach_.speed_limit_scale;
   st.locked_mask = locked_mask_;
+  st.recovery_mask = recovery_;
   for (int j = 0; j < n_; ++j) {
     st.static_friction[j] = static_cast<std::uint8_t>(teach_.static_friction[j]);
     st.pos_min_rad[j] = model_.joint(j).pos_min_rad;

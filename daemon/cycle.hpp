@@ -1,14 +1,25 @@
-// The 1 kHz control cycle of forcefreed (DESIGN.md "Shape"): read every drive, pop the
-// pending commands, supervise, run the mode's control law, write every drive, publish
-// telemetry and status. step() is RT: noexcept, no allocation, no locks, no logging; it
-// waits only inside DriveIo::read() on the bus, until the deadline it is given.
+// The 1 kHz control cycle of forcefreed (DESIGN.md "Shape"): read every drive, take the
+// drive events and pending commands (and the estop flag), run the mode's control law, clamp,
+// supervise (daemon/fault_monitor.hpp: every fault decision, after the law), write every
+// drive, publish telemetry and status. step() is RT: noexcept, no allocation, no locks, no
+// logging; it waits only inside DriveIo::read() on the bus, until the deadline it is given.
 //
 // Control laws (all torques about q, Nm):
 //   disabled   zero torque, drives disabled (brakes hold).
 //   hold       tau = G(q) + M(q) (wn^2 (q_hold - q) - 2 zeta wn dq): a stiff, critically
 //              damped joint-space hold with gravity feed-forward (CST + PD + gravity).
 //   teach      model/compensation.hpp (gravity + k friction, static friction, limits);
-//              locked joints use the hold law; needs the enabling keepalive, else hold.
+//              needs the enabling keepalive, else hold. Locked joints (ffctl lock): computed
+//              torque for the locked subset given the free joints' motion,
+//                tau_L = [RNEA(q, dq, a)]_L,  a_L = wn^2 (q_hold - q) - 2 zeta wn dq (locked),
+//                a_F = the free joints' measured acceleration (low-passed derivative of dq),
+//              so the coupling (inertial, Coriolis, gravity) of a dragged joint is fed forward
+//              and no stale hold target of a free joint enters. Locks clear on fault and
+//              disable (and so on reset).
+//              Joints in recovery (modes.hpp "Recovery"): gravity, friction compensation only
+//              while moving back towards the range, and a wall at the recovery bound,
+//                tau = G + [moving inward] tau_f - s M_jj (wn^2 max(p, 0) + 2 zeta wn max(s dq, 0))
+//              (s: outward sign, p = s (q - bound): the joint can only be moved back in).
 //   playback,  computed-torque tracking of a trajectory:
 //   identify   tau = RNEA(q, dq, ddq_d + wn^2 e + 2 zeta wn de) + friction(dq_d); at its end,
 //              hold at the last point.
@@ -21,11 +32,13 @@
 
 #include "daemon/control_api.hpp"
 #include "daemon/drive_io.hpp"
+#include "daemon/fault_monitor.hpp"
 #include "model/compensation.hpp"
 #include "model/robot_model.hpp"
 #include "rt/seqlock.hpp"
 #include "rt/spsc_ring.hpp"
 
+#include <atomic>
 #include <chrono>
 
 namespace ff::daemon {
@@ -41,13 +54,17 @@ struct CycleConfig {
   double hold_bandwidth_Hz = 4.0;                // wn of the hold/tracking law
   double hold_damping_ratio = 1.0;
   double trajectory_start_tolerance_rad = 0.05;  // a trajectory must start at the current pose
+  // Free joints' acceleration estimate for the lock law's feed-forward (low pass on the
+  // derivative of dq); 0: zero acceleration.
+  double lock_accel_cutoff_Hz = 20.0;
 };
 
 class ControlCycle {
  public:
   // Not RT.
   ControlCycle(const model::Model& model, DriveIo& io, const CycleConfig& config, bool rt_ok);
-  // Not RT. Deletes the trajectory it still owns (the last play/identify is never retired).
+  // Not RT. Deletes the trajectories it still owns (the last play/identify is never retired;
+  // any a full replies ring could not hand back).
   ~ControlCycle();
   ControlCycle(const ControlCycle&) = delete;
   ControlCycle& operator=(const ControlCycle&) = delete;
@@ -64,22 +81,39 @@ class ControlCycle {
   const rt::SeqLock<Status>& status() const noexcept { return status_; }
   Mode mode() const noexcept { return mode_; }
   static constexpr int kDriveEventsPerCycle = 16;  // the rest waits in the DriveIo for the next cycle
+  // Any thread, wait-free: the operator's estop. No queue stands between it and the cycle:
+  // the next step() reads it and faults (kFaultEstop) until reset.
+  void request_estop() noexcept { estop_request_.store(true, std::memory_order_release); }
   // Not RT: before the first step(), once the RT setup's outcome is known.
   void set_rt_ok(bool ok) noexcept { rt_ok_ = ok; }
   const model::Model& model() const noexcept { return model_; }
 
  private:
+  // step()'s parts, in order.
+  DriveIoStatus read_drives(std::int64_t deadline_ns) noexcept;
+  void count_overruns(std::int64_t missed) noexcept;
+  void drive_events() noexcept;
+  void take_commands() noexcept;
+  void check_keepalive() noexcept;
+  void update_recovery() noexcept;
+  void control_law() noexcept;
+  void clamp_torque() noexcept;
+  void supervise(const DriveIoStatus& rs, std::int64_t missed) noexcept;
+  void progress_reset() noexcept;
+  PowerRequest output_for_mode() noexcept;
+  void publish(std::int64_t now_ns) noexcept;
+
   void handle(const Command& c) noexcept;
   void request_mode(Mode to, const Command* c) noexcept;
   void enter(Mode to, std::string_view reason) noexcept;
-  void drive_events() noexcept;
-  std::uint32_t supervise(std::int64_t missed) noexcept;
   void hold_law(const model::VecJ& q_hold, model::VecJ& tau) noexcept;
+  void lock_law(model::VecJ& tau) noexcept;
+  void recovery_law(model::VecJ& tau) noexcept;
   void tracking_law(model::VecJ& tau) noexcept;
   void reply(const Command& c, bool ok, std::string_view reason, JointTrajectory* retired = nullptr) noexcept;
+  void flush_orphans() noexcept;
   void event(EventKind k, std::string_view reason, std::uint32_t code = 0, int joint = -1,
              const DriveEvent* drive = nullptr) noexcept;
-  void publish(std::int64_t now_ns) noexcept;
   bool drives_ready() const noexcept;
 
   const model::Model& model_;
@@ -88,6 +122,7 @@ class ControlCycle {
   bool rt_ok_;
   int n_;
   model::Workspace ws_;
+  FaultMonitor faults_;
 
   Mode mode_ = Mode::disabled;
   std::uint64_t cycle_ = 0;
@@ -95,14 +130,11 @@ class ControlCycle {
   std::int64_t enable_started_ns_ = 0;
   std::array<JointActual, kJ> act_{};
   std::array<bool, kJ> seen_{};  // the drive has sent data at least once
-  model::VecJ q_, dq_, temp_, q_hold_, tau_;
+  model::VecJ q_, dq_, ddq_est_, temp_, q_hold_, tau_;
+  std::array<double, kJ> dq_prev_{};
   std::array<double, kJ> tau_out_{};
-  std::uint32_t fault_latched_ = 0, fault_present_ = 0;
-  int fault_joint_ = -1;  // first joint to blame in the last supervise(), -1: none
-  DriveEvent cycle_emcy_{};  // the first EMCY with an error this cycle (kind none: none)
-  bool emcy_trip_ = false;   // ... and it came while torque was on
-  DriveEvent fault_emcy_{};  // the first EMCY with an error since entering fault
-  bool estop_ = false;
+  std::atomic<bool> estop_request_{false};
+  bool estop_ = false;      // latched estop: a present cause until reset
   bool resetting_ = false;  // a reset waiting for the drives' fault reset
   Command reset_cmd_{};
   std::int64_t reset_started_ns_ = 0;
@@ -115,11 +147,19 @@ class ControlCycle {
   std::int64_t teach_start_ns_ = 0;
   std::uint64_t enabling_client_ = 0;
   std::int64_t last_keepalive_ns_ = 0;
-  std::uint8_t locked_mask_ = 0;
+  JointMask locked_mask_ = 0;
+
+  // recovery (modes.hpp): joints outside their range, and how far out each may be
+  JointMask recovery_ = 0;
+  std::array<double, kJ> recovery_bound_{};
 
   // playback / identify
   JointTrajectory* trajectory_ = nullptr;
   double traj_t_s_ = 0.0;
+  // Trajectories a full replies ring could not hand back: sent (seq 0) when there is room.
+  static constexpr int kMaxOrphans = 128;
+  std::array<JointTrajectory*, kMaxOrphans> orphans_{};
+  int orphan_count_ = 0;
 
   rt::SpscRing<Command, 64> commands_;
   rt::SpscRing<CommandReply, 64> replies_;
