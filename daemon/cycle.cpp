@@ -311,15 +311,22 @@ void ControlCycle::lock_law(model::VecJ& tau) noexcept {
 
 // Joints in recovery in teach (cycle.hpp): they can only be moved back towards their range.
 void ControlCycle::recovery_law(model::VecJ& tau) noexcept {
-  const double wn = kTwoPi * cfg_.hold_bandwidth_Hz, z = cfg_.hold_damping_ratio;
+  const double w_max = 0.3 / std::chrono::duration<double>(cfg_.period).count();
   model::mass_matrix(model_, ws_, q_);
   for (int j = 0; j < n_; ++j) {
     if (!(recovery_ & joint_bit(j)) || (locked_mask_ & joint_bit(j))) continue;
     const double s = recovery_bound_[j] > model_.joint(j).pos_max_rad ? 1.0 : -1.0;  // outward
     const double v_out = s * dq_[j], p = s * (q_[j] - recovery_bound_[j]);
+    model::EffectInput ei;
+    ei.q_rad = q_[j];
+    ei.dq_rad_s = 0.1;  // the Coulomb level, whatever the direction
+    ei.temp_C = temp_[j];
+    const double fc = std::abs(model_.friction(j).terms(ei, {}).coulomb_Nm);
+    const double m = ws_.M(j, j);
+    const double K = std::min(fc / cfg_.recovery_wall_rad, m * w_max * w_max), D = 2.0 * std::sqrt(K * m);
     const double inward_compensation = v_out < 0.0 ? teach_out_.friction_Nm[j] : 0.0;
-    const double wall = ws_.M(j, j) * (wn * wn * std::max(p, 0.0) + 2.0 * z * wn * std::max(v_out, 0.0));
-    tau[j] = teach_out_.gravity_Nm[j] + inward_compensation - s * wall;
+    tau[j] = teach_out_.gravity_Nm[j] + inward_compensation + teach_out_.damping_Nm[j] -
+             s * (K * std::max(p, 0.0) + D * std::max(v_out, 0.0));
   }
 }
 
@@ -402,6 +409,8 @@ void ControlCycle::update_recovery() noexcept {
     const bool outside = q < jm.pos_min_rad || q > jm.pos_max_rad;
     const JointMask bit = joint_bit(j);
     if (!outside) {
+      // Back in range: teach goes on from the torque the recovery law commanded, no jump.
+      if ((recovery_ & bit) && mode_ == Mode::teach && shaper_.primed) shaper_.tau_Nm[j] = tau_[j];
       recovery_ &= ~bit;
     } else if (!on) {
       recovery_ |= bit;

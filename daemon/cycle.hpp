@@ -17,9 +17,14 @@
 //              and no stale hold target of a free joint enters. Locks clear on fault and
 //              disable (and so on reset).
 //              Joints in recovery (modes.hpp "Recovery"): gravity, friction compensation only
-//              while moving back towards the range, and a wall at the recovery bound,
-//                tau = G + [moving inward] tau_f - s M_jj (wn^2 max(p, 0) + 2 zeta wn max(s dq, 0))
-//              (s: outward sign, p = s (q - bound): the joint can only be moved back in).
+//              while moving back towards the range, and a stiff wall at the recovery bound,
+//                tau = G + [moving inward] tau_f + tau_d - s (K max(p, 0) + D max(s dq, 0)),
+//                K = min(fc / recovery_wall_rad, M_jj w_max^2), D = 2 sqrt(K M_jj),
+//              tau_d: the teach law's over-speed damping, s: outward sign, p = s (q - bound),
+//              fc: the joint's Coulomb torque, w_max =
+//              0.3 / period (stable with the drives' one-cycle delay): the joint can only be
+//              moved back in. Once it is inside, teach goes on from the last command (the
+//              shaper is seeded with it: no jump).
 //   playback,  computed-torque tracking of a trajectory:
 //   identify   tau = RNEA(q, dq, ddq_d + wn^2 e + 2 zeta wn de) + friction(dq_d); at its end,
 //              hold at the last point.
@@ -57,6 +62,9 @@ struct CycleConfig {
   // Free joints' acceleration estimate for the lock law's feed-forward (low pass on the
   // derivative of dq); 0: zero acceleration.
   double lock_accel_cutoff_Hz = 20.0;
+  // Recovery wall (modes.hpp "Recovery"): a push of the joint's Coulomb torque beyond its
+  // friction penetrates this far, unless the stiffness is capped for stability at 1 kHz.
+  double recovery_wall_rad = 0.25 * 3.14159265358979323846 / 180.0;
 };
 
 class ControlCycle {

@@ -10,9 +10,7 @@ using dr::cia402::State;
 MasterDriveIo::MasterDriveIo(std::unique_ptr<dr::Master> master, std::uint32_t temp_valid_cycles)
     : master_(std::move(master)),
       n_(static_cast<int>(master_->drive_count())),
-      temp_valid_cycles_(temp_valid_cycles) {
-  since_temp_.fill(~std::uint32_t{0} / 2);  // no temperature yet
-}
+      temp_valid_cycles_(temp_valid_cycles) {}  // since_temp_: never (no temperature yet)
 
 DriveIoStatus MasterDriveIo::read(std::array<JointActual, kJ>& out, std::int64_t deadline_ns) noexcept {
   // Clock is steady_clock = CLOCK_MONOTONIC, the clock deadline_ns is given in.
@@ -26,13 +24,12 @@ DriveIoStatus MasterDriveIo::read(std::array<JointActual, kJ>& out, std::int64_t
     o.dq_rad_s = a.dq_rad_s;
     o.current_A = a.i_A;
     o.temp_C = a.temp_C;
-    since_temp_[i] = a.temp_fresh ? 0 : since_temp_[i] + 1;
-    o.temp_valid = since_temp_[i] <= temp_valid_cycles_;
-    // Late data (this SYNC's TPDO arrived after the deadline, seen one cycle old) is still
-    // data: only cycles with nothing new count towards the data-lost fault.
-    o.fresh = a.freshness != dr::Freshness::Missing;
-    missing_run_[i] = a.freshness == dr::Freshness::Missing ? missing_run_[i] + 1 : 0;
-    o.missed = missing_run_[i];
+    since_temp_[i].tick(a.temp_fresh);
+    o.temp_valid = since_temp_[i].within(temp_valid_cycles_);
+    // The drive layer's one rule for missed data (drivers::counts_as_missed): the master's
+    // comm_lost and the cycle's data_lost act on the same count.
+    o.fresh = !dr::counts_as_missed(a.freshness);
+    o.missed = a.age_cycles;
     o.enabled = a.state == State::OperationEnabled;
     o.fault = a.state == State::Fault || a.state == State::FaultReactionActive;
     o.state = static_cast<std::uint8_t>(a.state);
@@ -92,8 +89,9 @@ DriveEvent to_drive_event(const dr::MasterEvent& e) noexcept {
       break;
     case dr::MasterEvent::Kind::CommLost:
     case dr::MasterEvent::Kind::CommRestored: {
-      // After MasterConfig::stop_after_missed cycles without data: forcefreed sets it to
-      // --max-missed, so this reports what the cycle's data_lost supervision acts on.
+      // After MasterConfig::stop_after_missed missed cycles (counts_as_missed): forcefreed sets
+      // it to --max-missed, and JointActual::missed is the same count, so this reports what
+      // the cycle's data_lost supervision acts on.
       const bool lost = e.kind == dr::MasterEvent::Kind::CommLost;
       d.kind = DriveEventKind::comm;
       d.code = lost ? 1 : 0;

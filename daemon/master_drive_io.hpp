@@ -2,11 +2,14 @@
 // talks to when the drives are real (or ffsim: the master cannot tell them apart).
 //
 //   read()   Master::collect() until the deadline -> JointActual in SI (q, dq, current A,
-//            temperature degC), fresh (this or the previous SYNC's data: late counts as
-//            data), missed (consecutive cycles with nothing new), enabled, fault, state.
+//            temperature degC), fresh (this SYNC's data arrived in time), missed (consecutive
+//            missed cycles: the drive layer's one rule, drivers::counts_as_missed: late data
+//            counts as missed, so a drive that is always late faults data_lost like a silent
+//            one), enabled, fault, state.
 //            temp_valid: the temperature TPDO arrived within the last
 //            MasterDriveIoOptions::temp_valid_cycles cycles (default 100: the default mapping
-//            sends it every 40th SYNC).
+//            sends it every 40th SYNC); the count saturates (CyclesSince), so it never wraps
+//            back to "valid".
 //   write()  Master::set_power(request) + send_targets() with the joint torques.
 //   pop_event()  the master's event ring: EMCY, heartbeat NMT states, state changes into
 //            Fault / Fault reaction active, with the code's name and text from the drivers'
@@ -38,6 +41,15 @@
 #include <string_view>
 
 namespace ff::daemon {
+
+// Cycles since something last happened, saturating at kNever: it never wraps back to
+// "recent" (a drive that never sent a temperature stays without one, however long it runs).
+struct CyclesSince {
+  static constexpr std::uint32_t kNever = UINT32_MAX;
+  std::uint32_t n = kNever;
+  constexpr void tick(bool happened) noexcept { n = happened ? 0 : (n == kNever ? kNever : n + 1); }
+  constexpr bool within(std::uint32_t cycles) const noexcept { return n <= cycles; }
+};
 
 struct MasterDriveIoOptions {
   drivers::MasterConfig master{};
@@ -71,8 +83,7 @@ class MasterDriveIo : public DriveIo {
   std::uint32_t temp_valid_cycles_;
   drivers::Actuals actuals_{};
   drivers::Targets targets_{};
-  std::array<std::uint32_t, kJ> since_temp_{};
-  std::array<std::uint32_t, kJ> missing_run_{};
+  std::array<CyclesSince, kJ> since_temp_{};
   drivers::CycleResult last_ = drivers::CycleResult::Ok;
 };
 

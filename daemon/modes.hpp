@@ -5,9 +5,23 @@
 //   hold --play--> playback, hold --identify--> identify (need a path / an experiment)
 //   teach|playback|identify --hold--> hold               (also: enabling released, path done)
 //   hold|teach|playback|identify --disable--> disabled
-//   any --fault--> fault (drive fault, EMCY, lost data, limit, non-finite, overrun, estop)
+//   any --fault--> fault (drive fault, EMCY, lost data, limit, non-finite, overrun, estop;
+//                  daemon/fault_monitor.hpp decides, after the control law, so a non-finite
+//                  command faults like a non-finite measurement)
 //   fault --reset--> disabled                            (only once the cause is gone)
 // Torque is never enabled automatically: disabled is the state after start and after reset.
+// Locks (ffctl lock) clear on entering fault and disabled (so reset clears them too).
+//
+// Recovery (as UR's and Franka's controllers): a joint outside its position range
+// [pos_min, pos_max] while torque is off (disabled or fault: at start-up, after a fault) is
+// in recovery; its bound is where it rests. It is never a dead end:
+//   - resting there is no hard-limit fault (reset is allowed, enable and hold are allowed);
+//   - with torque on, the bound follows the joint only inwards, and a hard-limit fault comes
+//     only if the joint goes more than hard_limit_margin_rad beyond its bound;
+//   - teach moves it only back towards its range: gravity, friction compensation only while
+//     it moves inwards, and a stiff wall (spring-damper) at the bound outwards (cycle.hpp);
+//   - play and identify are refused while any joint is in recovery;
+//   - the recovery ends once the joint is inside its range; the normal limits apply again.
 #pragma once
 
 #include <cstdint>

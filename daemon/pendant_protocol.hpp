@@ -173,11 +173,12 @@ inline constexpr std::array<BitName, 8> kFaultNames{{
 }};
 
 // daemon/control_api.hpp JointFlag (low byte) and model::TeachFlag (high byte).
-inline constexpr std::array<BitName, 9> kJointFlagNames{{
+inline constexpr std::array<BitName, 10> kJointFlagNames{{
     {1u << 0, "fresh"},
     {1u << 1, "locked"},
     {1u << 2, "enabled"},
     {1u << 3, "drive_fault"},
+    {1u << 4, "recovery"},
     {1u << 8, "in_limit_zone"},
     {1u << 9, "at_limit"},
     {1u << 10, "over_speed"},

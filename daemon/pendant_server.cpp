@@ -171,6 +171,14 @@ json bit_names(std::uint32_t bits, const auto& table) {
   return a;
 }
 
+// A joint set (status' "locked", "recovery") as joint numbers from 1.
+json joint_list(JointMask mask, int n) {
+  json a = json::array();
+  for (int j = 0; j < n; ++j)
+    if (mask & joint_bit(j)) a.push_back(j + 1);
+  return a;
+}
+
 // What a drive reported (events' "drive", status' "fault_emcy").
 json drive_json(const DriveEvent& d) {
   const auto k = static_cast<std::size_t>(d.kind);
@@ -786,8 +794,10 @@ void PendantServer::Impl::dispatch(Client& c, const json& id, const json& req, c
     reply_ok(c, id, {{"telemetry_dropped", c.telemetry_dropped}});
   } else if (name == "estop") {
     allow_keys(req, {});
-    cmd.kind = CommandKind::estop;
-    submit(&c, id, cmd);
+    // Its own wait-free path, never a ring slot or an in-flight count: never `busy`; the next
+    // cycle faults (kFaultEstop) until reset.
+    cycle_.request_estop();
+    reply_ok(c, id, {});
   } else if (name == "mode") {
     allow_keys(req, {"mode"});
     const std::string m = string_arg(req, "mode");
@@ -1083,6 +1093,7 @@ json PendantServer::Impl::status_json(const Status& st) const {
         {"enabled", (f & kJointEnabled) != 0},
         {"fresh", (f & kJointFresh) != 0},
         {"locked", (f & kJointLocked) != 0},
+        {"recovery", (f & kJointRecovery) != 0},
         {"drive_fault", (f & kJointDriveFault) != 0},
         {"missed_cycles", st.consecutive_missed[j]},
         {"q_rad", s.q[j]},
@@ -1105,6 +1116,8 @@ json PendantServer::Impl::status_json(const Status& st) const {
       {"fault_emcy", st.fault_emcy.kind == DriveEventKind::none ? json(nullptr) : drive_json(st.fault_emcy)},
       {"k", st.k},
       {"speed_scale", st.speed_scale},
+      {"locked", joint_list(st.locked_mask, n_)},
+      {"recovery", joint_list(st.recovery_mask, n_)},
       {"enabling", {{"held", st.enabling_client != 0}, {"client", st.enabling_client},
                     {"age_ms", st.enabling_client ? static_cast<double>(s.t_ns - st.last_keepalive_ns) * 1e-6 : 0.0}}},
       {"trajectory", {{"t_s", st.trajectory_t_s}, {"duration_s", st.trajectory_duration_s}}},

@@ -292,9 +292,9 @@ CycleResult Master::collect(Actuals& out, Clock::time_point deadline) noexcept {
   for (std::size_t i = 0; i < drives_.size(); ++i) {
     DriveRt& d = drives_[i];
     DriveActual& a = out.drive[i];
-    const bool fresh = (d.got & 1U) != 0U;
-    a.freshness = fresh ? Freshness::Fresh : (d.late_primary ? Freshness::Late : Freshness::Missing);
-    d.age_cycles = fresh ? 0 : d.age_cycles + 1;
+    a.freshness = (d.got & 1U) != 0U ? Freshness::Fresh : (d.late_primary ? Freshness::Late : Freshness::Missing);
+    const bool fresh = !counts_as_missed(a.freshness);
+    d.age_cycles = fresh ? 0 : (d.age_cycles == UINT32_MAX ? d.age_cycles : d.age_cycles + 1);
     a.age_cycles = d.age_cycles;
     a.statusword = d.statusword;
     a.state = cia402::decode_state(d.statusword);
@@ -342,7 +342,7 @@ CycleResult Master::collect(Actuals& out, Clock::time_point deadline) noexcept {
       h.consecutive_missed = 0;
     } else {
       ++(a.freshness == Freshness::Late ? h.late : h.missing);
-      ++h.consecutive_missed;
+      h.consecutive_missed = d.age_cycles;  // one counter, one rule
       if (h.consecutive_missed > h.max_consecutive_missed) h.max_consecutive_missed = h.consecutive_missed;
       degraded = true;
       if (h.consecutive_missed >= cfg_.stop_after_missed && !h.lost) {

@@ -106,6 +106,12 @@ enum class Freshness : std::uint8_t {
   Late,     // this SYNC's TPDO1 missed the deadline but the previous one arrived late (1 cycle old)
   Missing,  // no TPDO1 since the previous cycle: values are older (see age_cycles)
 };
+// forcefree's one rule for "missed data", used by the master (DriveHealth::consecutive_missed,
+// CommLost after stop_after_missed) and by forcefreed's data_lost fault (daemon/
+// master_drive_io: JointActual::missed = DriveActual::age_cycles): a cycle whose TPDO1 did
+// not arrive before the deadline. Late data is missed too: a drive that is always late is
+// lost, not healthy.
+[[nodiscard]] constexpr bool counts_as_missed(Freshness f) noexcept { return f != Freshness::Fresh; }
 
 struct DriveActual {
   double q_rad = 0;
@@ -119,7 +125,7 @@ struct DriveActual {
   bool dq_from_drive = false;  // dq_rad_s is 0x606C of this cycle (else the filtered estimate)
   bool tau_fresh = false;
   bool temp_fresh = false;
-  std::uint32_t age_cycles = 0;  // cycles since the last fresh TPDO1
+  std::uint32_t age_cycles = 0;  // consecutive missed cycles (counts_as_missed), saturating
 };
 struct Actuals {
   std::array<DriveActual, kMaxDrives> drive{};

@@ -1,12 +1,14 @@
 ff_add_test(daemon_modes_test SOURCES modes_test.cpp LIBS ff_model)
 ff_add_test(daemon_recorder_test SOURCES recorder_test.cpp LIBS ff_daemon ff_config)
 ff_add_test(daemon_cycle_test SOURCES cycle_test.cpp LIBS ff_daemon ff_config ff_alloc_counter)
+ff_add_test(daemon_fault_monitor_test SOURCES fault_monitor_test.cpp LIBS ff_daemon ff_config)
 if(TARGET ff_notify)
   ff_add_test(daemon_notify_test SOURCES notify_test.cpp LIBS ff_notify)
 endif()
 # The pendant server over real sockets against an in-process cycle at 1 kHz.
 find_package(nlohmann_json 3 REQUIRED)
 ff_add_test(daemon_pendant_server_test SOURCES pendant_server_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json SERIAL)
+ff_add_test(daemon_estop_test SOURCES estop_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json SERIAL)
 # ffctl as a process against that in-process server.
 if(TARGET ffctl)
   ff_add_test(daemon_ffctl_test SOURCES ffctl_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json

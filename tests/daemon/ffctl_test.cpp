@@ -130,6 +130,8 @@ TEST(Ffctl, commands_reach_the_cycle) {
   EXPECT_EQ(ffctl(rig, {"mode", "hold"}).rc, 0);
   std::this_thread::sleep_for(50ms);
   EXPECT_EQ(ffctl(rig, {"waypoint", "add"}).rc, 0);
+  const Result st = ffctl(rig, {"status"});
+  EXPECT_NE(st.out.find("locked 2"), std::string::npos) << st.out;
   const Result l = ffctl(rig, {"waypoint", "list"});
   EXPECT_NE(l.out.find("  1 "), std::string::npos) << l.out;
   EXPECT_EQ(ffctl(rig, {"record", "start"}).rc, 0);
@@ -143,7 +145,7 @@ TEST(Ffctl, commands_reach_the_cycle) {
   const json s = c.cmd("status");
   EXPECT_NEAR(s["k"].get<double>(), 0.8, 1e-12);
   EXPECT_EQ(s["drives"][0]["static_friction"], "dither");
-  EXPECT_EQ(s["drives"][1]["locked"], true);
+  EXPECT_EQ(s["drives"][1]["locked"], false);  // the estop's fault cleared the lock
 }
 
 TEST(Ffctl, watch_once_prints_one_table) {

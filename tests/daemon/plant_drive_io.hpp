@@ -33,7 +33,7 @@ class PlantDriveIo : public DriveIo {
       a.current_A = m.current_A[j];
       a.temp_C = m.temperature_C[j];
       a.temp_valid = true;
-      a.enabled = enabled_cycles_[j] >= kEnableCycles;
+      a.enabled = enabled_cycles_[j] >= kEnableCycles && !dropped_[j];
       a.fault = fault_[j];
       a.state = a.enabled ? 5 : 1;
     }
@@ -45,7 +45,7 @@ class PlantDriveIo : public DriveIo {
       if (power == PowerRequest::fault_reset) fault_[j] = false;
       const bool enable = power == PowerRequest::enable && !fault_[j];
       enabled_cycles_[j] = enable ? enabled_cycles_[j] + 1 : 0;
-      const bool on = enabled_cycles_[j] >= kEnableCycles;
+      const bool on = enabled_cycles_[j] >= kEnableCycles && !dropped_[j];
       plant_.set_brake(j, !on);
       plant_.set_torque_command(j, on ? tau_Nm[j] : 0.0);
       last_tau_[j] = tau_Nm[j];
@@ -64,6 +64,9 @@ class PlantDriveIo : public DriveIo {
 
   void set_silent(int j, bool s) { silent_[j] = s; }
   void set_fault(int j, bool f) { fault_[j] = f; }
+  // The drive leaves Operation enabled without a Fault (drive-side quick stop / disable):
+  // it reports Switch on disabled and its brake engages.
+  void set_dropped(int j, bool d) { dropped_[j] = d; }
   double last_tau(int j) const { return last_tau_[j]; }
   static constexpr int kEnableCycles = 3;
 
@@ -71,7 +74,7 @@ class PlantDriveIo : public DriveIo {
   model::PlantSim& plant_;
   std::chrono::nanoseconds period_;
   std::array<int, kJ> enabled_cycles_{};
-  std::array<bool, kJ> silent_{}, fault_{};
+  std::array<bool, kJ> silent_{}, fault_{}, dropped_{};
   std::array<double, kJ> last_tau_{};
   std::array<DriveEvent, 64> events_{};
   std::size_t events_head_ = 0, events_tail_ = 0;

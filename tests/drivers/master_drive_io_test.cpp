@@ -246,4 +246,54 @@ TEST(MasterDriveIo, silent_drive_counts_missed_cycles) {
   EXPECT_EQ(back[0].code, 0);
 }
 
+// Issue 12 hole 3: the master's comm_lost counted late cycles, the cycle's data_lost only
+// missing ones, so a drive that was always late never faulted. One rule now
+// (drivers::counts_as_missed): every drive here answers after the deadline (the deadline is
+// already past when the master collects), its data is one cycle old, and it is missed.
+TEST(MasterDriveIo, a_drive_that_is_always_late_counts_missed_like_the_masters_comm_lost) {
+  const auto robot = demo_robot();
+  IoRig rig(robot);
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  std::array<double, daemon::kJ> tau{};
+  for (int k = 0; k < 5; ++k) (void)rig.step(tau, PowerRequest::disable);
+  (void)pop_all(*rig.io);
+  const std::uint64_t late_before = rig.io->master().health(0).late;
+  for (int k = 0; k < 10; ++k) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto past = std::chrono::duration_cast<std::chrono::nanoseconds>(t0.time_since_epoch()).count() - 1'000'000;
+    (void)rig.io->read(rig.act, past);  // the TPDOs come after the deadline: late
+    (void)rig.io->write(tau, PowerRequest::disable);
+    std::this_thread::sleep_until(t0 + rig.period);  // ... and before the next collect
+    for (int j = 0; j < rig.io->joints(); ++j)
+      EXPECT_EQ(rig.act[j].missed, rig.io->master().health(static_cast<std::size_t>(j)).consecutive_missed) << j;  // one count
+  }
+  EXPECT_GT(rig.io->master().health(0).late, late_before) << "the frames were late, not missing";
+  for (int j = 0; j < rig.io->joints(); ++j) {
+    EXPECT_FALSE(rig.act[j].fresh) << j;
+    EXPECT_GE(rig.act[j].missed, 3U) << j;  // >= --max-missed: the cycle faults data_lost
+  }
+  EXPECT_EQ(rig.io->last_result(), drivers::CycleResult::CommLost);
+  bool comm_lost = false;
+  for (const auto& e : pop_all(*rig.io)) comm_lost |= e.kind == daemon::DriveEventKind::comm && e.code == 1;
+  EXPECT_TRUE(comm_lost);
+}
+
+// Issue 12 hole 4: the temperature's staleness count started at 2^31 - 1 and wrapped after
+// ~25 days at 1 kHz, and a drive without temperature then read valid (at 0 degC).
+TEST(MasterDriveIo, the_temperature_staleness_count_saturates_and_never_wraps_back_to_valid) {
+  daemon::CyclesSince never;
+  EXPECT_FALSE(never.within(100));
+  daemon::CyclesSince c{daemon::CyclesSince::kNever - 5};
+  for (int k = 0; k < 10; ++k) c.tick(false);  // past where a 32-bit count wraps
+  EXPECT_EQ(c.n, daemon::CyclesSince::kNever);
+  EXPECT_FALSE(c.within(100));
+  c.tick(true);
+  EXPECT_TRUE(c.within(0));
+  for (int k = 0; k < 100; ++k) c.tick(false);
+  EXPECT_TRUE(c.within(100));
+  c.tick(false);
+  EXPECT_FALSE(c.within(100));
+}
+
 }  // namespace

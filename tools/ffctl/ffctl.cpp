@@ -261,6 +261,10 @@ std::string table(const json& s) {
     o << "fault EMCY " << e.value("code_hex", "?") << " " << e.value("text", "") << " (joint "
       << (e["joint"].is_number() ? std::to_string(e["joint"].get<int>()) : "?") << ", node " << e.value("node", 0) << ")\n";
   }
+  const std::string locked = join(s.value("locked", json::array())), recovery = join(s.value("recovery", json::array()));
+  if (!locked.empty() || !recovery.empty())
+    o << "locked " << (locked.empty() ? "-" : locked) << "  recovery " << (recovery.empty() ? "-" : recovery)
+      << (recovery.empty() ? "" : " (outside its range: teach it back in)") << "\n";
   o << "joint  name        pos[deg]  vel[deg/s]    cur[A]  model[A]  temp[C]  flags\n";
   for (const json& j : s.value("drives", json::array())) {
     std::string flags;
