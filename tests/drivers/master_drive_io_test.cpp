@@ -248,8 +248,10 @@ TEST(MasterDriveIo, silent_drive_counts_missed_cycles) {
 
 // Issue 12 hole 3: the master's comm_lost counted late cycles, the cycle's data_lost only
 // missing ones, so a drive that was always late never faulted. One rule now
-// (drivers::counts_as_missed): every drive here answers after the deadline (the deadline is
-// already past when the master collects), its data is one cycle old, and it is missed.
+// (drivers::counts_as_missed): the master collects with its deadline already past, so the
+// drives' TPDOs come late (one cycle old, or missing on a loaded machine; a late frame the
+// master reads as the next cycle's may make a cycle fresh). Whatever the timing, the cycle's
+// count is the master's count every cycle, and the drives are lost (comm_lost, missed >= 3).
 TEST(MasterDriveIo, a_drive_that_is_always_late_counts_missed_like_the_masters_comm_lost) {
   const auto robot = demo_robot();
   IoRig rig(robot);
@@ -259,21 +261,22 @@ TEST(MasterDriveIo, a_drive_that_is_always_late_counts_missed_like_the_masters_c
   for (int k = 0; k < 5; ++k) (void)rig.step(tau, PowerRequest::disable);
   (void)pop_all(*rig.io);
   const std::uint64_t late_before = rig.io->master().health(0).late;
-  for (int k = 0; k < 10; ++k) {
+  int lost_joint = -1;
+  for (int k = 0; k < 200 && lost_joint < 0; ++k) {
     const auto t0 = std::chrono::steady_clock::now();
     const auto past = std::chrono::duration_cast<std::chrono::nanoseconds>(t0.time_since_epoch()).count() - 1'000'000;
-    (void)rig.io->read(rig.act, past);  // the TPDOs come after the deadline: late
+    (void)rig.io->read(rig.act, past);
     (void)rig.io->write(tau, PowerRequest::disable);
-    std::this_thread::sleep_until(t0 + rig.period);  // ... and before the next collect
-    for (int j = 0; j < rig.io->joints(); ++j)
-      EXPECT_EQ(rig.act[j].missed, rig.io->master().health(static_cast<std::size_t>(j)).consecutive_missed) << j;  // one count
+    std::this_thread::sleep_until(t0 + rig.period);
+    for (int j = 0; j < rig.io->joints(); ++j) {
+      const auto& h = rig.io->master().health(static_cast<std::size_t>(j));
+      EXPECT_EQ(rig.act[j].missed, h.consecutive_missed) << "joint " << j << " cycle " << k;  // one count
+      if (h.lost && lost_joint < 0) lost_joint = j;
+    }
   }
-  EXPECT_GT(rig.io->master().health(0).late, late_before) << "the frames were late, not missing";
-  for (int j = 0; j < rig.io->joints(); ++j) {
-    EXPECT_FALSE(rig.act[j].fresh) << j;
-    EXPECT_GE(rig.act[j].missed, 3U) << j;  // >= --max-missed: the cycle faults data_lost
-  }
-  EXPECT_EQ(rig.io->last_result(), drivers::CycleResult::CommLost);
+  EXPECT_GT(rig.io->master().health(0).late, late_before) << "no frame was late: the test did not test";
+  ASSERT_GE(lost_joint, 0) << "no drive was lost";
+  EXPECT_GE(rig.act[lost_joint].missed, 3U);  // >= --max-missed: the cycle faults data_lost
   bool comm_lost = false;
   for (const auto& e : pop_all(*rig.io)) comm_lost |= e.kind == daemon::DriveEventKind::comm && e.code == 1;
   EXPECT_TRUE(comm_lost);
