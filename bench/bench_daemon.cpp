@@ -16,7 +16,11 @@
 //            flood phases alternate R times and are summed (a shared VM drifts).
 //
 //   build/bench/bench_daemon [--seconds 10] [--rounds 2] [--priority 80] [--cpu 1]
-//                            [--clients 48] [--only compute|flood]
+//                            [--clients 48] [--only compute|flood] [--schedule sync-last|wait]
+//
+// --schedule: the cycle's bus schedule (daemon/rt_loop.hpp BusSchedule, forcefreed --schedule;
+// default sync-last as forcefreed). Run both to compare: the overruns per second of each phase
+// are printed as figures (daemon_{hold,teach}_overruns_per_s).
 //
 // Not Google Benchmark and not a CTest test: a long wall-clock run that only means something
 // on a quiet machine with SCHED_FIFO (root or LimitRTPRIO); without it the figures are printed
@@ -75,6 +79,7 @@ std::int64_t now_ns() { return rt::monotonic_now().count(); }
 struct Args {
   int seconds = 10, rounds = 2, priority = 80, cpu = 1, clients = 48;
   bool compute = true, flood = true;
+  daemon::BusSchedule schedule = daemon::BusSchedule::sync_last;
 };
 
 // The cycle's DriveIo with the time spent in read() (SYNC out + waiting for the TPDOs until
@@ -495,7 +500,9 @@ class Daemon {
     }
     model_ = model::Model::build(*robot_.robot, &err);
     if (!model_) return false;
-    io_ = daemon::make_master_drive_io(*robot_.robot, bus_, err);
+    daemon::MasterDriveIoOptions mo;
+    mo.master.sync_last = a.schedule == daemon::BusSchedule::sync_last;
+    io_ = daemon::make_master_drive_io(*robot_.robot, bus_, mo, err);
     if (!io_ || !io_->bring_up(err)) return false;
     timed_ = std::make_unique<TimedIo>(*io_);
 
@@ -516,7 +523,7 @@ class Daemon {
     }
     pendant_ = std::make_unique<daemon::PendantServer>(*cycle_, *model_, recorder_.get(), pc);
 
-    loop_ = std::make_unique<daemon::RtLoop>(*cycle_, cc.period);
+    loop_ = std::make_unique<daemon::RtLoop>(*cycle_, cc.period, a.schedule);
     rt::RtConfig rc;
     rc.priority = a.priority;
     rc.cpu = a.cpu;
@@ -770,7 +777,8 @@ void print_phase(const char* name, const Phase& p, bool split) {
 
 int usage() {
   std::fprintf(stderr,
-               "usage: bench_daemon [--seconds S] [--rounds R] [--priority P] [--cpu C] [--clients N] [--only compute|flood]\n");
+               "usage: bench_daemon [--seconds S] [--rounds R] [--priority P] [--cpu C] [--clients N] [--only compute|flood]\n"
+               "                    [--schedule sync-last|wait]\n");
   return 2;
 }
 
@@ -788,6 +796,8 @@ int main(int argc, char** argv) {
     if (k == "--only" && (v == "compute" || v == "flood")) {
       a.compute = v == "compute";
       a.flood = v == "flood";
+    } else if (k == "--schedule" && (v == "sync-last" || v == "wait")) {
+      a.schedule = v == "wait" ? daemon::BusSchedule::wait_for_inputs : daemon::BusSchedule::sync_last;
     } else if (k == "--seconds" && num && n >= 1) a.seconds = static_cast<int>(n);
     else if (k == "--rounds" && num && n >= 1) a.rounds = static_cast<int>(n);
     else if (k == "--priority" && num && n >= 1 && n <= 99) a.priority = static_cast<int>(n);
@@ -841,6 +851,10 @@ int main(int argc, char** argv) {
                 teach->law.percentile_us(0.5));
     std::printf("figure daemon_hold_wakeup_p999_us: %.0f\nfigure daemon_teach_wakeup_p999_us: %.0f\n", hold->wakeup.percentile_us(0.999),
                 teach->wakeup.percentile_us(0.999));
+    std::printf("figure daemon_hold_overruns_per_s: %.2f\nfigure daemon_teach_overruns_per_s: %.2f  (schedule %s)\n",
+                hold->seconds > 0 ? static_cast<double>(hold->overruns) / hold->seconds : 0.0,
+                teach->seconds > 0 ? static_cast<double>(teach->overruns) / teach->seconds : 0.0,
+                a.schedule == daemon::BusSchedule::sync_last ? "sync-last" : "wait");
     std::this_thread::sleep_for(500ms);
   }
 

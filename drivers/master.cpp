@@ -258,33 +258,20 @@ CycleResult Master::collect(Actuals& out, Clock::time_point deadline) noexcept {
       return;
     }
   };
-  for (std::size_t b = 0; b < buses_.size(); ++b) drain(b, Clock::time_point{}, true, false);
-  // 2. SYNC with counter 1..overflow (CiA 301 §7.2.5).
-  if (cfg_.sync_overflow >= 2) {
-    sync_counter_ = static_cast<std::uint8_t>(sync_counter_ >= cfg_.sync_overflow ? 1 : sync_counter_ + 1);
+  if (cfg_.sync_last) {
+    // sync_last: what arrived since the SYNC at the end of the last send_targets() is this
+    // cycle's data; the SYNC comes after the RPDOs (header comment). No wait.
+    for (std::size_t b = 0; b < buses_.size(); ++b) drain(b, Clock::time_point{}, false, false);
+    last_deadline_ = Clock::now();
+  } else {
+    for (std::size_t b = 0; b < buses_.size(); ++b) drain(b, Clock::time_point{}, true, false);
+    // 2. SYNC with counter 1..overflow (CiA 301 §7.2.5).
+    if (send_sync() == CycleResult::BusError) result = CycleResult::BusError;
+    // 3. Collect until every due TPDO is in or the deadline passes. Frames of the other buses
+    //    wait in their queues meanwhile; order between buses does not matter.
+    for (std::size_t b = 0; b < buses_.size(); ++b) drain(b, deadline, false, true);
+    last_deadline_ = deadline;
   }
-  const can_frame sync = co::sync_frame(sync_counter_);
-  pending_.fill(0);
-  for (auto& d : drives_) {
-    d.due = 0;
-    for (unsigned n = 0; n < 4; ++n) {
-      const auto& p = d.cfg.pdos.tpdo[n];
-      if (p.enabled && (sync_counter_ == 0 ? p.trans_type == 1 : co::tpdo_due(p.trans_type, p.sync_start, sync_counter_))) {
-        d.due |= static_cast<std::uint8_t>(1U << n);
-        ++pending_[d.cfg.bus_index];
-      }
-    }
-  }
-  for (auto& bus : buses_) {
-    if (bus->send(sync) != SendStatus::Ok) {
-      ++counters_.send_failures;
-      result = CycleResult::BusError;
-    }
-  }
-  // 3. Collect until every due TPDO is in or the deadline passes. Frames of the other buses
-  //    wait in their queues meanwhile; order between buses does not matter.
-  for (std::size_t b = 0; b < buses_.size(); ++b) drain(b, deadline, false, true);
-  last_deadline_ = deadline;
   // 4. Process image -> SI, freshness, health.
   out.cycle = cycle_;
   out.sync_counter = sync_counter_;
@@ -430,6 +417,32 @@ std::int64_t Master::rpdo_value(const DriveRt& d, const co::MappedObject& o, con
   }
 }
 
+CycleResult Master::send_sync() noexcept {
+  CycleResult result = CycleResult::Ok;
+  if (cfg_.sync_overflow >= 2) {
+    sync_counter_ = static_cast<std::uint8_t>(sync_counter_ >= cfg_.sync_overflow ? 1 : sync_counter_ + 1);
+  }
+  const can_frame sync = co::sync_frame(sync_counter_);
+  pending_.fill(0);
+  for (auto& d : drives_) {
+    d.due = 0;
+    for (unsigned n = 0; n < 4; ++n) {
+      const auto& p = d.cfg.pdos.tpdo[n];
+      if (p.enabled && (sync_counter_ == 0 ? p.trans_type == 1 : co::tpdo_due(p.trans_type, p.sync_start, sync_counter_))) {
+        d.due |= static_cast<std::uint8_t>(1U << n);
+        ++pending_[d.cfg.bus_index];
+      }
+    }
+  }
+  for (auto& bus : buses_) {
+    if (bus->send(sync) != SendStatus::Ok) {
+      ++counters_.send_failures;
+      result = CycleResult::BusError;
+    }
+  }
+  return result;
+}
+
 CycleResult Master::send_targets(const Targets& in) noexcept {
   CycleResult result = CycleResult::Ok;
   toggle_ = !toggle_;
@@ -451,6 +464,7 @@ CycleResult Master::send_targets(const Targets& in) noexcept {
     }
     d.last_cw = cw;
   }
+  if (cfg_.sync_last && send_sync() == CycleResult::BusError) result = CycleResult::BusError;
   return result;
 }
 
@@ -577,6 +591,7 @@ bool Master::run_state_machine(Goal g, std::string& error) {
   auto next = Clock::now();
   while (true) {
     next += cfg_.period;
+    if (cfg_.sync_last) std::this_thread::sleep_until(next - cfg_.period);  // collect() does not wait: pace here
     (void)cycle(zero, act, next - cfg_.period / 4);
     bool all = true;
     for (std::size_t i = 0; i < drives_.size(); ++i) {

@@ -39,6 +39,14 @@
 //   5. send each drive's RPDOs. Synchronous RPDOs act at the NEXT SYNC (CiA 301 §7.4.8), so
 //      a target passed to cycle k acts from SYNC k+1: one cycle of delay. A caller that wants
 //      its law between reading and writing calls collect(), computes, then send_targets().
+// MasterConfig::sync_last (the EtherCAT-style schedule) moves the SYNC to the end:
+//   collect()       drains the frames that arrived since the last SYNC: the TPDOs that SYNC
+//                   triggered are this cycle's data (Fresh); no SYNC, no wait (deadline unused),
+//   send_targets()  the RPDOs, then the SYNC, at which the drives act on them and sample.
+//   The inputs are one period old at the wake-up (sampled at the previous SYNC) and the
+//   targets act at once: the same one period from sample to action as above, but the cycle
+//   never blocks on the bus, so a late wake-up costs only its lateness, not the TPDO wait.
+//   A TPDO that arrives after the next wake-up counts for the following cycle.
 #include <array>
 #include <atomic>
 #include <bitset>
@@ -88,6 +96,7 @@ struct MasterConfig {
   double max_bus_load = 0.70;                         // refuse configurations above this
   bool stagger_sync_starts = true;                    // reassign TPDO sync starts per bus
   std::uint32_t stop_after_missed = 3;                // consecutive non-fresh cycles -> CommLost
+  bool sync_last = false;                             // SYNC after the RPDOs (header comment)
   // Velocity when 0x606C is not fresh this cycle: position difference over the elapsed cycles,
   // first-order low pass  v += a (dq_diff - v),  a = 1 - exp(-2 pi fc T)  (T = period). When the
   // drive's 0x606C arrives, v is reset to it.
@@ -302,6 +311,7 @@ class Master {
   std::uint16_t choose_controlword(DriveRt& d, bool quick_stop) noexcept;
   [[nodiscard]] bool targets_active(const DriveRt& d) const noexcept;
   void push_event(const MasterEvent& e) noexcept;
+  CycleResult send_sync() noexcept;  // the next SYNC on every bus; which TPDOs it makes due
   enum class Goal : std::uint8_t { Enabled, Disabled, DisabledOrFault };
   bool run_state_machine(Goal goal, std::string& error);
   bool configure_drive(std::size_t i, std::string& error);
