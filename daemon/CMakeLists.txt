@@ -31,6 +31,12 @@ target_include_directories(ff_notify PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_D
 target_link_libraries(ff_notify PRIVATE PkgConfig::LIBSYSTEMD)
 ff_set_warnings(ff_notify)
 
+# ff_reload: ffctl reload / SIGHUP (daemon/reload.hpp): the robot file validated like --check,
+# the new model handed to the cycle between two cycles.
+add_library(ff_reload reload.cpp)
+target_link_libraries(ff_reload PUBLIC ff_daemon ff_config)
+ff_set_warnings(ff_reload)
+
 add_executable(forcefreed main.cpp)
-target_link_libraries(forcefreed PRIVATE ff_config ff_daemon_io ff_pendant ff_notify)
+target_link_libraries(forcefreed PRIVATE ff_config ff_daemon_io ff_pendant ff_notify ff_reload)
 ff_set_warnings(forcefreed)

@@ -11,7 +11,7 @@ constexpr double kTwoPi = 6.28318530717958647692;
 }
 
 ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleConfig& config, bool rt_ok)
-    : model_(model), io_(io), cfg_(config), rt_ok_(rt_ok), n_(model.joints()), ws_(model) {
+    : model_(&model), io_(io), cfg_(config), rt_ok_(rt_ok), n_(model.joints()), ws_(model) {
   q_ = model::VecJ::Zero(n_);
   dq_ = model::VecJ::Zero(n_);
   temp_ = model::VecJ::Zero(n_);
@@ -21,7 +21,10 @@ ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleCo
   teach_out_.tau_Nm = model::VecJ::Zero(n_);
 }
 
-ControlCycle::~ControlCycle() { delete trajectory_; }
+ControlCycle::~ControlCycle() {
+  delete trajectory_;
+  delete loaded_;
+}
 
 // Every drive has answered at least once, has not been silent for long, and has no fault:
 // one late or missing cycle on a loaded bus does not refuse an enable.
@@ -254,7 +257,7 @@ std::uint32_t ControlCycle::supervise(std::int64_t missed) noexcept {
   for (int j = 0; j < n_; ++j) {
     const std::uint32_t before = causes;
     const JointActual& a = act_[j];
-    const model::JointModel& jm = model_.joint(j);
+    const model::JointModel& jm = model_->joint(j);
     if (a.fault) causes |= kFaultDrive;
     if (a.missed >= cfg_.max_missed_cycles) causes |= kFaultDataLost;
     if (!std::isfinite(a.q_rad) || !std::isfinite(a.dq_rad_s) || !std::isfinite(a.current_A)) causes |= kFaultNonFinite;
@@ -273,10 +276,10 @@ std::uint32_t ControlCycle::supervise(std::int64_t missed) noexcept {
 
 void ControlCycle::hold_law(const model::VecJ& q_hold, model::VecJ& tau) noexcept {
   const double wn = kTwoPi * cfg_.hold_bandwidth_Hz, z = cfg_.hold_damping_ratio;
-  model::mass_matrix(model_, ws_, q_);
+  model::mass_matrix(*model_, ws_, q_);
   const model::VecJ a = wn * wn * (q_hold - q_) - 2.0 * z * wn * dq_;
   tau = ws_.M * a;
-  model::gravity_torque(model_, ws_, q_);
+  model::gravity_torque(*model_, ws_, q_);
   tau += ws_.tau;
 }
 
@@ -289,14 +292,14 @@ void ControlCycle::tracking_law(model::VecJ& tau) noexcept {
     a[j] = ddqd[j] + wn * wn * (qd[j] - q_[j]) + 2.0 * z * wn * (dqd[j] - dq_[j]);
     v[j] = dqd[j];
   }
-  model::inverse_dynamics(model_, ws_, q_, dq_, a);
+  model::inverse_dynamics(*model_, ws_, q_, dq_, a);
   tau = ws_.tau;
   for (int j = 0; j < n_; ++j) {
     model::EffectInput in;
     in.q_rad = q_[j];
     in.dq_rad_s = v[j];
     in.temp_C = temp_[j];
-    tau[j] += model_.friction(j).torque_Nm(in, {});
+    tau[j] += model_->friction(j).torque_Nm(in, {});
   }
   traj_t_s_ += std::chrono::duration<double>(cfg_.period).count();
   if (traj_t_s_ > trajectory_->duration_s()) {
@@ -314,7 +317,7 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
     seen_[j] = seen_[j] || act_[j].fresh;
     q_[j] = act_[j].q_rad;
     dq_[j] = act_[j].dq_rad_s;
-    temp_[j] = model::friction_temperature_C(model_, j, act_[j].temp_C, act_[j].temp_valid);
+    temp_[j] = model::friction_temperature_C(*model_, j, act_[j].temp_C, act_[j].temp_valid);
   }
   if (missed > 0) {
     ++overruns_;
@@ -325,6 +328,7 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
 
   Command c;
   while (commands_.pop(c)) handle(c);
+  if (LoadedModel* next = model_exchange_.take()) adopt_model(next);
 
   fault_present_ = supervise(missed);
   if (rs.bus_error) fault_present_ |= kFaultBus;
@@ -375,7 +379,7 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
       in.dq_rad_s = dq_;
       in.temp_C = temp_;
       in.t = std::chrono::nanoseconds(now_ns_ - teach_start_ns_);
-      model::teach_torque(model_, ws_, teach_, in, cfg_.period, shaper_, teach_out_);
+      model::teach_torque(*model_, ws_, teach_, in, cfg_.period, shaper_, teach_out_);
       tau_ = teach_out_.tau_Nm;
       if (locked_mask_ != 0) {
         model::VecJ held(n_);
@@ -389,7 +393,7 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
     case Mode::identify: tracking_law(tau_); break;
   }
   for (int j = 0; j < n_; ++j) {
-    const model::JointModel& jm = model_.joint(j);
+    const model::JointModel& jm = model_->joint(j);
     const double peak = jm.kt_joint_Nm_per_A * jm.peak_current_A;
     double t = std::clamp(tau_[j], -peak, peak);
     if (!std::isfinite(t)) {
@@ -402,6 +406,20 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
   publish(now_ns);
 }
 
+// A reload's model (daemon/reload.hpp): swapped between two cycles in disabled or hold, else
+// handed back refused. Pointers and the trivially copyable TeachSettings only.
+void ControlCycle::adopt_model(LoadedModel* next) noexcept {
+  if (mode_ != Mode::disabled && mode_ != Mode::hold) {
+    model_exchange_.answer(ModelExchange::Outcome::refused_mode, next);
+    return;
+  }
+  LoadedModel* replaced = loaded_;
+  loaded_ = next;
+  model_ = &next->model;
+  teach_ = next->teach;
+  model_exchange_.answer(ModelExchange::Outcome::accepted, replaced);
+}
+
 void ControlCycle::publish(std::int64_t now_ns) noexcept {
   TelemetrySample& s = sample_;
   s.seq = cycle_;
@@ -410,7 +428,7 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
   s.joints = static_cast<std::uint8_t>(n_);
   s.fault = fault_latched_;
   // Model current for the live table: rigid body at zero acceleration + friction.
-  model::inverse_dynamics(model_, ws_, q_, dq_, model::VecJ::Zero(n_));
+  model::inverse_dynamics(*model_, ws_, q_, dq_, model::VecJ::Zero(n_));
   for (int j = 0; j < n_; ++j) {
     const JointActual& a = act_[j];
     s.q[j] = a.q_rad;
@@ -424,9 +442,9 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
     in.temp_C = temp_[j];
     // Friction is indeterminate at rest: the display uses a smooth Coulomb sign (tanh over
     // ~0.5 deg/s) instead of letting velocity noise flip the model current by +-fc.
-    const model::JointFriction::Terms ft = model_.friction(j).terms(in, {});
+    const model::JointFriction::Terms ft = model_->friction(j).terms(in, {});
     const double friction = ft.coulomb_Nm * model::sigmoid_sign(a.dq_rad_s, 200.0) + ft.viscous_Nm + ft.other_Nm;
-    s.current_model_A[j] = model_.friction(j).current_from_torque_A(ws_.tau[j] + friction);
+    s.current_model_A[j] = model_->friction(j).current_from_torque_A(ws_.tau[j] + friction);
     std::uint16_t f = 0;
     if (a.fresh) f |= kJointFresh;
     if (locked_mask_ & (1u << j)) f |= kJointLocked;
@@ -450,8 +468,8 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
   st.locked_mask = locked_mask_;
   for (int j = 0; j < n_; ++j) {
     st.static_friction[j] = static_cast<std::uint8_t>(teach_.static_friction[j]);
-    st.pos_min_rad[j] = model_.joint(j).pos_min_rad;
-    st.pos_max_rad[j] = model_.joint(j).pos_max_rad;
+    st.pos_min_rad[j] = model_->joint(j).pos_min_rad;
+    st.pos_max_rad[j] = model_->joint(j).pos_max_rad;
     st.consecutive_missed[j] = act_[j].missed;
   }
   st.trajectory_t_s = traj_t_s_;

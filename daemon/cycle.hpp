@@ -21,6 +21,7 @@
 
 #include "daemon/control_api.hpp"
 #include "daemon/drive_io.hpp"
+#include "daemon/reload.hpp"
 #include "model/compensation.hpp"
 #include "model/robot_model.hpp"
 #include "rt/seqlock.hpp"
@@ -66,7 +67,10 @@ class ControlCycle {
   static constexpr int kDriveEventsPerCycle = 16;  // the rest waits in the DriveIo for the next cycle
   // Not RT: before the first step(), once the RT setup's outcome is known.
   void set_rt_ok(bool ok) noexcept { rt_ok_ = ok; }
-  const model::Model& model() const noexcept { return model_; }
+  // The model the cycle runs (a reload swaps it between two cycles: daemon/reload.hpp).
+  const model::Model& model() const noexcept { return *model_; }
+  // Reloads hand new models over here; the cycle takes one per step() in disabled or hold.
+  ModelExchange& model_exchange() noexcept { return model_exchange_; }
 
  private:
   void handle(const Command& c) noexcept;
@@ -80,9 +84,12 @@ class ControlCycle {
   void event(EventKind k, std::string_view reason, std::uint32_t code = 0, int joint = -1,
              const DriveEvent* drive = nullptr) noexcept;
   void publish(std::int64_t now_ns) noexcept;
+  void adopt_model(LoadedModel* next) noexcept;
   bool drives_ready() const noexcept;
 
-  const model::Model& model_;
+  const model::Model* model_;
+  LoadedModel* loaded_ = nullptr;  // owner of *model_ after a reload (null: the constructor's)
+  ModelExchange model_exchange_;
   DriveIo& io_;
   CycleConfig cfg_;
   bool rt_ok_;

@@ -9,7 +9,7 @@
 //   pendant       daemon::PendantServer: both Unix sockets, JSON, commands into the cycle's
 //                 ring, replies and events out of it, status from the seqlock.
 //   recorder      daemon::Recorder: drains telemetry, writes log v1 and flight-recorder logs.
-//   main          signals (signalfd), the systemd notifier (READY, STATUS, WATCHDOG only
+//   main          signals (signalfd; SIGHUP reloads --config: daemon/reload.hpp), the systemd notifier (READY, STATUS, WATCHDOG only
 //                 while the cycle advances), shutdown.
 // Torque is never enabled automatically: the cycle starts in `disabled` and only a pendant
 // command enables the drives. If real-time setup fails the daemon runs, says so loudly and
@@ -20,6 +20,7 @@
 #include "daemon/notify.hpp"
 #include "daemon/pendant_server.hpp"
 #include "daemon/recorder.hpp"
+#include "daemon/reload.hpp"
 #include "daemon/rt_loop.hpp"
 #include "rt/rt_thread.hpp"
 
@@ -58,6 +59,9 @@ void usage(std::FILE* to) {
       "  --period-us N         cycle period (default 1000)\n"
       "  --max-missed N        consecutive cycles without drive data before a fault (default 3)\n"
       "  --overrun-budget N    deadlines the cycle may miss at once before a fault (default 5)\n"
+      "  --schedule S          bus schedule: sync-last (default: inputs since the last SYNC, law,\n"
+      "                        RPDOs, SYNC; never waits on the bus) or wait (SYNC, wait for the\n"
+      "                        TPDOs until 60 % of the period, law, RPDOs): daemon/rt_loop.hpp\n"
       "  --no-rt               development: allow enabling drives without real-time scheduling\n"
       "  --help-config         print the robot-file schema\n",
       to);
@@ -67,6 +71,7 @@ struct Options {
   std::string config, bus = "socketcan:can0", socket = "/run/forcefree/pendant.sock", status_socket, group = "forcefree",
               log_dir;
   bool check = false, no_rt = false;
+  ff::daemon::BusSchedule schedule = ff::daemon::BusSchedule::sync_last;
   int priority = 80, cpu = -1, period_us = 1000, max_missed = 3, overrun_budget = 5;
 };
 
@@ -101,6 +106,10 @@ int parse(int argc, char** argv, Options& o) {
       o.no_rt = true;
     } else if (arg == "--config") {
       ok = value(o.config);
+    } else if (arg == "--schedule") {
+      std::string v;
+      ok = value(v) && (v == "sync-last" || v == "wait");
+      if (ok) o.schedule = v == "wait" ? ff::daemon::BusSchedule::wait_for_inputs : ff::daemon::BusSchedule::sync_last;
     } else if (arg == "--bus") {
       ok = value(o.bus);
     } else if (arg == "--socket") {
@@ -196,6 +205,7 @@ int main(int argc, char** argv) {
   sigemptyset(&sigs);
   sigaddset(&sigs, SIGINT);
   sigaddset(&sigs, SIGTERM);
+  sigaddset(&sigs, SIGHUP);
   if (pthread_sigmask(SIG_BLOCK, &sigs, nullptr) != 0) return kExitRuntime;
   const int sfd = signalfd(-1, &sigs, SFD_CLOEXEC);
   if (sfd < 0) {
@@ -206,6 +216,7 @@ int main(int argc, char** argv) {
   // Drives: open the buses, configure, leave them disabled.
   daemon::MasterDriveIoOptions mo;
   mo.master.stop_after_missed = static_cast<std::uint32_t>(opt.max_missed);  // comm events = data_lost's rule
+  mo.master.sync_last = opt.schedule == daemon::BusSchedule::sync_last;
   std::unique_ptr<daemon::MasterDriveIo> io = daemon::make_master_drive_io(*r.robot, opt.bus, mo, err);
   if (!io) {
     std::cerr << "forcefreed: " << opt.bus << ": " << err << "\n";
@@ -234,10 +245,12 @@ int main(int argc, char** argv) {
     pc.joint_names.push_back(j.name);
     pc.node_ids.push_back(j.node_id);
   }
+  daemon::Reloader reloader(*cycle, opt.config, *r.robot);
+  pc.reload = &reloader;
   daemon::PendantServer pendant(*cycle, *model, &recorder, pc);
 
   // The RT thread waits for `go` so that rt_ok is set before its first cycle.
-  daemon::RtLoop loop(*cycle, std::chrono::microseconds(opt.period_us));
+  daemon::RtLoop loop(*cycle, std::chrono::microseconds(opt.period_us), opt.schedule);
   std::atomic<bool> go{false}, stop{false};
   rt::RtConfig rc;
   rc.priority = opt.priority;
@@ -276,9 +289,10 @@ int main(int argc, char** argv) {
     thread.join();
     return kExitRuntime;
   }
-  std::fprintf(stderr, "forcefreed: ready: %s, %d joints on %s, pendant %s, status %s, logs %s, %s\n", model->name().c_str(),
-               model->joints(), opt.bus.c_str(), opt.socket.c_str(), opt.status_socket.c_str(), opt.log_dir.c_str(),
-               report.summary().c_str());
+  std::fprintf(stderr, "forcefreed: ready: %s, %d joints on %s, pendant %s, status %s, logs %s, %s, schedule %s\n",
+               model->name().c_str(), model->joints(), opt.bus.c_str(), opt.socket.c_str(), opt.status_socket.c_str(),
+               opt.log_dir.c_str(), report.summary().c_str(),
+               opt.schedule == daemon::BusSchedule::sync_last ? "sync-last" : "wait");
   daemon::notify_ready();
 
   // Notifier: WATCHDOG=1 only while the cycle advances; STATUS= once a second.
@@ -292,6 +306,12 @@ int main(int argc, char** argv) {
     if (n > 0) {
       signalfd_siginfo si{};
       if (read(sfd, &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
+        if (si.ssi_signo == SIGHUP) {
+          std::string message;
+          const bool ok = reloader.reload(&message);
+          std::fprintf(stderr, "forcefreed: SIGHUP: reload %s: %s\n", ok ? "done" : "refused", message.c_str());
+          continue;
+        }
         std::fprintf(stderr, "forcefreed: signal %u: stopping\n", si.ssi_signo);
         break;
       }

@@ -60,6 +60,10 @@
 //                                              duration_s
 //                                        chirp: amplitude_rad, omega0_rad_s, sweep_rad_s2,
 //                                               duration_s
+//   reload                          C  re-read the daemon's --config file (as --check does),
+//                                        swap the model between two cycles; disabled or hold
+//                                        only -> message; refused (the running model kept)
+//                                        with the reason, FILE:LINE:COL for a bad file
 // Joints are numbered from 1 on the wire. estop is S because a stop is always allowed: it
 // can only take torque away (it is not allowed on the status socket, which is 0666 and
 // reachable by every local user, and so is no place for a button that halts production).
@@ -130,7 +134,7 @@ struct CommandInfo {
   std::string_view help;
 };
 
-inline constexpr std::array<CommandInfo, 15> kCommands{{
+inline constexpr std::array<CommandInfo, 16> kCommands{{
     {"status", Access::read_only, "", "mode, faults, settings, every drive, RT counters"},
     {"version", Access::read_only, "", "daemon and protocol version, robot"},
     {"events", Access::read_only, "[n]", "the last n events of the control cycle"},
@@ -146,6 +150,7 @@ inline constexpr std::array<CommandInfo, 15> kCommands{{
     {"waypoint", Access::control, "action [file]", "add|list|clear|save|load (list: read-only)"},
     {"play", Access::control, "[speed_scale]", "play current pose -> waypoints"},
     {"identify", Access::control, "experiment joints ...", "run an identification experiment"},
+    {"reload", Access::control, "", "re-read the robot file (disabled/hold only)"},
 }};
 
 constexpr const CommandInfo* find_command(std::string_view name) noexcept {

@@ -818,6 +818,15 @@ void PendantServer::Impl::dispatch(Client& c, const json& id, const json& req, c
     cmd_play(c, id, req);
   } else if (name == "identify") {
     cmd_identify(c, id, req);
+  } else if (name == "reload") {
+    // Synchronous on this thread like record: load + build (ms) and the cycle's answer (a cycle).
+    allow_keys(req, {});
+    if (!cfg_.reload) throw Refusal{"this daemon cannot reload its configuration"};
+    std::string message;
+    const bool ok = cfg_.reload->reload(&message);
+    if (log_allowed()) std::fprintf(stderr, "forcefreed: reload (uid %u): %s\n", c.uid, message.c_str());
+    if (!ok) throw Refusal{message};
+    reply_ok(c, id, {{"message", message}});
   } else {
     reply_error(c, id, proto::Error::internal, "command in the table but not implemented");
   }

@@ -50,6 +50,7 @@ struct PendantConfig {
   double identify_margin_rad = 0.1;
   double identify_speed_ratio = 0.8;
   bool log_events = true;  // cycle events to stderr (the journal)
+  ReloadControl* reload = nullptr;  // `reload` (daemon/reload.hpp); null: refused. Must outlive the server.
 };
 
 class PendantServer {

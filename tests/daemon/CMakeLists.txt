@@ -1,6 +1,7 @@
 ff_add_test(daemon_modes_test SOURCES modes_test.cpp LIBS ff_model)
 ff_add_test(daemon_recorder_test SOURCES recorder_test.cpp LIBS ff_daemon ff_config)
 ff_add_test(daemon_cycle_test SOURCES cycle_test.cpp LIBS ff_daemon ff_config ff_alloc_counter)
+ff_add_test(daemon_reload_test SOURCES reload_test.cpp LIBS ff_reload ff_config ff_alloc_counter)
 if(TARGET ff_notify)
   ff_add_test(daemon_notify_test SOURCES notify_test.cpp LIBS ff_notify)
 endif()
@@ -9,7 +10,7 @@ find_package(nlohmann_json 3 REQUIRED)
 ff_add_test(daemon_pendant_server_test SOURCES pendant_server_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json SERIAL)
 # ffctl as a process against that in-process server.
 if(TARGET ffctl)
-  ff_add_test(daemon_ffctl_test SOURCES ffctl_test.cpp LIBS ff_pendant ff_config nlohmann_json::nlohmann_json
+  ff_add_test(daemon_ffctl_test SOURCES ffctl_test.cpp LIBS ff_pendant ff_reload ff_config nlohmann_json::nlohmann_json
               LABELS process SERIAL)
   target_compile_definitions(daemon_ffctl_test PRIVATE FFCTL_EXE="$<TARGET_FILE:ffctl>")
   add_dependencies(daemon_ffctl_test ffctl)

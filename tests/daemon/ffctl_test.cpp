@@ -2,6 +2,11 @@
 // readable output, --json, the exit codes 0/1/2/3, watch --once and teach with Ctrl-C.
 #include "pendant_test_rig.hpp"
 
+#include "config/robot_loader.hpp"
+#include "daemon/reload.hpp"
+
+#include <fstream>
+
 #include <gtest/gtest.h>
 #include <poll.h>
 #include <signal.h>
@@ -120,6 +125,37 @@ TEST(Ffctl, exit_codes_follow_the_contract) {
   EXPECT_NE(gone.err.find("systemctl status forcefreed"), std::string::npos) << gone.err;
   // Control commands on the status socket: permission_denied -> refused.
   EXPECT_EQ(finish(spawn({"--socket", rig.status, "mode", "hold"})).rc, 3);
+}
+
+// ffctl reload -> the server's reload command -> daemon/reload.hpp against the running cycle:
+// a valid file is taken (exit 0, "reloaded: ..."), a bad one refused with FILE:LINE:COL (exit 3)
+// and the running model kept.
+TEST(Ffctl, reload_takes_a_valid_file_and_refuses_a_bad_one_with_file_line_col) {
+  struct Forward : ReloadControl {
+    ReloadControl* to = nullptr;
+    bool reload(std::string* m) override { return to->reload(m); }
+  } forward;
+  PendantConfig pc;
+  pc.reload = &forward;
+  ServerRig rig(pc);
+  const std::string robot = std::string(FF_SOURCE_DIR) + "/config/robots/industrial-6kg-1400mm.yaml";
+  const config::LoadResult lr = config::load_robot_file(robot);
+  ASSERT_TRUE(lr.robot);
+  const std::string path = rig.dir + "/robot.yaml";
+  std::filesystem::copy_file(robot, path);
+  Reloader reloader(*rig.cycle, path, *lr.robot, 30s);
+  forward.to = &reloader;
+
+  const Result ok = ffctl(rig, {"reload"});
+  EXPECT_EQ(ok.rc, 0) << ok.err;
+  EXPECT_NE(ok.out.find("reloaded: " + path + ": industrial-6kg-1400mm, 6 joints"), std::string::npos) << ok.out;
+  const model::Model* running = &rig.cycle->model();
+
+  std::ofstream(path) << "robot: {name: broken\n";
+  const Result bad = ffctl(rig, {"reload"});
+  EXPECT_EQ(bad.rc, 3) << bad.out;
+  EXPECT_NE(bad.err.find(path + ":"), std::string::npos) << bad.err;
+  EXPECT_EQ(&rig.cycle->model(), running);
 }
 
 TEST(Ffctl, commands_reach_the_cycle) {

@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <thread>
+
 #include "master_rig.hpp"
 
 using namespace ff::drivers;
@@ -59,6 +61,45 @@ TEST(Master, all_drives_reach_operation_enabled_and_follow_torque_targets) {
   EXPECT_EQ(rig.master->counters().malformed_frames, 0U);
   ASSERT_TRUE(rig.master->shutdown(err)) << err;
   for (int node : {1, 2}) EXPECT_EQ(rig.fakes->state(static_cast<std::uint8_t>(node)), State::SwitchOnDisabled);
+}
+
+// MasterConfig::sync_last: collect() sends no SYNC and waits for nothing; send_targets() sends
+// the RPDOs and then the SYNC; what that SYNC triggered is the next collect()'s fresh data.
+// Counted, not timed: one SYNC per send_targets(), none per collect(); the data become fresh.
+TEST(Master, sync_last_sends_the_sync_after_the_targets_and_collect_never_waits) {
+  RigOptions o;
+  o.master.sync_last = true;
+  Rig rig(o);
+  ASSERT_TRUE(rig.master) << rig.error;
+  std::string err;
+  ASSERT_TRUE(rig.master->startup(err)) << err;  // startup paces itself (collect does not wait)
+  Targets in{};
+  Actuals out{};
+  for (std::size_t i = 0; i < 6; ++i) in.drive[i].tau_Nm = 60.8;
+  const std::uint64_t syncs0 = rig.fakes->syncs_seen();
+  (void)rig.master->send_targets(in);  // RPDOs, then SYNC k
+  const auto far = Clock::now() + std::chrono::hours(1);
+  // collect() with a deadline an hour away returns at once: it does not wait in sync_last.
+  int cycles = 0;
+  auto all_fresh = [&] {
+    for (std::size_t i = 0; i < 6; ++i)
+      if (out.drive[i].freshness != Freshness::Fresh) return false;
+    return true;
+  };
+  for (; cycles < 2000; ++cycles) {
+    (void)rig.master->collect(out, far);
+    if (all_fresh()) break;
+    std::this_thread::sleep_for(1ms);  // the fakes answer on their own threads
+  }
+  ASSERT_TRUE(all_fresh()) << "no fresh data after " << cycles << " collects";
+  // Every bus saw exactly one SYNC (from send_targets), however many collect() calls it took.
+  for (int k = 0; k < 200 && rig.fakes->syncs_seen() < syncs0 + 3; ++k) std::this_thread::sleep_for(1ms);
+  EXPECT_EQ(rig.fakes->syncs_seen(), syncs0 + 3);  // 3 buses
+  for (std::size_t i = 0; i < 6; ++i) {
+    EXPECT_EQ(out.drive[i].state, State::OperationEnabled) << i;
+    EXPECT_NEAR(out.drive[i].tau_Nm, 60.8, 1e-9) << i;  // the target sent before the SYNC acted at it
+  }
+  ASSERT_TRUE(rig.master->shutdown(err)) << err;
 }
 
 TEST(Master, silent_drive_is_detected_within_three_cycles) {

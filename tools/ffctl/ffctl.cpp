@@ -65,6 +65,7 @@ void usage(std::FILE* to) {
       "  identify steps|sine|chirp --joints 1,4,6 [--range RAD] [--speeds V,V..] [--accel A]\n"
       "           [--amplitude RAD] [--growth RAD_S] [--omega RAD_S] [--omega0 RAD_S]\n"
       "           [--sweep RAD_S2] [--duration S]\n"
+      "  reload                          re-read the daemon's robot file (disabled/hold only)\n"
       "  events [N]                      the last N events of the control cycle\n"
       "  version\n"
       "  raw JSON                        send one request object as is (id added)\n"
@@ -316,6 +317,8 @@ void print_reply(const std::string& cmd, const json& r) {
     std::printf("waypoint %d added\n", r["index"].get<int>());
   } else if ((cmd == "play" || cmd == "identify") && r.contains("duration_s")) {
     std::printf("%s started, %.1f s\n", cmd == "play" ? "playback" : "identification", r["duration_s"].get<double>());
+  } else if (cmd == "reload") {
+    std::cout << "reloaded: " << r.value("message", "") << "\n";
   } else if (cmd == "record") {
     std::cout << (r.value("recording", false) ? "recording to " : "recorded ") << r.value("path", "") << "\n";
   } else {
@@ -331,7 +334,8 @@ json build_request(const std::string& cmd, const std::vector<std::string>& a) {
     if (a.size() != n) throw Usage{cmd + ": expected " + std::to_string(n) + " argument(s)"};
   };
   json r = {{"cmd", cmd}};
-  if (cmd == "status" || cmd == "version" || cmd == "estop" || cmd == "reset" || cmd == "enable" || cmd == "release") {
+  if (cmd == "status" || cmd == "version" || cmd == "estop" || cmd == "reset" || cmd == "enable" || cmd == "release" ||
+      cmd == "reload") {
     need(0);
   } else if (cmd == "events") {
     if (a.size() > 1) throw Usage{"events [N]"};

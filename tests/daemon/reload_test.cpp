@@ -1,0 +1,240 @@
+// daemon/reload.hpp against the in-process plant with a hidden 4 kg payload
+// (config/plants/demo-payload.yaml): the robot file with the fitted payload is swapped in
+// between two cycles in hold (the hold's sag falls), the swap allocates nothing on the cycle's
+// side, and every refusal keeps the running model: a bad file (FILE:LINE:COL), a change that
+// needs a restart (the drive block), the wrong mode (teach), a cycle that never answers.
+// Simulated time: the cycle is stepped by the test (Reloader's wait_step), never by a clock.
+#include "daemon/reload.hpp"
+
+#include "alloc_counter.hpp"
+#include "config/plant_loader.hpp"
+#include "daemon/cycle.hpp"
+#include "plant_drive_io.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <thread>
+#include <unistd.h>
+
+namespace ff::daemon {
+namespace {
+
+using namespace std::chrono_literals;
+constexpr std::int64_t kPeriodNs = 1'000'000;
+const std::string kRobot = std::string(FF_SOURCE_DIR) + "/config/robots/industrial-6kg-1400mm.yaml";
+const std::string kPayloadLine = "payload: {mass_kg: 0, com_m: [0, 0, 0]}";
+
+std::string read_file(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+struct Rig {
+  std::optional<model::Model> model, truth;
+  std::optional<model::RobotDescription> description;
+  std::unique_ptr<model::PlantSim> plant;
+  std::unique_ptr<testing::PlantDriveIo> io;
+  std::unique_ptr<ControlCycle> cycle;
+  std::int64_t now = 1'000'000'000;
+  std::uint32_t seq = 0;
+  bool keepalive = false;
+  std::filesystem::path dir;
+
+  Rig() {
+    const auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo-payload.yaml");
+    if (!r.plant) throw std::runtime_error(config::format_errors(r.errors));
+    std::string err;
+    if (!config::build_plant(*r.plant, model, truth, &err)) throw std::runtime_error(err);
+    description = r.plant->model;
+    plant = std::make_unique<model::PlantSim>(*truth, r.plant->options);
+    model::VecJ q = model::VecJ::Zero(model->joints());
+    q[1] = 0.6;  // J2 forward: the payload's weight loads J2 and J3
+    plant->reset(q);
+    io = std::make_unique<testing::PlantDriveIo>(*plant, 1ms);
+    cycle = std::make_unique<ControlCycle>(*model, *io, CycleConfig{}, true);
+    dir = std::filesystem::temp_directory_path() / ("ff-reload-test-" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir);
+  }
+  ~Rig() {
+    std::error_code ec;
+    std::filesystem::remove_all(dir, ec);
+  }
+  void step() {
+    if (keepalive) {
+      Command c;
+      c.kind = CommandKind::keepalive;
+      c.client = 7;
+      c.seq = ++seq;
+      cycle->commands().push(c);
+    }
+    cycle->step(now, now + kPeriodNs / 2, 0);
+    now += kPeriodNs;
+    CommandReply r;
+    while (cycle->replies().pop(r)) {
+    }
+    TelemetrySample s;
+    while (cycle->telemetry().pop(s)) {
+    }
+    Event e;
+    while (cycle->events().pop(e)) {
+    }
+  }
+  void run(int cycles) {
+    for (int i = 0; i < cycles; ++i) step();
+  }
+  bool mode(Mode m) {
+    Command c;
+    c.kind = CommandKind::set_mode;
+    c.mode = m;
+    c.seq = ++seq;
+    cycle->commands().push(c);
+    cycle->step(now, now + kPeriodNs / 2, 0);
+    now += kPeriodNs;
+    CommandReply r;
+    bool ok = false;
+    while (cycle->replies().pop(r))
+      if (r.seq == c.seq) ok = r.ok;
+    return ok;
+  }
+  Status status() const {
+    Status st;
+    cycle->status().load(st);
+    return st;
+  }
+  // A robot file: the shipped one with `from` replaced by `to`.
+  std::string write_robot(const std::string& name, const std::string& from, const std::string& to) const {
+    std::string text = read_file(kRobot);
+    const auto at = text.find(from);
+    if (at == std::string::npos) throw std::runtime_error("no '" + from + "' in " + kRobot);
+    text.replace(at, from.size(), to);
+    const std::string path = (dir / name).string();
+    std::ofstream(path) << text;
+    return path;
+  }
+  Reloader reloader(const std::string& path, std::function<void()> wait = nullptr) {
+    if (!wait) wait = [this] { step(); };
+    return Reloader(*cycle, path, *description, 1000ms, wait);
+  }
+};
+
+const std::string kFittedPayload = "payload: {mass_kg: 4.0, com_m: [0, 0, 0.05]}";
+
+TEST(Reload, a_fitted_payload_is_swapped_in_hold_and_the_sag_it_caused_falls) {
+  Rig rig;
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold));
+  rig.run(50);
+  const double q_hold = rig.status().last.q[1];
+  rig.run(3000);  // the hold law's gravity feed-forward lacks the payload: J2 sags
+  const double sag_before = std::abs(rig.status().last.q[1] - q_hold);
+  ASSERT_GT(sag_before, 1e-3) << "the hidden payload should make the hold sag";
+
+  const model::Model* before = &rig.cycle->model();
+  Reloader re = rig.reloader(rig.write_robot("fitted.yaml", kPayloadLine, kFittedPayload));
+  std::string msg;
+  ASSERT_TRUE(re.reload(&msg)) << msg;
+  EXPECT_NE(msg.find("payload 4 kg"), std::string::npos) << msg;
+  EXPECT_NE(&rig.cycle->model(), before);
+  EXPECT_DOUBLE_EQ(rig.cycle->model().payload().mass_kg, 4.0);
+  EXPECT_EQ(rig.cycle->mode(), Mode::hold);  // the swap does not leave hold
+
+  rig.run(3000);
+  const double sag_after = std::abs(rig.status().last.q[1] - q_hold);
+  EXPECT_LT(sag_after, 0.2 * sag_before) << "before " << sag_before << " rad, after " << sag_after << " rad";
+
+  // A second reload of the same file replaces the reloaded model (freed off the cycle's thread).
+  ASSERT_TRUE(re.reload(&msg)) << msg;
+  EXPECT_DOUBLE_EQ(rig.cycle->model().payload().mass_kg, 4.0);
+}
+
+TEST(Reload, the_cycle_side_of_a_swap_allocates_nothing) {
+  Rig rig;
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold));
+  rig.run(50);
+  std::string err;
+  std::unique_ptr<LoadedModel> next =
+      Reloader::prepare(rig.write_robot("fitted.yaml", kPayloadLine, kFittedPayload), *rig.description, &err);
+  ASSERT_TRUE(next) << err;
+  LoadedModel* offered = next.release();
+  ASSERT_TRUE(rig.cycle->model_exchange().offer(offered));
+  std::size_t allocations = 0;
+  {
+    ff::testing::AllocationScope scope;
+    for (int i = 0; i < 20; ++i) rig.cycle->step(rig.now + i * kPeriodNs, rig.now + i * kPeriodNs + kPeriodNs / 2, 0);
+    allocations = scope.count();
+  }
+  rig.now += 20 * kPeriodNs;
+  ModelExchange::Outcome o{};
+  LoadedModel* back = nullptr;
+  ASSERT_TRUE(rig.cycle->model_exchange().answered(o, back));
+  EXPECT_EQ(o, ModelExchange::Outcome::accepted);
+  EXPECT_EQ(back, nullptr);  // the start-up model is the caller's, not handed back
+  EXPECT_EQ(&rig.cycle->model(), &offered->model);
+  EXPECT_EQ(allocations, 0u);
+}
+
+TEST(Reload, a_bad_file_is_refused_with_file_line_col_and_the_running_model_kept) {
+  Rig rig;
+  rig.run(5);
+  const model::Model* before = &rig.cycle->model();
+  const std::string path = rig.write_robot("bad.yaml", kPayloadLine, "payload: {mass_kg: -4, com_m: [0, 0, 0]}");
+  Reloader re = rig.reloader(path);
+  std::string msg;
+  EXPECT_FALSE(re.reload(&msg));
+  EXPECT_EQ(msg.rfind(path + ":", 0), 0u) << msg;
+  EXPECT_NE(msg.find(path + ":154:"), std::string::npos) << "FILE:LINE:COL expected: " << msg;
+  EXPECT_EQ(&rig.cycle->model(), before);
+}
+
+TEST(Reload, a_drive_change_needs_a_restart_and_is_refused) {
+  Rig rig;
+  rig.run(5);
+  const model::Model* before = &rig.cycle->model();
+  Reloader re = rig.reloader(rig.write_robot("kt.yaml", "drive: {node_id: 2, kt_joint_Nm_per_A: 76",
+                                             "drive: {node_id: 2, kt_joint_Nm_per_A: 80"));
+  std::string msg;
+  EXPECT_FALSE(re.reload(&msg));
+  EXPECT_NE(msg.find("kt_joint_Nm_per_A changed (76 -> 80)"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("restart forcefreed"), std::string::npos) << msg;
+  EXPECT_EQ(&rig.cycle->model(), before);
+}
+
+TEST(Reload, is_refused_in_teach_with_the_mode_named_and_the_model_kept) {
+  Rig rig;
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold));
+  rig.run(50);
+  rig.keepalive = true;
+  rig.run(2);
+  ASSERT_TRUE(rig.mode(Mode::teach));
+  const model::Model* before = &rig.cycle->model();
+  Reloader re = rig.reloader(rig.write_robot("fitted.yaml", kPayloadLine, kFittedPayload));
+  std::string msg;
+  EXPECT_FALSE(re.reload(&msg));
+  EXPECT_NE(msg.find("disabled or hold only (mode teach)"), std::string::npos) << msg;
+  EXPECT_EQ(&rig.cycle->model(), before);
+  EXPECT_EQ(rig.cycle->mode(), Mode::teach);
+}
+
+TEST(Reload, a_cycle_that_never_steps_gets_nothing_and_the_offer_is_withdrawn) {
+  Rig rig;
+  rig.run(5);
+  const model::Model* before = &rig.cycle->model();
+  Reloader re(*rig.cycle, rig.write_robot("fitted.yaml", kPayloadLine, kFittedPayload), *rig.description, 5ms,
+              [] { std::this_thread::sleep_for(1ms); });
+  std::string msg;
+  EXPECT_FALSE(re.reload(&msg));
+  EXPECT_NE(msg.find("did not take the new model"), std::string::npos) << msg;
+  rig.run(5);  // nothing left offered: the cycle keeps its model
+  EXPECT_EQ(&rig.cycle->model(), before);
+}
+
+}  // namespace
+}  // namespace ff::daemon
