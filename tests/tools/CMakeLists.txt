@@ -31,6 +31,13 @@ if(TARGET ffmodel)
   add_dependencies(test_ffmodel_lab_process ffmodel)
 endif()
 if(TARGET ffmodel)
+  # Rows in teach (a hand acts) are not scored: the log's mode column.
+  ff_add_test(test_ffmodel_mode_exclusion SOURCES ffmodel_mode_exclusion_test.cpp
+              LIBS ff_config ff_model ff_log nlohmann_json::nlohmann_json LABELS process)
+  target_compile_definitions(test_ffmodel_mode_exclusion PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
+  add_dependencies(test_ffmodel_mode_exclusion ffmodel)
+endif()
+if(TARGET ffmodel)
   ff_add_test(test_ffmodel_kt_process SOURCES ffmodel_kt_process_test.cpp
               LIBS ff_lab ff_config ff_model ff_log nlohmann_json::nlohmann_json LABELS process)
   target_compile_definitions(test_ffmodel_kt_process PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")

@@ -29,7 +29,7 @@ constexpr const char* kHelp =
 int cmd_add(int argc, char** argv, int first) {
   const Args a = parse_args(argc, argv, first,
                             {"config", "log", "effect", "joint", "joints", "out", "history", "diff-window"},
-                            {"json", "in-place", "skip-bad-rows"});
+                            {"json", "in-place", "skip-bad-rows", "include-teach"});
   if (a.help) {
     std::cout << kHelp;
     return kExitOk;
@@ -51,7 +51,8 @@ int cmd_add(int argc, char** argv, int first) {
                                        " (--out names the same file; pass --in-place to allow it)");
   }
   const LogLoadOptions lo = LogLoadOptions::from_args(a);
-  const log::Log lg = load_log(a.get("log"), r.model, lo);
+  ModeExclusion ex;
+  const log::Log lg = load_log(a.get("log"), r.model, lo, &ex);
   if (stderr_is_tty()) std::cerr << "fitting " << a.get("effect") << " on " << lg.rows << " rows...\n";
   const AddResult res = add_effect(r.model, lg, a.get("effect"), joints);
 
@@ -100,10 +101,12 @@ int cmd_add(int argc, char** argv, int first) {
   }
   j["out"] = out;
   j["revision_file"] = rev;
+  j["mode_exclusion"] = mode_exclusion_json(ex);
   if (a.flag("json")) {
     print_json(j);
     return kExitOk;
   }
+  std::cout << mode_exclusion_text(ex) << "\n";
   std::cout << "added " << res.effect << " -> " << out << "\n  params:";
   for (const auto& [k, v] : res.params) std::cout << " " << k << "=" << fmt("%.6g", v);
   std::cout << "\n";

@@ -1,4 +1,4 @@
-// ffmodel compare --config C --log L [--validate L2] [--diff-window N] [--skip-bad-rows] [--json]
+// ffmodel compare --config C --log L [--validate L2] [--diff-window N] [--skip-bad-rows] [--include-teach] [--json]
 #include "tools/ffmodel/cli.hpp"
 #include "tools/ffmodel/commands.hpp"
 #include "tools/ffmodel/engine.hpp"
@@ -10,7 +10,7 @@ namespace ff::ffmodel {
 namespace {
 constexpr const char* kHelp =
     "usage: ffmodel compare --config C --log L [--validate L2] [--joints 1,4,6] [--diff-window N]\n"
-    "                       [--skip-bad-rows] [--json]\n"
+    "                       [--skip-bad-rows] [--include-teach] [--json]\n"
     "Error of the model on a log (residual = measured - predicted, in the log's effort unit: A for\n"
     "i{j}_A logs, Nm for tau{j}_Nm logs). Prediction = RNEA(q, dq, ddq) + friction (table + effects),\n"
     "converted with Kt (kt_ratio, i0) for current logs. ddq: the log's column, else a central\n"
@@ -20,27 +20,32 @@ constexpr const char* kHelp =
     "Per joint: rmse, nrmse (rmse / std of measured), r2, max_abs, noise (estimated from the log:\n"
     "robust second difference), whiteness (ACF lags 1..25 inside the 99.9 % band), bins (residual by\n"
     "velocity, position, temperature if logged, acceleration, time), worst (described regions).\n"
-    "--validate L2: the same figures on a second log, side by side (identification vs validation).\n";
+    "--validate L2: the same figures on a second log, side by side (identification vs validation).\n"
+    "Rows where a hand acts are not scored: the log's mode column says teach (the operator's torque is\n"
+    "the residual there); they are counted in mode_exclusion. --include-teach scores them too.\n";
 }
 
 int cmd_compare(int argc, char** argv, int first) {
   const Args a = parse_args(argc, argv, first, {"config", "log", "validate", "diff-window", "joints"},
-                            {"json", "skip-bad-rows"});
+                            {"json", "skip-bad-rows", "include-teach"});
   if (a.help) {
     std::cout << kHelp;
     return kExitOk;
   }
   const LoadedRobot r = load_robot(a.get("config"));
   const LogLoadOptions lo = LogLoadOptions::from_args(a);
-  const log::Log lg = load_log(a.get("log"), r.model, lo);
+  ModeExclusion ex;
+  const log::Log lg = load_log(a.get("log"), r.model, lo, &ex);
   const std::vector<int> joints = parse_joints(a.get_or("joints", "all"), r.model.joints());
   if (stderr_is_tty()) std::cerr << "predicting " << lg.rows << " rows...\n";
   const Prediction p = predict(r.model, lg);
   Json j = compare_json(r.model, lg, p, joints);
   j["diff_window"] = lo.diff_window;
   j["ddq_source"] = lg.has_ddq() ? "log column or central difference" : "central difference";
+  j["mode_exclusion"] = mode_exclusion_json(ex);
   if (a.has("validate")) {
-    const log::Log lv = load_log(a.get("validate"), r.model, lo);
+    ModeExclusion exv;
+    const log::Log lv = load_log(a.get("validate"), r.model, lo, &exv);
     const Prediction pv = predict(r.model, lv);
     const Json jv = compare_json(r.model, lv, pv, joints);
     for (std::size_t k = 0; k < joints.size(); ++k) {
@@ -50,6 +55,7 @@ int cmd_compare(int argc, char** argv, int first) {
                                       {"white", v["whiteness"]["white"]}};
     }
     j["validate_log"] = lv.file;
+    j["validate_mode_exclusion"] = mode_exclusion_json(exv);
   }
   if (a.flag("json")) {
     print_json(j);
@@ -59,6 +65,7 @@ int cmd_compare(int argc, char** argv, int first) {
   std::cout << r.model.name() << " on " << lg.file << ": " << lg.rows << " rows, effort in " << unit
             << ", diff window " << lo.diff_window << (lg.skipped_rows ? fmt(", %zu bad rows skipped", lg.skipped_rows) : "")
             << "\n";
+  std::cout << mode_exclusion_text(ex) << "\n";
   std::cout << "joint  rmse        nrmse   r2       max_abs     noise       rmse/noise  white  at_rest"
             << (a.has("validate") ? "  | val_rmse    val_nrmse" : "") << "\n";
   for (const auto& o : j["joints"]) {

@@ -25,24 +25,27 @@ constexpr const char* kHelp =
 }
 
 int cmd_diagnose(int argc, char** argv, int first) {
-  const Args a = parse_args(argc, argv, first, {"config", "log", "joints", "diff-window"}, {"json", "skip-bad-rows"});
+  const Args a = parse_args(argc, argv, first, {"config", "log", "joints", "diff-window"}, {"json", "skip-bad-rows", "include-teach"});
   if (a.help) {
     std::cout << kHelp;
     return kExitOk;
   }
   const LoadedRobot r = load_robot(a.get("config"));
   const LogLoadOptions lo = LogLoadOptions::from_args(a);
-  const log::Log lg = load_log(a.get("log"), r.model, lo);
+  ModeExclusion ex;
+  const log::Log lg = load_log(a.get("log"), r.model, lo, &ex);
   const std::vector<int> joints = parse_joints(a.get_or("joints", "all"), r.model.joints());
   if (stderr_is_tty()) std::cerr << "predicting and fitting candidates on " << lg.rows << " rows...\n";
   const Prediction p = predict(r.model, lg);
   const auto d = diagnose(r.model, lg, p, joints);
-  const Json j = diagnose_json(lg, d);
+  Json j = diagnose_json(lg, d);
+  j["mode_exclusion"] = mode_exclusion_json(ex);
   if (a.flag("json")) {
     print_json(j);
     return kExitOk;
   }
   const std::string unit = j["effort_unit"];
+  std::cout << mode_exclusion_text(ex) << "\n";
   for (const auto& o : j["joints"]) {
     auto dv = [](const Json& x) { return x.is_number() ? x.get<double>() : std::nan(""); };
     std::cout << fmt("joint %d: %s (rmse %.4g %s, noise %.4g, ratio %.2f, white %s, %zu at rest excluded)\n",

@@ -252,7 +252,7 @@ int cmd_identify(int argc, char** argv, int first) {
                             {"config", "log", "out", "history", "bin-width-K", "min-samples", "diff-window", "joints",
                              "payload-log", "payload-mass", "payload-com", "holds", "payload-holds", "hold-speed",
                              "hold-min-s", "hold-settle-s", "pose-tol-deg", "kt-min-signal", "kt-max-rel-se"},
-                            {"json", "in-place", "skip-bad-rows", "friction"});
+                            {"json", "in-place", "skip-bad-rows", "friction", "include-teach"});
   if (a.help) {
     std::cout << kHelp;
     return kExitOk;

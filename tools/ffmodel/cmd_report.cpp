@@ -144,7 +144,7 @@ Series bin_means(const std::vector<lab::Bin>& bins) {
 }  // namespace
 
 int cmd_report(int argc, char** argv, int first) {
-  const Args a = parse_args(argc, argv, first, {"config", "log", "out", "history", "joints", "diff-window"}, {"skip-bad-rows"});
+  const Args a = parse_args(argc, argv, first, {"config", "log", "out", "history", "joints", "diff-window"}, {"skip-bad-rows", "include-teach"});
   if (a.help) {
     std::cout << kHelp;
     return kExitOk;

@@ -33,15 +33,64 @@ LogLoadOptions LogLoadOptions::from_args(const Args& a) {
   LogLoadOptions o;
   o.diff_window = a.get_int("diff-window", 15, 1, 100000);
   o.skip_bad_rows = a.flag("skip-bad-rows");
+  o.include_teach = a.flag("include-teach");
   return o;
 }
 
-log::Log load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options) {
+namespace {
+// Keeps the rows with keep[r] != 0 in every column of the log.
+void keep_rows(log::Log& lg, const std::vector<std::uint8_t>& keep, std::size_t kept) {
+  auto filter = [&](auto& v) {
+    if (v.empty()) return;
+    std::remove_reference_t<decltype(v)> out;
+    out.reserve(kept);
+    for (std::size_t r = 0; r < v.size(); ++r)
+      if (keep[r]) out.push_back(v[r]);
+    v.swap(out);
+  };
+  auto filter_group = [&](auto& g) {
+    for (auto& v : g) filter(v);
+  };
+  filter(lg.t_s);
+  filter_group(lg.q_rad);
+  filter_group(lg.dq_rad_s);
+  filter_group(lg.effort);
+  filter_group(lg.ddq_rad_s2);
+  filter_group(lg.temp_C);
+  filter_group(lg.tau_cmd_Nm);
+  filter_group(lg.tau_ext_Nm);
+  filter(lg.mode);
+  filter(lg.seq);
+  lg.rows = kept;
+}
+}  // namespace
+
+Json mode_exclusion_json(const ModeExclusion& e) {
+  Json ex = Json::object();
+  for (const auto& [mode, rows] : e.excluded) ex[mode] = rows;
+  Json why = Json::array();
+  for (const char* mname : kHandModes) why.push_back(std::string(mname) + ": a hand acts (its torque is not the model's)");
+  return {{"mode_column", e.has_mode}, {"rows_read", e.rows_read}, {"rows_scored", e.rows_kept},
+          {"excluded", ex}, {"include_teach", e.include_teach}, {"why", e.has_mode ? why : Json::array()}};
+}
+
+std::string mode_exclusion_text(const ModeExclusion& e) {
+  if (!e.has_mode) return fmt("mode: the log has no mode column: all %zu rows scored (a hand or contact is not excluded)", e.rows_read);
+  std::string dropped;
+  for (const auto& [mode, rows] : e.excluded) dropped += fmt("%s%s %zu", dropped.empty() ? "" : ", ", mode.c_str(), rows);
+  if (dropped.empty())
+    return fmt("mode: all %zu rows scored (no %s rows%s)", e.rows_read, kHandModes[0],
+               e.include_teach ? ", --include-teach" : "");
+  return fmt("mode: %zu of %zu rows excluded (%s: a hand acts; --include-teach scores them), %zu scored",
+             e.rows_read - e.rows_kept, e.rows_read, dropped.c_str(), e.rows_kept);
+}
+
+log::Log load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options, ModeExclusion* excluded) {
   log::ReadOptions ro;
   ro.skip_bad_rows = options.skip_bad_rows;
   ro.load_tau_cmd = false;
   ro.load_tau_ext = false;
-  ro.load_mode = false;
+  ro.load_mode = true;
   ro.load_seq = false;
   ro.threads = lab::worker_count();
   log::Log lg;
@@ -55,6 +104,31 @@ log::Log load_log(const std::string& path, const model::Model& m, const LogLoadO
                                      m.name() + ") has " + std::to_string(m.joints()));
   if (options.diff_window < 1) throw CliError(kExitInvalid, "--diff-window must be >= 1");
   lab::ensure_ddq(lg, options.diff_window);
+  ModeExclusion ex;
+  ex.has_mode = lg.has_mode();
+  ex.rows_read = ex.rows_kept = lg.rows;
+  ex.include_teach = options.include_teach;
+  if (ex.has_mode && !options.include_teach) {
+    std::vector<std::uint8_t> drop_name(lg.mode_names.size(), 0);
+    for (std::size_t k = 0; k < lg.mode_names.size(); ++k)
+      for (const char* mname : kHandModes)
+        if (lg.mode_names[k] == mname) drop_name[k] = 1;
+    std::vector<std::uint8_t> keep(lg.rows, 1);
+    for (std::size_t r = 0; r < lg.rows; ++r)
+      if (drop_name[lg.mode[r]]) {
+        keep[r] = 0;
+        --ex.rows_kept;
+        ++ex.excluded[lg.mode_names[lg.mode[r]]];
+      }
+    if (ex.rows_kept == 0)
+      throw CliError(kExitInvalid, path + ": every row is in mode " + kHandModes[0] +
+                                       " (a hand acts, its torque is not the model's): nothing to score; --include-teach "
+                                       "scores them anyway");
+    if (ex.rows_kept != lg.rows) keep_rows(lg, keep, ex.rows_kept);
+  }
+  lg.mode.clear();
+  lg.mode.shrink_to_fit();
+  if (excluded) *excluded = ex;
   return lg;
 }
 

@@ -48,11 +48,33 @@ double effort_per_Nm(const model::Model& m, int joint, log::EffortKind kind);
 struct LogLoadOptions {
   int diff_window = 15;
   bool skip_bad_rows = false;
-  // --diff-window N (1..100000, default 15) and --skip-bad-rows of every log-reading command.
+  bool include_teach = false;
+  // --diff-window N (1..100000, default 15), --skip-bad-rows and --include-teach of every
+  // log-reading command.
   static LogLoadOptions from_args(const Args& a);
 };
-// Reads a log and checks its joint count against the model; fills ddq. LogError -> CliError(2).
-log::Log load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options);
+
+// Rows where a hand or a contact acts are not the model's to explain: in `teach` the operator's
+// hand torque IS the residual (tau_m = tau_f + tau_e + tau_d, paper 000 eq. 1). load_log drops
+// the rows whose `mode` column (forcefreed's recorder) is `teach` (after ddq is computed on the
+// whole log), unless --include-teach; every command reports what it dropped. A log without a
+// mode column is scored whole, and says so.
+inline constexpr const char* kHandModes[] = {"teach"};
+struct ModeExclusion {
+  bool has_mode = false;                        // the log has a mode column
+  std::size_t rows_read = 0, rows_kept = 0;
+  std::map<std::string, std::size_t> excluded;  // mode -> rows dropped
+  bool include_teach = false;
+};
+Json mode_exclusion_json(const ModeExclusion& e);
+// One line for the text output, e.g. "mode: 5000 of 12000 rows excluded (teach 5000: a hand acts;
+// --include-teach scores them), 7000 scored (hold 4000, identify 3000)".
+std::string mode_exclusion_text(const ModeExclusion& e);
+
+// Reads a log and checks its joint count against the model; fills ddq; drops hand rows (above).
+// LogError -> CliError(2); every row excluded -> CliError(2).
+log::Log load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options,
+                  ModeExclusion* excluded = nullptr);
 
 struct Prediction {
   int joints = 0;
