@@ -1,6 +1,6 @@
 // daemon/reload.hpp against the in-process plant with a hidden 4 kg payload
 // (config/plants/demo-payload.yaml): the robot file with the fitted payload is swapped in
-// between two cycles in hold (the hold's sag falls), the swap allocates nothing on the cycle's
+// between two cycles in hold (the law then commands the tool's weight), the swap allocates nothing on the cycle's
 // side, and every refusal keeps the running model: a bad file (FILE:LINE:COL), a change that
 // needs a restart (the drive block), the wrong mode (teach), a cycle that never answers.
 // Simulated time: the cycle is stepped by the test (Reloader's wait_step), never by a clock.
@@ -9,6 +9,7 @@
 #include "alloc_counter.hpp"
 #include "config/plant_loader.hpp"
 #include "daemon/cycle.hpp"
+#include "model/rnea.hpp"
 #include "plant_drive_io.hpp"
 
 #include <gtest/gtest.h>
@@ -53,9 +54,7 @@ struct Rig {
     if (!config::build_plant(*r.plant, model, truth, &err)) throw std::runtime_error(err);
     description = r.plant->model;
     plant = std::make_unique<model::PlantSim>(*truth, r.plant->options);
-    model::VecJ q = model::VecJ::Zero(model->joints());
-    q[1] = 0.6;  // J2 forward: the payload's weight loads J2 and J3
-    plant->reset(q);
+    plant->reset(model::VecJ::Zero(model->joints()));  // as ffsim starts: the tool's weight loads J3
     io = std::make_unique<testing::PlantDriveIo>(*plant, 1ms);
     cycle = std::make_unique<ControlCycle>(*model, *io, CycleConfig{}, true);
     dir = std::filesystem::temp_directory_path() / ("ff-reload-test-" + std::to_string(::getpid()));
@@ -125,28 +124,39 @@ struct Rig {
 
 const std::string kFittedPayload = "payload: {mass_kg: 4.0, com_m: [0, 0, 0.05]}";
 
-TEST(Reload, a_fitted_payload_is_swapped_in_hold_and_the_sag_it_caused_falls) {
+// After the swap the cycle's law runs on the new model: in hold the gravity feed-forward
+// G(q) grows by the tool's weight at once, so the commanded torque steps by exactly the
+// gravity the fitted payload adds (computed here from both models at the held pose).
+TEST(Reload, a_fitted_payload_is_swapped_in_hold_and_the_law_commands_its_weight) {
   Rig rig;
   rig.run(5);
   ASSERT_TRUE(rig.mode(Mode::hold));
-  rig.run(50);
-  const double q_hold = rig.status().last.q[1];
-  rig.run(3000);  // the hold law's gravity feed-forward lacks the payload: J2 sags
-  const double sag_before = std::abs(rig.status().last.q[1] - q_hold);
-  ASSERT_GT(sag_before, 1e-3) << "the hidden payload should make the hold sag";
+  rig.run(500);
+  const Status before = rig.status();
 
-  const model::Model* before = &rig.cycle->model();
+  const model::Model* old = &rig.cycle->model();
   Reloader re = rig.reloader(rig.write_robot("fitted.yaml", kPayloadLine, kFittedPayload));
   std::string msg;
   ASSERT_TRUE(re.reload(&msg)) << msg;
   EXPECT_NE(msg.find("payload 4 kg"), std::string::npos) << msg;
-  EXPECT_NE(&rig.cycle->model(), before);
+  EXPECT_NE(&rig.cycle->model(), old);
   EXPECT_DOUBLE_EQ(rig.cycle->model().payload().mass_kg, 4.0);
   EXPECT_EQ(rig.cycle->mode(), Mode::hold);  // the swap does not leave hold
+  rig.run(5);
+  const Status after = rig.status();
 
-  rig.run(3000);
-  const double sag_after = std::abs(rig.status().last.q[1] - q_hold);
-  EXPECT_LT(sag_after, 0.2 * sag_before) << "before " << sag_before << " rad, after " << sag_after << " rad";
+  const int n = old->joints();
+  model::VecJ q(n);
+  for (int j = 0; j < n; ++j) q[j] = after.last.q[j];
+  model::Workspace ws_old(*old), ws_new(rig.cycle->model());
+  model::gravity_torque(*old, ws_old, q);
+  model::gravity_torque(rig.cycle->model(), ws_new, q);
+  for (int j : {1, 2, 4}) {  // J2, J3, J5 carry the tool's weight
+    const double dG = ws_new.tau[j] - ws_old.tau[j];
+    const double dtau = after.last.tau_cmd_Nm[j] - before.last.tau_cmd_Nm[j];
+    EXPECT_GT(std::abs(dG), 1.0) << "joint " << j + 1;
+    EXPECT_NEAR(dtau, dG, 0.05 * std::abs(dG) + 0.2) << "joint " << j + 1;
+  }
 
   // A second reload of the same file replaces the reloaded model (freed off the cycle's thread).
   ASSERT_TRUE(re.reload(&msg)) << msg;
