@@ -65,7 +65,8 @@ TEST(Master, all_drives_reach_operation_enabled_and_follow_torque_targets) {
 
 // MasterConfig::sync_last: collect() sends no SYNC and waits for nothing; send_targets() sends
 // the RPDOs and then the SYNC; what that SYNC triggered is the next collect()'s fresh data.
-// Counted, not timed: one SYNC per send_targets(), none per collect(); the data become fresh.
+// Counted, not timed: one SYNC per send_targets() and bus, none per collect(); the data become
+// fresh and carry the targets.
 TEST(Master, sync_last_sends_the_sync_after_the_targets_and_collect_never_waits) {
   RigOptions o;
   o.master.sync_last = true;
@@ -73,31 +74,40 @@ TEST(Master, sync_last_sends_the_sync_after_the_targets_and_collect_never_waits)
   ASSERT_TRUE(rig.master) << rig.error;
   std::string err;
   ASSERT_TRUE(rig.master->startup(err)) << err;  // startup paces itself (collect does not wait)
+  // The fakes count SYNCs on their own threads: read the count once it stops moving.
+  auto settled_syncs = [&] {
+    std::uint64_t last = rig.fakes->syncs_seen();
+    for (int k = 0; k < 100; ++k) {
+      std::this_thread::sleep_for(20ms);
+      const std::uint64_t now = rig.fakes->syncs_seen();
+      if (now == last) return now;
+      last = now;
+    }
+    return last;
+  };
+  const std::uint64_t syncs0 = settled_syncs();
   Targets in{};
   Actuals out{};
   for (std::size_t i = 0; i < 6; ++i) in.drive[i].tau_Nm = 60.8;
-  const std::uint64_t syncs0 = rig.fakes->syncs_seen();
-  (void)rig.master->send_targets(in);  // RPDOs, then SYNC k
-  const auto far = Clock::now() + std::chrono::hours(1);
-  // collect() with a deadline an hour away returns at once: it does not wait in sync_last.
-  int cycles = 0;
+  const auto far = Clock::now() + std::chrono::hours(1);  // collect() must not wait for it
+  constexpr int kCycles = 50;
+  for (int k = 0; k < kCycles; ++k) {
+    (void)rig.master->collect(out, far);
+    (void)rig.master->send_targets(in);  // RPDOs, then SYNC
+    std::this_thread::sleep_for(o.master.period);
+  }
+  EXPECT_EQ(settled_syncs() - syncs0, 3u * kCycles);  // 3 buses, one SYNC each per send_targets()
+  // The last SYNC's answers, collected without waiting once they are in.
   auto all_fresh = [&] {
     for (std::size_t i = 0; i < 6; ++i)
       if (out.drive[i].freshness != Freshness::Fresh) return false;
     return true;
   };
-  for (; cycles < 2000; ++cycles) {
-    (void)rig.master->collect(out, far);
-    if (all_fresh()) break;
-    std::this_thread::sleep_for(1ms);  // the fakes answer on their own threads
-  }
-  ASSERT_TRUE(all_fresh()) << "no fresh data after " << cycles << " collects";
-  // Every bus saw exactly one SYNC (from send_targets), however many collect() calls it took.
-  for (int k = 0; k < 200 && rig.fakes->syncs_seen() < syncs0 + 3; ++k) std::this_thread::sleep_for(1ms);
-  EXPECT_EQ(rig.fakes->syncs_seen(), syncs0 + 3);  // 3 buses
+  (void)rig.master->collect(out, far);
+  ASSERT_TRUE(all_fresh());
   for (std::size_t i = 0; i < 6; ++i) {
     EXPECT_EQ(out.drive[i].state, State::OperationEnabled) << i;
-    EXPECT_NEAR(out.drive[i].tau_Nm, 60.8, 1e-9) << i;  // the target sent before the SYNC acted at it
+    EXPECT_NEAR(out.drive[i].tau_Nm, 60.8, 1e-9) << i;  // the targets sent before each SYNC
   }
   ASSERT_TRUE(rig.master->shutdown(err)) << err;
 }

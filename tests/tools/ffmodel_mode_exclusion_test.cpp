@@ -2,7 +2,8 @@
 // says teach (tools/ffmodel/engine.hpp ModeExclusion). A simulated log of the shipped robot
 // (model = truth) whose first 3 s are "teach" with a hand's torque on J1 and J4 and whose last
 // 5 s are "identify": by default the teach rows are dropped and counted (text and JSON) and the
-// model scores at its noise; --include-teach scores them and the hand shows up as error; a log
+// scores are those of the same log without the hand; --include-teach scores them and the hand
+// shows up as error; a log
 // of teach rows only is refused (exit 2); a log without a mode column says so.
 #include "lab_sim.hpp"
 #include "run_process.hpp"
@@ -27,7 +28,8 @@ constexpr double kTeachUntil_s = 3.0;
 constexpr double kHand_A = 0.5;  // the hand's torque as motor current on J1 and J4 while teaching
 
 // Writes lg with a mode column: "teach" (plus the hand) before teach_until_s, else `after`.
-void write_with_modes(const ff::log::Log& lg, const std::string& path, double teach_until_s, const char* after) {
+void write_with_modes(const ff::log::Log& lg, const std::string& path, double teach_until_s, const char* after,
+                      double hand_A = kHand_A) {
   std::FILE* f = std::fopen(path.c_str(), "w");
   ASSERT_NE(f, nullptr);
   ff::log::LogColumns cols;
@@ -41,7 +43,7 @@ void write_with_modes(const ff::log::Log& lg, const std::string& path, double te
     for (std::size_t j = 0; j < q.size(); ++j) {
       q[j] = lg.q_rad[j][r];
       dq[j] = lg.dq_rad_s[j][r];
-      e[j] = lg.effort[j][r] + (teach && (j == 0 || j == 3) ? kHand_A : 0.0);
+      e[j] = lg.effort[j][r] + (teach && (j == 0 || j == 3) ? hand_A : 0.0);
     }
     ff::log::LogRow row;
     row.t_s = lg.t_s[r];
@@ -92,9 +94,14 @@ TEST(FfmodelModeExclusion, teach_rows_are_not_scored_and_the_output_says_how_man
   EXPECT_EQ(ex["rows_read"].get<std::size_t>(), sim().rows);
   EXPECT_EQ(ex["excluded"]["teach"].get<std::size_t>(), teach_rows);
   EXPECT_EQ(ex["rows_scored"].get<std::size_t>(), sim().rows - teach_rows);
-  // Model = truth: without the hand rows J1 scores at its noise.
+  // The hand's rows are not scored at all: the same log without the hand scores the same.
   const Json& j1 = j["joints"][0];
-  EXPECT_LT(j1["rmse"].get<double>(), 1.3 * j1["noise"].get<double>()) << j1.dump();
+  const std::string no_hand = tmp("modes-no-hand.csv").string();
+  write_with_modes(sim(), no_hand, kTeachUntil_s, "identify", 0.0);
+  const auto n = run_process(kExe + " compare --config " + kIndustrial + " --log " + no_hand + " --json");
+  ASSERT_EQ(n.rc, 0) << n.err;
+  EXPECT_DOUBLE_EQ(Json::parse(n.out)["joints"][0]["rmse"].get<double>(), j1["rmse"].get<double>());
+  fs::remove(no_hand);
 
   const auto with = run_process(kExe + " compare --config " + kIndustrial + " --log " + log + " --include-teach --json");
   ASSERT_EQ(with.rc, 0) << with.err;
