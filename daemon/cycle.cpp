@@ -23,7 +23,7 @@ FaultLimits fault_limits(const CycleConfig& c) noexcept {
 }  // namespace
 
 ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleConfig& config, bool rt_ok)
-    : model_(model), io_(io), cfg_(config), rt_ok_(rt_ok), n_(model.joints()), ws_(model),
+    : model_(&model), io_(io), cfg_(config), rt_ok_(rt_ok), n_(model.joints()), ws_(model),
       faults_(model, fault_limits(config)) {
   q_ = model::VecJ::Zero(n_);
   dq_ = model::VecJ::Zero(n_);
@@ -38,6 +38,7 @@ ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleCo
 ControlCycle::~ControlCycle() {
   delete trajectory_;
   for (int i = 0; i < orphan_count_; ++i) delete orphans_[static_cast<std::size_t>(i)];
+  delete loaded_;
 }
 
 // Every drive has answered at least once, has not been silent for long, and has no fault:
@@ -290,10 +291,10 @@ void ControlCycle::handle(const Command& c) noexcept {
 
 void ControlCycle::hold_law(const model::VecJ& q_hold, model::VecJ& tau) noexcept {
   const double wn = kTwoPi * cfg_.hold_bandwidth_Hz, z = cfg_.hold_damping_ratio;
-  model::mass_matrix(model_, ws_, q_);
+  model::mass_matrix(*model_, ws_, q_);
   const model::VecJ a = wn * wn * (q_hold - q_) - 2.0 * z * wn * dq_;
   tau = ws_.M * a;
-  model::gravity_torque(model_, ws_, q_);
+  model::gravity_torque(*model_, ws_, q_);
   tau += ws_.tau;
 }
 
@@ -304,7 +305,7 @@ void ControlCycle::lock_law(model::VecJ& tau) noexcept {
   model::VecJ a(n_);
   for (int j = 0; j < n_; ++j)
     a[j] = (locked_mask_ & joint_bit(j)) ? wn * wn * (q_hold_[j] - q_[j]) - 2.0 * z * wn * dq_[j] : ddq_est_[j];
-  model::inverse_dynamics(model_, ws_, q_, dq_, a);
+  model::inverse_dynamics(*model_, ws_, q_, dq_, a);
   for (int j = 0; j < n_; ++j)
     if (locked_mask_ & joint_bit(j)) tau[j] = ws_.tau[j];
 }
@@ -312,16 +313,16 @@ void ControlCycle::lock_law(model::VecJ& tau) noexcept {
 // Joints in recovery in teach (cycle.hpp): they can only be moved back towards their range.
 void ControlCycle::recovery_law(model::VecJ& tau) noexcept {
   const double w_max = 0.3 / std::chrono::duration<double>(cfg_.period).count();
-  model::mass_matrix(model_, ws_, q_);
+  model::mass_matrix(*model_, ws_, q_);
   for (int j = 0; j < n_; ++j) {
     if (!(recovery_ & joint_bit(j)) || (locked_mask_ & joint_bit(j))) continue;
-    const double s = recovery_bound_[j] > model_.joint(j).pos_max_rad ? 1.0 : -1.0;  // outward
+    const double s = recovery_bound_[j] > model_->joint(j).pos_max_rad ? 1.0 : -1.0;  // outward
     const double v_out = s * dq_[j], p = s * (q_[j] - recovery_bound_[j]);
     model::EffectInput ei;
     ei.q_rad = q_[j];
     ei.dq_rad_s = 0.1;  // the Coulomb level, whatever the direction
     ei.temp_C = temp_[j];
-    const double fc = std::abs(model_.friction(j).terms(ei, {}).coulomb_Nm);
+    const double fc = std::abs(model_->friction(j).terms(ei, {}).coulomb_Nm);
     const double m = ws_.M(j, j);
     const double K = std::min(fc / cfg_.recovery_wall_rad, m * w_max * w_max), D = 2.0 * std::sqrt(K * m);
     const double inward_compensation = v_out < 0.0 ? teach_out_.friction_Nm[j] : 0.0;
@@ -339,14 +340,14 @@ void ControlCycle::tracking_law(model::VecJ& tau) noexcept {
     a[j] = ddqd[j] + wn * wn * (qd[j] - q_[j]) + 2.0 * z * wn * (dqd[j] - dq_[j]);
     v[j] = dqd[j];
   }
-  model::inverse_dynamics(model_, ws_, q_, dq_, a);
+  model::inverse_dynamics(*model_, ws_, q_, dq_, a);
   tau = ws_.tau;
   for (int j = 0; j < n_; ++j) {
     model::EffectInput in;
     in.q_rad = q_[j];
     in.dq_rad_s = v[j];
     in.temp_C = temp_[j];
-    tau[j] += model_.friction(j).torque_Nm(in, {});
+    tau[j] += model_->friction(j).torque_Nm(in, {});
   }
   traj_t_s_ += std::chrono::duration<double>(cfg_.period).count();
   if (traj_t_s_ > trajectory_->duration_s()) {
@@ -364,7 +365,7 @@ DriveIoStatus ControlCycle::read_drives(std::int64_t deadline_ns) noexcept {
     seen_[j] = seen_[j] || act_[j].fresh;
     q_[j] = act_[j].q_rad;
     dq_[j] = act_[j].dq_rad_s;
-    temp_[j] = model::friction_temperature_C(model_, j, act_[j].temp_C, act_[j].temp_valid);
+    temp_[j] = model::friction_temperature_C(*model_, j, act_[j].temp_C, act_[j].temp_valid);
     // Low-passed derivative of dq (the lock law's feed-forward); a non-finite dq is a fault
     // and must not stay in the filter.
     const double raw = (dq_[j] - dq_prev_[j]) / dt;
@@ -388,6 +389,7 @@ void ControlCycle::take_commands() noexcept {
   while (commands_.pop(c)) handle(c);
   // After the commands: a reset in this batch cannot swallow an estop that came with it.
   if (estop_request_.exchange(false, std::memory_order_acq_rel)) estop_ = true;
+  if (LoadedModel* next = model_exchange_.take()) adopt_model(next);
 }
 
 void ControlCycle::check_keepalive() noexcept {
@@ -403,7 +405,7 @@ void ControlCycle::check_keepalive() noexcept {
 void ControlCycle::update_recovery() noexcept {
   const bool on = torque_on(mode_);
   for (int j = 0; j < n_; ++j) {
-    const model::JointModel& jm = model_.joint(j);
+    const model::JointModel& jm = model_->joint(j);
     const double q = q_[j];
     if (!std::isfinite(q)) continue;
     const bool outside = q < jm.pos_min_rad || q > jm.pos_max_rad;
@@ -432,7 +434,7 @@ void ControlCycle::control_law() noexcept {
       in.dq_rad_s = dq_;
       in.temp_C = temp_;
       in.t = std::chrono::nanoseconds(now_ns_ - teach_start_ns_);
-      model::teach_torque(model_, ws_, teach_, in, cfg_.period, shaper_, teach_out_);
+      model::teach_torque(*model_, ws_, teach_, in, cfg_.period, shaper_, teach_out_);
       tau_ = teach_out_.tau_Nm;
       if (recovery_ != 0) recovery_law(tau_);
       if (locked_mask_ != 0) lock_law(tau_);
@@ -446,7 +448,7 @@ void ControlCycle::control_law() noexcept {
 // Saturation at Kt * I_peak; a non-finite command stays non-finite here, for the monitor.
 void ControlCycle::clamp_torque() noexcept {
   for (int j = 0; j < n_; ++j) {
-    const model::JointModel& jm = model_.joint(j);
+    const model::JointModel& jm = model_->joint(j);
     const double peak = jm.kt_joint_Nm_per_A * jm.peak_current_A;
     if (std::isfinite(tau_[j])) tau_[j] = std::clamp(tau_[j], -peak, peak);
   }
@@ -512,6 +514,21 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
   publish(now_ns);
 }
 
+// A reload's model (daemon/reload.hpp), taken only in disabled or hold; the replaced one goes
+// back to the reloading thread, which frees it.
+void ControlCycle::adopt_model(LoadedModel* next) noexcept {
+  if (mode_ != Mode::disabled && mode_ != Mode::hold) {
+    model_exchange_.answer(ModelExchange::Outcome::refused_mode, next);
+    return;
+  }
+  LoadedModel* replaced = loaded_;
+  loaded_ = next;
+  model_ = &next->model;
+  faults_.set_model(*model_);
+  teach_ = next->teach;
+  model_exchange_.answer(ModelExchange::Outcome::accepted, replaced);
+}
+
 void ControlCycle::publish(std::int64_t now_ns) noexcept {
   TelemetrySample& s = sample_;
   s.seq = cycle_;
@@ -520,7 +537,7 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
   s.joints = static_cast<std::uint8_t>(n_);
   s.fault = faults_.latched();
   // Model current for the live table: rigid body at zero acceleration + friction.
-  model::inverse_dynamics(model_, ws_, q_, dq_, model::VecJ::Zero(n_));
+  model::inverse_dynamics(*model_, ws_, q_, dq_, model::VecJ::Zero(n_));
   for (int j = 0; j < n_; ++j) {
     const JointActual& a = act_[j];
     s.q[j] = a.q_rad;
@@ -534,9 +551,9 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
     in.temp_C = temp_[j];
     // Friction is indeterminate at rest: the display uses a smooth Coulomb sign (tanh over
     // ~0.5 deg/s) instead of letting velocity noise flip the model current by +-fc.
-    const model::JointFriction::Terms ft = model_.friction(j).terms(in, {});
+    const model::JointFriction::Terms ft = model_->friction(j).terms(in, {});
     const double friction = ft.coulomb_Nm * model::sigmoid_sign(a.dq_rad_s, 200.0) + ft.viscous_Nm + ft.other_Nm;
-    s.current_model_A[j] = model_.friction(j).current_from_torque_A(ws_.tau[j] + friction);
+    s.current_model_A[j] = model_->friction(j).current_from_torque_A(ws_.tau[j] + friction);
     std::uint16_t f = 0;
     if (a.fresh) f |= kJointFresh;
     if (locked_mask_ & joint_bit(j)) f |= kJointLocked;
@@ -562,8 +579,8 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
   st.recovery_mask = recovery_;
   for (int j = 0; j < n_; ++j) {
     st.static_friction[j] = static_cast<std::uint8_t>(teach_.static_friction[j]);
-    st.pos_min_rad[j] = model_.joint(j).pos_min_rad;
-    st.pos_max_rad[j] = model_.joint(j).pos_max_rad;
+    st.pos_min_rad[j] = model_->joint(j).pos_min_rad;
+    st.pos_max_rad[j] = model_->joint(j).pos_max_rad;
     st.consecutive_missed[j] = act_[j].missed;
   }
   st.trajectory_t_s = traj_t_s_;

@@ -16,10 +16,10 @@ bool FaultMonitor::evaluate(const FaultInputs& in) noexcept {
   const bool on = torque_on(in.mode);
   if (!on) enabled_seen_ = 0;  // the next enable request starts afresh
   const bool enable_late = in.enable_started_ns != 0 && in.now_ns - in.enable_started_ns > lim_.enable_timeout_ns;
-  for (int j = 0; j < model_.joints(); ++j) {
+  for (int j = 0; j < model_->joints(); ++j) {
     const std::uint32_t before = causes;
     const JointActual& a = (*in.act)[static_cast<std::size_t>(j)];
-    const model::JointModel& jm = model_.joint(j);
+    const model::JointModel& jm = model_->joint(j);
     const JointMask bit = joint_bit(j);
     if (a.fault) causes |= kFaultDrive;
     if (on) {

@@ -53,7 +53,9 @@ struct FaultInputs {
 
 class FaultMonitor {
  public:
-  FaultMonitor(const model::Model& model, const FaultLimits& limits) noexcept : model_(model), lim_(limits) {}
+  FaultMonitor(const model::Model& model, const FaultLimits& limits) noexcept : model_(&model), lim_(limits) {}
+  // RT: after a reload swapped the cycle's model (same joints and limits: daemon/reload.hpp).
+  void set_model(const model::Model& model) noexcept { model_ = &model; }
 
   // Before the cycle's drive events: forgets last cycle's EMCY.
   void begin_cycle() noexcept {
@@ -82,7 +84,7 @@ class FaultMonitor {
   JointMask enabled_seen() const noexcept { return enabled_seen_; }
 
  private:
-  const model::Model& model_;
+  const model::Model* model_;
   FaultLimits lim_;
   std::uint32_t present_ = 0, latched_ = 0;
   int joint_ = -1;

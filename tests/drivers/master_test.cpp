@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <thread>
+
 #include "master_rig.hpp"
 
 using namespace ff::drivers;
@@ -59,6 +61,55 @@ TEST(Master, all_drives_reach_operation_enabled_and_follow_torque_targets) {
   EXPECT_EQ(rig.master->counters().malformed_frames, 0U);
   ASSERT_TRUE(rig.master->shutdown(err)) << err;
   for (int node : {1, 2}) EXPECT_EQ(rig.fakes->state(static_cast<std::uint8_t>(node)), State::SwitchOnDisabled);
+}
+
+// MasterConfig::sync_last: collect() sends no SYNC and waits for nothing; send_targets() sends
+// the RPDOs and then the SYNC; what that SYNC triggered is the next collect()'s fresh data.
+// Counted, not timed: one SYNC per send_targets() and bus, none per collect(); the data become
+// fresh and carry the targets.
+TEST(Master, sync_last_sends_the_sync_after_the_targets_and_collect_never_waits) {
+  RigOptions o;
+  o.master.sync_last = true;
+  Rig rig(o);
+  ASSERT_TRUE(rig.master) << rig.error;
+  std::string err;
+  ASSERT_TRUE(rig.master->startup(err)) << err;  // startup paces itself (collect does not wait)
+  // The fakes count SYNCs on their own threads: read the count once it stops moving.
+  auto settled_syncs = [&] {
+    std::uint64_t last = rig.fakes->syncs_seen();
+    for (int k = 0; k < 100; ++k) {
+      std::this_thread::sleep_for(20ms);
+      const std::uint64_t now = rig.fakes->syncs_seen();
+      if (now == last) return now;
+      last = now;
+    }
+    return last;
+  };
+  const std::uint64_t syncs0 = settled_syncs();
+  Targets in{};
+  Actuals out{};
+  for (std::size_t i = 0; i < 6; ++i) in.drive[i].tau_Nm = 60.8;
+  const auto far = Clock::now() + std::chrono::hours(1);  // collect() must not wait for it
+  constexpr int kCycles = 50;
+  for (int k = 0; k < kCycles; ++k) {
+    (void)rig.master->collect(out, far);
+    (void)rig.master->send_targets(in);  // RPDOs, then SYNC
+    std::this_thread::sleep_for(o.master.period);
+  }
+  EXPECT_EQ(settled_syncs() - syncs0, 3u * kCycles);  // 3 buses, one SYNC each per send_targets()
+  // The last SYNC's answers, collected without waiting once they are in.
+  auto all_fresh = [&] {
+    for (std::size_t i = 0; i < 6; ++i)
+      if (out.drive[i].freshness != Freshness::Fresh) return false;
+    return true;
+  };
+  (void)rig.master->collect(out, far);
+  ASSERT_TRUE(all_fresh());
+  for (std::size_t i = 0; i < 6; ++i) {
+    EXPECT_EQ(out.drive[i].state, State::OperationEnabled) << i;
+    EXPECT_NEAR(out.drive[i].tau_Nm, 60.8, 1e-9) << i;  // the targets sent before each SYNC
+  }
+  ASSERT_TRUE(rig.master->shutdown(err)) << err;
 }
 
 TEST(Master, silent_drive_is_detected_within_three_cycles) {
