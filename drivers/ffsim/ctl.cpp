@@ -277,6 +277,7 @@ std::string ctl_usage() {
          "  emcy NODE CODE                   the node sends EMCY CODE (e.g. 0x2310) and faults\n"
          "  sdo-mute NODE on|off             the node ignores SDO requests\n"
          "  state                            true state as JSON\n"
+         "  lockstep                         lockstep breaches so far (violations, by kind, the first)\n"
          "  truth-log start FILE | stop      log v1 of the truth (tau_ext{j}_Nm columns)\n";
 }
 
@@ -336,7 +337,7 @@ bool ctl_args_to_json(const std::vector<std::string>& a, std::string& request, s
       }
     }
     if (j.contains("target") == j.contains("offset")) return fail("ffsim ctl hand: give exactly one of --target or --offset");
-  } else if (cmd == "release" || cmd == "state") {
+  } else if (cmd == "release" || cmd == "state" || cmd == "lockstep") {
     if (!need(0)) return fail("ffsim ctl " + cmd + ": takes no arguments");
   } else if (cmd == "ambient") {
     if (!need(1) || !number(1, "C")) return fail("ffsim ctl ambient: expected C");

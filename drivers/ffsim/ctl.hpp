@@ -22,7 +22,11 @@
 //                                                       stuck, brakes, tcp_m, hand, truth_log,
 //                                                       drives[{joint,name,node,bus,nmt,state,
 //                                                       statusword,mode,silent,sdo_mute,last_emcy,
-//                                                       watchdog_trips,current_command_A}]
+//                                                       watchdog_trips,current_command_A}], lockstep
+//   {"cmd":"lockstep"}                                  {violations, checked, rpdo_missing,
+//                                                       rpdo_overwritten, stale_inputs,
+//                                                       frames_dropped, first, strict, steps}
+//                                                       (emulator.hpp "Strict lockstep")
 //   {"cmd":"truth-log","action":"start","file":F} | {"cmd":"truth-log","action":"stop"}
 // The CLI `ffsim ctl [--ctl PATH | --bus BUS] CMD ARGS...` builds these from words
 // (ctl_args_to_json) and prints the reply.

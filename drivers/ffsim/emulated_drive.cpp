@@ -81,6 +81,8 @@ void EmulatedDrive::reset_communication() {
   }
   staged_ = {};
   error_register_ = 0;
+  rx_since_sync_ = {};
+  rpdo_armed_ = false;
 }
 
 void EmulatedDrive::reset_application() {
@@ -381,6 +383,10 @@ void EmulatedDrive::rpdo(unsigned n, const can_frame& f, FrameSink& tx, Clock::t
   }
   bad_rpdo_reported_ = false;
   last_rpdo_ = now;
+  if (p.trans_type >= 1 && p.trans_type <= co::kTransSyncMax) {
+    ++rx_since_sync_[n];
+    rpdo_armed_ = true;
+  }
   Staged& s = staged_;
   for (unsigned k = 0; k < p.mapping.count; ++k) {
     switch (p.mapping.objects[k].index) {
@@ -407,7 +413,10 @@ void EmulatedDrive::on_frame(const can_frame& f, FrameSink& tx, Clock::time_poin
   if (info.kind == co::CobKind::Nmt) {
     if (f.len != 2 || (f.data[1] != 0 && f.data[1] != spec_.node_id)) return;
     switch (static_cast<co::NmtCommand>(f.data[0])) {
-      case co::NmtCommand::Start: nmt_ = co::NmtState::Operational; break;
+      case co::NmtCommand::Start:
+        if (nmt_ != co::NmtState::Operational) rpdo_armed_ = false;
+        nmt_ = co::NmtState::Operational;
+        break;
       case co::NmtCommand::Stop: nmt_ = co::NmtState::Stopped; break;
       case co::NmtCommand::EnterPreOperational: nmt_ = co::NmtState::PreOperational; break;
       case co::NmtCommand::ResetNode: reset_application(); boot(tx, now); return;
@@ -515,6 +524,7 @@ void EmulatedDrive::send_tpdos(bool at_sync, std::uint8_t counter, bool has_coun
 
 void EmulatedDrive::on_sync(std::uint8_t counter, bool has_counter, const DriveMeasurement& m, FrameSink& tx,
                             Clock::time_point now) {
+  sync_check_ = {};
   if (silent_ || nmt_ == co::NmtState::Stopped) return;
   last_sync_ = now;
   meas_ = m;
@@ -524,6 +534,17 @@ void EmulatedDrive::on_sync(std::uint8_t counter, bool has_counter, const DriveM
   apply(s, tx, now);
   // 2. power state machine, 3. command.
   step_state(tx, true);
+  // Lockstep: the set-points that act from now on are those of exactly one master cycle.
+  SyncCheck c;
+  c.counted = rpdo_armed_ && nmt_ == co::NmtState::Operational && state_ == State::OperationEnabled;
+  for (unsigned n = 0; n < 4; ++n) {
+    const Pdo& p = rpdo_[n];
+    if (!p.valid() || p.mapping.count == 0 || p.trans_type < 1 || p.trans_type > co::kTransSyncMax) continue;
+    if (rx_since_sync_[n] == 0) c.missing = static_cast<std::uint8_t>(c.missing | (1U << n));
+    if (rx_since_sync_[n] > 1) c.overwritten = static_cast<std::uint8_t>(c.overwritten | (1U << n));
+  }
+  sync_check_ = c;
+  rx_since_sync_ = {};
   // 4. TPDOs.
   send_tpdos(true, counter, has_counter, tx, now);
 }

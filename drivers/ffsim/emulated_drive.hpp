@@ -39,6 +39,11 @@
 //             (communication; vendor byte 0 = 1 SYNC timeout, 2 RPDO timeout), error register
 //             0x11. Injected faults (ctl emcy) send the given code. A fault reset (0x80 edge)
 //             clears the fault and sends EMCY 0x0000 (error reset).
+//   Lockstep  (counted, not enforced: the emulator reports it) each SYNC, a drive in Operation
+//             enabled whose synchronous RPDOs have been received at least once since NMT start
+//             checks that every valid synchronous RPDO arrived exactly once since the previous
+//             SYNC: none = the master's set-point of that cycle is missing (the old one stays),
+//             more than one = a set-point was overwritten before it acted (sync_check()).
 //   SDO       expedited only; unknown index 0x06020000, unknown sub-index 0x06090011, write
 //             to read-only 0x06010002, size mismatch 0x06070012/0x06070013, bad value
 //             0x06090030, mapping change while the PDO is valid or sub 0 != 0: 0x08000022,
@@ -79,6 +84,13 @@ struct DriveSpec {
 struct DriveMeasurement {
   double q_rad = 0, dq_rad_s = 0, current_A = 0, temp_C = 25;
 };
+// What on_sync() saw of the synchronous RPDOs of the period that just ended.
+struct SyncCheck {
+  bool counted = false;         // Operation enabled after this SYNC and armed (see Lockstep)
+  std::uint8_t missing = 0;     // bit n: valid synchronous RPDO n+1 not received since the last SYNC
+  std::uint8_t overwritten = 0; // bit n: received more than once
+};
+
 struct DriveCommand {
   bool brake = true;
   double current_A = 0;
@@ -96,6 +108,8 @@ class EmulatedDrive {
   void tick(const DriveMeasurement& m, FrameSink& tx, Clock::time_point now);
 
   [[nodiscard]] DriveCommand command() const noexcept { return cmd_; }
+  // The lockstep check of the last on_sync().
+  [[nodiscard]] SyncCheck sync_check() const noexcept { return sync_check_; }
 
   // Control interface (ffsim ctl).
   void set_silent(bool on, Clock::time_point now) noexcept;
@@ -187,6 +201,9 @@ class EmulatedDrive {
   bool silent_ = false, sdo_mute_ = false, bad_rpdo_reported_ = false;
   DriveMeasurement meas_{};
   DriveCommand cmd_{};
+  std::array<std::uint16_t, 4> rx_since_sync_{};  // synchronous RPDOs received since the last SYNC
+  bool rpdo_armed_ = false;                       // a synchronous RPDO arrived since NMT start
+  SyncCheck sync_check_{};
   Clock::time_point last_sync_{}, last_rpdo_{}, next_heartbeat_{};
 };
 

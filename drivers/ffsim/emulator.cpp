@@ -36,6 +36,34 @@ json vec(const model::VecJ& v) {
 
 json error_reply(const std::string& what) { return json{{"ok", false}, {"error", what}}; }
 
+// The bus as the emulator reads it, without our own frames (BusOptions::receive_own makes the
+// bus deliver them, in bus order): echoes of our TPDOs are counted (Emulator::Echo), every
+// echo of a frame only drives send (TPDO, SDO response, EMCY, heartbeat) from one of our node
+// ids is dropped here, so neither the drives nor a capture see it twice.
+class EchoFilterBus final : public drivers::CanBus {
+ public:
+  EchoFilterBus(std::unique_ptr<drivers::CanBus> inner, Emulator::Echo& echo) : inner_(std::move(inner)), echo_(echo) {}
+  drivers::SendStatus send(const can_frame& f) noexcept override { return inner_->send(f); }
+  drivers::RecvStatus receive(can_frame& f, Clock::time_point deadline) noexcept override {
+    for (;;) {
+      const drivers::RecvStatus s = inner_->receive(f, deadline);
+      if (s != drivers::RecvStatus::Ok) return s;
+      const co::CobInfo info = co::classify(f.can_id);
+      const bool drive_frame = info.kind == co::CobKind::Tpdo || info.kind == co::CobKind::SdoTx ||
+                               info.kind == co::CobKind::Emcy || info.kind == co::CobKind::Heartbeat;
+      if (!drive_frame || !echo_.ours[info.node]) return s;
+      if (info.kind == co::CobKind::Tpdo) echo_.tpdo_echoed.fetch_add(1, std::memory_order_relaxed);
+    }
+  }
+  bool set_filters(std::span<const can_filter> filters, std::string& error) override { return inner_->set_filters(filters, error); }
+  drivers::BusCounters counters() const noexcept override { return inner_->counters(); }
+  std::string_view name() const noexcept override { return inner_->name(); }
+
+ private:
+  std::unique_ptr<drivers::CanBus> inner_;
+  Emulator::Echo& echo_;
+};
+
 }  // namespace
 
 Emulator::Emulator(const model::Model& truth, const model::PlantOptions& options)
@@ -65,7 +93,9 @@ std::unique_ptr<Emulator> Emulator::make(const config::PlantDescription& plant, 
   // encoder, gear, polarity): that is what the drive's parameters are; the truth differs behind.
   const auto& joints = plant.model.joints;
   const std::size_t n = joints.size();
-  auto buses = drivers::open_buses(options.bus, options.bus_options, e);
+  drivers::BusOptions bus_options = options.bus_options;
+  bus_options.receive_own = true;  // the lockstep check reads our TPDOs back in bus order
+  auto buses = drivers::open_buses(options.bus, bus_options, e);
   if (buses.empty()) {
     error = "bus '" + options.bus + "': " + e;
     return nullptr;
@@ -74,7 +104,11 @@ std::unique_ptr<Emulator> Emulator::make(const config::PlantDescription& plant, 
     error = "bus '" + options.bus + "': at most 32 interfaces";
     return nullptr;
   }
-  for (const auto& b : buses) em->bus_names_.emplace_back(b->name());
+  for (auto& b : buses) {
+    em->bus_names_.emplace_back(b->name());
+    em->echo_.push_back(std::make_unique<Echo>());
+    b = std::make_unique<EchoFilterBus>(std::move(b), *em->echo_.back());
+  }
   if (!options.capture_path.empty()) {
     em->capture_ = drivers::Capture::open(options.capture_path, e);
     if (!em->capture_) {
@@ -92,6 +126,7 @@ std::unique_ptr<Emulator> Emulator::make(const config::PlantDescription& plant, 
   for (std::size_t b = 0; b < em->buses_.size(); ++b) {
     em->sinks_[b].bus = em->buses_[b].get();
     em->sinks_[b].failures = &em->send_failures_;
+    em->sinks_[b].echo = em->echo_[b].get();
     em->all_buses_ |= 1U << b;
   }
   for (std::size_t j = 0; j < n; ++j) {
@@ -121,6 +156,23 @@ std::unique_ptr<Emulator> Emulator::make(const config::PlantDescription& plant, 
     }
     em->drives_.push_back(std::move(*d));
     em->drive_bus_.push_back(bus);
+    em->echo_[bus]->ours[s.node_id] = true;
+  }
+  em->stale_.assign(n, 0);
+  if (!options.initial_q_rad.empty()) {
+    if (options.initial_q_rad.size() != n) {
+      error = "initial pose: " + std::to_string(options.initial_q_rad.size()) + " values for " + std::to_string(n) + " joints";
+      return nullptr;
+    }
+    model::VecJ q0(static_cast<int>(n));
+    for (std::size_t j = 0; j < n; ++j) {
+      if (!std::isfinite(options.initial_q_rad[j])) {
+        error = "initial pose: joint " + std::to_string(j + 1) + " is not a finite number";
+        return nullptr;
+      }
+      q0[static_cast<int>(j)] = options.initial_q_rad[j];
+    }
+    em->plant_.reset(q0);
   }
   em->meas_.resize(n);
   em->ext_tau_ = model::VecJ::Zero(static_cast<int>(n));
@@ -277,6 +329,7 @@ void Emulator::handle(std::size_t b, const can_frame& f, Clock::time_point now) 
     for (std::size_t i = 0; i < drives_.size(); ++i) {
       if (drive_bus_[i] == b) drives_[i].on_sync(counter, has_counter, meas_[i], sinks_[b], now);
     }
+    check_lockstep(b);
     sync_seen_ |= 1U << b;
     if (sync_seen_ == all_buses_) {
       sync_seen_ = 0;
@@ -284,9 +337,73 @@ void Emulator::handle(std::size_t b, const can_frame& f, Clock::time_point now) 
     }
     return;
   }
+  if (info.kind == co::CobKind::Rpdo) {
+    // Sent before every TPDO of the last SYNC was on the bus: computed without them.
+    const Echo& echo = *echo_[b];
+    if (echo.tpdo_echoed.load(std::memory_order_relaxed) < echo.tpdo_sent) {
+      for (std::size_t i = 0; i < drives_.size(); ++i)
+        if (drive_bus_[i] == b && drives_[i].spec().node_id == info.node) stale_[i] = 1;
+    }
+  }
   for (std::size_t i = 0; i < drives_.size(); ++i) {
     if (drive_bus_[i] == b) drives_[i].on_frame(f, sinks_[b], now);
   }
+}
+
+void Emulator::breach(std::uint64_t& counter, const std::string& what) {
+  ++counter;
+  if (!lockstep_.first.empty()) return;
+  char at[96];
+  std::snprintf(at, sizeof at, "plant step %llu (t = %.3f s): ", static_cast<unsigned long long>(steps_.load(std::memory_order_relaxed)),
+                plant_.state().t_s);
+  lockstep_.first = at + what;
+  std::fprintf(stderr, "ffsim: lockstep violation: %s\n", lockstep_.first.c_str());
+  if (options_.strict_lockstep) failed_.store(true, std::memory_order_relaxed);
+}
+
+void Emulator::check_lockstep(std::size_t b) {
+  Echo& echo = *echo_[b];
+  const std::uint64_t dropped = buses_[b]->counters().dropped;
+  if (dropped != echo.dropped_seen) {
+    const std::uint64_t lost = dropped - echo.dropped_seen;
+    echo.dropped_seen = dropped;
+    // Lost echoes would never come: count from here on.
+    echo.tpdo_echoed.store(echo.tpdo_sent, std::memory_order_relaxed);
+    lockstep_.frames_dropped += lost - 1;
+    breach(lockstep_.frames_dropped, bus_names_[b] + ": " + std::to_string(lost) + " frame(s) lost before ffsim read them");
+  }
+  for (std::size_t i = 0; i < drives_.size(); ++i) {
+    if (drive_bus_[i] != b) continue;
+    const SyncCheck c = drives_[i].sync_check();
+    const bool stale = stale_[i] != 0;
+    stale_[i] = 0;
+    if (!c.counted) continue;
+    ++lockstep_.checked;
+    const std::string who = drives_[i].spec().name + " (node " + std::to_string(drives_[i].spec().node_id) + "): ";
+    for (unsigned n = 0; n < 4; ++n) {
+      if ((c.missing & (1U << n)) != 0U)
+        breach(lockstep_.rpdo_missing, who + "no RPDO" + std::to_string(n + 1) + " since the previous SYNC (that cycle's set-point is missing)");
+      if ((c.overwritten & (1U << n)) != 0U)
+        breach(lockstep_.rpdo_overwritten, who + "RPDO" + std::to_string(n + 1) + " received more than once since the previous SYNC");
+    }
+    if (stale) breach(lockstep_.stale_inputs, who + "the master sent this period's RPDO before the TPDOs of the SYNC were on the bus (computed on an old measurement)");
+  }
+}
+
+LockstepCounts Emulator::lockstep() {
+  std::lock_guard lock(mu_);
+  return lockstep_;
+}
+
+json Emulator::lockstep_json() const {
+  return json{{"violations", lockstep_.violations()},
+              {"checked", lockstep_.checked},
+              {"rpdo_missing", lockstep_.rpdo_missing},
+              {"rpdo_overwritten", lockstep_.rpdo_overwritten},
+              {"stale_inputs", lockstep_.stale_inputs},
+              {"frames_dropped", lockstep_.frames_dropped},
+              {"first", lockstep_.first},
+              {"strict", options_.strict_lockstep}};
 }
 
 void Emulator::housekeeping(Clock::time_point now) {
@@ -342,7 +459,8 @@ std::size_t Emulator::poll(Clock::time_point until) {
 }
 
 void Emulator::run(const std::atomic<bool>& stop) {
-  while (!stop.load(std::memory_order_relaxed)) (void)poll(Clock::now() + std::chrono::milliseconds(1));
+  while (!stop.load(std::memory_order_relaxed) && !failed_.load(std::memory_order_relaxed))
+    (void)poll(Clock::now() + std::chrono::milliseconds(1));
 }
 
 model::PlantState Emulator::state() {
@@ -395,6 +513,7 @@ std::string Emulator::state_json() {
                {"stiffness_N_per_m", hand_.stiffness_N_per_m},
                {"damping_N_s_per_m", hand_.damping_N_s_per_m},
                {"max_force_N", hand_.max_force_N}};
+  j["lockstep"] = lockstep_json();
   j["truth_log"] = truth_log_ ? truth_log_path_ : "";
   if (!truth_log_error_.empty()) j["truth_log_error"] = truth_log_error_;
   return j.dump();
@@ -446,6 +565,12 @@ std::string Emulator::ctl(const std::string& request) {
   std::lock_guard lock(mu_);
   const auto now = Clock::now();
   if (cmd == "state") return state_json();
+  if (cmd == "lockstep") {
+    json j = lockstep_json();
+    j["ok"] = true;
+    j["steps"] = steps_.load(std::memory_order_relaxed);
+    return j.dump();
+  }
   if (cmd == "torque") {
     int j = 0;
     double nm = 0;
@@ -545,7 +670,7 @@ std::string Emulator::ctl(const std::string& request) {
     }
     return error_reply("truth-log needs \"action\": \"start\" (with \"file\") or \"stop\"").dump();
   }
-  return error_reply("unknown cmd '" + cmd + "' (torque, ramp, wrench, hand, release, ambient, silent, emcy, sdo-mute, state, truth-log)").dump();
+  return error_reply("unknown cmd '" + cmd + "' (torque, ramp, wrench, hand, release, ambient, silent, emcy, sdo-mute, state, lockstep, truth-log)").dump();
 }
 
 }  // namespace ff::ffsim

@@ -6,8 +6,23 @@
 // master cycle, i.e. once every bus has delivered its SYNC of the cycle (with several buses the
 // master sends one SYNC per bus). At each SYNC the drives on that bus act on the RPDOs of the
 // previous cycle and send TPDOs with the measurement of the state at this SYNC; once all buses
-// had their SYNC the commands are applied and the plant steps. Results do not depend on host
-// load; the drive-side watchdog (wall clock) does.
+// had their SYNC the commands are applied and the plant steps.
+//
+// Strict lockstep (what makes a run independent of host load). The plant step of period k+1
+// uses the set-points the master computed in cycle k from the measurement of SYNC k. ffsim
+// checks this for every drive in Operation enabled, at every SYNC, and counts each breach
+// (lockstep(); ctl "lockstep" and "state"):
+//   rpdo_missing      no synchronous RPDO of the drive since the previous SYNC: the master
+//                     skipped a cycle's set-point (the previous one stays in force);
+//   rpdo_overwritten  more than one: a set-point was replaced before it acted (a SYNC lost);
+//   stale_inputs      an RPDO reached the bus before this SYNC's TPDOs did: the master computed
+//                     it without the measurement of this SYNC (it ran on, late or ahead). Seen
+//                     through our own frames (BusOptions::receive_own): the bus keeps one order,
+//                     so an RPDO read before the echo of our TPDO was sent before it;
+//   frames_dropped    frames the bus lost before we read them (a slow reader).
+// With EmulatorOptions::strict_lockstep the first breach stops run() (failed() is true and
+// lockstep().first says why): the run fails loudly instead of giving load-dependent figures.
+// The drive-side watchdog stays on the wall clock (a master that stops sending still trips it).
 //
 // Drives on several buses: the same rule as the master (drivers::joint_bus_index): joints in
 // order, ceil(J / B) per bus.
@@ -16,6 +31,9 @@
 // emulator's state; run() holds it while it handles a frame or a step, never while it waits).
 #pragma once
 
+#include <nlohmann/json_fwd.hpp>
+
+#include <array>
 #include <atomic>
 #include <cstdio>
 #include <memory>
@@ -38,7 +56,19 @@ struct EmulatorOptions {
   std::chrono::microseconds period{1000};   // plant time per master cycle
   std::string capture_path;                 // .pcap | .log, empty = none
   std::string truth_log_path;               // log v1 from the start, empty = none
-  drivers::BusOptions bus_options{};
+  drivers::BusOptions bus_options{};        // receive_own is forced on (lockstep echo)
+  bool strict_lockstep = false;             // the first lockstep breach stops run()
+  std::vector<double> initial_q_rad;        // start pose (joint order), empty = all zero
+};
+
+// Lockstep breaches counted so far (see the header comment).
+struct LockstepCounts {
+  std::uint64_t checked = 0;  // drive-SYNCs checked (drive in Operation enabled)
+  std::uint64_t rpdo_missing = 0, rpdo_overwritten = 0, stale_inputs = 0, frames_dropped = 0;
+  std::string first;          // the first breach, in words; empty = none
+  [[nodiscard]] std::uint64_t violations() const noexcept {
+    return rpdo_missing + rpdo_overwritten + stale_inputs + frames_dropped;
+  }
 };
 
 class Emulator {
@@ -70,13 +100,30 @@ class Emulator {
   // A copy of the true state (under the lock).
   [[nodiscard]] model::PlantState state();
   [[nodiscard]] std::uint64_t bus_send_failures() const noexcept { return send_failures_.load(std::memory_order_relaxed); }
+  // A copy of the lockstep counts (under the lock).
+  [[nodiscard]] LockstepCounts lockstep();
+  // strict_lockstep and a breach happened: run() has returned.
+  [[nodiscard]] bool failed() const noexcept { return failed_.load(std::memory_order_relaxed); }
+
+  // Per bus: our TPDOs sent and their echoes read (both only grow; see the header comment).
+  struct Echo {
+    std::atomic<std::uint64_t> tpdo_echoed{0};
+    std::uint64_t tpdo_sent = 0;
+    std::uint64_t dropped_seen = 0;
+    std::array<bool, 128> ours{};  // node ids of our drives on this bus
+  };
 
  private:
   struct BusSink final : FrameSink {
     drivers::CanBus* bus = nullptr;
     std::atomic<std::uint64_t>* failures = nullptr;
+    Echo* echo = nullptr;
     void send(const can_frame& f) noexcept override {
-      if (bus->send(f) != drivers::SendStatus::Ok) failures->fetch_add(1, std::memory_order_relaxed);
+      if (bus->send(f) != drivers::SendStatus::Ok) {
+        failures->fetch_add(1, std::memory_order_relaxed);
+      } else if (drivers::canopen::classify(f.can_id).kind == drivers::canopen::CobKind::Tpdo) {
+        ++echo->tpdo_sent;
+      }
     }
   };
   struct Ramp {
@@ -87,6 +134,9 @@ class Emulator {
   void handle(std::size_t bus, const can_frame& f, Clock::time_point now);
   void housekeeping(Clock::time_point now);
   void step_plant();
+  void check_lockstep(std::size_t bus);
+  void breach(std::uint64_t& counter, const std::string& what);
+  [[nodiscard]] nlohmann::json lockstep_json() const;
   void apply_commands();
   void update_measurements();
   void write_truth_row();
@@ -114,6 +164,10 @@ class Emulator {
   std::unique_ptr<log::LogWriter> truth_log_;
   std::string truth_log_path_, truth_log_error_;
   std::vector<double> row_[8];
+  std::vector<std::unique_ptr<Echo>> echo_;
+  std::vector<std::uint8_t> stale_;  // per drive: an RPDO of this period came before our TPDOs
+  LockstepCounts lockstep_;
+  std::atomic<bool> failed_{false};
   std::mutex mu_;
   std::atomic<std::uint64_t> steps_{0}, send_failures_{0};
   std::uint64_t syncs_ = 0;

@@ -1,9 +1,13 @@
 // ffsim: the vcan loopback emulator (DESIGN.md "Shape", drivers/ffsim/emulator.hpp).
 //   ffsim --plant PLANT.yaml --bus sim:NAME|socketcan:IFACE[,IFACE...] [--period-us N] [--watchdog-ms N]
 //         [--capture FILE.pcap|FILE.log] [--ctl SOCKET] [--truth-log FILE] [--check]
+//         [--strict-lockstep] [--initial-deg Q1,Q2,...]
 //   ffsim ctl [--ctl PATH | --bus BUS] CMD ...
-// Exit codes: 0 success, 1 runtime failure, 2 invalid input (plant file, arguments).
+// Exit codes: 0 success, 1 runtime failure, 2 invalid input (plant file, arguments),
+// 3 lockstep violation with --strict-lockstep (emulator.hpp "Strict lockstep").
+#include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <csignal>
 #include <cstdlib>
 #include <cstdio>
@@ -21,7 +25,7 @@
 
 namespace {
 
-constexpr int kExitOk = 0, kExitRuntime = 1, kExitInvalid = 2;
+constexpr int kExitOk = 0, kExitRuntime = 1, kExitInvalid = 2, kExitLockstep = 3;
 
 std::atomic<bool> g_stop{false};
 static_assert(std::atomic<bool>::is_always_lock_free);
@@ -31,6 +35,7 @@ void usage(std::FILE* to) {
   std::fputs(
       "usage: ffsim --plant PLANT.yaml --bus BUS [--period-us N] [--watchdog-ms N] [--priority N]\n"
       "             [--capture FILE] [--ctl SOCKET] [--truth-log FILE] [--check]\n"
+      "             [--strict-lockstep] [--initial-deg Q1,Q2,...]\n"
       "       ffsim ctl [--ctl PATH | --bus BUS] CMD ...   (ffsim ctl --help for the commands)\n"
       "       ffsim --help | --help-plant\n"
       "  --plant FILE      plant file (config/plants/*.yaml): the arm, its truth and drive settings\n"
@@ -44,6 +49,10 @@ void usage(std::FILE* to) {
       "  --ctl SOCKET      control socket (default /tmp/ffsim-<bus name>.sock)\n"
       "  --truth-log FILE  log v1 of the simulation truth from the start\n"
       "  --check           validate the plant file and exit: 0 valid, 2 invalid (FILE:LINE:COL: ...)\n"
+      "  --strict-lockstep stop at the first lockstep violation (a set-point missing, overwritten\n"
+      "                    or computed before this SYNC's TPDOs were on the bus), exit 3; without\n"
+      "                    it they are counted (ffsim ctl lockstep) and the first is printed\n"
+      "  --initial-deg Q,.. start pose in degrees, one value per joint (default all 0)\n"
       "Prints 'ffsim: ready ...' on stdout once the drives are on the bus; SIGINT/SIGTERM stop it.\n",
       to);
 }
@@ -93,11 +102,12 @@ int main(int argc, char** argv) {
   if (argc >= 2 && std::string_view(argv[1]) == "ctl") return ctl_main(argc, argv);
   std::string plant_path, bus, capture, ctl_path, truth_log;
   long period_us = 1000, watchdog_ms = -1, priority = 0;
-  bool check = false;
+  bool check = false, strict_lockstep = false;
+  std::vector<double> initial_q_rad;
   for (int i = 1; i < argc; ++i) {
     const std::string_view a = argv[i];
     const bool takes = a == "--plant" || a == "--bus" || a == "--capture" || a == "--ctl" || a == "--truth-log" || a == "--period-us" ||
-                       a == "--watchdog-ms" || a == "--priority";
+                       a == "--watchdog-ms" || a == "--priority" || a == "--initial-deg";
     if (a == "--help" || a == "-h") {
       usage(stdout);
       return kExitOk;
@@ -106,6 +116,8 @@ int main(int argc, char** argv) {
       return kExitOk;
     } else if (a == "--check") {
       check = true;
+    } else if (a == "--strict-lockstep") {
+      strict_lockstep = true;
     } else if (takes) {
       if (i + 1 >= argc) {
         std::fprintf(stderr, "ffsim: %s needs a value\n", argv[i]);
@@ -118,7 +130,22 @@ int main(int argc, char** argv) {
       else if (a == "--capture") capture = v;
       else if (a == "--ctl") ctl_path = v;
       else if (a == "--truth-log") truth_log = v;
-      else if (a == "--priority") {
+      else if (a == "--initial-deg") {
+        std::size_t pos = 0;
+        while (pos <= v.size()) {
+          const std::size_t comma = std::min(v.find(',', pos), v.size());
+          const std::string item = v.substr(pos, comma - pos);
+          char* end = nullptr;
+          errno = 0;
+          const double deg = std::strtod(item.c_str(), &end);
+          if (item.empty() || errno != 0 || *end != '\0' || !std::isfinite(deg)) {
+            std::fprintf(stderr, "ffsim: --initial-deg expects degrees separated by commas, got '%s'\n", v.c_str());
+            return kExitInvalid;
+          }
+          initial_q_rad.push_back(deg * M_PI / 180.0);
+          pos = comma + 1;
+        }
+      } else if (a == "--priority") {
         char* end = nullptr;
         errno = 0;
         priority = std::strtol(v.c_str(), &end, 10);
@@ -204,11 +231,13 @@ int main(int argc, char** argv) {
   o.period = std::chrono::microseconds(period_us);
   o.capture_path = capture;
   o.truth_log_path = truth_log;
+  o.strict_lockstep = strict_lockstep;
+  o.initial_q_rad = initial_q_rad;
   std::string error;
   auto em = ff::ffsim::Emulator::make(plant, o, error);
   if (!em) {
     std::fprintf(stderr, "ffsim: %s\n", error.c_str());
-    return kExitRuntime;
+    return error.starts_with("initial pose") ? kExitInvalid : kExitRuntime;
   }
   auto server = ff::ffsim::CtlServer::start(ctl_path, [&em](const std::string& req) { return em->ctl(req); }, error);
   if (!server) {
@@ -241,6 +270,13 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "ffsim: %s\n", error.c_str());
     return kExitRuntime;
   }
-  std::fprintf(stderr, "ffsim: stopped after %llu plant steps\n", static_cast<unsigned long long>(em->steps()));
+  const ff::ffsim::LockstepCounts ls = em->lockstep();
+  std::fprintf(stderr, "ffsim: stopped after %llu plant steps; lockstep: %llu violations in %llu drive-SYNCs checked\n",
+               static_cast<unsigned long long>(em->steps()), static_cast<unsigned long long>(ls.violations()),
+               static_cast<unsigned long long>(ls.checked));
+  if (em->failed()) {
+    std::fprintf(stderr, "ffsim: lockstep violation (--strict-lockstep): %s\n", ls.first.c_str());
+    return kExitLockstep;
+  }
   return kExitOk;
 }

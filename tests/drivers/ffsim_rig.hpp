@@ -97,6 +97,7 @@ class FfsimProcess {
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
   const std::string& ready_line() const { return stdout_; }
+  pid_t pid() const { return pid_; }
 
  private:
   pid_t pid_ = -1;
@@ -158,6 +159,19 @@ struct FfsimRig {
   }
   drivers::CycleResult cycle(drivers::Actuals& out, drivers::Targets& in) {
     return cycle(out, in, [](const drivers::Actuals&, drivers::Targets&) {});
+  }
+  // One master cycle in lockstep with ffsim: collect waits until every due TPDO of this SYNC
+  // is in (collect() returns as soon as they are; `patience` only bounds a dead ffsim), so
+  // the hook always computes on the measurement of this SYNC, however loaded the host is.
+  template <class F>
+  drivers::CycleResult cycle_lockstep(drivers::Actuals& out, drivers::Targets& in, F&& hook,
+                                      std::chrono::milliseconds patience = std::chrono::milliseconds(5000)) {
+    const auto t0 = drivers::Clock::now();
+    const auto r = master().collect(out, t0 + patience);
+    hook(out, in);
+    const auto s = master().send_targets(in);
+    std::this_thread::sleep_until(t0 + period);
+    return s == drivers::CycleResult::BusError ? s : r;
   }
   std::string ctl_json(const std::string& request) {
     std::string reply, e;

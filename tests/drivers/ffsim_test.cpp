@@ -105,8 +105,12 @@ TEST(Ffsim, all_six_drives_start_disabled_then_reach_operation_enabled_holding_g
   ASSERT_TRUE(rig.io->shut_down(rig.error)) << rig.error;
 }
 
+// Exact under any host load: the master cycles in lockstep (cycle_lockstep: every cycle
+// computes on the TPDOs of its own SYNC), ffsim checks the other half (every set-point acts
+// exactly once, at the next SYNC) and its count of lockstep violations must stay 0. The
+// drive watchdog is 5 s here: this master is not real-time and may be descheduled for long.
 TEST(Ffsim, constant_torque_on_joint_1_moves_it_exactly_as_the_in_process_plant) {
-  fftest::FfsimRig rig;
+  fftest::FfsimRig rig({"--watchdog-ms", "5000"});
   ASSERT_TRUE(rig.io) << rig.error;
   ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
   drivers::Actuals out{};
@@ -117,8 +121,10 @@ TEST(Ffsim, constant_torque_on_joint_1_moves_it_exactly_as_the_in_process_plant)
   const int M = std::max(5, static_cast<int>(std::chrono::milliseconds(300) / rig.period));
   rig.master().set_power(0, drivers::Power::enable);
   int sent = 0, extra = 0;
+  int not_fresh = 0;
   for (int k = 0; k < 1000 && extra < 20; ++k) {
-    (void)rig.cycle(out, in, [&](const drivers::Actuals& a, drivers::Targets& t) {
+    (void)rig.cycle_lockstep(out, in, [&](const drivers::Actuals& a, drivers::Targets& t) {
+      for (std::size_t i = 0; i < 6; ++i) not_fresh += a.drive[i].freshness == drivers::Freshness::Fresh ? 0 : 1;
       if (sent < M && a.drive[0].state == State::OperationEnabled) {
         t.drive[0].tau_Nm = tau;
         ++sent;
@@ -130,8 +136,12 @@ TEST(Ffsim, constant_torque_on_joint_1_moves_it_exactly_as_the_in_process_plant)
     });
   }
   ASSERT_EQ(sent, M);
+  EXPECT_EQ(not_fresh, 0) << "the master computed on an old measurement";
   const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
   ASSERT_TRUE(st["ok"].get<bool>()) << st.dump();
+  // ffsim's side of the lockstep: every set-point of J1 acted once, at the next SYNC.
+  EXPECT_EQ(st["lockstep"]["violations"].get<std::uint64_t>(), 0U) << st["lockstep"].dump();
+  EXPECT_GE(st["lockstep"]["checked"].get<std::uint64_t>(), static_cast<std::uint64_t>(M)) << st["lockstep"].dump();
   EXPECT_EQ(st["drives"][0]["state"], "switch_on_disabled");
   EXPECT_TRUE(st["brakes"][0].get<bool>());
 
@@ -165,6 +175,54 @@ TEST(Ffsim, constant_torque_on_joint_1_moves_it_exactly_as_the_in_process_plant)
   // The master's reading is the encoder-quantised truth.
   const double quantum = 2 * 3.14159265358979 / (jd.encoder_counts_per_rev * jd.gear_ratio);
   EXPECT_NEAR(out.drive[0].q_rad, p.state().q_rad[0], quantum);
+}
+
+// ffsim's lockstep check (emulator.hpp "Strict lockstep"): a master that skips a cycle's
+// RPDO, or sends it before this SYNC's TPDOs were on the bus (ffsim stopped by SIGSTOP between
+// the SYNC and the RPDO: deterministic), is counted; with --strict-lockstep ffsim exits 3.
+TEST(Ffsim, lockstep_violations_are_counted_and_strict_mode_exits_3) {
+  for (const bool strict : {false, true}) {
+    std::vector<std::string> extra{"--watchdog-ms", "5000"};
+    if (strict) extra.push_back("--strict-lockstep");
+    fftest::FfsimRig rig(extra);
+    ASSERT_TRUE(rig.io) << rig.error;
+    ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+    drivers::Actuals out{};
+    drivers::Targets in{};
+    auto none = [](const drivers::Actuals&, drivers::Targets&) {};
+    rig.master().set_power(0, drivers::Power::enable);
+    for (int k = 0; k < 200 && out.drive[0].state != State::OperationEnabled; ++k) (void)rig.cycle_lockstep(out, in, none);
+    ASSERT_EQ(out.drive[0].state, State::OperationEnabled);
+    for (int k = 0; k < 10; ++k) (void)rig.cycle_lockstep(out, in, none);
+    json ls = json::parse(rig.ctl_json(R"({"cmd":"lockstep"})"));
+    ASSERT_TRUE(ls["ok"].get<bool>()) << ls.dump();
+    EXPECT_EQ(ls["violations"].get<std::uint64_t>(), 0U) << ls.dump();
+    EXPECT_GE(ls["checked"].get<std::uint64_t>(), 10U);
+    // A cycle without RPDOs: J1's set-point of that cycle is missing at the next SYNC.
+    (void)rig.master().collect(out, drivers::Clock::now() + std::chrono::seconds(5));
+    std::this_thread::sleep_for(rig.period);
+    (void)rig.cycle_lockstep(out, in, none);
+    if (strict) {
+      EXPECT_EQ(rig.proc.stop(), 3) << "--strict-lockstep must exit 3 at the first violation";
+      continue;
+    }
+    for (int k = 0; k < 3; ++k) (void)rig.cycle_lockstep(out, in, none);
+    ls = json::parse(rig.ctl_json(R"({"cmd":"lockstep"})"));
+    EXPECT_EQ(ls["rpdo_missing"].get<std::uint64_t>(), 1U) << ls.dump();
+    EXPECT_EQ(ls["rpdo_overwritten"].get<std::uint64_t>(), 0U) << ls.dump();
+    EXPECT_NE(ls["first"].get<std::string>().find("no RPDO1"), std::string::npos) << ls.dump();
+    // SYNC and RPDO on the bus before ffsim could answer the SYNC: computed on old data.
+    ASSERT_EQ(::kill(rig.proc.pid(), SIGSTOP), 0);
+    (void)rig.master().collect(out, drivers::Clock::now());
+    (void)rig.master().send_targets(in);
+    std::this_thread::sleep_for(rig.period);
+    ASSERT_EQ(::kill(rig.proc.pid(), SIGCONT), 0);
+    for (int k = 0; k < 3; ++k) (void)rig.cycle_lockstep(out, in, none);
+    ls = json::parse(rig.ctl_json(R"({"cmd":"lockstep"})"));
+    EXPECT_EQ(ls["stale_inputs"].get<std::uint64_t>(), 1U) << ls.dump();
+    EXPECT_EQ(ls["violations"].get<std::uint64_t>(), 2U) << ls.dump();
+    EXPECT_EQ(ls["frames_dropped"].get<std::uint64_t>(), 0U) << ls.dump();
+  }
 }
 
 TEST(Ffsim, silent_drive_is_detected_within_three_cycles_and_its_watchdog_brakes_it) {
