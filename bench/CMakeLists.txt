@@ -45,3 +45,16 @@ target_include_directories(bench_daemon PRIVATE ${PROJECT_SOURCE_DIR}/tests/driv
 target_link_libraries(bench_daemon PRIVATE ff_daemon_io ff_pendant ff_ffsim ff_config ff_rt nlohmann_json::nlohmann_json)
 add_dependencies(bench_daemon ffsim)
 ff_set_warnings(bench_daemon)
+
+# bench_teach: the teaching benchmark (issue 10): forcefreed + ffsim + ffctl as processes on the
+# demo plant with the true friction scaled, figures from ffsim's truth log (own output, see the
+# file header). `bench_teach --short` is also a CTest test (tests/hil, label hil).
+if(TARGET forcefreed AND TARGET ffsim AND TARGET ffctl)
+  add_executable(bench_teach bench_teach.cpp ${PROJECT_SOURCE_DIR}/tests/hil/process.cpp)
+  target_compile_definitions(bench_teach PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    FORCEFREED_EXE="$<TARGET_FILE:forcefreed>" FFSIM_EXE="$<TARGET_FILE:ffsim>" FFCTL_EXE="$<TARGET_FILE:ffctl>")
+  target_include_directories(bench_teach PRIVATE ${PROJECT_SOURCE_DIR}/tests/hil)
+  target_link_libraries(bench_teach PRIVATE ff_config ff_log nlohmann_json::nlohmann_json)
+  add_dependencies(bench_teach forcefreed ffsim ffctl)
+  ff_set_warnings(bench_teach)
+endif()

@@ -29,6 +29,8 @@
 //
 // Threads: run() (or poll()) on one thread; ctl() from any thread (one mutex guards the
 // emulator's state; run() holds it while it handles a frame or a step, never while it waits).
+// The mutex inherits priority: a ctl thread preempted while holding it runs at the emulation
+// thread's SCHED_FIFO priority until it lets go (no priority inversion on a loaded host).
 #pragma once
 
 #include <nlohmann/json_fwd.hpp>
@@ -38,6 +40,7 @@
 #include <cstdio>
 #include <memory>
 #include <mutex>
+#include <pthread.h>
 #include <optional>
 #include <string>
 #include <vector>
@@ -50,6 +53,26 @@
 #include "model/plant.hpp"
 
 namespace ff::ffsim {
+
+// A mutex with priority inheritance (PTHREAD_PRIO_INHERIT), BasicLockable.
+class PiMutex {
+ public:
+  PiMutex() noexcept {
+    pthread_mutexattr_t a;
+    pthread_mutexattr_init(&a);
+    pthread_mutexattr_setprotocol(&a, PTHREAD_PRIO_INHERIT);
+    pthread_mutex_init(&m_, &a);
+    pthread_mutexattr_destroy(&a);
+  }
+  ~PiMutex() { pthread_mutex_destroy(&m_); }
+  PiMutex(const PiMutex&) = delete;
+  PiMutex& operator=(const PiMutex&) = delete;
+  void lock() noexcept { pthread_mutex_lock(&m_); }
+  void unlock() noexcept { pthread_mutex_unlock(&m_); }
+
+ private:
+  pthread_mutex_t m_;
+};
 
 struct EmulatorOptions {
   std::string bus = "sim:ffsim";            // socketcan:IFACE[,IFACE...] | sim:NAME[,NAME...]
@@ -168,7 +191,7 @@ class Emulator {
   std::vector<std::uint8_t> stale_;  // per drive: an RPDO of this period came before our TPDOs
   LockstepCounts lockstep_;
   std::atomic<bool> failed_{false};
-  std::mutex mu_;
+  PiMutex mu_;
   std::atomic<std::uint64_t> steps_{0}, send_failures_{0};
   std::uint64_t syncs_ = 0;
   std::size_t rr_ = 0;

@@ -12,3 +12,12 @@ ff_add_test(hil_daemon_test SOURCES daemon_hil_test.cpp
 target_compile_definitions(hil_daemon_test PRIVATE
   FORCEFREED_EXE="$<TARGET_FILE:forcefreed>" FFSIM_EXE="$<TARGET_FILE:ffsim>" FFCTL_EXE="$<TARGET_FILE:ffctl>")
 add_dependencies(hil_daemon_test forcefreed ffsim ffctl)
+
+# The teaching benchmark's short version (bench/bench_teach.cpp --short): nominal friction,
+# joints 1 and 2, asserts only what any acceptable law must do (hold does not move, no drift at
+# rest at nominal friction, every figure produced); the issue-10 targets are printed, and
+# asserted with --assert-targets once the law meets them.
+if(FF_BUILD_BENCH)
+  add_test(NAME hil_bench_teach_short COMMAND bench_teach --short)
+  set_tests_properties(hil_bench_teach_short PROPERTIES LABELS hil RUN_SERIAL TRUE TIMEOUT 600)
+endif()
