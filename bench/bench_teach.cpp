@@ -41,6 +41,10 @@
 //
 // Not Google Benchmark: a long wall-clock run (about 4 min per case). Runs ffsim SCHED_FIFO 70
 // and forcefreed SCHED_FIFO 80 when root (else --no-rt), fault budgets relaxed like tests/hil.
+// Known limit: the hand lets go (flap, drag) when a poll of `ffsim ctl state` sees the trigger,
+// i.e. on wall-clock time; on a loaded host the release comes late (a fast joint may reach its
+// limit first: the note then says "release at 0.0 deg/s" and the mode). The figures themselves
+// are computed on simulated time from the truth log.
 #include "config/plant_loader.hpp"
 #include "log/log_v1.hpp"
 #include "process.hpp"
@@ -181,6 +185,18 @@ class Rig {
     return s.is_object() ? s.value("mode", "?") : "?";
   }
   json sim_state() { return json::parse(sim({"state"}).out, nullptr, false); }
+  // The mode, and in fault the latched causes ("fault: speed_limit,..").
+  std::string mode_detail() {
+    const json s = status();
+    if (!s.is_object()) return "?";
+    std::string m = s.value("mode", "?");
+    if (m == "fault" && s.contains("fault_latched")) {
+      std::string c;
+      for (const auto& x : s["fault_latched"]) c += (c.empty() ? "" : ",") + (x.is_string() ? x.get<std::string>() : x.dump());
+      m += ": " + c;
+    }
+    return m;
+  }
   bool wait_mode(const std::string& m, std::chrono::milliseconds timeout = 5s) {
     const auto until = std::chrono::steady_clock::now() + timeout;
     while (std::chrono::steady_clock::now() < until) {
@@ -191,13 +207,19 @@ class Rig {
   }
   bool hold() {
     if (ffctl({"mode", "hold"}).rc != 0) return false;
-    if (!wait_mode("hold")) return false;
+    if (!wait_mode("hold", 15s)) return false;
     std::this_thread::sleep_for(300ms);
     return true;
   }
+  // ffctl teach holds the enabling keepalive; on a loaded host its start can take seconds,
+  // so wait long and try once more.
   bool teach_start() {
-    teach_ = std::make_unique<Process>(std::vector<std::string>{FFCTL_EXE, "--socket", dir_.path() + "/pendant.sock", "teach"});
-    return wait_mode("teach");
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      teach_stop();
+      teach_ = std::make_unique<Process>(std::vector<std::string>{FFCTL_EXE, "--socket", dir_.path() + "/pendant.sock", "teach"});
+      if (wait_mode("teach", 15s)) return true;
+    }
+    return false;
   }
   void teach_stop() {
     if (!teach_) return;
@@ -336,7 +358,7 @@ struct Bench {
       }
       r->torque(j, 0);
       r->sim_sleep(0.3);
-      const std::string mode = r->mode();
+      const std::string mode = r->mode_detail();
       r->teach_stop();
       const ff::log::Log l = r->truth_stop();
       // From the truth log: the first row 0.5 deg away from the start.
@@ -358,7 +380,8 @@ struct Bench {
       const double ratio = tau[kb] / fc;
       double peak = 0;
       for (std::size_t k = kb; k < l.rows && l.t_s[k] <= l.t_s[kb] + 0.5; ++k) peak = std::max(peak, std::abs(dqj[k]) * kDeg);
-      figure("drag_ratio", who, fmt(ratio), c, "(" + fmt(tau[kb], 2) + " Nm of " + fmt(fc, 2) + ")");
+      figure("drag_ratio", who, fmt(ratio), c,
+             "(" + fmt(tau[kb], 2) + " Nm of " + fmt(fc, 2) + (ratio < 0.02 ? ": moved with no hand" : "") + ", mode " + mode + ")");
       figure("lurch_peak_deg_s", who, fmt(peak, 1), c);
       if (c.name == "nominal") target(ratio <= 0.20, "drag_ratio " + who + " <= 0.20 at nominal");
       if (c.name == "+15") target(ratio <= 0.30, "drag_ratio " + who + " <= 0.30 at +15 %");
@@ -395,7 +418,7 @@ struct Bench {
       }
       r->torque(j, 0);
       r->sim_sleep(4.0);
-      const std::string mode = r->mode();
+      const std::string mode = r->mode_detail();
       r->teach_stop();
       const ff::log::Log l = r->truth_stop();
       const auto& dqj = l.dq_rad_s[j - 1];
@@ -408,6 +431,8 @@ struct Bench {
         continue;
       }
       const double v_rel = std::abs(dqj[kr]) * kDeg;
+      double v_drag = 0;  // fastest while the hand pushed
+      for (std::size_t k = 0; k < kr; ++k) v_drag = std::max(v_drag, std::abs(dqj[k]) * kDeg);
       std::size_t last_moving = kr;
       int reversals = 0, sign = 0;
       for (std::size_t k = kr; k < l.rows; ++k) {
@@ -419,7 +444,7 @@ struct Bench {
           sign = s;
         }
       }
-      const bool still = last_moving + 1 >= l.rows;
+      const bool still = l.t_s.back() - l.t_s[last_moving] < 0.2;  // moving until the end of the log
       const double stop_s = l.t_s[last_moving] - l.t_s[kr];
       double dev = 0;
       for (int i = 0; i < 6; ++i) {
@@ -427,9 +452,9 @@ struct Bench {
         for (std::size_t k = 0; k < l.rows; ++k) dev = std::max(dev, std::abs(l.q_rad[i][k] - l.q_rad[i][0]) * kDeg);
       }
       figure("flap_stop_s", who, still ? "nan" : fmt(stop_s), c,
-             "(release at " + fmt(v_rel, 1) + " deg/s, reversals " + std::to_string(reversals) + (still ? ", still moving after 4 s" : "") +
+"(release at " + fmt(v_rel, 1) + " deg/s, pushed to " + fmt(v_drag, 1) + " deg/s, reversals " + std::to_string(reversals) + (still ? ", still moving after 4 s" : "") +
                  ", mode " + mode + ")");
-      figure("lock_dev_deg", who, fmt(dev), c, "(dragged at up to " + fmt(v_rel, 1) + " deg/s)");
+      figure("lock_dev_deg", who, fmt(dev), c, "(dragged at up to " + fmt(v_drag, 1) + " deg/s)");
       if (c.name == "-15") target(!still && stop_s <= 0.5 && reversals == 0, "flap_stop " + who + " <= 0.5 s without reversal at -15 %");
       target(dev <= 0.2, "lock_dev " + who + " <= 0.2 deg " + c.label());
       if (r->mode() == "fault") {
@@ -451,13 +476,18 @@ struct Bench {
     for (int p : poses) {
       const std::string who = "pose" + std::to_string(p);
       auto r = rig(c, plant, std::vector<double>(kPoses[p - 1], kPoses[p - 1] + 6));
-      if (!r->hold() || !r->teach_start()) {
-        figure("fall_drift_deg", who, "missing", c, "(hold/teach refused: " + r->mode() + ")");
+      if (!r->hold()) {
+        figure("fall_drift_deg", who, "missing", c, "(hold refused: " + r->mode_detail() + ")");
         continue;
       }
-      r->truth_start("fall" + std::to_string(p));
+      r->truth_start("fall" + std::to_string(p));  // from hold: the entry into teach counts too
+      if (!r->teach_start()) {
+        (void)r->truth_stop();
+        figure("fall_drift_deg", who, "missing", c, "(teach refused: " + r->mode_detail() + ")");
+        continue;
+      }
       r->sim_sleep(10.0);
-      const std::string mode = r->mode();
+      const std::string mode = r->mode_detail();
       r->teach_stop();
       const ff::log::Log l = r->truth_stop();
       double drift = 0;
@@ -484,7 +514,7 @@ struct Bench {
     const std::string m = r.mode();
     if (m == "fault") {
       const RunResult rs = r.ffctl({"reset"});
-      how += "reset rc " + std::to_string(rs.rc) + "; ";
+      how += "reset rc " + std::to_string(rs.rc) + (rs.rc != 0 ? " (" + r.mode_detail() + ")" : "") + "; ";
       if (rs.rc != 0 || !r.wait_mode("disabled")) return false;
     }
     if (r.mode() != "hold" && r.mode() != "teach") {
@@ -507,7 +537,7 @@ struct Bench {
     }
     r.torque(j, 0);
     const bool inside = q < tr.q_max[j - 1] && r.mode() == "teach";
-    how += inside ? "back inside in teach" : "not back inside (mode " + r.mode() + ", q " + fmt(q * kDeg, 1) + " deg)";
+    how += inside ? "back inside in teach" : "not back inside (mode " + r.mode_detail() + ", q " + fmt(q * kDeg, 1) + " deg)";
     r.teach_stop();
     return inside;
   }
@@ -528,7 +558,7 @@ struct Bench {
           r->torque(j, 2.0 * tr.fc_Nm[j - 1]);
           r->sim_sleep(4.0);
           r->torque(j, 0);
-          const std::string mode = r->mode();
+          const std::string mode = r->mode_detail();
           const ff::log::Log l = r->truth_stop();
           double qmax = -1e9, vmax = 0;
           for (std::size_t k = 0; k < l.rows; ++k) {
@@ -548,7 +578,7 @@ struct Bench {
         auto r = rig(c, plant, q0);
         std::this_thread::sleep_for(500ms);
         const RunResult h = r->ffctl({"mode", "hold"});
-        how_start = "hold rc " + std::to_string(h.rc) + " (" + r->mode() + "); ";
+        how_start = "hold rc " + std::to_string(h.rc) + " (" + r->mode_detail() + "); ";
         std::this_thread::sleep_for(300ms);
         rec_start = push_back(*r, j, tr, how_start);
       }

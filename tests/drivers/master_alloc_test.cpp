@@ -67,7 +67,9 @@ TEST(MasterAlloc, counter_sees_allocations) {
 // and every cycle's result is tallied. The point is allocation on every path: a degraded cycle
 // (a late TPDO) takes the same code as an Ok one, and both are counted and shown.
 TEST(MasterAlloc, thousand_cycles_allocate_nothing) {
-  Rig rig({});
+  RigOptions o;
+  o.master.sdo_timeout = std::chrono::seconds(5);  // start-up SDOs: the fake drives may be starved
+  Rig rig(o);
   ASSERT_TRUE(rig.master) << rig.error;
   std::string err;
   ASSERT_TRUE(rig.master->startup(err)) << err;

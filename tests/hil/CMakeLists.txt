@@ -19,5 +19,5 @@ add_dependencies(hil_daemon_test forcefreed ffsim ffctl)
 # asserted with --assert-targets once the law meets them.
 if(FF_BUILD_BENCH)
   add_test(NAME hil_bench_teach_short COMMAND bench_teach --short)
-  set_tests_properties(hil_bench_teach_short PROPERTIES LABELS hil RUN_SERIAL TRUE TIMEOUT 600)
+  set_tests_properties(hil_bench_teach_short PROPERTIES LABELS hil RUN_SERIAL TRUE TIMEOUT 1200)
 endif()
