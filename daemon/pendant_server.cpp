@@ -10,6 +10,8 @@
 #include <fcntl.h>
 #include <grp.h>
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <pwd.h>
 #include <sys/eventfd.h>
 #include <sys/socket.h>
@@ -53,6 +55,19 @@ std::int64_t mono_ns() noexcept {
 }
 
 std::string sys_error(const std::string& what) { return what + ": " + std::strerror(errno); }
+
+// sd-daemon(3) priority prefix of a cycle event's journal line: faults at err, the events
+// that end or refuse an operator's action at warning/notice, the rest at info.
+const char* event_priority(EventKind k) noexcept {
+  switch (k) {
+    case EventKind::fault: return "<3>";
+    case EventKind::keepalive_lost:
+    case EventKind::overrun:
+    case EventKind::drive_event: return "<4>";
+    case EventKind::refused: return "<5>";
+    default: return "<6>";
+  }
+}
 
 std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
 
@@ -243,14 +258,54 @@ bool user_in_group(uid_t uid, gid_t primary, gid_t wanted) {
   return std::find(groups.begin(), groups.end(), wanted) != groups.end();
 }
 
+// A priority-inheritance mutex: the SCHED_OTHER status thread holding it while the
+// SCHED_FIFO pendant thread waits runs at the pendant's priority until it unlocks, so a
+// status client never delays the pendant by more than a copy under the lock.
+class PiMutex {
+ public:
+  PiMutex() {
+    pthread_mutexattr_t a;
+    pthread_mutexattr_init(&a);
+    pthread_mutexattr_setprotocol(&a, PTHREAD_PRIO_INHERIT);
+    pthread_mutex_init(&m_, &a);
+    pthread_mutexattr_destroy(&a);
+  }
+  ~PiMutex() { pthread_mutex_destroy(&m_); }
+  PiMutex(const PiMutex&) = delete;
+  PiMutex& operator=(const PiMutex&) = delete;
+  void lock() noexcept { pthread_mutex_lock(&m_); }
+  void unlock() noexcept { pthread_mutex_unlock(&m_); }
+
+ private:
+  pthread_mutex_t m_;
+};
+
 }  // namespace
+
+// What both server threads see (guarded by mu; held only to copy in or out).
+struct PendantServer::Shared {
+  PiMutex mu;
+  std::deque<json> events;                         // the last kEventsKept cycle events
+  std::vector<std::array<double, kJ>> waypoints;   // the waypoint list
+  std::vector<std::string> status_event_lines;     // cycle_event lines for status.sock subscribers
+  std::string drives_note;                         // see set_drives_note
+  bool cycle_paused = false;
+  std::vector<std::string> warnings;
+  int status_wake_fd = -1;                         // the status thread's eventfd (new event lines)
+  std::atomic<std::uint64_t> pendant_clients{0}, status_clients{0};
+  std::atomic<std::uint64_t> requests{0};  // request lines handled on both sockets (status "served")
+  std::atomic<std::uint64_t> refused_connections{0}, idle_timeouts{0};  // both sockets
+};
 
 // --- the server --------------------------------------------------------------------------
 
 class PendantServer::Impl {
  public:
-  Impl(ControlCycle& cycle, const model::Model& model, RecorderControl* rec, PendantConfig cfg)
-      : cycle_(cycle), model_(model), recorder_(rec), cfg_(std::move(cfg)), n_(model.joints()) {
+  // pendant_role: serves pendant.sock and owns the cycle's rings; else status.sock, read-only.
+  Impl(ControlCycle& cycle, const model::Model& model, RecorderControl* rec, PendantConfig cfg, bool pendant_role,
+       PendantServer::Shared& shared)
+      : cycle_(cycle), model_(model), recorder_(rec), cfg_(std::move(cfg)), n_(model.joints()), pendant_role_(pendant_role),
+        shared_(shared) {
     for (int j = static_cast<int>(cfg_.joint_names.size()); j < n_; ++j) cfg_.joint_names.push_back("J" + std::to_string(j + 1));
     for (int j = static_cast<int>(cfg_.node_ids.size()); j < n_; ++j) cfg_.node_ids.push_back(j + 1);
   }
@@ -267,6 +322,9 @@ class PendantServer::Impl {
     c.permission_refusals = denied_.load(std::memory_order_relaxed);
     c.clients = nclients_.load(std::memory_order_relaxed);
     c.requests = requests_.load(std::memory_order_relaxed);
+    c.refused_connections = refused_connections_.load(std::memory_order_relaxed);
+    c.idle_timeouts = idle_timeouts_.load(std::memory_order_relaxed);
+    c.pendant_realtime = realtime_.load(std::memory_order_relaxed);
     return c;
   }
 
@@ -287,6 +345,7 @@ class PendantServer::Impl {
     std::int64_t next_telemetry_ns = 0;
     bool enabled_ever = false;
     bool dead = false;
+    std::int64_t last_request_ns = 0;  // accept time, then the last request line
     std::uint64_t telemetry_dropped = 0;
   };
   struct Pending {
@@ -308,6 +367,12 @@ class PendantServer::Impl {
   void close_listeners();
   void run();
   void accept_on(const Listener& l, bool pendant);
+  void drop_idle(std::int64_t now);
+  void set_realtime();
+  std::vector<std::array<double, kJ>> waypoints() const;
+  void set_waypoints(std::vector<std::array<double, kJ>> w);
+  // "" when the cycle runs; else why commands for it are refused now.
+  std::string cycle_paused_note() const;
   void read_client(Client& c);
   void handle_buffered(Client& c);
   bool has_buffered_line(const Client& c) const {
@@ -335,6 +400,8 @@ class PendantServer::Impl {
   std::string status_line(const Status& st, std::int64_t now, const std::string& head);
   json event_json(const Event& e) const;
   json waypoints_json() const;
+  void reply_starting(Client& c, const json& id);     // status before the cycle's first one
+  void events_since(std::size_t n, json& out) const;  // the last n events of the history
   void cmd_set(Client& c, const json& id, const json& req);
   void cmd_record(Client& c, const json& id, const json& req);
   void cmd_waypoint(Client& c, const json& id, const json& req);
@@ -347,7 +414,7 @@ class PendantServer::Impl {
     static constexpr int kLogBurst = 20;
     const std::int64_t now = mono_ns();
     if (now - log_window_ns_ >= 1'000'000'000) {
-      if (log_suppressed_ > 0) std::fprintf(stderr, "forcefreed: pendant: %d journal lines suppressed (over %d a second)\n", log_suppressed_, kLogBurst);
+      if (log_suppressed_ > 0) std::fprintf(stderr, "<5>forcefreed: pendant: %d journal lines suppressed (over %d a second)\n", log_suppressed_, kLogBurst);
       log_window_ns_ = now;
       log_count_ = 0;
       log_suppressed_ = 0;
@@ -368,7 +435,9 @@ class PendantServer::Impl {
   PendantConfig cfg_;
   int n_;
 
-  Listener pendant_, status_;
+  bool pendant_role_;
+  PendantServer::Shared& shared_;
+  Listener listener_;
   int wake_fd_ = -1;
   std::thread thread_;
   std::atomic<bool> stop_{false};
@@ -382,10 +451,10 @@ class PendantServer::Impl {
   std::uint64_t body_round_ = 0, body_cycle_ = 0;
   std::map<std::uint32_t, Pending> pending_;
   std::deque<Command> deferred_;  // internal commands the full ring did not take yet
-  std::deque<json> events_;
-  std::vector<std::array<double, kJ>> waypoints_;
 
   std::atomic<std::uint64_t> accepted_{0}, dropped_clients_{0}, telemetry_dropped_{0}, busy_{0}, denied_{0}, nclients_{0}, requests_{0};
+  std::atomic<std::uint64_t> refused_connections_{0}, idle_timeouts_{0};
+  std::atomic<bool> realtime_{false};
 };
 
 bool PendantServer::Impl::make_listener(const std::string& path, mode_t mode, bool set_group, Listener& l, std::string* error) {
@@ -463,14 +532,14 @@ bool PendantServer::Impl::make_listener(const std::string& path, mode_t mode, bo
 }
 
 void PendantServer::Impl::close_listeners() {
-  for (Listener* l : {&pendant_, &status_}) {
+  for (Listener* l : {&listener_}) {
     if (l->fd < 0) continue;
     ::close(l->fd);
     l->fd = -1;
     // Remove the file only if it is still ours (not a successor daemon's).
     struct stat st {};
     if (::stat(l->path.c_str(), &st) == 0 && st.st_ino == l->ino && st.st_dev == l->dev && ::unlink(l->path.c_str()) != 0)
-      std::fprintf(stderr, "forcefreed: pendant: %s\n", sys_error("unlink " + l->path).c_str());
+      std::fprintf(stderr, "<4>forcefreed: pendant: %s\n", sys_error("unlink " + l->path).c_str());
   }
 }
 
@@ -481,20 +550,25 @@ bool PendantServer::Impl::start(std::string* error) {
     *error = "already started";
     return false;
   }
-  if (!make_listener(cfg_.pendant_socket, 0660, cfg_.control_gid != static_cast<gid_t>(-1), pendant_, error)) return false;
-  if (!make_listener(cfg_.status_socket, 0666, false, status_, error)) {
-    close_listeners();
+  if (pendant_role_ ? !make_listener(cfg_.pendant_socket, 0660, cfg_.control_gid != static_cast<gid_t>(-1), listener_, error)
+                    : !make_listener(cfg_.status_socket, 0666, false, listener_, error))
     return false;
-  }
   wake_fd_ = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
   if (wake_fd_ < 0) {
     *error = sys_error("eventfd");
     close_listeners();
     return false;
   }
+  if (!pendant_role_) {
+    std::lock_guard lock(shared_.mu);
+    shared_.status_wake_fd = wake_fd_;
+  }
   stop_.store(false, std::memory_order_relaxed);
   try {
-    thread_ = std::thread([this] { run(); });
+    thread_ = std::thread([this] {
+      if (pendant_role_) set_realtime();
+      run();
+    });
   } catch (const std::exception& e) {
     *error = std::string("server thread: ") + e.what();
     ::close(wake_fd_);
@@ -511,9 +585,13 @@ void PendantServer::Impl::stop() {
   stop_.store(true, std::memory_order_release);
   const std::uint64_t one = 1;
   if (::write(wake_fd_, &one, sizeof one) != static_cast<ssize_t>(sizeof one))
-    std::fprintf(stderr, "forcefreed: pendant: %s\n", sys_error("eventfd write").c_str());
+    std::fprintf(stderr, "<3>forcefreed: pendant: %s\n", sys_error("eventfd write").c_str());
   thread_.join();
   running_ = false;
+  if (!pendant_role_) {
+    std::lock_guard lock(shared_.mu);
+    shared_.status_wake_fd = -1;
+  }
   ::close(wake_fd_);
   wake_fd_ = -1;
   close_listeners();
@@ -539,34 +617,91 @@ void PendantServer::Impl::accept_on(const Listener& l, bool pendant) {
     const int fd = ::accept4(l.fd, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
     if (fd < 0) {
       if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR && errno != ECONNABORTED)
-        std::fprintf(stderr, "forcefreed: pendant: %s\n", sys_error("accept on " + l.path).c_str());
+        std::fprintf(stderr, "<4>forcefreed: pendant: %s\n", sys_error("accept on " + l.path).c_str());
       return;
     }
     ucred cr{};
     socklen_t len = sizeof cr;
     if (::getsockopt(fd, SOL_SOCKET, SO_PEERCRED, &cr, &len) != 0) {
-      std::fprintf(stderr, "forcefreed: pendant: %s\n", sys_error("SO_PEERCRED").c_str());
+      std::fprintf(stderr, "<4>forcefreed: pendant: %s\n", sys_error("SO_PEERCRED").c_str());
       ::close(fd);
       continue;
     }
-    if (clients_.size() >= cfg_.max_clients) {
-      static const std::string full = R"({"id":null,"ok":false,"error":{"code":"busy","message":"too many clients"}})" "\n";
+    // Each socket has its own limit; on the pendant socket the last reserved_control_slots
+    // are kept for clients that may control (an operator gets in to press estop).
+    const bool control = may_control(cr.uid, cr.gid, cr.pid);
+    const std::size_t live = static_cast<std::size_t>(std::count_if(clients_.begin(), clients_.end(), [](const auto& x) { return !x->dead; }));
+    const std::size_t limit = pendant ? cfg_.max_pendant_clients : cfg_.max_status_clients;
+    const std::size_t reserved = pendant ? std::min(cfg_.reserved_control_slots, limit) : 0;
+    if (live >= limit || (!control && live >= limit - reserved)) {
+      refused_connections_.fetch_add(1, std::memory_order_relaxed);
+      shared_.refused_connections.fetch_add(1, std::memory_order_relaxed);
+      const std::string msg = "too many clients on " + l.path + " (" + std::to_string(live) + " connected, limit " +
+                              std::to_string(control ? limit : limit - reserved) + "; read-only clients are dropped after " +
+                              std::to_string(cfg_.idle_timeout.count()) + " ms idle)";
+      const std::string full = dump(json{{"id", nullptr}, {"ok", false}, {"error", {{"code", "busy"}, {"message", msg}}}}) + "\n";
       if (::send(fd, full.data(), full.size(), MSG_NOSIGNAL | MSG_DONTWAIT) < 0) {
       }  // best effort: the client is refused either way
       ::close(fd);
+      if (log_allowed())
+        std::fprintf(stderr, "<4>forcefreed: pendant: refused a connection from uid %u pid %d: %s\n", cr.uid, static_cast<int>(cr.pid),
+                     msg.c_str());
       continue;
     }
     auto c = std::make_unique<Client>();
+    c->last_request_ns = mono_ns();
     c->fd = fd;
     c->id = next_client_id_++;
     c->on_pendant = pendant;
     c->uid = cr.uid;
     c->gid = cr.gid;
     c->pid = cr.pid;
-    c->may_control = may_control(cr.uid, cr.gid, cr.pid);
+    c->may_control = control;
     clients_.push_back(std::move(c));
     accepted_.fetch_add(1, std::memory_order_relaxed);
   }
+}
+
+// A client that cannot control, with no request for idle_timeout and no subscription, gives
+// its slot back (a read-only client must not hold one for ever; see pendant_server.hpp).
+void PendantServer::Impl::drop_idle(std::int64_t now) {
+  const std::int64_t limit_ns = std::chrono::nanoseconds(cfg_.idle_timeout).count();
+  for (auto& c : clients_) {
+    if (c->dead || (pendant_role_ && c->may_control) || c->rate_hz > 0.0 || c->pending > 0 || c->enabled_ever) continue;
+    if (now - c->last_request_ns < limit_ns) continue;
+    idle_timeouts_.fetch_add(1, std::memory_order_relaxed);
+    shared_.idle_timeouts.fetch_add(1, std::memory_order_relaxed);
+    close_client(*c, "idle (no request, no subscription)");
+  }
+}
+
+// SCHED_FIFO for the pendant thread (best effort: without RLIMIT_RTPRIO it stays SCHED_OTHER
+// and says so once).
+void PendantServer::Impl::set_realtime() {
+  if (cfg_.pendant_rt_priority <= 0) return;
+  sched_param sp{};
+  sp.sched_priority = cfg_.pendant_rt_priority;
+  const int rc = ::pthread_setschedparam(::pthread_self(), SCHED_FIFO, &sp);
+  if (rc == 0) {
+    realtime_.store(true, std::memory_order_relaxed);
+  } else {
+    std::fprintf(stderr, "<4>forcefreed: pendant: WARNING: SCHED_FIFO %d for the pendant thread: %s; keepalives may be late under load\n",
+                 cfg_.pendant_rt_priority, std::strerror(rc));
+  }
+}
+
+std::vector<std::array<double, kJ>> PendantServer::Impl::waypoints() const {
+  std::lock_guard lock(shared_.mu);
+  return shared_.waypoints;
+}
+void PendantServer::Impl::set_waypoints(std::vector<std::array<double, kJ>> w) {
+  std::lock_guard lock(shared_.mu);
+  shared_.waypoints = std::move(w);
+}
+std::string PendantServer::Impl::cycle_paused_note() const {
+  std::lock_guard lock(shared_.mu);
+  return shared_.cycle_paused ? (shared_.drives_note.empty() ? std::string("the control cycle is not running") : shared_.drives_note)
+                              : std::string();
 }
 
 void PendantServer::Impl::close_client(Client& c, const char* why) {
@@ -574,11 +709,11 @@ void PendantServer::Impl::close_client(Client& c, const char* why) {
   c.dead = true;
   if (why) {
     if (log_allowed())
-      std::fprintf(stderr, "forcefreed: pendant: dropping client %llu (uid %u pid %d): %s\n",
+      std::fprintf(stderr, "<5>forcefreed: pendant: dropping client %llu (uid %u pid %d): %s\n",
                  static_cast<unsigned long long>(c.id), c.uid, static_cast<int>(c.pid), why);
     dropped_clients_.fetch_add(1, std::memory_order_relaxed);
   }
-  if (::close(c.fd) != 0) std::fprintf(stderr, "forcefreed: pendant: %s\n", sys_error("close").c_str());
+  if (::close(c.fd) != 0) std::fprintf(stderr, "<4>forcefreed: pendant: %s\n", sys_error("close").c_str());
   c.fd = -1;
   if (c.enabled_ever) {  // a vanished pendant releases the enabling device at once
     Command r;
@@ -680,6 +815,8 @@ void PendantServer::Impl::handle_buffered(Client& c) {
 
 void PendantServer::Impl::handle_line(Client& c, std::string_view line) {
   requests_.fetch_add(1, std::memory_order_relaxed);
+  shared_.requests.fetch_add(1, std::memory_order_relaxed);
+  c.last_request_ns = mono_ns();
   json req = json::parse(line.begin(), line.end(), nullptr, false);
   if (req.is_discarded() || !req.is_object()) {
     reply_error(c, nullptr, proto::Error::parse_error, "the line is not a JSON object");
@@ -708,7 +845,7 @@ void PendantServer::Impl::handle_line(Client& c, std::string_view line) {
   if (denied) {
     denied_.fetch_add(1, std::memory_order_relaxed);
     if (log_allowed())
-      std::fprintf(stderr, "forcefreed: pendant: refused '%s' from uid %u gid %u pid %d on the %s socket: %s\n", cmd.c_str(),
+      std::fprintf(stderr, "<4>forcefreed: pendant: refused '%s' from uid %u gid %u pid %d on the %s socket: %s\n", cmd.c_str(),
                    c.uid, c.gid, static_cast<int>(c.pid), c.on_pendant ? "pendant" : "status", denied);
     reply_error(c, id, proto::Error::permission_denied, denied);
     return;
@@ -728,6 +865,11 @@ void PendantServer::Impl::submit(Client* c, const json& id, Command cmd, double 
   if (c && c->pending >= cfg_.max_pending_per_client) {
     delete cmd.trajectory;
     reply_error(*c, id, proto::Error::busy, "too many requests in flight on this connection");
+    return;
+  }
+  if (const std::string paused = cycle_paused_note(); !paused.empty()) {  // no cycle to answer
+    delete cmd.trajectory;
+    if (c) reply_error(*c, id, proto::Error::refused, "the control cycle is not running: " + paused);
     return;
   }
   cmd.seq = ++seq_;
@@ -758,7 +900,7 @@ void PendantServer::Impl::dispatch(Client& c, const json& id, const json& req, c
     allow_keys(req, {});
     Status st;
     if (!load_status(st)) {
-      reply_error(c, id, proto::Error::busy, "the control cycle has not published a status yet");
+      reply_starting(c, id);
       return;
     }
     send_line(c, status_line(st, mono_ns(), "\"id\":" + dump(id) + ",\"ok\":true"));
@@ -770,8 +912,7 @@ void PendantServer::Impl::dispatch(Client& c, const json& id, const json& req, c
     const double n = number_or(req, "n", 50);
     if (!(n >= 1 && n <= static_cast<double>(proto::kEventsKept))) throw ArgError{"n must be in 1..256"};
     json a = json::array();
-    const std::size_t k = std::min(events_.size(), static_cast<std::size_t>(n));
-    for (std::size_t i = events_.size() - k; i < events_.size(); ++i) a.push_back(events_[i]);
+    events_since(static_cast<std::size_t>(n), a);
     reply_ok(c, id, {{"events", a}});
   } else if (name == "subscribe") {
     allow_keys(req, {"rate_hz"});
@@ -866,8 +1007,30 @@ void PendantServer::Impl::cmd_record(Client& c, const json& id, const json& req)
   reply_ok(c, id, {{"path", s}, {"recording", st.recording}, {"rows", st.rows}, {"dropped", st.dropped}});
 }
 
+void PendantServer::Impl::events_since(std::size_t n, json& a) const {
+  std::lock_guard lock(shared_.mu);
+  const std::size_t k = std::min(shared_.events.size(), n);
+  for (std::size_t i = shared_.events.size() - k; i < shared_.events.size(); ++i) a.push_back(shared_.events[i]);
+}
+
+// `status` before the cycle published its first snapshot (forcefreed waiting for drives).
+void PendantServer::Impl::reply_starting(Client& c, const json& id) {
+  std::string note;
+  std::vector<std::string> warnings;
+  {
+    std::lock_guard lock(shared_.mu);
+    note = shared_.drives_note;
+    warnings = shared_.warnings;
+  }
+  reply_ok(c, id, {{"mode", "starting"},
+                   {"drives_note", note.empty() ? json(nullptr) : json(note)},
+                   {"warnings", warnings},
+                   {"served", shared_.requests.load(std::memory_order_relaxed)}});
+}
+
 json PendantServer::Impl::waypoints_json() const {
   json a = json::array();
+  const std::vector<std::array<double, kJ>> waypoints_ = waypoints();
   for (std::size_t i = 0; i < waypoints_.size(); ++i) {
     json q = json::array(), d = json::array();
     for (int j = 0; j < n_; ++j) {
@@ -889,7 +1052,7 @@ void PendantServer::Impl::cmd_waypoint(Client& c, const json& id, const json& re
   } else if (action == "list") {
     reply_ok(c, id, {{"waypoints", waypoints_json()}});
   } else if (action == "clear") {
-    waypoints_.clear();
+    set_waypoints({});
     reply_ok(c, id, {{"count", 0}});
   } else if (action == "save" || action == "load") {
     std::string file = string_arg(req, "file");
@@ -900,6 +1063,7 @@ void PendantServer::Impl::cmd_waypoint(Client& c, const json& id, const json& re
     if (action == "save") {
       json doc = {{"format", "forcefree waypoints v1"}, {"unit", "rad"}, {"joints", n_}, {"robot", model_.name()}};
       json pts = json::array();
+      const std::vector<std::array<double, kJ>> waypoints_ = waypoints();
       for (const auto& w : waypoints_) pts.push_back(std::vector<double>(w.begin(), w.begin() + n_));
       doc["waypoints"] = pts;
       const std::string tmp = path + ".tmp";
@@ -932,8 +1096,9 @@ void PendantServer::Impl::cmd_waypoint(Client& c, const json& id, const json& re
         }
         pts.push_back(q);
       }
-      waypoints_ = std::move(pts);
-      reply_ok(c, id, {{"file", file}, {"count", waypoints_.size()}});
+      const std::size_t count = pts.size();
+      set_waypoints(std::move(pts));
+      reply_ok(c, id, {{"file", file}, {"count", count}});
     }
   } else {
     throw ArgError{"action must be add, list, clear, save or load"};
@@ -944,6 +1109,7 @@ void PendantServer::Impl::cmd_play(Client& c, const json& id, const json& req) {
   allow_keys(req, {"speed_scale"});
   const double scale = number_or(req, "speed_scale", 1.0);
   if (!(scale > 0.0 && scale <= 1.0)) throw ArgError{"speed_scale must be in (0, 1]"};
+  const std::vector<std::array<double, kJ>> waypoints_ = waypoints();
   if (waypoints_.empty()) throw Refusal{"no waypoints (waypoint add, or waypoint load FILE)"};
   Status st;
   if (!load_status(st)) throw Refusal{"the control cycle has not published a pose yet"};
@@ -1063,7 +1229,7 @@ std::string PendantServer::Impl::status_line(const Status& st, std::int64_t now,
     body_cycle_ = st.last.seq;
   }
   std::string line = "{\"age_ms\":" + dump(static_cast<double>(now - st.last.t_ns) * 1e-6) + "," + head +
-                     ",\"served\":" + std::to_string(requests_.load(std::memory_order_relaxed)) + ",";
+                     ",\"served\":" + std::to_string(shared_.requests.load(std::memory_order_relaxed)) + ",";
   line.append(status_body_, 1);  // the body's members and its closing brace
   return line;
 }
@@ -1108,14 +1274,26 @@ json PendantServer::Impl::status_json(const Status& st) const {
       {"enabling", {{"held", st.enabling_client != 0}, {"client", st.enabling_client},
                     {"age_ms", st.enabling_client ? static_cast<double>(s.t_ns - st.last_keepalive_ns) * 1e-6 : 0.0}}},
       {"trajectory", {{"t_s", st.trajectory_t_s}, {"duration_s", st.trajectory_duration_s}}},
-      {"waypoints", waypoints_.size()},
+      {"waypoints", waypoints().size()},
       {"drives", drives},
       {"rt", {{"ok", st.rt_ok}, {"overruns", st.overruns}, {"missed_deadlines", st.missed_deadlines},
               {"telemetry_dropped", cycle_.telemetry().dropped()}, {"events_dropped", cycle_.events().dropped()},
               {"commands_dropped", cycle_.commands().dropped()}, {"replies_dropped", cycle_.replies().dropped()}}},
-      {"server", {{"clients", clients_.size()}, {"telemetry_lines_dropped", telemetry_dropped_.load(std::memory_order_relaxed)},
-                  {"dropped_clients", dropped_clients_.load(std::memory_order_relaxed)}}},
+      {"server", {{"clients", shared_.pendant_clients.load(std::memory_order_relaxed) + shared_.status_clients.load(std::memory_order_relaxed)},
+                  {"pendant_clients", shared_.pendant_clients.load(std::memory_order_relaxed)},
+                  {"status_clients", shared_.status_clients.load(std::memory_order_relaxed)},
+                  {"max_pendant_clients", cfg_.max_pendant_clients},
+                  {"max_status_clients", cfg_.max_status_clients},
+                  {"telemetry_lines_dropped", telemetry_dropped_.load(std::memory_order_relaxed)},
+                  {"dropped_clients", dropped_clients_.load(std::memory_order_relaxed)},
+                  {"refused_connections", shared_.refused_connections.load(std::memory_order_relaxed)},
+                  {"idle_timeouts", shared_.idle_timeouts.load(std::memory_order_relaxed)}}},
   };
+  {
+    std::lock_guard lock(shared_.mu);
+    r["drives_note"] = shared_.drives_note.empty() ? json(nullptr) : json(shared_.drives_note);
+    r["warnings"] = shared_.warnings;
+  }
   if (recorder_) {
     const RecorderStats rs = recorder_->stats();
     r["recorder"] = {{"recording", rs.recording}, {"path", rs.path},          {"rows", rs.rows},
@@ -1168,8 +1346,13 @@ void PendantServer::Impl::on_reply(const CommandReply& r) {
     case CommandKind::capture_pose: {
       std::array<double, kJ> q{};
       std::copy(r.q.begin(), r.q.end(), q.begin());
-      waypoints_.push_back(q);
-      res["index"] = waypoints_.size();
+      std::size_t index = 0;
+      {
+        std::lock_guard lock(shared_.mu);
+        shared_.waypoints.push_back(q);
+        index = shared_.waypoints.size();
+      }
+      res["index"] = index;
       res["q_rad"] = std::vector<double>(q.begin(), q.begin() + n_);
       break;
     }
@@ -1181,20 +1364,40 @@ void PendantServer::Impl::on_reply(const CommandReply& r) {
 }
 
 void PendantServer::Impl::drain_cycle() {
+  if (!pendant_role_) {  // the status thread: cycle events the pendant thread handed over
+    std::vector<std::string> lines;
+    {
+      std::lock_guard lock(shared_.mu);
+      lines.swap(shared_.status_event_lines);
+    }
+    for (const std::string& s : lines)
+      for (auto& c : clients_)
+        if (!c->dead && c->rate_hz > 0.0 && c->out.size() < cfg_.telemetry_backlog_bytes) send_line(*c, s);
+    return;
+  }
   CommandReply r;
   while (cycle_.replies().pop(r)) on_reply(r);
   Event e;
   while (cycle_.events().pop(e)) {
     json j = event_json(e);
     if (cfg_.log_events && (e.kind == EventKind::fault || log_allowed()))  // a fault always
-      std::fprintf(stderr, "forcefreed: event %s: %s\n", j["kind"].get<std::string>().c_str(), j["reason"].get<std::string>().c_str());
+      std::fprintf(stderr, "%sforcefreed: event %s: %s\n", event_priority(e.kind), j["kind"].get<std::string>().c_str(),
+                   j["reason"].get<std::string>().c_str());
     json line = j;
     line["event"] = "cycle_event";
     const std::string s = dump(line);
     for (auto& c : clients_)
       if (!c->dead && c->rate_hz > 0.0 && c->out.size() < cfg_.telemetry_backlog_bytes) send_line(*c, s);
-    events_.push_back(std::move(j));
-    if (events_.size() > proto::kEventsKept) events_.pop_front();
+    std::lock_guard lock(shared_.mu);
+    shared_.events.push_back(std::move(j));
+    if (shared_.events.size() > proto::kEventsKept) shared_.events.pop_front();
+    if (shared_.status_clients.load(std::memory_order_relaxed) > 0 && shared_.status_event_lines.size() < proto::kEventsKept)
+      shared_.status_event_lines.push_back(s);
+    if (shared_.status_wake_fd >= 0) {  // under the lock: stop() closes it under the lock too
+      const std::uint64_t one = 1;
+      if (::write(shared_.status_wake_fd, &one, sizeof one) < 0) {
+      }  // EAGAIN: already signalled
+    }
   }
   while (!deferred_.empty()) {
     const Command cmd = deferred_.front();
@@ -1270,8 +1473,7 @@ void PendantServer::Impl::run() {
       ++round_;
       fds.clear();
       fds.push_back({wake_fd_, POLLIN, 0});
-      fds.push_back({pendant_.fd, POLLIN, 0});
-      fds.push_back({status_.fd, POLLIN, 0});
+      fds.push_back({listener_.fd, POLLIN, 0});
       for (auto& c : clients_) {
         short ev = 0;
         if (c->pending < cfg_.max_pending_per_client) ev |= POLLIN;  // back-pressure
@@ -1280,17 +1482,22 @@ void PendantServer::Impl::run() {
       }
       const int rc = ::poll(fds.data(), fds.size(), poll_timeout_ms(mono_ns()));
       if (rc < 0 && errno != EINTR) {
-        std::fprintf(stderr, "forcefreed: pendant: %s\n", sys_error("poll").c_str());
+        std::fprintf(stderr, "<3>forcefreed: pendant: %s\n", sys_error("poll").c_str());
         ::usleep(10'000);
         continue;
       }
-      if (rc > 0 && (fds[1].revents & POLLIN)) accept_on(pendant_, true);
-      if (rc > 0 && (fds[2].revents & POLLIN)) accept_on(status_, false);
+      if (rc > 0 && (fds[0].revents & POLLIN)) {  // stop() or new cycle events for the status thread
+        std::uint64_t v = 0;
+        if (::read(wake_fd_, &v, sizeof v) < 0) {
+        }  // EAGAIN: nothing pending
+      }
+      if (rc > 0 && (fds[1].revents & POLLIN)) accept_on(listener_, pendant_role_);
       {
-        const std::size_t polled = fds.size() - 3;  // clients accepted just now come next round
+        constexpr std::size_t kFixed = 2;  // wake fd, listener
+        const std::size_t polled = fds.size() - kFixed;  // clients accepted just now come next round
         for (std::size_t i = 0; i < polled && i < clients_.size(); ++i) {
           Client& c = *clients_[i];
-          const short re = rc > 0 ? fds[i + 3].revents : 0;
+          const short re = rc > 0 ? fds[i + kFixed].revents : 0;
           if (c.dead) continue;
           if (re & POLLNVAL) {
             close_client(c, "invalid fd");
@@ -1305,10 +1512,12 @@ void PendantServer::Impl::run() {
       drain_cycle();
       expire_pending(now);
       push_telemetry(now);
+      drop_idle(now);
       std::erase_if(clients_, [](const std::unique_ptr<Client>& c) { return c->dead; });
       nclients_.store(clients_.size(), std::memory_order_relaxed);
+      (pendant_role_ ? shared_.pendant_clients : shared_.status_clients).store(clients_.size(), std::memory_order_relaxed);
     } catch (const std::exception& e) {  // e.g. bad_alloc: log and keep serving
-      std::fprintf(stderr, "forcefreed: pendant: %s\n", e.what());
+      std::fprintf(stderr, "<3>forcefreed: pendant: %s\n", e.what());
     }
   }
   // Shutting down: release held enabling devices, then close.
@@ -1316,15 +1525,52 @@ void PendantServer::Impl::run() {
   drain_cycle();
   clients_.clear();
   nclients_.store(0, std::memory_order_relaxed);
+  (pendant_role_ ? shared_.pendant_clients : shared_.status_clients).store(0, std::memory_order_relaxed);
 }
 
 // --- public wrapper ----------------------------------------------------------------------
 
 PendantServer::PendantServer(ControlCycle& cycle, const model::Model& model, RecorderControl* recorder, PendantConfig config)
-    : impl_(std::make_unique<Impl>(cycle, model, recorder, std::move(config))) {}
-PendantServer::~PendantServer() = default;
-bool PendantServer::start(std::string* error) { return impl_->start(error); }
-void PendantServer::stop() { impl_->stop(); }
-PendantServer::Counters PendantServer::counters() const noexcept { return impl_->counters(); }
+    : shared_(std::make_unique<Shared>()),
+      pendant_(std::make_unique<Impl>(cycle, model, recorder, config, true, *shared_)),
+      status_(std::make_unique<Impl>(cycle, model, recorder, std::move(config), false, *shared_)) {}
+PendantServer::~PendantServer() {
+  stop();
+}
+bool PendantServer::start(std::string* error) {
+  if (!pendant_->start(error)) return false;
+  if (!status_->start(error)) {
+    pendant_->stop();
+    return false;
+  }
+  return true;
+}
+void PendantServer::stop() {
+  status_->stop();
+  pendant_->stop();
+}
+PendantServer::Counters PendantServer::counters() const noexcept {
+  Counters a = pendant_->counters();
+  const Counters b = status_->counters();
+  a.accepted += b.accepted;
+  a.dropped_clients += b.dropped_clients;
+  a.telemetry_lines_dropped += b.telemetry_lines_dropped;
+  a.busy_replies += b.busy_replies;
+  a.permission_refusals += b.permission_refusals;
+  a.clients += b.clients;
+  a.requests += b.requests;
+  a.refused_connections += b.refused_connections;
+  a.idle_timeouts += b.idle_timeouts;
+  return a;
+}
+void PendantServer::set_drives_note(const std::string& note, bool cycle_paused) {
+  std::lock_guard lock(shared_->mu);
+  shared_->drives_note = note;
+  shared_->cycle_paused = cycle_paused && !note.empty();
+}
+void PendantServer::set_warnings(std::vector<std::string> warnings) {
+  std::lock_guard lock(shared_->mu);
+  shared_->warnings = std::move(warnings);
+}
 
 }  // namespace ff::daemon

@@ -273,7 +273,7 @@ TEST(PendantServer, a_flood_on_the_status_socket_does_not_starve_the_pendant) {
 
 TEST(PendantServer, clients_beyond_the_limit_are_turned_away_with_busy) {
   PendantConfig cfg;
-  cfg.max_clients = 3;
+  cfg.max_status_clients = 3;
   ServerRig rig(cfg);
   LineClient a(rig.status), b(rig.status), c(rig.status);
   EXPECT_EQ(a.cmd("version")["ok"], true);
@@ -283,6 +283,57 @@ TEST(PendantServer, clients_beyond_the_limit_are_turned_away_with_busy) {
   EXPECT_EQ(error_code(json::parse(*l)), "busy");
   EXPECT_FALSE(d.line(200).has_value());  // closed
   EXPECT_EQ(c.cmd("version")["ok"], true);
+}
+
+// Review hole 9: a full status.sock must not lock the operator out of estop. Each socket
+// has its own limit; the pendant's refusal names the socket and the limit.
+TEST(PendantServer, a_full_status_socket_leaves_estop_and_mode_changes_on_the_pendant_socket) {
+  PendantConfig cfg;
+  cfg.max_status_clients = 6;
+  ServerRig rig(cfg);
+  std::vector<std::unique_ptr<LineClient>> idle;
+  for (int i = 0; i < 10; ++i) idle.push_back(std::make_unique<LineClient>(rig.status));  // 4 beyond the limit
+  // The ones beyond the limit were turned away with a reason.
+  LineClient late(rig.status);
+  const auto refusal = late.line(2000);
+  ASSERT_TRUE(refusal.has_value());
+  const json r = json::parse(*refusal);
+  EXPECT_EQ(error_code(r), "busy");
+  EXPECT_NE(r["error"]["message"].get<std::string>().find("too many clients on " + rig.status), std::string::npos) << r.dump();
+  // The pendant socket is not affected: mode change, estop, reset all answered ok.
+  LineClient pendant(rig.pendant);
+  EXPECT_EQ(pendant.cmd("mode", {{"mode", "hold"}})["ok"], true);
+  EXPECT_EQ(pendant.cmd("estop")["ok"], true);
+  EXPECT_TRUE(wait_mode(pendant, "fault", 2000));
+  EXPECT_EQ(pendant.cmd("reset")["ok"], true);
+  const json st = status_of(pendant);
+  EXPECT_EQ(st["server"]["status_clients"], 6) << st["server"].dump();
+  EXPECT_GE(st["server"]["refused_connections"].get<int>(), 5) << st["server"].dump();
+}
+
+// Review hole 9: an idle read-only client gives its slot back; a subscriber is not idle.
+TEST(PendantServer, idle_read_only_clients_are_dropped_and_subscribers_kept) {
+  PendantConfig cfg;
+  cfg.idle_timeout = std::chrono::milliseconds(300);
+  cfg.max_status_clients = 2;
+  ServerRig rig(cfg);
+  LineClient idle(rig.status), sub(rig.status);
+  ASSERT_EQ(sub.cmd("subscribe", {{"rate_hz", 5}})["ok"], true);
+  // The idle one is closed by the server (EOF), the subscriber keeps getting telemetry.
+  bool closed = false;
+  for (int i = 0; i < 50 && !closed; ++i) {
+    pollfd p{idle.fd(), POLLIN, 0};
+    if (poll(&p, 1, 100) > 0) {
+      char b[256];
+      closed = ::recv(idle.fd(), b, sizeof b, MSG_DONTWAIT) == 0;
+    }
+  }
+  EXPECT_TRUE(closed);
+  for (int i = 0; i < 3; ++i) EXPECT_TRUE(sub.line(2000).has_value());
+  // Its slot is free again: a new client gets in (the limit is 2).
+  LineClient again(rig.status);
+  EXPECT_EQ(again.cmd("version")["ok"], true);
+  EXPECT_GE(rig.server->counters().idle_timeouts, 1u);
 }
 
 TEST(PendantServer, the_status_socket_serves_read_only_commands_only) {
