@@ -3,6 +3,8 @@
 // the constructor, start(), stop() and counters().
 #include "daemon/pendant_server.hpp"
 
+#include "daemon/journal.hpp"
+
 #include "model/trajectory.hpp"
 
 #include <nlohmann/json.hpp>
@@ -58,14 +60,14 @@ std::string sys_error(const std::string& what) { return what + ": " + std::strer
 
 // sd-daemon(3) priority prefix of a cycle event's journal line: faults at err, the events
 // that end or refuse an operator's action at warning/notice, the rest at info.
-const char* event_priority(EventKind k) noexcept {
+int event_priority(EventKind k) noexcept {
   switch (k) {
-    case EventKind::fault: return "<3>";
+    case EventKind::fault: return 3;
     case EventKind::keepalive_lost:
     case EventKind::overrun:
-    case EventKind::drive_event: return "<4>";
-    case EventKind::refused: return "<5>";
-    default: return "<6>";
+    case EventKind::drive_event: return 4;
+    case EventKind::refused: return 5;
+    default: return 6;
   }
 }
 
@@ -414,7 +416,7 @@ class PendantServer::Impl {
     static constexpr int kLogBurst = 20;
     const std::int64_t now = mono_ns();
     if (now - log_window_ns_ >= 1'000'000'000) {
-      if (log_suppressed_ > 0) std::fprintf(stderr, "<5>forcefreed: pendant: %d journal lines suppressed (over %d a second)\n", log_suppressed_, kLogBurst);
+      if (log_suppressed_ > 0) std::fprintf(stderr, "%sforcefreed: pendant: %d journal lines suppressed (over %d a second)\n", journal_prefix(5), log_suppressed_, kLogBurst);
       log_window_ns_ = now;
       log_count_ = 0;
       log_suppressed_ = 0;
@@ -445,6 +447,7 @@ class PendantServer::Impl {
 
   std::vector<std::unique_ptr<Client>> clients_;
   std::uint64_t next_client_id_ = 1;
+  std::uint64_t recorder_failures_ = 0;  // RecorderControl::failures() already reported
   std::uint32_t seq_ = 0;
   std::uint64_t round_ = 0;  // poll rounds of run()
   std::string status_body_;
@@ -539,7 +542,7 @@ void PendantServer::Impl::close_listeners() {
     // Remove the file only if it is still ours (not a successor daemon's).
     struct stat st {};
     if (::stat(l->path.c_str(), &st) == 0 && st.st_ino == l->ino && st.st_dev == l->dev && ::unlink(l->path.c_str()) != 0)
-      std::fprintf(stderr, "<4>forcefreed: pendant: %s\n", sys_error("unlink " + l->path).c_str());
+      std::fprintf(stderr, "%sforcefreed: pendant: %s\n", journal_prefix(4), sys_error("unlink " + l->path).c_str());
   }
 }
 
@@ -585,7 +588,7 @@ void PendantServer::Impl::stop() {
   stop_.store(true, std::memory_order_release);
   const std::uint64_t one = 1;
   if (::write(wake_fd_, &one, sizeof one) != static_cast<ssize_t>(sizeof one))
-    std::fprintf(stderr, "<3>forcefreed: pendant: %s\n", sys_error("eventfd write").c_str());
+    std::fprintf(stderr, "%sforcefreed: pendant: %s\n", journal_prefix(3), sys_error("eventfd write").c_str());
   thread_.join();
   running_ = false;
   if (!pendant_role_) {
@@ -617,13 +620,13 @@ void PendantServer::Impl::accept_on(const Listener& l, bool pendant) {
     const int fd = ::accept4(l.fd, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
     if (fd < 0) {
       if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR && errno != ECONNABORTED)
-        std::fprintf(stderr, "<4>forcefreed: pendant: %s\n", sys_error("accept on " + l.path).c_str());
+        std::fprintf(stderr, "%sforcefreed: pendant: %s\n", journal_prefix(4), sys_error("accept on " + l.path).c_str());
       return;
     }
     ucred cr{};
     socklen_t len = sizeof cr;
     if (::getsockopt(fd, SOL_SOCKET, SO_PEERCRED, &cr, &len) != 0) {
-      std::fprintf(stderr, "<4>forcefreed: pendant: %s\n", sys_error("SO_PEERCRED").c_str());
+      std::fprintf(stderr, "%sforcefreed: pendant: %s\n", journal_prefix(4), sys_error("SO_PEERCRED").c_str());
       ::close(fd);
       continue;
     }
@@ -644,7 +647,7 @@ void PendantServer::Impl::accept_on(const Listener& l, bool pendant) {
       }  // best effort: the client is refused either way
       ::close(fd);
       if (log_allowed())
-        std::fprintf(stderr, "<4>forcefreed: pendant: refused a connection from uid %u pid %d: %s\n", cr.uid, static_cast<int>(cr.pid),
+        std::fprintf(stderr, "%sforcefreed: pendant: refused a connection from uid %u pid %d: %s\n", journal_prefix(4), cr.uid, static_cast<int>(cr.pid),
                      msg.c_str());
       continue;
     }
@@ -685,7 +688,7 @@ void PendantServer::Impl::set_realtime() {
   if (rc == 0) {
     realtime_.store(true, std::memory_order_relaxed);
   } else {
-    std::fprintf(stderr, "<4>forcefreed: pendant: WARNING: SCHED_FIFO %d for the pendant thread: %s; keepalives may be late under load\n",
+    std::fprintf(stderr, "%sforcefreed: pendant: WARNING: SCHED_FIFO %d for the pendant thread: %s; keepalives may be late under load\n", journal_prefix(4),
                  cfg_.pendant_rt_priority, std::strerror(rc));
   }
 }
@@ -709,11 +712,11 @@ void PendantServer::Impl::close_client(Client& c, const char* why) {
   c.dead = true;
   if (why) {
     if (log_allowed())
-      std::fprintf(stderr, "<5>forcefreed: pendant: dropping client %llu (uid %u pid %d): %s\n",
+      std::fprintf(stderr, "%sforcefreed: pendant: dropping client %llu (uid %u pid %d): %s\n", journal_prefix(5),
                  static_cast<unsigned long long>(c.id), c.uid, static_cast<int>(c.pid), why);
     dropped_clients_.fetch_add(1, std::memory_order_relaxed);
   }
-  if (::close(c.fd) != 0) std::fprintf(stderr, "<4>forcefreed: pendant: %s\n", sys_error("close").c_str());
+  if (::close(c.fd) != 0) std::fprintf(stderr, "%sforcefreed: pendant: %s\n", journal_prefix(4), sys_error("close").c_str());
   c.fd = -1;
   if (c.enabled_ever) {  // a vanished pendant releases the enabling device at once
     Command r;
@@ -845,7 +848,7 @@ void PendantServer::Impl::handle_line(Client& c, std::string_view line) {
   if (denied) {
     denied_.fetch_add(1, std::memory_order_relaxed);
     if (log_allowed())
-      std::fprintf(stderr, "<4>forcefreed: pendant: refused '%s' from uid %u gid %u pid %d on the %s socket: %s\n", cmd.c_str(),
+      std::fprintf(stderr, "%sforcefreed: pendant: refused '%s' from uid %u gid %u pid %d on the %s socket: %s\n", journal_prefix(4), cmd.c_str(),
                    c.uid, c.gid, static_cast<int>(c.pid), c.on_pendant ? "pendant" : "status", denied);
     reply_error(c, id, proto::Error::permission_denied, denied);
     return;
@@ -1298,7 +1301,8 @@ json PendantServer::Impl::status_json(const Status& st) const {
     const RecorderStats rs = recorder_->stats();
     r["recorder"] = {{"recording", rs.recording}, {"path", rs.path},          {"rows", rs.rows},
                      {"dropped", rs.dropped},     {"bytes", rs.bytes},        {"gaps", rs.gaps},
-                     {"flight_logs", rs.flight_logs}, {"last_flight_log", rs.last_flight_log}, {"error", rs.error}};
+                     {"flight_logs", rs.flight_logs}, {"last_flight_log", rs.last_flight_log}, {"error", rs.error},
+                     {"failed", rs.failed},       {"failures", rs.failures}, {"free_bytes", rs.free_bytes}};
   } else {
     r["recorder"] = nullptr;
   }
@@ -1377,11 +1381,29 @@ void PendantServer::Impl::drain_cycle() {
   }
   CommandReply r;
   while (cycle_.replies().pop(r)) on_reply(r);
+  std::vector<json> found;
+  if (recorder_ && recorder_->failures() != recorder_failures_) {  // a recording ended on a write error
+    recorder_failures_ = recorder_->failures();
+    const RecorderStats rs = recorder_->stats();
+    Status st;
+    const bool have = load_status(st);
+    found.push_back({{"cycle", have ? st.last.seq : 0}, {"t_ns", mono_ns()}, {"kind", "recorder_failed"},
+                     {"mode", have ? std::string(mode_name(st.last.mode)) : std::string("starting")}, {"reason", rs.error},
+                     {"code", rs.failures}, {"joint", nullptr}});
+  }
   Event e;
-  while (cycle_.events().pop(e)) {
-    json j = event_json(e);
-    if (cfg_.log_events && (e.kind == EventKind::fault || log_allowed()))  // a fault always
-      std::fprintf(stderr, "%sforcefreed: event %s: %s\n", event_priority(e.kind), j["kind"].get<std::string>().c_str(),
+  while (true) {
+    json j;
+    if (!found.empty()) {
+      j = std::move(found.back());
+      found.pop_back();
+    } else if (cycle_.events().pop(e)) {
+      j = event_json(e);
+    } else {
+      break;
+    }
+    if (cfg_.log_events && j["kind"] != "recorder_failed" && (e.kind == EventKind::fault || log_allowed()))  // a fault always
+      std::fprintf(stderr, "%sforcefreed: event %s: %s\n", journal_prefix(event_priority(e.kind)), j["kind"].get<std::string>().c_str(),
                    j["reason"].get<std::string>().c_str());
     json line = j;
     line["event"] = "cycle_event";
@@ -1482,7 +1504,7 @@ void PendantServer::Impl::run() {
       }
       const int rc = ::poll(fds.data(), fds.size(), poll_timeout_ms(mono_ns()));
       if (rc < 0 && errno != EINTR) {
-        std::fprintf(stderr, "<3>forcefreed: pendant: %s\n", sys_error("poll").c_str());
+        std::fprintf(stderr, "%sforcefreed: pendant: %s\n", journal_prefix(3), sys_error("poll").c_str());
         ::usleep(10'000);
         continue;
       }
@@ -1517,7 +1539,7 @@ void PendantServer::Impl::run() {
       nclients_.store(clients_.size(), std::memory_order_relaxed);
       (pendant_role_ ? shared_.pendant_clients : shared_.status_clients).store(clients_.size(), std::memory_order_relaxed);
     } catch (const std::exception& e) {  // e.g. bad_alloc: log and keep serving
-      std::fprintf(stderr, "<3>forcefreed: pendant: %s\n", e.what());
+      std::fprintf(stderr, "%sforcefreed: pendant: %s\n", journal_prefix(3), e.what());
     }
   }
   // Shutting down: release held enabling devices, then close.

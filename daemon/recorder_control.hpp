@@ -17,6 +17,9 @@ struct RecorderStats {
   std::uint64_t flight_logs = 0;    // flight-recorder logs written on faults
   std::string last_flight_log;
   std::string error;                // last write error, empty if none
+  bool failed = false;              // the last recording ended on a write error (disk full...)
+  std::uint64_t failures = 0;       // recordings ended by a write error since start
+  std::uint64_t free_bytes = 0;     // free space in the log folder (statvfs), at the last check
 };
 
 class RecorderControl {
@@ -27,6 +30,9 @@ class RecorderControl {
   // true: stopped, *path_or_error = the closed log file; false: why not (e.g. not recording).
   virtual bool stop(std::string* path_or_error) = 0;
   virtual RecorderStats stats() = 0;
+  // Recordings ended by a write error so far (any thread, lock-free): the pendant server
+  // turns a change into a `recorder_failed` event.
+  virtual std::uint64_t failures() const noexcept { return 0; }
 };
 
 }  // namespace ff::daemon

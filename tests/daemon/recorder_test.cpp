@@ -10,6 +10,9 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
+
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 
@@ -105,6 +108,62 @@ TEST(Recorder, a_fault_writes_the_flight_recorder_log) {
   ASSERT_EQ(st.flight_logs, 1u);
   const log::Log l = log::read_log_v1(st.last_flight_log);
   EXPECT_EQ(l.rows, 500u);
+}
+
+// Review hole 11: a write error (here RLIMIT_FSIZE: EFBIG, as a full disk gives ENOSPC) ends
+// the recording loudly: rows stop counting, recording false, failed with the error,
+// failures() counted; and start() is refused while the folder lacks min_free_bytes.
+TEST(Recorder, a_write_error_ends_the_recording_loudly_and_start_waits_for_space) {
+  Rig rig;
+  Recorder rec(rig.cycle->telemetry(), *rig.model, rig.dir, 2000, 0);
+  std::string path;
+  ASSERT_TRUE(rec.start(&path)) << path;
+  rig.run(100);
+  rec.drain();
+  ASSERT_EQ(rec.stats().rows, 100u);
+  // A 64 KiB file-size limit for this process from now on (SIGXFSZ ignored: write gives EFBIG).
+  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  rlimit old{};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old), 0);
+  rlimit small = old;
+  small.rlim_cur = 64 * 1024;
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  for (int i = 0; i < 20; ++i) {  // 2000 rows x ~300 bytes: well past 64 KiB
+    rig.run(100);
+    rec.drain();
+  }
+  const RecorderStats failed = rec.stats();
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &old), 0);
+  std::signal(SIGXFSZ, old_handler);
+  EXPECT_FALSE(failed.recording);
+  EXPECT_TRUE(failed.failed);
+  EXPECT_EQ(rec.failures(), 1u);
+  EXPECT_NE(failed.error.find("File too large"), std::string::npos) << failed.error;
+  EXPECT_LT(failed.rows, 2100u);  // the rows after the error are not counted
+  EXPECT_LE(failed.bytes, 64u * 1024u);
+  // Nothing counts any more.
+  rig.run(500);
+  rec.drain();
+  EXPECT_EQ(rec.stats().rows, failed.rows);
+  std::string why;
+  EXPECT_FALSE(rec.stop(&why));
+  EXPECT_NE(why.find("failed"), std::string::npos) << why;
+  // What was written before the error reads back, up to the last complete row.
+  const log::Log l = log::read_log_v1(path, log::ReadOptions{.skip_bad_rows = true});
+  EXPECT_GE(l.rows, 100u);
+  // start(): refused while the folder has less than min_free_bytes free, allowed again after.
+  rec.set_min_free_bytes(std::uint64_t{1} << 62);
+  std::string refused;
+  EXPECT_FALSE(rec.start(&refused));
+  EXPECT_NE(refused.find("disk full"), std::string::npos) << refused;
+  EXPECT_NE(refused.find("the last recording failed"), std::string::npos) << refused;
+  rec.set_min_free_bytes(0);
+  std::string again;
+  ASSERT_TRUE(rec.start(&again)) << again;
+  rig.run(100);
+  rec.drain();
+  EXPECT_EQ(rec.stats().rows, 100u);
+  EXPECT_FALSE(rec.stats().failed);
 }
 
 }  // namespace

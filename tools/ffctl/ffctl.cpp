@@ -189,6 +189,9 @@ class Conn {
         continue;
       }
       if ((*j)["id"] == id) return j;
+      // id null + error: the daemon refused the connection itself (e.g. too many clients on
+      // this socket) and closes it: report that, not "connection closed".
+      if ((*j)["id"].is_null() && !j->value("ok", true)) return j;
     }
     return std::nullopt;
   }
@@ -210,8 +213,11 @@ int unreachable(const std::string& path, const std::string& err) {
 
 int no_answer(const Conn& c) {
   if (g_interrupted.load()) return proto::kExitRuntime;
-  std::fprintf(stderr, "ffctl: %s from forcefreed at %s (systemctl status forcefreed)\n",
-               c.closed() ? "connection closed" : "no answer", c.path().c_str());
+  if (c.closed())
+    std::fprintf(stderr, "ffctl: forcefreed at %s closed the connection without an answer (it stopped, or dropped this client: "
+                         "journalctl -u forcefreed)\n", c.path().c_str());
+  else
+    std::fprintf(stderr, "ffctl: no answer from forcefreed at %s within the timeout (systemctl status forcefreed)\n", c.path().c_str());
   return proto::kExitRuntime;
 }
 
@@ -244,10 +250,23 @@ std::string join(const json& a, const char* sep = ",") {
 
 double num(const json& j, const char* k) { return j.contains(k) && j[k].is_number() ? j[k].get<double>() : std::nan(""); }
 
+// The daemon's notes for the operator: drives it waits for or lost, start-up warnings.
+std::string notes(const json& s) {
+  std::string o;
+  if (s.contains("drives_note") && s["drives_note"].is_string()) o += "drives: " + s["drives_note"].get<std::string>() + "\n";
+  for (const json& w : s.value("warnings", json::array()))
+    if (w.is_string()) o += "WARNING: " + w.get<std::string>() + "\n";
+  return o;
+}
+
 std::string table(const json& s) {
   constexpr double d = 57.29577951308232;
   std::ostringstream o;
   char line[256];
+  if (s.value("mode", "") == "starting") {  // no cycle yet: forcefreed waits for its drives
+    o << "mode starting (the control cycle is not running yet; torque off)\n" << notes(s);
+    return o.str();
+  }
   const json en = s.value("enabling", json::object());
   std::snprintf(line, sizeof line, "mode %-9s k %.2f  speed %.2f  enabling %s  cycle %llu\n",
                 s.value("mode", "?").c_str(), num(s, "k"), num(s, "speed_scale"),
@@ -274,11 +293,13 @@ std::string table(const json& s) {
                   num(j, "current_model_A"), num(j, "temp_C"), flags.c_str());
     o << line;
   }
+  o << notes(s);
   return o.str();
 }
 
 void print_status(const json& s) {
   std::cout << table(s);
+  if (s.value("mode", "") == "starting") return;
   const json rt = s.value("rt", json::object());
   std::cout << "rt " << (rt.value("ok", false) ? "ok" : "NOT real-time") << "  overruns " << rt.value("overruns", 0ull)
             << "  missed " << rt.value("missed_deadlines", 0ull) << "  telemetry dropped "
