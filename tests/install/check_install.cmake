@@ -77,7 +77,7 @@ if(NOT rc EQUAL 0 OR NOT passwd)
 endif()
 execute_process(COMMAND ${TMPFILES} --root=${ROOT} --create forcefree.conf
                 RESULT_VARIABLE rc ERROR_VARIABLE err)
-if(NOT rc EQUAL 0 OR NOT IS_DIRECTORY ${ROOT}/var/lib/forcefree/logs)
+if(NOT rc EQUAL 0 OR NOT IS_DIRECTORY ${ROOT}/var/lib/forcefree/logs OR NOT IS_DIRECTORY ${ROOT}/var/lib/forcefree/waypoints)
   message(FATAL_ERROR "systemd-tmpfiles --root --create failed (${rc}): ${err}")
 endif()
 

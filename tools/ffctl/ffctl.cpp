@@ -7,7 +7,9 @@
 #include <nlohmann/json.hpp>
 
 #include <poll.h>
+#include <sched.h>
 #include <signal.h>
+#include <sys/mman.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <time.h>
@@ -478,8 +480,27 @@ int watch(Conn& c, bool once, double rate, bool as_json) {
   return proto::kExitOk;
 }
 
+// The keepalive sender under CPU load (issue 10 item 5; daemon/PROTOCOL.md "Pendant
+// clients"): forcefreed drops teach to hold when no keepalive arrives for 200 ms, so this
+// loop asks for SCHED_FIFO kTeachPriority (below forcefreed's cycle, 80, and its pendant
+// thread, 70) and locks its memory, when allowed (root, or RLIMIT_RTPRIO / RLIMIT_MEMLOCK
+// from limits.conf for group forcefree). Otherwise it says so once and runs as it is.
+constexpr int kTeachPriority = 60;
+void request_realtime() {
+  sched_param sp{};
+  sp.sched_priority = kTeachPriority;
+  const int rc = sched_setscheduler(0, SCHED_FIFO, &sp);
+  const bool locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
+  if (rc != 0 || !locked)
+    std::fprintf(stderr, "ffctl: note: keepalives without %s%s%s (%s): under CPU load teach may drop to hold; "
+                         "allow RLIMIT_RTPRIO >= %d and RLIMIT_MEMLOCK for this user (see forcefreed's PROTOCOL.md)\n",
+                 rc != 0 ? "real-time priority" : "", rc != 0 && !locked ? " and " : "", !locked ? "locked memory" : "",
+                 std::strerror(errno), kTeachPriority);
+}
+
 // Holds the enabling device at 50 Hz, requests teach, shows the table; Ctrl-C releases.
 int teach(Conn& c) {
+  request_realtime();
   auto r = c.call({{"cmd", "enable"}});
   if (!r) return no_answer(c);
   if (!r->value("ok", false)) return report_error(*r);
