@@ -14,6 +14,7 @@
 
 #include <linux/can/error.h>
 
+#include <csignal>
 #include <cstdlib>
 
 #include "drivers/can_bus.hpp"
@@ -339,6 +340,65 @@ TEST(SimBus, stale_segment_of_departed_nodes_works_again) {
   ASSERT_EQ(a->send(frame(0x77)), SendStatus::Ok);
   ASSERT_EQ(b->receive(f, Clock::now() + 1s), RecvStatus::Ok);
   EXPECT_EQ(f.can_id, 0x77U);
+  be.cleanup();
+}
+
+// Review hole 12 ("a killed ffsim cannot be restarted on the same sim: name"): the segment is
+// not what breaks. A node SIGKILLed while it sleeps in receive() (its futex waiter count
+// stays) and that created the segment leaves a bus on which a new process on the same name
+// and a node that stayed exchange every frame both ways. (What did break was the restarted
+// drives' configuration: forcefreed re-configures them, tests/hil "a_killed_ffsim...".)
+TEST(SimBus, a_killed_node_leaves_a_bus_that_a_new_process_on_the_same_name_joins) {
+  SimBackend be;
+  std::string err;
+  int ready[2];
+  ASSERT_EQ(pipe(ready), 0);
+  const pid_t dead = fork();
+  ASSERT_GE(dead, 0);
+  if (dead == 0) {
+    auto n = be.open({}, err);  // the creator of the segment
+    const char c = n ? 'y' : 'n';
+    (void)!write(ready[1], &c, 1);
+    can_frame f{};
+    while (n) (void)n->receive(f, Clock::now() + 10s);  // asleep in FUTEX_WAIT when killed
+    _exit(1);
+  }
+  char c = 0;
+  ASSERT_EQ(read(ready[0], &c, 1), 1);
+  ASSERT_EQ(c, 'y');
+  auto stays = be.open({}, err);
+  ASSERT_TRUE(stays) << err;
+  std::this_thread::sleep_for(50ms);
+  ASSERT_EQ(kill(dead, SIGKILL), 0);
+  int status = 0;
+  ASSERT_EQ(waitpid(dead, &status, 0), dead);
+  const pid_t fresh = fork();
+  ASSERT_GE(fresh, 0);
+  if (fresh == 0) {  // echoes 100 frames back, +1 on the id
+    auto n = be.open({}, err);
+    if (!n) _exit(10);
+    const char ok = 'y';
+    (void)!write(ready[1], &ok, 1);
+    can_frame f{};
+    int echoed = 0;
+    while (echoed < 100 && n->receive(f, Clock::now() + 5s) == RecvStatus::Ok) {
+      f.can_id += 1;
+      if (n->send(f) == SendStatus::Ok) ++echoed;
+    }
+    _exit(echoed == 100 ? 0 : 11);
+  }
+  ASSERT_EQ(read(ready[0], &c, 1), 1);
+  int back = 0;
+  for (int i = 0; i < 100; ++i) {
+    ASSERT_EQ(stays->send(frame(0x100, static_cast<std::uint8_t>(i))), SendStatus::Ok);
+    can_frame f{};
+    if (stays->receive(f, Clock::now() + 5s) == RecvStatus::Ok && f.can_id == 0x101U && f.data[0] == static_cast<std::uint8_t>(i)) ++back;
+  }
+  ASSERT_EQ(waitpid(fresh, &status, 0), fresh);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  EXPECT_EQ(back, 100);
+  close(ready[0]);
+  close(ready[1]);
   be.cleanup();
 }
 

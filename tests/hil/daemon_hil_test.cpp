@@ -19,6 +19,10 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <sys/mount.h>
+
+#include <filesystem>
+#include <functional>
 #include <memory>
 #include <thread>
 
@@ -30,24 +34,40 @@ using json = nlohmann::json;
 
 const std::string kSrc = FF_SOURCE_DIR;
 
+struct RigOptions {
+  bool sim_first = true;                    // false: the daemon starts without drives on the bus
+  std::vector<std::string> daemon_args;     // appended to forcefreed's arguments
+  std::vector<std::string> daemon_prefix;   // e.g. a shell that sets the environment
+  std::function<void(const std::string& dir)> before_daemon;  // e.g. mount a small tmpfs
+};
+
 class Rig {
  public:
-  Rig() {
+  explicit Rig(RigOptions o = {}) {
     ::chmod(dir.path().c_str(), 0755);  // the permission test connects as another user
     bus = "sim:hil" + std::to_string(::getpid()) + "-" + std::to_string(counter()++);
+    if (o.sim_first) start_sim();
+    if (o.before_daemon) o.before_daemon(dir.path());
+    std::vector<std::string> d = o.daemon_prefix;
+    for (const std::string& a : {std::string(FORCEFREED_EXE), std::string("--config"), kSrc + "/config/robots/industrial-6kg-1400mm.yaml",
+                                 std::string("--bus"), bus, std::string("--socket"), dir.path() + "/pendant.sock", std::string("--log-dir"),
+                                 dir.path() + "/logs", std::string("--no-rt"), std::string("--max-missed"), std::string("200"),
+                                 std::string("--overrun-budget"), std::string("1000")})
+      d.push_back(a);
+    d.insert(d.end(), o.daemon_args.begin(), o.daemon_args.end());
+    daemon = std::make_unique<Process>(d);
+    if (o.sim_first && !daemon->wait_for("forcefreed: ready")) throw std::runtime_error("forcefreed did not start: " + daemon->output());
+  }
+  ~Rig() {
+    daemon->stop();
+    if (ffsim) ffsim->stop();
+  }
+  // ffsim on this rig's bus (again, after a kill: same bus name, same ctl socket).
+  void start_sim() {
     std::vector<std::string> sim = {FFSIM_EXE, "--plant", kSrc + "/config/plants/demo.yaml", "--bus", bus, "--ctl", dir.path() + "/ffsim.sock"};
     if (::geteuid() == 0) sim.insert(sim.begin(), {"/usr/bin/chrt", "-f", "70"});
     ffsim = std::make_unique<Process>(sim);
     if (!ffsim->wait_for("ffsim: ready")) throw std::runtime_error("ffsim did not start: " + ffsim->output());
-    daemon = std::make_unique<Process>(std::vector<std::string>{
-        FORCEFREED_EXE, "--config", kSrc + "/config/robots/industrial-6kg-1400mm.yaml", "--bus", bus, "--socket",
-        dir.path() + "/pendant.sock", "--log-dir", dir.path() + "/logs", "--no-rt", "--max-missed", "200",
-        "--overrun-budget", "1000"});
-    if (!daemon->wait_for("forcefreed: ready")) throw std::runtime_error("forcefreed did not start: " + daemon->output());
-  }
-  ~Rig() {
-    daemon->stop();
-    ffsim->stop();
   }
   RunResult ffctl(std::vector<std::string> args) {
     args.insert(args.begin(), {FFCTL_EXE, "--socket", dir.path() + "/pendant.sock"});
@@ -317,6 +337,193 @@ TEST(Hil, a_hand_moves_the_arm_in_teach_and_not_in_hold) {
   std::printf("hand pulling with <= 60 N: hold moved %.2f deg, teach moved %.2f deg (J1/J2, max)\n", hold_moved, teach_moved);
   EXPECT_LT(hold_moved, 0.5);
   EXPECT_GT(teach_moved, 1.0);
+}
+
+// Review hole 7: drive power comes up after the PC. The daemon must not exit: it waits,
+// says so in status, keeps the torque off, and comes up (disabled) when the drives appear.
+TEST(Hil, drives_powered_after_the_daemon_are_waited_for_and_come_up_disabled) {
+  RigOptions o;
+  o.sim_first = false;
+  o.daemon_args = {"--drive-retry-ms", "300"};
+  Rig rig(o);
+  ASSERT_TRUE(rig.daemon->wait_for("waiting for drives", 10s)) << rig.daemon->output();
+  json s;
+  for (int i = 0; i < 100; ++i) {  // the sockets listen while the daemon waits
+    s = rig.status();
+    if (s.is_object()) break;
+    std::this_thread::sleep_for(50ms);
+  }
+  ASSERT_TRUE(s.is_object()) << rig.daemon->output();
+  EXPECT_EQ(s.value("mode", ""), "starting") << s.dump();
+  EXPECT_EQ(s.value("drives_note", ""), "waiting for drives: joints 1-6 not answering") << s.dump();
+  const RunResult text = rig.ffctl({"status"});
+  EXPECT_EQ(text.rc, 0);
+  EXPECT_NE(text.out.find("waiting for drives: joints 1-6 not answering"), std::string::npos) << text.out;
+  const RunResult hold = rig.ffctl({"mode", "hold"});
+  EXPECT_EQ(hold.rc, 3) << hold.out << hold.err;
+  EXPECT_NE(hold.err.find("waiting for drives"), std::string::npos) << hold.err;
+  std::this_thread::sleep_for(1s);  // a few retries: still running, never gave up
+  ASSERT_TRUE(rig.daemon->running()) << rig.daemon->output();
+  rig.start_sim();  // drive power on
+  ASSERT_TRUE(rig.daemon->wait_for("forcefreed: ready", 20s)) << rig.daemon->output();
+  ASSERT_TRUE(rig.wait_mode("disabled"));
+  s = rig.status();
+  EXPECT_TRUE(s["drives_note"].is_null()) << s.dump();
+  for (const auto& d : s["drives"]) EXPECT_FALSE(d["enabled"].get<bool>()) << d.dump();  // no torque by itself
+  EXPECT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+  EXPECT_TRUE(rig.wait_mode("hold"));
+}
+
+// Review hole 8: nothing created the waypoints folder, so `waypoint save` failed.
+TEST(Hil, waypoint_save_works_on_a_fresh_state_folder) {
+  Rig rig;
+  ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+  ASSERT_TRUE(rig.wait_mode("hold"));
+  std::this_thread::sleep_for(200ms);
+  ASSERT_EQ(rig.ffctl({"waypoint", "add"}).rc, 0);
+  const RunResult save = rig.ffctl({"waypoint", "save", "wp1"});
+  EXPECT_EQ(save.rc, 0) << save.out << save.err;
+  EXPECT_TRUE(std::filesystem::is_regular_file(rig.dir.path() + "/waypoints/wp1.json")) << save.out << save.err;
+  EXPECT_EQ(rig.ffctl({"waypoint", "load", "wp1"}).rc, 0);
+}
+
+// Review hole 9: 128 idle connections to status.sock locked root out of estop. Now each
+// socket has its own limit; estop on pendant.sock succeeds, and a status client beyond the
+// limit is told why instead of "connection closed".
+TEST(Hil, idle_connections_to_the_status_socket_cannot_lock_the_operator_out_of_estop) {
+  Rig rig;
+  ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+  ASSERT_TRUE(rig.wait_mode("hold"));
+  std::vector<int> fds;
+  for (int i = 0; i < 140; ++i) {
+    const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::snprintf(a.sun_path, sizeof a.sun_path, "%s", (rig.dir.path() + "/status.sock").c_str());
+    if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) fds.push_back(fd);
+    else ::close(fd);
+  }
+  std::this_thread::sleep_for(300ms);  // the server has accepted (or turned away) them all
+  const RunResult estop = rig.ffctl({"estop"});
+  EXPECT_EQ(estop.rc, 0) << estop.out << estop.err;
+  EXPECT_TRUE(rig.wait_mode("fault"));
+  const RunResult full = run({FFCTL_EXE, "--socket", rig.dir.path() + "/status.sock", "status"});
+  EXPECT_NE(full.rc, 0);
+  EXPECT_NE(full.err.find("too many clients on " + rig.dir.path() + "/status.sock"), std::string::npos) << full.err;
+  EXPECT_EQ(full.err.find("connection closed"), std::string::npos) << full.err;
+  for (int fd : fds) ::close(fd);
+  EXPECT_EQ(rig.ffctl({"reset"}).rc, 0);
+}
+
+// Review hole 11: a full disk lost recorder data silently. On a 1 MiB tmpfs the recording
+// fails loudly: status, an event, a journal line, rows that stop; record start is refused
+// until there is space again.
+TEST(Hil, a_full_disk_fails_the_recording_loudly_and_start_waits_for_space) {
+  if (::geteuid() != 0) GTEST_SKIP() << "needs root to mount a small tmpfs";
+  bool mounted = false;
+  std::string logs;
+  RigOptions o;
+  o.daemon_args = {"--recorder-min-free-kb", "256"};
+  o.before_daemon = [&](const std::string& dir) {
+    logs = dir + "/logs";
+    std::filesystem::create_directories(logs);
+    mounted = ::mount("tmpfs", logs.c_str(), "tmpfs", 0, "size=1m,mode=0755") == 0;
+  };
+  std::unique_ptr<Rig> rig;
+  try {
+    rig = std::make_unique<Rig>(o);
+  } catch (...) {
+    if (mounted) ::umount(logs.c_str());
+    throw;
+  }
+  struct Unmount {
+    std::string path;
+    bool on;
+    ~Unmount() {
+      if (on) ::umount2(path.c_str(), MNT_DETACH);
+    }
+  } unmount{logs, mounted};
+  if (!mounted) GTEST_SKIP() << "mount tmpfs failed: " << std::strerror(errno);
+  const RunResult start = rig->ffctl({"record", "start"});
+  ASSERT_EQ(start.rc, 0) << start.out << start.err;
+  json rec;
+  for (int i = 0; i < 300; ++i) {  // about 300 bytes a cycle: 1 MiB lasts a few seconds
+    rec = rig->status()["recorder"];
+    if (rec.value("failed", false)) break;
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_TRUE(rec.value("failed", false)) << rec.dump();
+  EXPECT_FALSE(rec.value("recording", true));
+  EXPECT_NE(rec.value("error", "").find("No space left on device"), std::string::npos) << rec.dump();
+  const auto rows = rec.value("rows", 0ull);
+  std::this_thread::sleep_for(300ms);
+  EXPECT_EQ(rig->status()["recorder"].value("rows", 0ull), rows);  // rows stop counting
+  EXPECT_TRUE(rig->daemon->wait_for("recorder: FAILED", 2s)) << rig->daemon->output();
+  const json ev = json::parse(rig->ffctl({"--json", "events", "256"}).out, nullptr, false);
+  bool event = false;
+  for (const auto& e : ev.value("events", json::array())) event = event || e.value("kind", "") == "recorder_failed";
+  EXPECT_TRUE(event) << rig->events();
+  const RunResult again = rig->ffctl({"record", "start"});
+  EXPECT_EQ(again.rc, 3) << again.out << again.err;
+  EXPECT_NE(again.err.find("disk full"), std::string::npos) << again.err;
+  // Space back (the operator moved the log away): recording works again.
+  for (const auto& f : std::filesystem::directory_iterator(logs)) std::filesystem::remove(f.path());
+  const RunResult after = rig->ffctl({"record", "start"});
+  EXPECT_EQ(after.rc, 0) << after.out << after.err;
+  EXPECT_EQ(rig->ffctl({"record", "stop"}).rc, 0);
+  rig.reset();  // the daemon closes its files before the unmount
+}
+
+// Review hole 12: a killed ffsim restarted on the same sim: name. The new drives boot
+// unconfigured (pre-operational): the daemon re-configures them while the torque is off,
+// and reset then recovers.
+TEST(Hil, a_killed_ffsim_restarted_on_the_same_bus_is_taken_back_after_reset) {
+  RigOptions o;
+  o.daemon_args = {"--drive-retry-ms", "300"};
+  Rig rig(o);
+  ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+  ASSERT_TRUE(rig.wait_mode("hold"));
+  ::kill(rig.ffsim->pid(), SIGKILL);
+  rig.ffsim->stop();
+  ASSERT_TRUE(rig.wait_mode("fault", 10s)) << rig.events();
+  EXPECT_NE(rig.status().dump().find("data_lost"), std::string::npos);
+  rig.start_sim();
+  bool reset = false;
+  for (int i = 0; i < 100 && !reset; ++i) {  // refused while the cause is present
+    reset = rig.ffctl({"reset"}).rc == 0;
+    if (!reset) std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_TRUE(reset) << rig.events() << rig.daemon->output();
+  ASSERT_TRUE(rig.wait_mode("disabled"));
+  ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+  ASSERT_TRUE(rig.wait_mode("hold")) << rig.events();
+  std::this_thread::sleep_for(300ms);
+  const json s = rig.status();
+  for (const auto& d : s["drives"]) EXPECT_TRUE(d["enabled"].get<bool>()) << d.dump();
+}
+
+// Review hole 13: an unknown --group was dropped silently (only root could then control).
+TEST(Hil, an_unknown_group_is_warned_about_at_start_and_in_status) {
+  RigOptions o;
+  o.daemon_args = {"--group", "no-such-group-ff"};
+  Rig rig(o);
+  EXPECT_NE(rig.daemon->output().find("WARNING: group 'no-such-group-ff' (--group) does not exist"), std::string::npos)
+      << rig.daemon->output();
+  const json s = rig.status();
+  ASSERT_TRUE(s["warnings"].is_array()) << s.dump();
+  EXPECT_NE(s["warnings"].dump().find("no-such-group-ff"), std::string::npos) << s.dump();
+  EXPECT_NE(rig.ffctl({"status"}).out.find("WARNING: group 'no-such-group-ff'"), std::string::npos);
+}
+
+// Journal priorities: under systemd ($JOURNAL_STREAM names stderr) every line carries an
+// sd-daemon prefix, faults at err (<3>), so `journalctl -p err` finds them.
+TEST(Hil, journal_lines_carry_priorities_and_faults_are_errors) {
+  RigOptions o;
+  o.daemon_prefix = {"/bin/sh", "-c", "JOURNAL_STREAM=$(stat -L -c %d:%i /proc/self/fd/2) exec \"$0\" \"$@\""};
+  Rig rig(o);
+  EXPECT_NE(rig.daemon->output().find("<6>forcefreed: ready"), std::string::npos) << rig.daemon->output();
+  ASSERT_EQ(rig.ffctl({"estop"}).rc, 0);
+  EXPECT_TRUE(rig.daemon->wait_for("<3>forcefreed: event fault", 5s)) << rig.daemon->output();
 }
 
 }  // namespace
