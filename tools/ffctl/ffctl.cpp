@@ -178,8 +178,10 @@ class Conn {
   // Sends and waits for the reply with that id; pushed lines go to `latest`.
   std::optional<json> call(const json& req, int timeout_ms = 3000) {
     const int id = send(req);
-    if (id < 0) {
+    if (id < 0) {  // the daemon closed first: it may have said why (a refused connection)
+      auto j = next(200);
       closed_ = true;
+      if (j && j->contains("id") && (*j)["id"].is_null() && !j->value("ok", true)) return j;
       return std::nullopt;
     }
     const std::int64_t end = mono_ms() + timeout_ms;
