@@ -7,7 +7,9 @@
 #include <nlohmann/json.hpp>
 
 #include <poll.h>
+#include <sched.h>
 #include <signal.h>
+#include <sys/mman.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <time.h>
@@ -177,8 +179,10 @@ class Conn {
   // Sends and waits for the reply with that id; pushed lines go to `latest`.
   std::optional<json> call(const json& req, int timeout_ms = 3000) {
     const int id = send(req);
-    if (id < 0) {
+    if (id < 0) {  // the daemon closed first: it may have said why (a refused connection)
+      auto j = next(200);
       closed_ = true;
+      if (j && j->contains("id") && (*j)["id"].is_null() && !j->value("ok", true)) return j;
       return std::nullopt;
     }
     const std::int64_t end = mono_ms() + timeout_ms;
@@ -190,6 +194,9 @@ class Conn {
         continue;
       }
       if ((*j)["id"] == id) return j;
+      // id null + error: the daemon refused the connection itself (e.g. too many clients on
+      // this socket) and closes it: report that, not "connection closed".
+      if ((*j)["id"].is_null() && !j->value("ok", true)) return j;
     }
     return std::nullopt;
   }
@@ -211,8 +218,11 @@ int unreachable(const std::string& path, const std::string& err) {
 
 int no_answer(const Conn& c) {
   if (g_interrupted.load()) return proto::kExitRuntime;
-  std::fprintf(stderr, "ffctl: %s from forcefreed at %s (systemctl status forcefreed)\n",
-               c.closed() ? "connection closed" : "no answer", c.path().c_str());
+  if (c.closed())
+    std::fprintf(stderr, "ffctl: forcefreed at %s closed the connection without an answer (it stopped, or dropped this client: "
+                         "journalctl -u forcefreed)\n", c.path().c_str());
+  else
+    std::fprintf(stderr, "ffctl: no answer from forcefreed at %s within the timeout (systemctl status forcefreed)\n", c.path().c_str());
   return proto::kExitRuntime;
 }
 
@@ -245,10 +255,23 @@ std::string join(const json& a, const char* sep = ",") {
 
 double num(const json& j, const char* k) { return j.contains(k) && j[k].is_number() ? j[k].get<double>() : std::nan(""); }
 
+// The daemon's notes for the operator: drives it waits for or lost, start-up warnings.
+std::string notes(const json& s) {
+  std::string o;
+  if (s.contains("drives_note") && s["drives_note"].is_string()) o += "drives: " + s["drives_note"].get<std::string>() + "\n";
+  for (const json& w : s.value("warnings", json::array()))
+    if (w.is_string()) o += "WARNING: " + w.get<std::string>() + "\n";
+  return o;
+}
+
 std::string table(const json& s) {
   constexpr double d = 57.29577951308232;
   std::ostringstream o;
   char line[256];
+  if (s.value("mode", "") == "starting") {  // no cycle yet: forcefreed waits for its drives
+    o << "mode starting (the control cycle is not running yet; torque off)\n" << notes(s);
+    return o.str();
+  }
   const json en = s.value("enabling", json::object());
   std::snprintf(line, sizeof line, "mode %-9s k %.2f  speed %.2f  enabling %s  cycle %llu\n",
                 s.value("mode", "?").c_str(), num(s, "k"), num(s, "speed_scale"),
@@ -279,11 +302,13 @@ std::string table(const json& s) {
                   num(j, "current_model_A"), num(j, "temp_C"), flags.c_str());
     o << line;
   }
+  o << notes(s);
   return o.str();
 }
 
 void print_status(const json& s) {
   std::cout << table(s);
+  if (s.value("mode", "") == "starting") return;
   const json rt = s.value("rt", json::object());
   std::cout << "rt " << (rt.value("ok", false) ? "ok" : "NOT real-time") << "  overruns " << rt.value("overruns", 0ull)
             << "  missed " << rt.value("missed_deadlines", 0ull) << "  telemetry dropped "
@@ -465,8 +490,27 @@ int watch(Conn& c, bool once, double rate, bool as_json) {
   return proto::kExitOk;
 }
 
+// The keepalive sender under CPU load (issue 10 item 5; daemon/PROTOCOL.md "Pendant
+// clients"): forcefreed drops teach to hold when no keepalive arrives for 200 ms, so this
+// loop asks for SCHED_FIFO kTeachPriority (below forcefreed's cycle, 80, and its pendant
+// thread, 70) and locks its memory, when allowed (root, or RLIMIT_RTPRIO / RLIMIT_MEMLOCK
+// from limits.conf for group forcefree). Otherwise it says so once and runs as it is.
+constexpr int kTeachPriority = 60;
+void request_realtime() {
+  sched_param sp{};
+  sp.sched_priority = kTeachPriority;
+  const int rc = sched_setscheduler(0, SCHED_FIFO, &sp);
+  const bool locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
+  if (rc != 0 || !locked)
+    std::fprintf(stderr, "ffctl: note: keepalives without %s%s%s (%s): under CPU load teach may drop to hold; "
+                         "allow RLIMIT_RTPRIO >= %d and RLIMIT_MEMLOCK for this user (see forcefreed's PROTOCOL.md)\n",
+                 rc != 0 ? "real-time priority" : "", rc != 0 && !locked ? " and " : "", !locked ? "locked memory" : "",
+                 std::strerror(errno), kTeachPriority);
+}
+
 // Holds the enabling device at 50 Hz, requests teach, shows the table; Ctrl-C releases.
 int teach(Conn& c) {
+  request_realtime();
   auto r = c.call({{"cmd", "enable"}});
   if (!r) return no_answer(c);
   if (!r->value("ok", false)) return report_error(*r);
