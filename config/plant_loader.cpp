@@ -73,24 +73,25 @@ constexpr Key kTruthJointKeys[] = {
      .description = "added to the true friction, any effect of the vocabulary incl. lugre "
                     "(not payload); replaces the model's effect of the same name"},
     {.name = "breakaway_Nm", .type = Type::number_or_auto, .unit = kNm,
-     .default_text = "auto", .min = 0, .description = "static friction; auto = friction at creeping speed"},
-    {.name = "current_noise_A", .unit = kAmpere, .min = 0,
+     .default_text = "auto", .min = 0, .max = 5000,
+     .description = "static friction; auto = friction at creeping speed"},
+    {.name = "current_noise_A", .unit = kAmpere, .min = 0, .max = 100,
      .description = "standard deviation of the measured current"},
-    {.name = "current_quantum_A", .unit = kAmpere, .min = 0,
+    {.name = "current_quantum_A", .unit = kAmpere, .min = 0, .max = 100,
      .description = "resolution of the measured current; 0 = none"},
-    {.name = "velocity_noise_rad_s", .unit = kRadPerS, .min = 0,
+    {.name = "velocity_noise_rad_s", .unit = kRadPerS, .min = 0, .max = 100,
      .description = "standard deviation of the measured velocity"},
     {.name = "encoder_quantum_rad", .type = Type::number_or_auto, .unit = kRad,
-     .default_text = "auto", .min = 0,
+     .default_text = "auto", .min = 0, .max = 1,
      .description = "position resolution; auto = 2 pi / (encoder_counts_per_rev gear_ratio); 0 = none"},
     {.name = "current_bandwidth_Hz", .unit = kHz, .default_number = 1000, .min = 0, .max = 1e6,
      .min_open = true, .description = "current loop bandwidth (first order)"},
-    {.name = "winding_resistance_ohm", .unit = kOhm, .default_number = 1, .min = 0,
+    {.name = "winding_resistance_ohm", .unit = kOhm, .default_number = 1, .min = 0, .max = 1000,
      .description = "copper loss R I^2 heats the joint"},
     {.name = "thermal_capacity_J_per_K", .unit = kJPerK, .default_number = 3000, .min = 0,
-     .min_open = true, .description = "heat capacity of the joint"},
+     .max = 1e7, .min_open = true, .description = "heat capacity of the joint"},
     {.name = "thermal_resistance_K_per_W", .unit = kKPerW, .default_number = 0.4, .min = 0,
-     .min_open = true, .description = "joint to ambient"},
+     .max = 100, .min_open = true, .description = "joint to ambient"},
 };
 constexpr Section kTruthJoint{"truth joint", kTruthJointKeys,
                               "One joint of the truth: what differs from the model, and its sensors."};
@@ -363,7 +364,8 @@ std::string plant_schema_doc() {
     // Appends, not "literal" + string: GCC 12 false -Wrestrict (PR 105329).
     out.append("  ").append(e.name).append(":");
     for (const model::EffectParamInfo& p : e.params)
-      out.append(" ").append(p.name).append(p.default_value ? "" : "*");
+      out.append(" ").append(p.name).append(p.default_value ? "" : "*").append(" ").append(range_text(
+          Key{.name = p.name, .min = p.min, .max = p.max}));
     out.append(e.truth_only ? " (truth only)" : "").append("\n");
   }
   out += "  (* = required)\n";

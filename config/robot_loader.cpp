@@ -5,10 +5,14 @@
 
 #include <algorithm>
 #include <cmath>
-#include <filesystem>
+#include <cerrno>
+#include <cstring>
 #include <optional>
-#include <fstream>
 #include <sstream>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 namespace ff::config {
 namespace {
@@ -38,7 +42,8 @@ constexpr Section kTop{kTopLevel, kTopKeys, "Top level of a robot file."};
 constexpr Key kRobotKeys[] = {
     {.name = "name", .type = Type::string, .required = true, .description = "robot model name"},
     {.name = "gravity_m_s2", .type = Type::vec3, .unit = kMPerS2,
-     .default_vec = {0.0, 0.0, -9.81}, .description = "gravity in the base frame"},
+     .default_vec = {0.0, 0.0, -9.81}, .min = -20, .max = 20,
+     .description = "gravity in the base frame; |g| <= 20 (Earth 9.81, any tilt)"},
 };
 constexpr Section kRobot{"robot", kRobotKeys, "Identity of the arm."};
 
@@ -81,23 +86,23 @@ constexpr Key kLimitsKeys[] = {
      .description = "lower position limit"},
     {.name = "pos_max_deg", .unit = kDeg, .required = true, .min = -720, .max = 720,
      .description = "upper position limit, > pos_min_deg"},
-    {.name = "speed_max_deg_s", .unit = kDegPerS, .required = true, .min = 0, .min_open = true,
-     .description = "maximum joint speed"},
+    {.name = "speed_max_deg_s", .unit = kDegPerS, .required = true, .min = 0, .max = 3600,
+     .min_open = true, .description = "maximum joint speed (10 turns/s)"},
 };
 constexpr Section kLimits{"limits", kLimitsKeys, "Limits in joint position (pos) coordinates."};
 
 constexpr Key kDriveKeys[] = {
     {.name = "node_id", .type = Type::integer, .required = true, .min = 1, .max = 127,
      .description = "CANopen node id, unique"},
-    {.name = "kt_joint_Nm_per_A", .unit = kNmPerA, .required = true, .min = 0, .min_open = true,
+    {.name = "kt_joint_Nm_per_A", .unit = kNmPerA, .required = true, .min = 1e-3, .max = 1e3,
      .description = "joint-side torque constant (paper 000 eq. 3, Table II)"},
-    {.name = "rated_current_A", .unit = kAmpere, .required = true, .min = 0, .min_open = true,
-     .description = "continuous current"},
-    {.name = "peak_current_A", .unit = kAmpere, .required = true, .min = 0, .min_open = true,
-     .description = "peak current, >= rated_current_A"},
+    {.name = "rated_current_A", .unit = kAmpere, .required = true, .min = 0, .max = 1000,
+     .min_open = true, .description = "continuous current"},
+    {.name = "peak_current_A", .unit = kAmpere, .required = true, .min = 0, .max = 1000,
+     .min_open = true, .description = "peak current, >= rated_current_A"},
     {.name = "encoder_counts_per_rev", .type = Type::integer, .required = true, .min = 1,
      .max = 1e12, .description = "motor-side encoder counts per motor turn"},
-    {.name = "gear_ratio", .required = true, .min = 0, .min_open = true,
+    {.name = "gear_ratio", .required = true, .min = 1e-2, .max = 1e4,
      .description = "motor turns per joint turn"},
     {.name = "polarity", .type = Type::sign, .required = true,
      .description = "-1 or +1: drive direction vs pos (drive configuration, not DH)"},
@@ -115,7 +120,7 @@ constexpr Section kTemperature{"temperature", kTemperatureKeys,
                                "Joint temperature, which selects the friction set (paper 000 II.D)."};
 
 constexpr Key kLinkKeys[] = {
-    {.name = "mass_kg", .unit = kKg, .required = true, .min = 0,
+    {.name = "mass_kg", .unit = kKg, .required = true, .min = 0, .max = 500,
      .description = "link mass; 0 only with zero inertia"},
     {.name = "com_m", .type = Type::vec3, .unit = kMetre, .required = true, .min = -10, .max = 10,
      .description = "centre of mass in the link frame"},
@@ -125,12 +130,13 @@ constexpr Key kLinkKeys[] = {
 constexpr Section kLink{"link", kLinkKeys, "Inertial parameters of the link after the joint."};
 
 constexpr Key kInertiaKeys[] = {
-    {.name = "xx", .unit = kKgM2, .required = true, .min = 0, .description = "I_xx"},
-    {.name = "yy", .unit = kKgM2, .required = true, .min = 0, .description = "I_yy"},
-    {.name = "zz", .unit = kKgM2, .required = true, .min = 0, .description = "I_zz"},
-    {.name = "xy", .unit = kKgM2, .description = "I_xy, off-diagonal element of the tensor"},
-    {.name = "xz", .unit = kKgM2, .description = "I_xz"},
-    {.name = "yz", .unit = kKgM2, .description = "I_yz"},
+    {.name = "xx", .unit = kKgM2, .required = true, .min = 0, .max = 1000, .description = "I_xx"},
+    {.name = "yy", .unit = kKgM2, .required = true, .min = 0, .max = 1000, .description = "I_yy"},
+    {.name = "zz", .unit = kKgM2, .required = true, .min = 0, .max = 1000, .description = "I_zz"},
+    {.name = "xy", .unit = kKgM2, .min = -1000, .max = 1000,
+     .description = "I_xy, off-diagonal element of the tensor"},
+    {.name = "xz", .unit = kKgM2, .min = -1000, .max = 1000, .description = "I_xz"},
+    {.name = "yz", .unit = kKgM2, .min = -1000, .max = 1000, .description = "I_yz"},
 };
 constexpr Section kInertia{"inertia", kInertiaKeys,
                            "Symmetric inertia tensor [[xx,xy,xz],[xy,yy,yz],[xz,yz,zz]] in kg m^2."};
@@ -156,10 +162,12 @@ constexpr Section kFriction{"friction", kFrictionKeys,
 constexpr Key kFrictionSetKeys[] = {
     {.name = "temperature_C", .unit = kCelsius, .required = true, .min = -50, .max = 200,
      .description = "joint temperature at which the set was identified"},
-    {.name = "fc", .unit = kTableUnit, .required = true, .min = 0, .description = "Coulomb term"},
-    {.name = "fv", .unit = kTableUnit, .min = 0, .description = "viscous term, per velocity unit"},
-    {.name = "fb", .unit = kTableUnit, .description = "second-order term"},
-    {.name = "ft", .unit = kTableUnit, .description = "third-order term"},
+    {.name = "fc", .unit = kTableUnit, .required = true, .min = 0, .max = 5000,
+     .description = "Coulomb term"},
+    {.name = "fv", .unit = kTableUnit, .min = 0, .max = 1000,
+     .description = "viscous term, per velocity unit"},
+    {.name = "fb", .unit = kTableUnit, .min = -1000, .max = 1000, .description = "second-order term"},
+    {.name = "ft", .unit = kTableUnit, .min = -1000, .max = 1000, .description = "third-order term"},
 };
 constexpr Section kFrictionSet{
     "friction set", kFrictionSetKeys,
@@ -170,20 +178,20 @@ constexpr Key kJointCompKeys[] = {
     {.name = "static_friction", .type = Type::choice, .default_text = "sigmoid",
      .choices = kStaticMethods,
      .description = "paper 000 III.C: sigmoid (joints 2, 3, 5) or dither (joints 1, 4, 6)"},
-    {.name = "sigmoid_b_s_per_rad", .unit = kSPerRad, .default_number = 50, .min = 0,
+    {.name = "sigmoid_b_s_per_rad", .unit = kSPerRad, .default_number = 50, .min = 0, .max = 1e4,
      .min_open = true, .description = "b of the sigmoid fc tanh(b|v|/2)"},
     {.name = "dither_amplitude_ratio", .default_number = 1, .min = 0, .max = 3,
      .description = "dither amplitude / fc"},
     {.name = "dither_period_ms", .unit = kMs, .default_number = 20, .min = 0, .max = 1000,
      .min_open = true, .description = "full period of the dither square wave"},
     {.name = "dither_speed_threshold_deg_s", .unit = kDegPerS, .default_number = 2, .min = 0,
-     .min_open = true, .description = "dither fades out from 0 to this speed"},
+     .max = 360, .min_open = true, .description = "dither fades out from 0 to this speed"},
     {.name = "limit_zone_deg", .unit = kDeg, .default_number = 10, .min = 0, .max = 90,
      .description = "friction compensation withdrawn over this zone before a limit (Fig. 10)"},
     {.name = "teach_speed_limit_deg_s", .unit = kDegPerS, .default_number = 30, .min = 0,
-     .min_open = true, .description = "III.E speed threshold, <= limits.speed_max_deg_s"},
+     .max = 3600, .min_open = true, .description = "III.E speed threshold, <= limits.speed_max_deg_s"},
     {.name = "damping_Nm_s_per_rad", .unit = kNmSPerRad, .default_number = 50, .min = 0,
-     .description = "active damping beyond the threshold"},
+     .max = 1e4, .description = "active damping beyond the threshold"},
 };
 constexpr Section kJointComp{"joint compensation", kJointCompKeys,
                              "Per-joint settings of the teaching law (paper 000 III.C-E)."};
@@ -197,7 +205,7 @@ constexpr Key kPoseKeys[] = {
 constexpr Section kPose{"pose", kPoseKeys, "A fixed transform."};
 
 constexpr Key kPayloadKeys[] = {
-    {.name = "mass_kg", .unit = kKg, .min = 0, .description = "payload mass"},
+    {.name = "mass_kg", .unit = kKg, .min = 0, .max = 1000, .description = "payload mass"},
     {.name = "com_m", .type = Type::vec3, .unit = kMetre, .min = -10, .max = 10,
      .description = "centre of mass in the flange frame"},
     {.name = "inertia_kg_m2", .type = Type::mapping, .section = "inertia",
@@ -211,11 +219,11 @@ constexpr Key kCompKeys[] = {
     {.name = "velocity_fade_start_ratio", .default_number = 0.8, .min = 0, .max = 1,
      .min_open = true, .description = "viscous fade starts at this fraction of the speed limit"},
     {.name = "tcp_speed_limit_mm_s", .unit = kMmPerS, .default_number = 250, .min = 0,
-     .min_open = true, .description = "TCP speed limit while hand guiding (ISO 10218-1)"},
+     .max = 5000, .min_open = true, .description = "TCP speed limit while hand guiding (ISO 10218-1)"},
     {.name = "tcp_damping_N_s_per_m", .unit = kNSPerM, .default_number = 200, .min = 0,
-     .description = "damping beyond the TCP speed limit"},
+     .max = 1e5, .description = "damping beyond the TCP speed limit"},
     {.name = "torque_rate_limit_Nm_s", .unit = kNmPerS, .default_number = 1000, .min = 0,
-     .min_open = true, .description = "slew-rate limit of the commanded torque"},
+     .max = 1e6, .min_open = true, .description = "slew-rate limit of the commanded torque"},
     {.name = "lowpass_cutoff_Hz", .unit = kHz, .default_number = 100, .min = 0, .max = 500,
      .min_open = true, .max_open = true, .description = "command low-pass, below the 1 kHz Nyquist"},
 };
@@ -442,6 +450,11 @@ std::optional<RobotDescription> read_robot(const Node& root, Diagnostics& d,
   const Fields rb(top.node("robot"), kRobot, d, &root);
   robot.name = rb.text("name");
   robot.gravity_m_s2 = rb.vec3("gravity_m_s2");
+  // Each component is in [-20, 20] (the table); the vector's length must be too.
+  constexpr double kMaxGravity_m_s2 = 20.0;
+  if (rb.has("gravity_m_s2") && robot.gravity_m_s2.norm() > kMaxGravity_m_s2)
+    d.error(rb.where("gravity_m_s2"), "expected |gravity_m_s2| <= " + num(kMaxGravity_m_s2) +
+                                          " m/s^2, got " + num(robot.gravity_m_s2.norm()));
 
   if (const Node* js = top.node("joints")) {
     const std::size_t n = js->items.size();
@@ -514,24 +527,47 @@ LoadResult load_robot_file(const std::string& path) {
 
 bool read_config_file(const std::string& path, std::string& text, std::string& error) {
   try {
-    std::error_code ec;
-    if (std::filesystem::is_directory(path, ec)) {
+    // O_NONBLOCK: opening a FIFO with no writer returns at once instead of waiting for one
+    // (then fstat refuses it); a regular file ignores the flag.
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK | O_NOCTTY);
+    if (fd < 0) {
+      error = std::string("cannot open the file: ") + std::strerror(errno);
+      return false;
+    }
+    struct Closer {
+      int fd;
+      ~Closer() { ::close(fd); }
+    } closer{fd};
+    struct stat st {};
+    if (::fstat(fd, &st) != 0) {
+      error = std::string("cannot stat the file: ") + std::strerror(errno);
+      return false;
+    }
+    if (S_ISDIR(st.st_mode)) {
       error = "cannot read: a directory, not a file";
       return false;
     }
-    std::ifstream in(path, std::ios::binary);
-    if (!in) {
-      error = "cannot open the file";
+    if (!S_ISREG(st.st_mode)) {  // a FIFO, socket or device (/dev/zero, /dev/stdin, ...)
+      error = std::string("cannot read: not a regular file (") +
+              (S_ISFIFO(st.st_mode) ? "a FIFO" : S_ISSOCK(st.st_mode) ? "a socket"
+                                                                      : "a device") +
+              ")";
       return false;
     }
-    // Bounded read: --config /dev/zero must fail, not fill memory.
+    // Bounded read: a file that grows while it is read must still fail, not fill memory.
     text.assign(kMaxConfigBytes + 1, '\0');
-    in.read(text.data(), static_cast<std::streamsize>(text.size()));
-    if (in.bad()) {
-      error = "cannot read the file";
-      return false;
+    std::size_t got = 0;
+    while (got < text.size()) {
+      const ssize_t k = ::read(fd, text.data() + got, text.size() - got);
+      if (k < 0 && errno == EINTR) continue;
+      if (k < 0) {
+        error = std::string("cannot read the file: ") + std::strerror(errno);
+        return false;
+      }
+      if (k == 0) break;
+      got += static_cast<std::size_t>(k);
     }
-    text.resize(static_cast<std::size_t>(in.gcount()));
+    text.resize(got);
     if (text.size() > kMaxConfigBytes) {
       error = "file larger than " + std::to_string(kMaxConfigBytes >> 20) + " MiB: not a config file";
       return false;
@@ -575,7 +611,8 @@ std::string robot_schema_doc() {
     // Appends, not "literal" + string: GCC 12 false -Wrestrict (PR 105329).
     out.append("  ").append(e.name).append(":");
     for (const model::EffectParamInfo& p : e.params)
-      out.append(" ").append(p.name).append(p.default_value ? "" : "*");
+      out.append(" ").append(p.name).append(p.default_value ? "" : "*").append(" ").append(range_text(
+          Key{.name = p.name, .min = p.min, .max = p.max}));
     out.append(". ").append(e.physics).append("\n");
   }
   out += "  (* = required)\n";

@@ -1031,11 +1031,20 @@ Log parse_log_v1(std::string_view text, const std::string& file, const ReadOptio
 
 Log read_log_v1(const std::string& path, const ReadOptions& options) {
   Fd f;
-  f.fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  // O_NONBLOCK: a FIFO without a writer opens at once (and is refused below) instead of
+  // blocking in open(2) until one appears; pread on a regular file ignores the flag.
+  f.fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK | O_NOCTTY);
   if (f.fd < 0) throw_io(path, "cannot open", errno);
   struct stat st {};
   if (::fstat(f.fd, &st) != 0) throw_io(path, "cannot stat", errno);
-  if (!S_ISREG(st.st_mode)) throw LogError(path, 0, 0, "", "not a regular file");
+  if (!S_ISREG(st.st_mode))
+    throw LogError(path, 0, 0, "",
+                   std::string("not a regular file (") +
+                       (S_ISDIR(st.st_mode)    ? "a directory"
+                        : S_ISFIFO(st.st_mode) ? "a FIFO"
+                        : S_ISSOCK(st.st_mode) ? "a socket"
+                                               : "a device") +
+                       "): a log is a file written by forcefreed's recorder or a tool");
   const auto size = static_cast<std::uint64_t>(st.st_size);
   const std::size_t piece = options.release_chunk_bytes > 0 ? options.release_chunk_bytes : std::size_t{1} << 20;
   std::size_t parts = options.threads > 0 ? options.threads : std::max(1u, std::thread::hardware_concurrency());

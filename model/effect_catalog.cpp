@@ -6,65 +6,65 @@ namespace {
 // Sign convention for every friction-like effect: the value is the torque the motor must
 // supply to overcome it (tau_f of paper 000 eq. 1), positive in the direction of motion.
 constexpr EffectParamInfo kCoulomb[] = {
-    {"fc_Nm", 0.0, kInf, std::nullopt, "Coulomb friction torque"},
-    {"b_s_per_rad", 0.0, kInf, 0.0,
+    {"fc_Nm", 0.0, 5000.0, std::nullopt, "Coulomb friction torque"},
+    {"b_s_per_rad", 0.0, 1e4, 0.0,
      "smoothing: fc [tanh(b (v + v0) / 2) - tanh(b v0 / 2)]; 0 = sign(v)"},
-    {"v_offset_rad_s", -kInf, kInf, 0.0, "velocity offset v0 of the smooth form (Panda, Gaz 2019)"},
+    {"v_offset_rad_s", -10.0, 10.0, 0.0, "velocity offset v0 of the smooth form (Panda, Gaz 2019)"},
 };
 constexpr EffectParamInfo kViscous[] = {
-    {"fv_Nm_s_per_rad", 0.0, kInf, std::nullopt, "viscous coefficient"},
+    {"fv_Nm_s_per_rad", 0.0, 1e4, std::nullopt, "viscous coefficient"},
 };
 constexpr EffectParamInfo kVelocityPoly[] = {
-    {"fb_Nm_s2_per_rad2", -kInf, kInf, 0.0, "second-order term of eq. (9), odd-symmetric: fb v|v|"},
-    {"ft_Nm_s3_per_rad3", -kInf, kInf, 0.0, "third-order term of eq. (9): ft v^3"},
+    {"fb_Nm_s2_per_rad2", -1e3, 1e3, 0.0, "second-order term of eq. (9), odd-symmetric: fb v|v|"},
+    {"ft_Nm_s3_per_rad3", -1e3, 1e3, 0.0, "third-order term of eq. (9): ft v^3"},
 };
 constexpr EffectParamInfo kStribeck[] = {
-    {"delta_fs_Nm", 0.0, kInf, std::nullopt, "breakaway torque minus Coulomb torque"},
-    {"vs_rad_s", 1e-6, kInf, std::nullopt, "Stribeck velocity"},
+    {"delta_fs_Nm", 0.0, 5000.0, std::nullopt, "breakaway torque minus Coulomb torque"},
+    {"vs_rad_s", 1e-6, 100.0, std::nullopt, "Stribeck velocity"},
     {"exponent", 0.1, 10.0, 2.0, "Stribeck exponent delta: exp(-(|v|/vs)^delta)"},
 };
 constexpr EffectParamInfo kTemperatureViscous[] = {
-    {"dfv_dT_Nm_s_per_rad_K", -kInf, kInf, std::nullopt,
+    {"dfv_dT_Nm_s_per_rad_K", -100.0, 100.0, std::nullopt,
      "change of the viscous coefficient per kelvin"},
     {"reference_C", -50.0, 200.0, std::nullopt, "temperature at which the change is zero"},
 };
 constexpr EffectParamInfo kPositionRipple[] = {
-    {"period_rad", 1e-6, kInf, std::nullopt, "fundamental period in joint angle"},
-    {"a1_Nm", -kInf, kInf, 0.0, "sin amplitude of harmonic 1"},
-    {"b1_Nm", -kInf, kInf, 0.0, "cos amplitude of harmonic 1"},
-    {"a2_Nm", -kInf, kInf, 0.0, "sin amplitude of harmonic 2"},
-    {"b2_Nm", -kInf, kInf, 0.0, "cos amplitude of harmonic 2"},
-    {"a3_Nm", -kInf, kInf, 0.0, "sin amplitude of harmonic 3"},
-    {"b3_Nm", -kInf, kInf, 0.0, "cos amplitude of harmonic 3"},
+    {"period_rad", 1e-6, 100.0, std::nullopt, "fundamental period in joint angle"},
+    {"a1_Nm", -5000.0, 5000.0, 0.0, "sin amplitude of harmonic 1"},
+    {"b1_Nm", -5000.0, 5000.0, 0.0, "cos amplitude of harmonic 1"},
+    {"a2_Nm", -5000.0, 5000.0, 0.0, "sin amplitude of harmonic 2"},
+    {"b2_Nm", -5000.0, 5000.0, 0.0, "cos amplitude of harmonic 2"},
+    {"a3_Nm", -5000.0, 5000.0, 0.0, "sin amplitude of harmonic 3"},
+    {"b3_Nm", -5000.0, 5000.0, 0.0, "cos amplitude of harmonic 3"},
 };
 constexpr EffectParamInfo kInertia[] = {
-    {"j_kg_m2", -kInf, kInf, std::nullopt, "inertia missing from the model (rotor, link error)"},
+    {"j_kg_m2", -1000.0, 1000.0, std::nullopt, "inertia missing from the model (rotor, link error)"},
 };
 constexpr EffectParamInfo kPayload[] = {
-    {"mass_kg", 0.0, kInf, std::nullopt, "unmodelled mass at the flange"},
-    {"cx_m", -kInf, kInf, 0.0, "centre of mass in the flange frame, x"},
-    {"cy_m", -kInf, kInf, 0.0, "centre of mass, y"},
-    {"cz_m", -kInf, kInf, 0.0, "centre of mass, z"},
+    {"mass_kg", 0.0, 1000.0, std::nullopt, "unmodelled mass at the flange"},
+    {"cx_m", -10.0, 10.0, 0.0, "centre of mass in the flange frame, x"},
+    {"cy_m", -10.0, 10.0, 0.0, "centre of mass, y"},
+    {"cz_m", -10.0, 10.0, 0.0, "centre of mass, z"},
 };
 constexpr EffectParamInfo kTorqueConstant[] = {
     {"kt_ratio", 1e-3, 1e3, std::nullopt, "true Kt / configured Kt"},
 };
 constexpr EffectParamInfo kCurrentOffset[] = {
-    {"i0_A", -kInf, kInf, std::nullopt, "current sensor bias"},
+    {"i0_A", -1000.0, 1000.0, std::nullopt, "current sensor bias"},
 };
 constexpr EffectParamInfo kLoadFriction[] = {
     {"mu", 0.0, 10.0, std::nullopt, "extra friction per Nm of transmitted load torque"},
 };
 constexpr EffectParamInfo kHysteresis[] = {
-    {"sigma_Nm_per_rad", 1e-6, kInf, std::nullopt, "Dahl bristle stiffness (thesis 001 eq. 3.7)"},
-    {"fc_Nm", 1e-9, kInf, std::nullopt, "Dahl saturation torque"},
+    {"sigma_Nm_per_rad", 1e-6, 1e9, std::nullopt, "Dahl bristle stiffness (thesis 001 eq. 3.7)"},
+    {"fc_Nm", 1e-9, 5000.0, std::nullopt, "Dahl saturation torque"},
 };
 constexpr EffectParamInfo kLugre[] = {
-    {"sigma0_Nm_per_rad", 1e-6, kInf, std::nullopt, "bristle stiffness"},
-    {"sigma1_Nm_s_per_rad", 0.0, kInf, 0.0, "bristle damping"},
-    {"fc_Nm", 1e-9, kInf, std::nullopt, "Coulomb level"},
-    {"fs_Nm", 1e-9, kInf, std::nullopt, "static level (>= fc)"},
-    {"vs_rad_s", 1e-6, kInf, std::nullopt, "Stribeck velocity"},
+    {"sigma0_Nm_per_rad", 1e-6, 1e9, std::nullopt, "bristle stiffness"},
+    {"sigma1_Nm_s_per_rad", 0.0, 1e6, 0.0, "bristle damping"},
+    {"fc_Nm", 1e-9, 5000.0, std::nullopt, "Coulomb level"},
+    {"fs_Nm", 1e-9, 5000.0, std::nullopt, "static level (>= fc)"},
+    {"vs_rad_s", 1e-6, 100.0, std::nullopt, "Stribeck velocity"},
 };
 
 constexpr EffectInfo kCatalog[] = {

@@ -10,9 +10,15 @@
 
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <future>
 #include <fstream>
 #include <ostream>
 #include <set>
@@ -73,7 +79,7 @@ const Rejection kRejections[] = {
     {"rejects_payload_effect_per_joint", "payload_effect_per_joint.yaml", nullptr, 6, 26,
      "effect 'payload' is arm-wide: not allowed per joint (use 'truth.payload')"},
     {"rejects_negative_noise", "negative_noise.yaml", nullptr, 5, 35,
-     "expected 'current_noise_A' >= 0 A, got -0.01"},
+     "expected 'current_noise_A' in [0, 100] A, got -0.01"},
     {"rejects_joint_name_out_of_order", "joint_name_mismatch.yaml", nullptr, 6, 14,
      "expected joint name 'J2' (truth.joints are in joint order: entry 2 is joint 'J2'), got 'J3'"},
     {"rejects_zero_substeps", "substeps_zero.yaml", nullptr, 4, 13,
@@ -81,7 +87,7 @@ const Rejection kRejections[] = {
     {"rejects_missing_robot_file", "bad_robot_file.yaml", nullptr, 2, 13,
      "cannot load robot_file '../no-such-robot.yaml'"},
     {"reports_errors_of_the_included_robot_file_in_that_file", "error_in_robot_file.yaml",
-     "config/negative_mass.yaml", 9, 16, "expected 'mass_kg' >= 0 kg, got -30"},
+     "config/negative_mass.yaml", 9, 16, "expected 'mass_kg' in [0, 500] kg, got -30"},
     {"rejects_robot_keys_next_to_robot_file", "robot_key_next_to_robot_file.yaml", nullptr, 3, 1,
      "robot key 'compensation' next to robot_file"},
     {"rejects_more_truth_joints_than_robot_joints", "too_many_truth_joints.yaml", nullptr, 4, 11,
@@ -98,6 +104,27 @@ const Rejection kRejections[] = {
      "effect 'stribeck' given twice for this joint"},
     {"rejects_friction_scale_of_a_joint_without_table", "friction_scale_without_table.yaml", nullptr,
      17, 34, "friction_scale scales the eq. (9) table, and joint 'A1' has no friction sets"},
+    // Physical ranges (hole 10): finite but absurd numbers, one fixture per key.
+    {"rejects_absurd_truth_payload_mass", "absurd_payload_mass.yaml", nullptr, 4, 22,
+     "expected 'mass_kg' in [0, 1000] kg, got 1e300"},
+    {"rejects_absurd_breakaway", "absurd_breakaway.yaml", nullptr, 6, 32,
+     "expected 'breakaway_Nm' in [0, 5000] Nm, got 1e308"},
+    {"rejects_absurd_current_noise", "absurd_current_noise.yaml", nullptr, 6, 53,
+     "expected 'current_noise_A' in [0, 100] A, got 1e308"},
+    {"rejects_absurd_current_quantum", "absurd_current_quantum.yaml", nullptr, 6, 79,
+     "expected 'current_quantum_A' in [0, 100] A, got 1e308"},
+    {"rejects_absurd_velocity_noise", "absurd_velocity_noise.yaml", nullptr, 7, 30,
+     "expected 'velocity_noise_rad_s' in [0, 100] rad/s, got 1e308"},
+    {"rejects_absurd_encoder_quantum", "absurd_encoder_quantum.yaml", nullptr, 7, 59,
+     "expected 'encoder_quantum_rad' in [0, 1] rad, got 1e308"},
+    {"rejects_absurd_winding_resistance", "absurd_winding_resistance.yaml", nullptr, 8, 42,
+     "expected 'winding_resistance_ohm' in [0, 1000] ohm, got 1e308"},
+    {"rejects_absurd_thermal_capacity", "absurd_thermal_capacity.yaml", nullptr, 8, 71,
+     "expected 'thermal_capacity_J_per_K' in (0, 1e+07] J/K, got 1e308"},
+    {"rejects_absurd_thermal_resistance", "absurd_thermal_resistance.yaml", nullptr, 8, 105,
+     "expected 'thermal_resistance_K_per_W' in (0, 100] K/W, got 1e308"},
+    {"rejects_absurd_truth_effect_parameter", "absurd_truth_effect_parameter.yaml", nullptr, 9, 50,
+     "expected 'delta_fs_Nm' in [0, 5000], got 1e308"},
 };
 
 void PrintTo(const Rejection& r, std::ostream* os) { *os << r.file; }
@@ -141,7 +168,7 @@ TEST(PlantLoader, reports_unreadable_files_without_throwing) {
   EXPECT_NE(dir.errors[0].message.find("a directory"), std::string::npos);
   const PlantLoadResult none = load_plant_file(kPlants + "no-such-plant.yaml");
   ASSERT_EQ(none.errors.size(), 1u);
-  EXPECT_EQ(none.errors[0].message, "cannot open the file");
+  EXPECT_EQ(none.errors[0].message, "cannot open the file: No such file or directory");
   const PlantLoadResult empty = load_plant_text("", "x.yaml");
   ASSERT_EQ(empty.errors.size(), 1u);
   EXPECT_NE(empty.errors[0].message.find("got an empty file"), std::string::npos);
@@ -545,6 +572,33 @@ TEST(PlantSchemaDoc, lists_every_truth_key_and_is_in_the_readme) {
   readme << in.rdbuf();
   EXPECT_NE(readme.str().find(doc), std::string::npos)
       << "config/README.md is out of date: paste plant_schema_doc() into it";
+}
+
+// A FIFO with no writer: open(2) for reading blocks until a writer appears. run(path) must
+// return at once with an error. If it blocks (the bug), a writer is opened after a grace
+// period so that the test ends and fails, instead of hanging the suite.
+template <class Run>
+bool returns_without_a_writer(const std::string& path, Run run) {
+  auto done = std::async(std::launch::async, run);
+  if (done.wait_for(std::chrono::seconds(20)) == std::future_status::ready) return true;
+  const int w = ::open(path.c_str(), O_WRONLY | O_NONBLOCK);  // releases the blocked reader
+  if (w >= 0) ::close(w);
+  done.wait();
+  return false;
+}
+
+TEST(PlantLoader, refuses_a_fifo_at_once_instead_of_waiting_for_a_writer) {
+  const std::string fifo = (std::filesystem::temp_directory_path() /
+                            ("ff_plant_fifo_" + std::to_string(::getpid()) + ".yaml")).string();
+  ::unlink(fifo.c_str());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  PlantLoadResult r;
+  EXPECT_TRUE(returns_without_a_writer(fifo, [&] { r = load_plant_file(fifo); }))
+      << "load_plant_file blocked on a FIFO";
+  ::unlink(fifo.c_str());
+  ASSERT_EQ(r.errors.size(), 1u);
+  EXPECT_FALSE(r.plant);
+  EXPECT_EQ(r.errors[0].message, "cannot read: not a regular file (a FIFO)");
 }
 
 }  // namespace

@@ -5,9 +5,15 @@
 
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <future>
 #include <ostream>
 #include <random>
 #include <set>
@@ -70,10 +76,10 @@ const Rejection kRejections[] = {
     {"rejects_position_limit_beyond_720_deg", "limit_beyond_720_deg.yaml", 5, 46,
      "expected 'pos_max_deg' in [-720, 720] degrees, got 800"},
     {"rejects_zero_speed_limit", "zero_speed_limit.yaml", 5, 68,
-     "expected 'speed_max_deg_s' > 0 deg/s, got 0"},
-    {"rejects_zero_kt", "zero_kt.yaml", 6, 44, "expected 'kt_joint_Nm_per_A' > 0 Nm/A, got 0"},
+     "expected 'speed_max_deg_s' in (0, 3600] deg/s, got 0"},
+    {"rejects_zero_kt", "zero_kt.yaml", 6, 44, "expected 'kt_joint_Nm_per_A' in [0.001, 1000] Nm/A, got 0"},
     {"rejects_negative_rated_current", "negative_rated_current.yaml", 6, 65,
-     "expected 'rated_current_A' > 0 A, got -4"},
+     "expected 'rated_current_A' in (0, 1000] A, got -4"},
     {"rejects_peak_current_below_rated", "peak_below_rated.yaml", 6, 84,
      "expected peak_current_A >= rated_current_A (4 A), got 3"},
     {"rejects_dh_direction_other_than_plus_minus_one", "direction_zero.yaml", 4, 53,
@@ -93,7 +99,7 @@ const Rejection kRejections[] = {
     {"rejects_empty_joint_list", "no_joints.yaml", 2, 9, "expected 1 to 8 joints, got 0"},
     {"rejects_joints_given_as_mapping", "joints_not_a_list.yaml", 2, 9,
      "expected a list for 'joints', got a mapping"},
-    {"rejects_negative_mass", "negative_mass.yaml", 9, 16, "expected 'mass_kg' >= 0 kg, got -30"},
+    {"rejects_negative_mass", "negative_mass.yaml", 9, 16, "expected 'mass_kg' in [0, 500] kg, got -30"},
     {"rejects_massless_link_with_inertia", "massless_link_with_inertia.yaml", 11, 22,
      "a massless link (mass_kg: 0) must have zero inertia"},
     {"rejects_inertia_violating_triangle_inequality", "triangle_inequality.yaml", 11, 22,
@@ -136,6 +142,55 @@ const Rejection kRejections[] = {
     {"rejects_k_above_one", "k_above_one.yaml", 17, 19, "expected 'k' in (0, 1], got 1.5"},
     {"rejects_lowpass_cutoff_at_nyquist", "lowpass_at_nyquist.yaml", 17, 35,
      "expected 'lowpass_cutoff_Hz' in (0, 500) Hz, got 500"},
+    // Physical ranges (hole 10): finite but absurd numbers, one fixture per key.
+    {"rejects_gravity_component_beyond_20_m_s2", "absurd_gravity.yaml", 2, 45,
+     "expected 'gravity_m_s2' in [-20, 20] m/s^2, got -1e300"},
+    {"rejects_gravity_longer_than_20_m_s2", "gravity_norm_above_20.yaml", 2, 38,
+     "expected |gravity_m_s2| <= 20 m/s^2, got 21.2132"},
+    {"rejects_absurd_speed_limit", "absurd_speed_limit.yaml", 6, 68,
+     "expected 'speed_max_deg_s' in (0, 3600] deg/s, got 1e308"},
+    {"rejects_absurd_kt", "absurd_kt.yaml", 7, 44,
+     "expected 'kt_joint_Nm_per_A' in [0.001, 1000] Nm/A, got 1e308"},
+    {"rejects_tiny_kt", "tiny_kt.yaml", 7, 44,
+     "expected 'kt_joint_Nm_per_A' in [0.001, 1000] Nm/A, got 1e-300"},
+    {"rejects_absurd_rated_current", "absurd_rated_current.yaml", 7, 65,
+     "expected 'rated_current_A' in (0, 1000] A, got 1e308"},
+    {"rejects_absurd_peak_current", "absurd_peak_current.yaml", 7, 84,
+     "expected 'peak_current_A' in (0, 1000] A, got 1e308"},
+    {"rejects_absurd_gear_ratio", "absurd_gear_ratio.yaml", 8, 58,
+     "expected 'gear_ratio' in [0.01, 10000], got 1e308"},
+    {"rejects_absurd_link_mass", "absurd_link_mass.yaml", 10, 16,
+     "expected 'mass_kg' in [0, 500] kg, got 1e308"},
+    {"rejects_absurd_inertia", "absurd_inertia.yaml", 12, 27,
+     "expected 'xx' in [0, 1000] kg m^2, got 1e300"},
+    {"rejects_absurd_product_of_inertia", "absurd_product_of_inertia.yaml", 12, 48,
+     "expected 'xy' in [-1000, 1000] kg m^2, got -1e300"},
+    {"rejects_absurd_friction_fc", "absurd_friction_fc.yaml", 17, 35,
+     "expected 'fc' in [0, 5000] the table's units, got 1e308"},
+    {"rejects_absurd_friction_fv", "absurd_friction_fv.yaml", 17, 46,
+     "expected 'fv' in [0, 1000] the table's units, got 1e308"},
+    {"rejects_absurd_friction_fb", "absurd_friction_fb.yaml", 17, 60,
+     "expected 'fb' in [-1000, 1000] the table's units, got 1e308"},
+    {"rejects_absurd_friction_ft", "absurd_friction_ft.yaml", 17, 72,
+     "expected 'ft' in [-1000, 1000] the table's units, got -1e308"},
+    {"rejects_absurd_effect_parameter", "absurd_effect_parameter.yaml", 19, 36,
+     "expected 'fc_Nm' in [0, 5000], got 1e308"},
+    {"rejects_absurd_sigmoid_slope", "absurd_sigmoid_b.yaml", 20, 41,
+     "expected 'sigmoid_b_s_per_rad' in (0, 10000] s/rad, got 1e308"},
+    {"rejects_absurd_dither_speed_threshold", "absurd_dither_speed_threshold.yaml", 20, 75,
+     "expected 'dither_speed_threshold_deg_s' in (0, 360] deg/s, got 1e308"},
+    {"rejects_absurd_teach_speed_limit", "absurd_teach_speed_limit.yaml", 21, 45,
+     "expected 'teach_speed_limit_deg_s' in (0, 3600] deg/s, got 1e308"},
+    {"rejects_absurd_joint_damping", "absurd_joint_damping.yaml", 21, 71,
+     "expected 'damping_Nm_s_per_rad' in [0, 10000] Nm s/rad, got 1e308"},
+    {"rejects_absurd_payload_mass", "absurd_payload_mass.yaml", 22, 20,
+     "expected 'mass_kg' in [0, 1000] kg, got 1e300"},
+    {"rejects_absurd_tcp_speed_limit", "absurd_tcp_speed_limit.yaml", 23, 38,
+     "expected 'tcp_speed_limit_mm_s' in (0, 5000] mm/s, got 1e308"},
+    {"rejects_absurd_tcp_damping", "absurd_tcp_damping.yaml", 23, 66,
+     "expected 'tcp_damping_N_s_per_m' in [0, 1e+05] N s/m, got 1e308"},
+    {"rejects_absurd_torque_rate_limit", "absurd_torque_rate_limit.yaml", 23, 95,
+     "expected 'torque_rate_limit_Nm_s' in (0, 1e+06] Nm/s, got 1e308"},
 };
 
 // Readable test logs: print a row as its fixture name.
@@ -407,6 +462,40 @@ TEST(LoadRobotFile, refuses_a_directory) {
   const LoadResult r = load_robot_file(kFixtures);
   ASSERT_EQ(r.errors.size(), 1u);
   EXPECT_NE(r.errors[0].message.find("directory"), std::string::npos);
+}
+
+// A FIFO with no writer: open(2) for reading blocks until a writer appears. run(path) must
+// return at once with an error. If it blocks (the bug), a writer is opened after a grace
+// period so that the test ends and fails, instead of hanging the suite.
+template <class Run>
+bool returns_without_a_writer(const std::string& path, Run run) {
+  auto done = std::async(std::launch::async, run);
+  if (done.wait_for(std::chrono::seconds(20)) == std::future_status::ready) return true;
+  const int w = ::open(path.c_str(), O_WRONLY | O_NONBLOCK);  // releases the blocked reader
+  if (w >= 0) ::close(w);
+  done.wait();
+  return false;
+}
+
+TEST(LoadRobotFile, refuses_a_fifo_at_once_instead_of_waiting_for_a_writer) {
+  const std::string fifo = (std::filesystem::temp_directory_path() /
+                            ("ff_robot_fifo_" + std::to_string(::getpid()) + ".yaml")).string();
+  ::unlink(fifo.c_str());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  LoadResult r;
+  EXPECT_TRUE(returns_without_a_writer(fifo, [&] { r = load_robot_file(fifo); }))
+      << "load_robot_file blocked on a FIFO";
+  ::unlink(fifo.c_str());
+  ASSERT_EQ(r.errors.size(), 1u);
+  EXPECT_FALSE(r.robot);
+  EXPECT_EQ(r.errors[0].line, 0);
+  EXPECT_EQ(r.errors[0].message, "cannot read: not a regular file (a FIFO)");
+}
+
+TEST(LoadRobotFile, refuses_a_device_such_as_dev_zero) {
+  const LoadResult r = load_robot_file("/dev/zero");
+  ASSERT_EQ(r.errors.size(), 1u);
+  EXPECT_EQ(r.errors[0].message, "cannot read: not a regular file (a device)");
 }
 
 }  // namespace

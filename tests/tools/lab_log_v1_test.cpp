@@ -3,6 +3,8 @@
 #include "log/log_v1.hpp"
 
 #include <gtest/gtest.h>
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -13,6 +15,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <future>
+#include <chrono>
 #include <random>
 #include <string>
 #include <vector>
@@ -381,6 +385,36 @@ TEST(LogV1, missing_file_is_a_log_error_with_the_path) {
     EXPECT_EQ(e.line(), 0u);
     EXPECT_EQ(std::string(e.what()).rfind("/nonexistent/dir/log.csv: cannot open", 0), 0u) << e.what();
   }
+}
+
+// A FIFO with no writer: open(2) for reading blocks until a writer appears. run(path) must
+// return at once with an error. If it blocks (the bug), a writer is opened after a grace
+// period so that the test ends and fails, instead of hanging the suite.
+template <class Run>
+bool returns_without_a_writer(const std::string& path, Run run) {
+  auto done = std::async(std::launch::async, run);
+  if (done.wait_for(std::chrono::seconds(20)) == std::future_status::ready) return true;
+  const int w = ::open(path.c_str(), O_WRONLY | O_NONBLOCK);  // releases the blocked reader
+  if (w >= 0) ::close(w);
+  done.wait();
+  return false;
+}
+
+TEST(LogV1, a_fifo_is_refused_at_once_instead_of_waiting_for_a_writer) {
+  const std::string fifo = (std::filesystem::temp_directory_path() /
+                            ("ff_log_fifo_" + std::to_string(::getpid()) + ".csv")).string();
+  ::unlink(fifo.c_str());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  std::string what;
+  EXPECT_TRUE(returns_without_a_writer(fifo, [&] {
+    try {
+      read_log_v1(fifo);
+    } catch (const LogError& e) {
+      what = e.what();
+    }
+  })) << "read_log_v1 blocked on a FIFO";
+  ::unlink(fifo.c_str());
+  EXPECT_NE(what.find("not a regular file (a FIFO)"), std::string::npos) << what;
 }
 
 void write_file(const std::filesystem::path& path, const std::string& text) {
