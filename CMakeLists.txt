@@ -15,15 +15,39 @@ option(FF_WERROR "Treat warnings as errors (on in CI)" OFF)
 option(FF_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
 option(FF_BUILD_TESTS "Build the unit and process-level tests" ON)
 option(FF_BUILD_BENCH "Build the benchmarks" ON)
+option(FF_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang only; scripts/fuzz)" OFF)
 
 include(GNUInstallDirs)
 include(cmake/warnings.cmake)
+
+# Fuzzing: every first-party target gets libFuzzer's coverage hooks and ASan + UBSan (UB
+# aborts, so libFuzzer sees it as a crash); fuzz/ links the fuzzer's main.
+if(FF_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "FF_BUILD_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(YAML REQUIRED IMPORTED_TARGET yaml-0.1)
 find_package(Threads REQUIRED)
+
+# forcefree/version.hpp (ff::kVersionText) for every binary's --version: project version plus
+# git describe, regenerated at each build (cmake/version.cmake).
+set(FF_VERSION_HEADER ${PROJECT_BINARY_DIR}/generated/forcefree/version.hpp)
+add_custom_target(ff_version_header
+  COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DIN=${PROJECT_SOURCE_DIR}/cmake/version.hpp.in
+          -DOUT=${FF_VERSION_HEADER} -DFF_VERSION=${PROJECT_VERSION} -P ${PROJECT_SOURCE_DIR}/cmake/version.cmake
+  BYPRODUCTS ${FF_VERSION_HEADER}
+  COMMENT "forcefree/version.hpp (git describe)" VERBATIM)
+add_library(ff_version INTERFACE)
+target_include_directories(ff_version INTERFACE $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>)
+add_dependencies(ff_version ff_version_header)
 
 # One library target per component; dependencies run one way (DESIGN.md):
 # model (pure) <- config <- drivers, rt <- daemon, tools; log (format v1) <- daemon, tools.
@@ -42,6 +66,15 @@ if(FF_BUILD_TESTS)
 endif()
 if(FF_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+# Every binary's --version reads forcefree/version.hpp.
+foreach(program forcefreed ffsim ffctl ffmodel)
+  if(TARGET ${program})
+    target_link_libraries(${program} PRIVATE ff_version)
+  endif()
+endforeach()
+if(FF_BUILD_FUZZ OR FF_BUILD_TESTS)
+  add_subdirectory(fuzz)  # the fuzzers (FF_BUILD_FUZZ) and their replay tests (FF_BUILD_TESTS)
 endif()
 # Last: install rules and the Debian package see every target defined above.
 include(cmake/install.cmake)

@@ -3,6 +3,8 @@
 // the constructor, start(), stop() and counters().
 #include "daemon/pendant_server.hpp"
 
+#include "daemon/pendant_request.hpp"
+
 #include "model/trajectory.hpp"
 
 #include <nlohmann/json.hpp>
@@ -680,39 +682,21 @@ void PendantServer::Impl::handle_buffered(Client& c) {
 
 void PendantServer::Impl::handle_line(Client& c, std::string_view line) {
   requests_.fetch_add(1, std::memory_order_relaxed);
-  json req = json::parse(line.begin(), line.end(), nullptr, false);
-  if (req.is_discarded() || !req.is_object()) {
-    reply_error(c, nullptr, proto::Error::parse_error, "the line is not a JSON object");
-    return;
-  }
-  if (!req.contains("id") || !(req["id"].is_number() || req["id"].is_string())) {
-    reply_error(c, nullptr, proto::Error::bad_argument, "every request needs an id (number or string)");
-    return;
-  }
-  const json id = req["id"];
-  if (!req.contains("cmd") || !req["cmd"].is_string()) {
-    reply_error(c, id, proto::Error::bad_argument, "every request needs a cmd (string)");
-    return;
-  }
-  const std::string cmd = req["cmd"].get<std::string>();
-  const proto::CommandInfo* info = proto::find_command(cmd);
-  if (!info) {
-    reply_error(c, id, proto::Error::unknown_command, "no command '" + cmd + "' (see ffctl --help)");
-    return;
-  }
-  proto::Access access = info->access;
-  if (cmd == "waypoint" && req.contains("action") && req["action"] == "list") access = proto::Access::read_only;
-  const char* denied = nullptr;
-  if (access != proto::Access::read_only && !c.on_pendant) denied = "the status socket serves read-only commands only";
-  else if (access == proto::Access::control && !c.may_control) denied = "needs uid 0 or membership in the control group";
-  if (denied) {
+  const proto::RequestHead h = proto::parse_request(line, c.on_pendant, c.may_control);
+  if (h.error == proto::Error::permission_denied) {
     denied_.fetch_add(1, std::memory_order_relaxed);
     if (log_allowed())
-      std::fprintf(stderr, "forcefreed: pendant: refused '%s' from uid %u gid %u pid %d on the %s socket: %s\n", cmd.c_str(),
-                   c.uid, c.gid, static_cast<int>(c.pid), c.on_pendant ? "pendant" : "status", denied);
-    reply_error(c, id, proto::Error::permission_denied, denied);
+      std::fprintf(stderr, "forcefreed: pendant: refused '%s' from uid %u gid %u pid %d on the %s socket: %s\n",
+                   std::string(h.info->name).c_str(), c.uid, c.gid, static_cast<int>(c.pid),
+                   c.on_pendant ? "pendant" : "status", h.message.c_str());
+  }
+  if (h.error) {
+    reply_error(c, h.id, *h.error, h.message);
     return;
   }
+  const json& id = h.id;
+  const json& req = h.req;
+  const proto::CommandInfo* info = h.info;
   try {
     dispatch(c, id, req, *info);
   } catch (const ArgError& e) {
