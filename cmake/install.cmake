@@ -24,6 +24,44 @@ foreach(program forcefreed ffsim ffctl ffmodel)
   endif()
 endforeach()
 
+# Man pages, generated from each program's --help and --version texts by help2man (Debian
+# package help2man, scripts/install-deps) at build time, gzipped as Debian policy wants.
+option(FF_BUILD_MAN "Generate man pages with help2man (needs the programs to run)" ON)
+find_program(FF_HELP2MAN help2man)
+find_program(FF_GZIP gzip)
+set(_ff_man_forcefreed "1 kHz sensorless hand-guiding (direct teaching) daemon over CiA 402 / CAN")
+set(_ff_man_ffsim "CiA 402 drive emulator and robot plant simulation on a CAN bus")
+set(_ff_man_ffctl "teach-pendant client of forcefreed")
+set(_ff_man_ffmodel "model lab: compare, diagnose and fit the robot model on logs")
+if(FF_BUILD_MAN AND FF_HELP2MAN AND FF_GZIP AND NOT FF_BUILD_FUZZ AND NOT CMAKE_CROSSCOMPILING)
+  set(_ff_mans "")
+  foreach(program IN LISTS FF_INSTALLED_PROGRAMS)
+    set(_man ${PROJECT_BINARY_DIR}/man/${program}.1)
+    add_custom_command(OUTPUT ${_man}.gz
+      COMMAND ${CMAKE_COMMAND} -E make_directory ${PROJECT_BINARY_DIR}/man
+      COMMAND ${FF_HELP2MAN} --no-info --no-discard-stderr --section=1 "--name=${_ff_man_${program}}"
+              --output=${_man} $<TARGET_FILE:${program}>
+      COMMAND ${FF_GZIP} -9nf ${_man}
+      DEPENDS ${program} COMMENT "man page ${program}.1 (help2man)" VERBATIM)
+    list(APPEND _ff_mans ${_man}.gz)
+  endforeach()
+  add_custom_target(ff_man_pages ALL DEPENDS ${_ff_mans})
+  install(FILES ${_ff_mans} DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+elseif(FF_BUILD_MAN AND NOT FF_BUILD_FUZZ)
+  message(STATUS "help2man or gzip not found: no man pages (scripts/install-deps build installs help2man)")
+endif()
+
+# Debian documentation: the copyright file (the Panda robot file is GPL-3.0 data) and the
+# changelog, gzipped (Debian policy 12.7).
+install(FILES ${PROJECT_SOURCE_DIR}/cmake/deb/copyright DESTINATION ${CMAKE_INSTALL_DOCDIR})
+if(FF_GZIP)
+  add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/changelog.gz
+    COMMAND ${FF_GZIP} -9nc ${PROJECT_SOURCE_DIR}/cmake/deb/changelog > ${PROJECT_BINARY_DIR}/changelog.gz
+    DEPENDS ${PROJECT_SOURCE_DIR}/cmake/deb/changelog COMMENT "changelog.gz")
+  add_custom_target(ff_changelog ALL DEPENDS ${PROJECT_BINARY_DIR}/changelog.gz)
+  install(FILES ${PROJECT_BINARY_DIR}/changelog.gz DESTINATION ${CMAKE_INSTALL_DOCDIR})
+endif()
+
 # Shipped robot and plant files: the operator copies one robot to /etc/forcefree/robot.yaml.
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/config/robots ${PROJECT_SOURCE_DIR}/config/plants
         DESTINATION ${CMAKE_INSTALL_DATADIR}/forcefree
@@ -85,7 +123,9 @@ emulator; ffctl, the teach-pendant client; ffmodel, the model lab; the shipped r
 plant files. The service is installed, never enabled or started.")
 set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
-set(CPACK_DEBIAN_PACKAGE_MAINTAINER "forcefree developers <forcefree@localhost>")
+set(CPACK_DEBIAN_PACKAGE_MAINTAINER "forcefree developers <forcefree@forcefree.dev>")
+# Stripped binaries in the package (the build tree keeps its symbols).
+set(CPACK_STRIP_FILES ON)
 set(CPACK_DEBIAN_PACKAGE_SECTION misc)
 set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
 # Library dependencies from dpkg-shlibdeps (package dpkg-dev); systemd for the maintainer

@@ -22,6 +22,7 @@
 #include "daemon/recorder.hpp"
 #include "daemon/rt_loop.hpp"
 #include "rt/rt_thread.hpp"
+#include "forcefree/version.hpp"
 
 #include <atomic>
 #include <cerrno>
@@ -45,7 +46,7 @@ constexpr int kExitOk = 0, kExitRuntime = 1, kExitInvalid = 2;
 void usage(std::FILE* to) {
   std::fputs(
       "usage: forcefreed --config FILE [--check] [--bus BUS] [--socket PATH] [--no-rt] [options]\n"
-      "       forcefreed --help | --help-config\n"
+      "       forcefreed --help | --help-config | --version\n"
       "  --config FILE         robot file (config/robots/*.yaml)\n"
       "  --check               validate FILE and exit: 0 valid, 2 invalid (FILE:LINE:COL: message)\n"
       "  --bus BUS             socketcan:IFACE[,IFACE...] or sim:NAME (default socketcan:can0)\n"
@@ -59,7 +60,8 @@ void usage(std::FILE* to) {
       "  --max-missed N        consecutive cycles without drive data before a fault (default 3)\n"
       "  --overrun-budget N    deadlines the cycle may miss at once before a fault (default 5)\n"
       "  --no-rt               development: allow enabling drives without real-time scheduling\n"
-      "  --help-config         print the robot-file schema\n",
+      "  --help-config         print the robot-file schema\n"
+      "  --version             print the version (project version and git commit)\n",
       to);
 }
 
@@ -94,6 +96,9 @@ int parse(int argc, char** argv, Options& o) {
       return -1;
     } else if (arg == "--help-config") {
       std::cout << ff::config::robot_schema_doc();
+      return -1;
+    } else if (arg == "--version") {
+      std::cout << "forcefreed " << ff::kVersionText << "\n";
       return -1;
     } else if (arg == "--check") {
       o.check = true;

@@ -18,6 +18,7 @@
 #include "drivers/ffsim/ctl.hpp"
 #include "drivers/ffsim/emulator.hpp"
 #include "rt/rt_thread.hpp"
+#include "forcefree/version.hpp"
 
 namespace {
 
@@ -32,7 +33,7 @@ void usage(std::FILE* to) {
       "usage: ffsim --plant PLANT.yaml --bus BUS [--period-us N] [--watchdog-ms N] [--priority N]\n"
       "             [--capture FILE] [--ctl SOCKET] [--truth-log FILE] [--check]\n"
       "       ffsim ctl [--ctl PATH | --bus BUS] CMD ...   (ffsim ctl --help for the commands)\n"
-      "       ffsim --help | --help-plant\n"
+      "       ffsim --help | --help-plant | --version\n"
       "  --plant FILE      plant file (config/plants/*.yaml): the arm, its truth and drive settings\n"
       "  --bus BUS         sim:NAME or socketcan:IFACE[,IFACE...] (joints split in order over the\n"
       "                    interfaces, ceil(J/B) each, like the master)\n"
@@ -44,6 +45,7 @@ void usage(std::FILE* to) {
       "  --ctl SOCKET      control socket (default /tmp/ffsim-<bus name>.sock)\n"
       "  --truth-log FILE  log v1 of the simulation truth from the start\n"
       "  --check           validate the plant file and exit: 0 valid, 2 invalid (FILE:LINE:COL: ...)\n"
+      "  --version         print the version (project version and git commit)\n"
       "Prints 'ffsim: ready ...' on stdout once the drives are on the bus; SIGINT/SIGTERM stop it.\n",
       to);
 }
@@ -103,6 +105,9 @@ int main(int argc, char** argv) {
       return kExitOk;
     } else if (a == "--help-plant") {
       std::cout << ff::config::plant_schema_doc();
+      return kExitOk;
+    } else if (a == "--version") {
+      std::cout << "ffsim " << ff::kVersionText << "\n";
       return kExitOk;
     } else if (a == "--check") {
       check = true;

@@ -3,6 +3,7 @@
 // Exit codes: 0 ok, 1 runtime failure (daemon not reachable, no answer), 2 invalid
 // arguments, 3 refused (state machine or permissions; the reason is printed).
 #include "daemon/pendant_protocol.hpp"
+#include "forcefree/version.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -46,6 +47,7 @@ struct Usage {
 void usage(std::FILE* to) {
   std::fputs(
       "usage: ffctl [--socket PATH] [--json] CMD [ARGS]\n"
+      "       ffctl --help | --version\n"
       "  --socket PATH  daemon socket (default /run/forcefree/pendant.sock; read-only commands\n"
       "                 fall back to /run/forcefree/status.sock)\n"
       "  --json         print the daemon's raw JSON replies\n"
@@ -521,6 +523,9 @@ int run(int argc, char** argv) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
       usage(stdout);
+      return proto::kExitOk;
+    } else if (a == "--version") {  // this program's; `ffctl version` asks the daemon
+      std::cout << "ffctl " << ff::kVersionText << "\n";
       return proto::kExitOk;
     } else if (a == "--json") {
       as_json = true;

@@ -1,6 +1,7 @@
 // ffmodel: the model lab (DESIGN.md). ffmodel COMMAND [options]; ffmodel COMMAND --help.
 #include "tools/ffmodel/cli.hpp"
 #include "tools/ffmodel/commands.hpp"
+#include "forcefree/version.hpp"
 
 #include <cstring>
 #include <exception>
@@ -26,7 +27,8 @@ constexpr Command kCommands[] = {
 };
 
 void usage(std::ostream& out) {
-  out << "usage: ffmodel COMMAND [options]   (ffmodel COMMAND --help for each)\n";
+  out << "usage: ffmodel COMMAND [options]   (ffmodel COMMAND --help for each)\n"
+      << "       ffmodel --help | --version\n";
   for (const auto& c : kCommands) out << "  " << c.name << std::string(10 - std::strlen(c.name), ' ') << c.summary << "\n";
   out << "exit codes: 0 ok, 1 runtime failure, 2 invalid input (FILE:LINE:COL: message), 3 refused\n";
 }
@@ -49,6 +51,10 @@ int main(int argc, char** argv) {
   const std::string_view cmd = argv[1];
   if (cmd == "--help" || cmd == "-h" || cmd == "help") {
     usage(std::cout);
+    return ff::ffmodel::kExitOk;
+  }
+  if (cmd == "--version") {
+    std::cout << "ffmodel " << ff::kVersionText << "\n";
     return ff::ffmodel::kExitOk;
   }
   for (const auto& c : kCommands) {
