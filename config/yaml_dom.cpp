@@ -71,8 +71,12 @@ class Builder {
       error(0, 0, "cannot initialise the YAML parser (out of memory)");
       return std::move(result_);
     }
-    yaml_parser_set_input_string(&parser, reinterpret_cast<const unsigned char*>(text_.data()),
-                                 text_.size());
+    // libyaml asserts a non-null input: an empty std::string_view{} has data() == nullptr
+    // (found by fuzz/replay_test.cpp; it aborted load_robot_text(std::string_view{}, ...)).
+    static constexpr unsigned char kEmpty[] = "";
+    yaml_parser_set_input_string(
+        &parser, text_.data() != nullptr ? reinterpret_cast<const unsigned char*>(text_.data()) : kEmpty,
+        text_.size());
     yaml_parser_set_encoding(&parser, YAML_UTF8_ENCODING);
     bool done = false;
     while (!done) {

@@ -2,9 +2,12 @@
 // ranges cover the scalar as written, and the restrictions are reported, not thrown.
 #include "config/yaml_dom.hpp"
 
+#include "config/robot_loader.hpp"
+
 #include <gtest/gtest.h>
 
 #include <string>
+#include <string_view>
 
 namespace {
 
@@ -100,6 +103,14 @@ TEST(YamlDom, reports_syntax_errors_with_position) {
   EXPECT_EQ(dom.errors[0].file, "t.yaml");
   EXPECT_GT(dom.errors[0].line, 0);
   EXPECT_NE(dom.errors[0].message.find("YAML syntax error"), std::string::npos);
+}
+
+TEST(YamlDom, a_null_empty_view_is_an_empty_stream_not_an_abort) {
+  // std::string_view{} has data() == nullptr, which libyaml's input setter asserts against.
+  const ff::config::DomResult r = parse_yaml(std::string_view{}, "null.yaml");
+  EXPECT_EQ(r.root, nullptr);
+  EXPECT_TRUE(r.errors.empty());
+  EXPECT_FALSE(ff::config::load_robot_text(std::string_view{}, "null.yaml").errors.empty());
 }
 
 TEST(YamlDom, empty_stream_has_no_root_and_no_error) {
