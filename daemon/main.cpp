@@ -38,6 +38,7 @@
 #include "daemon/reload.hpp"
 #include "daemon/rt_loop.hpp"
 #include "rt/rt_thread.hpp"
+#include "forcefree/version.hpp"
 
 #include <atomic>
 #include <cerrno>
@@ -62,7 +63,7 @@ constexpr int kExitOk = 0, kExitRuntime = 1, kExitInvalid = 2;
 void usage(std::FILE* to) {
   std::fputs(
       "usage: forcefreed --config FILE [--check] [--bus BUS] [--socket PATH] [--no-rt] [options]\n"
-      "       forcefreed --help | --help-config\n"
+      "       forcefreed --help | --help-config | --version\n"
       "  --config FILE         robot file (config/robots/*.yaml)\n"
       "  --check               validate FILE and exit: 0 valid, 2 invalid (FILE:LINE:COL: message)\n"
       "  --bus BUS             socketcan:IFACE[,IFACE...] or sim:NAME (default socketcan:can0)\n"
@@ -84,7 +85,8 @@ void usage(std::FILE* to) {
       "                        RPDOs, SYNC; never waits on the bus) or wait (SYNC, wait for the\n"
       "                        TPDOs until 60 % of the period, law, RPDOs): daemon/rt_loop.hpp\n"
       "  --no-rt               development: allow enabling drives without real-time scheduling\n"
-      "  --help-config         print the robot-file schema\n",
+      "  --help-config         print the robot-file schema\n"
+      "  --version             print the version (project version and git commit)\n",
       to);
 }
 
@@ -122,6 +124,9 @@ int parse(int argc, char** argv, Options& o) {
       return -1;
     } else if (arg == "--help-config") {
       std::cout << ff::config::robot_schema_doc();
+      return -1;
+    } else if (arg == "--version") {
+      std::cout << "forcefreed " << ff::kVersionText << "\n";
       return -1;
     } else if (arg == "--check") {
       o.check = true;

@@ -22,6 +22,7 @@
 #include "drivers/ffsim/ctl.hpp"
 #include "drivers/ffsim/emulator.hpp"
 #include "rt/rt_thread.hpp"
+#include "forcefree/version.hpp"
 
 namespace {
 
@@ -37,7 +38,7 @@ void usage(std::FILE* to) {
       "             [--capture FILE] [--ctl SOCKET] [--truth-log FILE] [--check]\n"
       "             [--strict-lockstep] [--initial-deg Q1,Q2,...]\n"
       "       ffsim ctl [--ctl PATH | --bus BUS] CMD ...   (ffsim ctl --help for the commands)\n"
-      "       ffsim --help | --help-plant\n"
+      "       ffsim --help | --help-plant | --version\n"
       "  --plant FILE      plant file (config/plants/*.yaml): the arm, its truth and drive settings\n"
       "  --bus BUS         sim:NAME or socketcan:IFACE[,IFACE...] (joints split in order over the\n"
       "                    interfaces, ceil(J/B) each, like the master)\n"
@@ -53,6 +54,7 @@ void usage(std::FILE* to) {
       "                    or computed before this SYNC's TPDOs were on the bus), exit 3; without\n"
       "                    it they are counted (ffsim ctl lockstep) and the first is printed\n"
       "  --initial-deg Q,.. start pose in degrees, one value per joint (default all 0)\n"
+      "  --version         print the version (project version and git commit)\n"
       "Prints 'ffsim: ready ...' on stdout once the drives are on the bus; SIGINT/SIGTERM stop it.\n",
       to);
 }
@@ -113,6 +115,9 @@ int main(int argc, char** argv) {
       return kExitOk;
     } else if (a == "--help-plant") {
       std::cout << ff::config::plant_schema_doc();
+      return kExitOk;
+    } else if (a == "--version") {
+      std::cout << "ffsim " << ff::kVersionText << "\n";
       return kExitOk;
     } else if (a == "--check") {
       check = true;
