@@ -45,3 +45,9 @@ target_include_directories(bench_daemon PRIVATE ${PROJECT_SOURCE_DIR}/tests/driv
 target_link_libraries(bench_daemon PRIVATE ff_daemon_io ff_pendant ff_ffsim ff_config ff_rt nlohmann_json::nlohmann_json)
 add_dependencies(bench_daemon ffsim)
 ff_set_warnings(bench_daemon)
+
+# bench_rigid_body: ffmodel identify --rigid-body on the Panda log (shared/data/real), in process.
+add_executable(bench_rigid_body bench_rigid_body.cpp)
+target_link_libraries(bench_rigid_body PRIVATE ff_modellab)
+target_compile_definitions(bench_rigid_body PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+ff_set_warnings(bench_rigid_body)

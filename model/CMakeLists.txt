@@ -6,6 +6,7 @@ add_library(ff_model
   robot_model.cpp
   kinematics.cpp
   rnea.cpp
+  inertial_regressor.cpp
   compensation.cpp
   plant.cpp
   trajectory.cpp

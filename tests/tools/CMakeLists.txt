@@ -43,3 +43,13 @@ if(TARGET ffmodel AND PNG_FOUND)
   target_compile_definitions(test_ffmodel_report PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
   add_dependencies(test_ffmodel_report ffmodel)
 endif()
+if(TARGET ff_modellab)
+  # Rigid-body identification: regressor oracle, base parameters, physical fit (simulated arms).
+  ff_add_test(test_lab_rigid_body SOURCES lab_rigid_body_test.cpp LIBS ff_modellab ff_config ff_model LABELS unit)
+endif()
+if(TARGET ffmodel)
+  ff_add_test(test_ffmodel_rigid_body_realdata SOURCES ffmodel_rigid_body_realdata_test.cpp
+              LIBS nlohmann_json::nlohmann_json LABELS realdata)
+  target_compile_definitions(test_ffmodel_rigid_body_realdata PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
+  add_dependencies(test_ffmodel_rigid_body_realdata ffmodel)
+endif()

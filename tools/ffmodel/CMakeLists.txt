@@ -26,6 +26,7 @@ add_library(ff_modellab
   cmd_diagnose.cpp
   cmd_add.cpp
   cmd_identify.cpp
+  lab/rigid_body.cpp
   cmd_report.cpp
   kt_calibration.cpp
 )

@@ -5,11 +5,15 @@
 #include "tools/ffmodel/config_write.hpp"
 #include "tools/ffmodel/engine.hpp"
 #include "tools/ffmodel/kt_calibration.hpp"
+#include "tools/ffmodel/lab/rigid_body.hpp"
 #include "tools/ffmodel/output.hpp"
 
 #include <cmath>
+#include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
+#include <numeric>
 #include <limits>
 #include <stdexcept>
 
@@ -59,7 +63,26 @@ constexpr const char* kHelp =
     "default 0.05) and the configured value is outside the 95 % interval. Friction tables in A keep their\n"
     "values. The friction of L is identified (with the new Kt) only with --friction: the approach moves of\n"
     "a hold program are no friction experiment. Use >= 5 poses that tilt the joints, each approached from\n"
-    "both sides.\n";
+    "both sides.\n"
+    "\n"
+    "Rigid-body identification (tools/ffmodel/lab/rigid_body.hpp):\n"
+    "  ffmodel identify --rigid-body --config C --log L [--holdout F | --validate L2] --out C2\n"
+    "                   [--friction-form scale|keep|coulomb-viscous] [--no-offset] [--prior-weight W]\n"
+    "                   [--com-margin-m M] [--in-place] [--history DIR] [--diff-window N] [--json]\n"
+    "The 10 inertial parameters of every link (m, m c, inertia about the link frame origin, modified-DH\n"
+    "frames) and per-joint friction, fitted on the moving rows by least squares on the Newton-Euler\n"
+    "regressor (model/inertial_regressor.hpp), reduced to the identifiable base parameters (pivoted QR:\n"
+    "rank and the parameters this log cannot see are printed), then fitted physically consistent: a\n"
+    "log-Cholesky parametrisation of each link's pseudo-inertia (mass > 0, inertia positive definite with\n"
+    "the triangle inequalities) with the COM in a box around the link (the segment between the link's\n"
+    "frame origin and the next one, widened by M m, default 0.1), regularised towards the config's values\n"
+    "(weight W, default 1e-4) so that what the data do not see stays there. Friction: scale (default: the\n"
+    "config's friction form, its level scaled, plus a viscous term), keep (fixed), coulomb-viscous (replaces\n"
+    "coulomb/viscous effects). A constant offset per joint on current logs (current_offset), not on torque\n"
+    "logs (their prediction has no offset term); --no-offset drops it. Fitted on the first 1-F of the rows\n"
+    "(F = --holdout, default 0.3) and scored on the last F, or fitted on all of L and scored on L2\n"
+    "(--validate): per-joint rmse (rest excluded, as compare) before/after on the rows not fitted. Links\n"
+    "(mass_kg, com_m, inertia_kg_m2) and friction are spliced into C2; every written link is checked.\n";
 
 struct SetFit {
   model::FrictionSet set;
@@ -245,9 +268,179 @@ void print_kt(const KtCalibration& c, const std::string& log_without, const std:
     std::cout << (r.written ? fmt("  written: kt_joint_Nm_per_A %.6g", r.kt_drive_Nm_per_A) : "  " + r.reason) << "\n";
   }
 }
+
+// True when the log file's header names a ddq column (then slices keep it, as compare would).
+bool header_has_ddq(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line))
+    if (!line.empty() && line[0] != '#') return line.find("ddq1") != std::string::npos;
+  return false;
+}
+
+Json link_json(const model::LinkInertia& l) {
+  return {{"mass_kg", num(l.mass_kg)}, {"com_m", vector3_json(l.com_m)}, {"inertia_com_kg_m2", matrix_json(l.inertia_com_kg_m2)}};
+}
+
+Json check_json(const PhysicalCheck& c) {
+  return {{"ok", c.ok()}, {"mass_positive", c.mass_positive}, {"inertia_positive_definite", c.inertia_positive_definite},
+          {"triangle_inequalities", c.triangle_inequalities}, {"com_in_box", c.com_in_box},
+          {"principal_kg_m2", vector3_json(c.principal_kg_m2)}, {"why", c.why()}};
+}
+
+int identify_rigid_body_command(int argc, char** argv, int first) {
+  const Args a = parse_args(argc, argv, first,
+                            {"config", "log", "out", "history", "diff-window", "holdout", "validate", "friction-form",
+                             "prior-weight", "com-margin-m", "weight-exponent"},
+                            {"rigid-body", "json", "in-place", "skip-bad-rows", "no-offset"});
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string config = a.get("config"), out = a.get("out");
+  {
+    std::error_code ec;
+    if (!a.flag("in-place") && std::filesystem::weakly_canonical(config, ec) == std::filesystem::weakly_canonical(out, ec))
+      throw CliError(kExitRefused, "refusing to overwrite the input config " + config + " (pass --in-place to allow it)");
+  }
+  if (a.has("holdout") && a.has("validate"))
+    throw CliError(kExitInvalid, "--holdout and --validate are two ways to choose the scored rows: give one");
+  RigidBodyOptions o;
+  if (a.has("friction-form") && !parse_friction_form(a.get("friction-form"), &o.friction))
+    throw CliError(kExitInvalid, "--friction-form expects scale, keep or coulomb-viscous, got '" + a.get("friction-form") + "'");
+  o.offsets = !a.flag("no-offset");
+  o.prior_weight = positive_number(a, "prior-weight", o.prior_weight, true);
+  o.com_margin_m = positive_number(a, "com-margin-m", o.com_margin_m, true);
+  o.weight_exponent = positive_number(a, "weight-exponent", o.weight_exponent, true);
+  const LoadedRobot r = load_robot(config);
+  const model::Model& m = r.model;
+  const int n = m.joints();
+  const LogLoadOptions lo = LogLoadOptions::from_args(a);
+  const log::Log full = load_log(a.get("log"), m, lo);
+  log::Log fit_log, val_log;
+  std::string split;
+  if (a.has("validate")) {
+    fit_log = full;
+    val_log = load_log(a.get("validate"), m, lo);
+    split = "fit on " + full.file + " (" + std::to_string(full.rows) + " rows), scored on " + val_log.file + " (" +
+            std::to_string(val_log.rows) + " rows)";
+  } else {
+    const double f = a.has("holdout") ? parse_number_list("holdout", a.get("holdout")).at(0) : 0.3;
+    if (!(f > 0.0 && f < 1.0)) throw CliError(kExitInvalid, "--holdout expects a fraction in (0, 1), got '" + a.get("holdout") + "'");
+    const auto cut = static_cast<std::size_t>(std::floor((1.0 - f) * static_cast<double>(full.rows)));
+    if (cut < 100 || full.rows - cut < 100)
+      throw CliError(kExitInvalid, full.file + ": " + std::to_string(full.rows) + " rows: too few to split " +
+                                       fmt("%.0f/%.0f %%", 100 * (1 - f), 100 * f));
+    const bool keep_ddq = header_has_ddq(full.file);
+    fit_log = slice_log(full, 0, cut, keep_ddq, lo.diff_window);
+    val_log = slice_log(full, cut, full.rows, keep_ddq, lo.diff_window);
+    split = fmt("time split: rows 1-%zu fitted (%.0f %%), rows %zu-%zu scored", cut, 100 * (1 - f), cut + 1, full.rows);
+  }
+  const RigidBodyFit fit = identify_rigid_body(m, fit_log, o);
+  const std::string text = write_rigid_body(r.text, config, m, fit);
+  write_config(config, out, a.flag("in-place"), text);
+  // Score what was written: the re-loaded C2 on the rows not fitted (compare's rmse).
+  const LoadedRobot written = load_robot(out);
+  std::vector<PhysicalCheck> checks;
+  bool all_ok = true;
+  for (int i = 0; i < n; ++i) {
+    checks.push_back(check_physical(written.model.link_without_payload(i), fit.boxes[static_cast<std::size_t>(i)]));
+    all_ok &= checks.back().ok();
+  }
+  const Prediction pb = predict(m, val_log), pa = predict(written.model, val_log);
+  model::Model ls_model = fit.fitted;  // unconstrained links, the fitted friction (reference only)
+  for (int i = 0; i < n; ++i) ls_model.set_link(i, fit.links_ls[static_cast<std::size_t>(i)]);
+  const Prediction pl = predict(ls_model, val_log);
+  std::vector<double> rb, ra, rl;
+  for (int j = 0; j < n; ++j) {
+    rb.push_back(score_joint(val_log, pb, j).moving.rmse);
+    ra.push_back(score_joint(val_log, pa, j).moving.rmse);
+    rl.push_back(score_joint(val_log, pl, j).moving.rmse);
+  }
+  const double sb = std::accumulate(rb.begin(), rb.end(), 0.0), sa = std::accumulate(ra.begin(), ra.end(), 0.0);
+  const std::string unit(log::effort_unit(val_log.effort_kind));
+  const std::string rev = record_revision(history_dir(a, out), command_line(argc, argv), config, out,
+                                          full.file, unit, rb, ra);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  Json j;
+  j["method"] = "rigid body: Newton-Euler regressor, base parameters by pivoted QR, log-Cholesky physical fit with prior";
+  j["split"] = split;
+  j["friction_form"] = friction_form_name(fit.form);
+  j["offsets"] = fit.offsets;
+  j["equations"] = fit.equations;
+  j["parameters"] = fit.params;
+  j["rank"] = fit.rank;
+  Json nid = Json::array();
+  for (const auto& p : fit.parameters)
+    if (!p.identifiable) nid.push_back({{"parameter", p.name}, {"combination", p.combination.empty() ? "no effect on any joint" : p.combination}});
+  j["not_identifiable"] = nid;
+  j["lm_iterations"] = fit.iterations;
+  Json links = Json::array();
+  for (int i = 0; i < n; ++i) {
+    const auto iu = static_cast<std::size_t>(i);
+    links.push_back({{"link", i + 1}, {"config", link_json(m.link_without_payload(i))}, {"fitted", link_json(fit.links[iu])},
+                     {"check", check_json(checks[iu])}, {"box_lo_m", vector3_json(fit.boxes[iu].lo)},
+                     {"box_hi_m", vector3_json(fit.boxes[iu].hi)}, {"unconstrained_check", check_json(fit.checks_ls[iu])}});
+  }
+  j["links"] = links;
+  j["physically_consistent"] = all_ok;
+  Json js = Json::array();
+  for (int jn = 0; jn < n; ++jn) {
+    const auto ju = static_cast<std::size_t>(jn);
+    const auto& f = fit.friction[ju];
+    Json fr;
+    if (fit.form == FrictionForm::scale) fr = {{"scale", num(f.scale)}, {"fv_Nm_s_per_rad", num(f.fv_Nm_s_per_rad)}};
+    if (fit.form == FrictionForm::coulomb_viscous) fr = {{"fc_Nm", num(f.fc_Nm)}, {"fv_Nm_s_per_rad", num(f.fv_Nm_s_per_rad)}};
+    if (fit.offsets) fr["offset_Nm"] = num(f.offset_Nm);
+    js.push_back({{"joint", jn + 1}, {"fit_rows", fit.rows_per_joint[ju]}, {"weight", num(fit.weight[ju])},
+                  {"rmse_fit_before", num(fit.rmse_fit_before_Nm[ju])}, {"rmse_fit_unconstrained", num(fit.rmse_fit_ls_Nm[ju])},
+                  {"rmse_fit_after", num(fit.rmse_fit_after_Nm[ju])}, {"rmse_before", num(rb[ju])},
+                  {"rmse_after", num(ra[ju])}, {"rmse_unconstrained", num(rl[ju])}, {"friction", fr}});
+  }
+  j["joints"] = js;
+  j["rmse_sum_before"] = num(sb);
+  j["rmse_sum_after"] = num(sa);
+  j["rmse_sum_ratio"] = num(sa / sb);
+  j["effort_unit"] = unit;
+  j["out"] = out;
+  j["revision_file"] = rev;
+  j["seconds"] = num(seconds);
+  if (a.flag("json")) {
+    print_json(j);
+    return kExitOk;
+  }
+  std::cout << "Rigid-body identification (" << split << ")\n";
+  std::cout << fmt("regressor: %zu equations x %d parameters (10 per link + friction '%s'%s), rank %d\n", fit.equations,
+                   fit.params, friction_form_name(fit.form), fit.offsets ? " + offsets" : "", fit.rank);
+  std::cout << "not identifiable from this log (kept at the config's values by the prior):\n";
+  for (const auto& p : fit.parameters)
+    if (!p.identifiable) std::cout << "  " << p.name << ": " << (p.combination.empty() ? "no effect on any joint" : p.combination) << "\n";
+  std::cout << "Link  mass_kg (config -> fitted)   COM_m fitted                     principal I_kg_m2 fitted        consistent\n";
+  for (int i = 0; i < n; ++i) {
+    const auto iu = static_cast<std::size_t>(i);
+    const auto& l = fit.links[iu];
+    const auto& c = checks[iu];
+    std::cout << fmt("L%-4d %-9.4g -> %-14.5g [%8.4f %8.4f %8.4f]  [%.3g %.3g %.3g]  %s\n", i + 1,
+                     m.link_without_payload(i).mass_kg, l.mass_kg, l.com_m[0], l.com_m[1], l.com_m[2], c.principal_kg_m2[0],
+                     c.principal_kg_m2[1], c.principal_kg_m2[2], c.ok() ? "yes" : ("NO: " + c.why()).c_str());
+  }
+  std::cout << "Joint  friction                                   | validation rmse before -> after [" << unit << "]\n";
+  for (int jn = 0; jn < n; ++jn) {
+    const auto ju = static_cast<std::size_t>(jn);
+    const auto& f = fit.friction[ju];
+    std::string fr = fit.form == FrictionForm::scale ? fmt("scale %.4g, fv %+.4g", f.scale, f.fv_Nm_s_per_rad)
+                     : fit.form == FrictionForm::coulomb_viscous ? fmt("fc %.4g, fv %.4g", f.fc_Nm, f.fv_Nm_s_per_rad)
+                                                                  : std::string("kept");
+    if (fit.offsets) fr += fmt(", offset %+.4g Nm", f.offset_Nm);
+    std::cout << fmt("J%-5d %-42s | %.4g -> %.4g   (unconstrained LS %.4g)\n", jn + 1, fr.c_str(), rb[ju], ra[ju], rl[ju]);
+  }
+  std::cout << fmt("sum %.4g -> %.4g (%.3f x); every link physically consistent: %s; %.2f s\n", sb, sa, sa / sb,
+                   all_ok ? "yes" : "NO", seconds);
+  std::cout << "written " << out << "; revision " << rev << "\n";
+  return kExitOk;
+}
 }  // namespace
 
 int cmd_identify(int argc, char** argv, int first) {
+  for (int k = first; k < argc; ++k)
+    if (std::string(argv[k]) == "--rigid-body") return identify_rigid_body_command(argc, argv, first);
   const Args a = parse_args(argc, argv, first,
                             {"config", "log", "out", "history", "bin-width-K", "min-samples", "diff-window", "joints",
                              "payload-log", "payload-mass", "payload-com", "holds", "payload-holds", "hold-speed",

@@ -1,0 +1,255 @@
+// Rigid-body identification (tools/ffmodel/lab/rigid_body.hpp, model/inertial_regressor.hpp):
+//  - the regressor against its oracle, model::inverse_dynamics, at random states of random arms;
+//  - parameter conversions (pi <-> LinkInertia, pi <-> log-Cholesky) round trip;
+//  - on a simulated random feasible arm (inverse dynamics + Coulomb/viscous friction along an
+//    excitation trajectory; the config's links perturbed by up to 40 %): noise-free, the base
+//    parameters reproduce the torques exactly and the physical fit's held-out error is ~0;
+//    with noise, the base-parameter estimates lie within their confidence intervals and the
+//    held-out rmse is at the noise level. Every result is checked for physical consistency.
+#include "model/inertial_regressor.hpp"
+#include "model/rnea.hpp"
+#include "tests/model/random_robot.hpp"
+#include "tools/ffmodel/lab/rigid_body.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+namespace {
+
+using namespace ff;
+using model::testing::build_or_die;
+using model::testing::random_robot;
+using model::testing::random_vec;
+
+Eigen::VectorXd pi_of(const model::Model& m) {
+  Eigen::VectorXd pi(m.joints() * model::kLinkParams);
+  for (int i = 0; i < m.joints(); ++i) pi.segment<model::kLinkParams>(i * model::kLinkParams) = model::link_params(m.link(i));
+  return pi;
+}
+
+TEST(InertialRegressor, matches_inverse_dynamics_at_random_states) {
+  for (unsigned seed = 1; seed <= 20; ++seed) {
+    const int n = 2 + static_cast<int>(seed % 7);
+    model::RobotDescription d = random_robot(seed, n);
+    d.payload.mass_kg = seed % 2 ? 1.5 : 0.0;  // merged into the last link when present
+    d.payload.com_m = Eigen::Vector3d(0.01, -0.02, 0.05);
+    d.gravity_m_s2 = Eigen::Vector3d(0.3, -0.2, -9.81);
+    const model::Model m = build_or_die(d);
+    model::Workspace ws(m);
+    std::mt19937 rng(seed);
+    const Eigen::VectorXd pi = pi_of(m);
+    for (int k = 0; k < 20; ++k) {
+      const model::VecJ q = random_vec(rng, n, 3.0), dq = random_vec(rng, n, 2.0), ddq = random_vec(rng, n, 5.0);
+      for (bool g : {true, false}) {
+        model::InertialRegressor Y;
+        model::inertial_regressor(m, ws, q, dq, ddq, Y, g);
+        model::inverse_dynamics(m, ws, q, dq, ddq, g);
+        const model::VecJ tau = ws.tau;
+        const Eigen::VectorXd yp = Y * pi;
+        for (int j = 0; j < n; ++j) EXPECT_NEAR(yp[j], tau[j], 1e-9 * (1.0 + tau.cwiseAbs().maxCoeff())) << seed << " joint " << j;
+      }
+    }
+  }
+}
+
+TEST(InertialRegressor, conversions_round_trip) {
+  const model::Model m = build_or_die(random_robot(3, 6));
+  for (int i = 0; i < 6; ++i) {
+    const model::LinkInertia& l = m.link(i);
+    const model::LinkParams pi = model::link_params(l);
+    const model::LinkInertia back = model::link_inertia(pi);
+    EXPECT_NEAR(back.mass_kg, l.mass_kg, 1e-12);
+    EXPECT_LT((back.com_m - l.com_m).norm(), 1e-12);
+    EXPECT_LT((back.inertia_com_kg_m2 - l.inertia_com_kg_m2).norm(), 1e-10);
+    const ffmodel::LogCholesky th = ffmodel::log_cholesky_from_params(pi);
+    EXPECT_LT((ffmodel::params_from_log_cholesky(th) - pi).norm(), 1e-10 * pi.norm());
+    // COM = t of the log-Cholesky coordinates.
+    EXPECT_LT((th.tail<3>() - l.com_m).norm(), 1e-10);
+  }
+  // Every log-Cholesky value is a physically consistent link.
+  std::mt19937 rng(5);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  ffmodel::LinkBox big{Eigen::Vector3d::Constant(-1e9), Eigen::Vector3d::Constant(1e9)};
+  for (int k = 0; k < 200; ++k) {
+    ffmodel::LogCholesky th;
+    for (int c = 0; c < 10; ++c) th[c] = nd(rng);
+    const model::LinkInertia l = model::link_inertia(ffmodel::params_from_log_cholesky(th));
+    const ffmodel::PhysicalCheck c = ffmodel::check_physical(l, big);
+    EXPECT_TRUE(c.ok()) << c.why();
+  }
+}
+
+// A simulated log of `truth` along a 5-harmonic excitation trajectory (ddq analytic),
+// torque = inverse dynamics + Coulomb/viscous friction + noise.
+log::Log simulate(const model::Model& truth, std::size_t rows, double noise_Nm, unsigned seed,
+                  const std::vector<double>& fc, const std::vector<double>& fv) {
+  const int n = truth.joints();
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  std::vector<std::array<double, 10>> coef(static_cast<std::size_t>(n));
+  for (auto& c : coef)
+    for (double& x : c) x = 0.35 * u(rng);
+  const double wf = 2 * 3.14159265358979 * 0.1;
+  log::Log lg;
+  lg.file = "simulated";
+  lg.joints = n;
+  lg.rows = rows;
+  lg.effort_kind = log::EffortKind::torque_Nm;
+  lg.t_s.resize(rows);
+  for (auto* g : {&lg.q_rad, &lg.dq_rad_s, &lg.ddq_rad_s2, &lg.effort}) g->assign(static_cast<std::size_t>(n), std::vector<double>(rows));
+  model::Workspace ws(truth);
+  model::VecJ q(n), dq(n), ddq(n);
+  for (std::size_t r = 0; r < rows; ++r) {
+    const double t = 2e-3 * static_cast<double>(r);
+    lg.t_s[r] = t;
+    for (int j = 0; j < n; ++j) {
+      q[j] = dq[j] = ddq[j] = 0.0;
+      for (int l = 1; l <= 5; ++l) {
+        const double a = coef[static_cast<std::size_t>(j)][static_cast<std::size_t>(l - 1)];
+        const double b = coef[static_cast<std::size_t>(j)][static_cast<std::size_t>(l + 4)];
+        const double w = l * wf;
+        q[j] += a / w * std::sin(w * t) - b / w * std::cos(w * t);
+        dq[j] += a * std::cos(w * t) + b * std::sin(w * t);
+        ddq[j] += -a * w * std::sin(w * t) + b * w * std::cos(w * t);
+      }
+    }
+    model::inverse_dynamics(truth, ws, q, dq, ddq);
+    for (int j = 0; j < n; ++j) {
+      const auto ju = static_cast<std::size_t>(j);
+      lg.q_rad[ju][r] = q[j];
+      lg.dq_rad_s[ju][r] = dq[j];
+      lg.ddq_rad_s2[ju][r] = ddq[j];
+      lg.effort[ju][r] = ws.tau[j] + fc[ju] * model::sign_of(dq[j]) + fv[ju] * dq[j] + noise_Nm * nd(rng);
+    }
+  }
+  return lg;
+}
+
+struct SimCase {
+  model::Model truth;
+  model::Model config;  // links perturbed, friction: coulomb + viscous effects at other values
+  std::vector<double> fc, fv;
+};
+
+SimCase make_case(unsigned seed) {
+  model::RobotDescription d = random_robot(seed, 6);
+  std::mt19937 rng(seed + 100);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  SimCase c{build_or_die(d), build_or_die(d), {}, {}};
+  // COM of the truth inside its box with the test's margin (random_robot draws +-0.2 m per axis).
+  for (int i = 0; i < 6; ++i) {
+    const ffmodel::LinkBox b = ffmodel::link_box(c.truth, i, 0.25);
+    model::LinkInertia l = c.truth.link(i);
+    for (int k = 0; k < 3; ++k) l.com_m[k] = std::clamp(l.com_m[k], b.lo[k] + 0.01, b.hi[k] - 0.01);
+    c.truth.set_link(i, l);
+    model::LinkInertia p = l;
+    p.mass_kg *= 1.0 + 0.4 * u(rng);
+    p.com_m += 0.03 * Eigen::Vector3d(u(rng), u(rng), u(rng));
+    p.inertia_com_kg_m2 *= 1.0 + 0.3 * u(rng);
+    c.config.set_link(i, p);
+    c.fc.push_back(0.5 + 0.5 * (u(rng) + 1.0));
+    c.fv.push_back(0.2 + 0.2 * (u(rng) + 1.0));
+    model::JointFriction f;
+    std::string err;
+    const std::vector<model::EffectSpec> eff = {{"coulomb", {{"fc_Nm", 0.8 * c.fc.back()}}},
+                                                {"viscous", {{"fv_Nm_s_per_rad", 1.2 * c.fv.back()}}}};
+    model::FrictionTable t;
+    t.effort_unit = model::EffortUnit::torque_Nm;
+    t.velocity_unit = model::VelocityUnit::rad_s;
+    EXPECT_TRUE(model::JointFriction::build(t, eff, 10.0, &f, &err)) << err;
+    c.config.set_friction(i, f);
+  }
+  return c;
+}
+
+void expect_consistent(const ffmodel::RigidBodyFit& fit) {
+  for (std::size_t i = 0; i < fit.checks.size(); ++i) EXPECT_TRUE(fit.checks[i].ok()) << "link " << i + 1 << ": " << fit.checks[i].why();
+}
+
+// Held-out rmse of a model on a log (every row, torque logs).
+std::vector<double> heldout_rmse(const model::Model& m, const log::Log& lg, const ffmodel::RigidBodyFit& fit) {
+  const int n = m.joints();
+  std::vector<double> ss(static_cast<std::size_t>(n), 0.0);
+  model::Workspace ws(m);
+  model::VecJ q(n), dq(n), ddq(n);
+  for (std::size_t r = 0; r < lg.rows; ++r) {
+    for (int j = 0; j < n; ++j) {
+      q[j] = lg.q_rad[static_cast<std::size_t>(j)][r];
+      dq[j] = lg.dq_rad_s[static_cast<std::size_t>(j)][r];
+      ddq[j] = lg.ddq_rad_s2[static_cast<std::size_t>(j)][r];
+    }
+    model::inverse_dynamics(m, ws, q, dq, ddq);
+    for (int j = 0; j < n; ++j) {
+      model::EffectInput in;
+      in.dq_rad_s = dq[j];
+      const double tf = fit.fitted.friction(j).torque_Nm(in, {});
+      const double e = lg.effort[static_cast<std::size_t>(j)][r] - ws.tau[j] - tf;
+      ss[static_cast<std::size_t>(j)] += e * e;
+    }
+  }
+  for (double& s : ss) s = std::sqrt(s / static_cast<double>(lg.rows));
+  return ss;
+}
+
+TEST(RigidBody, noise_free_base_parameters_reproduce_the_torques) {
+  for (unsigned seed : {11u, 12u, 13u}) {
+    SimCase c = make_case(seed);
+    const log::Log fit_log = simulate(c.truth, 6000, 0.0, seed, c.fc, c.fv);
+    const log::Log val_log = simulate(c.truth, 3000, 0.0, seed + 1000, c.fc, c.fv);  // another trajectory
+    ffmodel::RigidBodyOptions o;
+    o.friction = ffmodel::FrictionForm::coulomb_viscous;
+    o.com_margin_m = 0.25;
+    o.prior_weight = 1e-9;
+    const ffmodel::RigidBodyFit fit = ffmodel::identify_rigid_body(c.config, fit_log, o);
+    EXPECT_LT(fit.rank, fit.params) << "a 6-joint arm has non-identifiable parameters";
+    EXPECT_GT(fit.rank, 20);
+    for (std::size_t j = 0; j < 6; ++j) {
+      EXPECT_LT(fit.rmse_fit_ls_Nm[j], 1e-6) << seed << " joint " << j + 1;  // base LS: exact
+      EXPECT_LT(fit.rmse_fit_after_Nm[j], 1e-3) << seed << " joint " << j + 1;
+      EXPECT_GT(fit.rmse_fit_before_Nm[j], 100 * fit.rmse_fit_after_Nm[j]) << "the perturbed config is clearly off";
+      EXPECT_NEAR(fit.friction[j].fc_Nm, c.fc[j], 1e-3);
+      EXPECT_NEAR(fit.friction[j].fv_Nm_s_per_rad, c.fv[j], 1e-3);
+    }
+    expect_consistent(fit);
+    const std::vector<double> r = heldout_rmse(fit.fitted, val_log, fit);
+    for (std::size_t j = 0; j < 6; ++j) EXPECT_LT(r[j], 1e-3) << seed << " joint " << j + 1 << " (held out)";
+  }
+}
+
+TEST(RigidBody, with_noise_base_parameters_lie_in_their_confidence_intervals) {
+  int inside = 0, total = 0;
+  for (unsigned seed : {21u, 22u, 23u}) {
+    SimCase c = make_case(seed);
+    const double sigma = 0.05;
+    const log::Log fit_log = simulate(c.truth, 8000, sigma, seed, c.fc, c.fv);
+    ffmodel::RigidBodyOptions o;
+    o.friction = ffmodel::FrictionForm::coulomb_viscous;
+    o.com_margin_m = 0.25;
+    const ffmodel::RigidBodyFit fit = ffmodel::identify_rigid_body(c.config, fit_log, o);
+    // The truth's base parameters: G beta_true.
+    Eigen::VectorXd beta(fit.params);
+    for (int i = 0; i < 6; ++i) beta.segment<model::kLinkParams>(i * model::kLinkParams) = model::link_params(c.truth.link(i));
+    for (int j = 0; j < 6; ++j) {
+      beta[60 + 2 * j] = c.fc[static_cast<std::size_t>(j)];
+      beta[60 + 2 * j + 1] = c.fv[static_cast<std::size_t>(j)];
+    }
+    const Eigen::VectorXd base_true = fit.base_map * beta;
+    ASSERT_EQ(base_true.size(), fit.base_ls.size());
+    for (int k = 0; k < base_true.size(); ++k) {
+      ++total;
+      if (std::abs(fit.base_ls[k] - base_true[k]) <= 3.0 * fit.base_std_error[k]) ++inside;
+    }
+    // Physically fitted model on new rows: at the noise level.
+    const log::Log val_log = simulate(c.truth, 3000, sigma, seed + 1000, c.fc, c.fv);
+    const std::vector<double> r = heldout_rmse(fit.fitted, val_log, fit);
+    for (std::size_t j = 0; j < 6; ++j) EXPECT_LT(r[j], 1.1 * sigma) << seed << " joint " << j + 1;
+    expect_consistent(fit);
+  }
+  // 3 sigma: 99.7 % expected; allow a few outside.
+  EXPECT_GE(inside, static_cast<int>(0.97 * total)) << inside << " of " << total;
+}
+
+}  // namespace

@@ -1,0 +1,669 @@
+#include "tools/ffmodel/lab/rigid_body.hpp"
+
+#include "config/splice.hpp"
+#include "config/yaml_dom.hpp"
+#include "tools/ffmodel/cli.hpp"
+#include "tools/ffmodel/config_write.hpp"
+#include "tools/ffmodel/engine.hpp"
+#include "tools/ffmodel/lab/differentiate.hpp"
+#include "tools/ffmodel/lab/least_squares.hpp"
+#include "tools/ffmodel/lab/parallel.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <limits>
+
+namespace ff::ffmodel {
+namespace {
+
+using JU = std::size_t;
+inline JU u(int i) { return static_cast<JU>(i); }
+constexpr int kP = model::kLinkParams;
+
+// Friction columns per joint for a form (after the 10 n link columns).
+int friction_columns(FrictionForm f, bool offsets) {
+  return (f == FrictionForm::keep ? 0 : 2) + (offsets ? 1 : 0);
+}
+
+bool amplitude_effect(model::EffectKind k) {
+  return k == model::EffectKind::coulomb || k == model::EffectKind::viscous || k == model::EffectKind::velocity_poly ||
+         k == model::EffectKind::stribeck;
+}
+
+// Amplitude parameters of the scale form (the effect's torque is linear in them, together).
+bool is_amplitude_param(const std::string& name) {
+  return name == "fc_Nm" || name == "fv_Nm_s_per_rad" || name == "fb_Nm_s2_per_rad2" || name == "ft_Nm_s3_per_rad3" ||
+         name == "delta_fs_Nm";
+}
+
+double coulomb_level_Nm(const model::JointFriction& f) {
+  for (int e = 0; e < f.effect_count(); ++e)
+    if (f.effect(e).kind == model::EffectKind::coulomb) return f.effect(e).param("fc_Nm");
+  return 0.0;
+}
+double viscous_level(const model::JointFriction& f) {
+  for (int e = 0; e < f.effect_count(); ++e)
+    if (f.effect(e).kind == model::EffectKind::viscous) return f.effect(e).param("fv_Nm_s_per_rad");
+  return 0.0;
+}
+
+// The joint's friction with the fitted parameters (the same object predict() evaluates).
+model::JointFriction fitted_friction(const model::JointFriction& f0, FrictionForm form, const JointFrictionFit& p,
+                                     bool current_log) {
+  model::JointFriction f = f0;
+  std::string err;
+  if (form == FrictionForm::scale) {
+    model::FrictionTable t = f.table();
+    for (auto& s : t.sets) {
+      s.fc *= p.scale;
+      s.fv *= p.scale;
+      s.fb *= p.scale;
+      s.ft *= p.scale;
+    }
+    f.set_table(t);
+    bool has_viscous = false;
+    for (int e = 0; e < f0.effect_count(); ++e) {
+      model::EffectSpec spec = f0.effect(e).to_spec();
+      if (!amplitude_effect(f0.effect(e).kind)) continue;
+      for (auto& [k, v] : spec.params)
+        if (is_amplitude_param(k)) v *= p.scale;
+      if (f0.effect(e).kind == model::EffectKind::viscous) {
+        spec.params["fv_Nm_s_per_rad"] += p.fv_Nm_s_per_rad;
+        has_viscous = true;
+      }
+      model::Effect ne;
+      if (model::Effect::from_spec(spec, &ne, &err)) f.add_effect(ne, &err);
+    }
+    if (!has_viscous && p.fv_Nm_s_per_rad > 0.0) {
+      model::Effect ne;
+      if (model::Effect::from_spec({"viscous", {{"fv_Nm_s_per_rad", p.fv_Nm_s_per_rad}}}, &ne, &err)) f.add_effect(ne, &err);
+    }
+  } else if (form == FrictionForm::coulomb_viscous) {
+    model::Effect c, v;
+    if (model::Effect::from_spec({"coulomb", {{"fc_Nm", p.fc_Nm}}}, &c, &err)) f.add_effect(c, &err);
+    if (model::Effect::from_spec({"viscous", {{"fv_Nm_s_per_rad", p.fv_Nm_s_per_rad}}}, &v, &err)) f.add_effect(v, &err);
+  }
+  if (current_log && p.offset_Nm != 0.0) {
+    model::Effect o;
+    const double i0 = f0.current_offset_A() + p.offset_Nm / f0.kt_effective_Nm_per_A();
+    if (model::Effect::from_spec({"current_offset", {{"i0_A", i0}}}, &o, &err)) f.add_effect(o, &err);
+  }
+  return f;
+}
+
+// 4x4 pseudo-inertia of pi and back.
+Eigen::Matrix4d pseudo_inertia(const model::LinkParams& p) {
+  Eigen::Matrix3d I;
+  I << p[4], p[5], p[6], p[5], p[7], p[8], p[6], p[8], p[9];
+  Eigen::Matrix4d J;
+  J.topLeftCorner<3, 3>() = 0.5 * I.trace() * Eigen::Matrix3d::Identity() - I;
+  J.topRightCorner<3, 1>() = p.segment<3>(1);
+  J.bottomLeftCorner<1, 3>() = p.segment<3>(1).transpose();
+  J(3, 3) = p[0];
+  return J;
+}
+
+model::LinkParams params_of_pseudo(const Eigen::Matrix4d& J) {
+  const Eigen::Matrix3d S = J.topLeftCorner<3, 3>();
+  const Eigen::Matrix3d I = S.trace() * Eigen::Matrix3d::Identity() - S;
+  model::LinkParams p;
+  p << J(3, 3), J(0, 3), J(1, 3), J(2, 3), I(0, 0), I(0, 1), I(0, 2), I(1, 1), I(1, 2), I(2, 2);
+  return p;
+}
+
+std::string number_text(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 9);
+  return std::string(buf, r.ptr);
+}
+
+std::string param_name(int k, int n, FrictionForm form, bool offsets) {
+  if (k < n * kP) return "link" + std::to_string(k / kP + 1) + "." + model::link_param_name(k % kP);
+  const int fc = friction_columns(form, offsets);
+  const int r = k - n * kP, j = r / fc, c = r % fc;
+  const char* names_scale[] = {"scale", "fv", "offset"};
+  const char* names_cv[] = {"fc", "fv", "offset"};
+  const char* nm = form == FrictionForm::keep ? "offset" : (form == FrictionForm::scale ? names_scale[c] : names_cv[c]);
+  return "joint" + std::to_string(j + 1) + "." + nm;
+}
+
+}  // namespace
+
+bool parse_friction_form(const std::string& text, FrictionForm* out) {
+  if (text == "keep") *out = FrictionForm::keep;
+  else if (text == "scale") *out = FrictionForm::scale;
+  else if (text == "coulomb-viscous") *out = FrictionForm::coulomb_viscous;
+  else return false;
+  return true;
+}
+
+const char* friction_form_name(FrictionForm f) noexcept {
+  switch (f) {
+    case FrictionForm::keep: return "keep";
+    case FrictionForm::scale: return "scale";
+    default: return "coulomb-viscous";
+  }
+}
+
+LinkBox link_box(const model::Model& m, int i, double margin) {
+  const Eigen::Vector3d next = i + 1 < m.joints() ? m.joint(i + 1).parent_p : m.last_T_flange().translation();
+  LinkBox b;
+  b.lo = next.cwiseMin(Eigen::Vector3d::Zero()).array() - margin;
+  b.hi = next.cwiseMax(Eigen::Vector3d::Zero()).array() + margin;
+  return b;
+}
+
+std::string PhysicalCheck::why() const {
+  std::string s;
+  auto add = [&s](const char* t) { s += (s.empty() ? "" : "; ") + std::string(t); };
+  if (!mass_positive) add("mass <= 0");
+  if (!inertia_positive_definite) add("inertia about the COM not positive definite");
+  if (!triangle_inequalities) add("principal moments break a triangle inequality");
+  if (!com_in_box) add("COM outside the link's box");
+  return s;
+}
+
+PhysicalCheck check_physical(const model::LinkInertia& l, const LinkBox& box) {
+  PhysicalCheck c;
+  c.mass_positive = l.mass_kg > 0.0 && std::isfinite(l.mass_kg);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(l.inertia_com_kg_m2);
+  c.principal_kg_m2 = es.eigenvalues();
+  const auto& e = c.principal_kg_m2;
+  c.inertia_positive_definite = e.allFinite() && e[0] > 0.0;
+  // Each principal moment at most the sum of the other two (e ascending: the largest is the test).
+  c.triangle_inequalities = e.allFinite() && e[2] < e[0] + e[1];
+  c.com_in_box = box.contains(l.com_m);
+  return c;
+}
+
+model::LinkParams params_from_log_cholesky(const LogCholesky& th) noexcept {
+  Eigen::Matrix4d U = Eigen::Matrix4d::Zero();
+  U(0, 0) = std::exp(th[1]);
+  U(1, 1) = std::exp(th[2]);
+  U(2, 2) = std::exp(th[3]);
+  U(0, 1) = th[4];
+  U(1, 2) = th[5];
+  U(0, 2) = th[6];
+  U(0, 3) = th[7];
+  U(1, 3) = th[8];
+  U(2, 3) = th[9];
+  U(3, 3) = 1.0;
+  U *= std::exp(th[0]);
+  return params_of_pseudo(U * U.transpose());
+}
+
+LogCholesky log_cholesky_from_params(const model::LinkParams& pi_in) noexcept {
+  model::LinkParams pi = pi_in;
+  if (!(pi[0] > 1e-6)) {
+    pi.setZero();
+    pi[0] = 1e-6;
+  }
+  Eigen::Matrix4d J = pseudo_inertia(pi);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> es(J);
+  const double top = std::max(es.eigenvalues().maxCoeff(), 1e-12);
+  if (es.eigenvalues().minCoeff() < 1e-9 * top) {
+    const Eigen::Vector4d ev = es.eigenvalues().cwiseMax(1e-9 * top);
+    J = es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
+  }
+  // J = U U^T with U upper triangular: the lower Cholesky factor of the reversed matrix, reversed.
+  Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
+  for (int k = 0; k < 4; ++k) P(k, 3 - k) = 1.0;
+  const Eigen::Matrix4d L = Eigen::LLT<Eigen::Matrix4d>(P * J * P).matrixL();
+  const Eigen::Matrix4d U = P * L * P;
+  LogCholesky th;
+  const double ea = U(3, 3);
+  const Eigen::Matrix4d Ub = U / ea;
+  th << std::log(ea), std::log(Ub(0, 0)), std::log(Ub(1, 1)), std::log(Ub(2, 2)), Ub(0, 1), Ub(1, 2), Ub(0, 2), Ub(0, 3),
+      Ub(1, 3), Ub(2, 3);
+  return th;
+}
+
+log::Log slice_log(const log::Log& lg, std::size_t begin, std::size_t end, bool keep_ddq, int diff_window) {
+  log::Log s;
+  s.file = lg.file;
+  s.joints = lg.joints;
+  s.effort_kind = lg.effort_kind;
+  s.rows = end - begin;
+  auto cut = [&](const std::vector<double>& v) {
+    return std::vector<double>(v.begin() + static_cast<std::ptrdiff_t>(begin), v.begin() + static_cast<std::ptrdiff_t>(end));
+  };
+  auto cut_all = [&](const std::vector<std::vector<double>>& g, std::vector<std::vector<double>>& out) {
+    out.clear();
+    for (const auto& c : g) out.push_back(cut(c));
+  };
+  s.t_s = cut(lg.t_s);
+  cut_all(lg.q_rad, s.q_rad);
+  cut_all(lg.dq_rad_s, s.dq_rad_s);
+  cut_all(lg.effort, s.effort);
+  cut_all(lg.temp_C, s.temp_C);
+  if (keep_ddq) cut_all(lg.ddq_rad_s2, s.ddq_rad_s2);
+  else lab::ensure_ddq(s, diff_window);
+  return s;
+}
+
+std::string splice_links(const std::string& text, const std::string& file, const std::vector<model::LinkInertia>& links) {
+  auto dom = config::parse_yaml(text, file);
+  if (!dom.root) throw CliError(kExitRuntime, file + ": cannot re-parse the config while editing it");
+  const config::Node& root = *dom.root;
+  std::vector<config::ScalarEdit> edits;
+  auto set = [&](const std::string& path, double v) {
+    const config::Node* n = config::find_path(root, path);
+    if (!n || !n->is_scalar() || n->style != config::ScalarStyle::plain)
+      throw CliError(kExitRuntime, file + ": '" + path + "' is missing or not a plain number; cannot write " + number_text(v));
+    config::ScalarEdit e = config::number_edit(*n, v);
+    e.new_text = number_text(v);
+    edits.push_back(e);
+  };
+  for (std::size_t i = 0; i < links.size(); ++i) {
+    const std::string lp = "joints[" + std::to_string(i) + "].link.";
+    const auto& l = links[i];
+    set(lp + "mass_kg", l.mass_kg);
+    for (int k = 0; k < 3; ++k) set(lp + "com_m[" + std::to_string(k) + "]", l.com_m[k]);
+    const auto& I = l.inertia_com_kg_m2;
+    const std::pair<const char*, double> ii[] = {{"xx", I(0, 0)}, {"yy", I(1, 1)}, {"zz", I(2, 2)},
+                                                 {"xy", I(0, 1)}, {"xz", I(0, 2)}, {"yz", I(1, 2)}};
+    for (const auto& [k, v] : ii) set(lp + "inertia_kg_m2." + k, v);
+  }
+  if (!config::edits_valid(text, edits)) throw CliError(kExitRuntime, file + ": overlapping edits");
+  return config::splice_scalars(text, edits);
+}
+
+RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, const RigidBodyOptions& o) {
+  const int n = m.joints();
+  const bool current_log = lg.effort_kind == log::EffortKind::current_A;
+  RigidBodyFit fit;
+  fit.form = o.friction;
+  fit.offsets = o.offsets && current_log;
+  const int nf = friction_columns(o.friction, fit.offsets);
+  const int p = n * kP + n * nf;
+  fit.params = p;
+  // The friction forms the config allows.
+  for (int j = 0; j < n; ++j) {
+    const auto& f = m.friction(j);
+    for (int e = 0; e < f.effect_count(); ++e) {
+      const auto k = f.effect(e).kind;
+      if (o.friction == FrictionForm::scale && !amplitude_effect(k) && k != model::EffectKind::current_offset &&
+          k != model::EffectKind::torque_constant)
+        throw CliError(kExitInvalid, "joint " + std::to_string(j + 1) + ": --friction scale scales coulomb, viscous, velocity_poly and "
+                                     "stribeck terms; the joint has " + std::string(model::effect_info(k).name) +
+                                     " (use --friction keep)");
+      if (o.friction == FrictionForm::coulomb_viscous && k != model::EffectKind::coulomb && k != model::EffectKind::viscous &&
+          k != model::EffectKind::current_offset && k != model::EffectKind::torque_constant)
+        throw CliError(kExitInvalid, "joint " + std::to_string(j + 1) + ": --friction coulomb-viscous replaces coulomb and viscous "
+                                     "effects only; the joint has " + std::string(model::effect_info(k).name) +
+                                     " (use --friction keep or scale)");
+    }
+    if (o.friction == FrictionForm::coulomb_viscous && !f.table().sets.empty())
+      throw CliError(kExitInvalid, "joint " + std::to_string(j + 1) + ": --friction coulomb-viscous does not rewrite an eq. (9) "
+                                   "table (use --friction scale or keep)");
+  }
+  const Prediction pr = predict(m, lg);
+  // 1. One streamed QR per joint.
+  std::vector<lab::LsAccumulator> acc(u(n), lab::LsAccumulator(p));
+  fit.rows_per_joint.assign(u(n), 0);
+  {
+    const std::size_t blocks = std::max<std::size_t>(1, std::min<std::size_t>(16, lg.rows / 2048));
+    std::vector<std::vector<lab::LsAccumulator>> part(blocks, acc);
+    lab::parallel_for(blocks, [&](std::size_t b) {
+      model::Workspace ws(m);
+      model::VecJ q(n), dq(n), ddq(n);
+      model::InertialRegressor Y;
+      std::vector<double> x(u(p));
+      for (std::size_t r = lab::block_begin(lg.rows, blocks, b); r < lab::block_begin(lg.rows, blocks, b + 1); ++r) {
+        bool any = false;
+        for (int j = 0; j < n; ++j) any |= pr.moving[u(j)][r] != 0;
+        if (!any) continue;
+        for (int j = 0; j < n; ++j) {
+          q[j] = lg.q_rad[u(j)][r];
+          dq[j] = lg.dq_rad_s[u(j)][r];
+          ddq[j] = lg.ddq_rad_s2[u(j)][r];
+        }
+        model::inertial_regressor(m, ws, q, dq, ddq, Y);
+        for (int j = 0; j < n; ++j) {
+          if (!pr.moving[u(j)][r]) continue;
+          const auto& f = m.friction(j);
+          double y = lg.effort[u(j)][r];
+          if (current_log) y = (y - f.current_offset_A()) * f.kt_effective_Nm_per_A();
+          std::fill(x.begin(), x.end(), 0.0);
+          for (int k = 0; k < n * kP; ++k) x[u(k)] = Y(j, k);
+          double* fx = &x[u(n * kP + j * nf)];
+          const double v = lg.dq_rad_s[u(j)][r];
+          if (o.friction == FrictionForm::keep) {
+            y -= pr.friction_Nm[u(j)][r];
+          } else if (o.friction == FrictionForm::scale) {
+            fx[0] = pr.friction_Nm[u(j)][r];
+            fx[1] = v;
+          } else {
+            fx[0] = model::sign_of(v);
+            fx[1] = v;
+          }
+          if (fit.offsets) fx[nf - 1] = 1.0;
+          part[b][u(j)].add_row(x, y);
+        }
+      }
+    });
+    for (const auto& pb : part)
+      for (int j = 0; j < n; ++j) acc[u(j)].merge(pb[u(j)]);
+  }
+  for (int j = 0; j < n; ++j) {
+    fit.rows_per_joint[u(j)] = acc[u(j)].rows();
+    fit.equations += acc[u(j)].rows();
+  }
+  if (fit.equations < static_cast<std::size_t>(3 * p))
+    throw CliError(kExitInvalid, lg.file + ": " + std::to_string(fit.equations) + " moving joint-rows for " + std::to_string(p) +
+                                     " parameters: too few to identify the rigid body (move every joint)");
+  // The prior beta0 and its scales.
+  Eigen::VectorXd beta0 = Eigen::VectorXd::Zero(p), scale = Eigen::VectorXd::Ones(p);
+  fit.boxes.resize(u(n));
+  for (int i = 0; i < n; ++i) {
+    fit.boxes[u(i)] = link_box(m, i, o.com_margin_m);
+    beta0.segment<kP>(i * kP) = model::link_params(m.link(i));
+    const double mref = std::max(m.link(i).mass_kg, 0.1);
+    const double L = std::max(0.5 * (fit.boxes[u(i)].hi - fit.boxes[u(i)].lo).norm(), 0.05);
+    scale[i * kP] = mref;
+    for (int k = 1; k < 4; ++k) scale[i * kP + k] = mref * L;
+    for (int k = 4; k < kP; ++k) scale[i * kP + k] = mref * L * L;
+  }
+  for (int j = 0; j < n; ++j) {
+    const int c = n * kP + j * nf;
+    if (o.friction == FrictionForm::scale) {
+      beta0[c] = 1.0;
+      scale[c] = 1.0;
+      beta0[c + 1] = 0.0;
+      scale[c + 1] = 0.1;
+    } else if (o.friction == FrictionForm::coulomb_viscous) {
+      beta0[c] = coulomb_level_Nm(m.friction(j));
+      scale[c] = std::max(beta0[c], 0.1);
+      beta0[c + 1] = viscous_level(m.friction(j));
+      scale[c + 1] = 0.1;
+    }
+    if (fit.offsets) scale[c + nf - 1] = 1.0;
+  }
+  auto per_joint_rmse = [&](const Eigen::VectorXd& beta) {
+    std::vector<double> r(u(n), 0.0);
+    for (int j = 0; j < n; ++j)
+      if (acc[u(j)].rows() > 0) r[u(j)] = std::sqrt(acc[u(j)].rss(beta) / static_cast<double>(acc[u(j)].rows()));
+    return r;
+  };
+  fit.rmse_fit_before_Nm = per_joint_rmse(beta0);
+  // Weights: 1/sigma_j^2 from an unweighted minimum-norm fit.
+  {
+    lab::LsAccumulator all(p);
+    for (const auto& a : acc) all.merge(a);
+    const lab::LsResult r0 = lab::solve(all);
+    const std::vector<double> s = per_joint_rmse(r0.params);
+    fit.weight.assign(u(n), 0.0);
+    for (int j = 0; j < n; ++j) fit.weight[u(j)] = acc[u(j)].rows() > 0 ? std::pow(std::max(s[u(j)], 1e-6), -o.weight_exponent) : 0.0;
+  }
+  // The weighted factor: stack sqrt(w_j) [R_j z_j; 0 rho_j] and re-triangularise.
+  Eigen::MatrixXd Rw(p, p);
+  Eigen::VectorXd zw(p);
+  double rho2 = 0.0;
+  {
+    Eigen::MatrixXd stack(n * (p + 1), p + 1);
+    stack.setZero();
+    for (int j = 0; j < n; ++j) {
+      const double sw = std::sqrt(fit.weight[u(j)]);
+      stack.block(j * (p + 1), 0, p, p) = sw * acc[u(j)].r_factor();
+      stack.block(j * (p + 1), p, p, 1) = sw * acc[u(j)].qty();
+      stack(j * (p + 1) + p, p) = sw * std::sqrt(std::max(acc[u(j)].rss_floor(), 0.0));
+    }
+    const Eigen::HouseholderQR<Eigen::MatrixXd> qr(stack);
+    const Eigen::MatrixXd T = qr.matrixQR().topRows(p + 1).triangularView<Eigen::Upper>();
+    Rw = T.topLeftCorner(p, p);
+    zw = T.topRightCorner(p, 1);
+    rho2 = T(p, p) * T(p, p);
+  }
+  // 2. Base parameters: pivoted QR of the column-scaled factor.
+  Eigen::VectorXd colnorm = Rw.colwise().norm().transpose();
+  Eigen::VectorXd D(p);
+  for (int k = 0; k < p; ++k) D[k] = colnorm[k] > 0.0 ? 1.0 / colnorm[k] : 1.0;
+  const Eigen::MatrixXd Rs = Rw * D.asDiagonal();
+  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> cq(Rs.rows(), Rs.cols());
+  cq.setThreshold(o.rank_tol);
+  cq.compute(Rs);
+  const int rank = static_cast<int>(cq.rank());
+  fit.rank = rank;
+  const auto perm = cq.colsPermutation().indices();
+  std::vector<int> indep(perm.data(), perm.data() + rank), dep(perm.data() + rank, perm.data() + p);
+  fit.parameters.resize(u(p));
+  for (int k = 0; k < p; ++k) fit.parameters[u(k)].name = param_name(k, n, o.friction, fit.offsets);
+  Eigen::VectorXd beta_ls = beta0;
+  {
+    const Eigen::MatrixXd Rqr = cq.matrixQR().topRows(rank).triangularView<Eigen::Upper>();
+    const Eigen::MatrixXd R11 = Rqr.leftCols(rank), R12 = Rqr.rightCols(p - rank);
+    const Eigen::MatrixXd K = R11.triangularView<Eigen::Upper>().solve(R12);  // Xs_dep = Xs_ind K
+    for (int d = 0; d < p - rank; ++d) {
+      ParameterInfo& pi = fit.parameters[u(dep[u(d)])];
+      pi.identifiable = false;
+      const int dc = dep[u(d)];
+      if (colnorm[dc] == 0.0) continue;  // no effect on any joint
+      std::vector<std::pair<double, int>> terms;
+      for (int i = 0; i < rank; ++i) {
+        const double c = D[indep[u(i)]] * K(i, d) / D[dc];
+        if (std::abs(K(i, d)) > 1e-6) terms.emplace_back(c, indep[u(i)]);
+      }
+      std::sort(terms.begin(), terms.end(), [](auto& a, auto& b) { return std::abs(a.first) > std::abs(b.first); });
+      std::string s;
+      for (std::size_t t = 0; t < std::min<std::size_t>(terms.size(), 4); ++t)
+        s += fmt("%s%+.4g %s", t ? " " : "", terms[t].first, fit.parameters[u(terms[t].second)].name.c_str());
+      if (terms.size() > 4) s += fmt(" (+%zu more)", terms.size() - 4);
+      pi.combination = s.empty() ? "" : "acts as " + s;
+    }
+    // Unconstrained base LS: dependent parameters held at the prior, the independent ones solved.
+    Eigen::MatrixXd A(p, rank);
+    for (int i = 0; i < rank; ++i) A.col(i) = Rw.col(indep[u(i)]);
+    Eigen::VectorXd rhs = zw;
+    for (int d : dep) rhs -= Rw.col(d) * beta0[d];
+    const Eigen::VectorXd bi = A.colPivHouseholderQr().solve(rhs);
+    for (int i = 0; i < rank; ++i) beta_ls[indep[u(i)]] = bi[i];
+    fit.base_map = Eigen::MatrixXd::Zero(rank, p);
+    for (int i = 0; i < rank; ++i) {
+      fit.base_map(i, indep[u(i)]) = 1.0;
+      for (int d = 0; d < p - rank; ++d) fit.base_map(i, dep[u(d)]) = D[indep[u(i)]] * K(i, d) / D[dep[u(d)]];
+    }
+    fit.base_ls = fit.base_map * beta_ls;
+    const double dof = std::max(1.0, static_cast<double>(fit.equations) - rank);
+    const double s2 = ((Rw * beta_ls - zw).squaredNorm() + rho2) / dof;
+    const Eigen::MatrixXd Rinv = R11.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(rank, rank));
+    fit.base_std_error.resize(rank);
+    for (int i = 0; i < rank; ++i) fit.base_std_error[i] = D[indep[u(i)]] * std::sqrt(s2 * Rinv.row(i).squaredNorm());
+  }
+  fit.rmse_fit_ls_Nm = per_joint_rmse(beta_ls);
+  for (int i = 0; i < n; ++i) {
+    fit.links_ls.push_back(model::link_inertia(beta_ls.segment<kP>(i * kP)));
+    fit.checks_ls.push_back(check_physical(fit.links_ls.back(), fit.boxes[u(i)]));
+  }
+  // 3. Physical fit: Levenberg-Marquardt over smooth, unbounded coordinates x:
+  //    per link the log-Cholesky theta with e^d_k = r_min + e^v_k (no link thinner than r_min)
+  //    and t_k = centre_k + half_k tanh(u_k) (COM strictly inside the box); friction
+  //    parameters with a lower bound 0 as the square of x.
+  double nsum = 0.0;
+  for (int j = 0; j < n; ++j) nsum += static_cast<double>(acc[u(j)].rows());
+  const double lambda = o.prior_weight * nsum;
+  const int nx = p;
+  const double rmin = o.min_thickness_m;
+  std::vector<char> squared(u(p), 0);
+  for (int j = 0; j < n; ++j)
+    if (o.friction != FrictionForm::keep) squared[u(n * kP + j * nf)] = squared[u(n * kP + j * nf + 1)] = 1;
+  auto theta_of = [&](const Eigen::Ref<const Eigen::VectorXd>& xl, int i) {
+    LogCholesky th = xl;
+    for (int k = 0; k < 3; ++k) {
+      th[1 + k] = std::log(rmin + std::exp(xl[1 + k]));
+      const double c = 0.5 * (fit.boxes[u(i)].lo[k] + fit.boxes[u(i)].hi[k]), h = 0.5 * (fit.boxes[u(i)].hi[k] - fit.boxes[u(i)].lo[k]);
+      th[7 + k] = c + h * std::tanh(xl[7 + k]);
+    }
+    return th;
+  };
+  auto xlink_of = [&](const LogCholesky& th, int i) {
+    LogCholesky xl = th;
+    for (int k = 0; k < 3; ++k) {
+      xl[1 + k] = std::log(std::max(std::exp(th[1 + k]) - rmin, 1e-3 * rmin));
+      const double c = 0.5 * (fit.boxes[u(i)].lo[k] + fit.boxes[u(i)].hi[k]), h = 0.5 * (fit.boxes[u(i)].hi[k] - fit.boxes[u(i)].lo[k]);
+      xl[7 + k] = std::atanh(std::clamp((th[7 + k] - c) / h, -0.999, 0.999));
+    }
+    return xl;
+  };
+  auto link_of = [&](const Eigen::Ref<const Eigen::VectorXd>& xl, int i) { return params_from_log_cholesky(theta_of(xl, i)); };
+  auto beta_of = [&](const Eigen::VectorXd& x) {
+    Eigen::VectorXd b(p);
+    for (int i = 0; i < n; ++i) b.segment<kP>(i * kP) = link_of(x.segment<kP>(i * kP), i);
+    for (int k = n * kP; k < p; ++k) b[k] = squared[u(k)] ? x[k] * x[k] : x[k];
+    return b;
+  };
+  auto cost_of = [&](const Eigen::VectorXd& b) {
+    return (Rw * b - zw).squaredNorm() + rho2 + lambda * ((b - beta0).cwiseQuotient(scale)).squaredNorm();
+  };
+  auto x_of = [&](const Eigen::VectorXd& b) {
+    Eigen::VectorXd x(nx);
+    for (int i = 0; i < n; ++i) x.segment<kP>(i * kP) = xlink_of(log_cholesky_from_params(b.segment<kP>(i * kP)), i);
+    for (int k = n * kP; k < p; ++k) x[k] = squared[u(k)] ? std::sqrt(std::max(b[k], 1e-4)) : b[k];
+    return x;
+  };
+  const Eigen::MatrixXd M = Rw.transpose() * Rw + lambda * Eigen::MatrixXd(scale.cwiseInverse().cwiseAbs2().asDiagonal());
+  const Eigen::VectorXd Rtz = Rw.transpose() * zw;
+  const Eigen::VectorXd inv_s2 = scale.cwiseInverse().cwiseAbs2();
+  auto lm = [&](Eigen::VectorXd x, int* iters) {
+    Eigen::VectorXd b = beta_of(x);
+    double cost = cost_of(b);
+    double mu = 1e-3;
+    int it = 0, small = 0;
+    // d beta / d x: 10 x 10 blocks per link (central differences), diagonal for friction.
+    std::vector<Eigen::Matrix<double, kP, kP>> Bl(u(n));
+    Eigen::VectorXd Bf(p - n * kP);
+    Eigen::MatrixXd MB(p, nx), H(nx, nx);
+    for (; it < o.max_iterations && small < 4; ++it) {
+      for (int i = 0; i < n; ++i)
+        for (int k = 0; k < kP; ++k) {
+          LogCholesky xa = x.segment<kP>(i * kP), xc = xa;
+          const double h = 1e-6 * std::max(1.0, std::abs(xa[k]));
+          xa[k] += h;
+          xc[k] -= h;
+          Bl[u(i)].col(k) = (link_of(xa, i) - link_of(xc, i)) / (2 * h);
+        }
+      for (int k = n * kP; k < p; ++k) Bf[k - n * kP] = squared[u(k)] ? 2.0 * x[k] : 1.0;
+      // MB = M B and H = B^T M B, using the block structure of B.
+      for (int i = 0; i < n; ++i) MB.middleCols<kP>(i * kP).noalias() = M.middleCols<kP>(i * kP) * Bl[u(i)];
+      for (int k = n * kP; k < p; ++k) MB.col(k) = M.col(k) * Bf[k - n * kP];
+      for (int i = 0; i < n; ++i) H.middleRows<kP>(i * kP).noalias() = Bl[u(i)].transpose() * MB.middleRows<kP>(i * kP);
+      for (int k = n * kP; k < p; ++k) H.row(k) = Bf[k - n * kP] * MB.row(k);
+      const Eigen::VectorXd gb = M * b - Rtz - lambda * inv_s2.cwiseProduct(beta0);
+      Eigen::VectorXd g(nx);
+      for (int i = 0; i < n; ++i) g.segment<kP>(i * kP) = Bl[u(i)].transpose() * gb.segment<kP>(i * kP);
+      for (int k = n * kP; k < p; ++k) g[k] = Bf[k - n * kP] * gb[k];
+      bool accepted = false;
+      for (int tries = 0; tries < 30 && !accepted; ++tries) {
+        Eigen::MatrixXd Hd = H;
+        for (int k = 0; k < nx; ++k) Hd(k, k) += mu * std::max(H(k, k), 1e-12 * H.diagonal().maxCoeff());
+        const Eigen::VectorXd xn = x + Hd.ldlt().solve(-g);
+        const Eigen::VectorXd bn = beta_of(xn);
+        const double cn = cost_of(bn);
+        if (std::isfinite(cn) && cn < cost) {
+          small = (cost - cn) < 1e-9 * cost ? small + 1 : 0;
+          x = xn;
+          b = bn;
+          cost = cn;
+          mu = std::max(mu / 4.0, 1e-10);
+          accepted = true;
+        } else {
+          mu *= 4.0;
+        }
+      }
+      if (!accepted) break;
+    }
+    *iters = it;
+    return std::make_pair(x, cost);
+  };
+  // Two starts: the prior and the unconstrained LS made feasible; the lower cost wins.
+  int it1 = 0, it2 = 0;
+  const Eigen::VectorXd x_prior = x_of(beta0), x_ls = x_of(beta_ls);
+  fit.cost_start = cost_of(beta_of(x_prior));
+  const auto r1 = lm(x_prior, &it1);
+  const auto r2 = lm(x_ls, &it2);
+  const bool first = r1.second <= r2.second;
+  const Eigen::VectorXd xbest = first ? r1.first : r2.first;
+  fit.cost_end = first ? r1.second : r2.second;
+  fit.iterations = it1 + it2;
+  const Eigen::VectorXd beta = beta_of(xbest);
+  fit.rmse_fit_after_Nm = per_joint_rmse(beta);
+  // The fitted model: the links as the dynamics use them (payload merged) less the payload.
+  fit.fitted = m;
+  for (int i = 0; i < n; ++i) {
+    model::LinkParams pi = beta.segment<kP>(i * kP);
+    if (i == n - 1) pi -= model::link_params(m.link(i)) - model::link_params(m.link_without_payload(i));
+    model::LinkInertia l = model::link_inertia(pi);
+    fit.links.push_back(l);
+    fit.checks.push_back(check_physical(l, fit.boxes[u(i)]));
+    fit.fitted.set_link(i, l);
+  }
+  fit.friction.resize(u(n));
+  for (int j = 0; j < n; ++j) {
+    const int c = n * kP + j * nf;
+    JointFrictionFit& f = fit.friction[u(j)];
+    if (o.friction == FrictionForm::scale) {
+      f.scale = beta[c];
+      f.fv_Nm_s_per_rad = beta[c + 1];
+    } else if (o.friction == FrictionForm::coulomb_viscous) {
+      f.fc_Nm = beta[c];
+      f.fv_Nm_s_per_rad = beta[c + 1];
+    }
+    if (fit.offsets) f.offset_Nm = beta[c + nf - 1];
+    fit.fitted.set_friction(j, fitted_friction(m.friction(j), o.friction, f, current_log));
+  }
+  return fit;
+}
+
+std::string write_rigid_body(const std::string& text_in, const std::string& file, const model::Model& m,
+                             const RigidBodyFit& fit) {
+  std::string text = splice_links(text_in, file, fit.links);
+  const int n = m.joints();
+  // Friction: numbers of existing entries in place, then new effects one pass each (one
+  // added effect per joint and pass).
+  std::vector<std::vector<model::EffectSpec>> to_add(u(n));
+  ConfigEdit edit;
+  edit.joints.resize(u(n));
+  for (int j = 0; j < n; ++j) {
+    const auto& f0 = m.friction(j);
+    const auto& ff = fit.fitted.friction(j);
+    JointEdit je;
+    bool any = false;
+    if (fit.form == FrictionForm::scale && !f0.table().sets.empty()) {
+      je.sets = ff.table().sets;
+      any = true;
+    }
+    if (fit.form != FrictionForm::keep || fit.offsets) {
+      for (int e = 0; e < ff.effect_count(); ++e) {
+        const model::Effect& ef = ff.effect(e);
+        if (fit.form == FrictionForm::keep && ef.kind != model::EffectKind::current_offset) continue;
+        if (f0.has_effect(ef.kind)) {
+          // Only the parameters that changed (the coulomb form's smoothing goes to 0 in coulomb-viscous).
+          model::EffectSpec spec = ef.to_spec();
+          je.effect_params.push_back(spec);
+          any = true;
+        } else {
+          to_add[u(j)].push_back(ef.to_spec());
+        }
+      }
+    }
+    if (any) edit.joints[u(j)] = je;
+  }
+  text = apply_config_edit(text, file, edit);
+  for (std::size_t pass = 0;; ++pass) {
+    ConfigEdit add;
+    add.joints.resize(u(n));
+    bool any = false;
+    for (int j = 0; j < n; ++j)
+      if (pass < to_add[u(j)].size()) {
+        JointEdit je;
+        je.add_effect = to_add[u(j)][pass];
+        add.joints[u(j)] = je;
+        any = true;
+      }
+    if (!any) break;
+    text = apply_config_edit(text, file, add);
+  }
+  return text;
+}
+
+}  // namespace ff::ffmodel

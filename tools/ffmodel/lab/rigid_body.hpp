@@ -1,0 +1,161 @@
+// Rigid-body identification (ffmodel identify --rigid-body): the links' inertial parameters
+// and per-joint friction fitted to a log, physically consistent, for the config's modified-DH
+// frames. Not RT.
+//
+// Model, per joint j and moving row (|dq_j| >= the rest threshold of engine.hpp):
+//     tau_j = Y_j(q, dq, ddq) pi + friction_j(dq_j) [+ offset_j]
+// Y = model::inertial_regressor (10 parameters per link, inertia about the link frame origin).
+// Friction forms (RigidBodyOptions::friction):
+//   keep   the config's friction, fixed;
+//   scale  s_j x the config's friction (its amplitudes: table sets, coulomb fc, viscous fv,
+//          velocity_poly fb/ft, stribeck delta_fs) + fv_j dq, s_j >= 0, fv_j >= 0: the
+//          published form kept, its level corrected (default);
+//   coulomb_viscous  fc_j sign(dq) + fv_j dq, both >= 0, replacing the config's friction
+//          (only for joints whose friction is a coulomb and/or viscous effect, or none).
+// Offsets: a constant torque per joint, only for current logs (written as the current_offset
+// effect; a torque log's prediction has no offset term, so none is fitted there).
+//
+// Weighting: per joint 1/sigma_j^2, sigma_j = rmse of the unconstrained fit on that joint
+// (the joints' noise levels differ by 10x on the Panda).
+// Steps:
+//  1. One pass over the rows into one streamed QR per joint (lab::LsAccumulator, p columns):
+//     S_j(beta) = |R_j beta - z_j|^2 + rho_j^2, so every later step works on p x p factors.
+//  2. Base parameters: QR with column pivoting of the weighted, column-scaled factor; rank
+//     = columns with |r_kk| > 1e-8 |r_11|; the others are not identifiable from this log
+//     (each listed with the independent columns it is a combination of). Unconstrained
+//     least squares (minimum norm, lab::solve) for reference: often physically infeasible.
+//  3. Physical fit: Levenberg-Marquardt over the log-Cholesky coordinates of each link's 4x4
+//     pseudo-inertia (Rucker & Wensing 2022),
+//         J = [0.5 tr(I_O) 1 - I_O, m c; m c^T, m] = U U^T,
+//         U = e^a [e^d1 s12 s13 t1; 0 e^d2 s23 t2; 0 0 e^d3 t3; 0 0 0 1],
+//     so J is positive definite for every value (m > 0, inertia about the COM positive
+//     definite and obeying the triangle inequalities), and c = t: the COM box is a bound on
+//     t (projected). Friction parameters are projected onto their bounds. Cost:
+//         sum_j w_j S_j(beta) + lambda sum_k ((beta_k - beta0_k) / scale_k)^2
+//     beta0 = the config's values (the prior): directions the data do not see stay there.
+//     scale: m_ref, m_ref L, m_ref L^2 per link (m_ref = max(config mass, 0.1 kg), L = the
+//     link's box diagonal / 2), 1 for s, 0.1 Nm s/rad for fv, fc's config level or 0.1 Nm.
+//     lambda = prior_weight x sum_j n_j (the weighted data term is ~ sum_j n_j at the fit).
+// COM box of link i (frame i): the box spanned by the origins of frame i and frame i+1 (the
+// flange for the last link) in frame i, widened by com_margin_m on every side (the housing's
+// radius around its axes: 0.1 m by default, the published Panda COMs lie within 0.07 m).
+#pragma once
+
+#include "log/log_v1.hpp"
+#include "model/inertial_regressor.hpp"
+#include "model/robot_model.hpp"
+
+#include <Eigen/Dense>
+#include <string>
+#include <vector>
+
+namespace ff::ffmodel {
+
+enum class FrictionForm { keep, scale, coulomb_viscous };
+// "keep" / "scale" / "coulomb-viscous"; false on an unknown name.
+bool parse_friction_form(const std::string& text, FrictionForm* out);
+const char* friction_form_name(FrictionForm f) noexcept;
+
+struct RigidBodyOptions {
+  FrictionForm friction = FrictionForm::scale;
+  bool offsets = true;            // only where the log can show one (current logs)
+  double prior_weight = 1e-4;     // lambda / sum_j n_j
+  double com_margin_m = 0.1;
+  int max_iterations = 1000;
+  double rank_tol = 1e-8;         // relative |r_kk| of the pivoted QR below which a column is dependent
+  double weight_exponent = 2.0;   // w_j = 1 / sigma_j^k (2: noise weighting; 0: none)
+  double min_thickness_m = 0.002; // lower bound of e^d_k: no link flatter than this (strict consistency)
+};
+
+struct LinkBox {
+  Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = Eigen::Vector3d::Zero();
+  bool contains(const Eigen::Vector3d& c) const noexcept {
+    return (c.array() >= lo.array()).all() && (c.array() <= hi.array()).all();
+  }
+};
+LinkBox link_box(const model::Model& m, int link, double margin_m);
+
+// Physical consistency of one link: mass > 0, inertia about the COM positive definite, its
+// principal moments obeying the triangle inequalities (each <= the sum of the other two),
+// COM inside the box.
+struct PhysicalCheck {
+  bool mass_positive = false;
+  bool inertia_positive_definite = false;
+  bool triangle_inequalities = false;
+  bool com_in_box = false;
+  Eigen::Vector3d principal_kg_m2 = Eigen::Vector3d::Zero();  // ascending
+  bool ok() const noexcept { return mass_positive && inertia_positive_definite && triangle_inequalities && com_in_box; }
+  std::string why() const;  // "" when ok
+};
+PhysicalCheck check_physical(const model::LinkInertia& l, const LinkBox& box);
+
+// Log-Cholesky coordinates theta = [a, d1, d2, d3, s12, s23, s13, t1, t2, t3] (header).
+using LogCholesky = Eigen::Matrix<double, 10, 1>;
+model::LinkParams params_from_log_cholesky(const LogCholesky& theta) noexcept;
+// Of a physically consistent pi (pseudo-inertia positive definite); an inconsistent one is
+// first projected (eigenvalues of the pseudo-inertia raised to >= 1e-9 of its largest, mass
+// >= 1e-6 kg).
+LogCholesky log_cholesky_from_params(const model::LinkParams& pi) noexcept;
+
+struct JointFrictionFit {
+  double scale = 1.0;           // scale form
+  double fc_Nm = 0.0;           // coulomb_viscous form
+  double fv_Nm_s_per_rad = 0.0;  // scale: added viscous; coulomb_viscous: the viscous term
+  double offset_Nm = 0.0;       // current logs only
+};
+
+struct ParameterInfo {
+  std::string name;  // "link3.mcx", "joint2.scale", ...
+  bool identifiable = true;
+  std::string combination;  // not identifiable: "= 0.5 link3.m - ..." of the independent columns ("" = no effect at all)
+};
+
+struct RigidBodyFit {
+  FrictionForm form = FrictionForm::scale;
+  bool offsets = false;
+  std::size_t equations = 0;
+  std::vector<std::size_t> rows_per_joint;
+  int params = 0;
+  int rank = 0;
+  std::vector<ParameterInfo> parameters;
+  std::vector<double> weight;  // w_j = 1/sigma_j^2
+  // Base parameters b = base_map beta (rank x params: 1 at each independent column, the
+  // dependent columns' coefficients elsewhere): what the log determines. Their unconstrained
+  // estimate and standard error (weighted LS, residual variance from the fit).
+  Eigen::MatrixXd base_map;
+  Eigen::VectorXd base_ls, base_std_error;
+  // Unconstrained LS (reference).
+  std::vector<model::LinkInertia> links_ls;
+  std::vector<PhysicalCheck> checks_ls;
+  std::vector<double> rmse_fit_ls_Nm;
+  // Physical fit.
+  std::vector<model::LinkInertia> links;
+  std::vector<LinkBox> boxes;
+  std::vector<PhysicalCheck> checks;
+  std::vector<JointFrictionFit> friction;
+  std::vector<double> rmse_fit_before_Nm, rmse_fit_after_Nm;  // on the fitted rows
+  int iterations = 0;
+  double cost_start = 0.0, cost_end = 0.0;
+  model::Model fitted;  // the config's model with the fitted links and friction
+};
+
+// Throws CliError(2) when the log has too few moving rows or a friction form does not fit
+// the config (with the reason).
+RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& fit_log, const RigidBodyOptions& options);
+
+// The rows [begin, end) of a log as a log of their own; ddq is differentiated again over
+// +-diff_window samples within the part unless `keep_ddq` (the file had a ddq column).
+log::Log slice_log(const log::Log& lg, std::size_t begin, std::size_t end, bool keep_ddq, int diff_window);
+
+// Splices the links' mass_kg, com_m and inertia_kg_m2 of joints[i].link into the text
+// (comments and layout kept). Throws CliError(1) naming a missing key.
+std::string splice_links(const std::string& text, const std::string& file,
+                         const std::vector<model::LinkInertia>& links);
+
+// The whole result into the config text: links (splice_links) and the friction of the form
+// (table sets and effect parameters in place, new viscous / coulomb / current_offset effects
+// appended), comments and layout kept.
+std::string write_rigid_body(const std::string& text, const std::string& file, const model::Model& m,
+                             const RigidBodyFit& fit);
+
+}  // namespace ff::ffmodel
