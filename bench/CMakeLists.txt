@@ -58,3 +58,9 @@ if(TARGET forcefreed AND TARGET ffsim AND TARGET ffctl)
   add_dependencies(bench_teach forcefreed ffsim ffctl)
   ff_set_warnings(bench_teach)
 endif()
+
+# bench_rigid_body: ffmodel identify --rigid-body on the Panda log (shared/data/real), in process.
+add_executable(bench_rigid_body bench_rigid_body.cpp)
+target_link_libraries(bench_rigid_body PRIVATE ff_modellab)
+target_compile_definitions(bench_rigid_body PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+ff_set_warnings(bench_rigid_body)
