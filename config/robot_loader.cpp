@@ -183,7 +183,11 @@ constexpr Key kJointCompKeys[] = {
     {.name = "teach_speed_limit_deg_s", .unit = kDegPerS, .default_number = 30, .min = 0,
      .min_open = true, .description = "III.E speed threshold, <= limits.speed_max_deg_s"},
     {.name = "damping_Nm_s_per_rad", .unit = kNmSPerRad, .default_number = 50, .min = 0,
-     .description = "active damping beyond the threshold"},
+     .description = "least over-speed damping beyond the threshold (capped for stability)"},
+    {.name = "friction_uncertainty", .default_number = 0.15, .min = 0, .max = 0.9,
+     .description = "true friction within (1 +- this) x the model (temperature, wear, load)"},
+    {.name = "wall_zone_deg", .unit = kDeg, .default_number = 3, .min = 0, .max = 45,
+     .description = "virtual wall starts this far before a soft limit; 0: none (Fig. 10 torque)"},
 };
 constexpr Section kJointComp{"joint compensation", kJointCompKeys,
                              "Per-joint settings of the teaching law (paper 000 III.C-E)."};
@@ -218,6 +222,16 @@ constexpr Key kCompKeys[] = {
      .min_open = true, .description = "slew-rate limit of the commanded torque"},
     {.name = "lowpass_cutoff_Hz", .unit = kHz, .default_number = 100, .min = 0, .max = 500,
      .min_open = true, .max_open = true, .description = "command low-pass, below the 1 kHz Nyquist"},
+    {.name = "passivity_margin", .default_number = 0.025, .min = 0, .max = 0.5,
+     .description = "eps: friction compensation <= (1 - eps)(1 - friction_uncertainty) x model"},
+    {.name = "release_stop_time_ms", .unit = kMs, .default_number = 400, .min = 0, .max = 10000,
+     .description = "released at the teach speed limit, a joint stops within this; 0: no damping"},
+    {.name = "overspeed_time_constant_ms", .unit = kMs, .default_number = 20, .min = 0, .max = 1000,
+     .min_open = true, .description = "over-speed damping = joint inertia M_jj / this"},
+    {.name = "wall_force_ratio", .default_number = 3, .min = 0, .max = 20,
+     .description = "virtual-wall torque at the soft limit / upper-bound Coulomb torque"},
+    {.name = "wall_damping_ratio", .default_number = 1, .min = 0, .max = 5,
+     .description = "virtual-wall damping / critical damping 2 sqrt(K M_jj)"},
 };
 constexpr Section kComp{"compensation", kCompKeys, "Arm-wide settings of the teaching law."};
 
@@ -389,6 +403,8 @@ void read_joint(const Node& jn, Diagnostics& d, JointDescription& j) {
   c.limit_zone_rad = comp.number("limit_zone_deg");
   c.teach_speed_limit_rad_s = comp.number("teach_speed_limit_deg_s");
   c.damping_Nm_s_per_rad = comp.number("damping_Nm_s_per_rad");
+  c.friction_uncertainty = comp.number("friction_uncertainty");
+  c.wall_zone_rad = comp.number("wall_zone_deg");
   if (lim.has("speed_max_deg_s") && c.teach_speed_limit_rad_s > j.speed_max_rad_s)
     d.error(comp.where("teach_speed_limit_deg_s"),
             "expected teach_speed_limit_deg_s <= limits.speed_max_deg_s (" +
@@ -487,6 +503,11 @@ std::optional<RobotDescription> read_robot(const Node& root, Diagnostics& d,
   c.tcp_damping_N_s_per_m = comp.number("tcp_damping_N_s_per_m");
   c.torque_rate_limit_Nm_s = comp.number("torque_rate_limit_Nm_s");
   c.lowpass_cutoff_Hz = comp.number("lowpass_cutoff_Hz");
+  c.passivity_margin = comp.number("passivity_margin");
+  c.release_stop_time_s = comp.number("release_stop_time_ms");
+  c.overspeed_time_constant_s = comp.number("overspeed_time_constant_ms");
+  c.wall_force_ratio = comp.number("wall_force_ratio");
+  c.wall_damping_ratio = comp.number("wall_damping_ratio");
   if (d.errors().size() != errors_before) return std::nullopt;
   return robot;
 }

@@ -63,7 +63,10 @@ struct JointCompensation {
   double dither_speed_threshold_rad_s = 0.03; // dither fades out from 0 to this speed
   double limit_zone_rad = 0.17;               // friction compensation withdrawn over this zone
   double teach_speed_limit_rad_s = 0.5;       // III.E threshold
-  double damping_Nm_s_per_rad = 50.0;         // active damping beyond the threshold
+  double damping_Nm_s_per_rad = 50.0;         // active damping beyond the threshold (floor)
+  // Robust teaching law (docs/teaching.md, model/compensation.hpp "Guarantee"):
+  double friction_uncertainty = 0.15;         // true friction within (1 +- this) x the model
+  double wall_zone_rad = 0.0523599;           // 3 deg: virtual wall starts this far before the limit (0: none)
 };
 
 struct JointDescription {
@@ -109,6 +112,12 @@ struct CompensationSettings {
   double tcp_damping_N_s_per_m = 200.0;
   double torque_rate_limit_Nm_s = 1000.0;
   double lowpass_cutoff_Hz = 100.0;
+  // Robust teaching law (docs/teaching.md):
+  double passivity_margin = 0.025;           // eps: compensation <= (1 - eps)(1 - delta) x model
+  double release_stop_time_s = 0.4;          // released at the teach speed limit: stopped within this (0: no damping)
+  double overspeed_time_constant_s = 0.02;   // over-speed damping M_jj / this
+  double wall_force_ratio = 3.0;             // wall torque at the soft limit / ((1 + delta) fc)
+  double wall_damping_ratio = 1.0;           // wall damping / critical (2 sqrt(K M_jj))
 };
 
 struct RobotDescription {

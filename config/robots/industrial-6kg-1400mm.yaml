@@ -4,7 +4,8 @@
 #
 # From the paper, exactly as printed: DH (Table III), limits and speeds (Table I), torque
 # constants (Table II), friction (Table IV), k = 0.9 (III.B), static-friction method per
-# joint (III.C: sigmoid for J2, J3, J5; dither for J1, J4, J6).
+# joint (III.C: the paper used sigmoid for J2, J3, J5 and dither for J1, J4, J6; this file
+# ships dither on every joint, see "compensation" below).
 # ESTIMATES, not from the paper (replace with the manufacturer's CAD data, which the paper
 # used but did not print): link masses, centres of mass, inertias; rated/peak currents;
 # encoder resolution; gear ratios; drive polarity; flange offset.
@@ -47,7 +48,8 @@ joints:
       sets:
         - {temperature_C: 40, fc: 0.8210, fv: 1.966e-3, fb: 7.438e-6, ft: -1.824e-8}   # Table IV J1
     compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 20,
-                   dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30}
+                   dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30,
+                   friction_uncertainty: 0.15, wall_zone_deg: 3}
 
   - name: J2
     # Table III: alpha 90, a 0.18, d 0, theta = 90 - pos2
@@ -66,8 +68,9 @@ joints:
       interpolation: linear
       sets:
         - {temperature_C: 40, fc: 0.8733, fv: 8.08e-4, fb: 2.33e-5, ft: 9.477e-8}     # Table IV J2
-    compensation: {static_friction: sigmoid, sigmoid_b_s_per_rad: 50, limit_zone_deg: 10,
-                   teach_speed_limit_deg_s: 30}
+    compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 20,
+                   dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30,
+                   friction_uncertainty: 0.15, wall_zone_deg: 3}
 
   - name: J3
     # Table III: alpha 0, a 0.59, d 0, theta = -pos3
@@ -86,8 +89,9 @@ joints:
       interpolation: linear
       sets:
         - {temperature_C: 40, fc: 0.5092, fv: 3.910e-3, fb: 1.2064e-6, ft: -4.337e-8}  # Table IV J3
-    compensation: {static_friction: sigmoid, sigmoid_b_s_per_rad: 50, limit_zone_deg: 10,
-                   teach_speed_limit_deg_s: 30}
+    compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 20,
+                   dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30,
+                   friction_uncertainty: 0.15, wall_zone_deg: 3}
 
   - name: J4
     # Table III: alpha 90, a 0.125, d 0.625, theta = -pos4
@@ -107,7 +111,8 @@ joints:
       sets:
         - {temperature_C: 40, fc: 0.1109, fv: 6.51e-4, fb: -1.397e-6, ft: 2.13e-9}    # Table IV J4
     compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 20,
-                   dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30}
+                   dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30,
+                   friction_uncertainty: 0.15, wall_zone_deg: 3}
 
   - name: J5
     # Table III: alpha -90, a 0, d 0, theta = -pos5
@@ -126,8 +131,9 @@ joints:
       interpolation: linear
       sets:
         - {temperature_C: 40, fc: 0.1333, fv: 2.280e-3, fb: -8.39e-6, ft: 1.461e-8}   # Table IV J5
-    compensation: {static_friction: sigmoid, sigmoid_b_s_per_rad: 50, limit_zone_deg: 10,
-                   teach_speed_limit_deg_s: 30}
+    compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 20,
+                   dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30,
+                   friction_uncertainty: 0.15, wall_zone_deg: 3}
 
   - name: J6
     # Table III: alpha 90, a 0, d 0, theta = -pos6
@@ -147,16 +153,31 @@ joints:
       sets:
         - {temperature_C: 40, fc: 0.0991, fv: 1.46e-4, fb: 2.112e-7, ft: -5.47e-10}   # Table IV J6
     compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 20,
-                   dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30}
+                   dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30,
+                   friction_uncertainty: 0.15, wall_zone_deg: 3}
 
 flange: {xyz_m: [0, 0, 0.1], rpy_deg: [0, 0, 0]}   # J6 frame -> flange (estimate; d6 = 0 in Table III)
 tcp: {xyz_m: [0, 0, 0], rpy_deg: [0, 0, 0]}        # no tool
 payload: {mass_kg: 0, com_m: [0, 0, 0]}            # up to 6 kg (II); none configured
 
+# Teaching law (model/compensation.hpp, docs/teaching.md). Per joint above:
+#  - static_friction dither on EVERY joint: the breakaway assist. The sigmoid of eq. (8) is
+#    zero at rest, so J2, J3, J5 got no help until they slid (drag ratio 1.0, then a lurch).
+#    The dither amplitude is capped by the guarantee at c fc (c below), under the lowest
+#    static friction the joint can have, so it never moves a joint alone.
+#  - friction_uncertainty 0.15: the true friction may be 15 % off the model either way
+#    (temperature, Fig. 6; wear; load). Every friction compensation is capped at
+#    c = (1 - passivity_margin)(1 - 0.15) = 0.829 of the model, whatever k is set.
+#  - wall_zone_deg 3: a spring-damper wall over the last 3 deg before each soft limit.
 compensation:
-  k: 0.9                          # III.B, eq. (10)-(11)
+  k: 0.9                          # III.B, eq. (10)-(11); capped at c by the guarantee
   velocity_fade_start_ratio: 0.8  # III.E: viscous compensation fades to 0 at the speed limit
   tcp_speed_limit_mm_s: 250       # ISO 10218-1 hand guiding (beyond the paper)
   tcp_damping_N_s_per_m: 200
   torque_rate_limit_Nm_s: 1000
   lowpass_cutoff_Hz: 100
+  passivity_margin: 0.025         # eps: at -15 % friction 2.5 % of it is left to stop a joint
+  release_stop_time_ms: 400       # released at 30 deg/s: stopped within 0.4 s (target 0.5 s)
+  overspeed_time_constant_ms: 20  # over-speed damping = M_jj / 20 ms (capped for stability)
+  wall_force_ratio: 3             # wall torque at the soft limit: 3 x the largest true fc
+  wall_damping_ratio: 1           # critically damped wall

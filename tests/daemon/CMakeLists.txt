@@ -1,6 +1,8 @@
 ff_add_test(daemon_modes_test SOURCES modes_test.cpp LIBS ff_model)
 ff_add_test(daemon_recorder_test SOURCES recorder_test.cpp LIBS ff_daemon ff_config)
 ff_add_test(daemon_cycle_test SOURCES cycle_test.cpp LIBS ff_daemon ff_config ff_alloc_counter)
+# The teaching law on the in-process plant: figures and targets (docs/teaching.md section 4).
+ff_add_test(daemon_teach_quality_test SOURCES teach_quality_test.cpp LIBS ff_daemon ff_config)
 if(TARGET ff_notify)
   ff_add_test(daemon_notify_test SOURCES notify_test.cpp LIBS ff_notify)
 endif()
