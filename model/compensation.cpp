@@ -134,6 +134,8 @@ void teach_torque(const Model& m, Workspace& ws, const TeachSettings& s, const T
     const double dv = kReleaseSlowdown * v_lim;
     double& v_peak = shaper.v_peak_rad_s[j];
     v_peak = std::max(av, v_peak - (v_peak - av) * peak_decay);
+    // A slow-down the limits cause (TCP fade, over-speed braking) is not a release.
+    if (tcp_scale < 1.0 || av > v_brake) v_peak = av;
     // Not below 2 dv of peak speed: the stick-slip of a breakaway must not engage it.
     const double brake = std::clamp((v_peak - av) / dv, 0.0, 1.0) * std::clamp(v_peak / dv - 1.0, 0.0, 1.0);
     double D_rel = 0.0;

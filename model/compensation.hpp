@@ -26,7 +26,8 @@
 //     residual friction it then feels is R = eps (1 - delta) fc; docs/teaching.md eq. T1),
 //     engaged by b in [0, 1] only while the joint slows down by itself:
 //     b = clamp((v_peak - |v|) / dv, 0, 1) clamp(v_peak / dv - 1, 0, 1) (none below a
-//     peak of dv: the stick-slip of a breakaway), v_peak the recent peak speed decaying to |v|
+//     peak of dv: the stick-slip of a breakaway; v_peak = |v| while the TCP or joint speed
+//     limit acts: their slow-down is no release), v_peak the recent peak speed decaying to |v|
 //     with kReleasePeakTau_s, dv = kReleaseSlowdown x v_lim. Dragged at a steady speed or
 //     speeding up the joint feels no damping; released it slows (by R at least), b rises,
 //     and the damping makes it slow faster. D_rel is sized for release_stop_time minus

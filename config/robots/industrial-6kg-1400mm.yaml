@@ -47,7 +47,9 @@ joints:
       interpolation: linear
       sets:
         - {temperature_C: 40, fc: 0.8210, fv: 1.966e-3, fb: 7.438e-6, ft: -1.824e-8}   # Table IV J1
-    compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 20,
+    # dither 40 ms on the heavy joints: a joint that breaks free must pass the blend speed
+    # (0.05 deg/s) within one half period to keep sliding (docs/teaching.md section 4).
+    compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 40,
                    dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30,
                    friction_uncertainty: 0.15, wall_zone_deg: 3}
 
@@ -68,7 +70,9 @@ joints:
       interpolation: linear
       sets:
         - {temperature_C: 40, fc: 0.8733, fv: 8.08e-4, fb: 2.33e-5, ft: 9.477e-8}     # Table IV J2
-    compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 20,
+    # dither 40 ms on the heavy joints: a joint that breaks free must pass the blend speed
+    # (0.05 deg/s) within one half period to keep sliding (docs/teaching.md section 4).
+    compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 40,
                    dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30,
                    friction_uncertainty: 0.15, wall_zone_deg: 3}
 
@@ -89,7 +93,9 @@ joints:
       interpolation: linear
       sets:
         - {temperature_C: 40, fc: 0.5092, fv: 3.910e-3, fb: 1.2064e-6, ft: -4.337e-8}  # Table IV J3
-    compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 20,
+    # dither 40 ms on the heavy joints: a joint that breaks free must pass the blend speed
+    # (0.05 deg/s) within one half period to keep sliding (docs/teaching.md section 4).
+    compensation: {static_friction: dither, dither_amplitude_ratio: 1.0, dither_period_ms: 40,
                    dither_speed_threshold_deg_s: 0.05, limit_zone_deg: 10, teach_speed_limit_deg_s: 30,
                    friction_uncertainty: 0.15, wall_zone_deg: 3}
 

@@ -1,7 +1,8 @@
 // daemon/cycle.hpp against the in-process demo plant (config/plants/demo.yaml): modes,
 // refusals, the enabling keepalive, faults and reset, the paper's teaching acceptance
 // (a push of 40 % of the Coulomb torque moves a joint in teach, not in hold; released at
-// speed it stops with k = 0.9 and flaps with k = 1.0), and no allocation in any mode.
+// speed it stops with k = 0.9 and, the guarantee capping k, with k = 1.0), and no allocation
+// in any mode.
 #include "daemon/cycle.hpp"
 
 #include "alloc_counter.hpp"
@@ -424,17 +425,22 @@ TEST(CycleAcceptance, push_of_40_percent_coulomb_moves_in_teach_not_in_hold) {
   EXPECT_GT(teach.moved_rad, 0.1);
 }
 
-TEST(CycleAcceptance, released_at_speed_stops_with_k_09_and_flaps_with_k_1) {
+// With the paper's law k = 1.0 flapped (never stopped within 3 s). The robust law caps the
+// compensation at c = (1 - eps)(1 - delta) of the model whatever k is (model/compensation.hpp,
+// GUARANTEE), so k = 1.0 stops as k = 0.9 does.
+TEST(CycleAcceptance, released_at_speed_stops_with_k_09_and_with_k_1_the_guarantee_caps_k) {
   const PushResult k09 = push_joint1(Mode::teach, 0.9);
   const PushResult k10 = push_joint1(Mode::teach, 1.0);
   std::printf("released at %.3f rad/s: k=0.9 coasts %.3f rad and stops after %.3f s; "
-              "k=1.0 coasts %.3f rad, %s\n",
+              "k=1.0 coasts %.3f rad, %s after %.3f s\n",
               k09.speed_at_release, k09.coast_rad, k09.stop_s, k10.coast_rad,
-              k10.stop_s < 0 ? "still moving after 3 s (flap)" : "stopped");
+              k10.stop_s < 0 ? "still moving (flap)" : "stopped", k10.stop_s);
+  EXPECT_GT(k09.speed_at_release, 0.1);
   EXPECT_GT(k09.stop_s, 0.0);
-  EXPECT_LT(k09.stop_s, 2.0);
-  EXPECT_LT(k10.stop_s, 0.0);  // never stops within 3 s
-  EXPECT_GT(std::abs(k10.coast_rad), 3 * std::abs(k09.coast_rad));
+  EXPECT_LT(k09.stop_s, 0.5);
+  EXPECT_GT(k10.stop_s, 0.0);
+  EXPECT_LT(k10.stop_s, 0.5);
+  EXPECT_NEAR(k10.coast_rad, k09.coast_rad, 1e-9);  // the same law: k = 1.0 is capped to c
 }
 
 TEST(Cycle, step_allocates_nothing_in_any_mode) {
