@@ -138,7 +138,7 @@ void teach_torque(const Model& m, Workspace& ws, const TeachSettings& s, const T
 
 // Discrete-time gain caps (one cycle of delay): damping <= kDampingGainMax M_jj / dt,
 // wall stiffness <= kStiffnessGainMax M_jj / dt^2.
-inline constexpr double kDampingGainMax = 0.5;
+inline constexpr double kDampingGainMax = 0.25;
 // Release detector: a slow-down of this fraction of v_lim from the recent peak engages the
 // release damping fully; the peak decays towards |v| with this time constant.
 inline constexpr double kReleaseSlowdown = 0.02;

@@ -130,12 +130,14 @@ TEST(TeachLaw, viscous_fades_out_near_the_speed_limit_then_damping_acts) {
   EXPECT_NEAR(j.run(0.0, 1.2).friction_Nm[0], 0.0, 1e-12);
   // The damping brakes from the fade's start r v_lim = 0.8 (the gain is capped, so it
   // must start before v_lim); kOverSpeed only beyond v_lim.
-  EXPECT_NEAR(j.run(0.0, 0.9).damping_Nm[0], -30.0 * 0.1, 1e-9);
+  // 30 Nm s/rad configured, at most kDampingGainMax M_jj / dt (discrete-time cap).
+  const double D = std::min(30.0, kDampingGainMax * j.run(0.0, 0.0).inertia_kg_m2[0] / 1e-3);
+  EXPECT_NEAR(j.run(0.0, 0.9).damping_Nm[0], -D * 0.1, 1e-9);
   EXPECT_FALSE(j.run(0.0, 0.9).flags[0] & kOverSpeed);
   const TeachOutput over = j.run(0.0, 1.2);
-  EXPECT_NEAR(over.damping_Nm[0], -30.0 * 0.4, 1e-9);
+  EXPECT_NEAR(over.damping_Nm[0], -D * 0.4, 1e-9);
   EXPECT_TRUE(over.flags[0] & kOverSpeed);
-  EXPECT_NEAR(j.run(0.0, -1.2).damping_Nm[0], 30.0 * 0.4, 1e-9);
+  EXPECT_NEAR(j.run(0.0, -1.2).damping_Nm[0], D * 0.4, 1e-9);
 }
 
 TEST(TeachLaw, tcp_speed_limit_withdraws_friction_then_damps_along_the_tcp_velocity) {
