@@ -219,10 +219,10 @@ TEST(IndustrialRobotFile, loads_with_the_paper_tables_in_si) {
     EXPECT_EQ(j[i].friction.sets[0].temperature_C, 40.0);  // assumption (warm-up, not printed)
     EXPECT_EQ(j[i].temperature_source, ff::model::TemperatureSource::none);
     EXPECT_EQ(j[i].fixed_temperature_C, 40.0);
-    // III.C: sigmoid for joints 2, 3, 5; dither for 1, 4, 6.
-    const bool dither = i == 0 || i == 3 || i == 5;
-    EXPECT_EQ(j[i].compensation.static_friction, dither ? ff::model::StaticFrictionMethod::dither
-                                                        : ff::model::StaticFrictionMethod::sigmoid);
+    // Breakaway assist on every joint (docs/teaching.md; the paper had sigmoid on 2, 3, 5).
+    EXPECT_EQ(j[i].compensation.static_friction, ff::model::StaticFrictionMethod::dither);
+    EXPECT_EQ(j[i].compensation.friction_uncertainty, 0.15);
+    EXPECT_DOUBLE_EQ(j[i].compensation.wall_zone_rad, 3.0 * kDeg);
     EXPECT_GT(j[i].mass_kg, 0.0);
   }
   EXPECT_DOUBLE_EQ(j[1].pos_max_rad, 155.0 * kDeg);
@@ -231,7 +231,11 @@ TEST(IndustrialRobotFile, loads_with_the_paper_tables_in_si) {
   double mass_kg = 0;
   for (const auto& joint : j) mass_kg += joint.mass_kg;
   EXPECT_NEAR(mass_kg, 84.5, 1e-9);
-  EXPECT_DOUBLE_EQ(j[0].compensation.dither_period_s, 0.020);  // written in ms
+  EXPECT_DOUBLE_EQ(j[0].compensation.dither_period_s, 0.040);  // written in ms
+  EXPECT_DOUBLE_EQ(j[3].compensation.dither_period_s, 0.020);
+  EXPECT_EQ(robot.compensation.passivity_margin, 0.025);
+  EXPECT_DOUBLE_EQ(robot.compensation.release_stop_time_s, 0.4);
+  EXPECT_DOUBLE_EQ(robot.compensation.overspeed_time_constant_s, 0.02);
 }
 
 TEST(PandaRobotFile, loads_the_published_parameters) {
