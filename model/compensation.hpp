@@ -77,7 +77,7 @@
 //   - released at v_lim a joint stops within release_stop_time (T1, diagonal inertia);
 //   - the drag the operator feels in sliding, f_true - u, is at most (1 + delta - c) fc at
 //     the upper bound of the friction: a fraction (1 + delta - c)/(1 + delta) of the true
-//     Coulomb torque (0.28 with delta 0.15, eps 0.03) and 1 - c (0.18) at nominal.
+//     Coulomb torque (0.279 with delta 0.15, eps 0.025) and 1 - c (0.171) at nominal.
 //
 // RT-safe: noexcept, no allocation. State (shaper) is passed in and out explicitly.
 #pragma once
