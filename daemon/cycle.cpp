@@ -33,6 +33,7 @@ ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleCo
   tau_ = model::VecJ::Zero(n_);
   teach_ = model::TeachSettings::from_model(model);
   teach_out_.tau_Nm = model::VecJ::Zero(n_);
+  teach_out_.limit_Nm = model::VecJ::Zero(n_);  // read by update_recovery() before the first teach cycle
 }
 
 ControlCycle::~ControlCycle() {
@@ -410,7 +411,10 @@ void ControlCycle::update_recovery() noexcept {
     if (!std::isfinite(q)) continue;
     const bool outside = q < jm.pos_min_rad || q > jm.pos_max_rad;
     const JointMask bit = joint_bit(j);
-    if (!outside) {
+    // In teach the recovery ends only where the teach law's wall no longer acts: handing a
+    // joint to the wall inside its zone would kick it inwards with the full wall torque.
+    const bool in_wall = mode_ == Mode::teach && (recovery_ & bit) && teach_out_.limit_Nm[j] != 0.0;
+    if (!outside && !in_wall) {
       // Back in range: teach goes on from the torque the recovery law commanded, no jump.
       if ((recovery_ & bit) && mode_ == Mode::teach && shaper_.primed) shaper_.tau_Nm[j] = tau_[j];
       recovery_ &= ~bit;

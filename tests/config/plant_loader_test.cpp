@@ -354,7 +354,7 @@ std::vector<std::string> shipped_plants() {
 
 TEST(ShippedPlants, all_load_build_and_simulate) {
   const std::vector<std::string> files = shipped_plants();
-  EXPECT_EQ(files.size(), 12u);  // demo, mismatch, ten hidden-<effect>
+  EXPECT_EQ(files.size(), 13u);  // demo, demo-payload, mismatch, ten hidden-<effect>
   for (const std::string& f : files) {
     SCOPED_TRACE(f);
     const PlantDescription p = load_or_fail(kPlants + f);

@@ -199,7 +199,16 @@ TEST(Reload, a_bad_file_is_refused_with_file_line_col_and_the_running_model_kept
   std::string msg;
   EXPECT_FALSE(re.reload(&msg));
   EXPECT_EQ(msg.rfind(path + ":", 0), 0u) << msg;
-  EXPECT_NE(msg.find(path + ":154:"), std::string::npos) << "FILE:LINE:COL expected: " << msg;
+  // The line of the bad payload in the written file.
+  std::ifstream in(path);
+  std::string text;
+  int line = 0, bad_line = 0;
+  while (std::getline(in, text) && bad_line == 0) {
+    ++line;
+    if (text.find("mass_kg: -4") != std::string::npos) bad_line = line;
+  }
+  ASSERT_GT(bad_line, 0);
+  EXPECT_NE(msg.find(path + ":" + std::to_string(bad_line) + ":"), std::string::npos) << "FILE:LINE:COL expected: " << msg;
   EXPECT_EQ(&rig.cycle->model(), before);
 }
 
