@@ -1,6 +1,7 @@
 #include "model/effects.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -20,6 +21,21 @@ double lugre_g(const Effect& e, double v) noexcept {
   const double fc = e.p[2], fs = e.p[3], vs = e.p[4];
   const double r = v / vs;
   return fc + (fs - fc) * std::exp(-r * r);
+}
+
+// The three harmonics of position_ripple at angle q: sin x, cos x, sin 2x, cos 2x, sin 3x, cos 3x
+// with x = 2 pi q / period. Harmonics 2 and 3 by the double- and triple-angle identities (a few
+// ulp from sin(2x) etc.; one sin/cos pair per row instead of three).
+void ripple_row(double q_rad, double period_rad, std::span<double, 6> h) noexcept {
+  const double x = kTwoPi * q_rad / period_rad;
+  const double s1 = std::sin(x), c1 = std::cos(x);
+  const double s2 = 2.0 * s1 * c1, c2 = (c1 - s1) * (c1 + s1);
+  h[0] = s1;
+  h[1] = c1;
+  h[2] = s2;
+  h[3] = c2;
+  h[4] = s2 * c1 + c2 * s1;
+  h[5] = c2 * c1 - s2 * s1;
 }
 
 }  // namespace
@@ -86,9 +102,11 @@ double effect_torque_Nm(const Effect& e, const EffectInput& in, double state) no
       return p[0] * sign_of(v) * std::exp(-std::pow(std::abs(v) / p[1], p[2]));
     case EffectKind::temperature_viscous: return p[0] * (in.temp_C - p[1]) * v;
     case EffectKind::position_ripple: {
-      const double x = kTwoPi * in.q_rad / p[0];
-      return p[1] * std::sin(x) + p[2] * std::cos(x) + p[3] * std::sin(2 * x) +
-             p[4] * std::cos(2 * x) + p[5] * std::sin(3 * x) + p[6] * std::cos(3 * x);
+      std::array<double, 6> h{};
+      ripple_row(in.q_rad, p[0], h);
+      double t = 0.0;
+      for (size_t k = 0; k < 6; ++k) t += p[k + 1] * h[k];
+      return t;
     }
     case EffectKind::inertia: return p[0] * in.ddq_rad_s2;
     case EffectKind::load_friction: return p[0] * std::abs(in.load_Nm) * sign_of(v);
@@ -156,6 +174,10 @@ void effect_regressor(const Effect& e, const EffectInput& in, double state,
   if (row.size() < static_cast<size_t>(lp.count)) return;
   if (e.kind == EffectKind::current_offset) {
     row[0] = 1.0;
+    return;
+  }
+  if (e.kind == EffectKind::position_ripple) {  // the harmonics themselves
+    ripple_row(in.q_rad, e.p[0], row.first<6>());
     return;
   }
   // Every linear effect here is a sum of (parameter x shape): evaluate with unit parameters.
@@ -259,16 +281,26 @@ FrictionSet JointFriction::table_at(double temp_C) const noexcept {
   return FrictionSet{temp_C, lerp(a.fc, b.fc), lerp(a.fv, b.fv), lerp(a.fb, b.fb), lerp(a.ft, b.ft)};
 }
 
-JointFriction::Terms JointFriction::terms(const EffectInput& in,
-                                          std::span<const double> states) const noexcept {
-  Terms t;
+void JointFriction::table_terms(const EffectInput& in, double* coulomb_Nm, double* viscous_Nm) const noexcept {
   // Paper 000 eq. (9), odd-symmetric, in table units (Table IV: A over deg/s).
   const FrictionSet fs = table_at(in.temp_C);
   const double scale = table_effort_to_Nm();
   const double vt = in.dq_rad_s * rad_s_to_table_velocity();
   const double a = std::abs(vt);
-  t.coulomb_Nm = std::abs(fs.fc) * scale;
-  t.viscous_Nm = sign_of(vt) * (fs.fv * a + fs.fb * a * a + fs.ft * a * a * a) * scale;
+  *coulomb_Nm = std::abs(fs.fc) * scale;
+  *viscous_Nm = sign_of(vt) * (fs.fv * a + fs.fb * a * a + fs.ft * a * a * a) * scale;
+}
+
+double JointFriction::table_torque_Nm(const EffectInput& in) const noexcept {
+  double c = 0.0, v = 0.0;
+  table_terms(in, &c, &v);
+  return c * sign_of(in.dq_rad_s) + v;
+}
+
+JointFriction::Terms JointFriction::terms(const EffectInput& in,
+                                          std::span<const double> states) const noexcept {
+  Terms t;
+  table_terms(in, &t.coulomb_Nm, &t.viscous_Nm);
   for (int i = 0; i < effect_count_; ++i) {
     const Effect& e = effects_[static_cast<size_t>(i)];
     const double state = static_cast<size_t>(i) < states.size() ? states[static_cast<size_t>(i)] : 0.0;

@@ -105,16 +105,22 @@ class JointFriction {
   void set_table(const FrictionTable& t);
   double kt_Nm_per_A() const noexcept { return kt_Nm_per_A_; }
 
-  // Table unit conversions (the only place they happen).
+  // Table unit conversions (the only place they happen). A table in amperes is a measured
+  // current (docs/lab-effects.md, torque_constant): its torque is that current times the
+  // motor's actual torque constant, Kt x kt_ratio, so the current it predicts does not change
+  // when kt_ratio does.
   double table_effort_to_Nm() const noexcept {
-    return table_.effort_unit == EffortUnit::current_A ? kt_Nm_per_A_ : 1.0;
+    return table_.effort_unit == EffortUnit::current_A ? kt_Nm_per_A_ * kt_ratio_ : 1.0;
   }
+  // The eq. (9) table's torque alone (sign(v) Coulomb), Nm; part of terms().
+  double table_torque_Nm(const EffectInput& in) const noexcept;
   double rad_s_to_table_velocity() const noexcept {
     return table_.velocity_unit == VelocityUnit::deg_s ? kRadToDeg : 1.0;
   }
 
  private:
   void refresh_sensor_params() noexcept;
+  void table_terms(const EffectInput& in, double* coulomb_Nm, double* viscous_Nm) const noexcept;
 
   FrictionTable table_;  // configure time only; table_at() reads sets_ below
   std::array<FrictionSet, 8> sets_{};

@@ -17,6 +17,9 @@ if(TARGET ff_modellab)
   ff_add_test(test_lab_hidden_effect SOURCES lab_hidden_effect_test.cpp LIBS ff_modellab ff_config ff_model LABELS lab)
   # Kt calibration from static holds with a known payload (in-process PlantSim, thesis 001 eq. 6.4).
   ff_add_test(test_lab_kt_calibration SOURCES lab_kt_calibration_test.cpp LIBS ff_modellab ff_config ff_model LABELS lab)
+  # No claimed candidate breaks a physical bound on the real Panda log.
+  ff_add_test(test_lab_panda_plausibility SOURCES lab_panda_plausibility_test.cpp LIBS ff_modellab ff_config ff_model
+              LABELS realdata)
 endif()
 if(TARGET ffmodel)
   ff_add_test(test_ffmodel_panda_realdata SOURCES ffmodel_panda_realdata_test.cpp

@@ -6,6 +6,11 @@
 // from the candidate where physics allows (LuGre truth vs the Dahl candidate, Stribeck exponent
 // 1.3 vs the candidate grid {1, 2}, two-harmonic ripple, Kt error seen through gravity).
 // Effect sizes 3-30x the noise (log-uniform), random seeds; >= 95 % of seeds must pass.
+// The truths are in their PHYSICAL form (docs/lab-effects.md): Dahl/LuGre replacing the
+// table's Coulomb term, a Kt error that leaves the friction table in A alone, one payload
+// loading every pitch joint, ripples repeating 1.3-1.8 times in the travel, two effects at once;
+// each case checks the name, the joint and the parameters, and that no claimed candidate breaks
+// a physical bound (checked here independently of the lab's table).
 #include "lab_sim.hpp"
 
 #include "tools/ffmodel/engine.hpp"
@@ -15,6 +20,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstdio>
+#include <functional>
 #include <random>
 
 namespace ff {
@@ -35,7 +41,23 @@ struct Case {
   std::vector<int> moving_joints0;
   std::string effect;               // expected candidate ("" for null)
   std::string note;
+  // Checks the top candidate's parameters on a target joint against the truth ("" = fine).
+  std::function<std::string(const ffmodel::CandidateFit&)> check;
+  // A second hidden effect (two effects at once): claimed on these joints too.
+  std::string effect2;
+  std::vector<int> target2_joints0;
+  std::function<std::string(const ffmodel::CandidateFit&)> check2;
 };
+
+// "" when |x / truth - 1| <= rel, else a message.
+std::string near_rel(const char* what, double x, double truth, double rel) {
+  if (std::abs(x / truth - 1.0) <= rel) return "";
+  return std::string(what) + " " + std::to_string(x) + " vs truth " + std::to_string(truth);
+}
+double param(const ffmodel::CandidateFit& c, const char* k) {
+  const auto it = c.params.find(k);
+  return it == c.params.end() ? std::nan("") : it->second;
+}
 
 // Noise: 1 % of each joint's rated current (the shipped file: 0.01-0.04 A).
 std::vector<double> noise_for(const model::Model& m) {
@@ -185,20 +207,36 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     c.ref = cv_steps({j, 0}, 1.0, {0.8, 0.4}, 1.0, c.sim.duration_s);
     c.target_joints0 = {j};
     c.moving_joints0 = {j, 0};
-  } else if (effect == "hysteresis") {
-    // LuGre truth (with the bristle damping sigma1 = 0.1 fc Nm s/rad that Dahl lacks) vs the
-    // Dahl candidate. J1, J4 (J6: see stribeck).
+  } else if (effect == "hysteresis" || effect == "hysteresis_dahl") {
+    // The joint's Coulomb friction has pre-sliding (0.1-1 deg): the truth has NO table fc on
+    // that joint, and a LuGre (with bristle damping sigma1, which Dahl lacks) or Dahl term whose
+    // steady-sliding level is the table's fc. J1, J4 (J6: see stribeck).
     const int j = pick({0, 3});
-    const double fc = k * sigma(j) * kt(j);
-    const double x0 = 0.004 + 0.012 * U(rng);  // pre-sliding distance, rad
-    c.truth = testing::with_effect(c.truth, j, {"lugre", {{"sigma0_Nm_per_rad", fc / x0}, {"sigma1_Nm_s_per_rad", 0.1 * fc},
-                                                 {"fc_Nm", fc}, {"fs_Nm", fc}, {"vs_rad_s", 0.1}}});
+    const auto& f = c.config.friction(j);
+    const double fc = f.table_at(c.config.joint(j).fixed_temperature_C).fc * f.table_effort_to_Nm();
+    const double x0 = log_uniform(rng, 0.1, 1.0) * M_PI / 180.0;  // pre-sliding distance fc / sigma
+    auto dd = d;
+    for (auto& set : dd.joints[static_cast<std::size_t>(j)].friction.sets) set.fc = 0.0;
+    c.truth = testing::build(dd);
+    if (effect == "hysteresis")
+      c.truth = testing::with_effect(c.truth, j, {"lugre", {{"sigma0_Nm_per_rad", fc / x0}, {"sigma1_Nm_s_per_rad", 0.1 * fc},
+                                                   {"fc_Nm", fc}, {"fs_Nm", fc}, {"vs_rad_s", 0.1}}});
+    else
+      c.truth = testing::with_effect(c.truth, j, {"hysteresis", {{"sigma_Nm_per_rad", fc / x0}, {"fc_Nm", fc}}});
+    c.effect = "hysteresis";
     c.ref = growing_sines({j, witness(j)}, 0.02, 0.02, 2.0 * M_PI * 0.6, 0.3);
     // Logged from the plant's start (bristle state 0, as the lab's prediction assumes): the
     // state left by an unlogged warm-up would be unknown to any model.
     c.sim.warmup_s = 0.0;
     c.target_joints0 = {j};
     c.moving_joints0 = {j, witness(j)};
+    c.note = "x0 " + std::to_string(x0 * 180.0 / M_PI) + " deg";
+    c.check = [fc, x0](const ffmodel::CandidateFit& cf) {
+      std::string e = near_rel("fc_Nm", param(cf, "fc_Nm"), fc, 0.15);
+      const double xf = param(cf, "fc_Nm") / param(cf, "sigma_Nm_per_rad");
+      if (!(xf > 0.5 * x0 && xf < 2.0 * x0)) e += " pre-sliding " + std::to_string(xf) + " vs truth " + std::to_string(x0);
+      return e;
+    };
   } else if (effect == "inertia") {
     // Joints with a large own inertia: the plant applies the effect from the previous
     // substep's acceleration, which is stable only for j below the joint's inertia.
@@ -245,6 +283,48 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     c.target_joints0 = {j};
     c.moving_joints0 = {j, witness(j)};
     c.note = "period 2pi/" + std::to_string(per);
+    c.check = [per](const ffmodel::CandidateFit& cf) { return near_rel("period_rad", param(cf, "period_rad"), 2 * M_PI / per, 0.02); };
+  } else if (effect == "position_ripple_long") {
+    // A ripple that repeats only 1.3-1.8 times in the travel (once per turn over a partial
+    // sweep), with a second harmonic.
+    const int j = pick({0, 3});
+    const double amp = k * sigma(j) * kt(j);
+    const double ph1 = 2 * M_PI * U(rng), ph2 = 2 * M_PI * U(rng), r2 = 0.3 + 0.4 * U(rng);
+    c.ref = cv_steps({j, witness(j)}, 0.7, {0.3, 0.6}, 3.0, c.sim.duration_s);
+    // The travel of the reference (cv_steps' half-width, limited by the duration).
+    double inv = 0.0;
+    for (double v : {0.3, 0.6}) inv += 1.0 / v + 1.0 / 3.0;
+    const double travel = 2.0 * std::min(0.7, 0.9 * c.sim.duration_s / (4.0 * inv));
+    const double repeats = 1.3 + 0.5 * U(rng);
+    const double period = travel / repeats;
+    c.truth = testing::with_effect(c.truth, j, {"position_ripple", {{"period_rad", period},
+                                                           {"a1_Nm", amp * std::cos(ph1)}, {"b1_Nm", amp * std::sin(ph1)},
+                                                           {"a2_Nm", r2 * amp * std::cos(ph2)}, {"b2_Nm", r2 * amp * std::sin(ph2)}}});
+    c.effect = "position_ripple";
+    c.target_joints0 = {j};
+    c.moving_joints0 = {j, witness(j)};
+    c.note = "repeats " + std::to_string(repeats);
+    c.check = [period](const ffmodel::CandidateFit& cf) { return near_rel("period_rad", param(cf, "period_rad"), period, 0.03); };
+  } else if (effect == "two_effects") {
+    // Stribeck on J1 and a ripple on J4 at once, each joint the other's witness.
+    const double vs = 0.08 + 0.17 * U(rng);
+    const double k2 = log_uniform(rng, 3.0, 30.0);
+    c.sim.duration_s = 20.0;
+    const double dfs = k * sigma(0) * kt(0);
+    c.truth = testing::with_effect(c.truth, 0, {"stribeck", {{"delta_fs_Nm", dfs}, {"vs_rad_s", vs}, {"exponent", 1.3}}});
+    const int per = pick({12, 16, 20, 24});
+    const double amp = k2 * sigma(3) * kt(3), ph = 2 * M_PI * U(rng);
+    c.truth = testing::with_effect(c.truth, 3, {"position_ripple", {{"period_rad", 2 * M_PI / per},
+                                                           {"a1_Nm", amp * std::cos(ph)}, {"b1_Nm", amp * std::sin(ph)}}});
+    c.ref = cv_steps({0, 3}, 0.5, {0.6, 0.35, 0.2, 0.12, 0.08, 0.05}, 4.0, c.sim.duration_s);
+    c.effect = "stribeck";
+    c.target_joints0 = {0};
+    c.effect2 = "position_ripple";
+    c.target2_joints0 = {3};
+    c.moving_joints0 = {0, 3};
+    c.check = [](const ffmodel::CandidateFit&) { return std::string(); };
+    c.check2 = [per](const ffmodel::CandidateFit& cf) { return near_rel("period_rad", param(cf, "period_rad"), 2 * M_PI / per, 0.02); };
+    c.note = "vs " + std::to_string(vs) + ", period 2pi/" + std::to_string(per);
   } else if (effect == "payload") {
     const double mass = log_uniform(rng, 1.0, 6.0);
     model::PayloadDescription p;
@@ -257,15 +337,41 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     c.target_joints0 = {0, 1, 2, 4};
     c.moving_joints0 = {0, 1, 2, 4};
     c.note = "mass " + std::to_string(mass);
+    c.check = [mass](const ffmodel::CandidateFit& cf) { return near_rel("mass_kg", param(cf, "mass_kg"), mass, 0.10); };
+  } else if (effect == "kt_next_to_payload") {
+    // A payload on the pitch joints AND a Kt error on one of them (friction in A unchanged).
+    const double mass = log_uniform(rng, 2.0, 6.0);
+    model::PayloadDescription p;
+    p.mass_kg = mass;
+    p.com_m = Eigen::Vector3d(0.0, 0.0, 0.05 + 0.1 * U(rng));
+    c.truth.set_payload(p);
+    const int j = pick({1, 2});
+    const double irms = j == 1 ? 2.5 : 0.8;
+    const double eps = std::max(0.03, std::min(0.3, k * sigma(j) / irms)) * (U(rng) < 0.5 ? -1.0 : 1.0);
+    const double ratio = 1.0 / (1.0 + eps);
+    c.truth = testing::with_effect(c.truth, j, {"torque_constant", {{"kt_ratio", ratio}}});
+    c.ref = pose_sweep();
+    c.effect = "payload";
+    c.target_joints0 = {1, 2, 4};
+    c.moving_joints0 = {0, 1, 2, 4};
+    c.effect2 = "torque_constant";
+    c.target2_joints0 = {j};
+    c.check = [mass](const ffmodel::CandidateFit& cf) { return near_rel("mass_kg", param(cf, "mass_kg"), mass, 0.15); };
+    c.check2 = [ratio](const ffmodel::CandidateFit& cf) { return near_rel("kt_ratio", param(cf, "kt_ratio"), ratio, 0.02); };
+    c.note = "mass " + std::to_string(mass) + ", J" + std::to_string(j + 1) + " kt_ratio " + std::to_string(ratio);
   } else if (effect == "torque_constant") {
     const int j = pick({1, 2});
     // I_true = tau / (Kt r): the current error is (1/r - 1) I; I_rms ~ 2.5 A (J2), 0.8 A (J3).
     const double irms = j == 1 ? 2.5 : 0.8;
     const double eps = std::min(0.3, k * sigma(j) / irms) * (U(rng) < 0.5 ? -1.0 : 1.0);
-    c.truth = testing::with_effect(c.truth, j, {"torque_constant", {{"kt_ratio", 1.0 / (1.0 + eps)}}});
+    // The truth's friction table is in A (Table IV): with the truth's kt_ratio the table's
+    // current stays what it is, only the torques converted through Kt scale.
+    const double ratio = 1.0 / (1.0 + eps);
+    c.truth = testing::with_effect(c.truth, j, {"torque_constant", {{"kt_ratio", ratio}}});
     c.ref = pose_sweep();
     c.target_joints0 = {j};
     c.moving_joints0 = {0, 1, 2, 4};
+    c.check = [ratio](const ffmodel::CandidateFit& cf) { return near_rel("kt_ratio", param(cf, "kt_ratio"), ratio, 0.02); };
   } else if (effect == "current_offset") {
     const int j = pick({0, 1, 2, 4});
     c.truth = testing::with_effect(c.truth, j, {"current_offset", {{"i0_A", k * sigma(j) * (U(rng) < 0.5 ? -1.0 : 1.0)}}});
@@ -293,6 +399,31 @@ struct Outcome {
   std::string why;
 };
 
+// Independent physical bounds (not the lab's table): what no claimed candidate may break.
+std::string bound_broken(const Case& c, const ffmodel::CandidateFit& cf) {
+  const std::string e = cf.effect;
+  if (e == "payload") {
+    double arm = 0.0;
+    for (int j = 0; j < c.config.joints(); ++j) arm += c.config.link_without_payload(j).mass_kg;
+    const double m = param(cf, "mass_kg");
+    if (!(m >= 0.0 && m <= 3.0 * 0.15 * arm)) return "payload mass " + std::to_string(m);
+    if (!(std::hypot(param(cf, "cx_m"), param(cf, "cy_m"), param(cf, "cz_m")) <= 0.5)) return "payload COM beyond 0.5 m";
+  }
+  if (e == "load_friction" && !(param(cf, "mu") >= 0.0 && param(cf, "mu") <= 0.5)) return "mu " + std::to_string(param(cf, "mu"));
+  if (e == "torque_constant" && !(param(cf, "kt_ratio") >= 0.5 && param(cf, "kt_ratio") <= 2.0)) return "kt_ratio";
+  if (e == "stribeck") {
+    const auto& f = c.config.friction(cf.joint0);
+    const double fc = f.table_at(c.config.joint(cf.joint0).fixed_temperature_C).fc * f.table_effort_to_Nm();
+    if (fc > 0 && !(param(cf, "delta_fs_Nm") <= 3.0 * fc)) return "stribeck extra above 3 fc";
+  }
+  if (e == "inertia") {
+    model::Workspace ws(c.config);
+    model::mass_matrix(c.config, ws, home_pose());
+    if (!(ws.M(cf.joint0, cf.joint0) + param(cf, "j_kg_m2") > 0.0)) return "effective inertia <= 0";
+  }
+  return "";
+}
+
 Outcome run_case(const Case& c) {
   Outcome o;
   auto fail = [&o](const std::string& s) {
@@ -301,21 +432,25 @@ Outcome run_case(const Case& c) {
   };
   const log::Log lg = testing::simulate(c.truth, c.config, c.ref, c.sim);
   if (const char* dump = std::getenv("FF_LAB_DUMP")) testing::write_log(lg, dump);
-  const ffmodel::Prediction p = ffmodel::predict(c.config, lg);
-  const auto diag = ffmodel::diagnose(c.config, lg, p, c.moving_joints0);
+  const ffmodel::Prediction p = ffmodel::lablib::predict(c.config, lg).value();
+  const auto diag = ffmodel::lablib::diagnose(c.config, lg, p, c.moving_joints0).value().joints;
   const bool verbose = std::getenv("FF_LAB_VERBOSE") != nullptr;
+  auto in = [](const std::vector<int>& v, int j) { return std::find(v.begin(), v.end(), j) != v.end(); };
   for (const auto& d : diag) {
     if (verbose) {
       std::printf("    J%d rmse %.4g noise %.4g white %d n %zu:", d.joint0 + 1, d.score.moving.rmse, d.score.noise.sigma,
                   d.score.whiteness.white ? 1 : 0, d.score.moving.n);
       for (std::size_t k = 0; k < std::min<std::size_t>(4, d.candidates.size()); ++k)
-        std::printf(" %s %.3f (%s)", d.candidates[k].effect.c_str(), d.candidates[k].explained, d.candidates[k].shape.c_str());
+        std::printf(" %s%s %.3f (%s)", d.candidates[k].claimed ? "*" : "", d.candidates[k].effect.c_str(),
+                    d.candidates[k].explained, d.candidates[k].shape.c_str());
       std::printf("\n");
     }
-    const bool target = std::find(c.target_joints0.begin(), c.target_joints0.end(), d.joint0) != c.target_joints0.end();
+    const std::string jn = "J" + std::to_string(d.joint0 + 1);
+    for (const auto& cand : d.candidates)
+      if (cand.claimed)
+        if (const std::string b = bound_broken(c, cand); !b.empty()) fail(jn + " claims " + cand.effect + " breaking a bound: " + b);
     const std::string top = d.candidates.empty() ? "-" : d.candidates[0].effect;
     const double top_ex = d.candidates.empty() ? 0.0 : d.candidates[0].explained;
-    const std::string jn = "J" + std::to_string(d.joint0 + 1);
     if (c.effect.empty()) {
       for (const auto& cand : d.candidates) g_null_max_explained = std::max(g_null_max_explained, cand.explained);
       g_null_max_ratio = std::max(g_null_max_ratio, d.score.moving.rmse / d.score.noise.sigma);
@@ -326,26 +461,57 @@ Outcome run_case(const Case& c) {
         if (cand.claimed) fail(jn + " claims " + cand.effect);
       continue;
     }
-    if (target) {
-      if (top != c.effect || !d.candidates[0].claimed)
-        fail(jn + " top is " + top + " (" + std::to_string(top_ex) + "), expected " + c.effect);
-    } else {
-      // Payload acts on every joint: there only payload may be claimed elsewhere.
+    const bool t1 = in(c.target_joints0, d.joint0), t2 = !c.effect2.empty() && in(c.target2_joints0, d.joint0);
+    auto claimed = [&d](const std::string& e) -> const ffmodel::CandidateFit* {
       for (const auto& cand : d.candidates)
-        if (cand.claimed && !(c.effect == "payload" && cand.effect == "payload"))
+        if (cand.claimed && cand.effect == e) return &cand;
+      return nullptr;
+    };
+    if (t1 || t2) {
+      // The top candidate is (one of) the hidden effect(s); each hidden effect is claimed here.
+      if (!((t1 && top == c.effect) || (t2 && top == c.effect2)) || !d.candidates[0].claimed)
+        fail(jn + " top is " + top + " (" + std::to_string(top_ex) + "), expected " + (t1 ? c.effect : c.effect2));
+      for (int which = 0; which < 2; ++which) {
+        if (!(which == 0 ? t1 : t2)) continue;
+        const std::string& e = which == 0 ? c.effect : c.effect2;
+        const auto* cf = claimed(e);
+        if (!cf) {
+          fail(jn + " does not claim " + e);
+          continue;
+        }
+        const auto& chk = which == 0 ? c.check : c.check2;
+        if (chk)
+          if (const std::string m = chk(*cf); !m.empty()) fail(jn + " " + e + ": " + m);
+      }
+    } else {
+      // The payload acts on every joint: there only payload may be claimed elsewhere.
+      const bool arm = c.effect == "payload";
+      for (const auto& cand : d.candidates)
+        if (cand.claimed && !(arm && cand.effect == "payload"))
           fail(jn + " (no effect) claims " + cand.effect + " " + std::to_string(cand.explained));
     }
   }
   if (!c.effect.empty()) {
-    const bool arm = c.effect == "payload";
-    std::vector<int> joints = arm ? std::vector<int>{0, 1, 2, 3, 4, 5} : c.target_joints0;
-    const auto add = ffmodel::add_effect(c.config, lg, c.effect, joints);
-    for (std::size_t k = 0; k < joints.size(); ++k) {
-      const int j = joints[k];
-      if (std::find(c.moving_joints0.begin(), c.moving_joints0.end(), j) == c.moving_joints0.end()) continue;
+    // add the hidden effect(s) in turn; every moving joint ends at the noise.
+    model::Model m = c.config;
+    std::vector<double> rmse(6, 0.0);
+    for (int which = 0; which < 2; ++which) {
+      const std::string& e = which == 0 ? c.effect : c.effect2;
+      if (e.empty()) continue;
+      const bool arm = e == "payload";
+      std::vector<int> joints = arm ? std::vector<int>{0, 1, 2, 3, 4, 5} : (which == 0 ? c.target_joints0 : c.target2_joints0);
+      auto add = ffmodel::lablib::add_effect(m, lg, e, joints);
+      if (!add.ok()) {
+        fail("add " + e + ": " + add.error().message);
+        return o;
+      }
+      m = add.value().fitted;
+    }
+    const ffmodel::Prediction after = ffmodel::lablib::predict(m, lg).value();
+    for (int j : c.moving_joints0) {
       const double s = c.sim.current_noise_A[static_cast<std::size_t>(j)];
-      if (!(add.rmse_after[k] <= 1.3 * s))
-        fail("J" + std::to_string(j + 1) + " after add rmse " + std::to_string(add.rmse_after[k] / s) + " sigma");
+      const double r = ffmodel::score_joint(lg, after, j).moving.rmse;
+      if (!(r <= 1.3 * s)) fail("J" + std::to_string(j + 1) + " after add rmse " + std::to_string(r / s) + " sigma");
     }
   }
   return o;
@@ -372,12 +538,16 @@ TEST(HiddenEffect, null_case_is_at_noise_floor_everywhere) { run_effect("none");
 TEST(HiddenEffect, stribeck) { run_effect("stribeck"); }
 TEST(HiddenEffect, velocity_poly) { run_effect("velocity_poly"); }
 TEST(HiddenEffect, load_friction) { run_effect("load_friction"); }
-TEST(HiddenEffect, hysteresis_lugre_truth) { run_effect("hysteresis"); }
+TEST(HiddenEffect, hysteresis_lugre_replacing_coulomb) { run_effect("hysteresis"); }
+TEST(HiddenEffect, hysteresis_dahl_replacing_coulomb) { run_effect("hysteresis_dahl"); }
+TEST(HiddenEffect, position_ripple_1_3_to_1_8_repeats) { run_effect("position_ripple_long"); }
+TEST(HiddenEffect, kt_error_next_to_payload) { run_effect("kt_next_to_payload"); }
+TEST(HiddenEffect, two_effects_on_two_joints) { run_effect("two_effects"); }
 TEST(HiddenEffect, inertia) { run_effect("inertia"); }
 TEST(HiddenEffect, temperature_viscous) { run_effect("temperature_viscous"); }
 TEST(HiddenEffect, position_ripple) { run_effect("position_ripple"); }
 TEST(HiddenEffect, payload) { run_effect("payload"); }
-TEST(HiddenEffect, torque_constant) { run_effect("torque_constant"); }
+TEST(HiddenEffect, torque_constant_with_friction_in_A) { run_effect("torque_constant"); }
 TEST(HiddenEffect, current_offset) { run_effect("current_offset"); }
 
 }  // namespace

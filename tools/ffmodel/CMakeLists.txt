@@ -18,6 +18,12 @@ ff_set_warnings(ff_lab)
 add_library(ff_modellab
   cli.cpp
   engine.cpp
+  lab/predict.cpp
+  lab/compare.cpp
+  lab/candidates.cpp
+  lab/plausibility.cpp
+  lab/diagnose.cpp
+  lab/add.cpp
   config_write.cpp
   output.cpp
   cmd_model.cpp

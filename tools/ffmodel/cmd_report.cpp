@@ -155,7 +155,7 @@ int cmd_report(int argc, char** argv, int first) {
   const log::Log lg = load_log(a.get("log"), r.model, lo);
   const std::vector<int> joints = parse_joints(a.get_or("joints", "all"), r.model.joints());
   const Prediction p = predict(r.model, lg);
-  const auto diag = diagnose(r.model, lg, p, joints);
+  const auto diag = diagnose(r.model, lg, p, joints).joints;
   const std::string unit(log::effort_unit(lg.effort_kind));
   const std::string hist = history_dir(a, out);
   const std::vector<Json> revisions = std::filesystem::exists(hist) ? read_history(hist) : std::vector<Json>{};

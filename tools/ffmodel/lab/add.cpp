@@ -1,0 +1,269 @@
+#include "tools/ffmodel/lab/add.hpp"
+
+#include "tools/ffmodel/cli.hpp"
+#include "tools/ffmodel/lab/candidates.hpp"
+#include "tools/ffmodel/lab/diagnose.hpp"
+#include "tools/ffmodel/lab/plausibility.hpp"
+#include "tools/ffmodel/lab/stats.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace ff::ffmodel::lablib {
+
+namespace {
+using namespace detail;
+constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+using JU = std::size_t;
+inline JU u(int i) { return static_cast<JU>(i); }
+
+double moving_rmse(const log::Log& lg, const Prediction& p, int j) {
+  return lab::fit_stats(lg.effort[u(j)], p.predicted[u(j)], p.moving[u(j)]).rmse;
+}
+
+// Applies fitted base deltas to joint j's friction (table sets and linear effect params).
+void apply_base(model::JointFriction& f, const std::vector<BaseColumn>& base, const double* delta) {
+  model::FrictionTable t = f.table();
+  for (std::size_t c = 0; c < base.size(); ++c) {
+    const auto& b = base[c];
+    for (auto& s : t.sets) {
+      if (b.kind == BaseColumn::table_fc) s.fc += delta[c];
+      if (b.kind == BaseColumn::table_fv) s.fv += delta[c];
+      if (b.kind == BaseColumn::table_fb) s.fb += delta[c];
+      if (b.kind == BaseColumn::table_ft) s.ft += delta[c];
+    }
+  }
+  f.set_table(t);
+  for (std::size_t c = 0; c < base.size(); ++c) {
+    const auto& b = base[c];
+    if (b.kind != BaseColumn::effect_linear) continue;
+    model::Effect e = f.effect(b.effect_index);
+    const auto lp = model::linear_part(e.kind);
+    e.p[u(lp.index[u(b.k)])] += delta[c];
+    std::string err;
+    f.add_effect(e, &err);  // replaces the parameters
+  }
+}
+
+// hysteresis replaces the Coulomb term (docs/lab-effects.md): the table's fc becomes 0 in
+// every set and sign(v) coulomb effects get fc 0; their base columns are not re-fitted.
+void drop_coulomb(model::JointFriction& f) {
+  model::FrictionTable t = f.table();
+  for (auto& s : t.sets) s.fc = 0.0;
+  f.set_table(t);
+  for (int e = 0; e < f.effect_count(); ++e) {
+    model::Effect x = f.effect(e);
+    if (x.kind != model::EffectKind::coulomb || x.p[1] != 0.0) continue;
+    x.p[0] = 0.0;
+    std::string err;
+    f.add_effect(x, &err);
+  }
+}
+std::vector<BaseColumn> without_coulomb(const model::JointFriction& f, std::vector<BaseColumn> base) {
+  base.erase(std::remove_if(base.begin(), base.end(),
+                            [&f](const BaseColumn& b) {
+                              return b.kind == BaseColumn::table_fc ||
+                                     (b.kind == BaseColumn::effect_linear && f.effect(b.effect_index).kind == model::EffectKind::coulomb &&
+                                      f.effect(b.effect_index).p[1] == 0.0);
+                            }),
+             base.end());
+  return base;
+}
+
+PlausibilityContext add_context(const model::Model& m, int j, double rated_payload_kg) {
+  // The bounds that need no pass over the log (the rest is diagnose's job).
+  PlausibilityContext c;
+  const auto& f = m.friction(j);
+  const auto& jm = m.joint(j);
+  c.rated_payload_kg = rated_payload_kg;
+  c.kt_ratio_config = f.kt_effective_Nm_per_A() / f.kt_Nm_per_A();
+  c.peak_torque_Nm = jm.kt_joint_Nm_per_A * jm.peak_current_A * c.kt_ratio_config;
+  c.rated_current_A = jm.rated_current_A;
+  c.inertia_min_kg_m2 = std::numeric_limits<double>::infinity();  // checked by diagnose
+  c.inertia_mean_kg_m2 = std::numeric_limits<double>::infinity();
+  return c;
+}
+
+}  // namespace
+
+Result<AddResult> add_effect(const model::Model& m, const log::Log& lg, const std::string& effect,
+                             const std::vector<int>& joints0, const AddOptions& options) {
+  return guarded([&]() -> AddResult {
+  const model::EffectInfo* info = model::find_effect(effect);
+  if (!info) {
+    std::string names;
+    for (const auto& e : model::effect_catalog())
+      if (!e.truth_only) names += (names.empty() ? "" : ", ") + std::string(e.name);
+    invalid_input("unknown effect '" + effect + "' (one of: " + names + ")");
+  }
+  if (info->truth_only) invalid_input("effect '" + effect + "' exists only in plant truth files");
+  if (joints0.empty()) invalid_input("no joints given");
+  const Prediction p = predict(m, lg).value();
+  AddResult res;
+  res.effect = effect;
+  res.joints0 = joints0;
+  res.fitted = m;
+  const int n = m.joints();
+  res.new_sets.resize(u(n));
+  res.new_effect_params.resize(u(n));
+  res.added_spec.resize(u(n));
+  double rated = options.rated_payload_kg;
+  if (rated <= 0.0) {
+    for (int j = 0; j < n; ++j) rated += 0.15 * m.link_without_payload(j).mass_kg;
+  }
+  for (int j : joints0) res.rmse_before.push_back(moving_rmse(lg, p, j));
+  const auto load = load_columns(m, lg, p, 1);
+
+  std::vector<JointView> views;
+  views.reserve(joints0.size());
+  for (int j : joints0) {
+    JointView v;
+    v.m = &m;
+    v.lg = &lg;
+    v.p = &p;
+    v.j = j;
+    v.epn = effort_per_Nm(m, j, lg.effort_kind);
+    v.base = base_columns(m.friction(j));
+    load_of(v, p, load, 1);
+    views.push_back(v);
+  }
+  auto record = [&res](int j, const model::JointFriction& f) {
+    res.new_sets[u(j)] = f.table().sets;
+    res.new_effect_params[u(j)].clear();
+    for (int e = 0; e < f.effect_count(); ++e) res.new_effect_params[u(j)].push_back(f.effect(e).to_spec());
+  };
+  std::vector<std::shared_ptr<std::vector<double>>> storage;
+  if (info->scope == model::EffectScope::joint) {
+    for (auto& v : views) {
+      if (m.friction(v.j).has_effect(info->kind))
+        invalid_input(fmt("joint %d already has effect '%s'", v.j + 1, effect.c_str()));
+      std::vector<std::string> skipped;
+      const auto defs = candidate_defs(v, &skipped, &storage, info->kind, true, true);
+      if (defs.empty())
+        invalid_input(fmt("effect '%s' cannot be added to joint %d: %s", effect.c_str(), v.j + 1,
+                          skipped.empty() ? "the model already has this term (friction table)" : skipped[0].c_str()));
+      const CandidateDef& def = defs[0];
+      JointView fv = v;  // the view of the joint fit (hysteresis: without the Coulomb columns)
+      if (def.replaces_coulomb) fv.base = without_coulomb(m.friction(v.j), v.base);
+      const std::size_t nb = fv.base.size();
+      const auto lower = lower_bounds(fv, def.lower);
+      double best = std::numeric_limits<double>::infinity();
+      lab::LsResult best_r;
+      int best_s = 0;
+      for (std::size_t s = 0; s < def.shapes.size(); ++s) {
+        const auto acc = merged(fold_accumulators(fv, def.ncols, &def.shapes[s].fill, true,
+                                                  def.y_add ? &def.y_add : nullptr), -1);
+        if (acc.rows() == 0) invalid_input(fmt("joint %d: no moving samples in the log", v.j + 1));
+        lab::LsResult r = lab::solve_bounded(acc, lower);
+        const double rss = acc.rss(r.params);
+        if (rss < best) {
+          best = rss;
+          best_r = std::move(r);
+          best_s = static_cast<int>(s);
+        }
+      }
+      auto params = def.params(def.shapes[u(best_s)], best_r.params.data() + nb);
+      model::JointFriction f = res.fitted.friction(v.j);
+      PlausibilityContext pc = add_context(m, v.j, rated);
+      model::EffectInput in0;
+      in0.temp_C = m.joint(v.j).fixed_temperature_C;
+      in0.dq_rad_s = 1.0;
+      pc.coulomb_Nm = coulomb_level_Nm(f, in0);
+      pc.presliding_min_rad = 0.0;
+      if (def.replaces_coulomb) drop_coulomb(f);
+      apply_base(f, fv.base, best_r.params.data());
+      const Plausibility pl = judge(effect, params, pc);
+      if (!pl.ok)
+        invalid_input(fmt("joint %d: the best fit of %s breaks the physical bound %s; not added", v.j + 1,
+                          effect.c_str(), pl.bound.c_str()));
+      model::EffectSpec spec;
+      spec.effect = effect;
+      spec.params = params;
+      model::Effect e;
+      std::string err;
+      if (!model::Effect::from_spec(spec, &e, &err)) {
+        // Clamp into the catalogue's ranges (a bound the fit reached).
+        for (std::size_t i = 0; i < info->params.size(); ++i) {
+          auto it = spec.params.find(std::string(info->params[i].name));
+          if (it != spec.params.end()) it->second = std::clamp(it->second, info->params[i].min, info->params[i].max);
+        }
+        if (!model::Effect::from_spec(spec, &e, &err)) runtime_failure("fitted " + effect + ": " + err);
+      }
+      record(v.j, f);
+      if (!f.add_effect(e, &err)) runtime_failure(err);
+      res.fitted.set_friction(v.j, f);
+      res.added_spec[u(v.j)] = spec;
+      if (views.size() == 1) res.params = spec.params;
+      else
+        for (const auto& [k, val] : spec.params) res.params["joint" + std::to_string(v.j + 1) + "." + k] = val;
+    }
+  } else {
+    // Arm level (payload): one fit over the stacked rows of every joint, each joint with its
+    // own re-fitted friction columns (block diagonal) and the shared payload parameters.
+    const std::vector<double> Y = payload_columns(m, lg, 1);
+    std::size_t nb_total = 0;
+    std::vector<std::size_t> offset;
+    for (const auto& v : views) {
+      offset.push_back(nb_total);
+      nb_total += v.base.size();
+    }
+    // Rows weighted by 1 / noise^2 of their joint (estimated from the log), so that joints with
+    // large currents do not dominate the shared payload parameters.
+    std::vector<double> weight;
+    for (const auto& v : views) {
+      const double s = lab::estimate_noise(lg.effort[u(v.j)], p.hold).sigma;
+      weight.push_back(s > 0 ? 1.0 / (s * s) : 1.0);
+    }
+    const int p_all = static_cast<int>(nb_total) + 4;
+    lab::LsAccumulator acc(p_all);
+    std::vector<double> x(u(p_all));
+    std::vector<double> bx(16);
+    for (std::size_t vi = 0; vi < views.size(); ++vi) {
+      const auto& v = views[vi];
+      for (std::size_t r = 0; r < lg.rows; ++r) {
+        if (!p.moving[u(v.j)][r]) continue;
+        std::fill(x.begin(), x.end(), 0.0);
+        fill_base(v, r, bx.data());
+        for (std::size_t c = 0; c < v.base.size(); ++c) x[offset[vi] + c] = bx[c];
+        for (int c = 0; c < 4; ++c) x[nb_total + u(c)] = Y[(r * u(n) + u(v.j)) * 4 + u(c)] * v.epn;
+        acc.add_row(x, p.residual[u(v.j)][r], weight[vi]);
+      }
+    }
+    if (acc.rows() == 0) invalid_input("no moving samples on the given joints");
+    std::vector<double> lower(u(p_all), kNegInf);
+    for (std::size_t vi = 0; vi < views.size(); ++vi) {
+      const auto bl = base_lower(m.friction(views[vi].j), views[vi].base);
+      std::copy(bl.begin(), bl.end(), lower.begin() + static_cast<std::ptrdiff_t>(offset[vi]));
+    }
+    lower[nb_total] = 0.0;
+    const lab::LsResult r = lab::solve_bounded(acc, lower);
+    const double mkg = r.params[static_cast<Eigen::Index>(nb_total)];
+    Eigen::Vector3d first = r.params.segment<3>(static_cast<Eigen::Index>(nb_total) + 1);
+    const double inv = mkg > 1e-9 ? 1.0 / mkg : 0.0;
+    res.params = {{"mass_kg", mkg}, {"cx_m", first[0] * inv}, {"cy_m", first[1] * inv}, {"cz_m", first[2] * inv}};
+    PlausibilityContext pc;
+    pc.rated_payload_kg = rated;
+    const Plausibility pl = judge("payload", res.params, pc);
+    if (!pl.ok) invalid_input("the best payload fit (" + pl.meaning + ") breaks the physical bound " + pl.bound + "; not added");
+    for (std::size_t vi = 0; vi < views.size(); ++vi) {
+      const auto& v = views[vi];
+      model::JointFriction f = res.fitted.friction(v.j);
+      apply_base(f, v.base, r.params.data() + offset[vi]);
+      record(v.j, f);
+      res.fitted.set_friction(v.j, f);
+    }
+    model::PayloadDescription pl2 = m.payload();
+    const double m_tot = pl2.mass_kg + mkg;
+    if (m_tot > 1e-9) pl2.com_m = (pl2.mass_kg * pl2.com_m + first) / m_tot;
+    pl2.mass_kg = m_tot;
+    res.fitted.set_payload(pl2);
+    res.payload = pl2;
+  }
+  const Prediction after = predict(res.fitted, lg).value();
+  for (int j : joints0) res.rmse_after.push_back(moving_rmse(lg, after, j));
+  return res;
+  });
+}
+
+}  // namespace ff::ffmodel::lablib

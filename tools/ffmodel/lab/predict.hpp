@@ -1,0 +1,93 @@
+// Prediction of a log by a robot model (every ffmodel command), and reading a log for it.
+//
+// For each row, the effort the model predicts is (docs/lab-effects.md, "Prediction")
+//     tau = RNEA(q, dq, ddq)  (gravity, payload merged into the last link)
+//         + JointFriction::torque_Nm (table at the row's temperature + effects; stateful
+//           effects advanced along the log's time stamps),
+// converted to the log's effort: current logs (i{j}_A) through
+// JointFriction::current_from_torque_A (Kt, kt_ratio, i0), torque logs (tau{j}_Nm) in Nm.
+// ddq is the log's column, else a central difference of dq over +-diff_window samples.
+// Temperature: the log's temp{j}_C column where present, else the joint's configured fixed
+// temperature (the lab looks at the physics, whatever the controller's temperature source).
+//
+// Rest exclusion (friction is indeterminate at rest, anywhere within +-breakaway): samples
+// with |dq| < rest_threshold = max(0.01 rad/s, 1 % of the joint's speed limit) are not scored
+// (rmse, bins by velocity, whiteness, diagnose, fits) and their count is reported
+// ("excluded_at_rest"). "rmse_all" is over every sample. Not RT.
+#pragma once
+
+#include "log/log_v1.hpp"
+#include "model/robot_model.hpp"
+#include "tools/ffmodel/lab/result.hpp"
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace ff::ffmodel {
+struct Args;
+}  // namespace ff::ffmodel
+
+namespace ff::ffmodel::lablib {
+
+inline constexpr double kRestMinRadS = 0.01;
+inline constexpr double kRestSpeedFraction = 0.01;
+// A joint with fewer moving samples than this (or than 2 % of the rows) is treated as at rest
+// everywhere (a held joint that slips in short bursts carries no usable friction data).
+inline constexpr std::size_t kMinMovingSamples = 200;
+
+// Physical range of a log's values (a value outside is a broken sample, not data): exit 2 with
+// the row and column when reading.
+inline constexpr double kMaxAbsQRad = 1000.0;        // ~160 turns
+inline constexpr double kMaxAbsDqRadS = 100.0;       // ~950 rpm at the joint
+inline constexpr double kMaxAbsDdqRadS2 = 1e5;
+inline constexpr double kMinTempC = -60.0, kMaxTempC = 250.0;
+inline constexpr double kMaxAbsEffort = 1e5;         // A or Nm
+
+double rest_threshold_rad_s(const model::Model& m, int joint);
+
+// Effort units per Nm of joint torque for joint j of a log: 1 / (Kt kt_ratio) for current
+// logs, 1 for torque logs.
+double effort_per_Nm(const model::Model& m, int joint, log::EffortKind kind);
+
+struct LogLoadOptions {
+  int diff_window = 15;
+  bool skip_bad_rows = false;
+  // --diff-window N (1..100000, default 15) and --skip-bad-rows of every log-reading command
+  // (defined with the CLI, tools/ffmodel/engine.cpp).
+  static LogLoadOptions from_args(const Args& a);
+};
+// Reads a log, checks its joint count against the model and the range of every value (see
+// above); fills ddq.
+Result<log::Log> load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options);
+
+// Log meta key load_log sets: the file line of data row 0 (for row_place).
+inline constexpr const char* kFirstDataLineKey = "ffmodel.first_data_line";
+// "FILE:LINE" of data row r of a log read from a file ("FILE: data row R" when rows were skipped).
+std::string row_place(const log::Log& lg, std::size_t r);
+
+struct Prediction {
+  int joints = 0;
+  std::size_t rows = 0;
+  log::EffortKind kind = log::EffortKind::current_A;
+  // [joint][row]
+  std::vector<std::vector<double>> tau_rb_Nm;    // RNEA
+  std::vector<std::vector<double>> load_Nm;      // C dq + G (load_friction's load, as PlantSim);
+                                                 // only when a joint has load_friction, else empty
+  std::vector<std::vector<double>> friction_Nm;  // JointFriction::torque_Nm
+  // The part of friction_Nm that is a friction table in amperes (its Nm equivalent): a measured
+  // current, not converted through Kt (docs/lab-effects.md, torque_constant). Zero for Nm tables.
+  std::vector<std::vector<double>> table_A_Nm;
+  std::vector<std::vector<double>> predicted;    // effort units
+  std::vector<std::vector<double>> residual;     // measured - predicted
+  std::vector<std::vector<double>> temp_C;       // temperature used
+  std::vector<std::vector<std::uint8_t>> moving;  // 1 = |dq| >= rest threshold
+  std::vector<double> rest_threshold_rad_s;
+  std::vector<std::size_t> excluded_at_rest;
+  std::vector<std::uint8_t> hold;  // lab::hold_mask(log)
+};
+// A non-finite prediction (a config or log value that overflows the dynamics) is an
+// invalid-input error naming the row.
+Result<Prediction> predict(const model::Model& m, const log::Log& log);
+
+}  // namespace ff::ffmodel::lablib
