@@ -176,6 +176,10 @@ TEST(FfmodelBadLog, every_kind_of_bad_input_exits_2_with_a_position) {
       {"non_finite", header6() + row6(0.0) + row6(0.001, "nan", 2), ":3:"},
       {"time_backwards", header6() + row6(0.002) + row6(0.001), ":3:1:"},
       {"joint_count", "t_s,q1_rad,dq1_rad_s,i1_A\n0,0,0,0\n0.001,0,0.1,0\n", "joint"},
+      // Physical ranges (docs/lab-effects.md, "Bad numbers"): the row's line and the column.
+      {"huge_q", header6() + row6(0.0) + row6(0.001, "1e300", 2), ":3: column q3_rad"},
+      {"huge_dq", header6() + row6(0.0) + row6(0.001, "1e9", 7), ":3: column dq2_rad_s"},
+      {"huge_current", header6() + row6(0.0) + row6(0.001, "-1e200", 12), ":3: column i1_A"},
   };
   for (const auto& c : cases) {
     const fs::path p = tmp(std::string(c.name) + ".csv");
@@ -184,6 +188,41 @@ TEST(FfmodelBadLog, every_kind_of_bad_input_exits_2_with_a_position) {
     EXPECT_EQ(r.rc, 2) << c.name << ": " << r.err;
     EXPECT_NE(r.err.find(p.string()), std::string::npos) << c.name << ": " << r.err;
     EXPECT_NE(r.err.find(c.expect), std::string::npos) << c.name << ": " << r.err;
+    fs::remove(p);
+  }
+  // A temperature of 1e305 (one sample): exit 2 naming the line and column, for diagnose too.
+  {
+    std::string t = "t_s";
+    for (const auto& [pre, post] : {std::pair{"q", "_rad"}, std::pair{"dq", "_rad_s"}, std::pair{"i", "_A"}, std::pair{"temp", "_C"}})
+      for (int j = 1; j <= 6; ++j) t += std::string(",") + pre + std::to_string(j) + post;
+    t += "\n";
+    for (int k = 0; k < 5; ++k) {
+      t += std::to_string(0.001 * k);
+      for (int c = 0; c < 24; ++c) t += c == 20 && k == 3 ? ",1e305" : (c >= 18 ? ",40" : ",0.1");
+      t += "\n";
+    }
+    const fs::path p = tmp("hot.csv");
+    std::ofstream(p) << t;
+    const auto r = run_process(kExe + " diagnose --config " + kIndustrial + " --log " + p.string());
+    EXPECT_EQ(r.rc, 2) << r.err;
+    EXPECT_NE(r.err.find(p.string() + ":5: column temp3_C = 1e+305"), std::string::npos) << r.err;
+    fs::remove(p);
+  }
+  // Too few moving rows per held-out block: diagnose refuses to score (no "explained 1.000").
+  {
+    std::string t = header6();
+    for (int k = 0; k < 400; ++k) {
+      t += std::to_string(0.001 * k);
+      for (int c = 0; c < 18; ++c) t += c == 6 ? ",0.5" : (c == 0 ? "," + std::to_string(0.0005 * k) : ",0.1");
+      t += "\n";
+    }
+    const fs::path p = tmp("short.csv");
+    std::ofstream(p) << t;
+    const auto r = run_process(kExe + " diagnose --config " + kIndustrial + " --log " + p.string() + " --joints 1 --json");
+    ASSERT_EQ(r.rc, 0) << r.err;
+    const Json j = Json::parse(r.out);
+    EXPECT_EQ(j["joints"][0]["status"], "not_scored") << r.out.substr(0, 400);
+    for (const auto& c : j["joints"][0]["candidates"]) EXPECT_FALSE(c["claimed"].get<bool>());
     fs::remove(p);
   }
   // --skip-bad-rows: the malformed row is skipped and counted.

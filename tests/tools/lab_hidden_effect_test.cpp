@@ -433,7 +433,7 @@ Outcome run_case(const Case& c) {
   const log::Log lg = testing::simulate(c.truth, c.config, c.ref, c.sim);
   if (const char* dump = std::getenv("FF_LAB_DUMP")) testing::write_log(lg, dump);
   const ffmodel::Prediction p = ffmodel::lablib::predict(c.config, lg).value();
-  const auto diag = ffmodel::lablib::diagnose(c.config, lg, p, c.moving_joints0).value().joints;
+  const auto diag = ffmodel::lablib::diagnose_joints(c.config, lg, p, c.moving_joints0).value().joints;
   const bool verbose = std::getenv("FF_LAB_VERBOSE") != nullptr;
   auto in = [](const std::vector<int>& v, int j) { return std::find(v.begin(), v.end(), j) != v.end(); };
   for (const auto& d : diag) {

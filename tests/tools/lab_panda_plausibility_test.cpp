@@ -41,13 +41,13 @@ TEST(PandaPlausibility, no_claimed_candidate_breaks_a_physical_bound) {
   std::string err;
   const auto m = model::Model::build(*r.robot, &err);
   ASSERT_TRUE(m) << err;
-  const auto lg = ffmodel::lablib::load_log(csv_path(), *m, {}).value();
+  const auto lg = ffmodel::lablib::read_log(csv_path(), *m, {}).value();
   const auto p = ffmodel::lablib::predict(*m, lg).value();
   std::vector<int> joints;
   for (int j = 0; j < m->joints(); ++j) joints.push_back(j);
   ffmodel::DiagnoseOptions o;
   o.rated_payload_kg = 3.0;  // Panda datasheet
-  const auto d = ffmodel::lablib::diagnose(*m, lg, p, joints, o).value();
+  const auto d = ffmodel::lablib::diagnose_joints(*m, lg, p, joints, o).value();
   // The model's M_jj at every logged pose (min per joint).
   std::vector<double> mjj_min(static_cast<std::size_t>(m->joints()), 1e300);
   model::Workspace ws(*m);

@@ -16,14 +16,14 @@ lablib::LogLoadOptions lablib::LogLoadOptions::from_args(const Args& a) {
 }
 
 log::Log load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options) {
-  return unwrap(lablib::load_log(path, m, options));
+  return unwrap(lablib::read_log(path, m, options));
 }
 
 Prediction predict(const model::Model& m, const log::Log& lg) { return unwrap(lablib::predict(m, lg)); }
 
 Diagnosis diagnose(const model::Model& m, const log::Log& lg, const Prediction& p, const std::vector<int>& joints0,
                    const DiagnoseOptions& options) {
-  return unwrap(lablib::diagnose(m, lg, p, joints0, options));
+  return unwrap(lablib::diagnose_joints(m, lg, p, joints0, options));
 }
 
 AddResult add_effect(const model::Model& m, const log::Log& lg, const std::string& effect,

@@ -4,11 +4,14 @@
 // runtime failure 1). Not RT.
 #pragma once
 
+#include "model/effect_catalog.hpp"
 #include "tools/ffmodel/cli.hpp"
 #include "tools/ffmodel/lab/add.hpp"
 #include "tools/ffmodel/lab/compare.hpp"
 #include "tools/ffmodel/lab/diagnose.hpp"
+#include "tools/ffmodel/lab/least_squares.hpp"
 #include "tools/ffmodel/lab/predict.hpp"
+#include "tools/ffmodel/lab/stats.hpp"
 
 #include <string>
 #include <vector>

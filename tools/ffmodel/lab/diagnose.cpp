@@ -98,7 +98,7 @@ PlausibilityContext context_of(const model::Model& m, const log::Log& lg, const 
 
 }  // namespace
 
-Result<Diagnosis> diagnose(const model::Model& m, const log::Log& lg, const Prediction& p,
+Result<Diagnosis> diagnose_joints(const model::Model& m, const log::Log& lg, const Prediction& p,
                            const std::vector<int>& joints0, const DiagnoseOptions& options) {
   return guarded([&]() -> Diagnosis {
   Diagnosis out;

@@ -70,7 +70,7 @@ struct Diagnosis {
   double rated_payload_kg = 0.0;
   bool rated_payload_estimated = false;
 };
-Result<Diagnosis> diagnose(const model::Model& m, const log::Log& log, const Prediction& p,
+Result<Diagnosis> diagnose_joints(const model::Model& m, const log::Log& log, const Prediction& p,
                            const std::vector<int>& joints0, const DiagnoseOptions& options = {});
 Json diagnose_json(const log::Log& log, const Diagnosis& d);
 

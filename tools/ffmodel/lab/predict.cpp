@@ -70,7 +70,7 @@ std::string row_place(const log::Log& lg, std::size_t r) {
          (r < lg.t_s.size() ? " (t = " + std::to_string(lg.t_s[r]) + " s)" : std::string());
 }
 
-Result<log::Log> load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options) {
+Result<log::Log> read_log(const std::string& path, const model::Model& m, const LogLoadOptions& options) {
   return guarded([&]() -> log::Log {
     log::ReadOptions ro;
     ro.skip_bad_rows = options.skip_bad_rows;

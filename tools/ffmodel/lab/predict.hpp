@@ -59,7 +59,7 @@ struct LogLoadOptions {
 };
 // Reads a log, checks its joint count against the model and the range of every value (see
 // above); fills ddq.
-Result<log::Log> load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options);
+Result<log::Log> read_log(const std::string& path, const model::Model& m, const LogLoadOptions& options);
 
 // Log meta key load_log sets: the file line of data row 0 (for row_place).
 inline constexpr const char* kFirstDataLineKey = "ffmodel.first_data_line";
