@@ -77,12 +77,16 @@ TEST(PandaPlausibility, no_claimed_candidate_breaks_a_physical_bound) {
         EXPECT_LE(param(c, "mass_kg"), 9.0) << where;
         EXPECT_LE(std::hypot(param(c, "cx_m"), param(c, "cy_m"), param(c, "cz_m")), 0.5) << where;
       }
-      if (c.effect == "inertia") EXPECT_GT(mjj_min[static_cast<std::size_t>(j)] + param(c, "j_kg_m2"), 0.0) << where;
+      if (c.effect == "inertia") {
+        EXPECT_GT(mjj_min[static_cast<std::size_t>(j)] + param(c, "j_kg_m2"), 0.0) << where;
+      }
       if (c.effect == "load_friction") {
         EXPECT_GE(param(c, "mu"), 0.0) << where;
         EXPECT_LE(param(c, "mu"), 0.5) << where;
       }
-      if (c.effect == "stribeck" && fc > 0) EXPECT_LE(param(c, "delta_fs_Nm"), 3.0 * fc) << where;
+      if (c.effect == "stribeck" && fc > 0) {
+        EXPECT_LE(param(c, "delta_fs_Nm"), 3.0 * fc) << where;
+      }
       if (c.effect == "torque_constant") {
         EXPECT_GE(param(c, "kt_ratio"), 0.5) << where;
         EXPECT_LE(param(c, "kt_ratio"), 2.0) << where;

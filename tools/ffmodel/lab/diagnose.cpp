@@ -145,11 +145,12 @@ Result<Diagnosis> diagnose_joints(const model::Model& m, const log::Log& lg, con
     const auto res_folds = fold_accumulators(v, 1, nullptr, false);
     w->ss_before = ss_of(res_folds);
     w->n_moving = rows_of(res_folds);
-    if (d.score.moving.n > 0 && min_fold_rows(res_folds) < kMinRowsPerFold) {
+    if (d.score.moving.n > 0 &&
+        (min_fold_rows(res_folds) < kMinRowsInAFold || w->n_moving < kMinRowsPerFold * static_cast<std::size_t>(kFolds))) {
       d.scored = false;
-      d.not_scored = fmt("only %zu moving rows in the smallest of the %d held-out time blocks (%zu moving rows in all, "
-                         "every %zu-th row): fewer than %zu, no candidate is scored (record a longer log)",
-                         min_fold_rows(res_folds), kFolds, w->n_moving, stride, kMinRowsPerFold);
+      d.not_scored = fmt("%zu moving rows (every %zu-th row), %zu in the smallest of the %d held-out time blocks: fewer "
+                         "than %zu per block on average or %zu in one block, no candidate is scored (record a longer log)",
+                         w->n_moving, stride, min_fold_rows(res_folds), kFolds, kMinRowsPerFold, kMinRowsInAFold);
     }
     if (requested[ju] && d.scored && d.score.moving.n > 0) {
       w->defs = candidate_defs(v, &d.skipped, &w->storage);
