@@ -29,7 +29,7 @@ constexpr const char* kHelp =
     "is converted through Kt (a friction table in A stays). The payload is one fit over every moving joint,\n"
     "claimed only when it explains each joint it loads (refuted otherwise). position_ripple: period searched\n"
     "continuously from 1.25 repeats in the travel, claimed only when it beats a smooth (quadratic) function of the\n"
-    "angle. Joints with fewer than 200 moving rows per held-out block (or 50 in one) are not scored (not_scored).\n"
+    "angle. Joints with fewer than 200 moving rows per held-out block are not scored (not_scored).\n"
     "ambiguous: claimed candidates with near-equal held-out scores (within 10 %) or near-collinear\n"
     "parameters (|correlation| > 0.95), also against the existing friction parameters.\n";
 }

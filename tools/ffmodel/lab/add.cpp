@@ -170,6 +170,9 @@ Result<AddResult> add_effect(const model::Model& m, const log::Log& lg, const st
       in0.temp_C = m.joint(v.j).fixed_temperature_C;
       in0.dq_rad_s = 1.0;
       pc.coulomb_Nm = coulomb_level_Nm(f, in0);
+      // The Coulomb level is re-fitted together with a Stribeck term here (diagnose judges the
+      // extra against the model's level): the joint fit's split is bounded by the peak torque.
+      if (info->kind == model::EffectKind::stribeck) pc.coulomb_Nm = 0.0;
       pc.presliding_min_rad = 0.0;
       if (def.replaces_coulomb) drop_coulomb(f);
       apply_base(f, fv.base, best_r.params.data());

@@ -595,10 +595,10 @@ std::size_t rows_of(const std::vector<lab::LsAccumulator>& folds) {
   return s;
 }
 
-std::size_t min_fold_rows(const std::vector<lab::LsAccumulator>& folds) {
-  std::size_t m = std::numeric_limits<std::size_t>::max();
-  for (const auto& f : folds) m = std::min(m, f.rows());
-  return folds.empty() ? 0 : m;
+std::size_t max_fold_rows(const std::vector<lab::LsAccumulator>& folds) {
+  std::size_t m = 0;
+  for (const auto& f : folds) m = std::max(m, f.rows());
+  return m;
 }
 
 }  // namespace ff::ffmodel::lablib::detail

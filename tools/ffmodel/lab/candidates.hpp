@@ -111,10 +111,9 @@ lab::LsAccumulator merged(const std::vector<lab::LsAccumulator>& folds, int exce
 Evaluated evaluate(const std::vector<std::vector<lab::LsAccumulator>>& per_shape, const std::vector<double>& lower);
 double ss_of(const std::vector<lab::LsAccumulator>& folds);
 std::size_t rows_of(const std::vector<lab::LsAccumulator>& folds);
-// Fewest moving rows per held-out fold on average, and in any one fold, for a score (fewer:
-// diagnose refuses to score; an empty fold would read as "explained 1.000").
+// Fewest moving rows per held-out fold on average, and in the training rows of any fold, for a
+// score (fewer: diagnose refuses to score; an empty training set would read as "explained 1.000").
 inline constexpr std::size_t kMinRowsPerFold = 200;
-inline constexpr std::size_t kMinRowsInAFold = 50;
-std::size_t min_fold_rows(const std::vector<lab::LsAccumulator>& folds);
+std::size_t max_fold_rows(const std::vector<lab::LsAccumulator>& folds);
 
 }  // namespace ff::ffmodel::lablib::detail

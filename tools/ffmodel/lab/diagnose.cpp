@@ -146,11 +146,13 @@ Result<Diagnosis> diagnose_joints(const model::Model& m, const log::Log& lg, con
     w->ss_before = ss_of(res_folds);
     w->n_moving = rows_of(res_folds);
     if (d.score.moving.n > 0 &&
-        (min_fold_rows(res_folds) < kMinRowsInAFold || w->n_moving < kMinRowsPerFold * static_cast<std::size_t>(kFolds))) {
+        (w->n_moving < kMinRowsPerFold * static_cast<std::size_t>(kFolds) ||
+         w->n_moving - max_fold_rows(res_folds) < kMinRowsPerFold * static_cast<std::size_t>(kFolds - 1))) {
       d.scored = false;
-      d.not_scored = fmt("%zu moving rows (every %zu-th row), %zu in the smallest of the %d held-out time blocks: fewer "
-                         "than %zu per block on average or %zu in one block, no candidate is scored (record a longer log)",
-                         w->n_moving, stride, min_fold_rows(res_folds), kFolds, kMinRowsPerFold, kMinRowsInAFold);
+      d.not_scored = fmt("%zu moving rows (every %zu-th row), %zu of them in one of the %d held-out time blocks: fewer "
+                         "than %zu per block on average, or a block whose training rows are that few; no candidate is "
+                         "scored (record a longer log)",
+                         w->n_moving, stride, max_fold_rows(res_folds), kFolds, kMinRowsPerFold);
     }
     if (requested[ju] && d.scored && d.score.moving.n > 0) {
       w->defs = candidate_defs(v, &d.skipped, &w->storage);
@@ -353,9 +355,9 @@ Result<Diagnosis> diagnose_joints(const model::Model& m, const log::Log& lg, con
     c.params = pv.params;
     c.why = std::string(model::effect_info(model::EffectKind::payload).physics) + " (one fit over the arm)";
     const bool loads = std::find(pv.loads0.begin(), pv.loads0.end(), j) != pv.loads0.end();
-    c.claimed = pv.claimed && loads;
+    c.claimed = pv.claimed && (loads || c.explained >= kClaimExplained) && !w.d.at_noise_floor;
     c.rejected = pv.reason.rfind("rejected", 0) == 0;
-    c.bound = loads || !pv.claimed ? pv.reason : "the arm's payload does not load this joint above its noise";
+    c.bound = c.claimed || !pv.claimed ? pv.reason : "the arm's payload does not load this joint above its noise";
     PlausibilityContext pc;
     pc.rated_payload_kg = out.rated_payload_kg;
     c.meaning = judge("payload", pv.params, pc).meaning;
