@@ -34,7 +34,8 @@ struct IoRig {
   std::array<JointActual, daemon::kJ> act{};
   std::chrono::milliseconds period{4};
 
-  explicit IoRig(const model::RobotDescription& robot) {
+  // tpdo_delay: every fake drive answers a SYNC this much later (> period: always late).
+  explicit IoRig(const model::RobotDescription& robot, std::chrono::microseconds tpdo_delay = {}) {
     std::vector<std::unique_ptr<drivers::CanBus>> fb;
     fb.push_back(drivers::open_bus("sim:" + bus, {}, error));
     if (!fb.back()) return;
@@ -43,6 +44,7 @@ struct IoRig {
       drivers::testing::FakeDriveSpec s;
       s.node_id = static_cast<std::uint8_t>(j.node_id);
       s.rated_current_mA = static_cast<std::uint32_t>(std::lround(1000 * j.rated_current_A));
+      s.tpdo_delay = tpdo_delay;
       specs.push_back(s);
     }
     fakes = std::make_unique<drivers::testing::FakeDriveSet>(std::move(fb), specs);
@@ -254,7 +256,7 @@ TEST(MasterDriveIo, silent_drive_counts_missed_cycles) {
 // count is the master's count every cycle, and the drives are lost (comm_lost, missed >= 3).
 TEST(MasterDriveIo, a_drive_that_is_always_late_counts_missed_like_the_masters_comm_lost) {
   const auto robot = demo_robot();
-  IoRig rig(robot);
+  IoRig rig(robot, std::chrono::microseconds(6000));  // answers 1.5 periods after each SYNC
   ASSERT_TRUE(rig.io) << rig.error;
   ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
   std::array<double, daemon::kJ> tau{};
