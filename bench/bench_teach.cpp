@@ -23,8 +23,9 @@
 //
 // Figures, one line each, `NAME jN|poseN: VALUE [case]`:
 //   drag_ratio jN          the other joints locked, an external torque on jN ramped from 0 to
-//                          1.5 x its true Coulomb torque over 7.5 s; the torque when jN first
-//                          moved more than 0.5 deg / true Coulomb torque (fc x Kt x s at 40 degC)
+//                          1.5 x its true Coulomb torque over 7.5 s until jN has moved 0.5 deg;
+//                          the torque at its breakaway (the last row within 0.01 deg of its
+//                          start) / true Coulomb torque (fc x Kt x s at 40 degC)
 //   lurch_peak_deg_s jN    peak |dq| of jN in the 0.5 s after that breakaway
 //   flap_stop_s jN         a torque of 1.3 x Coulomb drives jN (others locked) until |dq| >= 27
 //                          deg/s (at most 3 s), then the hand lets go: the time until |dq| stays
@@ -41,10 +42,9 @@
 //
 // Not Google Benchmark: a long wall-clock run (about 4 min per case). Runs ffsim SCHED_FIFO 70
 // and forcefreed SCHED_FIFO 80 when root (else --no-rt), fault budgets relaxed like tests/hil.
-// Known limit: the hand lets go (flap, drag) when a poll of `ffsim ctl state` sees the trigger,
-// i.e. on wall-clock time; on a loaded host the release comes late (a fast joint may reach its
-// limit first: the note then says "release at 0.0 deg/s" and the mode). The figures themselves
-// are computed on simulated time from the truth log.
+// The flap hand lets go inside ffsim, on simulated time (`ffsim ctl torque J NM --until-speed
+// 27 --for 3`), so machine load cannot change where it lets go; the figures are computed on
+// simulated time from the truth log.
 #include "config/plant_loader.hpp"
 #include "log/log_v1.hpp"
 #include "process.hpp"
@@ -229,6 +229,20 @@ class Rig {
   }
   bool lock(int j, bool on) { return ffctl({on ? "lock" : "unlock", std::to_string(j)}).rc == 0; }
   void torque(int j, double nm) { (void)sim({"torque", std::to_string(j), fmt(nm, 4)}); }
+  // A push that ffsim itself lets go of on simulated time (|dq| >= until_deg_s or after for_s).
+  void push_until(int j, double nm, double until_deg_s, double for_s) {
+    (void)sim({"torque", std::to_string(j), fmt(nm, 4), "--until-speed", fmt(until_deg_s, 3), "--for", fmt(for_s, 3)});
+  }
+  // Waits (wall clock at most `timeout`) until ffsim has let go of joint j's push.
+  bool wait_let_go(int j, std::chrono::seconds timeout) {
+    const auto until = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < until) {
+      const json s = sim_state();
+      if (s.is_object() && s.contains("let_go") && !s["let_go"][static_cast<std::size_t>(j - 1)].value("armed", true)) return true;
+      std::this_thread::sleep_for(20ms);
+    }
+    return false;
+  }
   void truth_start(const std::string& name) {
     log_path_ = dir_.path() + "/" + name + ".csv";
     (void)sim({"truth-log", "start", log_path_});
@@ -290,7 +304,41 @@ struct Bench {
     std::printf("%s %s: %s %s%s%s\n", name.c_str(), who.c_str(), value.c_str(), c.label().c_str(), note.empty() ? "" : " ", note.c_str());
     std::fflush(stdout);
     if (value == "nan" || value == "missing") ++missing;
+    std::string cell = value;
+    if (note.find("moved with no hand") != std::string::npos) cell += " (no hand)";
+    if (note.find("mode fault") != std::string::npos) cell += " F";
+    auto& rows = tables[name];
+    if (std::find(rows.order.begin(), rows.order.end(), who) == rows.order.end()) rows.order.push_back(who);
+    rows.cells[who][c.name] = cell;
   }
+  // Every figure again as markdown tables (the README's layout): one per figure name, a row
+  // per joint or pose, a column per case; F = the trial ended in fault.
+  void print_tables() const {
+    for (const char* name : {"drag_ratio", "lurch_peak_deg_s", "flap_stop_s", "lock_dev_deg", "fall_drift_deg",
+                             "limit_overshoot_deg", "recovered"}) {
+      const auto it = tables.find(name);
+      if (it == tables.end()) continue;
+      std::printf("\n| %s |", name);
+      for (const Case& c : cases) std::printf(" %s |", c.name.c_str());
+      std::printf("\n|---|");
+      for (std::size_t i = 0; i < cases.size(); ++i) std::printf("---|");
+      std::printf("\n");
+      for (const std::string& who : it->second.order) {
+        std::printf("| %s |", who.c_str());
+        const auto& row = it->second.cells.at(who);
+        for (const Case& c : cases) {
+          const auto cell = row.find(c.name);
+          std::printf(" %s |", cell == row.end() ? "" : cell->second.c_str());
+        }
+        std::printf("\n");
+      }
+    }
+  }
+  struct Table {
+    std::vector<std::string> order;
+    std::map<std::string, std::map<std::string, std::string>> cells;
+  };
+  std::map<std::string, Table> tables;
   void check(bool ok, const std::string& what) {
     std::printf("check %s: %s\n", what.c_str(), ok ? "ok" : "FAILED");
     std::fflush(stdout);
@@ -377,11 +425,15 @@ struct Bench {
         figure("lurch_peak_deg_s", who, "nan", c);
         continue;
       }
-      const double ratio = tau[kb] / fc;
+      // Breakaway: the last row still within 0.01 deg of the start before the 0.5 deg mark
+      // (the ramp's rise while the inertia covers 0.5 deg is not drag; docs/teaching.md s. 4).
+      std::size_t k0 = kb;
+      while (k0 > 0 && std::abs(qj[k0] - qj[0]) * kDeg > 0.01) --k0;
+      const double ratio = tau[k0] / fc;
       double peak = 0;
       for (std::size_t k = kb; k < l.rows && l.t_s[k] <= l.t_s[kb] + 0.5; ++k) peak = std::max(peak, std::abs(dqj[k]) * kDeg);
       figure("drag_ratio", who, fmt(ratio), c,
-             "(" + fmt(tau[kb], 2) + " Nm of " + fmt(fc, 2) + (ratio < 0.02 ? ": moved with no hand" : "") + ", mode " + mode + ")");
+             "(" + fmt(tau[k0], 2) + " Nm of " + fmt(fc, 2) + (ratio < 0.02 ? ": moved with no hand" : "") + ", mode " + mode + ")");
       figure("lurch_peak_deg_s", who, fmt(peak, 1), c);
       if (c.name == "nominal") target(ratio <= 0.20, "drag_ratio " + who + " <= 0.20 at nominal");
       if (c.name == "+15") target(ratio <= 0.30, "drag_ratio " + who + " <= 0.30 at +15 %");
@@ -408,15 +460,8 @@ struct Bench {
         continue;
       }
       r->truth_start("flap" + std::to_string(j));
-      r->torque(j, 1.3 * fc);
-      double t0 = 0, q = 0, dq = 0, t = 0;
-      (void)r->joint(j, t0, q, dq);
-      const auto wall = std::chrono::steady_clock::now() + 30s;
-      while (std::chrono::steady_clock::now() < wall && r->joint(j, t, q, dq)) {
-        if (std::abs(dq) * kDeg >= 27.0 || t - t0 > 3.0) break;
-        std::this_thread::sleep_for(5ms);
-      }
-      r->torque(j, 0);
+      r->push_until(j, 1.3 * fc, 27.0, 3.0);  // ffsim lets go on simulated time
+      if (!r->wait_let_go(j, 60s)) r->torque(j, 0);
       r->sim_sleep(4.0);
       const std::string mode = r->mode_detail();
       r->teach_stop();
@@ -555,9 +600,8 @@ struct Bench {
           figure("limit_overshoot_deg", who, "missing", c, "(hold/teach refused: " + r->mode() + ")");
         } else {
           r->truth_start("limit" + std::to_string(j));
-          r->torque(j, 2.0 * tr.fc_Nm[j - 1]);
-          r->sim_sleep(4.0);
-          r->torque(j, 0);
+          r->push_until(j, 2.0 * tr.fc_Nm[j - 1], 1e6, 4.0);  // 4 s of simulated time
+          if (!r->wait_let_go(j, 120s)) r->torque(j, 0);
           const std::string mode = r->mode_detail();
           const ff::log::Log l = r->truth_stop();
           double qmax = -1e9, vmax = 0;
@@ -611,6 +655,7 @@ struct Bench {
         ++missing;
       }
     }
+    print_tables();
     std::printf("summary: %d figures missing, %d checks failed, %d targets missed\n", missing, failed_checks, target_misses);
     if (short_run && (missing > 0 || failed_checks > 0)) return 1;
     if (assert_targets && target_misses > 0) return 1;

@@ -104,6 +104,8 @@ constexpr Key kDriveKeys[] = {
      .max = 1e12, .description = "motor-side encoder counts per motor turn"},
     {.name = "gear_ratio", .required = true, .min = 1e-2, .max = 1e4,
      .description = "motor turns per joint turn"},
+    {.name = "rotor_inertia_kg_m2", .unit = kKgM2, .default_number = 0, .min = 0, .max = 0.1,
+     .description = "motor-side inertia (rotor, brake, gear input); the joint feels it x gear_ratio^2"},
     {.name = "polarity", .type = Type::sign, .required = true,
      .description = "-1 or +1: drive direction vs pos (drive configuration, not DH)"},
 };
@@ -372,6 +374,7 @@ void read_joint(const Node& jn, Diagnostics& d, JointDescription& j) {
   j.peak_current_A = drv.number("peak_current_A");
   j.encoder_counts_per_rev = static_cast<double>(drv.integer("encoder_counts_per_rev"));
   j.gear_ratio = drv.number("gear_ratio");
+  j.rotor_inertia_kg_m2 = drv.number("rotor_inertia_kg_m2");
   j.polarity = drv.has("polarity") ? static_cast<int>(drv.integer("polarity")) : 1;
   if (drv.has("rated_current_A") && drv.has("peak_current_A") &&
       j.peak_current_A < j.rated_current_A)

@@ -95,10 +95,9 @@ void teach_torque(const Model& m, Workspace& ws, const TeachSettings& s, const T
     const double cg = guaranteed_fraction(c.passivity_margin, delta);  // c of the guarantee
     const double k = std::min(s.k, cg);
 
-    // Rule 2 first: the speed limit fades (viscous below v_lim, Coulomb above).
+    // Rule 2 first: the speed limit fades the friction compensation out below v_lim.
     const double v_lim = jc.teach_speed_limit_rad_s * scale;
-    const double visc_fade = fade_down(av, c.velocity_fade_start_ratio * v_lim, v_lim);
-    const double coul_fade = fade_down(av, v_lim, 1.1 * v_lim);
+    const double speed_fade = fade_down(av, c.velocity_fade_start_ratio * v_lim, v_lim);
 
     // Rule 1: static friction.
     double coulomb = 0.0, dither = 0.0;
@@ -118,8 +117,8 @@ void teach_torque(const Model& m, Workspace& ws, const TeachSettings& s, const T
         break;
       }
     }
-    coulomb *= coul_fade;
-    const double viscous = ft.viscous_Nm * visc_fade;
+    coulomb *= speed_fade;
+    const double viscous = ft.viscous_Nm * speed_fade;
 
     // Rules 2, 3: damping, every gain capped for discrete-time stability.
     const double D_cap = kDampingGainMax * M / dt;

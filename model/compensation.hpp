@@ -17,8 +17,8 @@
 //                wave of period T, A = min(a, c) fc (Fig. 9b; breakaway assist at
 //                rest: a push P breaks the joint free once P + A exceeds the true static
 //                friction, so it helps in the push direction and never moves it alone).
-//  2. Speed limit v_lim (III.E): the viscous part is faded to zero between r v_lim and
-//     v_lim, the Coulomb part between v_lim and 1.1 v_lim; beyond r v_lim the damping
+//  2. Speed limit v_lim (III.E): the viscous and Coulomb parts are faded to zero between
+//     r v_lim and v_lim (above v_lim the hand meets the whole friction); beyond r v_lim the damping
 //     -D_over (|v| - r v_lim) sign(v), D_over = max(damping_Nm_s_per_rad, M_jj / tau_over)
 //     (from r v_lim, not v_lim: the gain is capped, so braking must start early).
 //  3. Release damping -b D_rel v: the least D_rel for which a joint released at v_lim

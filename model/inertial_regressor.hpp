@@ -8,7 +8,9 @@
 // Per link, in its own frame (w, dw, dv of the RNEA's outward recursion, gravity included):
 //     f = m dv + dw x mc + w x (w x mc),   n_O = I_O dw + w x (I_O w) + mc x dv
 // and tau_j = direction_j z^T (wrench of links i >= j moved to frame j, Craig 6.50-6.51).
-// The oracle: Y pi(model's links) == model::inverse_dynamics (tests/model/inertial_regressor_test).
+// The armature I_a ddq (model::JointModel, docs/physics.md) is not in Y: it is a configured
+// term. The oracle: Y pi(model's links) + I_a ddq == model::inverse_dynamics
+// (tests/tools/lab_rigid_body_test.cpp).
 // Not used in the cycle (no allocation, but not needed there).
 #pragma once
 

@@ -62,6 +62,7 @@ FF_HOT_CLONES void rnea(const Model& m, Workspace& ws, const VecJ* dq, const Vec
     }
     ws.n_moment[i] = nn;
     ws.tau[i] = m.joint(i).direction * nn.z();  // 6.52, about q = torque about theta times direction
+    if (ddq != nullptr) ws.tau[i] += m.joint(i).armature_kg_m2 * (*ddq)[i];  // armature I_a ddq
   }
 }
 
@@ -99,6 +100,7 @@ void mass_matrix(const Model& m, Workspace& ws, const VecJ& q) noexcept {
     const auto Jw = J.bottomRows<3>();
     ws.M.noalias() += L.mass_kg * Jv.transpose() * Jv;
     ws.M.noalias() += Jw.transpose() * I_base * Jw;
+    ws.M(i, i) += m.joint(i).armature_kg_m2;  // the rotors (armature), docs/physics.md
   }
 }
 

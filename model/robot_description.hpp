@@ -84,6 +84,7 @@ struct JointDescription {
   double rated_current_A = 0.0, peak_current_A = 0.0;
   double encoder_counts_per_rev = 0.0;  // motor side
   double gear_ratio = 1.0;              // motor turns per joint turn
+  double rotor_inertia_kg_m2 = 0.0;     // motor side (rotor + gear input); reflected: x gear^2
   int polarity = 1;                     // drive direction vs pos (+1 or -1): drive config, not DH
   TemperatureSource temperature_source = TemperatureSource::none;
   double fixed_temperature_C = 25.0;    // used when source is none

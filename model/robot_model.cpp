@@ -57,6 +57,7 @@ std::optional<Model> Model::build(const RobotDescription& d, std::string* error)
     j.kt_joint_Nm_per_A = jd.kt_joint_Nm_per_A;
     j.rated_current_A = jd.rated_current_A;
     j.peak_current_A = jd.peak_current_A;
+    j.armature_kg_m2 = jd.rotor_inertia_kg_m2 * jd.gear_ratio * jd.gear_ratio;
     j.temperature_source = jd.temperature_source;
     j.fixed_temperature_C = jd.fixed_temperature_C;
     m.bare_links_[i] = LinkInertia{jd.mass_kg, jd.com_m, jd.inertia_com_kg_m2};

@@ -40,6 +40,9 @@ struct JointModel {
   double direction = 1.0;
   double pos_min_rad = 0.0, pos_max_rad = 0.0, speed_max_rad_s = 0.0;
   double kt_joint_Nm_per_A = 1.0, rated_current_A = 1.0, peak_current_A = 1.0;
+  // Reflected rotor inertia (armature) I_a = J_rotor N^2 (docs/physics.md, "Armature"): it
+  // adds I_a ddq to the joint's torque and I_a to M_jj, and nothing to gravity or C dq.
+  double armature_kg_m2 = 0.0;
   TemperatureSource temperature_source = TemperatureSource::none;
   double fixed_temperature_C = 25.0;
 };

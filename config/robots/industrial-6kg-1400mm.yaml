@@ -8,7 +8,13 @@
 # ships dither on every joint, see "compensation" below).
 # ESTIMATES, not from the paper (replace with the manufacturer's CAD data, which the paper
 # used but did not print): link masses, centres of mass, inertias; rated/peak currents;
-# encoder resolution; gear ratios; drive polarity; flange offset.
+# encoder resolution; gear ratios; drive polarity; flange offset; rotor inertias.
+#
+# Rotor inertias (motor side, rotor + brake + gear input; docs/physics.md "Armature"): servo
+# motors of the sizes such an arm uses, 750 W-1 kW on J1/J2 (2.0e-4 kg m^2), 400 W on J3
+# (0.8e-4), 100-200 W on the wrist (0.25e-4, 0.12e-4). Reflected through the gear ratios the
+# joints feel 2.9, 2.9, 0.82, 0.063, 0.063, 0.030 kg m^2: on the wrist far more than the
+# links themselves (J6's link: 0.0006 kg m^2).
 #
 # Inertial estimates: boxes/cylinders of plausible size for a ~150 kg arm (84.5 kg moving
 # links), COMs inside the links, consistent with a2 = 0.59 m and d4 = 0.625 m. Expected
@@ -35,7 +41,8 @@ joints:
     dh: {alpha_deg: 0, a_m: 0, d_m: 0.415, theta_offset_deg: 0, direction: -1}
     limits: {pos_min_deg: -165, pos_max_deg: 165, speed_max_deg_s: 180}    # Table I
     drive: {node_id: 1, kt_joint_Nm_per_A: 76, rated_current_A: 3.0, peak_current_A: 9.0,   # Kt: Table II
-            encoder_counts_per_rev: 1048576, gear_ratio: 121, polarity: 1}
+            encoder_counts_per_rev: 1048576, gear_ratio: 121, polarity: 1,
+            rotor_inertia_kg_m2: 2.0e-4}
     temperature: {source: none, fixed_C: 40}
     link:   # turret: box 0.40 x 0.35 x 0.45 m (estimate)
       mass_kg: 35.0
@@ -58,7 +65,8 @@ joints:
     dh: {alpha_deg: 90, a_m: 0.18, d_m: 0, theta_offset_deg: 90, direction: -1}
     limits: {pos_min_deg: -90, pos_max_deg: 155, speed_max_deg_s: 180}     # Table I
     drive: {node_id: 2, kt_joint_Nm_per_A: 76, rated_current_A: 4.0, peak_current_A: 12.0,  # Kt: Table II
-            encoder_counts_per_rev: 1048576, gear_ratio: 121, polarity: 1}
+            encoder_counts_per_rev: 1048576, gear_ratio: 121, polarity: 1,
+            rotor_inertia_kg_m2: 2.0e-4}
     temperature: {source: none, fixed_C: 40}
     link:   # upper arm along x2 to the elbow (a2 = 0.59): box 0.70 x 0.16 x 0.20 m (estimate)
       mass_kg: 18.0
@@ -81,7 +89,8 @@ joints:
     dh: {alpha_deg: 0, a_m: 0.59, d_m: 0, theta_offset_deg: 0, direction: -1}
     limits: {pos_min_deg: -200, pos_max_deg: 70, speed_max_deg_s: 200}     # Table I
     drive: {node_id: 3, kt_joint_Nm_per_A: 56, rated_current_A: 3.0, peak_current_A: 9.0,   # Kt: Table II
-            encoder_counts_per_rev: 1048576, gear_ratio: 101, polarity: 1}
+            encoder_counts_per_rev: 1048576, gear_ratio: 101, polarity: 1,
+            rotor_inertia_kg_m2: 0.8e-4}
     temperature: {source: none, fixed_C: 40}
     link:   # elbow housing with the J4 motor: box 0.30 x 0.35 x 0.25 m (estimate)
       mass_kg: 20.0
@@ -104,7 +113,8 @@ joints:
     dh: {alpha_deg: 90, a_m: 0.125, d_m: 0.625, theta_offset_deg: 0, direction: -1}
     limits: {pos_min_deg: -170, pos_max_deg: 170, speed_max_deg_s: 450}    # Table I
     drive: {node_id: 4, kt_joint_Nm_per_A: 20, rated_current_A: 1.5, peak_current_A: 4.5,   # Kt: Table II
-            encoder_counts_per_rev: 1048576, gear_ratio: 50, polarity: 1}
+            encoder_counts_per_rev: 1048576, gear_ratio: 50, polarity: 1,
+            rotor_inertia_kg_m2: 0.25e-4}
     temperature: {source: none, fixed_C: 40}
     link:   # forearm tube along z4 behind the wrist: cylinder r 0.07 m, length 0.5 m (estimate)
       mass_kg: 8.0
@@ -125,7 +135,8 @@ joints:
     dh: {alpha_deg: -90, a_m: 0, d_m: 0, theta_offset_deg: 0, direction: -1}
     limits: {pos_min_deg: -120, pos_max_deg: 120, speed_max_deg_s: 320}    # Table I
     drive: {node_id: 5, kt_joint_Nm_per_A: 22, rated_current_A: 1.5, peak_current_A: 4.5,   # Kt: Table II
-            encoder_counts_per_rev: 1048576, gear_ratio: 50, polarity: 1}
+            encoder_counts_per_rev: 1048576, gear_ratio: 50, polarity: 1,
+            rotor_inertia_kg_m2: 0.25e-4}
     temperature: {source: none, fixed_C: 40}
     link:   # wrist housing: box 0.12 x 0.15 x 0.12 m, COM towards the flange (-y5) (estimate)
       mass_kg: 3.0
@@ -146,7 +157,8 @@ joints:
     dh: {alpha_deg: 90, a_m: 0, d_m: 0, theta_offset_deg: 0, direction: -1}
     limits: {pos_min_deg: -360, pos_max_deg: 360, speed_max_deg_s: 450}    # Table I
     drive: {node_id: 6, kt_joint_Nm_per_A: 15, rated_current_A: 1.0, peak_current_A: 3.0,   # Kt: Table II
-            encoder_counts_per_rev: 1048576, gear_ratio: 50, polarity: 1}
+            encoder_counts_per_rev: 1048576, gear_ratio: 50, polarity: 1,
+            rotor_inertia_kg_m2: 0.12e-4}
     temperature: {source: none, fixed_C: 40}
     link:   # flange disk: cylinder r 0.05 m, 0.03 m thick, along z6 (estimate)
       mass_kg: 0.5

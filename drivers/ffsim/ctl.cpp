@@ -266,7 +266,9 @@ bool ctl_request(const std::string& path, const std::string& request, std::strin
 
 std::string ctl_usage() {
   return "usage: ffsim ctl [--ctl PATH | --bus BUS] CMD ...\n"
-         "  torque J NM                      external torque NM at joint J (1-based)\n"
+         "  torque J NM [--until-speed DEG_S] [--for S]\n"
+         "                                   external torque NM at joint J (1-based); let go on\n"
+         "                                   simulated time once |dq| >= DEG_S or after S s\n"
          "  ramp J NM SECONDS                ramp joint J's external torque to NM\n"
          "  wrench FX FY FZ TX TY TZ         wrench at the flange, base frame (N, Nm)\n"
          "  hand --target X,Y,Z | --offset DX,DY,DZ [--stiffness N_per_m] [--damping N_s_per_m]\n"
@@ -308,7 +310,12 @@ bool ctl_args_to_json(const std::vector<std::string>& a, std::string& request, s
     return true;
   };
   if (cmd == "torque") {
-    if (!need(2) || !integer(1, "joint") || !number(2, "Nm")) return fail("ffsim ctl torque: expected J NM");
+    if (a.size() < 3 || !integer(1, "joint") || !number(2, "Nm")) return fail("ffsim ctl torque: expected J NM");
+    for (std::size_t i = 3; i < a.size(); i += 2) {
+      const char* key = a[i] == "--until-speed" ? "until_speed_deg_s" : a[i] == "--for" ? "for_s" : nullptr;
+      if (key == nullptr) return fail("ffsim ctl torque: unknown option '" + a[i] + "'");
+      if (i + 1 >= a.size() || !number(i + 1, key)) return fail("ffsim ctl torque: " + a[i] + " needs a number");
+    }
   } else if (cmd == "ramp") {
     if (!need(3) || !integer(1, "joint") || !number(2, "Nm") || !number(3, "seconds")) return fail("ffsim ctl ramp: expected J NM SECONDS");
   } else if (cmd == "wrench") {

@@ -3,6 +3,8 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <limits>
+#include <numbers>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -177,6 +179,7 @@ std::unique_ptr<Emulator> Emulator::make(const config::PlantDescription& plant, 
   em->meas_.resize(n);
   em->ext_tau_ = model::VecJ::Zero(static_cast<int>(n));
   em->ramps_.resize(n);
+  em->releases_.resize(n);
   for (std::size_t j = 0; j < n; ++j) em->plant_.set_brake(static_cast<int>(j), true);
   em->update_measurements();
   if (!options.truth_log_path.empty() && !em->start_truth_log(options.truth_log_path, e)) {
@@ -225,6 +228,14 @@ void Emulator::step_plant() {
   }
   if (any_ramp) plant_.set_external_torque(ext_tau_);
   plant_.step(std::chrono::duration_cast<std::chrono::nanoseconds>(options_.period));
+  for (std::size_t j = 0; j < releases_.size(); ++j) {
+    Release& r = releases_[j];
+    const double dq = plant_.state().dq_rad_s[static_cast<int>(j)], t_now = plant_.state().t_s;
+    if (!r.armed || (std::abs(dq) < r.until_speed_rad_s && t_now < r.t_end_s)) continue;
+    r = {false, 0, 0, t_now, dq};
+    ext_tau_[static_cast<int>(j)] = 0.0;
+    plant_.set_external_torque(ext_tau_);
+  }
   update_measurements();
   steps_.fetch_add(1, std::memory_order_relaxed);
   if (truth_log_) write_truth_row();
@@ -502,6 +513,10 @@ std::string Emulator::state_json() {
                       {"watchdog_trips", d.watchdog_trips()},
                       {"current_command_A", d.command().current_A}});
   }
+  json let_go = json::array();
+  for (const Release& r : releases_)
+    let_go.push_back({{"armed", r.armed}, {"t_s", r.released_t_s}, {"dq_rad_s", r.released_dq_rad_s}});
+  j["let_go"] = let_go;
   j["stuck"] = stuck;
   j["brakes"] = brakes;
   j["drives"] = drives;
@@ -575,6 +590,15 @@ std::string Emulator::ctl(const std::string& request) {
     int j = 0;
     double nm = 0;
     if (!joint(j) || !num("Nm", nm)) return error_reply("torque needs " + jrange + " and \"Nm\": number").dump();
+    double until_deg_s = 0, for_s = 0;
+    const bool until = num("until_speed_deg_s", until_deg_s), lasting = num("for_s", for_s);
+    if ((until && !(until_deg_s > 0)) || (lasting && !(for_s > 0)))
+      return error_reply("torque: \"until_speed_deg_s\" and \"for_s\" must be > 0").dump();
+    Release& rel = releases_[static_cast<std::size_t>(j)];
+    rel = {};
+    if (until || lasting)
+      rel = {true, until ? until_deg_s * std::numbers::pi / 180.0 : std::numeric_limits<double>::infinity(),
+             lasting ? plant_.state().t_s + for_s : std::numeric_limits<double>::infinity(), -1, 0};
     ramps_[static_cast<std::size_t>(j)].active = false;
     ext_tau_[j] = nm;
     plant_.set_external_torque(ext_tau_);
@@ -618,6 +642,7 @@ std::string Emulator::ctl(const std::string& request) {
   }
   if (cmd == "release") {
     for (auto& r : ramps_) r.active = false;
+    for (auto& r : releases_) r.armed = false;
     ext_tau_.setZero();
     plant_.set_external_torque(ext_tau_);
     wrench_.setZero();

@@ -153,6 +153,13 @@ class Emulator {
     bool active = false;
     double from = 0, to = 0, t0 = 0, duration = 0;
   };
+  // A hand that lets go on simulated time (`torque J NM --until-speed V --for S`): the torque
+  // is removed at the first plant step where |dq_j| >= until_speed or t >= t0 + for_s.
+  struct Release {
+    bool armed = false;
+    double until_speed_rad_s = 0, t_end_s = 0;
+    double released_t_s = -1, released_dq_rad_s = 0;  // for `state`
+  };
   Emulator(const model::Model& truth, const model::PlantOptions& options);
   void handle(std::size_t bus, const can_frame& f, Clock::time_point now);
   void housekeeping(Clock::time_point now);
@@ -181,6 +188,7 @@ class Emulator {
   std::uint32_t sync_seen_ = 0, all_buses_ = 0;
   model::VecJ ext_tau_;
   std::vector<Ramp> ramps_;
+  std::vector<Release> releases_;
   model::HandSpring hand_;
   Eigen::Matrix<double, 6, 1> wrench_ = Eigen::Matrix<double, 6, 1>::Zero();
   std::FILE* truth_file_ = nullptr;

@@ -4,8 +4,9 @@
 // model::PlantSim -> a lockstep DriveIo -> daemon::ControlCycle in teach mode, simulated
 // time only (1 ms per cycle). The method is written out in docs/teaching.md section 4:
 //   drag ratio   other joints braked; an external torque on joint j ramped at 1 % of its
-//                true Coulomb torque per second; the torque at which the joint has first
-//                moved 0.5 deg, over the true Coulomb torque (paper 000 Table V's measure);
+//                true Coulomb torque per second until it has moved 0.5 deg; the torque
+//                at its breakaway (the last cycle it was within 0.01 deg of its start),
+//                over the true Coulomb torque (paper 000 Table V's measure);
 //   lurch peak   the peak speed from the start of that ramp to 1 s after it moved (the
 //                torque held), deg/s;
 //   stop time    a speed-regulating hand brings joint j to 30 deg/s and lets go; the time
@@ -218,13 +219,14 @@ model::VecJ base_pose() {
 struct DragResult {
   double ratio = -1, lurch_deg_s = 0;
 };
+constexpr double kBreakaway_deg = 0.01;
 DragResult measure_drag(double fs, const Variant& v, int j, double ramp_per_s = 0.01) {
   TeachRig rig(fs, v, base_pose());
   rig.io->brake_all_but(j);
   rig.run(300);
   const double q0 = rig.q(j), fc = rig.fc_true(j), rate = ramp_per_s * fc;  // Nm/s
   DragResult r;
-  double tau = 0.0;
+  double tau = 0.0, tau_at_rest = 0.0;
   int after = -1;
   for (int c = 0; c < 200'000 && after < 1000; ++c) {
     if (after < 0) tau = rate * c * kDt;
@@ -232,8 +234,11 @@ DragResult measure_drag(double fs, const Variant& v, int j, double ramp_per_s = 
     rig.step();
     r.lurch_deg_s = std::max(r.lurch_deg_s, std::abs(rig.dq(j)) / kDeg);
     if (after >= 0) ++after;
+    // Breakaway: the push of the last cycle the joint was still at its start (kBreakaway_deg)
+    // on its way to moving 0.5 deg; the inertia's delay between the two is not drag.
+    if (after < 0 && std::abs(rig.q(j) - q0) <= kBreakaway_deg * kDeg) tau_at_rest = tau;
     if (after < 0 && std::abs(rig.q(j) - q0) > 0.5 * kDeg) {
-      r.ratio = tau / fc;
+      r.ratio = tau_at_rest / fc;
       after = 0;
     }
     if (tau > 1.5 * fc) break;
@@ -380,12 +385,9 @@ TEST(TeachQuality, shipped_law_meets_the_targets_at_every_friction_scale) {
       EXPECT_GT(s.coast_deg, -0.05) << "moved back after the release: scale " << fs << " j" << j + 1;
       EXPECT_LE(l.overshoot_deg, 0.5) << "scale " << fs << " j" << j + 1;
       EXPECT_FALSE(l.faulted) << "scale " << fs << " j" << j + 1;
-      // J6 (M_jj 0.0006 kg m^2: no rotor inertia in the model) gains more than 0.1 v_lim per
-      // cycle from any push above its residual friction: no 1 kHz law limits it (see
-      // docs/teaching.md section 3); printed, not asserted.
-      if (j != 5) {
-        EXPECT_LE(speed, 1.1 * 30.0) << "scale " << fs << " j" << j + 1;
-      }
+      // The speed limit on every joint (the armature gives the wrist joints the inertia the
+      // capped damping needs, docs/teaching.md section 3).
+      EXPECT_LE(speed, 1.1 * 30.0) << "scale " << fs << " j" << j + 1;
     }
   }
 }

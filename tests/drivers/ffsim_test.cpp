@@ -3,6 +3,8 @@
 // PlantSim run, silent drives, the drive-side watchdog, EMCY, SDO, the ctl interface and CLI.
 #include <gtest/gtest.h>
 
+#include <numbers>
+
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
@@ -469,6 +471,46 @@ TEST(Ffsim, ctl_ramp_wrench_and_ambient_reach_the_plant) {
   const double t0 = st["temperature_C"][0].get<double>();
   for (int k = 0; k < 50; ++k) (void)rig.cycle(a, in);
   EXPECT_GT(json::parse(rig.ctl_json(R"({"cmd":"state"})"))["temperature_C"][0].get<double>(), t0);
+}
+
+// The hand that lets go on simulated time (bench_teach's flap push): the torque is removed
+// at the first plant step past the speed, or after the duration, whatever the host's load.
+TEST(Ffsim, ctl_torque_lets_go_on_simulated_time_at_a_speed_or_after_a_duration) {
+  fftest::FfsimRig rig({"--watchdog-ms", "5000"});
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  drivers::Actuals a{};
+  drivers::Targets in{};
+  rig.master().set_power(0, drivers::Power::enable);  // J1 unbraked at zero torque
+  for (int k = 0; k < 200 && a.drive[0].state != State::OperationEnabled; ++k) (void)rig.cycle(a, in);
+  ASSERT_EQ(a.drive[0].state, State::OperationEnabled);
+  const double until_deg_s = 5.0;
+  ASSERT_EQ(json::parse(rig.ctl_json(json{{"cmd", "torque"}, {"joint", 1}, {"Nm", 150.0}, {"until_speed_deg_s", until_deg_s}}.dump()))["ok"], true);
+  json st;
+  for (int k = 0; k < 2000; ++k) {
+    (void)rig.cycle(a, in);
+    st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+    if (!st["let_go"][0]["armed"].get<bool>()) break;
+  }
+  ASSERT_FALSE(st["let_go"][0]["armed"].get<bool>()) << st.dump();
+  const double v_rel = std::abs(st["let_go"][0]["dq_rad_s"].get<double>()) * 180.0 / std::numbers::pi;
+  EXPECT_GE(v_rel, until_deg_s);
+  EXPECT_LT(v_rel, 2.0 * until_deg_s) << "let go late";  // one plant step past the speed
+  (void)rig.cycle(a, in);  // the step after the one that reached the speed has no push
+  st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  EXPECT_EQ(st["tau_ext_Nm"][0].get<double>(), 0.0);
+  // A duration: J2 is braked, so only the time can end the push.
+  const double t0 = st["t_s"].get<double>(), for_s = 10 * std::chrono::duration<double>(rig.period).count();
+  ASSERT_EQ(json::parse(rig.ctl_json(json{{"cmd", "torque"}, {"joint", 2}, {"Nm", 5.0}, {"for_s", for_s}}.dump()))["ok"], true);
+  for (int k = 0; k < 20; ++k) (void)rig.cycle(a, in);
+  st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  EXPECT_FALSE(st["let_go"][1]["armed"].get<bool>());
+  EXPECT_EQ(st["tau_ext_Nm"][1].get<double>(), 0.0);
+  EXPECT_NEAR(st["let_go"][1]["t_s"].get<double>() - t0, for_s, 2.5 * std::chrono::duration<double>(rig.period).count());
+  EXPECT_EQ(json::parse(rig.ctl_json(R"({"cmd":"torque","joint":1,"Nm":1,"for_s":-1})"))["ok"], false);
+  int rc = 0;
+  const std::string out = run_cli("ctl --ctl " + rig.ctl + " torque 1 1 --until", rc);
+  EXPECT_EQ(rc, 2) << out;
 }
 
 TEST(Ffsim, heartbeats_and_nmt_reset_node_boot_up_in_pre_operational_with_factory_mapping) {

@@ -120,13 +120,13 @@ TEST(TeachLaw, reverse_coulomb_torque_at_and_beyond_the_limit) {
   EXPECT_NEAR(j.run(1.02, -0.1).tau_Nm[0], -0.9 * (10.0 + viscous_Nm(0.1)) - 10.0, 1e-9);
 }
 
-TEST(TeachLaw, viscous_fades_out_near_the_speed_limit_then_damping_acts) {
+TEST(TeachLaw, friction_compensation_fades_out_near_the_speed_limit_then_damping_acts) {
   OneJoint j(StaticFrictionMethod::sign);
   EXPECT_NEAR(j.run(0.0, 0.8).friction_Nm[0], 0.9 * (10.0 + viscous_Nm(0.8)), 1e-9);
-  EXPECT_NEAR(j.run(0.0, 0.9).friction_Nm[0], 0.9 * (10.0 + 0.5 * viscous_Nm(0.9)), 1e-9);
-  EXPECT_NEAR(j.run(0.0, 1.0).friction_Nm[0], 0.9 * 10.0, 1e-9);
-  // Past v_lim the Coulomb part fades too (gone at 1.1 v_lim).
-  EXPECT_NEAR(j.run(0.0, 1.05).friction_Nm[0], 0.9 * 0.5 * 10.0, 1e-9);
+  // Viscous and Coulomb parts fade together from r v_lim = 0.8 to v_lim = 1: above the
+  // limit the hand meets the whole friction.
+  EXPECT_NEAR(j.run(0.0, 0.9).friction_Nm[0], 0.9 * 0.5 * (10.0 + viscous_Nm(0.9)), 1e-9);
+  EXPECT_NEAR(j.run(0.0, 1.0).friction_Nm[0], 0.0, 1e-12);
   EXPECT_NEAR(j.run(0.0, 1.2).friction_Nm[0], 0.0, 1e-12);
   // The damping brakes from the fade's start r v_lim = 0.8 (the gain is capped, so it
   // must start before v_lim); kOverSpeed only beyond v_lim.

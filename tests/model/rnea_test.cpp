@@ -62,6 +62,53 @@ TEST_P(RneaOracle, mass_matrix_is_spd_and_equals_rnea_columns) {
   }
 }
 
+// The armature I_a = J_rotor N^2 (docs/physics.md): I_a ddq on its own joint, I_a on M_jj,
+// nothing in G or C dq; the Jacobian-built M and the RNEA's columns still agree.
+TEST_P(RneaOracle, armature_adds_reflected_rotor_inertia_to_its_own_joint_only) {
+  const int n = GetParam();
+  for (unsigned seed = 1; seed <= 10; ++seed) {
+    RobotDescription d = random_robot(seed, n);
+    const Model bare = build_or_die(d);
+    std::mt19937 rng(seed + 300);
+    std::uniform_real_distribution<double> rotor(0.0, 5e-5);
+    VecJ Ia(n);
+    for (int j = 0; j < n; ++j) {
+      d.joints[j].gear_ratio = 30.0 + 10.0 * j;
+      d.joints[j].rotor_inertia_kg_m2 = rotor(rng);
+      Ia[j] = d.joints[j].rotor_inertia_kg_m2 * d.joints[j].gear_ratio * d.joints[j].gear_ratio;
+    }
+    const Model m = build_or_die(d);
+    Workspace ws(m), wb(bare);
+    const VecJ q = random_vec(rng, n, 3.0), dq = random_vec(rng, n, 2.0), ddq = random_vec(rng, n, 5.0);
+    for (int j = 0; j < n; ++j) EXPECT_DOUBLE_EQ(m.joint(j).armature_kg_m2, Ia[j]);
+    inverse_dynamics(m, ws, q, dq, ddq);
+    inverse_dynamics(bare, wb, q, dq, ddq);
+    EXPECT_LT((ws.tau - wb.tau - Ia.cwiseProduct(ddq)).cwiseAbs().maxCoeff(), 1e-9);
+    gravity_torque(m, ws, q);
+    gravity_torque(bare, wb, q);
+    EXPECT_LT((ws.tau - wb.tau).cwiseAbs().maxCoeff(), 1e-12);
+    coriolis_torque(m, ws, q, dq);
+    coriolis_torque(bare, wb, q, dq);
+    EXPECT_LT((ws.tau - wb.tau).cwiseAbs().maxCoeff(), 1e-12);
+    mass_matrix(m, ws, q);
+    mass_matrix(bare, wb, q);
+    const MatJ M = ws.M;
+    EXPECT_LT((M - wb.M - MatJ(Ia.asDiagonal())).cwiseAbs().maxCoeff(), 1e-12);
+    const VecJ zero = VecJ::Zero(n);
+    for (int j = 0; j < n; ++j) {
+      VecJ e = VecJ::Zero(n);
+      e[j] = 1.0;
+      inverse_dynamics(m, ws, q, zero, e, /*with_gravity=*/false);
+      EXPECT_LT((ws.tau - M.col(j)).cwiseAbs().maxCoeff(), 1e-10) << "column " << j;
+    }
+    const VecJ tau = VecJ::Constant(n, 1.0);
+    VecJ a(n);
+    forward_dynamics(m, ws, q, dq, tau, a);
+    inverse_dynamics(m, ws, q, dq, a);
+    EXPECT_LT((ws.tau - tau).cwiseAbs().maxCoeff(), 1e-8);
+  }
+}
+
 TEST_P(RneaOracle, coriolis_plus_gravity_plus_inertia_is_inverse_dynamics) {
   const int n = GetParam();
   const Model m = build_or_die(random_robot(7, n));

@@ -36,6 +36,10 @@ TEST(InertialRegressor, matches_inverse_dynamics_at_random_states) {
     d.payload.mass_kg = seed % 2 ? 1.5 : 0.0;  // merged into the last link when present
     d.payload.com_m = Eigen::Vector3d(0.01, -0.02, 0.05);
     d.gravity_m_s2 = Eigen::Vector3d(0.3, -0.2, -9.81);
+    for (auto& jd : d.joints) {  // geared motors on some robots: the armature stays out of Y
+      jd.gear_ratio = 50.0;
+      jd.rotor_inertia_kg_m2 = seed % 3 ? 2e-5 * seed : 0.0;
+    }
     const model::Model m = build_or_die(d);
     model::Workspace ws(m);
     std::mt19937 rng(seed);
@@ -48,7 +52,7 @@ TEST(InertialRegressor, matches_inverse_dynamics_at_random_states) {
         model::inverse_dynamics(m, ws, q, dq, ddq, g);
         const model::VecJ tau = ws.tau;
         const Eigen::VectorXd yp = Y * pi;
-        for (int j = 0; j < n; ++j) EXPECT_NEAR(yp[j], tau[j], 1e-9 * (1.0 + tau.cwiseAbs().maxCoeff())) << seed << " joint " << j;
+        for (int j = 0; j < n; ++j) EXPECT_NEAR(yp[j] + m.joint(j).armature_kg_m2 * ddq[j], tau[j], 1e-9 * (1.0 + tau.cwiseAbs().maxCoeff())) << seed << " joint " << j;
       }
     }
   }

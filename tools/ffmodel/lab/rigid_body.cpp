@@ -325,6 +325,7 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
           const auto& f = m.friction(j);
           double y = lg.effort[u(j)][r];
           if (current_log) y = (y - f.current_offset_A()) * f.kt_effective_Nm_per_A();
+          y -= m.joint(j).armature_kg_m2 * ddq[j];  // known, configured (model/inertial_regressor.hpp)
           std::fill(x.begin(), x.end(), 0.0);
           for (int k = 0; k < n * kP; ++k) x[u(k)] = Y(j, k);
           double* fx = &x[u(n * kP + j * nf)];
