@@ -23,7 +23,8 @@
 //
 // Figures, one line each, `NAME jN|poseN: VALUE [case]`:
 //   drag_ratio jN          the other joints locked, an external torque on jN ramped from 0 to
-//                          1.5 x its true Coulomb torque over 7.5 s until jN has moved 0.5 deg;
+//                          1.5 x its true Coulomb torque over 75 s until jN has moved 0.5 deg
+//                          (2 %/s: a faster ramp reads higher, 20 %/s about +0.015 on J2);
 //                          the torque at its breakaway (the last row within 0.01 deg of its
 //                          start) / true Coulomb torque (fc x Kt x s at 40 degC)
 //   lurch_peak_deg_s jN    peak |dq| of jN in the 0.5 s after that breakaway
@@ -395,13 +396,13 @@ struct Bench {
         continue;
       }
       r->truth_start("drag" + std::to_string(j));
-      (void)r->sim({"ramp", std::to_string(j), fmt(1.5 * fc, 4), "7.5"});
+      (void)r->sim({"ramp", std::to_string(j), fmt(1.5 * fc, 4), "75"});
       double t0 = 0, q0 = 0, dq = 0, t = 0, q = 0, t_moved = -1;
       (void)r->joint(j, t0, q0, dq);
-      const auto wall = std::chrono::steady_clock::now() + 60s;
+      const auto wall = std::chrono::steady_clock::now() + 200s;
       while (std::chrono::steady_clock::now() < wall && r->joint(j, t, q, dq)) {
         if (t_moved < 0 && std::abs(q - q0) * kDeg > 0.5) t_moved = t;
-        if ((t_moved >= 0 && t - t_moved > 0.7) || t - t0 > 8.0) break;
+        if ((t_moved >= 0 && t - t_moved > 0.7) || t - t0 > 76.0) break;
         std::this_thread::sleep_for(10ms);
       }
       r->torque(j, 0);
