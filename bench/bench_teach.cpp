@@ -12,8 +12,7 @@
 //     --short    nominal friction, k 0.9, joints 1 and 2, pose 1: the CTest version. Exit 1 if a
 //                figure is missing or an invariant fails (see `check` lines): hold does not
 //                move, no drift at rest at nominal friction, no lockstep violation counted.
-//     --assert-targets  also fail on the targets of issue 10 item 7 (off by default: today's
-//                law misses most of them; turn it on in CTest once it meets them)
+//     --assert-targets  also fail on the targets of issue 10 item 7 (CTest runs --short with it)
 //     --strict   run ffsim with --strict-lockstep: a trial with a lockstep violation fails
 //
 // Cases: friction scale s (true fc, fv, fb, ft = s x the model's) with k = 0.9; at s = 1 also

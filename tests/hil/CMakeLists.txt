@@ -14,10 +14,10 @@ target_compile_definitions(hil_daemon_test PRIVATE
 add_dependencies(hil_daemon_test forcefreed ffsim ffctl)
 
 # The teaching benchmark's short version (bench/bench_teach.cpp --short): nominal friction,
-# joints 1 and 2, asserts only what any acceptable law must do (hold does not move, no drift at
-# rest at nominal friction, every figure produced); the issue-10 targets are printed, and
-# asserted with --assert-targets once the law meets them.
+# joints 1 and 2: what any acceptable law must do (hold does not move, no drift at rest at
+# nominal friction, every figure produced) and the issue-10 targets (--assert-targets: drag
+# ratio <= 0.20, lurch <= 33 deg/s, limit overshoot <= 0.5 deg, recovered), all on simulated time.
 if(FF_BUILD_BENCH)
-  add_test(NAME hil_bench_teach_short COMMAND bench_teach --short)
+  add_test(NAME hil_bench_teach_short COMMAND bench_teach --short --assert-targets)
   set_tests_properties(hil_bench_teach_short PROPERTIES LABELS hil RUN_SERIAL TRUE TIMEOUT 1200)
 endif()
