@@ -235,6 +235,10 @@ int report_error(const json& r) {
   std::fprintf(stderr, "ffctl: %s: %s\n", code.c_str(), msg.c_str());
   proto::Error ec = proto::Error::internal;
   proto::parse_error_name(code, ec);
+  if (ec == proto::Error::permission_denied)
+    std::fprintf(stderr, "hint: commands that move the arm need root or the daemon's control group (forcefreed --group, default "
+                         "'forcefree': sudo usermod -aG forcefree $USER, then log in again), on %s\n",
+                 std::string(proto::kDefaultPendantSocket).c_str());
   switch (ec) {
     case proto::Error::refused:
     case proto::Error::permission_denied: return proto::kExitRefused;
@@ -323,6 +327,24 @@ void print_status(const json& s) {
   std::cout << "waypoints " << s.value("waypoints", 0) << "\n";
 }
 
+// An event's t_ns (the daemon's CLOCK_MONOTONIC, same machine) as local wall-clock time
+// "YYYY-MM-DD HH:MM:SS.mmm": now on CLOCK_REALTIME minus the event's age on CLOCK_MONOTONIC.
+std::string wall_clock(std::int64_t t_ns) {
+  timespec mono{}, real{};
+  clock_gettime(CLOCK_MONOTONIC, &mono);
+  clock_gettime(CLOCK_REALTIME, &real);
+  const std::int64_t now_mono = static_cast<std::int64_t>(mono.tv_sec) * 1'000'000'000 + mono.tv_nsec;
+  const std::int64_t now_real = static_cast<std::int64_t>(real.tv_sec) * 1'000'000'000 + real.tv_nsec;
+  const std::int64_t w = now_real - (now_mono - t_ns);
+  const time_t sec = static_cast<time_t>(w / 1'000'000'000);
+  tm local{};
+  localtime_r(&sec, &local);
+  char b[48];
+  const std::size_t n = std::strftime(b, sizeof b, "%Y-%m-%d %H:%M:%S", &local);
+  std::snprintf(b + n, sizeof b - n, ".%03d", static_cast<int>((w / 1'000'000) % 1000));
+  return b;
+}
+
 void print_reply(const std::string& cmd, const json& r) {
   if (cmd == "status") {
     print_status(r);
@@ -331,7 +353,8 @@ void print_reply(const std::string& cmd, const json& r) {
               << r.value("robot", "?") << " (" << r.value("joints", 0) << " joints)\n";
   } else if (cmd == "events") {
     for (const json& e : r.value("events", json::array())) {
-      std::printf("%10llu  %-15s %-9s %s", static_cast<unsigned long long>(e.value("cycle", 0ull)),
+      std::printf("%s  %10llu  %-15s %-9s %s", wall_clock(e.value("t_ns", std::int64_t{0})).c_str(),
+                  static_cast<unsigned long long>(e.value("cycle", 0ull)),
                   e.value("kind", "").c_str(), e.value("mode", "").c_str(), e.value("reason", "").c_str());
       if (e.contains("fault_causes") && !e["fault_causes"].empty()) std::printf(" [%s]", join(e["fault_causes"]).c_str());
       if (e.contains("joint") && e["joint"].is_number()) std::printf(" (joint %d)", e["joint"].get<int>());
@@ -458,7 +481,7 @@ int connect_for(Conn& c, const std::string& socket, bool explicit_socket, bool r
     if (c.open(std::string(proto::kDefaultStatusSocket), &err2)) return proto::kExitOk;
     return unreachable(socket + " or " + std::string(proto::kDefaultStatusSocket), err + " / " + err2);
   }
-  return unreachable(socket, err + (ro || explicit_socket ? "" : "; controlling needs the forcefree group or root"));
+  return unreachable(socket, err + (ro || explicit_socket ? "" : "; controlling needs root or the control group 'forcefree' (forcefreed --group)"));
 }
 
 constexpr const char* kHome = "\x1b[H\x1b[J";
@@ -642,8 +665,8 @@ int main(int argc, char** argv) {
   try {
     return run(argc, argv);
   } catch (const Usage& u) {
-    std::fprintf(stderr, "ffctl: %s\n", u.message.c_str());
-    usage(stderr);
+    // One line and a hint, not the whole usage (issue 12): the error stays visible.
+    std::fprintf(stderr, "ffctl: %s\nhint: ffctl --help lists the commands and their arguments\n", u.message.c_str());
     return proto::kExitInvalid;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "ffctl: %s\n", e.what());
