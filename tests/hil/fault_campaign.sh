@@ -173,6 +173,8 @@ class Rig:
 
 
 rows = []
+ONLY = os.environ.get("FF_CAMPAIGN_ONLY", "")  # e.g. "config": only the rows whose function name contains it
+want = lambda name: not ONLY or ONLY in name
 
 
 def row(fault, safe, reaction, sees):
@@ -231,11 +233,11 @@ print("| fault | safe state reached | reaction (injection to the daemon's event)
 print("|---|---|---|---|")
 
 # 1. ffsim killed mid-teach (every drive gone at once).
-fault_event_row("ffsim SIGKILLed mid-teach", kill_sim)
+if want("events"): fault_event_row("ffsim SIGKILLed mid-teach", kill_sim)
 # 2. One drive silent (node 3 stops answering entirely).
-fault_event_row("drive 3 silent mid-teach", lambda r: r.sim_ctl({"cmd": "silent", "node": 3, "on": True})[0])
+if want("events"): fault_event_row("drive 3 silent mid-teach", lambda r: r.sim_ctl({"cmd": "silent", "node": 3, "on": True})[0])
 # 3. An EMCY (0x2310 over current) from drive 3.
-fault_event_row("EMCY 0x2310 from drive 3 mid-teach", lambda r: r.sim_ctl({"cmd": "emcy", "node": 3, "code": 0x2310})[0])
+if want("events"): fault_event_row("EMCY 0x2310 from drive 3 mid-teach", lambda r: r.sim_ctl({"cmd": "emcy", "node": 3, "code": 0x2310})[0])
 
 
 # 4. SDO mute at start-up: drive 2 ignores SDOs before forcefreed configures the drives.
@@ -276,7 +278,7 @@ def sdo_mute_start():
         r.close()
 
 
-sdo_mute_start()
+if want("sdo_mute_start"): sdo_mute_start()
 
 
 # 5. forcefreed SIGKILLed mid-teach: the drives quick-stop on their own watchdog; a restarted
@@ -314,7 +316,7 @@ def daemon_killed():
         r.close()
 
 
-daemon_killed()
+if want("daemon_killed"): daemon_killed()
 
 
 # 6. The recorder's disk full (1 MiB tmpfs) while teaching.
@@ -364,7 +366,7 @@ def disk_full():
         for m in mounted: subprocess.run(["umount", "-l", m])
 
 
-disk_full()
+if want("disk_full"): disk_full()
 
 
 # 7. The pendant vanishing mid-teach (ffctl teach SIGKILLed: no release, no more keepalives).
@@ -385,7 +387,7 @@ def pendant_vanishes():
         r.close()
 
 
-pendant_vanishes()
+if want("pendant_vanishes"): pendant_vanishes()
 
 
 # 8. A config with a wrong Kt or mass: absurd values are refused by --check; a plausible but
@@ -405,9 +407,9 @@ def check(path):
     return r.returncode, one_line(r.stderr or r.stdout)
 
 
-for label, pat, absurd, plaus in (
+for label, pat, absurd, plaus in () if not want("config") else (
         ("Kt of J2", r"(node_id: 2, kt_joint_Nm_per_A: )76", r"\g<1>1e308", r"\g<1>114"),
-        ("mass of link 2", r"(mass_kg: )18\.0", r"\g<1>1e300", r"\g<1>27.0")):
+        ("mass of link 3", r"(mass_kg: )20\.0", r"\g<1>1e300", r"\g<1>30.0")):
     d, p = wrong_config(label, pat, absurd)
     rc, msg = check(p)
     t0 = time.time(); rc_, _ = check(p); dt = (time.time() - t0) * 1e3
@@ -416,7 +418,7 @@ for label, pat, absurd, plaus in (
     shutil.rmtree(d)
     d, p = wrong_config(label, pat, plaus)
     rc, msg = check(p)
-    r = Rig(robot=p)
+    r = Rig(robot=p, daemon_args=["--max-missed", "200"])  # this row is about drift, not a stall of the machine
     try:
         r.start_teach()
         q0 = [x["q_rad"] for x in r.status()["drives"]]
@@ -434,9 +436,9 @@ for label, pat, absurd, plaus in (
         st = r.status()
         row("%s x 1.5 (%s, passes --check: exit %d)" % (label, plaus.split(">")[1], rc),
             "%s (%s), %s" % (st.get("mode"), causes(st), torque_text(st)),
-            ("%s after teach started, largest drift J%d %.1f deg" % (ms(t0, e["t_ns"]), jmax, peak)) if e else
-            "no fault in 10 s of teach without a hand (start pose all 0); largest drift J%d %.1f deg" % (jmax, peak),
-            ("event `%s: %s`" % (e.get("kind"), e.get("reason", ""))) if e else
+            ("%s after teach started, largest drift %s" % (ms(t0, e["t_ns"]), ("J%d %.1f deg" % (jmax, peak)) if jmax else "0.0 deg")) if e else
+            "no fault in 10 s of teach without a hand (start pose all 0); largest drift %s" % (("J%d %.1f deg" % (jmax, peak)) if jmax else "0.0 deg"),
+            ("event `%s: %s [%s]`" % (e.get("kind"), e.get("reason", ""), ",".join(e.get("fault_causes", [])))) if e else
             "no event, no message: the arm %s (only `ffmodel compare` on a log shows the model error)" % ("drifts" if peak > 0.5 else "stays"))
     finally:
         r.close()
