@@ -23,6 +23,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -255,6 +256,14 @@ std::optional<std::vector<gid_t>> proc_groups(pid_t pid) {
 }
 
 // The groups of a user by the group database (fallback when /proc is not readable).
+// The process name of pid (/proc/PID/comm), "" if it is gone.
+std::string proc_comm(pid_t pid) {
+  std::ifstream f("/proc/" + std::to_string(pid) + "/comm");
+  std::string name;
+  std::getline(f, name);
+  return name;
+}
+
 bool user_in_group(uid_t uid, gid_t primary, gid_t wanted) {
   std::vector<char> buf(16384);
   passwd pw{}, *res = nullptr;
@@ -303,6 +312,16 @@ struct PendantServer::Shared {
   bool cycle_paused = false;
   std::vector<std::string> warnings;
   int status_wake_fd = -1;                         // the status thread's eventfd (new event lines)
+  // The last clients that asked for the enabling device (enable, mode): status names the
+  // holder by pid, uid and process name, not by the server's client number.
+  struct Peer {
+    std::uint64_t id = 0;
+    long pid = 0;
+    unsigned uid = 0;
+    std::string name;
+  };
+  std::array<Peer, 4> enabling_peers;
+  std::size_t next_peer = 0;
   std::atomic<std::uint64_t> pendant_clients{0}, status_clients{0};
   std::atomic<std::uint64_t> requests{0};  // request lines handled on both sockets (status "served")
   std::atomic<std::uint64_t> refused_connections{0}, idle_timeouts{0};  // both sockets
@@ -403,6 +422,7 @@ class PendantServer::Impl {
   void push_telemetry(std::int64_t now);
   int poll_timeout_ms(std::int64_t now) const;
   Client* find_client(std::uint64_t id);
+  void note_enabling_peer(const Client& c);
   bool load_status(Status& st) const { return cycle_.status().load(st); }
   json status_json(const Status& st) const;  // without age_ms (see status_line)
   // `{"age_ms":..,<head>,...status...}`: the status body is built once per poll round and
@@ -616,6 +636,17 @@ bool PendantServer::Impl::may_control(uid_t uid, gid_t gid, pid_t pid) const {
   if (gid == want) return true;
   if (auto g = proc_groups(pid)) return std::find(g->begin(), g->end(), want) != g->end();
   return user_in_group(uid, gid, want);
+}
+
+void PendantServer::Impl::note_enabling_peer(const Client& c) {
+  {
+    std::lock_guard lock(shared_.mu);
+    for (const auto& p : shared_.enabling_peers)
+      if (p.id == c.id) return;  // known: keepalives at 50 Hz cost one lookup
+  }
+  std::string name = proc_comm(c.pid);  // outside the lock
+  std::lock_guard lock(shared_.mu);
+  shared_.enabling_peers[shared_.next_peer++ % shared_.enabling_peers.size()] = {c.id, static_cast<long>(c.pid), c.uid, std::move(name)};
 }
 
 PendantServer::Impl::Client* PendantServer::Impl::find_client(std::uint64_t id) {
@@ -941,6 +972,7 @@ void PendantServer::Impl::dispatch(Client& c, const json& id, const json& req, c
     submit(&c, id, cmd);
   } else if (name == "enable") {
     allow_keys(req, {});
+    note_enabling_peer(c);
     cmd.kind = CommandKind::keepalive;
     submit(&c, id, cmd);
   } else if (name == "release") {
@@ -1300,6 +1332,9 @@ json PendantServer::Impl::status_json(const Status& st) const {
   {
     std::lock_guard lock(shared_.mu);
     r["drives_note"] = shared_.drives_note.empty() ? json(nullptr) : json(shared_.drives_note);
+    for (const auto& p : shared_.enabling_peers)
+      if (st.enabling_client != 0 && p.id == st.enabling_client)
+        r["enabling"]["peer"] = {{"pid", p.pid}, {"uid", p.uid}, {"name", p.name}};
     r["warnings"] = shared_.warnings;
   }
   if (recorder_) {

@@ -5,6 +5,7 @@
 #include "config/robot_loader.hpp"
 #include "daemon/reload.hpp"
 
+#include <algorithm>
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -123,8 +124,17 @@ TEST(Ffctl, exit_codes_follow_the_contract) {
   const Result gone = finish(spawn({"--socket", rig.dir + "/nothing.sock", "status"}));
   EXPECT_EQ(gone.rc, 1);
   EXPECT_NE(gone.err.find("systemctl status forcefreed"), std::string::npos) << gone.err;
-  // Control commands on the status socket: permission_denied -> refused.
-  EXPECT_EQ(finish(spawn({"--socket", rig.status, "mode", "hold"})).rc, 3);
+  // Control commands on the status socket: permission_denied -> refused, and the hint names
+  // the control group.
+  const Result denied = finish(spawn({"--socket", rig.status, "mode", "hold"}));
+  EXPECT_EQ(denied.rc, 3);
+  EXPECT_NE(denied.err.find("group"), std::string::npos) << denied.err;
+  EXPECT_NE(denied.err.find("forcefree"), std::string::npos) << denied.err;
+  // An argument error is one line plus a hint, not the whole usage (issue 12).
+  const Result bad = ffctl(rig, {"mode", "fly"});
+  EXPECT_EQ(bad.err.find("usage:"), std::string::npos) << bad.err;
+  EXPECT_EQ(std::count(bad.err.begin(), bad.err.end(), '\n'), 2) << bad.err;
+  EXPECT_NE(bad.err.find("hint: ffctl --help"), std::string::npos) << bad.err;
 }
 
 // ffctl reload -> the server's reload command -> daemon/reload.hpp against the running cycle:

@@ -171,6 +171,16 @@ TEST(Hil, teach_lasts_while_the_enabling_keepalive_does_and_falls_back_to_hold) 
   ASSERT_TRUE(rig.wait_mode("teach")) << teach.output();
   std::this_thread::sleep_for(1s);
   EXPECT_EQ(rig.status().value("mode", ""), "teach") << rig.events();
+  // Status names the holder of the enabling device by process, pid and uid (issue 12).
+  const json peer = rig.status()["enabling"].value("peer", json());
+  ASSERT_TRUE(peer.is_object()) << rig.status()["enabling"].dump();
+  EXPECT_EQ(peer.value("pid", 0), teach.pid());
+  EXPECT_EQ(peer.value("name", ""), "ffctl");
+  const RunResult text = rig.ffctl({"status"});
+  EXPECT_NE(text.out.find("held by ffctl (pid " + std::to_string(teach.pid())), std::string::npos) << text.out;
+  // Events carry the wall-clock time: "YYYY-MM-DD HH:MM:SS.mmm" first.
+  const RunResult ev = rig.ffctl({"events", "1"});
+  EXPECT_TRUE(ev.out.size() > 24 && ev.out[4] == '-' && ev.out[10] == ' ' && ev.out[13] == ':' && ev.out[19] == '.') << ev.out;
   // A vanished pendant (SIGKILL: no release message) ends teach within the 200 ms timeout.
   ::kill(teach.pid(), SIGKILL);
   EXPECT_TRUE(rig.wait_mode("hold", 2s));

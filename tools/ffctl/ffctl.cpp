@@ -270,6 +270,17 @@ std::string notes(const json& s) {
   return o;
 }
 
+// Who holds the enabling device: "NAME (pid P, uid U)" from the daemon's peer record, else the
+// server's client number.
+std::string holder(const json& en) {
+  if (en.contains("peer") && en["peer"].is_object()) {
+    const json& p = en["peer"];
+    return p.value("name", std::string("?")) + " (pid " + std::to_string(p.value("pid", 0L)) + ", uid " +
+           std::to_string(p.value("uid", 0u)) + ")";
+  }
+  return "client " + std::to_string(en.value("client", 0ull));
+}
+
 std::string table(const json& s) {
   constexpr double d = 57.29577951308232;
   std::ostringstream o;
@@ -281,7 +292,7 @@ std::string table(const json& s) {
   const json en = s.value("enabling", json::object());
   std::snprintf(line, sizeof line, "mode %-9s k %.2f  speed %.2f  enabling %s  cycle %llu\n",
                 s.value("mode", "?").c_str(), num(s, "k"), num(s, "speed_scale"),
-                en.value("held", false) ? ("held by " + std::to_string(en.value("client", 0ull))).c_str() : "free",
+                en.value("held", false) ? ("held by " + holder(en)).c_str() : "free",
                 static_cast<unsigned long long>(s.value("cycle", 0ull)));
   o << line;
   const std::string fc = join(s.value("fault_causes", json::array())), fl = join(s.value("fault_latched", json::array()));
