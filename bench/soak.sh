@@ -10,7 +10,7 @@
 # (cycle SCHED_FIFO 80 pinned to CPU 1, pendant thread 70) but the fault budgets relaxed like
 # tests/hil (--max-missed 200 --overrun-budget 1000) so that a stall of the shared VM is
 # counted, not the end of the soak; stress-ng --cpu 1 pinned to CPU 0 (the other core).
-# One round (about 40 s): record start; `ffctl teach` (the enabling keepalive) while ffsim's
+# One round (about 40 s on a quiet machine, 2 min at load 14): record start; `ffctl teach` (the enabling keepalive) while ffsim's
 # hand spring pulls the TCP out and back (two offsets, a waypoint at each pose); Ctrl-C to
 # hold; `ffctl play --speed 0.5` through the waypoints until the mode is back to hold;
 # waypoint clear; record stop. A round that ends in fault is counted, its events kept, and

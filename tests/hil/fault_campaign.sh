@@ -364,6 +364,7 @@ def disk_full():
     finally:
         r.close()
         for m in mounted: subprocess.run(["umount", "-l", m])
+        shutil.rmtree(r.dir, ignore_errors=True)  # again: the mount point was busy
 
 
 if want("disk_full"): disk_full()
