@@ -173,6 +173,7 @@ constexpr Section kFrictionSet{
     "friction set", kFrictionSetKeys,
     "T_f = sign(v) (fc + fv|v| + fb v^2 + ft|v|^3) in effort_unit over velocity_unit."};
 
+constexpr Unit kPerSecond{"1/s", 1.0};  // a gain: inverse of a time constant
 constexpr std::string_view kStaticMethods[] = {"sign", "sigmoid", "dither"};
 constexpr Key kJointCompKeys[] = {
     {.name = "static_friction", .type = Type::choice, .default_text = "sigmoid",
@@ -196,6 +197,9 @@ constexpr Key kJointCompKeys[] = {
      .description = "true friction within (1 +- this) x the model (temperature, wear, load)"},
     {.name = "wall_zone_deg", .unit = kDeg, .default_number = 3, .min = 0, .max = 45,
      .description = "virtual wall starts this far before a soft limit; 0: none (Fig. 10 torque)"},
+    {.name = "observer_gain_per_s", .unit = kPerSecond, .default_number = 50, .min = 0, .max = 1000,
+     .min_open = true,
+     .description = "momentum-observer gain K: external torque estimated with time constant 1/K"},
 };
 constexpr Section kJointComp{"joint compensation", kJointCompKeys,
                              "Per-joint settings of the teaching law (paper 000 III.C-E)."};
@@ -413,6 +417,7 @@ void read_joint(const Node& jn, Diagnostics& d, JointDescription& j) {
   c.damping_Nm_s_per_rad = comp.number("damping_Nm_s_per_rad");
   c.friction_uncertainty = comp.number("friction_uncertainty");
   c.wall_zone_rad = comp.number("wall_zone_deg");
+  c.observer_gain_per_s = comp.number("observer_gain_per_s");
   if (lim.has("speed_max_deg_s") && c.teach_speed_limit_rad_s > j.speed_max_rad_s)
     d.error(comp.where("teach_speed_limit_deg_s"),
             "expected teach_speed_limit_deg_s <= limits.speed_max_deg_s (" +

@@ -10,6 +10,8 @@ add_library(ff_model
   compensation.cpp
   plant.cpp
   trajectory.cpp
+  external_torque.cpp
+  wrench.cpp
 )
 add_library(forcefree::model ALIAS ff_model)
 target_include_directories(ff_model PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)

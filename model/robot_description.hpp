@@ -67,6 +67,9 @@ struct JointCompensation {
   // Robust teaching law (docs/teaching.md, model/compensation.hpp "Guarantee"):
   double friction_uncertainty = 0.15;         // true friction within (1 +- this) x the model
   double wall_zone_rad = 0.0523599;           // 3 deg: virtual wall starts this far before the limit (0: none)
+  // External torque estimation (model/external_torque.hpp): momentum-observer gain K, the
+  // estimate follows the true external torque with time constant 1/K.
+  double observer_gain_per_s = 50.0;
 };
 
 struct JointDescription {

@@ -1,0 +1,141 @@
+#include "model/external_torque.hpp"
+
+#include "model/effects.hpp"
+#include "model/rnea.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace ff::model {
+
+double motor_torque_from_current_Nm(const Model& m, int joint, double current_A) noexcept {
+  const JointFriction& f = m.friction(joint);
+  return (current_A - f.current_offset_A()) * f.kt_effective_Nm_per_A();
+}
+
+void model_friction_with_band(const Model& m, int joint, double q_rad, double dq_rad_s,
+                              double temp_C, double* tau_f_Nm, double* band_Nm) noexcept {
+  EffectInput in;
+  in.q_rad = q_rad;
+  in.dq_rad_s = dq_rad_s;
+  in.temp_C = temp_C;
+  const JointFriction::Terms t = m.friction(joint).terms(in, {});
+  const JointCompensation& jc = m.compensation(joint);
+  const double s = sigmoid_sign(dq_rad_s, jc.sigmoid_b_s_per_rad);  // paper 000 eq. 8
+  const double f = t.coulomb_Nm * s + t.viscous_Nm + t.other_Nm;
+  const double delta = jc.friction_uncertainty;
+  *tau_f_Nm = f;
+  *band_Nm = delta * std::abs(f) + (1.0 - std::abs(s)) * (1.0 + delta) * t.coulomb_Nm;
+}
+
+void coriolis_transpose_torque(const Model& m, Workspace& ws, const VecJ& q, const VecJ& dq,
+                               VecJ& out) noexcept {
+  const int n = m.joints();
+  out.setZero(n);
+  const double dq_max = dq.cwiseAbs().maxCoeff();
+  if (dq_max == 0.0) return;  // C(q, 0) = 0
+  // dM/dt dq by a central difference of M along dq (header: e = 1e-4 s / max(1, |dq|)).
+  const double e = 1e-4 / std::max(1.0, dq_max);
+  VecJ qs = q + e * dq;
+  mass_matrix(m, ws, qs);
+  out.noalias() = ws.M * dq;
+  qs = q - e * dq;
+  mass_matrix(m, ws, qs);
+  out.noalias() -= ws.M * dq;
+  out *= 1.0 / (2.0 * e);
+  // Minus C dq from the RNEA.
+  coriolis_torque(m, ws, q, dq);
+  out -= ws.tau;
+}
+
+// ---------------------------------------------------------------------------------------
+// (a) Quasi-static, thesis eq. 7.4-7.5.
+
+QuasiStaticEstimator::QuasiStaticEstimator(const Model& m) : ws_(m), ref_Nm_(VecJ::Zero(m.joints())) {}
+
+void QuasiStaticEstimator::clear_reference() noexcept {
+  ref_Nm_.setZero();
+  referenced_ = false;
+  capture_ = false;
+}
+
+void QuasiStaticEstimator::update(const Model& m, const ExternalTorqueInput& in,
+                                  ExternalTorqueEstimate& out) noexcept {
+  const int n = m.joints();
+  gravity_torque(m, ws_, in.q_rad);
+  out.tau_ext_Nm.resize(n);
+  out.band_Nm.resize(n);
+  for (int j = 0; j < n; ++j) {
+    double f = 0.0, band = 0.0;
+    model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &f, &band);
+    const double unexplained = in.tau_motor_Nm[j] - ws_.tau[j] - f;  // eq. 7.4, tau'_denso - tau_fric
+    if (capture_) ref_Nm_[j] = unexplained;
+    out.tau_ext_Nm[j] = -(unexplained - ref_Nm_[j]);
+    out.band_Nm[j] = band;
+  }
+  if (capture_) {
+    capture_ = false;
+    referenced_ = true;
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+// (b) Momentum observer, docs/physics.md eq. X1-X4.
+
+MomentumObserver::MomentumObserver(const Model& m)
+    : ws_(m),
+      gain_per_s_(VecJ::Zero(m.joints())),
+      S_(VecJ::Zero(m.joints())),
+      r_(VecJ::Zero(m.joints())),
+      beta_prev_(VecJ::Zero(m.joints())),
+      band_(VecJ::Zero(m.joints())) {
+  for (int j = 0; j < m.joints(); ++j) gain_per_s_[j] = m.compensation(j).observer_gain_per_s;
+}
+
+void MomentumObserver::update(const Model& m, const ExternalTorqueInput& in,
+                              std::chrono::nanoseconds period, ExternalTorqueEstimate& out) noexcept {
+  const int n = m.joints();
+  out.tau_ext_Nm.resize(n);
+  out.band_Nm.resize(n);
+  // p = M(q) dq.
+  mass_matrix(m, ws_, in.q_rad);
+  VecJ p(n);
+  p.noalias() = ws_.M * in.dq_rad_s;
+  // beta = -f + C^T dq - G (the model terms; tau_m is added on its own below).
+  VecJ beta(n);
+  coriolis_transpose_torque(m, ws_, in.q_rad, in.dq_rad_s, beta);
+  gravity_torque(m, ws_, in.q_rad);
+  beta -= ws_.tau;
+  for (int j = 0; j < n; ++j) {
+    double f = 0.0, band = 0.0;
+    model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &f, &band);
+    beta[j] -= f;
+    out.band_Nm[j] = band;  // instantaneous; filtered below
+  }
+  const double h = std::chrono::duration<double>(period).count();
+  if (!primed_ || h <= 0.0) {
+    if (!primed_) {
+      S_ = p;  // S_0 = p(0), r_0 = 0
+      r_.setZero();
+      band_ = out.band_Nm;
+      primed_ = true;
+    }
+    beta_prev_ = beta;
+    out.tau_ext_Nm = r_;
+    out.band_Nm = band_;
+    return;
+  }
+  for (int j = 0; j < n; ++j) {
+    // The motor torque as measured now, the model terms by the trapezoid (header, eq. X3).
+    S_[j] += h * (in.tau_motor_Nm[j] + 0.5 * (beta[j] + beta_prev_[j]) + r_[j]);
+    const double Kd = (1.0 - std::exp(-gain_per_s_[j] * h)) / h;  // exact 1/K lag at any h
+    r_[j] = Kd * (p[j] - S_[j]);
+    // The friction error reaches r through the same first-order lag (header: band).
+    band_[j] += Kd * h * (out.band_Nm[j] - band_[j]);
+  }
+  beta_prev_ = beta;
+  out.tau_ext_Nm = r_;
+  out.band_Nm = band_;
+}
+
+}  // namespace ff::model

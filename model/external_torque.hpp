@@ -1,0 +1,120 @@
+// Sensorless external joint torque (docs/physics.md "External torque estimation"; thesis 001
+// chapter 7). Two estimators over the same inputs (measured motor torque, q, dq, temperature):
+//
+//  (a) Quasi-static (thesis eq. 7.4-7.5): the joint torque no static model term explains,
+//        tau_ext_qs = -[(tau_m - G(q) - f(dq)) - (tau_m - G(q) - f(dq))_ref],
+//      referenced at a pre-contact sample (thesis 7.4 step 3). The thesis drops G because the
+//      reference absorbs it; we subtract G(q) as well so that moving away from the reference
+//      pose is not read as force, and the reference still removes a constant model bias.
+//      M ddq and C dq are ignored (the thesis's quasi-static assumption: slow motion only).
+//
+//  (b) Generalized-momentum observer (De Luca and Mattone 2003; docs/physics.md eq. X1-X4):
+//        p = M(q) dq,  dp/dt = tau_m + tau_ext - f(dq) + C^T(q, dq) dq - G(q)
+//        r = K (p(t) - p(0) - integral(tau_m - f + C^T dq - G + r) dt),  dr/dt = K (tau_ext - r)
+//      so r follows tau_ext through a first-order lag of time constant 1/K per joint, with
+//      no joint acceleration. Discrete form (1 kHz cycle, period h; the model terms
+//      beta = -f + C^T dq - G by the trapezoid, the motor torque as measured at the end of
+//      the interval: the drive's current loop (~1 kHz bandwidth) delivers within a fraction
+//      of a period the torque commanded at its start, and the current measured at sample k
+//      is that torque, so it is the interval's torque, not the mean of two samples):
+//        S_k = S_{k-1} + h (tau_m,k + (beta_k + beta_{k-1}) / 2 + r_{k-1}),  S_0 = p_0,
+//        r_k = Kd (p_k - S_k),   Kd = (1 - exp(-K h)) / h,
+//      so that r_k = r_{k-1} + (1 - exp(-K h)) (tau_ext - r_{k-1}) for a constant tau_ext: the
+//      continuous time constant 1/K exactly at any period, and stable for every K > 0.
+//
+// C^T dq without a Coriolis matrix. Identity used (M(q) symmetric, dM/dt = C + C^T for the
+// Christoffel C, the property that makes the observer work):
+//        C^T(q, dq) dq = dM/dt dq - C(q, dq) dq,
+// C dq from the RNEA (coriolis_torque(): RNEA at zero acceleration minus G), dM/dt dq the
+// directional derivative of M along dq by a central difference,
+//        dM/dt dq ~ (M(q + e dq) - M(q - e dq)) dq / (2 e),   e = 1e-4 s / max(1, |dq|_inf),
+// error O(e^2); tests/model/external_torque_test.cpp checks it against the Christoffel C built
+// numerically and against the equivalent form C^T dq = d/dq (dq^T M(q) dq / 2).
+//
+// Friction model f(dq) of both estimators: the teaching law's decomposition of the model's
+// friction (model/effects.hpp Terms at the joint temperature) with the Coulomb sign smoothed
+// by the joint's sigmoid (paper 000 eq. 8): f = fc tanh(b v / 2) + f_visc + f_other.
+// Uncertainty band per joint (the friction_uncertainty delta of the config, model/
+// compensation.hpp assumption A1):
+//        band = delta |f(dq)| + (1 - |tanh(b v / 2)|) (1 + delta) fc,
+// the first term the sliding friction's known uncertainty, the second the static friction
+// a joint at rest may hold (anywhere within plus or minus its breakaway, docs/physics.md
+// "Friction"): the estimate cannot tell an external torque below it from stiction. The
+// observer's r is a first-order lag of tau_ext plus the friction error, so its band is the
+// same lag of the instantaneous band (|lag(e)| <= lag(|e|)); the quasi-static band is
+// instantaneous (and excludes the reference sample's own friction error).
+//
+// Sign: tau_ext is the torque the environment applies to the arm (model/plant.hpp,
+// docs/physics.md "Sign conventions"); thesis 001's F_contact (force the robot gives to the
+// object) is minus the wrench of model/wrench.hpp.
+//
+// RT-safe: update() is noexcept and allocation-free (fixed-size members, own Workspace).
+#pragma once
+
+#include "model/robot_model.hpp"
+
+#include <chrono>
+
+namespace ff::model {
+
+// One cycle's inputs (q coordinates).
+struct ExternalTorqueInput {
+  VecJ q_rad, dq_rad_s;
+  VecJ tau_motor_Nm;  // measured: motor_torque_from_current()
+  VecJ temp_C;        // joint temperature the friction table is read at
+};
+
+struct ExternalTorqueEstimate {
+  VecJ tau_ext_Nm;  // torque the environment applies to the arm
+  VecJ band_Nm;     // +- band from the friction uncertainty (>= 0)
+};
+
+// Measured joint torque from a measured current (model/effects.hpp sensor effects:
+// I = tau / (Kt kt_ratio) + i0, inverted).
+double motor_torque_from_current_Nm(const Model& m, int joint, double current_A) noexcept;
+
+// Model friction f(dq) and its band (see the header comment) for one joint.
+void model_friction_with_band(const Model& m, int joint, double q_rad, double dq_rad_s,
+                              double temp_C, double* tau_f_Nm, double* band_Nm) noexcept;
+
+// C^T(q, dq) dq into `out` by the identity above. Uses ws (overwrites tau, M, kinematics).
+void coriolis_transpose_torque(const Model& m, Workspace& ws, const VecJ& q, const VecJ& dq,
+                               VecJ& out) noexcept;
+
+// (a) Quasi-static estimator, thesis eq. 7.4-7.5.
+class QuasiStaticEstimator {
+ public:
+  explicit QuasiStaticEstimator(const Model& m);
+  // Takes the next update()'s sample as the pre-contact reference (thesis 7.4 step 3).
+  // Until a reference is taken the estimate is unreferenced (reference zero).
+  void capture_reference() noexcept { capture_ = true; }
+  void clear_reference() noexcept;
+  bool referenced() const noexcept { return referenced_; }
+  void update(const Model& m, const ExternalTorqueInput& in, ExternalTorqueEstimate& out) noexcept;
+
+ private:
+  Workspace ws_;
+  VecJ ref_Nm_;  // (tau_m - G - f) at the reference
+  bool capture_ = false, referenced_ = false;
+};
+
+// (b) Generalized-momentum observer. Gains K [1/s] per joint from the config
+// (joints[i].compensation.observer_gain_per_s).
+class MomentumObserver {
+ public:
+  explicit MomentumObserver(const Model& m);
+  void set_gain(int joint, double K_per_s) noexcept { gain_per_s_[joint] = K_per_s; }
+  double gain_per_s(int joint) const noexcept { return gain_per_s_[joint]; }
+  // The next update() starts again from r = 0, p(0) = its p.
+  void reset() noexcept { primed_ = false; }
+  // One cycle of length `period` (the time since the previous update).
+  void update(const Model& m, const ExternalTorqueInput& in, std::chrono::nanoseconds period,
+              ExternalTorqueEstimate& out) noexcept;
+
+ private:
+  Workspace ws_;
+  VecJ gain_per_s_, S_, r_, beta_prev_, band_;
+  bool primed_ = false;
+};
+
+}  // namespace ff::model

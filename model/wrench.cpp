@@ -1,0 +1,46 @@
+#include "model/wrench.hpp"
+
+#include "model/kinematics.hpp"
+
+#include <Eigen/Eigenvalues>
+
+#include <cmath>
+#include <limits>
+
+namespace ff::model {
+
+void wrench_from_joint_torque(const Model& m, Workspace& ws, const VecJ& q, const VecJ& tau_ext_Nm,
+                              const VecJ& band_Nm, WrenchPoint point, const WrenchSettings& s,
+                              WrenchEstimate& out) noexcept {
+  const int n = m.joints();
+  forward_kinematics(m, ws, q);
+  const Eigen::Vector3d p = point == WrenchPoint::tcp ? ws.base_T_tcp.translation()
+                                                      : ws.base_T_flange.translation();
+  jacobian_at(m, ws, p, n - 1, ws.J);
+  const Eigen::Matrix<double, 6, 6> JJt = ws.J * ws.J.transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(JJt);
+  const Vec6 ev = eig.eigenvalues().cwiseMax(0.0);  // ascending: s_i^2
+  const double s_min = std::sqrt(ev[0]), s_max = std::sqrt(ev[5]);
+  out.condition = s_min > 0.0 ? s_max / s_min : std::numeric_limits<double>::infinity();
+  double lambda2 = 0.0;
+  if (s_min < s.singular_value_threshold) {
+    const double r = s_min / s.singular_value_threshold;
+    lambda2 = (1.0 - r * r) * s.damping_max * s.damping_max;
+  }
+  out.damping = std::sqrt(lambda2);
+  // A = V diag(1 / (s^2 + lambda^2)) V^T J; a zero pivot (rank-deficient, no damping
+  // configured) gets no component.
+  Vec6 inv;
+  for (int i = 0; i < 6; ++i) {
+    const double d = ev[i] + lambda2;
+    inv[i] = d > 1e-12 * (ev[5] + 1e-300) ? 1.0 / d : 0.0;
+  }
+  const Eigen::Matrix<double, 6, 6> V = eig.eigenvectors();
+  const Eigen::Matrix<double, 6, 6> P = V * inv.asDiagonal() * V.transpose();
+  Mat6J A(6, n);
+  A.noalias() = P * ws.J;
+  out.wrench.noalias() = A * tau_ext_Nm;
+  out.band.noalias() = A.cwiseAbs() * band_Nm;
+}
+
+}  // namespace ff::model
