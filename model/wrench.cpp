@@ -23,9 +23,10 @@ void wrench_from_joint_torque(const Model& m, Workspace& ws, const VecJ& q, cons
   const double s_min = std::sqrt(ev[0]), s_max = std::sqrt(ev[5]);
   out.condition = s_min > 0.0 ? s_max / s_min : std::numeric_limits<double>::infinity();
   double lambda2 = 0.0;
-  if (s_min < s.singular_value_threshold) {
-    const double r = s_min / s.singular_value_threshold;
-    lambda2 = (1.0 - r * r) * s.damping_max * s.damping_max;
+  const double s0 = s_max / s.condition_threshold, lambda_max = s.damping_max_ratio * s_max;
+  if (s_min < s0) {
+    const double r = s_min / s0;
+    lambda2 = (1.0 - r * r) * lambda_max * lambda_max;
   }
   out.damping = std::sqrt(lambda2);
   // A = V diag(1 / (s^2 + lambda^2)) V^T J; a zero pivot (rank-deficient, no damping

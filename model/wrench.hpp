@@ -7,12 +7,14 @@
 // frame) of the chosen point. With lambda = 0 and rank 6 this is the exact solution for
 // n = 6 (F = J^-T tau) and the least-squares one for a redundant arm (n = 7, the Panda: the
 // part of tau_ext in the null space of J, a torque no flange wrench can cause, is dropped).
-// lambda grows as the smallest singular value s_min of J falls below s0 (Nakamura's
-// schedule): lambda^2 = (1 - (s_min / s0)^2) lambda_max^2, zero above s0; so near a
-// singularity (or for n < 6, where J J^T is singular) the wrench stays bounded, and the
-// direction the arm cannot resist is simply not estimated. The condition number
-// s_max / s_min of J (infinite when s_min = 0) is reported; J mixes m and rad, so it is
-// the condition for a characteristic length of 1 m.
+// lambda grows as the smallest singular value s_min of J falls below s0 = s_max / c0
+// (Nakamura's schedule, relative so that it serves a 0.8 m Panda and a 1.4 m arm alike):
+// lambda^2 = (1 - (s_min / s0)^2) lambda_max^2, lambda_max = r s_max, zero above s0; so near
+// a singularity (or for n < 6, where J J^T is singular) the wrench stays bounded (a joint
+// torque error e moves it by at most |e| / (2 lambda)), and the direction the arm cannot
+// resist is simply not estimated. The condition number c = s_max / s_min of J (infinite
+// when s_min = 0) is reported; J mixes m and rad, so it is the condition for a
+// characteristic length of 1 m.
 // Band: the joint bands map through |A| (interval bound): band_F = |A| band_tau.
 // Tool and payload: the payload of the config is merged into the last link (model/
 // robot_model.hpp), so G(q) and M(q) of the estimators already hold it; tau_ext, and this
@@ -31,8 +33,8 @@ using Vec6 = Eigen::Matrix<double, 6, 1>;
 enum class WrenchPoint { flange, tcp };
 
 struct WrenchSettings {
-  double singular_value_threshold = 0.05;  // s0: damping starts below it
-  double damping_max = 0.05;               // lambda_max
+  double condition_threshold = 200.0;  // c0: damping starts when the condition exceeds it
+  double damping_max_ratio = 0.01;     // r: lambda_max = r s_max (0: no damping)
 };
 
 struct WrenchEstimate {
