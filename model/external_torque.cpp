@@ -21,7 +21,7 @@ void model_friction_with_band(const Model& m, int joint, double q_rad, double dq
   in.temp_C = temp_C;
   const JointFriction::Terms t = m.friction(joint).terms(in, {});
   const JointCompensation& jc = m.compensation(joint);
-  const double s = sigmoid_sign(dq_rad_s, jc.sigmoid_b_s_per_rad);  // paper 000 eq. 8
+  const double s = std::tanh(dq_rad_s / kEstimatorSignSpeed_rad_s);
   const double f = t.coulomb_Nm * s + t.viscous_Nm + t.other_Nm;
   const double delta = jc.friction_uncertainty;
   *tau_f_Nm = f;

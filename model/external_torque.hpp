@@ -33,10 +33,12 @@
 //
 // Friction model f(dq) of both estimators: the teaching law's decomposition of the model's
 // friction (model/effects.hpp Terms at the joint temperature) with the Coulomb sign smoothed
-// by the joint's sigmoid (paper 000 eq. 8): f = fc tanh(b v / 2) + f_visc + f_other.
+// over kEstimatorSignSpeed (far narrower than the teaching law's sigmoid, which is tuned for
+// feel, not accuracy; wide enough for encoder-velocity noise):
+//        f = fc s(v) + f_visc + f_other,   s(v) = tanh(v / kEstimatorSignSpeed).
 // Uncertainty band per joint (the friction_uncertainty delta of the config, model/
 // compensation.hpp assumption A1):
-//        band = delta |f(dq)| + (1 - |tanh(b v / 2)|) (1 + delta) fc,
+//        band = delta |f(dq)| + (1 - |s(v)|) (1 + delta) fc,
 // the first term the sliding friction's known uncertainty, the second the static friction
 // a joint at rest may hold (anywhere within plus or minus its breakaway, docs/physics.md
 // "Friction"): the estimate cannot tell an external torque below it from stiction. The
@@ -56,6 +58,8 @@
 #include <chrono>
 
 namespace ff::model {
+
+inline constexpr double kEstimatorSignSpeed_rad_s = 2e-3;
 
 // One cycle's inputs (q coordinates).
 struct ExternalTorqueInput {

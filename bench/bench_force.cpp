@@ -1,0 +1,348 @@
+// The force-estimation benchmark (issue 11, layout of thesis 001 Table 8.2): the quasi-static
+// estimator (thesis eq. 7.4-7.5) and the momentum observer (model/external_torque.hpp), each
+// mapped to a flange wrench (model/wrench.hpp), scored against the plant's truth. In process:
+// model::PlantSim stepped at 1 kHz on simulated time, no daemon, no bus.
+//
+//   build/bench/bench_force [--free-s SECONDS] [--plant FILE]
+//     --free-s   length of the free-motion playback for the false-detection count (default
+//                600 s: the issue's 10 minutes)
+//     --plant    plant file (default config/plants/mismatch.yaml: the shipped 6-axis arm against
+//                a truth with friction x0.90..1.10, Stribeck on joints 1, 4, 6, links 2 % heavier,
+//                the drives' current noise and quantisation)
+//
+// Control: computed torque on the *model* (M(q)(ddq_ref + Kp e + Kd de) + C dq + G + f(dq_ref)),
+// Kp = (2 pi 4 Hz)^2, Kd = 2 x 2 pi 4 Hz, from noisy measurements. Motion (sinusoidal and free):
+// every joint q0 + A sin(w t + phase), TCP speed <= 250 mm/s (printed). Contact: a force at a
+// tool point 0.15 m beyond the flange along its z axis, applied as the flange wrench
+// [F; r x F] (so the moments are excited too), in the base frame:
+//   static      arm held at q0; F = (40, 15, -30) N x a 3 s half-sine bump from t = 1 s
+//   sinusoidal  arm moving; F = (30, 10, -20) N x (1 - cos(2 pi 0.5 t)) / 2 for t in [1, 7) s
+//   step        arm held; F = (40, 10, -30) N from t = 2 s to t = 5 s
+//   free        arm moving, no contact (band coverage, false detections)
+// The quasi-static estimator is referenced at t = 0.5 s (the pre-contact point, thesis 7.4
+// step 3; moving cases: after the motion has started, the thesis's option B).
+// Figures per estimator and contact type: RMSE / (max - min) of each wrench component over
+// the run, in %, beside the thesis's Table 8.2. Contact detection: |F_est| > 20 N (thesis 9.2);
+// latency from the step (the true force jumps past 20 N at t = 2 s); false detections =
+// rising edges in the free playback. Band coverage: share of free-motion samples (after 1 s)
+// where every joint's |tau_ext_est| <= its band.
+#include "config/plant_loader.hpp"
+#include "model/compensation.hpp"
+#include "model/external_torque.hpp"
+#include "model/kinematics.hpp"
+#include "model/plant.hpp"
+#include "model/rnea.hpp"
+#include "model/wrench.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace {
+
+using namespace ff;
+using model::VecJ;
+using model::Vec6;
+using namespace std::chrono_literals;
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDt = 1e-3;
+constexpr double kToolOffset_m = 0.15;
+constexpr double kDetect_N = 20.0;
+
+enum class Contact { static_push, sinusoidal, step, approach, free };
+const char* name(Contact c) {
+  switch (c) {
+    case Contact::static_push: return "static";
+    case Contact::sinusoidal: return "sinusoidal";
+    case Contact::step: return "step";
+    case Contact::approach: return "approach";
+    default: return "free";
+  }
+}
+bool moving(Contact c) { return c == Contact::sinusoidal || c == Contact::free; }
+bool approaching(Contact c) { return c == Contact::approach; }
+
+Eigen::Vector3d contact_force(Contact c, double t) {
+  switch (c) {
+    case Contact::static_push:
+      if (t < 1.0 || t > 4.0) return Eigen::Vector3d::Zero();
+      return Eigen::Vector3d(40, 15, -30) * std::sin(kPi * (t - 1.0) / 3.0);
+    case Contact::sinusoidal:
+      if (t < 1.0 || t >= 7.0) return Eigen::Vector3d::Zero();
+      return Eigen::Vector3d(30, 10, -20) * 0.5 * (1.0 - std::cos(2 * kPi * 0.5 * (t - 1.0)));
+    case Contact::step:
+    case Contact::approach:
+      if (t < 2.0 || t >= 5.0) return Eigen::Vector3d::Zero();
+      return Eigen::Vector3d(40, 10, -30);
+    default: return Eigen::Vector3d::Zero();
+  }
+}
+
+struct Series {
+  std::vector<Vec6> truth, est[2];
+  std::vector<double> t;
+};
+
+struct Result {
+  Series s;
+  double tcp_speed_max = 0.0;
+  double detect_latency_ms[2][2] = {{-1, -1}, {-1, -1}};  // [estimator][detector]
+  long false_detections[2][2] = {{0, 0}, {0, 0}};
+  long inside[2] = {0, 0}, samples = 0;
+  long inside_wrench[2] = {0, 0};
+  double update_us[2] = {0, 0};
+  double joint_se[2][model::kMaxJoints] = {};  // sum of squared joint-torque errors
+  long joint_n = 0;
+};
+
+struct Bench {
+  model::Model m, truth;
+  model::PlantOptions opt;
+  VecJ q0;
+
+  Result run(Contact c, double duration_s, bool keep_series) {
+    model::PlantSim plant(truth, opt);
+    plant.reset(q0);
+    model::Workspace ws(m), wst(truth);
+    model::QuasiStaticEstimator qs(m);
+    model::MomentumObserver mo(m);
+    const int n = m.joints();
+    Result r;
+    const double w_c = 2 * kPi * 4.0, kp = w_c * w_c, kd = 2 * w_c;
+    // Motion: amplitudes keep the TCP below 250 mm/s.
+    const double A[6] = {0.12, 0.08, 0.08, 0.15, 0.15, 0.2};
+    const double w = 2 * kPi * 0.15;
+    bool above[2][2] = {{false, false}, {false, false}};
+    const int cycles = static_cast<int>(duration_s / kDt);
+    long update_ns[2] = {0, 0};
+    for (int k = 0; k < cycles; ++k) {
+      const double t = k * kDt;
+      // Reference motion.
+      VecJ q_ref = q0, dq_ref = VecJ::Zero(n), ddq_ref = VecJ::Zero(n);
+      if (approaching(c)) {  // constant joint speeds after a 0.3 s ramp (thesis 9.2.1: move slowly to contact)
+        const double v[6] = {0.05, 0.04, -0.04, 0.06, 0.06, 0.08};
+        for (int j = 0; j < n; ++j) {
+          const double tr = 0.3;
+          q_ref[j] += v[j] * (t < tr ? 0.5 * t * t / tr : t - 0.5 * tr);
+          dq_ref[j] = v[j] * std::min(t / tr, 1.0);
+          ddq_ref[j] = t < tr ? v[j] / tr : 0.0;
+        }
+      }
+      if (moving(c)) {
+        const double ramp = std::min(t / 0.3, 1.0);  // no jerk at the start
+        for (int j = 0; j < n; ++j) {
+          const double ph = 0.7 * j;
+          q_ref[j] += ramp * A[j] * (std::sin(w * t + ph) - std::sin(ph));
+          dq_ref[j] = ramp * A[j] * w * std::cos(w * t + ph);
+          ddq_ref[j] = -ramp * A[j] * w * w * std::sin(w * t + ph);
+        }
+      }
+      // Contact: force at the tool point, as a flange wrench (truth kinematics).
+      model::forward_kinematics(truth, wst, plant.state().q_rad);
+      const Eigen::Vector3d F = contact_force(c, t);
+      const Eigen::Vector3d r_tool = wst.base_T_flange.linear().col(2) * kToolOffset_m;
+      Vec6 W;
+      W << F, r_tool.cross(F);
+      plant.set_external_wrench(W);
+      // TCP speed (truth).
+      model::jacobian_tcp(truth, wst);
+      r.tcp_speed_max = std::max(r.tcp_speed_max, (wst.J.topRows<3>() * plant.state().dq_rad_s).norm());
+
+      // Measurements -> estimator input.
+      const model::PlantMeasurement me = plant.measure();
+      model::ExternalTorqueInput in;
+      in.q_rad = me.q_rad;
+      in.dq_rad_s = me.dq_rad_s;
+      in.tau_motor_Nm.resize(n);
+      in.temp_C.resize(n);
+      for (int j = 0; j < n; ++j) {
+        in.tau_motor_Nm[j] = model::motor_torque_from_current_Nm(m, j, me.current_A[j]);
+        in.temp_C[j] = model::friction_temperature_C(m, j, me.temperature_C[j], true);
+      }
+      if (std::abs(t - 0.5) < 0.5 * kDt) qs.capture_reference();
+      model::ExternalTorqueEstimate est[2];
+      auto t0 = std::chrono::steady_clock::now();
+      qs.update(m, in, est[0]);
+      auto t1 = std::chrono::steady_clock::now();
+      mo.update(m, in, 1ms, est[1]);
+      auto t2 = std::chrono::steady_clock::now();
+      update_ns[0] += std::chrono::duration_cast<std::chrono::nanoseconds>(t1 - t0).count();
+      update_ns[1] += std::chrono::duration_cast<std::chrono::nanoseconds>(t2 - t1).count();
+      model::WrenchEstimate we[2];
+      for (int e = 0; e < 2; ++e)
+        model::wrench_from_joint_torque(m, ws, in.q_rad, est[e].tau_ext_Nm, est[e].band_Nm,
+                                        model::WrenchPoint::flange, {}, we[e]);
+      // Scoring (the wrench applied during the step that ended at this sample is the
+      // previous one; for a held contact they are equal).
+      if (keep_series && t >= 0.5) {
+        r.s.t.push_back(t);
+        r.s.truth.push_back(W);
+        for (int e = 0; e < 2; ++e) r.s.est[e].push_back(we[e].wrench);
+      }
+      // Detectors: plain |F| > 20 N, and band-aware |F| - |band| > 20 N (claims only a
+      // force the friction uncertainty cannot explain).
+      for (int e = 0; e < 2; ++e) {
+        for (int d = 0; d < 2; ++d) {
+          const double f = we[e].wrench.head<3>().norm() - (d ? we[e].band.head<3>().norm() : 0.0);
+          const bool a = f > kDetect_N;
+          if (t >= 1.0 && a && !above[e][d]) {
+            if (c == Contact::free) ++r.false_detections[e][d];
+            if ((c == Contact::step || c == Contact::approach) && t >= 2.0 && r.detect_latency_ms[e][d] < 0)
+              r.detect_latency_ms[e][d] = (t - 2.0) * 1e3;
+          }
+          above[e][d] = a;
+        }
+      }
+      if (t >= 1.0) {
+        ++r.joint_n;
+        for (int e = 0; e < 2; ++e)
+          for (int j = 0; j < n; ++j) {
+            const double d = est[e].tau_ext_Nm[j] - plant.state().tau_ext_Nm[j];
+            r.joint_se[e][j] += d * d;
+          }
+      }
+      if (c == Contact::free && t >= 1.0) {
+        ++r.samples;
+        for (int e = 0; e < 2; ++e) {
+          bool ok = true;
+          for (int j = 0; j < n; ++j) ok = ok && std::abs(est[e].tau_ext_Nm[j]) <= est[e].band_Nm[j];
+          if (ok) ++r.inside[e];
+          bool okw = true;
+          for (int i = 0; i < 3; ++i) okw = okw && std::abs(we[e].wrench[i]) <= we[e].band[i];
+          if (okw) ++r.inside_wrench[e];
+        }
+      }
+
+      // Computed-torque control on the model.
+      model::mass_matrix(m, ws, in.q_rad);
+      VecJ a = ddq_ref + kp * (q_ref - in.q_rad) + kd * (dq_ref - in.dq_rad_s);
+      VecJ tau = ws.M * a;
+      model::coriolis_torque(m, ws, in.q_rad, in.dq_rad_s);
+      tau += ws.tau;
+      model::gravity_torque(m, ws, in.q_rad);
+      tau += ws.tau;
+      for (int j = 0; j < n; ++j) {
+        double f = 0.0, band = 0.0;
+        model::model_friction_with_band(m, j, in.q_rad[j], dq_ref[j], in.temp_C[j], &f, &band);
+        plant.set_torque_command(j, tau[j] + f);
+      }
+      plant.step(1ms);
+    }
+    for (int e = 0; e < 2; ++e) r.update_us[e] = 1e-3 * static_cast<double>(update_ns[e]) / cycles;
+    return r;
+  }
+};
+
+// RMSE / (max - min) in % per component.
+Vec6 score(const std::vector<Vec6>& truth, const std::vector<Vec6>& est) {
+  Vec6 out;
+  for (int i = 0; i < 6; ++i) {
+    double lo = 1e300, hi = -1e300, se = 0.0;
+    for (size_t k = 0; k < truth.size(); ++k) {
+      lo = std::min(lo, truth[k][i]);
+      hi = std::max(hi, truth[k][i]);
+      se += (est[k][i] - truth[k][i]) * (est[k][i] - truth[k][i]);
+    }
+    const double rmse = std::sqrt(se / static_cast<double>(truth.size()));
+    out[i] = hi > lo ? 100.0 * rmse / (hi - lo) : std::numeric_limits<double>::infinity();
+  }
+  return out;
+}
+
+double pct(long a, long b) { return 100.0 * static_cast<double>(a) / static_cast<double>(std::max(1L, b)); }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  double free_s = 600.0;
+  std::string plant_file = std::string(FF_SOURCE_DIR) + "/config/plants/mismatch.yaml";
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--free-s") && i + 1 < argc) {
+      free_s = std::atof(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--plant") && i + 1 < argc) {
+      plant_file = argv[++i];
+    } else {
+      std::fprintf(stderr, "usage: bench_force [--free-s SECONDS] [--plant FILE]\n");
+      return 2;
+    }
+  }
+  const config::PlantLoadResult lr = config::load_plant_file(plant_file);
+  if (!lr.plant) {
+    for (const auto& e : lr.errors) std::fprintf(stderr, "%s\n", config::format_error(e).c_str());
+    return 1;
+  }
+  std::optional<model::Model> m, truth;
+  std::string err;
+  if (!config::build_plant(*lr.plant, m, truth, &err)) {
+    std::fprintf(stderr, "%s\n", err.c_str());
+    return 1;
+  }
+  Bench b{*m, *truth, lr.plant->options, VecJ::Zero(m->joints())};
+  if (m->joints() != 6) {
+    std::fprintf(stderr, "bench_force: a 6-axis plant expected\n");
+    return 1;
+  }
+  b.q0 << 0.2, 0.4, -0.3, 0.3, 0.8, 0.2;  // rad: an ordinary working pose, away from singularities
+
+  std::printf("bench_force: plant %s, 1 kHz, simulated time\n", plant_file.c_str());
+  std::printf("estimators: qs = quasi-static (thesis eq. 7.4-7.5), mo = momentum observer (K = %.0f 1/s joint 1)\n",
+              b.m.compensation(0).observer_gain_per_s);
+  const char* axes[6] = {"Fx", "Fy", "Fz", "Mx", "My", "Mz"};
+  // Thesis 001 Table 8.2 (static, sinusoidal, step), %.
+  const double thesis[3][6] = {{46.2, 45.5, 26.5, 146.7, 186.1, 408.7},
+                               {7.0, 79.9, 33.7, 247.2, 683.4, 90.3},
+                               {6.8, 61.4, 29.1, 136.6, 532.1, 51.2}};
+  const Contact cases[4] = {Contact::static_push, Contact::sinusoidal, Contact::step, Contact::approach};
+  Result res[4];
+  for (int c = 0; c < 4; ++c) res[c] = b.run(cases[c], cases[c] == Contact::sinusoidal ? 8.0 : 6.0, true);
+
+  std::printf("\nRMSE / (max - min) %% per axis (flange wrench, base frame):\n");
+  std::printf("%-4s", "");
+  for (int c = 0; c < 3; ++c) std::printf(" | %-10s %7s %7s %7s", name(cases[c]), "thesis", "qs", "mo");
+  std::printf(" | %-8s %7s %7s\n", name(cases[3]), "qs", "mo");
+  Vec6 sc[4][2];
+  for (int c = 0; c < 4; ++c)
+    for (int e = 0; e < 2; ++e) sc[c][e] = score(res[c].s.truth, res[c].s.est[e]);
+  for (int i = 0; i < 6; ++i) {
+    std::printf("%-4s", axes[i]);
+    for (int c = 0; c < 3; ++c) std::printf(" | %-10s %7.1f %7.1f %7.1f", "", thesis[c][i], sc[c][0][i], sc[c][1][i]);
+    std::printf(" | %-8s %7.1f %7.1f\n", "", sc[3][0][i], sc[3][1][i]);
+  }
+  for (int c = 0; c < 4; ++c)
+    for (int e = 0; e < 2; ++e)
+      for (int i = 0; i < 6; ++i)
+        std::printf("figure rmse_pct %s %s %s: %.1f\n", e ? "mo" : "qs", name(cases[c]), axes[i], sc[c][e][i]);
+
+  const Result fr = b.run(Contact::free, free_s, false);
+  std::printf("\nfree motion: %.0f s, TCP speed max %.0f mm/s (sinusoidal case %.0f mm/s)\n", free_s,
+              1e3 * fr.tcp_speed_max, 1e3 * res[1].tcp_speed_max);
+  for (int e = 0; e < 2; ++e) {
+    const char* en = e ? "mo" : "qs";
+    for (int d = 0; d < 2; ++d) {
+      const char* dn = d ? "band-aware" : "plain";
+      for (int c : {2, 3}) {
+        const double l = res[c].detect_latency_ms[e][d];
+        std::printf("figure detect_latency_ms %s %s %s 20N: %.0f%s\n", en, dn, name(cases[c]), l, l < 0 ? " (not detected)" : "");
+      }
+      std::printf("figure false_detections %s %s free %.0fs: %ld\n", en, dn, free_s, fr.false_detections[e][d]);
+    }
+    std::printf("figure band_coverage_pct %s free joints: %.2f\n", en, pct(fr.inside[e], fr.samples));
+    std::printf("figure band_coverage_pct %s free Fxyz: %.2f\n", en, pct(fr.inside_wrench[e], fr.samples));
+    std::printf("figure update_us %s: %.2f\n", en, fr.update_us[e]);
+    for (int c = 0; c < 5; ++c) {
+      const Result& rr = c < 4 ? res[c] : fr;
+      std::printf("figure joint_rmse_Nm %s %s:", en, c < 4 ? name(cases[c]) : "free");
+      for (int j = 0; j < b.m.joints(); ++j)
+        std::printf(" %.2f", std::sqrt(rr.joint_se[e][j] / static_cast<double>(std::max(1L, rr.joint_n))));
+      std::printf("\n");
+    }
+  }
+  return 0;
+}
