@@ -90,6 +90,8 @@ struct TelemetrySample {
   std::uint8_t joints = 0;
   std::uint32_t fault = 0;  // FaultCause bits
   std::array<double, kJ> q{}, dq{}, current_A{}, temp_C{}, tau_cmd_Nm{}, current_model_A{};
+  // External torque on the arm, momentum observer (model/external_torque.hpp), and its +- band.
+  std::array<double, kJ> tau_ext_est_Nm{}, tau_ext_band_Nm{};
   std::array<std::uint16_t, kJ> flags{};
   std::array<std::uint8_t, kJ> drive_state{};  // drivers::cia402::State
 };

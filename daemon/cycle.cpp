@@ -24,7 +24,7 @@ FaultLimits fault_limits(const CycleConfig& c) noexcept {
 
 ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleConfig& config, bool rt_ok)
     : model_(&model), io_(io), cfg_(config), rt_ok_(rt_ok), n_(model.joints()), ws_(model),
-      faults_(model, fault_limits(config)) {
+      faults_(model, fault_limits(config)), observer_(model) {
   q_ = model::VecJ::Zero(n_);
   dq_ = model::VecJ::Zero(n_);
   ddq_est_ = model::VecJ::Zero(n_);
@@ -34,6 +34,8 @@ ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleCo
   teach_ = model::TeachSettings::from_model(model);
   teach_out_.tau_Nm = model::VecJ::Zero(n_);
   teach_out_.limit_Nm = model::VecJ::Zero(n_);  // read by update_recovery() before the first teach cycle
+  ext_in_.q_rad = ext_in_.dq_rad_s = ext_in_.tau_motor_Nm = ext_in_.temp_C = model::VecJ::Zero(n_);
+  ext_est_.tau_ext_Nm = ext_est_.band_Nm = model::VecJ::Zero(n_);
 }
 
 ControlCycle::~ControlCycle() {
@@ -529,6 +531,7 @@ void ControlCycle::adopt_model(LoadedModel* next) noexcept {
   loaded_ = next;
   model_ = &next->model;
   faults_.set_model(*model_);
+  observer_.rebind(*model_);
   teach_ = next->teach;
   model_exchange_.answer(ModelExchange::Outcome::accepted, replaced);
 }
@@ -540,6 +543,17 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
   s.mode = mode_;
   s.joints = static_cast<std::uint8_t>(n_);
   s.fault = faults_.latched();
+  // External torque from the measured currents (model/external_torque.hpp; it is meaningful
+  // while the drives hold the arm: brakes and disabled drives are external torques too).
+  if (mode_ != observer_mode_) observer_.reset();
+  observer_mode_ = mode_;
+  for (int j = 0; j < n_; ++j) {
+    ext_in_.q_rad[j] = act_[j].q_rad;
+    ext_in_.dq_rad_s[j] = act_[j].dq_rad_s;
+    ext_in_.tau_motor_Nm[j] = model::motor_torque_from_current_Nm(*model_, j, act_[j].current_A);
+    ext_in_.temp_C[j] = temp_[j];
+  }
+  observer_.update(*model_, ext_in_, cfg_.period, ext_est_);
   // Model current for the live table: rigid body at zero acceleration + friction.
   model::inverse_dynamics(*model_, ws_, q_, dq_, model::VecJ::Zero(n_));
   for (int j = 0; j < n_; ++j) {
@@ -549,6 +563,8 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
     s.current_A[j] = a.current_A;
     s.temp_C[j] = a.temp_C;
     s.tau_cmd_Nm[j] = tau_out_[j];
+    s.tau_ext_est_Nm[j] = ext_est_.tau_ext_Nm[j];
+    s.tau_ext_band_Nm[j] = ext_est_.band_Nm[j];
     model::EffectInput in;
     in.q_rad = a.q_rad;
     in.dq_rad_s = a.dq_rad_s;

@@ -40,6 +40,7 @@
 #include "daemon/fault_monitor.hpp"
 #include "daemon/reload.hpp"
 #include "model/compensation.hpp"
+#include "model/external_torque.hpp"
 #include "model/robot_model.hpp"
 #include "rt/seqlock.hpp"
 #include "rt/spsc_ring.hpp"
@@ -183,6 +184,12 @@ class ControlCycle {
   rt::SeqLock<Status> status_;
   TelemetrySample sample_{};
   Status snapshot_{};
+
+  // External torque estimate (model/external_torque.hpp), restarted on every mode change.
+  model::MomentumObserver observer_;
+  model::ExternalTorqueInput ext_in_;
+  model::ExternalTorqueEstimate ext_est_;
+  Mode observer_mode_ = Mode::disabled;
 };
 
 }  // namespace ff::daemon

@@ -1263,6 +1263,8 @@ json PendantServer::Impl::status_json(const Status& st) const {
         {"current_model_A", s.current_model_A[j]},
         {"temp_C", s.temp_C[j]},
         {"tau_cmd_Nm", s.tau_cmd_Nm[j]},
+        {"tau_ext_est_Nm", s.tau_ext_est_Nm[j]},
+        {"tau_ext_band_Nm", s.tau_ext_band_Nm[j]},
         {"flags", bit_names(f, proto::kJointFlagNames)},
         {"static_friction", sf < proto::kStaticFrictionNames.size() ? proto::kStaticFrictionNames[sf] : "?"},
         {"limits", {{"q_min_rad", st.pos_min_rad[j]}, {"q_max_rad", st.pos_max_rad[j]}, {"dq_max_rad_s", jm.speed_max_rad_s}}},

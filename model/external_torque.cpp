@@ -92,6 +92,11 @@ MomentumObserver::MomentumObserver(const Model& m)
   for (int j = 0; j < m.joints(); ++j) gain_per_s_[j] = m.compensation(j).observer_gain_per_s;
 }
 
+void MomentumObserver::rebind(const Model& m) noexcept {
+  for (int j = 0; j < m.joints(); ++j) gain_per_s_[j] = m.compensation(j).observer_gain_per_s;
+  primed_ = false;
+}
+
 void MomentumObserver::update(const Model& m, const ExternalTorqueInput& in,
                               std::chrono::nanoseconds period, ExternalTorqueEstimate& out) noexcept {
   const int n = m.joints();

@@ -111,6 +111,8 @@ class MomentumObserver {
   double gain_per_s(int joint) const noexcept { return gain_per_s_[joint]; }
   // The next update() starts again from r = 0, p(0) = its p.
   void reset() noexcept { primed_ = false; }
+  // A reloaded model of the same joint count: its gains, and a fresh start. RT-safe.
+  void rebind(const Model& m) noexcept;
   // One cycle of length `period` (the time since the previous update).
   void update(const Model& m, const ExternalTorqueInput& in, std::chrono::nanoseconds period,
               ExternalTorqueEstimate& out) noexcept;
