@@ -758,9 +758,9 @@ TEST(CycleRecovery, after_a_hard_limit_fault_reset_is_allowed_and_teach_brings_t
   enter_mode(rig, Mode::hold);
   // A strong push in hold drives J5 past the hard-limit margin: fault, brakes.
   model::VecJ ext = model::VecJ::Zero(6);
-  ext[kJ5] = 6.0;  // 2 x Coulomb: past the hold law's stiffness
+  ext[kJ5] = 12.0;  // 4 x Coulomb: past the hold law's stiffness (M_jj wn^2, armature included)
   rig.plant->set_external_torque(ext);
-  for (int i = 0; i < 2000 && rig.cycle->mode() != Mode::fault; ++i) rig.run(1);
+  for (int i = 0; i < 4000 && rig.cycle->mode() != Mode::fault; ++i) rig.run(1);
   rig.plant->set_external_torque(model::VecJ::Zero(6));
   ASSERT_EQ(rig.cycle->mode(), Mode::fault);
   EXPECT_NE(rig.status().fault_latched & kFaultHardLimit, 0u);
