@@ -14,6 +14,7 @@
 #include "lab_sim.hpp"
 
 #include "tools/ffmodel/engine.hpp"
+#include "tools/ffmodel/lab/fit.hpp"
 
 #include <gtest/gtest.h>
 
@@ -99,6 +100,21 @@ testing::Reference cv_steps(std::vector<int> joints, double range, std::vector<d
       dq[joints[i]] = s.dq;
       ddq[joints[i]] = s.ddq;
     }
+  };
+}
+
+// Reference a on joints ja, reference b on joints jb (each joint its own experiment).
+testing::Reference both(testing::Reference a, std::vector<int> ja, testing::Reference b, std::vector<int> jb) {
+  return [=](double t, VecJ& q, VecJ& dq, VecJ& ddq) {
+    VecJ qb(6), dqb(6), ddqb(6);
+    a(t, q, dq, ddq);
+    b(t, qb, dqb, ddqb);
+    for (int j : jb) {
+      q[j] = qb[j];
+      dq[j] = dqb[j];
+      ddq[j] = ddqb[j];
+    }
+    (void)ja;
   };
 }
 
@@ -320,7 +336,11 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     const double amp = k2 * sigma(3) * kt(3), ph = 2 * M_PI * U(rng);
     c.truth = testing::with_effect(c.truth, 3, {"position_ripple", {{"period_rad", 2 * M_PI / per},
                                                            {"a1_Nm", amp * std::cos(ph)}, {"b1_Nm", amp * std::sin(ph)}}});
-    c.ref = cv_steps({0, 3}, 0.5, {0.6, 0.35, 0.2, 0.12, 0.08, 0.05}, 4.0, c.sim.duration_s);
+    // Each joint its own experiment: the Stribeck speeds on J1 (a short travel), and on J4 a
+    // travel of >= 2.7 ripple periods (with the Stribeck speeds J4 would travel 0.17 rad, less
+    // than half a period: a smooth error, no ripple any data could show).
+    c.ref = both(cv_steps({0}, 0.5, {0.6, 0.35, 0.2, 0.12, 0.08, 0.05}, 4.0, c.sim.duration_s), {0},
+                 cv_steps({3}, 0.7, {0.3, 0.6}, 3.0, c.sim.duration_s), {3});
     c.effect = "stribeck";
     c.target_joints0 = {0};
     c.effect2 = "position_ripple";
@@ -329,6 +349,33 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     c.check = [](const ffmodel::CandidateFit&) { return std::string(); };
     c.check2 = [per](const ffmodel::CandidateFit& cf) { return near_rel("period_rad", param(cf, "period_rad"), 2 * M_PI / per, 0.02); };
     c.note = "vs " + std::to_string(vs) + ", period 2pi/" + std::to_string(per);
+  } else if (effect == "two_effects_one_joint") {
+    // Stribeck and a ripple on the same joint (J1), J4 the witness. Not J4: with its small
+    // inertia the stick-slip at the lowest speeds leaves an error an inertia term lowers on the
+    // validation run too (seed 1: 0.0178 -> 0.0164 A after Stribeck and ripple), as for J6 in
+    // the stribeck case.
+    const int j = pick({0});
+    const double vs = 0.08 + 0.17 * U(rng);
+    const double k2 = log_uniform(rng, 3.0, 30.0);
+    c.sim.duration_s = 30.0;
+    const auto& fj = c.config.friction(j);
+    const double fcj = fj.table_at(c.config.joint(j).fixed_temperature_C).fc * fj.table_effort_to_Nm();
+    c.truth = testing::with_effect(c.truth, j, {"stribeck", {{"delta_fs_Nm", std::min(1.5 * fcj, k * sigma(j) * kt(j))},
+                                                     {"vs_rad_s", vs}, {"exponent", 1.3}}});
+    const int per = pick({48, 60, 72});
+    const double amp = k2 * sigma(j) * kt(j), ph = 2 * M_PI * U(rng);
+    c.truth = testing::with_effect(c.truth, j, {"position_ripple", {{"period_rad", 2 * M_PI / per},
+                                                           {"a1_Nm", amp * std::cos(ph)}, {"b1_Nm", amp * std::sin(ph)}}});
+    // Stribeck speeds over a travel of 0.3 rad: the ripple's period (2pi/48..2pi/72) repeats
+    // 2.3-3.4 times in it.
+    c.ref = cv_steps({j, witness(j)}, 0.5, {0.6, 0.3, 0.15, 0.08, 0.05}, 4.0, c.sim.duration_s);
+    c.effect = "stribeck";
+    c.target_joints0 = {j};
+    c.effect2 = "position_ripple";
+    c.target2_joints0 = {j};
+    c.moving_joints0 = {j, witness(j)};
+    c.check2 = [per](const ffmodel::CandidateFit& cf) { return near_rel("period_rad", param(cf, "period_rad"), 2 * M_PI / per, 0.02); };
+    c.note = "J" + std::to_string(j + 1) + " vs " + std::to_string(vs) + ", period 2pi/" + std::to_string(per);
   } else if (effect == "payload") {
     const double mass = log_uniform(rng, 1.0, 6.0);
     model::PayloadDescription p;
@@ -537,6 +584,109 @@ void run_effect(const std::string& effect, int seeds = kSeeds) {
                 g_null_max_explained, ffmodel::kClaimExplained, g_null_max_ratio, ffmodel::kNoiseFloorFactor);
   EXPECT_GE(rate, kRequiredPassRate) << effect;
 }
+
+// ---- ffmodel fit (lab/fit.hpp): the whole loop on the same cases ----------------------------
+// Fitted on the simulated log, validated on a second run of the same experiment (another noise
+// seed, as `fit --validate L2`). Asserts: every hidden effect kept on its joint with the right
+// parameters, no other change kept, no kept change raises the validation rmse of any joint
+// (recomputed here from the models of the kept steps), and the validation rmse after fit
+// <= 1.3 x the true noise on every moving joint. The null case: nothing kept.
+Outcome run_fit_case(const Case& c) {
+  Outcome o;
+  auto fail = [&o](const std::string& s) {
+    o.pass = false;
+    o.why += (o.why.empty() ? "" : "; ") + s;
+  };
+  const log::Log lg = testing::simulate(c.truth, c.config, c.ref, c.sim);
+  if (const char* dump = std::getenv("FF_LAB_DUMP")) testing::write_log(lg, dump);
+  testing::SimOptions vo = c.sim;
+  vo.seed = c.sim.seed + 100000;
+  const log::Log lv = testing::simulate(c.truth, c.config, c.ref, vo);
+  ffmodel::lablib::FitOptions fo;
+  const auto r = ffmodel::lablib::fit_model(c.config, lg, lv, fo);
+  if (!r.ok()) {
+    fail("fit: " + r.error().message);
+    return o;
+  }
+  const ffmodel::lablib::FitResult& f = r.value();
+  if (std::getenv("FF_LAB_VERBOSE"))
+    std::printf("%s", ffmodel::lablib::fit_revisions_text(ffmodel::lablib::fit_revisions_json(f), "A").c_str());
+  // Which hidden effects were kept, with their parameters.
+  std::vector<bool> found_on1(6, false), found_on2(6, false);
+  for (const auto& s : f.steps) {
+    if (s.rigid) {
+      fail("kept a rigid-body identification");
+      continue;
+    }
+    const auto& a = *s.add;
+    const bool arm = a.effect == "payload";
+    const std::vector<int> where = arm ? std::vector<int>{-1} : a.joints0;
+    for (int j : where) {
+      ffmodel::CandidateFit cf;
+      cf.effect = a.effect;
+      cf.joint0 = j;
+      cf.params = a.params;
+      const bool t1 = a.effect == c.effect && (arm || std::find(c.target_joints0.begin(), c.target_joints0.end(), j) != c.target_joints0.end());
+      const bool t2 = !c.effect2.empty() && a.effect == c.effect2 &&
+                      (arm || std::find(c.target2_joints0.begin(), c.target2_joints0.end(), j) != c.target2_joints0.end());
+      if (!t1 && !t2) {
+        fail("kept " + a.effect + (arm ? "" : " on J" + std::to_string(j + 1)) + " (not hidden)");
+        continue;
+      }
+      const auto& chk = t1 ? c.check : c.check2;
+      if (chk)
+        if (const std::string m = chk(cf); !m.empty()) fail(a.effect + ": " + m);
+      if (j >= 0) (t1 ? found_on1 : found_on2)[static_cast<std::size_t>(j)] = true;
+      else (t1 ? found_on1 : found_on2).assign(6, true);
+    }
+  }
+  for (int j : c.target_joints0)
+    if (!c.effect.empty() && !found_on1[static_cast<std::size_t>(j)]) fail(c.effect + " not kept on J" + std::to_string(j + 1));
+  for (int j : c.target2_joints0)
+    if (!found_on2[static_cast<std::size_t>(j)]) fail(c.effect2 + " not kept on J" + std::to_string(j + 1));
+  if (c.effect.empty() && !f.steps.empty()) fail("kept " + std::to_string(f.steps.size()) + " change(s) on pure noise");
+  // Never raises the validation error: each kept step's models scored here.
+  auto val_rmse = [&lv](const model::Model& m) {
+    const ffmodel::Prediction p = ffmodel::lablib::predict(m, lv).value();
+    std::vector<double> r6;
+    for (int j = 0; j < 6; ++j) r6.push_back(ffmodel::score_joint(lv, p, j).moving.rmse);
+    return r6;
+  };
+  for (const auto& s : f.steps) {
+    const auto b = val_rmse(s.before), a = val_rmse(s.after);
+    for (int j : c.moving_joints0) {
+      const auto ju = static_cast<std::size_t>(j);
+      if (a[ju] > b[ju] * (1.0 + 1e-9)) fail("a kept step raises J" + std::to_string(j + 1) + "'s validation rmse");
+    }
+  }
+  const auto fin = val_rmse(f.fitted);
+  for (int j : c.moving_joints0) {
+    const double sg = c.sim.current_noise_A[static_cast<std::size_t>(j)];
+    if (!(fin[static_cast<std::size_t>(j)] <= 1.3 * sg))
+      fail("J" + std::to_string(j + 1) + " validation rmse after fit " + std::to_string(fin[static_cast<std::size_t>(j)] / sg) + " sigma");
+  }
+  return o;
+}
+
+void run_fit(const std::string& effect, int seeds = kSeeds) {
+  int passed = 0;
+  for (int s = 1; s <= seeds; ++s) {
+    const Case c = make_case(effect, static_cast<std::uint64_t>(s));
+    const Outcome o = run_fit_case(c);
+    if (o.pass) ++passed;
+    else std::printf("  fit %s seed %d FAIL (%s): %s\n", effect.c_str(), s, c.note.c_str(), o.why.c_str());
+  }
+  const double rate = static_cast<double>(passed) / seeds;
+  std::printf("fit pass rate %s: %d/%d = %.0f %%\n", effect.c_str(), passed, seeds, 100.0 * rate);
+  EXPECT_GE(rate, kRequiredPassRate) << effect;
+}
+
+TEST(HiddenEffectFit, pure_noise_adds_nothing) { run_fit("none"); }
+TEST(HiddenEffectFit, two_effects_on_two_joints) { run_fit("two_effects"); }
+TEST(HiddenEffectFit, two_effects_on_one_joint) { run_fit("two_effects_one_joint"); }
+TEST(HiddenEffectFit, kt_error_next_to_payload) { run_fit("kt_next_to_payload"); }
+TEST(HiddenEffectFit, payload) { run_fit("payload"); }
+TEST(HiddenEffectFit, torque_constant_with_friction_in_A) { run_fit("torque_constant"); }
 
 TEST(HiddenEffect, null_case_is_at_noise_floor_everywhere) { run_effect("none"); }
 TEST(HiddenEffect, stribeck) { run_effect("stribeck"); }

@@ -24,6 +24,7 @@ add_library(ff_modellab
   lab/plausibility.cpp
   lab/diagnose.cpp
   lab/add.cpp
+  lab/fit.cpp
   config_write.cpp
   output.cpp
   cmd_model.cpp
@@ -34,6 +35,7 @@ add_library(ff_modellab
   cmd_identify.cpp
   lab/rigid_body.cpp
   cmd_report.cpp
+  cmd_fit.cpp
   kt_calibration.cpp
 )
 target_link_libraries(ff_modellab PUBLIC ff_lab ff_model ff_config nlohmann_json::nlohmann_json)

@@ -269,15 +269,6 @@ void print_kt(const KtCalibration& c, const std::string& log_without, const std:
   }
 }
 
-// True when the log file's header names a ddq column (then slices keep it, as compare would).
-bool header_has_ddq(const std::string& path) {
-  std::ifstream in(path);
-  std::string line;
-  while (std::getline(in, line))
-    if (!line.empty() && line[0] != '#') return line.find("ddq1") != std::string::npos;
-  return false;
-}
-
 Json link_json(const model::LinkInertia& l) {
   return {{"mass_kg", num(l.mass_kg)}, {"com_m", vector3_json(l.com_m)}, {"inertia_com_kg_m2", matrix_json(l.inertia_com_kg_m2)}};
 }
@@ -328,7 +319,7 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
     if (cut < 100 || full.rows - cut < 100)
       throw CliError(kExitInvalid, full.file + ": " + std::to_string(full.rows) + " rows: too few to split " +
                                        fmt("%.0f/%.0f %%", 100 * (1 - f), 100 * f));
-    const bool keep_ddq = header_has_ddq(full.file);
+    const bool keep_ddq = log_file_has_ddq(full.file);
     fit_log = slice_log(full, 0, cut, keep_ddq, lo.diff_window);
     val_log = slice_log(full, cut, full.rows, keep_ddq, lo.diff_window);
     split = fmt("time split: rows 1-%zu fitted (%.0f %%), rows %zu-%zu scored", cut, 100 * (1 - f), cut + 1, full.rows);

@@ -21,9 +21,10 @@ constexpr const char* kHelp =
     "One self-contained HTML file (inline SVG, no JavaScript, no network): per joint measured vs model\n"
     "over time (decimated to about 2000 points), the residual against velocity, position and temperature\n"
     "(if logged) with binned means, the diagnose candidate ranking, and the rmse of every revision\n"
-    "recorded in the history directory (add and identify write them) -- watch the error fall.\n"
+    "recorded in the history directory (add, identify and fit write them) -- watch the error fall -- with\n"
+    "fit's revision table (every change it tried, kept or reverted, train/validation rmse per joint).\n"
     "Plot element ids: plot-time-jN, plot-velocity-jN, plot-position-jN, plot-temperature-jN,\n"
-    "candidates-jN, history.\n";
+    "candidates-jN, history, fit-revisions-R (R = the revision fit recorded).\n";
 
 std::string esc(const std::string& s) {
   std::string o;
@@ -210,6 +211,37 @@ int cmd_report(int argc, char** argv, int first) {
       h += "<tr><td>" + std::to_string(rv["revision"].get<int>()) + "</td><td>" + esc(rv["time_utc"].get<std::string>()) +
            "</td><td>" + esc(rv["command"].get<std::string>()) + "</td></tr>\n";
     h += "</table>\n";
+    // fit's revision table (every change it tried, kept or reverted, with the rmse per joint).
+    for (const auto& rv : revisions) {
+      if (!rv.contains("fit")) continue;
+      const int rn = rv["revision"].get<int>();
+      h += "<h3>Revision " + std::to_string(rn) + ": fit</h3>\n<table id=\"fit-revisions-" + std::to_string(rn) +
+           "\"><tr><th>round</th><th>effect</th><th>joints</th><th>params</th><th>kept</th><th>reason</th>"
+           "<th>joint</th><th>train rmse before</th><th>after</th><th>validation rmse before</th><th>after</th></tr>\n";
+      auto v = [](const Json& x) { return x.is_number() ? fmt("%.4g", x.get<double>()) : std::string("-"); };
+      for (const auto& f : rv["fit"]) {
+        std::string params, fjoints;
+        for (const auto& [k, x] : f["params"].items()) params += k + "=" + v(x) + " ";
+        for (const auto& jn : f["joints"]) fjoints += (fjoints.empty() ? "" : ",") + std::to_string(jn.get<int>());
+        const std::size_t rows = std::max<std::size_t>(1, f["per_joint"].size());
+        std::string head = fmt("<td rowspan=\"%zu\">%d</td><td rowspan=\"%zu\">", rows, f["round"].get<int>(), rows) +
+                           esc(f["effect"].get<std::string>()) + fmt("</td><td rowspan=\"%zu\">", rows) + esc(fjoints) +
+                           fmt("</td><td rowspan=\"%zu\">", rows) + esc(params) +
+                           fmt("</td><td rowspan=\"%zu\">%s</td><td rowspan=\"%zu\">", rows,
+                               f["accepted"].get<bool>() ? "yes" : "no", rows) +
+                           esc(f["reason"].get<std::string>()) + "</td>";
+        if (f["per_joint"].empty()) h += "<tr>" + head + "<td>-</td><td></td><td></td><td></td><td></td></tr>\n";
+        bool first_row = true;
+        for (const auto& pj : f["per_joint"]) {
+          h += "<tr>" + (first_row ? head : std::string()) +
+               fmt("<td>J%d</td><td>%s</td><td>%s</td><td>%s</td><td>%s</td></tr>\n", pj["joint"].get<int>(),
+                   v(pj["train_before"]).c_str(), v(pj["train_after"]).c_str(), v(pj["val_before"]).c_str(),
+                   v(pj["val_after"]).c_str());
+          first_row = false;
+        }
+      }
+      h += "</table>\n";
+    }
   }
   for (const auto& d : diag) {
     const int j = d.joint0;

@@ -11,5 +11,6 @@ int cmd_diagnose(int argc, char** argv, int first);
 int cmd_add(int argc, char** argv, int first);
 int cmd_identify(int argc, char** argv, int first);
 int cmd_report(int argc, char** argv, int first);
+int cmd_fit(int argc, char** argv, int first);
 
 }  // namespace ff::ffmodel

@@ -22,6 +22,7 @@ constexpr Command kCommands[] = {
     {"compare", ff::ffmodel::cmd_compare, "error of the model on a log (rmse, noise, whiteness, bins, worst)"},
     {"diagnose", ff::ffmodel::cmd_diagnose, "rank the effects the model lacks by held-out explained variance"},
     {"add", ff::ffmodel::cmd_add, "add one effect, fit it with the joint's friction, write a new config"},
+    {"fit", ff::ffmodel::cmd_fit, "the loop: diagnose, add, validate, until the noise floor; writes a new config"},
     {"identify", ff::ffmodel::cmd_identify, "paper 000 II.D friction identification per temperature bin"},
     {"report", ff::ffmodel::cmd_report, "self-contained HTML report (inline SVG)"},
 };

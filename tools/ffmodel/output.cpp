@@ -38,7 +38,8 @@ std::string history_dir(const Args& a, const std::string& out) {
 
 std::string record_revision(const std::string& dir, const std::string& command, const std::string& config_in,
                             const std::string& config_out, const std::string& log, const std::string& effort_unit,
-                            const std::vector<double>& rmse_before, const std::vector<double>& rmse_after) {
+                            const std::vector<double>& rmse_before, const std::vector<double>& rmse_after,
+                            const Json* fit_revisions) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) throw CliError(kExitRuntime, dir + ": " + ec.message());
@@ -57,6 +58,7 @@ std::string record_revision(const std::string& dir, const std::string& command, 
   j["effort_unit"] = effort_unit;
   j["rmse_before"] = vec_json(rmse_before);
   j["rmse"] = vec_json(rmse_after);
+  if (fit_revisions) j["fit"] = *fit_revisions;
   const std::string path = (fs::path(dir) / fmt("rev-%04d.json", rev)).string();
   std::ofstream f(path);
   f << j.dump(2) << "\n";

@@ -17,9 +17,11 @@ void write_config(const std::string& config, const std::string& out, bool in_pla
 std::string history_dir(const Args& a, const std::string& out);
 // Writes DIR/rev-NNNN.json: {"revision", "command", "time_utc", "config_in", "config_out", "log",
 // "effort_unit", "rmse": [per joint, rest excluded], "rmse_before": [...]} and returns its path.
+// fit adds "fit": its revision table (lab/fit.hpp fit_revisions_json), which report shows.
 std::string record_revision(const std::string& dir, const std::string& command, const std::string& config_in,
                             const std::string& config_out, const std::string& log, const std::string& effort_unit,
-                            const std::vector<double>& rmse_before, const std::vector<double>& rmse_after);
+                            const std::vector<double>& rmse_before, const std::vector<double>& rmse_after,
+                            const Json* fit_revisions = nullptr);
 // Every revision in DIR, in order.
 std::vector<Json> read_history(const std::string& dir);
 

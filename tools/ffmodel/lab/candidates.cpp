@@ -77,8 +77,8 @@ std::function<void(std::size_t, double*)> regressor_fill(const JointView* v, mod
 // Continuous period search of position_ripple (docs/lab-effects.md): the residual binned by
 // angle (bin means weighted by count; a ripple varies little inside a bin), a 3-harmonic
 // least-squares fit per period on a grid of 0.05 repeats in the travel from 1.25 repeats to
-// the shortest period, then golden-section refinement of the best local minima. Returns
-// periods, best first.
+// the shortest period, then golden-section refinement of the best local minima, each taken
+// down to its fundamental (below). Returns periods, best first.
 std::vector<double> ripple_periods(const JointView& v, double qlo, double range, double min_period, int keep) {
   const auto& qv = v.lg->q_rad[u(v.j)];
   const auto& mv = v.p->moving[u(v.j)];
@@ -124,8 +124,10 @@ std::vector<double> ripple_periods(const JointView& v, double qlo, double range,
   if (minima.size() > u(keep)) minima.resize(u(keep));
   std::vector<double> out;
   const double phi = 0.5 * (std::sqrt(5.0) - 1.0);
-  for (const G& g : minima) {
-    double a = std::max(r_min, g.rep - 0.05), b = std::min(r_max, g.rep + 0.05);
+  // Golden-section refinement over [rep - h, rep + h]: (repeats, rss), never worse than rep.
+  auto refine = [&](double rep0, double h) {
+    const double rss0 = rss(rep0);
+    double a = std::max(r_min, rep0 - h), b = std::min(r_max, rep0 + h);
     double c = b - phi * (b - a), d = a + phi * (b - a);
     double fc = rss(c), fd = rss(d);
     for (int it = 0; it < 20; ++it) {
@@ -143,8 +145,30 @@ std::vector<double> ripple_periods(const JointView& v, double qlo, double range,
         fd = rss(d);
       }
     }
-    const double rep = fc < fd ? c : d;
-    out.push_back(range / (std::min(fc, fd) <= g.rss ? rep : g.rep));
+    const double rep = fc < fd ? c : d, f = std::min(fc, fd);
+    return f <= rss0 ? G{rep, f} : G{rep0, rss0};
+  };
+  // The fundamental: a period P fits as well as 2P or 3P with its harmonics (a 2P fit holds P
+  // as its second harmonic). The shortest period that explains >= 97 % of what the best one
+  // explains is the ripple's period (a sub-multiple keeps the same 3 harmonics' freedom).
+  double ss0 = 0.0;
+  for (int b = 0; b < nbins; ++b)
+    if (cnt[u(b)] > 0) ss0 += sum[u(b)] * sum[u(b)] / cnt[u(b)];
+  for (const G& g : minima) {
+    G best = refine(g.rep, 0.05);
+    for (bool changed = true; changed;) {
+      changed = false;
+      for (int k : {2, 3}) {
+        if (best.rep * k > r_max) continue;
+        const G sub = refine(best.rep * k, 0.05 * k);
+        if (ss0 - sub.rss >= 0.97 * (ss0 - best.rss)) {
+          best = sub;
+          changed = true;
+          break;
+        }
+      }
+    }
+    out.push_back(range / best.rep);
   }
   return out;
 }

@@ -10,6 +10,7 @@
 #include "tools/ffmodel/lab/parallel.hpp"
 
 #include <algorithm>
+#include <fstream>
 #include <charconv>
 #include <cmath>
 #include <limits>
@@ -217,6 +218,14 @@ LogCholesky log_cholesky_from_params(const model::LinkParams& pi_in) noexcept {
   th << std::log(ea), std::log(Ub(0, 0)), std::log(Ub(1, 1)), std::log(Ub(2, 2)), Ub(0, 1), Ub(1, 2), Ub(0, 2), Ub(0, 3),
       Ub(1, 3), Ub(2, 3);
   return th;
+}
+
+bool log_file_has_ddq(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line))
+    if (!line.empty() && line[0] != '#') return line.find("ddq1") != std::string::npos;
+  return false;
 }
 
 log::Log slice_log(const log::Log& lg, std::size_t begin, std::size_t end, bool keep_ddq, int diff_window) {

@@ -146,6 +146,8 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& fit_log,
 // The rows [begin, end) of a log as a log of their own; ddq is differentiated again over
 // +-diff_window samples within the part unless `keep_ddq` (the file had a ddq column).
 log::Log slice_log(const log::Log& lg, std::size_t begin, std::size_t end, bool keep_ddq, int diff_window);
+// True when the log file's header names a ddq column (then slices keep it, as compare would).
+bool log_file_has_ddq(const std::string& path);
 
 // Splices the links' mass_kg, com_m and inertia_kg_m2 of joints[i].link into the text
 // (comments and layout kept). Throws CliError(1) naming a missing key.

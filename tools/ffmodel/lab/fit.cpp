@@ -1,0 +1,389 @@
+#include "tools/ffmodel/lab/fit.hpp"
+
+#include "tools/ffmodel/lab/compare.hpp"
+#include "tools/ffmodel/lab/diagnose.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <set>
+
+namespace ff::ffmodel::lablib {
+
+namespace {
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Claimed candidates of one joint tried per round (each one add on the training rows).
+constexpr int kMaxTried = 4;
+using JU = std::size_t;
+inline JU u(int i) { return static_cast<JU>(i); }
+
+// Per joint rmse of the moving rows (NaN: the joint never moves in this log).
+std::vector<double> rmse_per_joint(const log::Log& lg, const Prediction& p) {
+  std::vector<double> r;
+  for (int j = 0; j < lg.joints; ++j) {
+    const JointScore s = score_joint(lg, p, j);
+    r.push_back(s.moving.n > 0 ? s.moving.rmse : kNaN);
+  }
+  return r;
+}
+
+// A proposal evaluated on the validation log, not yet applied.
+struct Trial {
+  FitRevision rev;
+  model::Model after;
+  std::vector<FitStep> steps;  // 1 (or 2: the payload with one joint's Kt/offset on top)
+  double gain = 0.0;           // sum over changed joints of (val_before^2 - val_after^2) / noise^2
+  std::vector<double> train_after;
+};
+
+// Names the first changed joint whose validation rmse rises, or says that none falls ("" = keep).
+std::string verdict(const std::vector<int>& changed0, const std::vector<double>& before, const std::vector<double>& after) {
+  bool falls = false;
+  for (int j : changed0) {
+    const double b = before[u(j)], a = after[u(j)];
+    if (!std::isfinite(b)) continue;
+    if (!std::isfinite(a) || a > b * (1.0 + 1e-12))
+      return fmt("reverted: raises the validation rmse of joint %d (%.4g -> %.4g)", j + 1, b, a);
+    if (a < b) falls = true;
+  }
+  return falls ? "" : "reverted: lowers the validation rmse of no joint";
+}
+
+}  // namespace
+
+Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log::Log& V, const FitOptions& o) {
+  return guarded([&]() -> FitResult {
+    const int n = m0.joints();
+    if (T.joints != n || V.joints != n)
+      invalid_input(fmt("the logs have %d and %d joints, the model %d", T.joints, V.joints, n));
+    FitResult res;
+    model::Model m = m0;
+    Prediction pT = predict(m, T).value();
+    std::vector<double> rT = rmse_per_joint(T, pT), rV = rmse_per_joint(V, predict(m, V).value());
+    res.train_before = rT;
+    res.val_before = rV;
+    for (int j = 0; j < n; ++j) res.noise_train.push_back(score_joint(T, pT, j).noise.sigma);
+    std::vector<int> all(u(n));
+    std::iota(all.begin(), all.end(), 0);
+    // Joints scored on both logs: the ones a change can be judged on.
+    std::vector<int> moving0;
+    for (int j = 0; j < n; ++j)
+      if (std::isfinite(rT[u(j)]) && std::isfinite(rV[u(j)])) moving0.push_back(j);
+    if (moving0.empty()) invalid_input("no joint moves in both the training and the validation rows");
+    AddOptions ao;
+    ao.rated_payload_kg = o.rated_payload_kg;
+    DiagnoseOptions dopt;
+    dopt.rated_payload_kg = o.rated_payload_kg;
+    // Changes reverted since the joint last changed (not proposed again until it does).
+    std::set<std::pair<std::string, int>> refused;  // (effect, joint; -1 = arm level)
+    bool rigid_tried = !o.rigid_body;
+    auto norm_gain = [&](const std::vector<int>& changed, const std::vector<double>& after) {
+      double g = 0.0;
+      for (int j : changed) {
+        const double s = res.noise_train[u(j)] > 0 ? res.noise_train[u(j)] : 1.0;
+        if (std::isfinite(rV[u(j)]) && std::isfinite(after[u(j)]))
+          g += (rV[u(j)] * rV[u(j)] - after[u(j)] * after[u(j)]) / (s * s);
+      }
+      return g;
+    };
+    // Scores a candidate model on both logs; the revision row is filled in.
+    auto judge_trial = [&](Trial& t, int round) {
+      t.rev.round = round;
+      t.rev.train_before = rT;
+      t.rev.val_before = rV;
+      t.rev.train_after = rmse_per_joint(T, predict(t.after, T).value());
+      t.rev.val_after = rmse_per_joint(V, predict(t.after, V).value());
+      const std::string why = verdict(t.rev.changed0, rV, t.rev.val_after);
+      t.rev.accepted = why.empty();
+      t.rev.reason = why;
+      t.gain = norm_gain(t.rev.changed0, t.rev.val_after);
+    };
+    auto record_rejected = [&](FitRevision rev, const std::string& why, int round) {
+      rev.round = round;
+      rev.train_before = rev.train_after = rT;
+      rev.val_before = rev.val_after = rV;
+      rev.accepted = false;
+      rev.reason = why;
+      res.revisions.push_back(std::move(rev));
+    };
+    auto apply = [&](Trial& t, const std::string& why) {
+      t.rev.reason = why;
+      const int idx = static_cast<int>(res.revisions.size());
+      res.revisions.push_back(t.rev);
+      for (auto& s : t.steps) {
+        s.revision = idx;
+        res.steps.push_back(std::move(s));
+      }
+      m = t.after;
+      pT = predict(m, T).value();
+      rT = t.rev.train_after;
+      rV = t.rev.val_after;
+      for (auto it = refused.begin(); it != refused.end();) {
+        const bool touched = it->second < 0 || std::find(t.rev.changed0.begin(), t.rev.changed0.end(), it->second) !=
+                                                   t.rev.changed0.end();
+        it = touched ? refused.erase(it) : std::next(it);
+      }
+    };
+    // One add as a trial (nullopt: add refused it, recorded).
+    auto add_trial = [&](const model::Model& base, const std::string& effect, const std::vector<int>& joints0,
+                         double explained, int round) -> std::optional<Trial> {
+      Result<AddResult> ar = add_effect(base, T, effect, joints0, ao);
+      FitRevision rev;
+      rev.effect = effect;
+      rev.joints0 = joints0;
+      rev.explained = explained;
+      const bool arm = effect == "payload";
+      rev.changed0 = arm ? moving0 : joints0;
+      if (!ar.ok()) {
+        record_rejected(rev, "not added: " + ar.error().message, round);
+        return std::nullopt;
+      }
+      Trial t;
+      t.rev = rev;
+      t.rev.params = ar.value().params;
+      t.after = ar.value().fitted;
+      FitStep s;
+      s.before = base;
+      s.after = t.after;
+      s.add = std::move(ar).value();
+      t.steps.push_back(std::move(s));
+      return t;
+    };
+
+    int round = 0;
+    for (round = 1; round <= o.max_rounds; ++round) {
+      res.rounds = round;
+      const Diagnosis dg = diagnose_joints(m, T, pT, all, dopt).value();
+      bool open = false;
+      for (const auto& d : dg.joints) open |= d.scored && d.score.moving.n > 0 && !d.at_noise_floor;
+      if (!open) {
+        res.stop_reason = "every moving joint is at its noise floor";
+        break;
+      }
+      // Joint level: per joint, of its claimed candidates (the first kMaxTried in diagnose's
+      // order) the one whose add lowers the joint's validation error most without raising it.
+      std::vector<Trial> joint_trials;
+      for (const auto& d : dg.joints) {
+        if (!d.scored || d.at_noise_floor) continue;
+        std::optional<Trial> best;
+        int tried = 0;
+        for (const auto& c : d.candidates) {
+          if (!c.claimed || c.effect == "payload" || refused.count({c.effect, d.joint0})) continue;
+          if (tried++ == kMaxTried) break;
+          std::optional<Trial> t = add_trial(m, c.effect, {d.joint0}, c.explained, round);
+          if (!t) {
+            refused.insert({c.effect, d.joint0});
+            continue;
+          }
+          judge_trial(*t, round);
+          if (!t->rev.accepted) {
+            res.revisions.push_back(t->rev);
+            refused.insert({c.effect, d.joint0});
+            continue;
+          }
+          if (best && best->gain >= t->gain) std::swap(best, t);
+          if (best) {  // t is the better one now; best the one it beats
+            best->rev.accepted = false;
+            best->rev.reason = fmt("not kept: %s lowers joint %d's validation error more", t->rev.effect.c_str(), d.joint0 + 1);
+            res.revisions.push_back(best->rev);
+          }
+          best = std::move(t);
+        }
+        if (best) joint_trials.push_back(std::move(*best));
+      }
+      double joint_gain = 0.0;
+      for (const auto& t : joint_trials) joint_gain += t.gain;
+      // Arm level: the payload over every moving joint when diagnose claims it; when a loaded
+      // joint refutes it, the payload fitted without that joint and that joint's Kt (or offset)
+      // on top of it (docs/lab-effects.md: a joint-level alternative for the same residual).
+      std::vector<Trial> arm_trials;
+      if (dg.payload.tried && !refused.count({"payload", -1})) {
+        std::vector<std::vector<int>> subsets;  // joints the payload is fitted on; last: the one left out (-1)
+        std::vector<int> left_out;
+        if (dg.payload.claimed) {
+          subsets.push_back(moving0);
+          left_out.push_back(-1);
+        } else {  // refuted by a joint, or out of bounds (a joint with a Kt error can pull the fit there)
+          for (const auto& d : dg.joints) {
+            if (std::find(moving0.begin(), moving0.end(), d.joint0) == moving0.end() || d.at_noise_floor) continue;
+            const bool alt = std::any_of(d.candidates.begin(), d.candidates.end(), [](const CandidateFit& c) {
+              return c.claimed && (c.effect == "torque_constant" || c.effect == "current_offset");
+            });
+            if (!alt) continue;
+            std::vector<int> sub;
+            for (int j : moving0)
+              if (j != d.joint0) sub.push_back(j);
+            subsets.push_back(sub);
+            left_out.push_back(d.joint0);
+          }
+        }
+        for (std::size_t s = 0; s < subsets.size(); ++s) {
+          std::optional<Trial> t = add_trial(m, "payload", subsets[s], kNaN, round);
+          if (!t) continue;
+          if (!(t->rev.params["mass_kg"] > 1e-6)) {  // the bounded fit found no mass: nothing to try
+            record_rejected(t->rev, "not tried: the payload fit has no mass", round);
+            continue;
+          }
+          const int k = left_out[s];
+          if (k >= 0) {
+            // The left-out joint's best joint-level alternative on top of the payload.
+            std::optional<Trial> best;
+            for (const char* e : {"torque_constant", "current_offset"}) {
+              if (m.friction(k).has_effect(model::find_effect(e)->kind)) continue;
+              std::optional<Trial> t2 = add_trial(t->after, e, {k}, kNaN, round);
+              if (!t2) continue;
+              judge_trial(*t2, round);
+              if (!best || t2->gain > best->gain) best = std::move(t2);
+            }
+            if (!best) continue;
+            t->rev.effect = "payload+" + best->rev.effect;
+            t->rev.joints0 = moving0;
+            for (const auto& [key, v] : best->rev.params) t->rev.params["joint" + std::to_string(k + 1) + "." + key] = v;
+            t->after = best->after;
+            t->steps.push_back(std::move(best->steps.front()));
+          }
+          t->rev.changed0 = moving0;
+          judge_trial(*t, round);
+          if (t->rev.accepted) arm_trials.push_back(std::move(*t));
+          else res.revisions.push_back(t->rev);
+        }
+        if (arm_trials.empty() && !subsets.empty()) refused.insert({"payload", -1});
+      }
+      // The arm-level change wins when it lowers the validation error more than the joint-level
+      // ones together (one payload, not a Kt error on every pitch joint).
+      auto best_arm = std::max_element(arm_trials.begin(), arm_trials.end(),
+                                       [](const Trial& a, const Trial& b) { return a.gain < b.gain; });
+      bool changed = false;
+      if (best_arm != arm_trials.end() && best_arm->gain > joint_gain) {
+        for (auto& t : arm_trials)
+          if (&t != &*best_arm) {
+            t.rev.accepted = false;
+            t.rev.reason = fmt("not kept: %s lowers the validation error more (gain %.4g vs %.4g)", best_arm->rev.effect.c_str(),
+                               best_arm->gain, t.gain);
+            res.revisions.push_back(t.rev);
+          }
+        for (auto& t : joint_trials) {
+          t.rev.accepted = false;
+          t.rev.reason = fmt("not kept: the arm-level %s lowers the validation error more (gain %.4g vs %.4g for every "
+                             "joint-level change together)",
+                             best_arm->rev.effect.c_str(), best_arm->gain, joint_gain);
+          res.revisions.push_back(t.rev);
+        }
+        apply(*best_arm, fmt("kept: lowers the validation error (gain %.4g, joint-level changes together %.4g)",
+                             best_arm->gain, joint_gain));
+        changed = true;
+      } else {
+        for (auto& t : arm_trials) {
+          t.rev.accepted = false;
+          t.rev.reason = fmt("not kept: the joint-level changes together lower the validation error more (gain %.4g vs %.4g)",
+                             joint_gain, t.gain);
+          res.revisions.push_back(t.rev);
+        }
+        // Joint-level changes touch one joint each: they are applied together (the joint's
+        // friction of each fit; the other joints' predictions do not depend on it).
+        for (auto& t : joint_trials) {
+          const int j = t.rev.joints0.front();
+          model::Model next = m;
+          next.set_friction(j, t.after.friction(j));
+          t.after = next;
+          t.steps.front().before = m;
+          t.steps.front().after = next;
+          // The rows of the other joints are those of the model before this change.
+          for (int k = 0; k < n; ++k)
+            if (k != j) {
+              t.rev.train_after[u(k)] = rT[u(k)];
+              t.rev.val_after[u(k)] = rV[u(k)];
+            }
+          t.rev.train_before = rT;
+          t.rev.val_before = rV;
+          apply(t, "kept: lowers the validation rmse of its joint");
+          changed = true;
+        }
+      }
+      if (changed) continue;
+      // No vocabulary effect left: the rigid body (once) when a joint is above its noise floor.
+      if (!rigid_tried) {
+        rigid_tried = true;
+        FitRevision rev;
+        rev.effect = "rigid_body";
+        rev.joints0 = all;
+        rev.changed0 = moving0;
+        rev.explained = kNaN;
+        try {
+          RigidBodyFit rb = identify_rigid_body(m, T, o.rigid);
+          Trial t;
+          t.rev = rev;
+          t.after = rb.fitted;
+          int ok_links = 0;
+          for (const auto& c : rb.checks) ok_links += c.ok() ? 1 : 0;
+          t.rev.params["rank"] = rb.rank;
+          t.rev.params["links_consistent"] = ok_links;
+          FitStep s;
+          s.before = m;
+          s.after = rb.fitted;
+          s.rigid = std::move(rb);
+          t.steps.push_back(std::move(s));
+          judge_trial(t, round);
+          if (t.rev.accepted && ok_links == n) {
+            apply(t, "kept: the rigid-body identification lowers the validation error");
+            continue;
+          }
+          if (t.rev.accepted) t.rev.reason = "reverted: a link is not physically consistent";
+          t.rev.accepted = false;
+          res.revisions.push_back(t.rev);
+        } catch (const CliError& e) {
+          record_rejected(rev, std::string("not fitted: ") + e.what(), round);
+        }
+      }
+      res.stop_reason = "no claimed, plausible change lowers the validation error";
+      break;
+    }
+    if (round > o.max_rounds) res.stop_reason = fmt("stopped after %d rounds (--max-rounds)", o.max_rounds);
+    res.fitted = m;
+    res.train_after = rT;
+    res.val_after = rV;
+    return res;
+  });
+}
+
+Json fit_revisions_json(const FitResult& r) {
+  Json a = Json::array();
+  for (const auto& v : r.revisions) {
+    Json joints = Json::array(), changed = Json::array(), params = Json::object(), per = Json::array();
+    for (int j : v.joints0) joints.push_back(j + 1);
+    for (int j : v.changed0) {
+      changed.push_back(j + 1);
+      per.push_back({{"joint", j + 1}, {"train_before", num(v.train_before[u(j)])}, {"train_after", num(v.train_after[u(j)])},
+                     {"val_before", num(v.val_before[u(j)])}, {"val_after", num(v.val_after[u(j)])}});
+    }
+    for (const auto& [k, x] : v.params) params[k] = num(x);
+    a.push_back({{"round", v.round}, {"effect", v.effect}, {"joints", joints}, {"changed_joints", changed},
+                 {"params", params}, {"explained", num(v.explained)}, {"accepted", v.accepted}, {"reason", v.reason},
+                 {"per_joint", per}});
+  }
+  return a;
+}
+
+std::string fit_revisions_text(const Json& revisions, const std::string& unit) {
+  auto val = [](const Json& x) { return x.is_number() ? fmt("%.4g", x.get<double>()) : std::string("-"); };
+  std::string s = "round  effect                 joint  train rmse before -> after   validation rmse before -> after [" +
+                  unit + "]\n";
+  for (const auto& r : revisions) {
+    std::string params;
+    for (const auto& [k, x] : r["params"].items()) params += " " + k + "=" + val(x);
+    std::string joints;
+    for (const auto& j : r["joints"]) joints += (joints.empty() ? "" : ",") + std::to_string(j.get<int>());
+    const std::string e = r["effect"].get<std::string>();
+    const bool arm = e.rfind("payload", 0) == 0 || e == "rigid_body";
+    s += fmt("%c %-4d %-22s %-6s %s\n", r["accepted"].get<bool>() ? '+' : '-', r["round"].get<int>(),
+             r["effect"].get<std::string>().c_str(), arm ? "arm" : joints.c_str(), r["reason"].get<std::string>().c_str());
+    if (!params.empty()) s += "        params:" + params + "\n";
+    for (const auto& p : r["per_joint"])
+      s += fmt("        J%-5d %10s -> %-10s        %10s -> %-10s\n", p["joint"].get<int>(), val(p["train_before"]).c_str(),
+               val(p["train_after"]).c_str(), val(p["val_before"]).c_str(), val(p["val_after"]).c_str());
+  }
+  return s;
+}
+
+}  // namespace ff::ffmodel::lablib
