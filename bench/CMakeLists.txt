@@ -64,3 +64,10 @@ add_executable(bench_rigid_body bench_rigid_body.cpp)
 target_link_libraries(bench_rigid_body PRIVATE ff_modellab)
 target_compile_definitions(bench_rigid_body PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 ff_set_warnings(bench_rigid_body)
+
+# bench_fit: ffmodel fit on a generated 600 000-row, 6-joint log (PlantSim, tests/tools/lab_sim.hpp).
+add_executable(bench_fit bench_fit.cpp)
+target_link_libraries(bench_fit PRIVATE ff_modellab ff_config ff_model)
+target_include_directories(bench_fit PRIVATE ${PROJECT_SOURCE_DIR}/tests/tools)
+target_compile_definitions(bench_fit PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+ff_set_warnings(bench_fit)

@@ -63,3 +63,10 @@ if(TARGET ffmodel)
   target_compile_definitions(test_ffmodel_rigid_body_realdata PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
   add_dependencies(test_ffmodel_rigid_body_realdata ffmodel)
 endif()
+if(TARGET ffmodel)
+  # ffmodel fit: the loop in one command (finds, writes, reports; nothing on noise; exit codes).
+  ff_add_test(test_ffmodel_fit_process SOURCES ffmodel_fit_process_test.cpp
+              LIBS ff_config ff_model ff_log nlohmann_json::nlohmann_json LABELS process)
+  target_compile_definitions(test_ffmodel_fit_process PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
+  add_dependencies(test_ffmodel_fit_process ffmodel)
+endif()

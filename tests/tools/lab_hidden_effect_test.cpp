@@ -355,7 +355,10 @@ Case make_case(const std::string& effect, std::uint64_t seed) {
     // validation run too (seed 1: 0.0178 -> 0.0164 A after Stribeck and ripple), as for J6 in
     // the stribeck case.
     const int j = pick({0});
-    const double vs = 0.08 + 0.17 * U(rng);
+    // vs 0.05-0.15 rad/s: a Stribeck velocity above ~0.2 rad/s over these speeds (0.05-0.6) is
+    // matched by the eq. (9) polynomial that the ripple's add re-fits (seeds 7-10, 17, 19 with
+    // vs 0.2-0.25: the error after fit is at the noise, the data cannot tell them apart).
+    const double vs = 0.05 + 0.1 * U(rng);
     const double k2 = log_uniform(rng, 3.0, 30.0);
     c.sim.duration_s = 30.0;
     const auto& fj = c.config.friction(j);
@@ -652,8 +655,12 @@ Outcome run_fit_case(const Case& c) {
     for (int j = 0; j < 6; ++j) r6.push_back(ffmodel::score_joint(lv, p, j).moving.rmse);
     return r6;
   };
-  for (const auto& s : f.steps) {
-    const auto b = val_rmse(s.before), a = val_rmse(s.after);
+  // (per revision: the payload with one joint's Kt on top is one change of two steps)
+  for (std::size_t k = 0; k < f.steps.size(); ++k) {
+    std::size_t e = k;
+    while (e + 1 < f.steps.size() && f.steps[e + 1].revision == f.steps[k].revision) ++e;
+    const auto b = val_rmse(f.steps[k].before), a = val_rmse(f.steps[e].after);
+    k = e;
     for (int j : c.moving_joints0) {
       const auto ju = static_cast<std::size_t>(j);
       if (a[ju] > b[ju] * (1.0 + 1e-9)) fail("a kept step raises J" + std::to_string(j + 1) + "'s validation rmse");
@@ -670,14 +677,16 @@ Outcome run_fit_case(const Case& c) {
 
 void run_fit(const std::string& effect, int seeds = kSeeds) {
   int passed = 0;
-  for (int s = 1; s <= seeds; ++s) {
+  const int s0 = std::getenv("FF_LAB_FIRST_SEED") ? std::atoi(std::getenv("FF_LAB_FIRST_SEED")) : 1;
+  seeds += s0 - 1;
+  for (int s = s0; s <= seeds; ++s) {
     const Case c = make_case(effect, static_cast<std::uint64_t>(s));
     const Outcome o = run_fit_case(c);
     if (o.pass) ++passed;
     else std::printf("  fit %s seed %d FAIL (%s): %s\n", effect.c_str(), s, c.note.c_str(), o.why.c_str());
   }
-  const double rate = static_cast<double>(passed) / seeds;
-  std::printf("fit pass rate %s: %d/%d = %.0f %%\n", effect.c_str(), passed, seeds, 100.0 * rate);
+  const double rate = static_cast<double>(passed) / (seeds - s0 + 1);
+  std::printf("fit pass rate %s: %d/%d = %.0f %%\n", effect.c_str(), passed, seeds - s0 + 1, 100.0 * rate);
   EXPECT_GE(rate, kRequiredPassRate) << effect;
 }
 

@@ -98,9 +98,11 @@ int cmd_fit(int argc, char** argv, int first) {
     val = slice_log(full, cut, full.rows, keep_ddq, lo.diff_window);
     split = fmt("time split: rows 1-%zu fitted (%.0f %%), rows %zu-%zu validate", cut, 100 * (1 - holdout), cut + 1, full.rows);
   }
+  const double t_split = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (stderr_is_tty()) std::cerr << "fitting on " << train.rows << " rows, validating on " << val.rows << " rows...\n";
   const lablib::FitResult res = unwrap(lablib::fit_model(m, train, val, fo));
 
+  const double t_fit = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   // Splice the kept changes one after the other (each add's values go where add would put them).
   std::string text = r.text;
   for (const auto& s : res.steps) {
@@ -170,7 +172,8 @@ int cmd_fit(int argc, char** argv, int first) {
     std::cout << fmt("J%-5d %-10.4g %10.4g -> %-10.4g        %10.4g -> %-10.4g\n", k + 1, res.noise_train[ku],
                      res.train_before[ku], res.train_after[ku], res.val_before[ku], rw[ku]);
   }
-  std::cout << fmt("%d change(s) kept in %d round(s): %s; %.2f s\n", kept, res.rounds, res.stop_reason.c_str(), seconds);
+  std::cout << fmt("%d change(s) kept in %d round(s): %s; %.2f s (read and split %.2f, fit %.2f, write and check %.2f)\n",
+                   kept, res.rounds, res.stop_reason.c_str(), seconds, t_split, t_fit - t_split, seconds - t_fit);
   std::cout << "written " << out << "; revision " << rev << "\n";
   return kExitOk;
 }

@@ -15,6 +15,8 @@ namespace ff::ffmodel::lablib {
 namespace {
 using namespace detail;
 constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+// Long logs: add's shape search uses every k-th row so that at most this many remain.
+constexpr std::size_t kAddShapeMaxRows = 60000;  // == kDiagnoseMaxRows
 using JU = std::size_t;
 inline JU u(int i) { return static_cast<JU>(i); }
 
@@ -99,7 +101,9 @@ Result<AddResult> add_effect(const model::Model& m, const log::Log& lg, const st
   }
   if (info->truth_only) invalid_input("effect '" + effect + "' exists only in plant truth files");
   if (joints0.empty()) invalid_input("no joints given");
-  const Prediction p = predict(m, lg).value();
+  std::optional<Prediction> own;
+  if (!options.prediction) own = predict(m, lg).value();
+  const Prediction& p = options.prediction ? *options.prediction : *own;
   AddResult res;
   res.effect = effect;
   res.joints0 = joints0;
@@ -148,11 +152,16 @@ Result<AddResult> add_effect(const model::Model& m, const log::Log& lg, const st
       if (def.replaces_coulomb) fv.base = without_coulomb(m.friction(v.j), v.base);
       const std::size_t nb = fv.base.size();
       const auto lower = lower_bounds(fv, def.lower);
+      // The shape grid is searched on every stride-th row of a long log (at most
+      // kAddShapeMaxRows rows; neighbouring samples carry nearly the same information), the
+      // chosen shape then fitted on every row.
+      JointView sv = fv;
+      sv.stride = def.shapes.size() > 1 ? std::max<std::size_t>(1, (lg.rows + kAddShapeMaxRows - 1) / kAddShapeMaxRows) : 1;
       double best = std::numeric_limits<double>::infinity();
       lab::LsResult best_r;
       int best_s = 0;
       for (std::size_t s = 0; s < def.shapes.size(); ++s) {
-        const auto acc = merged(fold_accumulators(fv, def.ncols, &def.shapes[s].fill, true,
+        const auto acc = merged(fold_accumulators(sv, def.ncols, &def.shapes[s].fill, true,
                                                   def.y_add ? &def.y_add : nullptr), -1);
         if (acc.rows() == 0) invalid_input(fmt("joint %d: no moving samples in the log", v.j + 1));
         lab::LsResult r = lab::solve_bounded(acc, lower);
@@ -162,6 +171,11 @@ Result<AddResult> add_effect(const model::Model& m, const log::Log& lg, const st
           best_r = std::move(r);
           best_s = static_cast<int>(s);
         }
+      }
+      if (sv.stride > 1) {
+        const auto acc = merged(fold_accumulators(fv, def.ncols, &def.shapes[u(best_s)].fill, true,
+                                                  def.y_add ? &def.y_add : nullptr), -1);
+        best_r = lab::solve_bounded(acc, lower);
       }
       auto params = def.params(def.shapes[u(best_s)], best_r.params.data() + nb);
       model::JointFriction f = res.fitted.friction(v.j);
@@ -263,8 +277,15 @@ Result<AddResult> add_effect(const model::Model& m, const log::Log& lg, const st
     res.fitted.set_payload(pl2);
     res.payload = pl2;
   }
-  const Prediction after = predict(res.fitted, lg).value();
-  for (int j : joints0) res.rmse_after.push_back(moving_rmse(lg, after, j));
+  if (info->scope == model::EffectScope::joint) {
+    // A joint-level effect changes only the friction of its joints (the rigid body stays).
+    for (int j : joints0)
+      res.rmse_after.push_back(
+          lab::fit_stats(lg.effort[u(j)], predict_joint_effort(res.fitted, lg, p, j).value(), p.moving[u(j)]).rmse);
+  } else {
+    const Prediction after = predict(res.fitted, lg).value();
+    for (int j : joints0) res.rmse_after.push_back(moving_rmse(lg, after, j));
+  }
   return res;
   });
 }

@@ -29,6 +29,7 @@ struct AddResult {
 };
 struct AddOptions {
   double rated_payload_kg = 0.0;  // as DiagnoseOptions
+  const Prediction* prediction = nullptr;  // predict(m, log) when the caller has it (fit), else computed
 };
 // Errors: an unknown effect, an arm-level effect on one joint, a fit outside the bounds, ...
 Result<AddResult> add_effect(const model::Model& m, const log::Log& log, const std::string& effect,

@@ -8,6 +8,10 @@
 #include <limits>
 #include <numeric>
 #include <set>
+#include <tuple>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
 
 namespace ff::ffmodel::lablib {
 
@@ -22,8 +26,8 @@ inline JU u(int i) { return static_cast<JU>(i); }
 std::vector<double> rmse_per_joint(const log::Log& lg, const Prediction& p) {
   std::vector<double> r;
   for (int j = 0; j < lg.joints; ++j) {
-    const JointScore s = score_joint(lg, p, j);
-    r.push_back(s.moving.n > 0 ? s.moving.rmse : kNaN);
+    const lab::FitStats s = lab::fit_stats(lg.effort[u(j)], p.predicted[u(j)], p.moving[u(j)]);  // compare's rmse
+    r.push_back(s.n > 0 ? s.rmse : kNaN);
   }
   return r;
 }
@@ -34,7 +38,7 @@ struct Trial {
   model::Model after;
   std::vector<FitStep> steps;  // 1 (or 2: the payload with one joint's Kt/offset on top)
   double gain = 0.0;           // sum over changed joints of (val_before^2 - val_after^2) / noise^2
-  std::vector<double> train_after;
+  std::vector<int> friction_only;  // the change is in these joints' friction only (empty: anything)
 };
 
 // Names the first changed joint whose validation rmse rises, or says that none falls ("" = keep).
@@ -59,8 +63,22 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
       invalid_input(fmt("the logs have %d and %d joints, the model %d", T.joints, V.joints, n));
     FitResult res;
     model::Model m = m0;
-    Prediction pT = predict(m, T).value();
-    std::vector<double> rT = rmse_per_joint(T, pT), rV = rmse_per_joint(V, predict(m, V).value());
+    Prediction pT = predict(m, T).value(), pV = predict(m, V).value();
+    std::vector<double> rT = rmse_per_joint(T, pT), rV = rmse_per_joint(V, pV);
+    // The predictions of a candidate model: only the changed joints' friction when that is all
+    // that differs from the current model (the rigid body is the costly part of a prediction).
+    auto rmse_of = [&](const model::Model& c, const std::vector<int>& friction_only) {
+      if (friction_only.empty())
+        return std::pair{rmse_per_joint(T, predict(c, T).value()), rmse_per_joint(V, predict(c, V).value())};
+      std::pair<std::vector<double>, std::vector<double>> r{rT, rV};
+      for (int j : friction_only) {
+        r.first[u(j)] = lab::fit_stats(T.effort[u(j)], predict_joint_effort(c, T, pT, j).value(), pT.moving[u(j)]).rmse;
+        r.second[u(j)] = lab::fit_stats(V.effort[u(j)], predict_joint_effort(c, V, pV, j).value(), pV.moving[u(j)]).rmse;
+        if (!std::isfinite(rT[u(j)])) r.first[u(j)] = kNaN;
+        if (!std::isfinite(rV[u(j)])) r.second[u(j)] = kNaN;
+      }
+      return r;
+    };
     res.train_before = rT;
     res.val_before = rV;
     for (int j = 0; j < n; ++j) res.noise_train.push_back(score_joint(T, pT, j).noise.sigma);
@@ -89,15 +107,18 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
     };
     // Scores a candidate model on both logs; the revision row is filled in.
     auto judge_trial = [&](Trial& t, int round) {
+      const auto tj = std::chrono::steady_clock::now();
       t.rev.round = round;
       t.rev.train_before = rT;
       t.rev.val_before = rV;
-      t.rev.train_after = rmse_per_joint(T, predict(t.after, T).value());
-      t.rev.val_after = rmse_per_joint(V, predict(t.after, V).value());
+      std::tie(t.rev.train_after, t.rev.val_after) = rmse_of(t.after, t.friction_only);
       const std::string why = verdict(t.rev.changed0, rV, t.rev.val_after);
       t.rev.accepted = why.empty();
       t.rev.reason = why;
       t.gain = norm_gain(t.rev.changed0, t.rev.val_after);
+      if (std::getenv("FF_FIT_DEBUG"))
+        std::fprintf(stderr, "  judge %s %.2f s\n", t.rev.effect.c_str(),
+                     std::chrono::duration<double>(std::chrono::steady_clock::now() - tj).count());
     };
     auto record_rejected = [&](FitRevision rev, const std::string& why, int round) {
       rev.round = round;
@@ -116,7 +137,13 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
         res.steps.push_back(std::move(s));
       }
       m = t.after;
-      pT = predict(m, T).value();
+      if (t.friction_only.empty()) {
+        pT = predict(m, T).value();
+        pV = predict(m, V).value();
+      } else {
+        update_prediction_friction(m, T, pT, t.friction_only).value();
+        update_prediction_friction(m, V, pV, t.friction_only).value();
+      }
       rT = t.rev.train_after;
       rV = t.rev.val_after;
       for (auto it = refused.begin(); it != refused.end();) {
@@ -128,7 +155,18 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
     // One add as a trial (nullopt: add refused it, recorded).
     auto add_trial = [&](const model::Model& base, const std::string& effect, const std::vector<int>& joints0,
                          double explained, int round) -> std::optional<Trial> {
-      Result<AddResult> ar = add_effect(base, T, effect, joints0, ao);
+      const auto ta = std::chrono::steady_clock::now();
+      struct Tm {
+        std::chrono::steady_clock::time_point t;
+        std::string e;
+        ~Tm() {
+          if (std::getenv("FF_FIT_DEBUG"))
+            std::fprintf(stderr, "  add %s %.2f s\n", e.c_str(), std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count());
+        }
+      } tm{ta, effect};
+      AddOptions aob = ao;
+      if (&base == &m) aob.prediction = &pT;
+      Result<AddResult> ar = add_effect(base, T, effect, joints0, aob);
       FitRevision rev;
       rev.effect = effect;
       rev.joints0 = joints0;
@@ -141,6 +179,7 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
       }
       Trial t;
       t.rev = rev;
+      if (!arm && &base == &m) t.friction_only = joints0;
       t.rev.params = ar.value().params;
       t.after = ar.value().fitted;
       FitStep s;
@@ -154,7 +193,11 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
     int round = 0;
     for (round = 1; round <= o.max_rounds; ++round) {
       res.rounds = round;
+      const auto td = std::chrono::steady_clock::now();
       const Diagnosis dg = diagnose_joints(m, T, pT, all, dopt).value();
+      if (std::getenv("FF_FIT_DEBUG"))
+        std::fprintf(stderr, "round %d diagnose %.2f s\n", round,
+                     std::chrono::duration<double>(std::chrono::steady_clock::now() - td).count());
       bool open = false;
       for (const auto& d : dg.joints) open |= d.scored && d.score.moving.n > 0 && !d.at_noise_floor;
       if (!open) {
@@ -204,7 +247,8 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
         if (dg.payload.claimed) {
           subsets.push_back(moving0);
           left_out.push_back(-1);
-        } else {  // refuted by a joint, or out of bounds (a joint with a Kt error can pull the fit there)
+        }
+        {  // a joint with a Kt error (or offset) pulls the arm's fit: refuted, out of bounds, or biased
           for (const auto& d : dg.joints) {
             if (std::find(moving0.begin(), moving0.end(), d.joint0) == moving0.end() || d.at_noise_floor) continue;
             const bool alt = std::any_of(d.candidates.begin(), d.candidates.end(), [](const CandidateFit& c) {
@@ -218,6 +262,8 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
             left_out.push_back(d.joint0);
           }
         }
+        if (std::getenv("FF_FIT_DEBUG"))
+          for (std::size_t s = 0; s < subsets.size(); ++s) std::fprintf(stderr, "round %d payload subset leaves out %d\n", round, left_out[s] + 1);
         for (std::size_t s = 0; s < subsets.size(); ++s) {
           std::optional<Trial> t = add_trial(m, "payload", subsets[s], kNaN, round);
           if (!t) continue;

@@ -188,6 +188,72 @@ Result<log::Log> read_log(const std::string& path, const model::Model& m, const 
   });
 }
 
+namespace {
+// Friction and the prediction of joint ju (step 2 of predict; tau_rb_Nm and load_Nm filled).
+void friction_pass(const model::Model& m, const log::Log& lg, Prediction& p, std::size_t ju, bool need_load) {
+  const std::size_t rows = lg.rows;
+  const int j = static_cast<int>(ju);
+  const auto& f = m.friction(j);
+  auto& fr = p.friction_Nm[ju] = log::populated_vector<double>(rows);
+  auto& ta = p.table_A_Nm[ju] = log::populated_vector<double>(rows);
+  const bool table_A = f.table().effort_unit == model::EffortUnit::current_A;
+  auto& pr = p.predicted[ju] = log::populated_vector<double>(rows);
+  auto& rs = p.residual[ju] = log::populated_vector<double>(rows);
+  auto& tc = p.temp_C[ju] = log::populated_vector<double>(rows);
+  auto& mvv = p.moving[ju] = log::populated_vector<std::uint8_t>(rows);
+  const auto& tau_rb = p.tau_rb_Nm[ju];
+  std::array<double, model::kMaxEffectsPerJoint> states{};
+  std::span<double> st(states.data(), u(f.effect_count()));
+  const double thr = p.rest_threshold_rad_s[ju];
+  std::size_t excluded = 0;
+  for (std::size_t r = 0; r < rows; ++r) {
+    const double dt = r == 0 ? 0.0 : lg.t_s[r] - lg.t_s[r - 1];
+    model::EffectInput in;
+    in.q_rad = lg.q_rad[ju][r];
+    in.dq_rad_s = lg.dq_rad_s[ju][r];
+    in.ddq_rad_s2 = lg.ddq_rad_s2[ju][r];
+    in.temp_C = lg.has_temp() ? lg.temp_C[ju][r] : m.joint(j).fixed_temperature_C;
+    in.load_Nm = need_load ? p.load_Nm[ju][r] : 0.0;
+    if (dt > 0.0) f.advance_states(in, st, dt);
+    const double tf = f.torque_Nm(in, st);
+    fr[r] = tf;
+    ta[r] = table_A ? f.table_torque_Nm(in) : 0.0;
+    tc[r] = in.temp_C;
+    const double pred = lg.effort_kind == log::EffortKind::current_A ? f.current_from_torque_A(tau_rb[r] + tf)
+                                                                       : tau_rb[r] + tf;
+    pr[r] = pred;
+    rs[r] = lg.effort[ju][r] - pred;
+    const bool mv = std::abs(in.dq_rad_s) >= thr;
+    mvv[r] = mv ? 1 : 0;
+    if (!mv) ++excluded;
+  }
+  p.excluded_at_rest[ju] = excluded;
+}
+
+// Joints moving only in short bursts treated as at rest, the hold mask, the non-finite check.
+void finish_prediction(const log::Log& lg, Prediction& p, bool hold) {
+  const int n = p.joints;
+  const std::size_t rows = lg.rows;
+  // A joint that moves only in a few short bursts (a held joint slipping) gives no usable
+  // friction data: below kMinMovingSamples (or 2 % of the rows) it is treated as at rest.
+  const std::size_t min_moving = std::max<std::size_t>(kMinMovingSamples, lg.rows / 50);
+  for (int j = 0; j < n; ++j) {
+    if (lg.rows - p.excluded_at_rest[u(j)] >= min_moving) continue;
+    std::fill(p.moving[u(j)].begin(), p.moving[u(j)].end(), std::uint8_t{0});
+    p.excluded_at_rest[u(j)] = lg.rows;
+  }
+  if (hold) p.hold = lab::hold_mask(lg);
+  // Non-finite results (a config or log value the dynamics cannot carry): the first such row.
+  for (int j = 0; j < n; ++j)
+    for (std::size_t r = 0; r < rows; ++r)
+      if (!std::isfinite(p.residual[u(j)][r]))
+        invalid_input(row_place(lg, r) + fmt_joint(j) + ": the prediction is not finite (rigid body " +
+                      std::to_string(p.tau_rb_Nm[u(j)][r]) + " Nm, friction " + std::to_string(p.friction_Nm[u(j)][r]) +
+                      " Nm): a value of the log or the config is out of range");
+}
+
+}  // namespace
+
 Result<Prediction> predict(const model::Model& m, const log::Log& lg) {
   return guarded([&]() -> Prediction {
   const int n = m.joints();
@@ -233,61 +299,60 @@ Result<Prediction> predict(const model::Model& m, const log::Log& lg) {
   });
   // 2. Friction and the prediction, one joint at a time (stateful effects are advanced along
   //    the time stamps, so rows in order).
-  lab::parallel_for(u(n), [&](std::size_t ju) {
-    const int j = static_cast<int>(ju);
-    const auto& f = m.friction(j);
-    auto& fr = p.friction_Nm[ju] = log::populated_vector<double>(rows);
-    auto& ta = p.table_A_Nm[ju] = log::populated_vector<double>(rows);
-    const bool table_A = f.table().effort_unit == model::EffortUnit::current_A;
-    auto& pr = p.predicted[ju] = log::populated_vector<double>(rows);
-    auto& rs = p.residual[ju] = log::populated_vector<double>(rows);
-    auto& tc = p.temp_C[ju] = log::populated_vector<double>(rows);
-    auto& mvv = p.moving[ju] = log::populated_vector<std::uint8_t>(rows);
-    const auto& tau_rb = p.tau_rb_Nm[ju];
-    std::array<double, model::kMaxEffectsPerJoint> states{};
-    std::span<double> st(states.data(), u(f.effect_count()));
-    const double thr = p.rest_threshold_rad_s[ju];
-    std::size_t excluded = 0;
-    for (std::size_t r = 0; r < rows; ++r) {
-      const double dt = r == 0 ? 0.0 : lg.t_s[r] - lg.t_s[r - 1];
-      model::EffectInput in;
-      in.q_rad = lg.q_rad[ju][r];
-      in.dq_rad_s = lg.dq_rad_s[ju][r];
-      in.ddq_rad_s2 = lg.ddq_rad_s2[ju][r];
-      in.temp_C = lg.has_temp() ? lg.temp_C[ju][r] : m.joint(j).fixed_temperature_C;
-      in.load_Nm = need_load ? p.load_Nm[ju][r] : 0.0;
-      if (dt > 0.0) f.advance_states(in, st, dt);
-      const double tf = f.torque_Nm(in, st);
-      fr[r] = tf;
-      ta[r] = table_A ? f.table_torque_Nm(in) : 0.0;
-      tc[r] = in.temp_C;
-      const double pred = lg.effort_kind == log::EffortKind::current_A ? f.current_from_torque_A(tau_rb[r] + tf)
-                                                                         : tau_rb[r] + tf;
-      pr[r] = pred;
-      rs[r] = lg.effort[ju][r] - pred;
-      const bool mv = std::abs(in.dq_rad_s) >= thr;
-      mvv[r] = mv ? 1 : 0;
-      if (!mv) ++excluded;
-    }
-    p.excluded_at_rest[ju] = excluded;
+  lab::parallel_for(u(n), [&](std::size_t ju) { friction_pass(m, lg, p, ju, need_load); });
+  finish_prediction(lg, p, true);
+  return p;
   });
-  // A joint that moves only in a few short bursts (a held joint slipping) gives no usable
-  // friction data: below kMinMovingSamples (or 2 % of the rows) it is treated as at rest.
-  const std::size_t min_moving = std::max<std::size_t>(kMinMovingSamples, lg.rows / 50);
-  for (int j = 0; j < n; ++j) {
-    if (lg.rows - p.excluded_at_rest[u(j)] >= min_moving) continue;
-    std::fill(p.moving[u(j)].begin(), p.moving[u(j)].end(), std::uint8_t{0});
-    p.excluded_at_rest[u(j)] = lg.rows;
+}
+
+Result<bool> update_prediction_friction(const model::Model& m, const log::Log& lg, Prediction& p,
+                                       const std::vector<int>& joints0) {
+  bool need_load = false;
+  for (int j = 0; j < m.joints(); ++j) need_load |= m.friction(j).has_effect(model::EffectKind::load_friction);
+  if (p.rows != lg.rows || p.joints != m.joints()) return LabError{LabError::Kind::runtime, "internal: prediction of another log"};
+  if (need_load && p.load_Nm.empty()) {
+    Result<Prediction> full = predict(m, lg);
+    if (!full.ok()) return full.error();
+    p = std::move(full).value();
+    return true;
   }
-  p.hold = lab::hold_mask(lg);
-  // Non-finite results (a config or log value the dynamics cannot carry): the first such row.
-  for (int j = 0; j < n; ++j)
-    for (std::size_t r = 0; r < rows; ++r)
+  return guarded([&]() -> bool {
+    lab::parallel_for(joints0.size(), [&](std::size_t k) { friction_pass(m, lg, p, u(joints0[k]), need_load); });
+    finish_prediction(lg, p, false);
+    return true;
+  });
+}
+
+Result<std::vector<double>> predict_joint_effort(const model::Model& m, const log::Log& lg, const Prediction& base, int j) {
+  const bool need_load = m.friction(j).has_effect(model::EffectKind::load_friction);
+  if (need_load && base.load_Nm.empty()) {
+    Result<Prediction> full = predict(m, lg);
+    if (!full.ok()) return full.error();
+    return std::move(full).value().predicted[u(j)];
+  }
+  return guarded([&]() -> std::vector<double> {
+    // A prediction holding joint j only: its rigid-body torque (and load) from base.
+    Prediction p;
+    p.joints = base.joints;
+    p.rows = base.rows;
+    p.kind = base.kind;
+    const auto n = u(base.joints);
+    for (auto* g : {&p.tau_rb_Nm, &p.friction_Nm, &p.table_A_Nm, &p.predicted, &p.residual, &p.temp_C}) g->resize(n);
+    if (need_load) {
+      p.load_Nm.resize(n);
+      p.load_Nm[u(j)] = base.load_Nm[u(j)];
+    }
+    p.moving.resize(n);
+    p.rest_threshold_rad_s = base.rest_threshold_rad_s;
+    p.excluded_at_rest = base.excluded_at_rest;
+    p.tau_rb_Nm[u(j)] = base.tau_rb_Nm[u(j)];
+    friction_pass(m, lg, p, u(j), need_load);
+    for (std::size_t r = 0; r < lg.rows; ++r)
       if (!std::isfinite(p.residual[u(j)][r]))
         invalid_input(row_place(lg, r) + fmt_joint(j) + ": the prediction is not finite (rigid body " +
                       std::to_string(p.tau_rb_Nm[u(j)][r]) + " Nm, friction " + std::to_string(p.friction_Nm[u(j)][r]) +
                       " Nm): a value of the log or the config is out of range");
-  return p;
+    return std::move(p.predicted[u(j)]);
   });
 }
 }  // namespace ff::ffmodel::lablib

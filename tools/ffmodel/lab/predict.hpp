@@ -110,5 +110,14 @@ struct Prediction {
 // A non-finite prediction (a config or log value that overflows the dynamics) is an
 // invalid-input error naming the row.
 Result<Prediction> predict(const model::Model& m, const log::Log& log);
+// When m differs from the model p was predicted with only in the friction (effects, table,
+// Kt ratio, offset) of joints0, the rigid-body torques stay: p becomes predict(m, log) by
+// recomputing those joints' friction (a full predict when m needs the load of a new
+// load_friction effect). update_prediction_friction does it in place; predict_joint_effort
+// returns joint j's predicted effort alone (the moving mask is base's).
+Result<bool> update_prediction_friction(const model::Model& m, const log::Log& log, Prediction& p,
+                                       const std::vector<int>& joints0);
+Result<std::vector<double>> predict_joint_effort(const model::Model& m, const log::Log& log, const Prediction& base,
+                                                 int joint0);
 
 }  // namespace ff::ffmodel::lablib
