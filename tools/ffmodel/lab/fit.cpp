@@ -357,7 +357,18 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
         rev.changed0 = moving0;
         rev.explained = kNaN;
         try {
-          RigidBodyFit rb = identify_rigid_body(m, T, o.rigid);
+          // The scale form refuses joints with effects it cannot scale (those fit added): then
+          // the friction is kept as it is and only the links are fitted.
+          RigidBodyFit rb = [&] {
+            try {
+              return identify_rigid_body(m, T, o.rigid);
+            } catch (const CliError&) {
+              if (o.rigid.friction != FrictionForm::scale) throw;
+              RigidBodyOptions k = o.rigid;
+              k.friction = FrictionForm::keep;
+              return identify_rigid_body(m, T, k);
+            }
+          }();
           Trial t;
           t.rev = rev;
           t.after = rb.fitted;
