@@ -71,3 +71,10 @@ add_executable(bench_force bench_force.cpp)
 target_link_libraries(bench_force PRIVATE ff_model ff_config)
 target_compile_definitions(bench_force PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 ff_set_warnings(bench_force)
+
+# bench_fit: ffmodel fit on a generated 600 000-row, 6-joint log (PlantSim, tests/tools/lab_sim.hpp).
+add_executable(bench_fit bench_fit.cpp)
+target_link_libraries(bench_fit PRIVATE ff_modellab ff_config ff_model)
+target_include_directories(bench_fit PRIVATE ${PROJECT_SOURCE_DIR}/tests/tools)
+target_compile_definitions(bench_fit PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+ff_set_warnings(bench_fit)
