@@ -312,6 +312,7 @@ int main(int argc, char** argv) {
   daemon::MasterDriveIoOptions mo;
   mo.master.stop_after_missed = static_cast<std::uint32_t>(opt.max_missed);  // comm events = data_lost's rule
   mo.master.sync_last = opt.schedule == daemon::BusSchedule::sync_last;
+  mo.master.period = std::chrono::microseconds(opt.period_us);  // bus-load budget, velocity filter, start-up pacing
   std::unique_ptr<daemon::MasterDriveIo> io = daemon::make_master_drive_io(*r.robot, opt.bus, mo, err);
   if (!io) {
     std::fprintf(stderr, "%sforcefreed: %s\n", journal_prefix(3), err.c_str());

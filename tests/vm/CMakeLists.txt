@@ -26,3 +26,28 @@ if(TARGET test_ffsim AND TARGET ffsim)
     ENVIRONMENT "FF_VM_FILES=$<TARGET_FILE:ffsim>=/opt/ffsim/ffsim ${PROJECT_SOURCE_DIR}/config=/opt/ffsim/config;FF_VM_ENV=FF_RIG_SOCKETCAN=1 FF_RIG_PERIOD_MS=20 FF_FFSIM_EXE=/opt/ffsim/ffsim FF_FFSIM_CONFIG=/opt/ffsim/config FF_FFSIM_EXTRA=--watchdog-ms,500;FF_VM_GTEST_ARGS=--gtest_filter=Ffsim.all_six*:Ffsim.constant_torque*:Ffsim.injected_emcy*"
     SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS "vm" RUN_SERIAL TRUE)
 endif()
+
+# The candump log decoder and bus checks of the vcan HIL scenarios, on hand-written logs.
+add_library(ff_vm_candump STATIC candump_log.cpp)
+target_include_directories(ff_vm_candump PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ff_vm_candump PUBLIC forcefree::drivers)
+ff_set_warnings(ff_vm_candump)
+ff_add_test(test_candump_log SOURCES candump_log_test.cpp LIBS ff_vm_candump LABELS drivers)
+
+# The daemon's HIL scenarios on real SocketCAN (vcan0 and vcan0..2) with candump checking the
+# bus: test_hil_vcan runs only through run-hil-vcan.sh (in the QEMU guest, or on a host whose
+# kernel has CAN), never as a plain CTest entry (it needs vcan interfaces).
+if(TARGET ff_hil_process)
+  add_executable(test_hil_vcan hil_vcan_test.cpp)
+  target_link_libraries(test_hil_vcan PRIVATE ff_vm_candump ff_hil_process ff_config ff_log nlohmann_json::nlohmann_json
+                        GTest::gtest GTest::gtest_main)
+  target_compile_definitions(test_hil_vcan PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    FORCEFREED_EXE="$<TARGET_FILE:forcefreed>" FFSIM_EXE="$<TARGET_FILE:ffsim>" FFCTL_EXE="$<TARGET_FILE:ffctl>")
+  ff_set_warnings(test_hil_vcan)
+  add_dependencies(test_hil_vcan forcefreed ffsim ffctl)
+  add_test(NAME vm_hil_vcan
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-hil-vcan.sh --build ${PROJECT_BINARY_DIR}
+            --test $<TARGET_FILE:test_hil_vcan> --forcefreed $<TARGET_FILE:forcefreed> --ffsim $<TARGET_FILE:ffsim>
+            --ffctl $<TARGET_FILE:ffctl>)
+  set_tests_properties(vm_hil_vcan PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS "vm" RUN_SERIAL TRUE)
+endif()

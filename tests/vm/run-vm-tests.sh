@@ -5,6 +5,9 @@
 #   $FF_VM_GTEST_ARGS: gtest arguments for every binary; $FF_VM_ENV: "A=1 B=2" exported in the guest.
 #   $FF_VM_FILES: "SRC=DST ..." extra files or directories copied into the guest (not run; dynamic
 #   binaries get their libraries), e.g. the ffsim binary and the config/ it reads.
+#   $FF_VM_PRE: shell commands run in the guest before the tests (after vcan0..2 are up).
+#   $FF_VM_NO_SKIP=1: any skipped gtest counts as a failure (a guest that cannot run them).
+#   $FF_VM_TIMEOUT: seconds before the guest is killed (default 240).
 # Exit: 0 all guest tests passed with no socketcan test skipped, 1 failure, 77 skipped (no
 # qemu / busybox-static / prepared kernel: run scripts/vm-prepare).
 set -euo pipefail
@@ -29,7 +32,8 @@ ln -sf ../bin/busybox "$root/sbin/modprobe"
 cp -a "$DIR/modules/lib/modules" "$root/lib/"
 copy_libs() {
   # Dynamic binaries: copy their libraries (and the loader) at the same paths.
-  ldd "$1" 2>/dev/null | awk '$3 ~ /^\// {print $3} $1 ~ /^\// {print $1}' | while read -r lib; do
+  # Scripts and static binaries have none (ldd fails: not an error here).
+  { ldd "$1" 2>/dev/null || true; } | awk '$3 ~ /^\// {print $3} $1 ~ /^\// {print $1}' | while read -r lib; do
     mkdir -p "$root$(dirname "$lib")"
     cp -L "$lib" "$root$lib"
   done
@@ -54,12 +58,15 @@ mount -t tmpfs tmpfs /tmp
 for m in can can-raw can-dev vcan; do modprobe \$m || echo "modprobe \$m failed"; done
 for i in vcan0 vcan1 vcan2; do ip link add dev \$i type vcan && ip link set \$i up; done
 ${FF_VM_ENV:+export $FF_VM_ENV}
+${FF_VM_PRE:-}
 rc=0
 for t in /tests/*; do
   echo "=== \$t"
-  \$t --gtest_color=no ${FF_VM_GTEST_ARGS:-} > /tmp/out 2>&1 || rc=1
-  cat /tmp/out
+  # Streamed to the console as it runs (a timeout still shows how far it got).
+  { \$t --gtest_color=no ${FF_VM_GTEST_ARGS:-} 2>&1; echo \$? > /tmp/rc; } | tee /tmp/out
+  [ "\$(cat /tmp/rc)" = 0 ] || rc=1
   if grep -q "\[  SKIPPED \] BusSuite/socketcan" /tmp/out; then echo "socketcan tests skipped inside the VM"; rc=1; fi
+  if [ "${FF_VM_NO_SKIP:-0}" = 1 ] && grep -q "\[  SKIPPED \]" /tmp/out; then echo "tests skipped inside the VM"; rc=1; fi
 done
 echo "=== guest result \$rc"
 printf "\\\\00\$rc" | dd of=/dev/port bs=1 seek=244 count=1 2>/dev/null
@@ -69,7 +76,7 @@ chmod +x "$root/init"
 (cd "$root" && find . | cpio -o -H newc -R 0:0 --quiet | gzip -1) > "$work/initrd.gz"
 
 set +e
-timeout 240 qemu-system-x86_64 -accel tcg -cpu max -m 512 -smp 2 -nodefaults -no-user-config \
+timeout "${FF_VM_TIMEOUT:-240}" qemu-system-x86_64 -accel tcg -cpu max -m 512 -smp 2 -nodefaults -no-user-config \
   -display none -no-reboot -serial stdio -device isa-debug-exit,iobase=0xf4,iosize=0x04 \
   -kernel "$DIR/vmlinux" -initrd "$work/initrd.gz" -append "console=ttyS0 quiet panic=-1" </dev/null
 qrc=$?
