@@ -6,8 +6,8 @@
 // socketcan:vcan0,vcan1,vcan2 (2 drives each). Processes: candump, ffsim (the drives and the
 // plant), forcefreed, ffctl and `ffsim ctl` as an operator and a test bench would use them.
 //
-// TCG is slow and shares a loaded host: the period is 20 ms, the drive watchdog 3 s and the
-// data-lost budget 150 cycles (FF_HIL_PERIOD_US, FF_HIL_WATCHDOG_MS, FF_HIL_MAX_MISSED). The
+// TCG is slow and shares a loaded host: the period is 40 ms, the drive watchdog 3 s and the
+// data-lost budget 75 cycles (FF_HIL_PERIOD_US, FF_HIL_WATCHDOG_MS, FF_HIL_MAX_MISSED). The
 // assertions are on behaviour (modes, causes, frames and their order), never on timing; the
 // only durations are upper bounds for waiting.
 #include "candump_log.hpp"
@@ -58,9 +58,9 @@ struct Settings {
   std::string ffctl = env("FF_HIL_FFCTL", FFCTL_EXE);
   std::string candump = env("FF_HIL_CANDUMP", "/usr/bin/candump");
   std::string src = env("FF_HIL_SOURCE_DIR", FF_SOURCE_DIR);  // config/ is read from here
-  int period_us = env_int("FF_HIL_PERIOD_US", 20000);
+  int period_us = env_int("FF_HIL_PERIOD_US", 40000);
   int watchdog_ms = env_int("FF_HIL_WATCHDOG_MS", 3000);
-  int max_missed = env_int("FF_HIL_MAX_MISSED", 150);
+  int max_missed = env_int("FF_HIL_MAX_MISSED", 75);
   // Plant time per SYNC (ffsim --period-us). Equal to the period normally; in the TCG guest
   // smaller (run-hil-vcan.sh): the plant's real-time cost is fixed (250 us substeps,
   // model/plant.hpp) and a TCG vCPU on a shared host cannot step it in real time, so the plant
@@ -314,7 +314,7 @@ TEST_P(HilVcan, starts_disabled_with_every_drive_and_the_bus_shows_the_nmt_start
   ASSERT_TRUE(s.is_object()) << rig.daemon->output();
   EXPECT_EQ(s.value("mode", ""), "disabled") << s.dump();
   ASSERT_EQ(s["drives"].size(), rig.node_bus.size());
-  for (int i = 0; i < 300; ++i) {  // every drive found: its data arrives (a slow guest may lag)
+  for (int i = 0; i < 100; ++i) {  // every drive found: its data arrives (a slow guest may lag)
     bool all = true;
     for (const auto& d : s["drives"]) all = all && d["fresh"].get<bool>();
     if (all) break;
@@ -328,7 +328,7 @@ TEST_P(HilVcan, starts_disabled_with_every_drive_and_the_bus_shows_the_nmt_start
   const RunResult hold = rig.ffctl({"mode", "hold"});
   ASSERT_EQ(hold.rc, 0) << hold.out << hold.err;
   ASSERT_TRUE(rig.wait_mode("hold")) << rig.events();
-  for (int i = 0; i < 100; ++i) {  // every drive reports Operation enabled
+  for (int i = 0; i < 50; ++i) {  // every drive reports Operation enabled
     s = rig.status();
     bool all = true;
     for (const auto& d : s["drives"]) all = all && d["enabled"].get<bool>();
@@ -377,7 +377,10 @@ TEST_P(HilVcan, hold_teach_by_hand_keepalive_loss_to_hold_then_record_and_play) 
   ASSERT_TRUE(rig.wait_mode("hold")) << rig.events();
   // The wrist is locked (held) while teaching: its light joints with the TCG guest's delays
   // ran away (speed fault); the hand moves J1-J3.
-  for (const char* j : {"4", "5", "6"}) ASSERT_EQ(rig.ffctl({"lock", j}).rc, 0);
+  for (const char* j : {"4", "5", "6"}) {
+    const RunResult lock = rig.ffctl({"lock", j});
+    ASSERT_EQ(lock.rc, 0) << lock.out << lock.err << rig.events();
+  }
   std::this_thread::sleep_for(1s);
   const json s0 = rig.status();
   const double j1_0 = rig.q_deg(s0, 1), j2_0 = rig.q_deg(s0, 2), j3_0 = rig.q_deg(s0, 3);

@@ -34,10 +34,10 @@ ffctl=${ffctl:-$build/tools/ffctl/ffctl}
 for b in "$test" "$forcefreed" "$ffsim" "$ffctl"; do
   [ -x "$b" ] || { echo "run-hil-vcan: $b not built" >&2; exit 1; }
 done
-# The guest is slow (TCG; on a loaded 2-core host its vCPUs stall for up to ~2 s): 20 ms
-# period, 3 s drive watchdog, 150 cycles (3 s) of data-lost budget (hil_vcan_test.cpp). A
+# The guest is slow (TCG; on a loaded 2-core host its vCPUs stall for up to ~2 s): 40 ms
+# period, 3 s drive watchdog, 75 cycles (3 s) of data-lost budget (hil_vcan_test.cpp). A
 # cabinet may pass smaller values in the environment.
-period_us=${FF_HIL_PERIOD_US:-20000} watchdog_ms=${FF_HIL_WATCHDOG_MS:-3000} max_missed=${FF_HIL_MAX_MISSED:-150}
+period_us=${FF_HIL_PERIOD_US:-40000} watchdog_ms=${FF_HIL_WATCHDOG_MS:-3000} max_missed=${FF_HIL_MAX_MISSED:-75}
 # ffsim's plant time per SYNC: in the guest a quarter of the period (slow motion: a TCG vCPU
 # cannot step the plant's 250 us substeps in real time); on a host the period itself.
 plant_host=${FF_HIL_PLANT_PERIOD_US:-$period_us} plant_vm=${FF_HIL_PLANT_PERIOD_US:-$((period_us / 4))}
