@@ -421,9 +421,12 @@ TEST_P(HilVcan, hold_teach_by_hand_keepalive_loss_to_hold_then_record_and_play) 
   // Under a loaded host the guest can stall longer than the 200 ms keepalive timeout: teach
   // then ends in hold on its own, which is the behaviour asked for; it is reported, not failed.
   if (rig.mode() != "teach") std::printf("  note: teach ended before the pendant was killed (keepalive late): %s\n", rig.events().c_str());
-  ::kill(teach->pid(), SIGKILL);  // no release message: the keepalive just stops
+  // A frozen pendant (SIGSTOP: the connection stays open, the keepalives stop) ends teach by
+  // the keepalive timeout; then it is killed.
+  ::kill(teach->pid(), SIGSTOP);
   EXPECT_TRUE(rig.wait_mode("hold")) << rig.events();
   EXPECT_NE(rig.events().find("keepalive_lost"), std::string::npos) << rig.events();
+  ::kill(teach->pid(), SIGKILL);
   std::printf("  hand pulling with <= 30 N: hold moved %.2f deg, teach moved %.2f deg (J1-J3, max)\n", hold_moved, teach_moved);
   EXPECT_LT(hold_moved, 0.5);
   EXPECT_GT(teach_moved, 1.0);
@@ -672,15 +675,11 @@ TEST_P(HilVcan, vcan0_down_in_hold_faults_with_the_bus_as_cause_and_recovers_aft
   std::size_t on_vcan0 = 0;
   for (const auto& f : log.frames) on_vcan0 += f.iface == "vcan0" && f.t_s > t_down + 0.2 && f.t_s < t_up - 0.2;
   EXPECT_EQ(on_vcan0, 0u);
-  // The drives of vcan0 get the NMT start-up again after up, and the cycle runs again.
-  for (const int node : rig.nodes_on("vcan0")) {
-    bool started = false;
-    for (const auto& c : vmtest::nmt_commands(log, {t_up, t_end}))
-      started = started || (c.node == node && c.command == static_cast<std::uint8_t>(co::NmtCommand::Start));
-    EXPECT_TRUE(started) << "node " << node << " not started again after up";
-  }
+  // After up the cycle runs on vcan0 again and its drives are back in Operation enabled.
   const double restart = vmtest::last_sync_s(log, "vcan0", {t_up, t_end});
   EXPECT_GT(restart, t_up) << "no SYNC on vcan0 after up";
+  for (const int node : rig.nodes_on("vcan0"))
+    EXPECT_EQ(last_state(log, node, {t_up, t_end}), cia::State::OperationEnabled) << "node " << node << " after up and hold";
 }
 
 INSTANTIATE_TEST_SUITE_P(Layouts, HilVcan,
