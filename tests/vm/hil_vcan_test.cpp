@@ -570,9 +570,18 @@ TEST_P(HilVcan, a_killed_daemon_leaves_the_drives_to_their_watchdog_and_a_restar
   ASSERT_TRUE(rig.wait_mode("hold"));
   for (const char* j : {"4", "5", "6"}) ASSERT_EQ(rig.ffctl({"lock", j}).rc, 0);
   ASSERT_EQ(rig.sim({"hand", "--offset", "0.2,0.15,-0.1", "--stiffness", "300", "--damping", "80", "--max-force", "30"}).rc, 0);
-  auto teach = rig.teach();
-  ASSERT_TRUE(rig.wait_mode("teach")) << teach->output() << rig.events();
-  std::this_thread::sleep_for(1s);
+  // ffctl teach; on a loaded host a guest stall longer than the 200 ms keepalive timeout can end
+  // teach on its own (ffctl then exits): started again, at most 3 times, and reported.
+  std::unique_ptr<Process> teach;
+  bool in_teach = false;
+  for (int attempt = 0; attempt < 3 && !in_teach; ++attempt) {
+    teach = rig.teach();
+    in_teach = rig.wait_mode("teach", 20s);
+    if (in_teach) std::this_thread::sleep_for(1s);
+    in_teach = in_teach && teach->running() && rig.mode() == "teach";
+    if (!in_teach) std::printf("  note: teach attempt %d ended early\n", attempt + 1);
+  }
+  ASSERT_TRUE(in_teach) << teach->output() << rig.events();
   const double t_kill = realtime_s();
   ::kill(rig.daemon->pid(), SIGKILL);
   rig.daemon->stop();
@@ -638,6 +647,7 @@ TEST_P(HilVcan, vcan0_down_in_hold_faults_with_the_bus_as_cause_and_recovers_aft
   const double t_down = realtime_s();
   const RunResult down = run({"/bin/sh", "-c", "ip link set vcan0 down"});
   ASSERT_EQ(down.rc, 0) << down.out << down.err;
+  const double t_is_down = realtime_s();
   struct Up {
     ~Up() { (void)run({"/bin/sh", "-c", "ip link set vcan0 up"}); }
   } up_on_exit;
@@ -658,6 +668,7 @@ TEST_P(HilVcan, vcan0_down_in_hold_faults_with_the_bus_as_cause_and_recovers_aft
   EXPECT_NE(s1["fault_causes"].dump().find("data_lost"), std::string::npos) << s1.dump();
   EXPECT_EQ(rig.ffctl({"reset"}).rc, 3) << rig.events();  // vcan0 still down
   EXPECT_NE(rig.mode(), "hold");
+  const double t_up_cmd = realtime_s();
   const RunResult up = run({"/bin/sh", "-c", "ip link set vcan0 up"});
   ASSERT_EQ(up.rc, 0) << up.out << up.err;
   const double t_up = realtime_s();
@@ -673,7 +684,7 @@ TEST_P(HilVcan, vcan0_down_in_hold_faults_with_the_bus_as_cause_and_recovers_aft
   check_cyclic(rig, log, cyclic_window(log, rig, t0, t_down), "before vcan0 down");
   // Nothing on vcan0 while it was down (candump -D kept recording).
   std::size_t on_vcan0 = 0;
-  for (const auto& f : log.frames) on_vcan0 += f.iface == "vcan0" && f.t_s > t_down + 0.2 && f.t_s < t_up - 0.2;
+  for (const auto& f : log.frames) on_vcan0 += f.iface == "vcan0" && f.t_s > t_is_down && f.t_s < t_up_cmd;
   EXPECT_EQ(on_vcan0, 0u);
   // After up the cycle runs on vcan0 again and its drives are back in Operation enabled.
   const double restart = vmtest::last_sync_s(log, "vcan0", {t_up, t_end});

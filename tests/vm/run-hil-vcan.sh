@@ -74,6 +74,9 @@ case $where in
   vm)
     command -v candump >/dev/null || { echo "SKIP: candump (can-utils) not installed; run scripts/vm-prepare"; exit 77; }
     command -v chrt >/dev/null || { echo "run-hil-vcan: chrt (util-linux) not found" >&2; exit 1; }
+    # One boot, under 5 minutes on a 2-core host: every scenario on the cabinet layout
+    # (vcan0..2), the start-up on vcan0 alone; `-- --gtest_filter=*` runs all 14.
+    [ ${#gtest_args[@]} -gt 0 ] || gtest_args=("--gtest_filter=*three_buses:*starts_disabled*one_bus")
     set +e
     # Large socket buffers in the guest: a TCG vCPU can stall for a few hundred ms on a busy
     # host, and no socket (ffsim's, the daemon's, candump's) may drop frames meanwhile.
@@ -83,9 +86,6 @@ $(command -v candump)=/usr/bin/candump $(command -v chrt)=/usr/bin/chrt $src/con
 FF_HIL_CANDUMP=/usr/bin/candump FF_HIL_SOURCE_DIR=/opt/ff/src FF_HIL_PERIOD_US=$period_us FF_HIL_WATCHDOG_MS=$watchdog_ms \
 FF_HIL_MAX_MISSED=$max_missed FF_HIL_PLANT_PERIOD_US=$plant_vm" \
     FF_VM_PRE="echo 8388608 > /proc/sys/net/core/rmem_max; echo 4194304 > /proc/sys/net/core/rmem_default" \
-    # One boot, under 5 minutes on a 2-core host: every scenario on the cabinet layout
-    # (vcan0..2), the start-up on vcan0 alone; `-- --gtest_filter=*` runs all 14.
-    [ ${#gtest_args[@]} -gt 0 ] || gtest_args=("--gtest_filter=*three_buses:*starts_disabled*one_bus")
     FF_VM_GTEST_ARGS="${gtest_args[*]}" FF_VM_NO_SKIP=1 FF_VM_TIMEOUT=${FF_VM_TIMEOUT:-560} \
       "$here/run-vm-tests.sh" "$test"
     rc=$?
