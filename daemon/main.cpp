@@ -81,6 +81,7 @@ void usage(std::FILE* to) {
       "  --period-us N         cycle period (default 1000)\n"
       "  --max-missed N        consecutive cycles without drive data before a fault (default 3)\n"
       "  --overrun-budget N    deadlines the cycle may miss at once before a fault (default 5)\n"
+      "  --keepalive-ms N      teach falls back to hold after N ms without an enabling keepalive (default 200)\n"
       "  --schedule S          bus schedule: sync-last (default: inputs since the last SYNC, law,\n"
       "                        RPDOs, SYNC; never waits on the bus) or wait (SYNC, wait for the\n"
       "                        TPDOs until 60 % of the period, law, RPDOs): daemon/rt_loop.hpp\n"
@@ -98,6 +99,7 @@ struct Options {
   int priority = 80, cpu = -1, period_us = 1000, max_missed = 3, overrun_budget = 5, drive_retry_ms = 1000;
   int pendant_priority = -1;  // -1: priority - 10
   int recorder_min_free_kb = 16384;
+  int keepalive_ms = 200;  // enabling keepalive timeout: teach -> hold
 };
 
 // 0: parsed; otherwise the exit code.
@@ -166,6 +168,8 @@ int parse(int argc, char** argv, Options& o) {
       ok = number(o.max_missed, 1, 1000);
     } else if (arg == "--overrun-budget") {
       ok = number(o.overrun_budget, 1, 100000);
+    } else if (arg == "--keepalive-ms") {
+      ok = number(o.keepalive_ms, 50, 5000);
     } else {
       std::cerr << "forcefreed: unknown argument '" << arg << "'\n";
       usage(stderr);
@@ -174,7 +178,7 @@ int parse(int argc, char** argv, Options& o) {
     if (!ok) {
       std::cerr << "forcefreed: " << arg << " needs a value"
                 << (arg == "--priority" || arg == "--cpu" || arg == "--period-us" || arg == "--max-missed" || arg == "--overrun-budget" ||
-                           arg == "--drive-retry-ms" || arg == "--pendant-priority" || arg == "--recorder-min-free-kb"
+                           arg == "--drive-retry-ms" || arg == "--pendant-priority" || arg == "--recorder-min-free-kb" || arg == "--keepalive-ms"
                        ? " (a number in range)"
                        : "") << "\n";
       usage(stderr);
@@ -337,6 +341,7 @@ int main(int argc, char** argv) {
   cc.period = std::chrono::microseconds(opt.period_us);
   cc.max_missed_cycles = static_cast<std::uint32_t>(opt.max_missed);
   cc.overrun_budget = opt.overrun_budget;
+  cc.keepalive_timeout = std::chrono::milliseconds(opt.keepalive_ms);
   // Heap: the telemetry ring alone is several MB. rt_ok is decided once the RT thread runs.
   auto cycle = std::make_unique<daemon::ControlCycle>(*model, *io, cc, false);
   daemon::Recorder recorder(cycle->telemetry(), *model, opt.log_dir, 2000, std::uint64_t{1024} * static_cast<std::uint64_t>(opt.recorder_min_free_kb));

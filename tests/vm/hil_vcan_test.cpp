@@ -61,6 +61,8 @@ struct Settings {
   int period_us = env_int("FF_HIL_PERIOD_US", 40000);
   int watchdog_ms = env_int("FF_HIL_WATCHDOG_MS", 3000);
   int max_missed = env_int("FF_HIL_MAX_MISSED", 75);
+  // forcefreed --keepalive-ms: a guest vCPU stall longer than the 200 ms default ends teach.
+  int keepalive_ms = env_int("FF_HIL_KEEPALIVE_MS", 200);
   // Plant time per SYNC (ffsim --period-us). Equal to the period normally; in the TCG guest
   // smaller (run-hil-vcan.sh): the plant's real-time cost is fixed (250 us substeps,
   // model/plant.hpp) and a TCG vCPU on a shared host cannot step it in real time, so the plant
@@ -174,7 +176,7 @@ class VcanRig {
         settings().forcefreed, "--config", settings().robot(), "--bus", layout.bus(), "--socket", socket, "--status-socket",
         dir.path() + "/" + name + "-status.sock", "--log-dir", dir.path() + "/logs", "--no-rt", "--period-us",
         std::to_string(settings().period_us), "--max-missed", std::to_string(settings().max_missed), "--overrun-budget", "1000",
-        "--drive-retry-ms", "500"});
+        "--drive-retry-ms", "500", "--keepalive-ms", std::to_string(settings().keepalive_ms)});
     if (!daemon->wait_for("forcefreed: ready", 90s)) throw std::runtime_error("forcefreed did not start: " + daemon->output());
   }
   void start_all() {

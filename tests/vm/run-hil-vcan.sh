@@ -41,6 +41,9 @@ period_us=${FF_HIL_PERIOD_US:-40000} watchdog_ms=${FF_HIL_WATCHDOG_MS:-3000} max
 # ffsim's plant time per SYNC: in the guest a quarter of the period (slow motion: a TCG vCPU
 # cannot step the plant's 250 us substeps in real time); on a host the period itself.
 plant_host=${FF_HIL_PLANT_PERIOD_US:-$period_us} plant_vm=${FF_HIL_PLANT_PERIOD_US:-$((period_us / 4))}
+# forcefreed --keepalive-ms: 200 (the default) on a host; 1000 in the guest, whose vCPUs stall
+# for longer than 200 ms on a loaded host (teach then ended on its own).
+keepalive_host=${FF_HIL_KEEPALIVE_MS:-200} keepalive_vm=${FF_HIL_KEEPALIVE_MS:-1000}
 
 host_has_vcan() {
   [ "$(id -u)" -eq 0 ] || return 1
@@ -65,7 +68,7 @@ case $where in
     set +e
     FF_HIL_FORCEFREED=$forcefreed FF_HIL_FFSIM=$ffsim FF_HIL_FFCTL=$ffctl FF_HIL_CANDUMP=$(command -v candump) \
       FF_HIL_SOURCE_DIR=$src FF_HIL_PERIOD_US=$period_us FF_HIL_WATCHDOG_MS=$watchdog_ms FF_HIL_MAX_MISSED=$max_missed \
-      FF_HIL_PLANT_PERIOD_US=$plant_host "$test" "${gtest_args[@]}" | tee /tmp/run-hil-vcan-$$.out
+      FF_HIL_PLANT_PERIOD_US=$plant_host FF_HIL_KEEPALIVE_MS=$keepalive_host "$test" "${gtest_args[@]}" | tee /tmp/run-hil-vcan-$$.out
     rc=${PIPESTATUS[0]}
     set -e
     if [ "$rc" -eq 0 ] && grep -q "\[  SKIPPED \]" /tmp/run-hil-vcan-$$.out; then echo "run-hil-vcan: scenarios skipped"; rc=1; fi
@@ -84,7 +87,7 @@ case $where in
 $(command -v candump)=/usr/bin/candump $(command -v chrt)=/usr/bin/chrt $src/config=/opt/ff/src/config" \
     FF_VM_ENV="FF_HIL_FORCEFREED=/opt/ff/bin/forcefreed FF_HIL_FFSIM=/opt/ff/bin/ffsim FF_HIL_FFCTL=/opt/ff/bin/ffctl \
 FF_HIL_CANDUMP=/usr/bin/candump FF_HIL_SOURCE_DIR=/opt/ff/src FF_HIL_PERIOD_US=$period_us FF_HIL_WATCHDOG_MS=$watchdog_ms \
-FF_HIL_MAX_MISSED=$max_missed FF_HIL_PLANT_PERIOD_US=$plant_vm" \
+FF_HIL_MAX_MISSED=$max_missed FF_HIL_PLANT_PERIOD_US=$plant_vm FF_HIL_KEEPALIVE_MS=$keepalive_vm" \
     FF_VM_PRE="echo 8388608 > /proc/sys/net/core/rmem_max; echo 4194304 > /proc/sys/net/core/rmem_default" \
     FF_VM_GTEST_ARGS="${gtest_args[*]}" FF_VM_NO_SKIP=1 FF_VM_TIMEOUT=${FF_VM_TIMEOUT:-560} \
       "$here/run-vm-tests.sh" "$test"
