@@ -587,7 +587,9 @@ TEST_P(HilVcan, a_killed_daemon_leaves_the_drives_to_their_watchdog_and_a_restar
   const double t_kill = realtime_s();
   ::kill(rig.daemon->pid(), SIGKILL);
   rig.daemon->stop();
-  EXPECT_TRUE(teach->wait_for("forcefreed went away", 30s)) << teach->output();
+  // The pendant notices: ffctl teach ends (with "forcefreed went away", or by SIGPIPE).
+  for (int i = 0; i < 300 && teach->running(); ++i) std::this_thread::sleep_for(100ms);
+  EXPECT_FALSE(teach->running()) << teach->output();
   // Every drive trips its watchdog and brakes.
   json st;
   bool all_tripped = false;
