@@ -49,7 +49,7 @@ add_library(ff_version INTERFACE)
 target_include_directories(ff_version INTERFACE $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>)
 add_dependencies(ff_version ff_version_header)
 
-# One library target per component; dependencies run one way (DESIGN.md):
+# One library target per component; dependencies run one way (docs/design.md):
 # model (pure) <- config <- drivers, rt <- daemon, tools; log (format v1) <- daemon, tools.
 foreach(component model config log rt drivers daemon tools)
   if(EXISTS ${PROJECT_SOURCE_DIR}/${component}/CMakeLists.txt)

@@ -1,4 +1,4 @@
-// The 1 kHz control cycle of forcefreed (DESIGN.md "Shape"): read every drive, take the
+// The 1 kHz control cycle of forcefreed (docs/design.md "Shape"): read every drive, take the
 // drive events and pending commands (and the estop flag), run the mode's control law, clamp,
 // supervise (daemon/fault_monitor.hpp: every fault decision, after the law), write every
 // drive, publish telemetry and status. step() is RT: noexcept, no allocation, no locks, no

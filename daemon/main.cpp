@@ -1,4 +1,4 @@
-// forcefreed: the daemon (DESIGN.md "Shape", "Contracts").
+// forcefreed: the daemon (docs/design.md "Shape", "Contracts").
 //
 //   forcefreed --config FILE --check            validate: 0 valid, 2 invalid (FILE:LINE:COL: ...)
 //   forcefreed --config FILE [--bus BUS] [--socket PATH] [--status-socket PATH] [--no-rt] ...

@@ -202,7 +202,7 @@ inline constexpr std::array<std::string_view, 7> kEventKindNames{
 inline constexpr std::array<std::string_view, 5> kDriveEventNames{
     {"none", "emcy", "nmt", "state", "comm"}};
 
-// ffctl's exit codes (DESIGN.md "Contracts").
+// ffctl's exit codes (docs/design.md "Contracts").
 inline constexpr int kExitOk = 0, kExitRuntime = 1, kExitInvalid = 2, kExitRefused = 3;
 
 }  // namespace ff::daemon::protocol

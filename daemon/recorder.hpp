@@ -1,5 +1,5 @@
 // The recorder: a non-RT thread that drains the cycle's telemetry ring every few ms and
-// (while recording) writes every sample as log format v1 (DESIGN.md; ffmodel reads it
+// (while recording) writes every sample as log format v1 (docs/design.md; ffmodel reads it
 // directly). It always drains, recording or not, so the ring never fills in normal use and
 // it keeps the last `flight_samples` samples: when the mode turns to fault it writes them
 // as a flight-recorder log next to the recordings.

@@ -1,5 +1,5 @@
 #pragma once
-// CAN bus interface of forcefree (DESIGN.md "Shape": buses socketcan:IFACE[,IFACE...] and sim:NAME).
+// CAN bus interface of forcefree (docs/design.md "Shape": buses socketcan:IFACE[,IFACE...] and sim:NAME).
 //
 // Frame layout is the kernel's `struct can_frame` (linux/can.h): can_id with the EFF/RTR/ERR
 // flags in bits 31..29, len 0..8, data[8]. Only classic CAN 2.0 frames are carried.

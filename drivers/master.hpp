@@ -2,7 +2,7 @@
 // CANopen / CiA 402 cyclic master over one or more CAN buses (EtherCAT-style: process image
 // in, process image out, once per period).
 //
-// Threads (see DESIGN.md "Shape"):
+// Threads (see docs/design.md "Shape"):
 //   configure(), startup(), shutdown(), sdo_*()  -- non-RT, may fail with a rich error, may
 //                                                  allocate; never concurrently with cycle().
 //   cycle() / collect() / send_targets()         -- RT thread only: noexcept, no allocation,

@@ -1,4 +1,4 @@
-# ff_log: log format v1 (DESIGN.md "Log format v1"), reader and writer. Shared by the
+# ff_log: log format v1 (docs/design.md "Log format v1"), reader and writer. Shared by the
 # recorder (daemon), the emulator and the model lab. No dependency on model/ or config/.
 add_library(ff_log log_v1.cpp populate.cpp)
 add_library(forcefree::log ALIAS ff_log)

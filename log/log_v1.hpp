@@ -1,4 +1,4 @@
-// Log format v1 (DESIGN.md "Log format v1"): reader and writer. Not RT (tool side only).
+// Log format v1 (docs/design.md "Log format v1"): reader and writer. Not RT (tool side only).
 //
 // File layout
 //   # forcefree log v1          <- optional format line; another version is rejected

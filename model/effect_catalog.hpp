@@ -1,4 +1,4 @@
-// The effect vocabulary of DESIGN.md as one constexpr table: name, scope, parameters
+// The effect vocabulary of docs/design.md as one constexpr table: name, scope, parameters
 // (name with unit, range, default), whether it is linear in its parameters, one sentence
 // of physics. config/ validates EffectSpec against it; model/effects.hpp evaluates it;
 // the model lab ranks candidates from it. Not RT (configure time only).
@@ -48,7 +48,7 @@ struct EffectInfo {
   std::string_view physics;  // one sentence, used by diagnose and --help
 };
 
-// All effects, in DESIGN.md order.
+// All effects, in docs/design.md order.
 std::span<const EffectInfo> effect_catalog() noexcept;
 const EffectInfo* find_effect(std::string_view name) noexcept;
 const EffectInfo& effect_info(EffectKind kind) noexcept;

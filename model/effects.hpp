@@ -1,4 +1,4 @@
-// Friction and the other effects of the DESIGN.md vocabulary, written once: the same
+// Friction and the other effects of the docs/design.md vocabulary, written once: the same
 // objects serve the controller's model, the emulator's truth and the model lab.
 //
 // Sign convention: a friction-like effect's value is the torque the motor must supply to

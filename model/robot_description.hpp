@@ -26,7 +26,7 @@ enum class StaticFrictionMethod {
 };
 
 // Units of a friction table. Paper 000 Table IV is read as current [A] over joint speed
-// [deg/s] (DESIGN.md: only that reading matches Table V for J1 and J4). Changing the
+// [deg/s] (docs/design.md: only that reading matches Table V for J1 and J4). Changing the
 // reading is a change of these two fields, nothing else.
 enum class EffortUnit { current_A, torque_Nm };
 enum class VelocityUnit { rad_s, deg_s };
@@ -47,7 +47,7 @@ struct FrictionTable {
   std::vector<FrictionSet> sets;  // sorted by temperature; may be empty (no eq. 9 term)
 };
 
-// An effect of the DESIGN.md vocabulary beyond the eq. (9) table, as named parameters
+// An effect of the docs/design.md vocabulary beyond the eq. (9) table, as named parameters
 // (names carry their units, e.g. "fs_Nm", "vs_rad_s"); model/effects.hpp lists the
 // parameters every effect accepts.
 struct EffectSpec {

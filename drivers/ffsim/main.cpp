@@ -1,4 +1,4 @@
-// ffsim: the vcan loopback emulator (DESIGN.md "Shape", drivers/ffsim/emulator.hpp).
+// ffsim: the vcan loopback emulator (docs/design.md "Shape", drivers/ffsim/emulator.hpp).
 //   ffsim --plant PLANT.yaml --bus sim:NAME|socketcan:IFACE[,IFACE...] [--period-us N] [--watchdog-ms N]
 //         [--capture FILE.pcap|FILE.log] [--ctl SOCKET] [--truth-log FILE] [--check]
 //         [--strict-lockstep] [--initial-deg Q1,Q2,...]

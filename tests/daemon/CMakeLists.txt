@@ -20,7 +20,7 @@ if(TARGET ffctl)
   add_dependencies(daemon_ffctl_test ffctl)
 endif()
 
-# Process-level tests of forcefreed (DESIGN.md contracts: exit 0 valid, 2 invalid with
+# Process-level tests of forcefreed (docs/design.md contracts: exit 0 valid, 2 invalid with
 # FILE:LINE:COL: message, 1 runtime failure).
 if(NOT TARGET forcefreed)
   return()

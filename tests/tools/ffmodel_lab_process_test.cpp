@@ -1,4 +1,4 @@
-// Process tests of ffmodel compare / diagnose / add: the JSON contract of DESIGN.md, exit codes
+// Process tests of ffmodel compare / diagnose / add: the JSON contract of docs/design.md, exit codes
 // (2 invalid input with FILE:LINE:COL, 3 refused), splicing keeps the input's comments, and
 // bad logs (missing columns, malformed rows, non-finite, time backwards, joint count).
 #include "lab_sim.hpp"

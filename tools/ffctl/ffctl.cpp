@@ -1,5 +1,5 @@
 // ffctl: the teach-pendant client of forcefreed. Speaks only the socket protocol of
-// daemon/pendant_protocol.hpp (DESIGN.md: ffctl talks to the daemon only through it).
+// daemon/pendant_protocol.hpp (docs/design.md: ffctl talks to the daemon only through it).
 // Exit codes: 0 ok, 1 runtime failure (daemon not reachable, no answer), 2 invalid
 // arguments, 3 refused (state machine or permissions; the reason is printed).
 #include "daemon/pendant_protocol.hpp"

@@ -1,7 +1,7 @@
 // Shared pieces of the ffmodel commands: argument parsing, exit codes, loading a robot file
 // into a model, JSON output helpers. Not RT.
 //
-// Exit codes (DESIGN.md "Contracts"): 0 success, 1 runtime failure, 2 invalid input (config,
+// Exit codes (docs/design.md "Contracts"): 0 success, 1 runtime failure, 2 invalid input (config,
 // arguments, log: config and log errors print as FILE:LINE:COL: message), 3 refused (e.g.
 // add --out equal to --config without --in-place).
 #pragma once

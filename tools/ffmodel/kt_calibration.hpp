@@ -5,7 +5,7 @@
 //     -J^T F_ext = K_denso tau_denso - G(q),
 // assuming no friction at rest. Here the known payload's weight takes the sensor's place
 // (J^T F of a mass m at com is its gravity torque), and friction at rest -- indeterminate,
-// anywhere within +-breakaway (DESIGN.md) -- is not assumed away but cancelled:
+// anywhere within +-breakaway (docs/design.md) -- is not assumed away but cancelled:
 //   - the same poses are held twice, without (log L) and with (log L2) the payload, and only
 //     the DIFFERENCE is used: static friction, the current offset i0 and errors of the arm's
 //     own gravity model cancel to first order;

@@ -1,4 +1,4 @@
-// ffmodel: the model lab (DESIGN.md). ffmodel COMMAND [options]; ffmodel COMMAND --help.
+// ffmodel: the model lab (docs/design.md). ffmodel COMMAND [options]; ffmodel COMMAND --help.
 #include "tools/ffmodel/cli.hpp"
 #include "tools/ffmodel/commands.hpp"
 #include "forcefree/version.hpp"

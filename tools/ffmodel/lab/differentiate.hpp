@@ -1,6 +1,6 @@
 // Numerical differentiation of logged signals using the logged time stamps. Not RT.
 //
-// Central difference over +-N samples (DESIGN.md "ffmodel JSON", --diff-window):
+// Central difference over +-N samples (docs/design.md "ffmodel JSON", --diff-window):
 //
 //     d[i] = (x[i+n] - x[i-n]) / (t[i+n] - t[i-n]),   n = min(N, i, len-1-i)
 //

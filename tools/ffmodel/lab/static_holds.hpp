@@ -11,7 +11,7 @@
 // Per hold: mean q, mean effort, the standard error of that mean (sample std / sqrt(n)), and
 // per joint the approach direction: the sign of dq in the last row before the run in which the
 // joint moved (|dq_j| >= its threshold); 0 when it did not move before the hold. Static
-// friction depends on it (DESIGN.md: at rest friction is anywhere within +-breakaway).
+// friction depends on it (docs/design.md: at rest friction is anywhere within +-breakaway).
 #pragma once
 
 #include <cstddef>

@@ -5,7 +5,7 @@
 //     residual r = measured - predicted     (r > 0: the model predicts too little)
 //
 // An optional mask (same length, nonzero = use the sample) lets callers drop samples that
-// must not be scored, e.g. near zero velocity where friction is indeterminate (DESIGN.md).
+// must not be scored, e.g. near zero velocity where friction is indeterminate (docs/design.md).
 // An empty mask uses every sample. Sizes that differ throw std::invalid_argument.
 #pragma once
 
