@@ -36,13 +36,6 @@ constexpr const char* kHelp =
     "Exit codes: 0 ok (also when nothing was added: C2 is then C's text), 1 runtime failure, 2 invalid\n"
     "input, 3 refused (--out equal to --config without --in-place).\n";
 
-double fraction_arg(const Args& a) {
-  if (!a.has("holdout")) return 0.3;
-  const std::vector<double> v = parse_number_list("holdout", a.get("holdout"));
-  if (v.size() != 1 || !(v[0] > 0.0 && v[0] < 1.0))
-    throw CliError(kExitInvalid, "--holdout expects a fraction in (0, 1), got '" + a.get("holdout") + "'");
-  return v[0];
-}
 }  // namespace
 
 int cmd_fit(int argc, char** argv, int first) {
@@ -73,31 +66,14 @@ int cmd_fit(int argc, char** argv, int first) {
     if (v.size() != 1 || !(v[0] > 0.0)) throw CliError(kExitInvalid, "--rated-payload-kg takes one positive number");
     fo.rated_payload_kg = v[0];
   }
-  const double holdout = fraction_arg(a);
   const LoadedRobot r = load_robot(config);
   const model::Model& m = r.model;
   const int n = m.joints();
   const LogLoadOptions lo = LogLoadOptions::from_args(a);
-  const log::Log full = load_log(a.get("log"), m, lo);
-  log::Log train, val;
-  std::string split;
-  if (a.has("validate")) {
-    train = full;
-    val = load_log(a.get("validate"), m, lo);
-    if (val.effort_kind != full.effort_kind)
-      throw CliError(kExitInvalid, val.file + ":1:1: the validation log's effort unit differs from " + full.file + "'s");
-    split = "fitted on " + full.file + " (" + std::to_string(full.rows) + " rows), validated on " + val.file + " (" +
-            std::to_string(val.rows) + " rows)";
-  } else {
-    const auto cut = static_cast<std::size_t>(std::floor((1.0 - holdout) * static_cast<double>(full.rows)));
-    if (cut < 100 || full.rows - cut < 100)
-      throw CliError(kExitInvalid, full.file + ": " + std::to_string(full.rows) + " rows: too few to split " +
-                                       fmt("%.0f/%.0f %%", 100 * (1 - holdout), 100 * holdout));
-    const bool keep_ddq = log_file_has_ddq(full.file);
-    train = slice_log(full, 0, cut, keep_ddq, lo.diff_window);
-    val = slice_log(full, cut, full.rows, keep_ddq, lo.diff_window);
-    split = fmt("time split: rows 1-%zu fitted (%.0f %%), rows %zu-%zu validate", cut, 100 * (1 - holdout), cut + 1, full.rows);
-  }
+  const FitValidationLogs logs = fit_validation_logs(a, m, lo);
+  const log::Log& train = logs.fit;
+  const log::Log& val = logs.validation;
+  const std::string& split = logs.described;
   const double t_split = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (stderr_is_tty()) std::cerr << "fitting on " << train.rows << " rows, validating on " << val.rows << " rows...\n";
   const lablib::FitResult res = unwrap(lablib::fit_model(m, train, val, fo));
@@ -136,9 +112,9 @@ int cmd_fit(int argc, char** argv, int first) {
       throw CliError(kExitRuntime, fmt("internal error: the written %s scores %.6g on joint %d, the fitted model %.6g",
                                        out.c_str(), rw.back(), j + 1, e));
   }
-  const std::string unit(log::effort_unit(full.effort_kind));
+  const std::string unit(log::effort_unit(train.effort_kind));
   const Json table = lablib::fit_revisions_json(res);
-  const std::string rev = record_revision(history_dir(a, out), command_line(argc, argv), config, out, full.file, unit,
+  const std::string rev = record_revision(history_dir(a, out), command_line(argc, argv), config, out, train.file, unit,
                                           res.val_before, rw, &table);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   int kept = 0;

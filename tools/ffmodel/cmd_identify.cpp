@@ -304,26 +304,10 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
   const model::Model& m = r.model;
   const int n = m.joints();
   const LogLoadOptions lo = LogLoadOptions::from_args(a);
-  const log::Log full = load_log(a.get("log"), m, lo);
-  log::Log fit_log, val_log;
-  std::string split;
-  if (a.has("validate")) {
-    fit_log = full;
-    val_log = load_log(a.get("validate"), m, lo);
-    split = "fit on " + full.file + " (" + std::to_string(full.rows) + " rows), scored on " + val_log.file + " (" +
-            std::to_string(val_log.rows) + " rows)";
-  } else {
-    const double f = a.has("holdout") ? parse_number_list("holdout", a.get("holdout")).at(0) : 0.3;
-    if (!(f > 0.0 && f < 1.0)) throw CliError(kExitInvalid, "--holdout expects a fraction in (0, 1), got '" + a.get("holdout") + "'");
-    const auto cut = static_cast<std::size_t>(std::floor((1.0 - f) * static_cast<double>(full.rows)));
-    if (cut < 100 || full.rows - cut < 100)
-      throw CliError(kExitInvalid, full.file + ": " + std::to_string(full.rows) + " rows: too few to split " +
-                                       fmt("%.0f/%.0f %%", 100 * (1 - f), 100 * f));
-    const bool keep_ddq = log_file_has_ddq(full.file);
-    fit_log = slice_log(full, 0, cut, keep_ddq, lo.diff_window);
-    val_log = slice_log(full, cut, full.rows, keep_ddq, lo.diff_window);
-    split = fmt("time split: rows 1-%zu fitted (%.0f %%), rows %zu-%zu scored", cut, 100 * (1 - f), cut + 1, full.rows);
-  }
+  const FitValidationLogs logs = fit_validation_logs(a, m, lo);
+  const log::Log& fit_log = logs.fit;
+  const log::Log& val_log = logs.validation;
+  const std::string& split = logs.described;
   const RigidBodyFit fit = identify_rigid_body(m, fit_log, o);
   const std::string text = write_rigid_body(r.text, config, m, fit);
   write_config(config, out, a.flag("in-place"), text);
@@ -348,7 +332,7 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
   const double sb = std::accumulate(rb.begin(), rb.end(), 0.0), sa = std::accumulate(ra.begin(), ra.end(), 0.0);
   const std::string unit(log::effort_unit(val_log.effort_kind));
   const std::string rev = record_revision(history_dir(a, out), command_line(argc, argv), config, out,
-                                          full.file, unit, rb, ra);
+                                          fit_log.file, unit, rb, ra);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   Json j;
   j["method"] = "rigid body: Newton-Euler regressor, base parameters by pivoted QR, log-Cholesky physical fit with prior";

@@ -1,6 +1,9 @@
 #include "tools/ffmodel/engine.hpp"
 
+#include "tools/ffmodel/lab/rigid_body.hpp"
+
 #include <algorithm>
+#include <cmath>
 
 namespace ff::ffmodel {
 
@@ -18,6 +21,36 @@ lablib::LogLoadOptions lablib::LogLoadOptions::from_args(const Args& a) {
 
 log::Log load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options, ModeExclusion* excluded) {
   return unwrap(lablib::read_log(path, m, options, excluded));
+}
+
+FitValidationLogs fit_validation_logs(const Args& a, const model::Model& m, const LogLoadOptions& options) {
+  FitValidationLogs out;
+  const log::Log full = load_log(a.get("log"), m, options);
+  if (a.has("validate")) {
+    out.validation = load_log(a.get("validate"), m, options);
+    if (out.validation.effort_kind != full.effort_kind)
+      throw CliError(kExitInvalid, out.validation.file + ":1:1: the validation log's effort unit differs from " + full.file + "'s");
+    out.described = "fitted on " + full.file + " (" + std::to_string(full.rows) + " rows), validated on " +
+                    out.validation.file + " (" + std::to_string(out.validation.rows) + " rows)";
+    out.fit = full;
+    return out;
+  }
+  double f = 0.3;
+  if (a.has("holdout")) {
+    const std::vector<double> v = parse_number_list("holdout", a.get("holdout"));
+    if (v.size() != 1 || !(v[0] > 0.0 && v[0] < 1.0))
+      throw CliError(kExitInvalid, "--holdout expects a fraction in (0, 1), got '" + a.get("holdout") + "'");
+    f = v[0];
+  }
+  const auto cut = static_cast<std::size_t>(std::floor((1.0 - f) * static_cast<double>(full.rows)));
+  if (cut < 100 || full.rows - cut < 100)
+    throw CliError(kExitInvalid, full.file + ": " + std::to_string(full.rows) + " rows: too few to split " +
+                                     fmt("%.0f/%.0f %%", 100 * (1 - f), 100 * f));
+  const bool keep_ddq = log_file_has_ddq(full.file);
+  out.fit = slice_log(full, 0, cut, keep_ddq, options.diff_window);
+  out.validation = slice_log(full, cut, full.rows, keep_ddq, options.diff_window);
+  out.described = fmt("time split: rows 1-%zu fitted (%.0f %%), rows %zu-%zu validate", cut, 100 * (1 - f), cut + 1, full.rows);
+  return out;
 }
 
 Json mode_exclusion_json(const ModeExclusion& e) {

@@ -56,6 +56,14 @@ T unwrap(Result<T> r) {
 // The library's functions for the commands (errors -> CliError).
 log::Log load_log(const std::string& path, const model::Model& m, const LogLoadOptions& options,
                   ModeExclusion* excluded = nullptr);
+// The rows a fit learns from and the rows that judge it (fit, identify --rigid-body): the
+// log --validate names (same effort unit), else a time split of --log by --holdout F
+// (default 0.3): the first 1 - F of the rows fit, the last F validate. `described` says which.
+struct FitValidationLogs {
+  log::Log fit, validation;
+  std::string described;
+};
+FitValidationLogs fit_validation_logs(const Args& a, const model::Model& m, const LogLoadOptions& options);
 // What read_log dropped, for --json ("mode_exclusion").
 Json mode_exclusion_json(const ModeExclusion& e);
 Prediction predict(const model::Model& m, const log::Log& log);
