@@ -137,7 +137,8 @@ Classified classify(std::string_view name) noexcept {
     if (digits.empty() || digits.size() > 3 || digits[0] == '0') continue;
     int j = 0;
     auto [ptr, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), j);
-    if (ec != std::errc() || ptr != digits.data() + digits.size()) continue;
+    // Joints count from 1: "-0" and "-5" parse as integers too (fuzz_log_reader found "ddq-0").
+    if (ec != std::errc() || ptr != digits.data() + digits.size() || j < 1) continue;
     return {p.group, j};
   }
   return {};

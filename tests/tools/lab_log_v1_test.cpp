@@ -191,6 +191,14 @@ TEST(LogV1, parses_metadata_unknown_columns_crlf_and_blank_lines) {
   EXPECT_FALSE(log.has_mode());
 }
 
+// A signed joint number is no joint: "ddq-0_rad_s2" once indexed joint 0 - 1 (fuzz_log_reader).
+TEST(LogV1, a_column_with_a_signed_joint_number_is_an_unknown_column) {
+  const Log log = parse_log_v1("t_s,q1_rad,dq1_rad_s,i1_A,ddq-0_rad_s2,q-5_rad\n0,1,2,3,4,5\n", "mem.csv");
+  EXPECT_EQ(log.joints, 1);
+  EXPECT_EQ(log.q_rad[0][0], 1.0);
+  EXPECT_FALSE(log.has_ddq());
+}
+
 TEST(LogV1, accepts_a_byte_order_mark_and_rejects_double_signs) {
   const Log log = parse_log_v1("\xEF\xBB\xBFt_s,q1_rad,dq1_rad_s,i1_A\n0,+1,-2,3\n", "mem.csv");
   EXPECT_EQ(log.q_rad[0][0], 1.0);
