@@ -3,6 +3,8 @@
 // the constructor, start(), stop() and counters().
 #include "daemon/pendant_server.hpp"
 
+#include "rt/pi_mutex.hpp"
+
 #include "daemon/journal.hpp"
 #include "daemon/pendant_request.hpp"
 
@@ -278,33 +280,14 @@ bool user_in_group(uid_t uid, gid_t primary, gid_t wanted) {
   return std::find(groups.begin(), groups.end(), wanted) != groups.end();
 }
 
-// A priority-inheritance mutex: the SCHED_OTHER status thread holding it while the
-// SCHED_FIFO pendant thread waits runs at the pendant's priority until it unlocks, so a
-// status client never delays the pendant by more than a copy under the lock.
-class PiMutex {
- public:
-  PiMutex() {
-    pthread_mutexattr_t a;
-    pthread_mutexattr_init(&a);
-    pthread_mutexattr_setprotocol(&a, PTHREAD_PRIO_INHERIT);
-    pthread_mutex_init(&m_, &a);
-    pthread_mutexattr_destroy(&a);
-  }
-  ~PiMutex() { pthread_mutex_destroy(&m_); }
-  PiMutex(const PiMutex&) = delete;
-  PiMutex& operator=(const PiMutex&) = delete;
-  void lock() noexcept { pthread_mutex_lock(&m_); }
-  void unlock() noexcept { pthread_mutex_unlock(&m_); }
-
- private:
-  pthread_mutex_t m_;
-};
-
 }  // namespace
 
 // What both server threads see (guarded by mu; held only to copy in or out).
 struct PendantServer::Shared {
-  PiMutex mu;
+  // rt::PiMutex: the SCHED_OTHER status thread holding it while the SCHED_FIFO pendant thread
+  // waits runs at the pendant's priority, so a status client never delays the pendant by more
+  // than a copy under the lock.
+  rt::PiMutex mu;
   std::deque<json> events;                         // the last kEventsKept cycle events
   std::vector<std::array<double, kJ>> waypoints;   // the waypoint list
   std::vector<std::string> status_event_lines;     // cycle_event lines for status.sock subscribers

@@ -610,6 +610,7 @@ std::string Emulator::ctl(const std::string& request) {
     if (!joint(j) || !num("Nm", nm) || !num("seconds", sec) || sec < 0)
       return error_reply("ramp needs " + jrange + ", \"Nm\": number, \"seconds\": number >= 0").dump();
     ramps_[static_cast<std::size_t>(j)] = {true, ext_tau_[j], nm, plant_.state().t_s, sec};
+    releases_[static_cast<std::size_t>(j)] = {};  // a new push on j: an earlier let-go no longer applies
     return json{{"ok", true}}.dump();
   }
   if (cmd == "wrench") {

@@ -40,7 +40,6 @@
 #include <cstdio>
 #include <memory>
 #include <mutex>
-#include <pthread.h>
 #include <optional>
 #include <string>
 #include <vector>
@@ -51,28 +50,10 @@
 #include "drivers/ffsim/emulated_drive.hpp"
 #include "log/log_v1.hpp"
 #include "model/plant.hpp"
+#include "rt/pi_mutex.hpp"
 
 namespace ff::ffsim {
 
-// A mutex with priority inheritance (PTHREAD_PRIO_INHERIT), BasicLockable.
-class PiMutex {
- public:
-  PiMutex() noexcept {
-    pthread_mutexattr_t a;
-    pthread_mutexattr_init(&a);
-    pthread_mutexattr_setprotocol(&a, PTHREAD_PRIO_INHERIT);
-    pthread_mutex_init(&m_, &a);
-    pthread_mutexattr_destroy(&a);
-  }
-  ~PiMutex() { pthread_mutex_destroy(&m_); }
-  PiMutex(const PiMutex&) = delete;
-  PiMutex& operator=(const PiMutex&) = delete;
-  void lock() noexcept { pthread_mutex_lock(&m_); }
-  void unlock() noexcept { pthread_mutex_unlock(&m_); }
-
- private:
-  pthread_mutex_t m_;
-};
 
 struct EmulatorOptions {
   std::string bus = "sim:ffsim";            // socketcan:IFACE[,IFACE...] | sim:NAME[,NAME...]
@@ -199,7 +180,7 @@ class Emulator {
   std::vector<std::uint8_t> stale_;  // per drive: an RPDO of this period came before our TPDOs
   LockstepCounts lockstep_;
   std::atomic<bool> failed_{false};
-  PiMutex mu_;
+  rt::PiMutex mu_;
   std::atomic<std::uint64_t> steps_{0}, send_failures_{0};
   std::uint64_t syncs_ = 0;
   std::size_t rr_ = 0;

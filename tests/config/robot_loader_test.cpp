@@ -2,6 +2,7 @@
 // row below (exact line, column and a key phrase); the shipped files load with the papers'
 // numbers in SI.
 #include "config/robot_loader.hpp"
+#include "tests/support/fifo_without_writer.hpp"
 
 #include <gtest/gtest.h>
 
@@ -468,18 +469,7 @@ TEST(LoadRobotFile, refuses_a_directory) {
   EXPECT_NE(r.errors[0].message.find("directory"), std::string::npos);
 }
 
-// A FIFO with no writer: open(2) for reading blocks until a writer appears. run(path) must
-// return at once with an error. If it blocks (the bug), a writer is opened after a grace
-// period so that the test ends and fails, instead of hanging the suite.
-template <class Run>
-bool returns_without_a_writer(const std::string& path, Run run) {
-  auto done = std::async(std::launch::async, run);
-  if (done.wait_for(std::chrono::seconds(20)) == std::future_status::ready) return true;
-  const int w = ::open(path.c_str(), O_WRONLY | O_NONBLOCK);  // releases the blocked reader
-  if (w >= 0) ::close(w);
-  done.wait();
-  return false;
-}
+using ff::test_support::returns_without_a_writer;
 
 TEST(LoadRobotFile, refuses_a_fifo_at_once_instead_of_waiting_for_a_writer) {
   const std::string fifo = (std::filesystem::temp_directory_path() /

@@ -1,6 +1,7 @@
 // Tests of log/log_v1: round trip through LogWriter, every rejection reason with
 // its exact line and column, skip_bad_rows, and robustness on random bytes.
 #include "log/log_v1.hpp"
+#include "tests/support/fifo_without_writer.hpp"
 
 #include <gtest/gtest.h>
 #include <fcntl.h>
@@ -395,18 +396,7 @@ TEST(LogV1, missing_file_is_a_log_error_with_the_path) {
   }
 }
 
-// A FIFO with no writer: open(2) for reading blocks until a writer appears. run(path) must
-// return at once with an error. If it blocks (the bug), a writer is opened after a grace
-// period so that the test ends and fails, instead of hanging the suite.
-template <class Run>
-bool returns_without_a_writer(const std::string& path, Run run) {
-  auto done = std::async(std::launch::async, run);
-  if (done.wait_for(std::chrono::seconds(20)) == std::future_status::ready) return true;
-  const int w = ::open(path.c_str(), O_WRONLY | O_NONBLOCK);  // releases the blocked reader
-  if (w >= 0) ::close(w);
-  done.wait();
-  return false;
-}
+using ff::test_support::returns_without_a_writer;
 
 TEST(LogV1, a_fifo_is_refused_at_once_instead_of_waiting_for_a_writer) {
   const std::string fifo = (std::filesystem::temp_directory_path() /
