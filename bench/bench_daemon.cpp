@@ -5,7 +5,9 @@
 //            ControlCycle::step(), i.e. SYNC out, waiting for the drives' TPDOs, the law,
 //            the RPDOs out, telemetry and status) in hold, and in teach with a hand (ffsim's
 //            hand spring) moving the arm along a circle; p50, p99, p99.9, max. The DriveIo is
-//            wrapped to split it into bus read (SYNC + wait for the TPDOs), law, bus write.
+//            wrapped to split it into bus read (SYNC + wait for the TPDOs), law, bus write,
+//            and "compute cpu": the RT thread's CPU time from read() to the end of write(),
+//            which preemption of the vCPU by other threads does not inflate.
 //   flood    the teach-pendant socket under a flood, and its effect on the cycle (hold):
 //            wake-up latency and compute time without clients, then with --clients
 //            connections sending `status` as fast as the server answers (8 in flight each,
@@ -52,6 +54,7 @@
 #include <sys/epoll.h>
 #include <sys/socket.h>
 #include <sys/un.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -82,14 +85,25 @@ struct Args {
   daemon::BusSchedule schedule = daemon::BusSchedule::sync_last;
 };
 
+// The RT thread's own CPU time (CLOCK_THREAD_CPUTIME_ID): unlike the monotonic clock it does
+// not advance while another thread of this machine runs on the CPU, so the bench can tell the
+// cycle's work from the time it was preempted (bench-only: the daemon reads the monotonic clock).
+std::chrono::nanoseconds thread_cpu_now() noexcept {
+  timespec ts{};
+  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return std::chrono::seconds(ts.tv_sec) + std::chrono::nanoseconds(ts.tv_nsec);
+}
+
 // The cycle's DriveIo with the time spent in read() (SYNC out + waiting for the TPDOs until
 // the deadline), between read() and write() (supervision and the law) and in write() (RPDOs
-// out). RT like what it wraps: clock reads and relaxed atomics only.
+// out), and the thread CPU time from the start of read() to the end of write(). RT like what
+// it wraps: clock reads and relaxed atomics only.
 class TimedIo final : public daemon::DriveIo {
  public:
   explicit TimedIo(daemon::MasterDriveIo& inner) : inner_(inner) {}
   int joints() const noexcept override { return inner_.joints(); }
   daemon::DriveIoStatus read(std::array<daemon::JointActual, daemon::kJ>& out, std::int64_t deadline_ns) noexcept override {
+    cpu_start_ = thread_cpu_now();
     const auto t0 = rt::monotonic_now();
     const daemon::DriveIoStatus s = inner_.read(out, deadline_ns);
     read_end_ = rt::monotonic_now();
@@ -102,18 +116,20 @@ class TimedIo final : public daemon::DriveIo {
     law_.record(t0 - read_end_);
     const daemon::DriveIoStatus s = inner_.write(tau_Nm, power);
     write_.record(rt::monotonic_now() - t0);
+    cpu_.record(thread_cpu_now() - cpu_start_);
     return s;
   }
   const rt::LatencyHistogram& read_time() const noexcept { return read_; }
   const rt::LatencyHistogram& law_time() const noexcept { return law_; }
   const rt::LatencyHistogram& write_time() const noexcept { return write_; }
+  const rt::LatencyHistogram& cpu_time() const noexcept { return cpu_; }
   // Cycles in which some drive's TPDO was not in by the bus deadline (Master::collect() not Ok).
   std::uint64_t degraded() const noexcept { return degraded_.load(std::memory_order_relaxed); }
 
  private:
   daemon::MasterDriveIo& inner_;
-  std::chrono::nanoseconds read_end_{0};
-  rt::LatencyHistogram read_, law_, write_;
+  std::chrono::nanoseconds read_end_{0}, cpu_start_{0};
+  rt::LatencyHistogram read_, law_, write_, cpu_;
   std::atomic<std::uint64_t> degraded_{0};
 };
 
@@ -443,12 +459,12 @@ double quantile(std::vector<double> v, double p) {
 // --- the daemon ------------------------------------------------------------------------------
 
 struct Snapshot {
-  rt::HistogramCounts wakeup, compute, read, law, write;
+  rt::HistogramCounts wakeup, compute, read, law, write, cpu;
   std::uint64_t cycles = 0, overruns = 0, missed = 0, late_data = 0;
 };
 
 struct Phase {
-  rt::HistogramCounts wakeup, compute, read, law, write;
+  rt::HistogramCounts wakeup, compute, read, law, write, cpu;
   std::uint64_t cycles = 0, overruns = 0, missed = 0, late_data = 0;
   std::uint32_t faults = 0;  // fault causes latched during the phase
   std::string mode_at_end;
@@ -464,6 +480,7 @@ struct Phase {
     sum(read, p.read);
     sum(law, p.law);
     sum(write, p.write);
+    sum(cpu, p.cpu);
     cycles += p.cycles;
     overruns += p.overruns;
     missed += p.missed;
@@ -606,6 +623,7 @@ class Daemon {
     timed_->read_time().copy_to(s.read);
     timed_->law_time().copy_to(s.law);
     timed_->write_time().copy_to(s.write);
+    timed_->cpu_time().copy_to(s.cpu);
     const daemon::Status st = status();
     s.cycles = loop_->cycles();
     s.overruns = st.overruns;
@@ -631,6 +649,7 @@ class Daemon {
     p->read = b->read.since(a->read);
     p->law = b->law.since(a->law);
     p->write = b->write.since(a->write);
+    p->cpu = b->cpu.since(a->cpu);
     p->cycles = b->cycles - a->cycles;
     p->overruns = b->overruns - a->overruns;
     p->missed = b->missed - a->missed;
@@ -765,6 +784,7 @@ void print_phase(const char* name, const Phase& p, bool split) {
               static_cast<unsigned long long>(p.missed), fault_text(p.faults).c_str());
   print_row("wake-up", p.wakeup);
   print_row("compute", p.compute);
+  print_row("compute cpu", p.cpu);
   std::printf("  cycles with a drive's TPDO not in by the bus deadline (60 %% into the period): %llu (%.2f %%)\n",
               static_cast<unsigned long long>(p.late_data),
               p.cycles ? 100.0 * static_cast<double>(p.late_data) / static_cast<double>(p.cycles) : 0.0);
@@ -845,6 +865,8 @@ int main(int argc, char** argv) {
     }
     print_figures("daemon_hold_compute", hold->compute);
     print_figures("daemon_teach_compute", teach->compute);
+    print_figures("daemon_hold_compute_cpu", hold->cpu);
+    print_figures("daemon_teach_compute_cpu", teach->cpu);
     std::printf("figure daemon_hold_bus_read_p50_us: %.0f\nfigure daemon_hold_law_p50_us: %.0f\n", hold->read.percentile_us(0.5),
                 hold->law.percentile_us(0.5));
     std::printf("figure daemon_teach_bus_read_p50_us: %.0f\nfigure daemon_teach_law_p50_us: %.0f\n", teach->read.percentile_us(0.5),

@@ -5,7 +5,10 @@
 #   - the geometric mean of the per-pair p99 ratios (ours / cyclictest) with a 95 % bootstrap
 #     interval (10 000 resamples of the pairs; targets: mean <= 1.1, upper bound <= 1.3);
 #   - the cycle's own compute time p99.9 (wake-up to the end of ControlCycle::step(): SYNC,
-#     law, RPDOs, telemetry; an upper bound of wake to write) as % of the period (target <= 25 %).
+#     law, RPDOs, telemetry; an upper bound of wake to write) as % of the period (target <= 25 %),
+#     on the monotonic clock and as the RT thread's own CPU time (bench_daemon "compute cpu":
+#     CLOCK_THREAD_CPUTIME_ID from the bus read to the end of the bus write), which time spent
+#     preempted by other threads does not inflate.
 #   sudo bench/latency_abba.sh [PAIRS (24)] [SECONDS_PER_SLICE (4)] [BUILD_DIR (build)]
 #
 # A = build/bench/bench_daemon --only compute --seconds S: forcefreed's cycle as daemon/main.cpp
@@ -43,12 +46,13 @@ cyc_p99() {
              for (i = 0; i < 10000; ++i) { s += c[i]; if (s >= rank) { print i + 1; exit } } print 10000 }' "$1"
 }
 
-slice_a() {  # -> "wakeup_p99 compute_p999" of the teach phase
+slice_a() {  # -> "wakeup_p99 compute_p999 compute_cpu_p999" of the teach phase
   local out=$tmp/a.out
   "$B/bench/bench_daemon" --only compute --seconds "$secs" --priority $prio --cpu $cpu >"$out" 2>&1 || true
   local teach
   teach=$(sed -n '/^== teach/,$p' "$out")
-  echo "$(grep -m1 '^ *wake-up' <<<"$teach" | grep -oP 'p99 +\K[0-9]+') $(grep -m1 '^ *compute' <<<"$teach" | grep -oP 'p99\.9 +\K[0-9]+')"
+  echo "$(grep -m1 '^ *wake-up' <<<"$teach" | grep -oP 'p99 +\K[0-9]+') $(grep -m1 '^ *compute ' <<<"$teach" | grep -oP 'p99\.9 +\K[0-9]+')" \
+    "$(grep -m1 '^ *compute cpu' <<<"$teach" | grep -oP 'p99\.9 +\K[0-9]+')"
 }
 slice_b() {
   cyclictest -q -m -p $prio -i $period_us -a $cpu -h 10000 -D "$secs" >"$tmp/b.out" 2>/dev/null || true
@@ -56,21 +60,21 @@ slice_b() {
 }
 
 run_condition() {  # NAME
-  local name=$1 k a b w c
+  local name=$1 k a b w c u
   echo "== $name: $pairs pairs x 2 slices of $secs s (ABBA)"
-  echo "pair  order  ours_p99_us  cyclictest_p99_us  ratio  ours_compute_p999_us  load1"
+  echo "pair  order  ours_p99_us  cyclictest_p99_us  ratio  ours_compute_p999_us  ours_compute_cpu_p999_us  load1"
   for ((k = 0; k < pairs; ++k)); do
     if ((k % 2 == 0)); then
-      read -r w c < <(slice_a); b=$(slice_b); order=AB
+      read -r w c u < <(slice_a); b=$(slice_b); order=AB
     else
-      b=$(slice_b); read -r w c < <(slice_a); order=BA
+      b=$(slice_b); read -r w c u < <(slice_a); order=BA
     fi
-    if [[ -z $w || -z $c || -z $b ]]; then
+    if [[ -z $w || -z $c || -z $u || -z $b ]]; then
       echo "latency_abba: slice $k failed:" >&2; tail -5 "$tmp/a.out" >&2; continue
     fi
-    echo "$name $w $b $c" >>"$tmp/slices"
-    printf "%4d  %5s  %11s  %17s  %5.2f  %20s  %s\n" "$k" "$order" "$w" "$b" "$(awk -v a="$w" -v b="$b" 'BEGIN{print a / b}')" "$c" \
-      "$(cut -d' ' -f1 /proc/loadavg)"
+    echo "$name $w $b $c $u" >>"$tmp/slices"
+    printf "%4d  %5s  %11s  %17s  %5.2f  %20s  %24s  %s\n" "$k" "$order" "$w" "$b" "$(awk -v a="$w" -v b="$b" 'BEGIN{print a / b}')" "$c" \
+      "$u" "$(cut -d' ' -f1 /proc/loadavg)"
   done
 }
 
@@ -90,17 +94,18 @@ rows = [l.split() for l in open(sys.argv[1])]
 period = float(sys.argv[2])
 rng = random.Random(12)  # fixed seed: the same slices give the same interval
 for cond in ("idle", "loaded"):
-    r = [(float(w), float(b), float(c)) for n, w, b, c in rows if n == cond]
+    r = [(float(w), float(b), float(c), float(u)) for n, w, b, c, u in rows if n == cond]
     if not r: continue
-    logs = [math.log(w / b) for w, b, _ in r]
+    logs = [math.log(w / b) for w, b, _, _ in r]
     m = len(logs)
     gm = math.exp(sum(logs) / m)
     boot = sorted(math.exp(sum(rng.choice(logs) for _ in range(m)) / m) for _ in range(10000))
     lo, hi = boot[249], boot[9749]
-    comp = sorted(c for _, _, c in r)
     print("figure %s_p99_ratio_geomean: %.2f  95%% bootstrap [%.2f, %.2f]  (%d pairs; targets mean <= 1.1, upper <= 1.3: %s)"
           % (cond, gm, lo, hi, m, "met" if gm <= 1.1 and hi <= 1.3 else "NOT met"))
-    print("figure %s_compute_p999_us: median %.0f, max %.0f over the slices = %.1f %% / %.1f %% of the period (target <= 25 %%: %s)"
-          % (cond, comp[m // 2], comp[-1], 100 * comp[m // 2] / period, 100 * comp[-1] / period,
-             "met" if comp[-1] <= 0.25 * period else "NOT met (max)" if comp[m // 2] <= 0.25 * period else "NOT met"))
+    for what, col in (("compute", 2), ("compute_cpu", 3)):
+        comp = sorted(x[col] for x in r)
+        print("figure %s_%s_p999_us: median %.0f, max %.0f over the slices = %.1f %% / %.1f %% of the period (target <= 25 %%: %s)"
+              % (cond, what, comp[m // 2], comp[-1], 100 * comp[m // 2] / period, 100 * comp[-1] / period,
+                 "met" if comp[-1] <= 0.25 * period else "NOT met (max)" if comp[m // 2] <= 0.25 * period else "NOT met"))
 PY
