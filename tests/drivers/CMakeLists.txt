@@ -3,10 +3,7 @@ ff_add_test(test_canopen SOURCES canopen_test.cpp LIBS forcefree::drivers LABELS
 ff_add_test(test_cia402 SOURCES cia402_test.cpp LIBS forcefree::drivers LABELS drivers)
 ff_add_test(test_bus_load SOURCES bus_load_test.cpp LIBS forcefree::drivers LABELS drivers)
 ff_add_test(test_master SOURCES master_test.cpp LIBS forcefree::drivers LABELS drivers SERIAL)
-# Interposes malloc/operator new: meaningless (and conflicting) under the sanitizers' allocator.
-if(NOT FF_SANITIZE)
-  ff_add_test(test_master_alloc SOURCES master_alloc_test.cpp LIBS forcefree::drivers LABELS drivers SERIAL)
-endif()
+ff_add_test(test_master_alloc SOURCES master_alloc_test.cpp LIBS forcefree::drivers ff_alloc_counter LABELS drivers SERIAL)
 ff_add_test(test_capture SOURCES capture_test.cpp LIBS forcefree::drivers LABELS drivers)
 if(TARGET ff_daemon_io)
   ff_add_test(test_master_drive_io SOURCES master_drive_io_test.cpp LIBS ff_daemon_io ff_config LABELS drivers SERIAL)
