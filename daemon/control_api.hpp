@@ -65,12 +65,35 @@ struct Command {
   std::int64_t expires_ns = 0;
 };
 
+// The gravity check's evidence (daemon/gravity_check.hpp, docs/teaching.md section 5): the
+// joint it names (the worst inconsistent joint; for consistent / cannot tell the joint with
+// the largest |G|), its mean measured and model torque and the band (GC1).
+enum class GravityVerdict : std::uint8_t { none, pending, consistent, cannot_tell, inconsistent };
+
+constexpr std::string_view gravity_verdict_name(GravityVerdict v) noexcept {
+  switch (v) {
+    case GravityVerdict::none: return "none";
+    case GravityVerdict::pending: return "pending";
+    case GravityVerdict::consistent: return "consistent";
+    case GravityVerdict::cannot_tell: return "cannot_tell";
+    case GravityVerdict::inconsistent: return "inconsistent";
+  }
+  return "?";
+}
+
+struct GravityReport {
+  GravityVerdict verdict = GravityVerdict::none;
+  int joint = -1;  // 0-based
+  double tau_meas_Nm = 0.0, tau_model_Nm = 0.0, band_Nm = 0.0;
+};
+
 struct CommandReply {
   std::uint32_t seq = 0;
   bool ok = false;
   std::string_view reason;  // static storage (transition table, cycle's literals)
   std::array<double, kJ> q{};  // capture_pose: the pose
   JointTrajectory* retired = nullptr;  // a trajectory the cycle no longer uses: delete it
+  GravityReport gravity{};  // teach refused by the gravity check: its numbers (else verdict none)
 };
 
 // Per joint flags in telemetry.
@@ -123,6 +146,7 @@ enum class EventKind : std::uint8_t {
   overrun,          // code = missed deadlines
   drive_event,      // DriveEvent from the drives (code = drive.code, joint)
   trajectory_done,
+  gravity_check,    // the hold torque contradicts the model's gravity (gravity: the numbers)
 };
 
 struct Event {
@@ -135,6 +159,7 @@ struct Event {
   std::string_view reason;
   // drive_event: what the drive sent; fault / mode_changed into fault: the EMCY that caused it.
   DriveEvent drive{};
+  GravityReport gravity{};  // gravity_check, and refused by it
 };
 
 // The latest state for status queries, written by the cycle every cycle.
@@ -153,6 +178,7 @@ struct Status {
   std::uint64_t overruns = 0, missed_deadlines = 0;
   std::array<double, kJ> pos_min_rad{}, pos_max_rad{};
   std::array<std::uint32_t, kJ> consecutive_missed{};
+  GravityReport gravity{};  // the gravity check's latest verdict (daemon/gravity_check.hpp)
   bool rt_ok = false;
 };
 

@@ -24,7 +24,7 @@ FaultLimits fault_limits(const CycleConfig& c) noexcept {
 
 ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleConfig& config, bool rt_ok)
     : model_(&model), io_(io), cfg_(config), rt_ok_(rt_ok), n_(model.joints()), ws_(model),
-      faults_(model, fault_limits(config)), observer_(model) {
+      faults_(model, fault_limits(config)), gravity_(model, config.gravity_check, config.period), observer_(model) {
   q_ = model::VecJ::Zero(n_);
   dq_ = model::VecJ::Zero(n_);
   ddq_est_ = model::VecJ::Zero(n_);
@@ -52,12 +52,14 @@ bool ControlCycle::drives_ready() const noexcept {
   return true;
 }
 
-void ControlCycle::reply(const Command& c, bool ok, std::string_view reason, JointTrajectory* retired) noexcept {
+void ControlCycle::reply(const Command& c, bool ok, std::string_view reason, JointTrajectory* retired,
+                         const GravityReport* gravity) noexcept {
   CommandReply r;
   r.seq = c.seq;
   r.ok = ok;
   r.reason = reason;
   r.retired = retired;
+  if (gravity) r.gravity = *gravity;
   for (int j = 0; j < n_; ++j) r.q[j] = q_[j];
   if (replies_.push(r) || retired == nullptr) return;  // a full ring means the server is gone: the cycle goes on
   // ... but the trajectory must not leak: it goes back in a reply of its own later.
@@ -155,13 +157,26 @@ void ControlCycle::request_mode(Mode to, const Command* c) noexcept {
   tc.enabling_held = enabling_client_ != 0 && now_ns_ - last_keepalive_ns_ <= cfg_.keepalive_timeout.count();
   tc.has_path = trajectory_ != nullptr;
   tc.fault_cause_gone = faults_.present() == 0;
+  tc.gravity_settling = gravity_.verdict() == GravityVerdict::pending;
+  tc.gravity_inconsistent = gravity_.verdict() == GravityVerdict::inconsistent;
   const TransitionResult r = check_transition(mode_, to, tc);
   if (!r.allowed) {
-    event(EventKind::refused, r.reason);
-    if (c) reply(*c, false, r.reason);
+    // A refusal by the gravity check carries its numbers (the server words them).
+    const bool by_gravity = r.reason == kGravitySettlingReason || r.reason == kGravityInconsistentReason;
+    Event e;
+    e.kind = EventKind::refused;
+    e.cycle = cycle_;
+    e.t_ns = now_ns_;
+    e.from = e.to = mode_;
+    e.reason = r.reason;
+    if (by_gravity) e.gravity = gravity_.report();
+    events_.push(e);
+    if (c) reply(*c, false, r.reason, nullptr, by_gravity ? &gravity_.report() : nullptr);
     return;
   }
   if (mode_ == Mode::fault && to == Mode::disabled) faults_.clear_latched();
+  if (to == Mode::teach && gravity_.verdict() == GravityVerdict::cannot_tell)
+    gravity_event("gravity check cannot tell at this pose (gravity too small on every joint): teach unchecked");
   enter(to, r.name);
   if (c) reply(*c, true, r.name);
 }
@@ -479,6 +494,29 @@ void ControlCycle::supervise(const DriveIoStatus& rs, std::int64_t missed) noexc
   enter(Mode::fault, emcy ? "drive EMCY" : "fault");
 }
 
+// The gravity check (gravity_check.hpp) on this cycle's measurement, in hold only; one event
+// when it finds the model inconsistent (again only after the arm moved or left hold).
+void ControlCycle::check_gravity() noexcept {
+  gravity_.update(mode_ == Mode::hold, act_, temp_, ws_);
+  const GravityVerdict v = gravity_.verdict();
+  if (v == GravityVerdict::pending) gravity_reported_ = false;
+  if (v != GravityVerdict::inconsistent || gravity_reported_) return;
+  gravity_reported_ = true;
+  gravity_event(kGravityInconsistentReason);
+}
+
+void ControlCycle::gravity_event(std::string_view reason) noexcept {
+  Event e;
+  e.kind = EventKind::gravity_check;
+  e.cycle = cycle_;
+  e.t_ns = now_ns_;
+  e.from = e.to = mode_;
+  e.reason = reason;
+  e.gravity = gravity_.report();
+  e.joint = e.gravity.joint;
+  events_.push(e);
+}
+
 void ControlCycle::progress_reset() noexcept {
   if (!resetting_) return;
   const std::uint32_t present = faults_.present();
@@ -514,6 +552,7 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
   control_law();
   clamp_torque();
   supervise(rs, missed);
+  check_gravity();
   progress_reset();
   const PowerRequest power = output_for_mode();
   io_.write(tau_out_, power);
@@ -531,6 +570,7 @@ void ControlCycle::adopt_model(LoadedModel* next) noexcept {
   loaded_ = next;
   model_ = &next->model;
   faults_.set_model(*model_);
+  gravity_.set_model(*model_);
   observer_.rebind(*model_);
   teach_ = next->teach;
   model_exchange_.answer(ModelExchange::Outcome::accepted, replaced);
@@ -603,6 +643,7 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
     st.pos_max_rad[j] = model_->joint(j).pos_max_rad;
     st.consecutive_missed[j] = act_[j].missed;
   }
+  st.gravity = gravity_.report();
   st.trajectory_t_s = traj_t_s_;
   st.trajectory_duration_s = trajectory_ ? trajectory_->duration_s() : 0.0;
   st.rt_ok = rt_ok_;

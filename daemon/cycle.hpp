@@ -29,6 +29,9 @@
 //   identify   tau = RNEA(q, dq, ddq_d + wn^2 e + 2 zeta wn de) + friction(dq_d); at its end,
 //              hold at the last point.
 //   fault      quick stop, zero torque; left only by reset once the cause is gone.
+// In hold the gravity check (daemon/gravity_check.hpp) compares the measured holding torque
+// with G(q); teach is refused until it has a verdict and while it finds the model
+// inconsistent (a gravity_check event says so once per verdict).
 // Drive events (DriveIo::pop_event(), at most kDriveEventsPerCycle a cycle) become
 // drive_event events; an EMCY with an error (code != 0x0000) while torque is on (hold, teach,
 // playback, identify) is a drive fault, and the fault's events and status carry that EMCY.
@@ -38,6 +41,7 @@
 #include "daemon/control_api.hpp"
 #include "daemon/drive_io.hpp"
 #include "daemon/fault_monitor.hpp"
+#include "daemon/gravity_check.hpp"
 #include "daemon/reload.hpp"
 #include "model/compensation.hpp"
 #include "model/external_torque.hpp"
@@ -67,6 +71,8 @@ struct CycleConfig {
   // Recovery wall (modes.hpp "Recovery"): a push of the joint's Coulomb torque beyond its
   // friction penetrates this far, unless the stiffness is capped for stability at 1 kHz.
   double recovery_wall_rad = 0.25 * 3.14159265358979323846 / 180.0;
+  // Gravity consistency in hold; teach waits for its verdict (daemon/gravity_check.hpp).
+  GravityCheckSettings gravity_check{};
 };
 
 class ControlCycle {
@@ -112,6 +118,7 @@ class ControlCycle {
   void control_law() noexcept;
   void clamp_torque() noexcept;
   void supervise(const DriveIoStatus& rs, std::int64_t missed) noexcept;
+  void check_gravity() noexcept;
   void progress_reset() noexcept;
   PowerRequest output_for_mode() noexcept;
   void publish(std::int64_t now_ns) noexcept;
@@ -123,7 +130,9 @@ class ControlCycle {
   void lock_law(model::VecJ& tau) noexcept;
   void recovery_law(model::VecJ& tau) noexcept;
   void tracking_law(model::VecJ& tau) noexcept;
-  void reply(const Command& c, bool ok, std::string_view reason, JointTrajectory* retired = nullptr) noexcept;
+  void reply(const Command& c, bool ok, std::string_view reason, JointTrajectory* retired = nullptr,
+             const GravityReport* gravity = nullptr) noexcept;
+  void gravity_event(std::string_view reason) noexcept;
   void flush_orphans() noexcept;
   void event(EventKind k, std::string_view reason, std::uint32_t code = 0, int joint = -1,
              const DriveEvent* drive = nullptr) noexcept;
@@ -139,6 +148,8 @@ class ControlCycle {
   int n_;
   model::Workspace ws_;
   FaultMonitor faults_;
+  GravityCheck gravity_;
+  bool gravity_reported_ = false;  // this verdict's gravity_check event is out
 
   Mode mode_ = Mode::disabled;
   std::uint64_t cycle_ = 0;

@@ -1,7 +1,9 @@
 // Operating modes of forcefreed and the named transitions between them: one table, a pure
 // function, every refusal with its reason. RT-safe (constexpr data, no allocation).
 //
-//   disabled --enable--> hold --teach--> teach          (teach needs the enabling device)
+//   disabled --enable--> hold --teach--> teach          (teach needs the enabling device
+//                                                        and the gravity check's verdict:
+//                                                        daemon/gravity_check.hpp)
 //   hold --play--> playback, hold --identify--> identify (need a path / an experiment)
 //   teach|playback|identify --hold--> hold               (also: enabling released, path done)
 //   hold|teach|playback|identify --disable--> disabled
@@ -59,7 +61,18 @@ struct TransitionConditions {
   bool enabling_held = false;   // a pendant's enabling keepalive is fresh
   bool has_path = false;        // waypoints or a recording to play
   bool fault_cause_gone = false;
+  // The gravity check in hold (daemon/gravity_check.hpp, docs/teaching.md section 5):
+  bool gravity_settling = false;      // no verdict yet: the arm has not rested long enough
+  bool gravity_inconsistent = false;  // the holding torque contradicts the model's gravity
 };
+
+// The refusal while the gravity check has no verdict yet; clients may retry on it (ffctl teach).
+inline constexpr std::string_view kGravitySettlingReason =
+    "gravity check pending: the arm must rest in hold (drives enabled, still) for a moment first; try again";
+
+inline constexpr std::string_view kGravityInconsistentReason =
+    "the torque holding the arm does not match the model's gravity: check kt / mass / payload in the robot file "
+    "(or let go of the arm)";
 
 struct TransitionResult {
   bool allowed;
@@ -87,6 +100,8 @@ constexpr TransitionResult check_transition(Mode from, Mode to, const Transition
   switch (to) {
     case Mode::teach:
       if (!c.enabling_held) return {false, "teach", "teach needs the enabling device held (ffctl teach, or enable keepalives at >= 20 Hz)"};
+      if (c.gravity_settling) return {false, "teach", kGravitySettlingReason};
+      if (c.gravity_inconsistent) return {false, "teach", kGravityInconsistentReason};
       return {true, "teach", ""};
     case Mode::playback:
       if (!c.has_path) return {false, "play", "no waypoints or recording loaded"};

@@ -69,7 +69,8 @@ int event_priority(EventKind k) noexcept {
     case EventKind::fault: return 3;
     case EventKind::keepalive_lost:
     case EventKind::overrun:
-    case EventKind::drive_event: return 4;
+    case EventKind::drive_event:
+    case EventKind::gravity_check: return 4;
     case EventKind::refused: return 5;
     default: return 6;
   }
@@ -217,6 +218,17 @@ json drive_json(const DriveEvent& d) {
     j["vendor"] = std::vector<int>(d.vendor.begin(), d.vendor.end());
   }
   return j;
+}
+
+// A reason with the gravity check's numbers (daemon/gravity_check.hpp), e.g. "gravity check:
+// J2 measured 172.3 Nm, model gravity 114.9 Nm, allowed +- 40.1 Nm: <reason>".
+std::string gravity_reason(std::string_view reason, const GravityReport& g) {
+  if (g.joint < 0 || (g.verdict != GravityVerdict::inconsistent && g.verdict != GravityVerdict::cannot_tell))
+    return std::string(reason);
+  char buf[200];
+  std::snprintf(buf, sizeof buf, "gravity check: J%d measured %.1f Nm (drive current x the file's kt), model gravity %.1f Nm, "
+                "allowed difference +- %.1f Nm: ", g.joint + 1, g.tau_meas_Nm, g.tau_model_Nm, g.band_Nm);
+  return buf + std::string(reason);
 }
 
 // "<label>: 0x2310 Continuous over current, error register 0x03, node 3" and the like.
@@ -1299,6 +1311,10 @@ json PendantServer::Impl::status_json(const Status& st) const {
       {"enabling", {{"held", st.enabling_client != 0}, {"client", st.enabling_client},
                     {"age_ms", st.enabling_client ? static_cast<double>(s.t_ns - st.last_keepalive_ns) * 1e-6 : 0.0}}},
       {"trajectory", {{"t_s", st.trajectory_t_s}, {"duration_s", st.trajectory_duration_s}}},
+      {"gravity", {{"verdict", gravity_verdict_name(st.gravity.verdict)},
+                   {"joint", st.gravity.joint >= 0 ? json(st.gravity.joint + 1) : json(nullptr)},
+                   {"tau_meas_Nm", st.gravity.tau_meas_Nm}, {"tau_model_Nm", st.gravity.tau_model_Nm},
+                   {"band_Nm", st.gravity.band_Nm}}},
       {"waypoints", waypoints().size()},
       {"drives", drives},
       {"rt", {{"ok", st.rt_ok}, {"overruns", st.overruns}, {"missed_deadlines", st.missed_deadlines},
@@ -1340,8 +1356,11 @@ json PendantServer::Impl::event_json(const Event& e) const {
             {"t_ns", e.t_ns},
             {"kind", k < proto::kEventKindNames.size() ? proto::kEventKindNames[k] : "?"},
             {"mode", mode_name(e.to)},
-            {"reason", e.drive.kind == DriveEventKind::none ? std::string(e.reason) : drive_reason(e.reason, e.drive)}};
+            {"reason", e.drive.kind != DriveEventKind::none ? drive_reason(e.reason, e.drive) : gravity_reason(e.reason, e.gravity)}};
   if (e.drive.kind != DriveEventKind::none) j["drive"] = drive_json(e.drive);
+  if (e.gravity.joint >= 0)
+    j["gravity"] = {{"verdict", gravity_verdict_name(e.gravity.verdict)}, {"joint", e.gravity.joint + 1},
+                    {"tau_meas_Nm", e.gravity.tau_meas_Nm}, {"tau_model_Nm", e.gravity.tau_model_Nm}, {"band_Nm", e.gravity.band_Nm}};
   if (e.kind == EventKind::mode_changed) {
     j["from"] = mode_name(e.from);
     j["to"] = mode_name(e.to);
@@ -1362,7 +1381,7 @@ void PendantServer::Impl::on_reply(const CommandReply& r) {
   if (c && c->pending > 0) --c->pending;
   if (p.answered || !c) return;
   if (!r.ok) {
-    reply_error(*c, p.id, proto::Error::refused, r.reason.empty() ? "refused" : r.reason);
+    reply_error(*c, p.id, proto::Error::refused, r.reason.empty() ? "refused" : gravity_reason(r.reason, r.gravity));
     return;
   }
   json res = json::object();

@@ -148,7 +148,7 @@ TEST(Cycle, teach_needs_the_keepalive_and_falls_back_to_hold_without_it) {
   Rig rig;
   rig.run(5);
   ASSERT_TRUE(rig.mode(Mode::hold).ok);
-  rig.run(100);
+  rig.run(300);  // the gravity check's verdict (daemon/gravity_check.hpp) comes first
   EXPECT_FALSE(rig.mode(Mode::teach).ok);
   rig.keepalive();
   ASSERT_TRUE(rig.mode(Mode::teach).ok);
@@ -813,7 +813,9 @@ TEST(Cycle, step_allocates_nothing_in_any_mode) {
   c.kind = CommandKind::set_mode;
   c.mode = Mode::hold;
   push(c);
-  count_run(500);  // enabling, hold
+  count_run(500);  // enabling, hold: the gravity check's windows (daemon/gravity_check.hpp) ran
+  EXPECT_NE(rig.status().gravity.verdict, GravityVerdict::pending);
+  EXPECT_NE(rig.status().gravity.verdict, GravityVerdict::none);
   rig.keepalive();
   c.mode = Mode::teach;
   push(c);

@@ -42,15 +42,16 @@ bool wait_mode(LineClient& c, const std::string& mode, int timeout_ms) {
 void enable_hold(LineClient& c) {
   const json r = c.cmd("mode", {{"mode", "hold"}});
   ASSERT_EQ(r["ok"], true) << r.dump();
-  // The drives take a few cycles to reach Operation enabled.
-  std::this_thread::sleep_for(50ms);
+  // The drives take a few cycles to reach Operation enabled, and teach waits for the gravity
+  // check's verdict (daemon/gravity_check.hpp).
+  for (int i = 0; i < 200 && status_of(c)["gravity"]["verdict"] == "pending"; ++i) std::this_thread::sleep_for(10ms);
 }
 
 TEST(PendantServer, status_has_the_documented_keys) {
   ServerRig rig;
   LineClient c(rig.pendant);
   const json s = status_of(c);
-  for (const char* k : {"mode", "fault_causes", "fault_latched", "k", "speed_scale", "enabling", "trajectory", "drives", "rt",
+  for (const char* k : {"mode", "fault_causes", "fault_latched", "k", "speed_scale", "enabling", "trajectory", "gravity", "drives", "rt",
                         "recorder", "server", "cycle", "t_ns", "age_ms", "waypoints"})
     EXPECT_TRUE(s.contains(k)) << k;
   EXPECT_EQ(s["mode"], "disabled");

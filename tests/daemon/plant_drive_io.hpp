@@ -47,7 +47,11 @@ class PlantDriveIo : public DriveIo {
       enabled_cycles_[j] = enable ? enabled_cycles_[j] + 1 : 0;
       const bool on = enabled_cycles_[j] >= kEnableCycles && !dropped_[j];
       plant_.set_brake(j, !on);
-      plant_.set_torque_command(j, on ? tau_Nm[j] : 0.0);
+      if (command_model_) {
+        plant_.set_current_command(j, on ? tau_Nm[j] / command_model_->joint(j).kt_joint_Nm_per_A : 0.0);
+      } else {
+        plant_.set_torque_command(j, on ? tau_Nm[j] : 0.0);
+      }
       last_tau_[j] = tau_Nm[j];
     }
     plant_.step(period_);
@@ -62,6 +66,11 @@ class PlantDriveIo : public DriveIo {
   // Queued for the cycle's next pop_event() (no more than 64 pending).
   void report(const DriveEvent& e) { events_[events_tail_++ % events_.size()] = e; }
 
+  // Torque targets become current commands through this model's Kt, as the CiA 402 master
+  // scales them (per mille of Kt x rated current) and the drive turns them into current: a
+  // wrong Kt in the robot file then delivers the wrong torque, as on ffsim and real drives.
+  // Default (null): the torque is applied as commanded.
+  void command_through(const model::Model* m) { command_model_ = m; }
   void set_silent(int j, bool s) { silent_[j] = s; }
   void set_fault(int j, bool f) { fault_[j] = f; }
   // The drive leaves Operation enabled without a Fault (drive-side quick stop / disable):
@@ -73,6 +82,7 @@ class PlantDriveIo : public DriveIo {
  private:
   model::PlantSim& plant_;
   std::chrono::nanoseconds period_;
+  const model::Model* command_model_ = nullptr;
   std::array<int, kJ> enabled_cycles_{};
   std::array<bool, kJ> silent_{}, fault_{}, dropped_{};
   std::array<double, kJ> last_tau_{};

@@ -240,7 +240,7 @@ TEST(Reload, is_refused_in_teach_with_the_mode_named_and_the_model_kept) {
   Rig rig;
   rig.run(5);
   ASSERT_TRUE(rig.mode(Mode::hold));
-  rig.run(50);
+  rig.run(1000);  // the gravity check's verdict (daemon/gravity_check.hpp) first: the wrist settles
   rig.keepalive = true;
   rig.run(2);
   ASSERT_TRUE(rig.mode(Mode::teach));

@@ -2,6 +2,7 @@
 // daemon/pendant_protocol.hpp (docs/design.md: ffctl talks to the daemon only through it).
 // Exit codes: 0 ok, 1 runtime failure (daemon not reachable, no answer), 2 invalid
 // arguments, 3 refused (state machine or permissions; the reason is printed).
+#include "daemon/modes.hpp"
 #include "daemon/pendant_protocol.hpp"
 #include "forcefree/version.hpp"
 
@@ -551,6 +552,16 @@ int teach(Conn& c) {
   if (!r) return no_answer(c);
   if (!r->value("ok", false)) return report_error(*r);
   r = c.call({{"cmd", "mode"}, {"mode", "teach"}});
+  // Right after hold the daemon's gravity check has no verdict yet (daemon/gravity_check.hpp):
+  // keep the enabling device held and ask again, for up to 3 s.
+  for (int tries = 0; r && !r->value("ok", false) && tries < 60 && !g_interrupted.load(); ++tries) {
+    const json& e = (*r)["error"];
+    if (!e.is_object() || e.value("message", "").find(ff::daemon::kGravitySettlingReason) == std::string::npos) break;
+    ::usleep(50'000);
+    r = c.call({{"cmd", "enable"}});
+    if (!r || !r->value("ok", false)) break;
+    r = c.call({{"cmd", "mode"}, {"mode", "teach"}});
+  }
   if (!r) return no_answer(c);
   if (!r->value("ok", false)) {
     const int rc = report_error(*r);
