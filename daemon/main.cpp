@@ -20,6 +20,10 @@
 // every --drive-retry-ms; `status` answers mode "starting" with drives_note "waiting for
 // drives: joints 1-6 not answering", STATUS= says the same, commands for the cycle are
 // refused with that note. Once every drive answers the cycle starts, in `disabled`.
+// Drives found in Fault then (daemon/startup_faults.hpp): a communication/watchdog fault
+// (0x81xx, 0x8250) is what a killed daemon leaves behind, and gets a CiA 402 fault reset to
+// Switch on disabled (journal line at notice naming joint and code; torque stays off); any
+// other code stays, and the cycle starts in fault (drive) until the operator resets it.
 // A drive that vanishes and comes back while the daemon runs (a drive rebooted, ffsim
 // restarted: review hole 12) leaves the cycle in fault with data_lost; while the cycle is in
 // fault or disabled (torque off) the main thread stops the cycle thread for a moment, asks
@@ -37,6 +41,7 @@
 #include "daemon/recorder.hpp"
 #include "daemon/reload.hpp"
 #include "daemon/rt_loop.hpp"
+#include "drivers/canopen.hpp"
 #include "rt/rt_thread.hpp"
 #include "forcefree/version.hpp"
 
@@ -430,6 +435,20 @@ int main(int argc, char** argv) {
     return kExitOk;
   }
   if (!last_note.empty()) std::fprintf(stderr, "%sforcefreed: drives answer: starting the cycle\n", journal_prefix(6));
+  // Drives in Fault at start-up (daemon/startup_faults.hpp): the communication fault a killed
+  // master leaves behind is reset to Switch on disabled (torque stays off); any other stays.
+  for (const daemon::StartupFault& f : io->clear_startup_faults()) {
+    const bool reset = f.action == daemon::StartupFaultAction::reset_to_disabled;
+    char code[96] = "unreadable (SDO 0x603F)";
+    if (f.known) {
+      const std::string_view text = drivers::canopen::emcy_entry(f.code).text;
+      std::snprintf(code, sizeof code, "0x%04X %.*s", static_cast<unsigned>(f.code), static_cast<int>(text.size()), text.data());
+    }
+    std::fprintf(stderr, "%sforcefreed: joint %d (node %u) in fault at start-up, error code %s: %s%s\n",
+                 journal_prefix(reset && f.cleared ? 5 : 4), f.joint + 1, static_cast<unsigned>(f.node), code,
+                 std::string(daemon::startup_fault_action_name(f.action)).c_str(),
+                 reset && !f.cleared ? ": the reset did not take, the drive stays in fault" : "");
+  }
 
   // The RT thread waits for `go` so that rt_ok is set before its first cycle. It is stopped
   // and started again around a drive re-configuration (below).

@@ -1,6 +1,7 @@
 #include "daemon/master_drive_io.hpp"
 
 #include <cmath>
+#include <thread>
 
 namespace ff::daemon {
 
@@ -53,6 +54,52 @@ DriveIoStatus MasterDriveIo::write(const std::array<double, kJ>& tau_Nm, PowerRe
   DriveIoStatus st;
   st.bus_error = master_->send_targets(targets_) == dr::CycleResult::BusError;
   return st;
+}
+
+// CiA 402 object 0x603F: the error code of the drive's last fault (the code of its EMCY).
+constexpr std::uint16_t kErrorCodeObject = 0x603F;
+
+std::vector<StartupFault> MasterDriveIo::clear_startup_faults(std::chrono::milliseconds timeout) {
+  std::vector<StartupFault> found;
+  for (int j = 0; j < n_; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    const State s = master_->power_state(i);
+    if (s != State::Fault && s != State::FaultReactionActive) continue;
+    StartupFault f;
+    f.joint = j;
+    f.node = master_->drive_config(i).node_id;
+    std::uint32_t code = 0;
+    std::string err;
+    f.known = master_->sdo_read(i, kErrorCodeObject, 0, code, err);
+    f.code = static_cast<std::uint16_t>(code);
+    f.action = startup_fault_action(f.code, f.known);
+    if (f.action == StartupFaultAction::reset_to_disabled) master_->set_power(i, dr::Power::fault_reset);
+    found.push_back(f);
+  }
+  // Cycle at the period (as Master::startup does) until every drive to reset is in Switch on
+  // disabled; the others get disable (a drive in Fault keeps its fault under disable).
+  const auto period = master_->config().period;
+  const auto until = dr::Clock::now() + timeout;
+  dr::Targets zero{};
+  dr::Actuals act{};
+  auto next = dr::Clock::now();
+  bool pending = false;
+  for (const StartupFault& f : found) pending = pending || f.action == StartupFaultAction::reset_to_disabled;
+  while (pending && dr::Clock::now() < until) {
+    next += period;
+    if (master_->config().sync_last) std::this_thread::sleep_until(next - period);  // collect() does not wait
+    (void)master_->cycle(zero, act, next - period / 4);
+    pending = false;
+    for (StartupFault& f : found) {
+      if (f.action != StartupFaultAction::reset_to_disabled) continue;
+      const dr::DriveActual& a = act.drive[static_cast<std::size_t>(f.joint)];
+      f.cleared = f.cleared || (a.freshness == dr::Freshness::Fresh && a.state == State::SwitchOnDisabled);
+      if (!f.cleared) pending = true;
+    }
+    std::this_thread::sleep_until(next);
+  }
+  master_->set_power(dr::Power::disable);
+  return found;
 }
 
 DriveEvent to_drive_event(const dr::MasterEvent& e) noexcept {

@@ -33,6 +33,7 @@
 #pragma once
 
 #include "daemon/drive_io.hpp"
+#include "daemon/startup_faults.hpp"
 #include "drivers/master.hpp"
 #include "model/robot_description.hpp"
 
@@ -49,6 +50,16 @@ struct CyclesSince {
   std::uint32_t n = kNever;
   constexpr void tick(bool happened) noexcept { n = happened ? 0 : (n == kNever ? kNever : n + 1); }
   constexpr bool within(std::uint32_t cycles) const noexcept { return n <= cycles; }
+};
+
+// A drive found in Fault at start-up and what was done with it (daemon/startup_faults.hpp).
+struct StartupFault {
+  int joint = -1;  // 0-based
+  std::uint8_t node = 0;
+  std::uint16_t code = 0;  // object 0x603F (error code)
+  bool known = false;      // the SDO read of 0x603F answered
+  StartupFaultAction action = StartupFaultAction::keep_fault;
+  bool cleared = false;    // reset_to_disabled: the drive reached Switch on disabled
 };
 
 struct MasterDriveIoOptions {
@@ -70,6 +81,11 @@ class MasterDriveIo : public DriveIo {
 
   // Not RT: configure and start the drives, left disabled (Switch on disabled, or Fault).
   bool bring_up(std::string& error) { return master_->startup(error, false); }
+  // Not RT, after bring_up() and before the cycle starts (never while it runs): every drive
+  // in Fault, its error code (SDO 0x603F) and startup_fault_action(); the ones to reset get
+  // the CiA 402 fault reset (Power::fault_reset: to Switch on disabled, never further) for
+  // at most `timeout`, the others stay in Fault. The power request is `disable` afterwards.
+  std::vector<StartupFault> clear_startup_faults(std::chrono::milliseconds timeout = std::chrono::milliseconds(1000));
   // Not RT: walk the drives to Switch on disabled, NMT pre-operational.
   bool shut_down(std::string& error) { return master_->shutdown(error); }
 

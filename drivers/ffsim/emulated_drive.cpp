@@ -150,6 +150,7 @@ std::uint32_t EmulatedDrive::object_info(std::uint16_t index, std::uint8_t sub, 
   switch (index) {
     case 0x1000: return single(4, false, false);
     case 0x1001: return single(1, false, false);
+    case 0x603F: return single(2, false, false);  // error code (UNSIGNED16, ro)
     case 0x1017: return single(2, false, true);
     case 0x1018:
       if (sub == 0) { info = {1, false, false, true}; return 0; }
@@ -204,6 +205,7 @@ std::int64_t EmulatedDrive::read_object(std::uint16_t index, std::uint8_t sub) c
   switch (index) {
     case 0x1000: return kDeviceType;
     case 0x1001: return error_register_;
+    case 0x603F: return last_emcy_;  // CiA 402 error code: the last EMCY's (0 after the fault reset)
     case 0x1017: return heartbeat_ms_;
     case 0x1018: return sub == 0 ? 4 : sub == 2 ? kProductCode : sub == 3 ? 1 : sub == 4 ? spec_.node_id : 0;
     case ob::kControlword: return cw_;

@@ -22,6 +22,7 @@
 #include <sys/mount.h>
 
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <memory>
 #include <thread>
@@ -39,24 +40,33 @@ struct RigOptions {
   std::vector<std::string> daemon_args;     // appended to forcefreed's arguments
   std::vector<std::string> daemon_prefix;   // e.g. a shell that sets the environment
   std::function<void(const std::string& dir)> before_daemon;  // e.g. mount a small tmpfs
+  std::string robot = kSrc + "/config/robots/industrial-6kg-1400mm.yaml";  // forcefreed --config
+  std::vector<std::string> sim_args;        // appended to ffsim's arguments (e.g. --initial-deg)
 };
 
 class Rig {
  public:
-  explicit Rig(RigOptions o = {}) {
+  explicit Rig(RigOptions o = {}) : sim_args_(o.sim_args) {
     ::chmod(dir.path().c_str(), 0755);  // the permission test connects as another user
     bus = "sim:hil" + std::to_string(::getpid()) + "-" + std::to_string(counter()++);
     if (o.sim_first) start_sim();
     if (o.before_daemon) o.before_daemon(dir.path());
     std::vector<std::string> d = o.daemon_prefix;
-    for (const std::string& a : {std::string(FORCEFREED_EXE), std::string("--config"), kSrc + "/config/robots/industrial-6kg-1400mm.yaml",
+    for (const std::string& a : {std::string(FORCEFREED_EXE), std::string("--config"), o.robot,
                                  std::string("--bus"), bus, std::string("--socket"), dir.path() + "/pendant.sock", std::string("--log-dir"),
                                  dir.path() + "/logs", std::string("--no-rt"), std::string("--max-missed"), std::string("200"),
                                  std::string("--overrun-budget"), std::string("1000")})
       d.push_back(a);
     d.insert(d.end(), o.daemon_args.begin(), o.daemon_args.end());
+    daemon_argv_ = d;
     daemon = std::make_unique<Process>(d);
     if (o.sim_first && !daemon->wait_for("forcefreed: ready")) throw std::runtime_error("forcefreed did not start: " + daemon->output());
+  }
+  // forcefreed again with the same arguments (after a kill: same sockets, same bus).
+  void restart_daemon() {
+    daemon->stop();
+    daemon = std::make_unique<Process>(daemon_argv_);
+    if (!daemon->wait_for("forcefreed: ready")) throw std::runtime_error("forcefreed did not restart: " + daemon->output());
   }
   ~Rig() {
     daemon->stop();
@@ -65,6 +75,7 @@ class Rig {
   // ffsim on this rig's bus (again, after a kill: same bus name, same ctl socket).
   void start_sim() {
     std::vector<std::string> sim = {FFSIM_EXE, "--plant", kSrc + "/config/plants/demo.yaml", "--bus", bus, "--ctl", dir.path() + "/ffsim.sock"};
+    sim.insert(sim.end(), sim_args_.begin(), sim_args_.end());
     if (::geteuid() == 0) sim.insert(sim.begin(), {"/usr/bin/chrt", "-f", "70"});
     ffsim = std::make_unique<Process>(sim);
     if (!ffsim->wait_for("ffsim: ready")) throw std::runtime_error("ffsim did not start: " + ffsim->output());
@@ -109,6 +120,7 @@ class Rig {
   std::unique_ptr<Process> ffsim, daemon;
 
  private:
+  std::vector<std::string> sim_args_, daemon_argv_;
   static int& counter() {
     static int c = 0;
     return c;
@@ -534,6 +546,130 @@ TEST(Hil, journal_lines_carry_priorities_and_faults_are_errors) {
   EXPECT_NE(rig.daemon->output().find("<6>forcefreed: ready"), std::string::npos) << rig.daemon->output();
   ASSERT_EQ(rig.ffctl({"estop"}).rc, 0);
   EXPECT_TRUE(rig.daemon->wait_for("<3>forcefreed: event fault", 5s)) << rig.daemon->output();
+}
+
+
+// A copy of the shipped robot file with one text replaced (a plausible but wrong value).
+std::string robot_with(const std::string& dir, const std::string& from, const std::string& to) {
+  std::ifstream in(kSrc + "/config/robots/industrial-6kg-1400mm.yaml");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t at = text.find(from);
+  if (at == std::string::npos) throw std::runtime_error("robot file: '" + from + "' not found");
+  text.replace(at, from.size(), to);
+  const std::string path = dir + "/robot.yaml";
+  std::ofstream(path) << text;
+  return path;
+}
+
+bool wait_gravity_verdict(Rig& rig, std::chrono::milliseconds timeout = 10s) {
+  const auto until = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < until) {
+    const json s = rig.status();
+    if (s.is_object() && s.contains("gravity") && s["gravity"].value("verdict", "pending") != "pending") return true;
+    std::this_thread::sleep_for(20ms);
+  }
+  return false;
+}
+
+// The gravity check in hold (daemon/gravity_check.hpp): ffsim's plant keeps the shipped Kt,
+// forcefreed's robot file says J2's is 3 x that. J2 starts forward (60 deg: about 260 Nm of
+// gravity) so the error shows above J2's static friction (a Kt x 1.5 does not: README
+// "Reliability"). Teach is refused with the numbers and the hint, hold stays; with the right
+// file at the same pose ffctl teach, started at once after hold, waits out the check and teaches.
+TEST(Hil, a_kt_the_holding_torque_contradicts_refuses_teach_with_the_numbers_and_the_right_file_teaches) {
+  TempDir cfg;
+  RigOptions wrong;
+  wrong.sim_args = {"--initial-deg", "0,60,0,0,0,0"};
+  wrong.robot = robot_with(cfg.path(), "node_id: 2, kt_joint_Nm_per_A: 76,", "node_id: 2, kt_joint_Nm_per_A: 228,");
+  {
+    Rig rig(wrong);
+    ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+    ASSERT_TRUE(rig.wait_mode("hold"));
+    ASSERT_TRUE(wait_gravity_verdict(rig)) << rig.status().dump();
+    const RunResult t = rig.ffctl({"teach"});
+    EXPECT_EQ(t.rc, 3) << t.out << t.err;
+    EXPECT_NE(t.err.find("gravity check: J2 measured"), std::string::npos) << t.err;
+    EXPECT_NE(t.err.find("check kt / mass / payload in the robot file"), std::string::npos) << t.err;
+    const json st = rig.status();
+    EXPECT_EQ(st.value("mode", ""), "hold");
+    EXPECT_EQ(st["gravity"].value("verdict", ""), "inconsistent") << st["gravity"].dump();
+    EXPECT_EQ(st["gravity"].value("joint", 0), 2);
+    const json ev = json::parse(rig.ffctl({"--json", "events", "256"}).out, nullptr, false);
+    bool event = false;
+    for (const auto& e : ev["events"])
+      event |= e.value("kind", "") == "gravity_check" && e.value("joint", 0) == 2 &&
+               e.value("reason", "").find("gravity check: J2 measured") != std::string::npos;
+    EXPECT_TRUE(event) << rig.events();
+    EXPECT_TRUE(rig.daemon->wait_for("event gravity_check: gravity check: J2", 2s)) << rig.daemon->output();
+  }
+  RigOptions right;
+  right.sim_args = wrong.sim_args;
+  Rig rig(right);
+  ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+  Process teach({FFCTL_EXE, "--socket", rig.dir.path() + "/pendant.sock", "teach"});
+  ASSERT_TRUE(rig.wait_mode("teach", 10s)) << teach.output() << rig.events();
+  EXPECT_NE(rig.status()["gravity"].value("verdict", ""), "inconsistent");
+  ::kill(teach.pid(), SIGINT);
+}
+
+// ffsim's true state of every drive (cia402 state names).
+std::vector<std::string> sim_drive_states(Rig& rig) {
+  std::vector<std::string> out;
+  const json s = json::parse(rig.sim({"state"}).out, nullptr, false);
+  if (s.is_object() && s.contains("drives"))
+    for (const auto& d : s["drives"]) out.push_back(d.value("state", "?"));
+  return out;
+}
+
+// forcefreed SIGKILLed mid-teach: every drive quick-stops on its own watchdog and latches the
+// communication fault 0x8100; the restarted daemon resets that fault at start-up only
+// (daemon/startup_faults.hpp) and starts disabled, no drive enabled, a journal line per joint.
+TEST(Hil, after_forcefreed_is_killed_mid_teach_the_restarted_daemon_starts_disabled) {
+  Rig rig;
+  ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+  ASSERT_TRUE(rig.wait_mode("hold"));
+  Process teach({FFCTL_EXE, "--socket", rig.dir.path() + "/pendant.sock", "teach"});
+  ASSERT_TRUE(rig.wait_mode("teach", 10s)) << teach.output() << rig.events();
+  ASSERT_EQ(::kill(rig.daemon->pid(), SIGKILL), 0);
+  // The drives' watchdog (150 ms in the demo plant) faults them.
+  bool all_fault = false;
+  for (int i = 0; i < 250 && !all_fault; ++i) {
+    const std::vector<std::string> st = sim_drive_states(rig);
+    all_fault = !st.empty();
+    for (const std::string& x : st) all_fault = all_fault && x == "fault";
+    if (!all_fault) std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_TRUE(all_fault) << rig.sim({"state"}).out;
+  rig.restart_daemon();
+  const json s = rig.status();
+  EXPECT_EQ(s.value("mode", ""), "disabled") << s.dump();
+  for (const auto& d : s["drives"]) EXPECT_FALSE(d.value("enabled", true)) << d.dump();
+  for (const std::string& x : sim_drive_states(rig)) EXPECT_EQ(x, "switch_on_disabled");
+  for (int j = 1; j <= 6; ++j)
+    EXPECT_NE(rig.daemon->output().find("joint " + std::to_string(j) + " (node " + std::to_string(j) +
+                                        ") in fault at start-up, error code 0x8100"),
+              std::string::npos)
+        << rig.daemon->output();
+  EXPECT_NE(rig.daemon->output().find("fault reset to switch on disabled"), std::string::npos);
+  // And it enables on request as after any start.
+  ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+  EXPECT_TRUE(rig.wait_mode("hold"));
+}
+
+// Any other fault survives a restart: the operator resets it knowing why.
+TEST(Hil, a_drive_fault_other_than_communication_survives_a_restart) {
+  Rig rig;
+  ASSERT_EQ(rig.sim({"emcy", "3", "0x2310"}).rc, 0);
+  ASSERT_TRUE(rig.wait_mode("fault"));  // a drive in Fault faults the cycle in disabled too
+  ASSERT_EQ(::kill(rig.daemon->pid(), SIGKILL), 0);
+  rig.restart_daemon();
+  EXPECT_NE(rig.daemon->output().find("joint 3 (node 3) in fault at start-up, error code 0x2310"), std::string::npos)
+      << rig.daemon->output();
+  EXPECT_NE(rig.daemon->output().find("kept: reset it once the cause is known"), std::string::npos);
+  EXPECT_TRUE(rig.wait_mode("fault")) << rig.status().dump();
+  const std::vector<std::string> st = sim_drive_states(rig);
+  ASSERT_EQ(st.size(), 6u);
+  EXPECT_EQ(st[2], "fault");
 }
 
 }  // namespace
