@@ -49,8 +49,9 @@ def wait_line(path, text, timeout=10.0):
 
 
 class Rig:
-    def __init__(self, robot=ROBOT, sim_first=True, daemon_args=(), before_daemon=None, start_daemon=True):
+    def __init__(self, robot=ROBOT, sim_first=True, daemon_args=(), before_daemon=None, start_daemon=True, sim_args=()):
         serial[0] += 1
+        self.sim_args = list(sim_args)
         self.dir = tempfile.mkdtemp(prefix="ff-faults-")
         self.bus = "sim:faults-%d-%d" % (os.getpid(), serial[0])
         self.robot, self.daemon_args = robot, list(daemon_args)
@@ -61,7 +62,7 @@ class Rig:
         if start_daemon: self.start_daemon()
 
     def start_sim(self):
-        cmd = ([] if not RT else ["chrt", "-f", "70"]) + [FFSIM, "--plant", PLANT, "--bus", self.bus, "--ctl", self.dir + "/ffsim.sock"]
+        cmd = ([] if not RT else ["chrt", "-f", "70"]) + [FFSIM, "--plant", PLANT, "--bus", self.bus, "--ctl", self.dir + "/ffsim.sock"] + self.sim_args
         self.sim_out = self.dir + "/ffsim.out"
         self.sim = subprocess.Popen(cmd, stdout=open(self.sim_out, "a"), stderr=subprocess.STDOUT)
         if not wait_line(self.sim_out, "ffsim: ready"): raise RuntimeError("ffsim did not start")
@@ -403,6 +404,57 @@ def wrong_config(label, pattern, repl):
     return d, path
 
 
+def gravity_text(st):
+    g = st.get("gravity", {})
+    if g.get("joint") is None: return "gravity check %s" % g.get("verdict", "?")
+    return "gravity check %s (J%d measured %.1f Nm, model %.1f Nm, band +-%.1f Nm)" % (
+        g.get("verdict"), g["joint"], g.get("tau_meas_Nm", 0), g.get("tau_model_Nm", 0), g.get("band_Nm", 0))
+
+
+# A plausible wrong file: the gravity check's verdict in hold, then teach (refused, or 10 s
+# without a hand: the drift).
+def plausible_row(name, path, sim_args, pose):
+    r = Rig(robot=path, daemon_args=["--max-missed", "200"], sim_args=sim_args)  # about drift, not a stall of the machine
+    try:
+        r.ffctl("mode", "hold"); r.wait_mode("hold")
+        t_hold = mono()
+        end = time.time() + 10
+        while time.time() < end and r.status().get("gravity", {}).get("verdict", "pending") == "pending": time.sleep(0.02)
+        st = r.status()
+        verdict_ms = ms(t_hold, mono())
+        said = gravity_text(st)
+        q0 = [x["q_rad"] for x in st["drives"]]
+        rc, out, err = r.ffctl("teach", timeout=3) if st.get("gravity", {}).get("verdict") == "inconsistent" else (None, "", "")
+        if rc is not None:
+            ev = next((x for x in r.events if x.get("kind") == "gravity_check"), None)
+            st = r.status()
+            row(name, "teach refused (exit %d), %s (%s), %s" % (rc, st.get("mode"), causes(st), torque_text(st)),
+                "verdict %s after hold (polled every 20 ms); %s" % (verdict_ms, said),
+                "ffctl teach: \"%s\"; event `gravity_check` %s" % (one_line(err), "yes" if ev else "no"))
+            return
+        r.start_teach()
+        t0 = mono()
+        e, peak, jmax = None, 0.0, 0
+        end = time.time() + 10
+        while time.time() < end:
+            st = r.status()
+            q = [x["q_rad"] for x in st.get("drives", [])]
+            for j, (a, b) in enumerate(zip(q, q0)):
+                if abs(a - b) * 57.29578 > peak: peak, jmax = abs(a - b) * 57.29578, j + 1
+            e = next((x for x in r.events if x.get("kind") in ("fault", "mode_changed") and x.get("t_ns", 0) >= t0), None)
+            if e: break
+            time.sleep(0.05)
+        st = r.status()
+        drift = ("J%d %.1f deg" % (jmax, peak)) if jmax else "0.0 deg"
+        row(name, "%s (%s), %s" % (st.get("mode"), causes(st), torque_text(st)),
+            ("%s after teach started, largest drift %s" % (ms(t0, e["t_ns"]), drift)) if e else
+            "no fault in 10 s of teach without a hand (%s); largest drift %s" % (pose, drift),
+            "%s: teach allowed; %s" % (said, ("event `%s: %s`" % (e.get("kind"), e.get("reason", ""))) if e else
+                                       "then no event: the arm %s" % ("drifts" if peak > 0.5 else "stays")))
+    finally:
+        r.close()
+
+
 def check(path):
     r = subprocess.run([FORCEFREED, "--check", "--config", path], capture_output=True, text=True)
     return r.returncode, one_line(r.stderr or r.stdout)
@@ -418,31 +470,12 @@ for label, pat, absurd, plaus in () if not want("config") else (
         "\"%s\"" % msg)
     shutil.rmtree(d)
     d, p = wrong_config(label, pat, plaus)
-    rc, msg = check(p)
-    r = Rig(robot=p, daemon_args=["--max-missed", "200"])  # this row is about drift, not a stall of the machine
-    try:
-        r.start_teach()
-        q0 = [x["q_rad"] for x in r.status()["drives"]]
-        t0 = mono()
-        e, peak, jmax = None, 0.0, 0
-        end = time.time() + 10
-        while time.time() < end:
-            st = r.status()
-            q = [x["q_rad"] for x in st.get("drives", [])]
-            for j, (a, b) in enumerate(zip(q, q0)):
-                if abs(a - b) * 57.29578 > peak: peak, jmax = abs(a - b) * 57.29578, j + 1
-            e = next((x for x in r.events if x.get("kind") in ("fault", "mode_changed") and x.get("t_ns", 0) >= t0), None)
-            if e: break
-            time.sleep(0.05)
-        st = r.status()
-        row("%s x 1.5 (%s, passes --check: exit %d)" % (label, plaus.split(">")[1], rc),
-            "%s (%s), %s" % (st.get("mode"), causes(st), torque_text(st)),
-            ("%s after teach started, largest drift %s" % (ms(t0, e["t_ns"]), ("J%d %.1f deg" % (jmax, peak)) if jmax else "0.0 deg")) if e else
-            "no fault in 10 s of teach without a hand (start pose all 0); largest drift %s" % (("J%d %.1f deg" % (jmax, peak)) if jmax else "0.0 deg"),
-            ("event `%s: %s [%s]`" % (e.get("kind"), e.get("reason", ""), ",".join(e.get("fault_causes", [])))) if e else
-            "no event, no message: the arm %s (only `ffmodel compare` on a log shows the model error)" % ("drifts" if peak > 0.5 else "stays"))
-    finally:
-        r.close()
+    plausible_row("%s x 1.5 (%s, passes --check: exit %d)" % (label, plaus.split(">")[1], check(p)[0]), p, (), "start pose all 0")
+    shutil.rmtree(d)
+if want("config"):  # the gravity check's reach: a larger Kt error, and a pose with more gravity on J2
+    for factor, kt in (("1.5", "114"), ("3", "228")):
+        d, p = wrong_config("Kt of J2", r"(node_id: 2, kt_joint_Nm_per_A: )76", r"\g<1>" + kt)
+        plausible_row("Kt of J2 x %s (%s), J2 at 60 deg" % (factor, kt), p, ("--initial-deg", "0,60,0,0,0,0"), "start pose J2 60 deg")
         shutil.rmtree(d)
 
 print("| bus-off / interface down (SocketCAN) | see the VM tests (tests/vm) | - | - |")
