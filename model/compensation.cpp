@@ -152,7 +152,10 @@ void teach_torque(const Model& m, Workspace& ws, const TeachSettings& s, const T
     if (v <= 0.0 && to_min < jc.limit_zone_rad) zone_scale = std::min(zone_scale, std::max(to_min, 0.0) / jc.limit_zone_rad);
     if (zone_scale < 1.0) flags |= kInLimitZone;
     double limit = 0.0;
-    const double wall_Nm = c.wall_force_ratio * (1.0 + delta) * fc;
+    // Wall torque at the soft limit (docs/teaching.md section 3), at least kWallPeakFraction of
+    // the joint's peak torque: a file without a friction table (fc = 0) keeps a wall.
+    const double wall_Nm = std::max(c.wall_force_ratio * (1.0 + delta) * fc,
+                                    kWallPeakFraction * jm.kt_joint_Nm_per_A * jm.peak_current_A);
     if (jc.wall_zone_rad > 0.0 && wall_Nm > 0.0) {
       const double K = std::min(wall_Nm / jc.wall_zone_rad, kStiffnessGainMax * M / (dt * dt));
       const double zone = wall_Nm / K;  // starts earlier where K was capped

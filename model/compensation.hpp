@@ -35,9 +35,11 @@
 //  4. Position zone (III.D, Fig. 10): moving towards a limit inside limit_zone, the
 //     friction compensation (and dither) scales with distance / zone. Virtual wall: from
 //     z_w before the soft limit, a spring-damper -K x - D_w v (x the penetration),
-//     K = wall_force_ratio (1 + delta) fc / z_w, D_w = wall_damping_ratio 2 sqrt(K M_jj):
-//     at the soft limit it pushes back with wall_force_ratio x the largest true Coulomb
-//     torque. With wall_zone 0 the paper's reverse torque fc at and beyond the limit.
+//     K = max(wall_force_ratio (1 + delta) fc, kWallPeakFraction Kt I_peak) / z_w,
+//     D_w = wall_damping_ratio 2 sqrt(K M_jj): at the soft limit it pushes back with
+//     wall_force_ratio x the largest true Coulomb torque, and never with less than
+//     kWallPeakFraction of the peak torque (a file without friction table keeps its wall).
+//     With wall_zone 0 the paper's reverse torque fc at and beyond the limit.
 //  5. TCP speed (ISO 10218-1 hand-guiding reduced speed, 250 mm/s default): between
 //     r L and L the friction compensation of every joint is withdrawn linearly; beyond L a
 //     damping force along the TCP velocity, mapped through J^T.
@@ -144,6 +146,12 @@ inline constexpr double kDampingGainMax = 0.25;
 inline constexpr double kReleaseSlowdown = 0.02;
 inline constexpr double kReleasePeakTau_s = 0.2;
 inline constexpr double kStiffnessGainMax = 0.1;
+// Floor of the wall torque at the soft limit, as a fraction of the joint's peak torque
+// (Kt x peak current, which every robot file has): without a friction table the wall's
+// friction-scaled torque is zero. 0.08 lies below every joint's 3 (1 + delta) fc of the
+// shipped industrial file (J4: 0.085), so it acts only where the friction model is small
+// or absent; it holds a push one Coulomb torque above the true friction of the demo arm.
+inline constexpr double kWallPeakFraction = 0.08;
 
 // Fraction of the model's friction the law may compensate: c = (1 - eps)(1 - delta).
 inline double guaranteed_fraction(double passivity_margin, double friction_uncertainty) noexcept {

@@ -84,7 +84,7 @@ class BrakedDriveIo : public DriveIo {
   std::array<bool, kJ> braked_{};
 };
 
-enum class Law { robust, paper, off };
+enum class Law { robust, paper, off, no_table };  // no_table: the robot file without friction table (fc = 0)
 struct Variant {
   const char* name;
   Law law;
@@ -127,6 +127,9 @@ struct TeachRig {
       p.model.compensation.release_stop_time_s = 0.0;
       p.model.compensation.overspeed_time_constant_s = 1e9;  // the configured damping alone
     }
+    if (v.law == Law::no_table)  // as bench_teach's "compensation off": every friction set zero
+      for (auto& j : p.model.joints)
+        for (auto& s : j.friction.sets) s.fc = s.fv = s.fb = s.ft = 0.0;
     std::string err;
     if (!config::build_plant(p, model, truth, &err)) throw std::runtime_error(err);
     n = model->joints();
@@ -434,6 +437,20 @@ TEST(TeachQuality, comparison_paper_law_k_1) {
 }
 TEST(TeachQuality, comparison_friction_compensation_off) {
   for (double fs : kComparisonScales) print_variant({"comp off", Law::off, 0.0}, fs);
+}
+
+// A robot file without a friction table: no friction compensation, and before the wall's
+// floor (kWallPeakFraction of the peak torque, docs/teaching.md section 3) no wall either;
+// the 2 x Coulomb push must still stop within 0.5 deg of the soft limit, without a fault.
+TEST(TeachQuality, without_a_friction_table_the_wall_still_stops_a_push_at_the_soft_limit) {
+  const Variant v{"no friction table", Law::no_table, 0.9};
+  for (int j = 0; j < 6; ++j) {
+    const LimitResult l = measure_limit(1.0, v, j);
+    std::printf("no friction table j%d: limit_overshoot_deg %.2f (2 fc push, peak %.1f deg/s)%s\n", j + 1, l.overshoot_deg,
+                l.peak_deg_s, l.faulted ? " FAULT" : "");
+    EXPECT_LE(l.overshoot_deg, 0.5) << "j" << j + 1;
+    EXPECT_FALSE(l.faulted) << "j" << j + 1;
+  }
 }
 
 // The failure case, asserted: at -10 % friction the paper's k = 0.9 compensates all

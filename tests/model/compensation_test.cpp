@@ -383,6 +383,7 @@ TEST(TeachLawGuarantee, the_wall_pushes_back_with_the_configured_torque_at_the_s
   j.d.joints[0].compensation.wall_zone_rad = 0.05;
   j.d.joints[0].compensation.limit_zone_rad = 0.0;
   j.d.compensation.wall_force_ratio = 3.0;
+  j.d.joints[0].peak_current_A = 10.0;  // peak 100 Nm: the wall's floor (8 Nm) stays below 33 Nm
   const TeachOutput at = j.run(1.0, 0.0);  // at the soft limit, at rest
   const double M = at.inertia_kg_m2[0];
   const double K = std::min(3.0 * 1.1 * 10.0 / 0.05, kStiffnessGainMax * M / 1e-6);
@@ -392,6 +393,34 @@ TEST(TeachLawGuarantee, the_wall_pushes_back_with_the_configured_torque_at_the_s
   EXPECT_EQ(j.run(1.0 - zone - 1e-3, 0.0).limit_Nm[0], 0.0);  // before the wall: nothing
   EXPECT_GT(j.run(-1.0, 0.0).limit_Nm[0], 0.0);                // the lower wall pushes up
   EXPECT_LT(j.run(0.99, 0.2).limit_Nm[0], j.run(0.99, 0.0).limit_Nm[0]);  // damped inwards
+}
+
+// A robot file without a friction table (fc = 0) still has a wall: its torque at the soft
+// limit is kWallPeakFraction of the joint's peak torque (before: zero, and the bench's
+// "compensation off" push went 2.9 deg past the limit).
+TEST(TeachLawGuarantee, without_a_friction_model_the_wall_keeps_a_floor_of_the_peak_torque) {
+  OneJoint j(StaticFrictionMethod::sign);
+  j.d.joints[0].friction.sets = {{40.0, 0.0, 0.0, 0.0, 0.0}};
+  j.d.joints[0].compensation.friction_uncertainty = 0.15;
+  j.d.joints[0].compensation.wall_zone_rad = 0.05;
+  j.d.joints[0].compensation.limit_zone_rad = 0.0;
+  j.d.compensation.wall_force_ratio = 3.0;
+  const double peak = 10.0 * 100.0;  // Kt x peak current
+  const TeachOutput at = j.run(1.0, 0.0);
+  EXPECT_NEAR(at.limit_Nm[0], -kWallPeakFraction * peak, 1e-9);
+  EXPECT_GT(j.run(-1.0, 0.0).limit_Nm[0], 0.0);
+  // Beyond the limit it keeps rising (a spring), within the stability cap.
+  const double M = at.inertia_kg_m2[0];
+  const double K = std::min(kWallPeakFraction * peak / 0.05, kStiffnessGainMax * M / 1e-6);
+  EXPECT_NEAR(j.run(1.01, 0.0).limit_Nm[0], -kWallPeakFraction * peak - K * 0.01, 1e-6);
+  // With a friction model whose wall is stronger the floor changes nothing.
+  OneJoint f(StaticFrictionMethod::sign);
+  f.d.joints[0].friction.sets = {{40.0, 4.0, 0.0, 0.0, 0.0}};  // 40 Nm Coulomb: wall 3 x 1.15 x 40 = 138 Nm > 80
+  f.d.joints[0].compensation.friction_uncertainty = 0.15;
+  f.d.joints[0].compensation.wall_zone_rad = 0.05;
+  f.d.joints[0].compensation.limit_zone_rad = 0.0;
+  f.d.compensation.wall_force_ratio = 3.0;
+  EXPECT_NEAR(f.run(1.0, 0.0).limit_Nm[0], -3.0 * 1.15 * 40.0, 1e-9);
 }
 
 }  // namespace
