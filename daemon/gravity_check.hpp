@@ -3,8 +3,11 @@
 // the model's Kt, model/external_torque.hpp motor_torque_from_current_Nm) must be the model's
 // gravity torque G(q) give or take what static friction can hold. A wrong Kt, link mass or
 // payload shows here before teach lets the arm fall (teach commands only G: docs/teaching.md
-// section 2, assumption A3). The decision is judge_gravity_joint() (the formula, once) and
-// GravityCheck::verdict(); daemon/modes.hpp refuses teach on it.
+// section 2, assumption A3) -- but only where it made the arm sag beyond its static
+// friction: the drive's current follows the command, so the measured torque is the hold
+// law's command (docs/teaching.md section 5 says what that leaves unseen). The decision is
+// judge_gravity_joint() (the formula, once) and judge_gravity(); daemon/modes.hpp refuses
+// teach on GravityCheck::verdict().
 //
 // Per joint, over a settled window of hold cycles (means of the measured and model torque):
 //   band = fc (1 + delta) + r |G| + floor                                         (GC1)
@@ -12,7 +15,8 @@
 //   cannot tell   (1/2 - r) |G| <= fc (1 + delta) + floor: even a model wrong by half of G
 //                 would stay inside the band (G ~ 0: a vertical joint, an upright arm)
 //   consistent    otherwise
-// fc: the model's Coulomb torque at the joint temperature, delta: its friction_uncertainty,
+// fc: the model's static friction at rest (Coulomb plus the terms acting at creeping speed)
+// at the joint temperature, delta: its friction_uncertainty,
 // r: relative_margin (a model 10-15 % wrong must still teach), floor: noise_floor_ratio x
 // the joint's peak torque (current noise, quantisation, offset drift). The arm's verdict:
 // inconsistent if any joint is; else cannot tell if every joint is; else consistent.
@@ -38,7 +42,7 @@ struct GravityCheckSettings {
   double noise_floor_ratio = 0.005; // floor of (GC1), fraction of Kt x peak current
 };
 
-// (GC1) for one joint. fc_Nm >= 0 the model's Coulomb torque, delta its uncertainty.
+// (GC1) for one joint. fc_Nm >= 0 the model's static friction, delta its uncertainty.
 GravityVerdict judge_gravity_joint(double tau_meas_Nm, double tau_model_Nm, double fc_Nm, double delta,
                                    double floor_Nm, double relative_margin, double* band_Nm) noexcept;
 
@@ -63,8 +67,6 @@ class GravityCheck {
   void restart() noexcept;
   const GravityReport& report() const noexcept { return report_; }
   GravityVerdict verdict() const noexcept { return report_.verdict; }
-  // Cycles at rest needed from a restart to the first verdict (settle + window).
-  int cycles_needed() const noexcept { return settle_cycles_ + window_cycles_; }
 
  private:
   const model::Model* model_;
