@@ -53,12 +53,13 @@ bool wait_mode(LineClient& c, const std::string& mode, int timeout_ms) {
 void enable_hold(LineClient& c) {
   const json r = c.cmd("mode", {{"mode", "hold"}});
   ASSERT_EQ(r["ok"], true) << r.dump();
-  // The drives take a few cycles to reach Operation enabled.
+  // The drives take a few cycles to reach Operation enabled, and teach waits for the gravity
+  // check's verdict (daemon/gravity_check.hpp).
   const auto end = std::chrono::steady_clock::now() + 10s;
-  for (bool all = false; !all && std::chrono::steady_clock::now() < end; std::this_thread::sleep_for(5ms)) {
+  for (bool ready = false; !ready && std::chrono::steady_clock::now() < end; std::this_thread::sleep_for(5ms)) {
     const json s = c.cmd("status");
-    all = s["mode"] == "hold";
-    for (const json& d : s["drives"]) all = all && d["enabled"] == true;
+    ready = s["mode"] == "hold" && s["gravity"]["verdict"] != "pending";
+    for (const json& d : s["drives"]) ready = ready && d["enabled"] == true;
   }
 }
 
@@ -66,7 +67,7 @@ TEST(PendantServer, status_has_the_documented_keys) {
   ServerRig rig;
   LineClient c(rig.pendant);
   const json s = status_of(c);
-  for (const char* k : {"mode", "fault_causes", "fault_latched", "k", "speed_scale", "enabling", "trajectory", "drives", "rt",
+  for (const char* k : {"mode", "fault_causes", "fault_latched", "k", "speed_scale", "enabling", "trajectory", "gravity", "drives", "rt",
                         "recorder", "server", "cycle", "t_ns", "age_ms", "waypoints"})
     EXPECT_TRUE(s.contains(k)) << k;
   EXPECT_EQ(s["mode"], "disabled");
