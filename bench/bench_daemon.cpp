@@ -753,8 +753,8 @@ void print_figures(const std::string& prefix, const rt::HistogramCounts& h) {
 std::string fault_text(std::uint32_t f) {
   if (f == 0) return "none";
   std::string s;
-  const char* names[] = {"drive", "data_lost", "hard_limit", "non_finite", "overrun", "estop", "speed", "bus"};
-  for (int b = 0; b < 8; ++b)
+  const char* names[] = {"drive", "data_lost", "hard_limit", "non_finite", "overrun", "estop", "speed", "bus", "bus_down"};
+  for (int b = 0; b < 9; ++b)
     if (f & (1u << b)) s += (s.empty() ? "" : ",") + std::string(names[b]);
   return s;
 }

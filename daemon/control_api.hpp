@@ -142,6 +142,7 @@ struct Status {
   TelemetrySample last;
   std::uint32_t fault_causes = 0;      // present causes (fault mode)
   std::uint32_t fault_latched = 0;     // causes that entered fault
+  std::string_view fault_reason;       // present causes in words (FaultMonitor::present_reason; DriveIo storage)
   DriveEvent fault_emcy{};             // the first EMCY with an error since entering fault (kind none: none)
   std::uint64_t enabling_client = 0;   // 0: nobody holds the enabling device
   std::int64_t last_keepalive_ns = 0;

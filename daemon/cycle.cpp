@@ -157,8 +157,11 @@ void ControlCycle::request_mode(Mode to, const Command* c) noexcept {
   tc.fault_cause_gone = faults_.present() == 0;
   const TransitionResult r = check_transition(mode_, to, tc);
   if (!r.allowed) {
-    event(EventKind::refused, r.reason);
-    if (c) reply(*c, false, r.reason);
+    // A reset refused for a cause with its own words (the bus that is down) says which.
+    const bool named = mode_ == Mode::fault && to == Mode::disabled && !faults_.present_reason().empty();
+    const std::string_view why = named ? faults_.present_reason() : r.reason;
+    event(EventKind::refused, why);
+    if (c) reply(*c, false, why);
     return;
   }
   if (mode_ == Mode::fault && to == Mode::disabled) faults_.clear_latched();
@@ -469,12 +472,15 @@ void ControlCycle::supervise(const DriveIoStatus& rs, std::int64_t missed) noexc
   in.tau_cmd_Nm = &tau_;
   in.missed_deadlines = missed;
   in.bus_error = rs.bus_error;
+  in.buses_down = rs.buses_down;
+  in.bus_down_reason = rs.down_reason;
   in.estop = estop_;
   in.recovery = recovery_;
   in.recovery_bound_rad = &recovery_bound_;
   if (!faults_.evaluate(in)) return;
   const bool emcy = faults_.has_emcy();
-  event(EventKind::fault, emcy ? "drive EMCY" : "fault", faults_.present(), faults_.blamed_joint(),
+  const std::string_view why = faults_.present_reason().empty() ? std::string_view("fault") : faults_.present_reason();
+  event(EventKind::fault, emcy ? "drive EMCY" : why, faults_.present(), faults_.blamed_joint(),
         emcy ? &faults_.fault_emcy() : nullptr);
   enter(Mode::fault, emcy ? "drive EMCY" : "fault");
 }
@@ -590,6 +596,7 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
   st.last = s;
   st.fault_causes = faults_.present();
   st.fault_latched = faults_.latched();
+  st.fault_reason = faults_.present_reason();
   st.fault_emcy = faults_.fault_emcy();
   st.enabling_client = enabling_client_;
   st.last_keepalive_ns = last_keepalive_ns_;

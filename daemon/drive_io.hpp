@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cstdint>
+#include <string_view>
 
 namespace ff::daemon {
 
@@ -26,6 +27,10 @@ enum class PowerRequest : std::uint8_t { disable, enable, quick_stop, fault_rese
 
 struct DriveIoStatus {
   bool bus_error = false;
+  // Bit b: bus b's link is down (drivers::Master::buses_down()); down_reason names the first
+  // one, e.g. "bus_down: vcan0 is down" (storage of the DriveIo, valid while it lives).
+  std::uint32_t buses_down = 0;
+  std::string_view down_reason;
 };
 
 class DriveIo {

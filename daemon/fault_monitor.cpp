@@ -44,6 +44,8 @@ bool FaultMonitor::evaluate(const FaultInputs& in) noexcept {
   if (in.missed_deadlines > lim_.overrun_budget) causes |= kFaultOverrun;
   if (in.estop) causes |= kFaultEstop;
   if (in.bus_error) causes |= kFaultBus;
+  if (in.buses_down != 0) causes |= kFaultBusDown;
+  present_reason_ = in.buses_down != 0 ? in.bus_down_reason : std::string_view{};
   if (emcy_trip_) {
     causes |= kFaultDrive;  // for this cycle: reset needs only the drive's own fault gone
     if (joint_ < 0) joint_ = cycle_emcy_.joint;

@@ -20,6 +20,8 @@
 //   overrun     more than overrun_budget deadlines missed in one go.
 //   estop       the operator's estop (until reset).
 //   bus         the bus reported an error.
+//   bus_down    a bus's link is down (DriveIoStatus::buses_down): present while it stays
+//               down, so reset is refused until it is up; present_reason() names it.
 #pragma once
 
 #include "daemon/drive_io.hpp"
@@ -27,6 +29,7 @@
 
 #include <array>
 #include <cstdint>
+#include <string_view>
 
 namespace ff::daemon {
 
@@ -46,6 +49,8 @@ struct FaultInputs {
   const model::VecJ* tau_cmd_Nm = nullptr;  // the law's command after the clamp
   std::int64_t missed_deadlines = 0;
   bool bus_error = false;
+  std::uint32_t buses_down = 0;       // bit per bus whose link is down
+  std::string_view bus_down_reason;   // e.g. "bus_down: vcan0 is down" (the DriveIo's storage)
   bool estop = false;
   JointMask recovery = 0;                                 // joints in recovery
   const std::array<double, kJ>* recovery_bound_rad = nullptr;  // their bound (see modes.hpp)
@@ -76,6 +81,9 @@ class FaultMonitor {
   }
 
   std::uint32_t present() const noexcept { return present_; }
+  // What is still present, in words, where a cause's name alone does not say it (the bus
+  // that is down); empty otherwise. The reason a reset is refused with.
+  std::string_view present_reason() const noexcept { return present_reason_; }
   std::uint32_t latched() const noexcept { return latched_; }
   int blamed_joint() const noexcept { return joint_; }
   const DriveEvent& fault_emcy() const noexcept { return fault_emcy_; }
@@ -87,6 +95,7 @@ class FaultMonitor {
   const model::Model* model_;
   FaultLimits lim_;
   std::uint32_t present_ = 0, latched_ = 0;
+  std::string_view present_reason_;
   int joint_ = -1;
   DriveEvent cycle_emcy_{};  // the first EMCY with an error this cycle (kind none: none)
   bool emcy_trip_ = false;   // ... and it came while torque was on

@@ -1,5 +1,6 @@
 #include "daemon/master_drive_io.hpp"
 
+#include <bit>
 #include <cmath>
 
 namespace ff::daemon {
@@ -10,7 +11,10 @@ using dr::cia402::State;
 MasterDriveIo::MasterDriveIo(std::unique_ptr<dr::Master> master, std::uint32_t temp_valid_cycles)
     : master_(std::move(master)),
       n_(static_cast<int>(master_->drive_count())),
-      temp_valid_cycles_(temp_valid_cycles) {}  // since_temp_: never (no temperature yet)
+      temp_valid_cycles_(temp_valid_cycles) {  // since_temp_: never (no temperature yet)
+  for (std::size_t b = 0; b < master_->bus_count(); ++b)
+    down_text_.push_back("bus_down: " + std::string(master_->bus(b).name()) + " is down");
+}
 
 DriveIoStatus MasterDriveIo::read(std::array<JointActual, kJ>& out, std::int64_t deadline_ns) noexcept {
   // Clock is steady_clock = CLOCK_MONOTONIC, the clock deadline_ns is given in.
@@ -36,6 +40,8 @@ DriveIoStatus MasterDriveIo::read(std::array<JointActual, kJ>& out, std::int64_t
   }
   DriveIoStatus st;
   st.bus_error = last_ == dr::CycleResult::BusError;
+  st.buses_down = master_->buses_down();
+  if (st.buses_down != 0) st.down_reason = down_text_[static_cast<std::size_t>(std::countr_zero(st.buses_down))];
   return st;
 }
 

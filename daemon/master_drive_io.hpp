@@ -10,6 +10,9 @@
 //            MasterDriveIoOptions::temp_valid_cycles cycles (default 100: the default mapping
 //            sends it every 40th SYNC); the count saturates (CyclesSince), so it never wraps
 //            back to "valid".
+//            The status: bus_error (this collect() hit a bus error), and buses_down (the
+//            master's link state from this and the last cycle's bus I/O) with down_reason
+//            naming the first interface that is down.
 //   write()  Master::set_power(request) + send_targets() with the joint torques.
 //   pop_event()  the master's event ring: EMCY, heartbeat NMT states, state changes into
 //            Fault / Fault reaction active, with the code's name and text from the drivers'
@@ -39,6 +42,7 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace ff::daemon {
 
@@ -85,6 +89,7 @@ class MasterDriveIo : public DriveIo {
   drivers::Targets targets_{};
   std::array<CyclesSince, kJ> since_temp_{};
   drivers::CycleResult last_ = drivers::CycleResult::Ok;
+  std::vector<std::string> down_text_;  // per bus: "bus_down: IFACE is down" (DriveIoStatus)
 };
 
 // A master event as the cycle sees it (name/text from the drivers' tables); kind none for

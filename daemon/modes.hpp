@@ -107,6 +107,7 @@ enum FaultCause : std::uint32_t {
   kFaultEstop = 1u << 5,        // operator estop
   kFaultSpeed = 1u << 6,        // speed beyond the joint maximum
   kFaultBus = 1u << 7,          // the bus reported an error (down, syscall failure)
+  kFaultBusDown = 1u << 8,      // a bus's link is down (present until it is up again)
 };
 
 }  // namespace ff::daemon

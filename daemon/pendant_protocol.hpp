@@ -166,7 +166,7 @@ struct BitName {
 };
 
 // daemon/modes.hpp FaultCause.
-inline constexpr std::array<BitName, 8> kFaultNames{{
+inline constexpr std::array<BitName, 9> kFaultNames{{
     {1u << 0, "drive"},
     {1u << 1, "data_lost"},
     {1u << 2, "hard_limit"},
@@ -175,6 +175,7 @@ inline constexpr std::array<BitName, 8> kFaultNames{{
     {1u << 5, "estop"},
     {1u << 6, "speed"},
     {1u << 7, "bus"},
+    {1u << 8, "bus_down"},
 }};
 
 // daemon/control_api.hpp JointFlag (low byte) and model::TeachFlag (high byte).

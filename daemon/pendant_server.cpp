@@ -1291,6 +1291,7 @@ json PendantServer::Impl::status_json(const Status& st) const {
       {"t_ns", s.t_ns},
       {"fault_causes", bit_names(st.fault_causes, proto::kFaultNames)},
       {"fault_latched", bit_names(st.fault_latched, proto::kFaultNames)},
+      {"fault_reason", st.fault_reason.empty() ? json(nullptr) : json(std::string(st.fault_reason))},
       {"fault_emcy", st.fault_emcy.kind == DriveEventKind::none ? json(nullptr) : drive_json(st.fault_emcy)},
       {"k", st.k},
       {"speed_scale", st.speed_scale},

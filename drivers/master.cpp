@@ -250,6 +250,7 @@ CycleResult Master::collect(Actuals& out, Clock::time_point deadline) noexcept {
     for (;;) {
       if (stop_when_complete && pending_[b] == 0) return;
       const RecvStatus st = buses_[b]->receive(f, until);
+      if (st == RecvStatus::Ok || st == RecvStatus::Down) note_link(b, st == RecvStatus::Down);
       if (st == RecvStatus::Ok) {
         handle_frame(b, f, late);
         continue;
@@ -434,8 +435,10 @@ CycleResult Master::send_sync() noexcept {
       }
     }
   }
-  for (auto& bus : buses_) {
-    if (bus->send(sync) != SendStatus::Ok) {
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    const SendStatus st = buses_[b]->send(sync);
+    if (st == SendStatus::Ok || st == SendStatus::Down) note_link(b, st == SendStatus::Down);
+    if (st != SendStatus::Ok) {
       ++counters_.send_failures;
       result = CycleResult::BusError;
     }
@@ -457,7 +460,9 @@ CycleResult Master::send_targets(const Targets& in) noexcept {
       can_frame f{};
       f.can_id = d.rpdo_id[n];
       f.len = co::pack_pdo(p.mapping, std::span<const std::int64_t>(v.data(), p.mapping.count), f.data);
-      if (d.bus->send(f) != SendStatus::Ok) {
+      const SendStatus st = d.bus->send(f);
+      if (st == SendStatus::Ok || st == SendStatus::Down) note_link(d.cfg.bus_index, st == SendStatus::Down);
+      if (st != SendStatus::Ok) {
         ++counters_.send_failures;
         result = CycleResult::BusError;
       }

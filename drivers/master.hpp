@@ -276,6 +276,11 @@ class Master {
   [[nodiscard]] CanBus& bus(std::size_t i) noexcept { return *buses_[i]; }
   [[nodiscard]] std::size_t bus_count() const noexcept { return buses_.size(); }
   [[nodiscard]] const MasterConfig& config() const noexcept { return cfg_; }
+  // RT-safe. Bit b: bus b's link is down. Learnt from the bus I/O the cycle does anyway (no
+  // syscall of its own): a send or receive that reports Down (ENETDOWN: `ip link set ... down`)
+  // sets it, a frame sent or received clears it. Every cycle sends a SYNC on every bus, so it
+  // is at most one cycle old.
+  [[nodiscard]] std::uint32_t buses_down() const noexcept { return link_down_; }
 
  private:
   enum class Phase : std::uint8_t { Idle, Enabling, Running, Disabling };
@@ -318,6 +323,9 @@ class Master {
   [[nodiscard]] bool targets_active(const DriveRt& d) const noexcept;
   void push_event(const MasterEvent& e) noexcept;
   CycleResult send_sync() noexcept;  // the next SYNC on every bus; which TPDOs it makes due
+  void note_link(std::size_t bus, bool down) noexcept {
+    link_down_ = down ? link_down_ | (1U << bus) : link_down_ & ~(1U << bus);
+  }
   enum class Goal : std::uint8_t { Enabled, Disabled, DisabledOrFault };
   bool run_state_machine(Goal goal, std::string& error);
   bool configure_drive(std::size_t i, std::string& error);
@@ -340,6 +348,7 @@ class Master {
   double velocity_alpha_ = 1.0;
   double period_s_ = 1e-3;
   bool toggle_ = false;
+  std::uint32_t link_down_ = 0;  // buses_down()
 };
 
 }  // namespace ff::drivers

@@ -167,5 +167,27 @@ TEST(FaultMonitor, an_emcy_trips_only_with_torque_on_and_a_late_one_explains_the
   EXPECT_EQ(s.fm->fault_emcy().code, 0x3210);
 }
 
+// A bus whose link is down: a present cause with its reason for every cycle it stays down
+// (in fault too, so reset is refused); gone, reason and all, the first cycle it is up.
+TEST(FaultMonitor, a_bus_link_down_is_present_with_its_reason_until_the_link_is_up) {
+  MonitorRig r;
+  EXPECT_FALSE(r.eval(Mode::hold));
+  r.in.buses_down = 1u << 0;
+  r.in.bus_down_reason = "bus_down: vcan0 is down";
+  EXPECT_TRUE(r.eval(Mode::hold));
+  EXPECT_EQ(r.fm->latched(), static_cast<std::uint32_t>(kFaultBusDown));
+  for (int i = 0; i < 100; ++i) {  // fault, zero torque: still down, still present
+    EXPECT_FALSE(r.eval(Mode::fault));
+    ASSERT_EQ(r.fm->present(), static_cast<std::uint32_t>(kFaultBusDown)) << "cycle " << i;
+    ASSERT_EQ(r.fm->present_reason(), "bus_down: vcan0 is down");
+  }
+  r.in.buses_down = 0;
+  r.in.bus_down_reason = {};
+  EXPECT_FALSE(r.eval(Mode::fault));
+  EXPECT_EQ(r.fm->present(), 0u);
+  EXPECT_TRUE(r.fm->present_reason().empty());
+  EXPECT_EQ(r.fm->latched(), static_cast<std::uint32_t>(kFaultBusDown));
+}
+
 }  // namespace
 }  // namespace ff::daemon

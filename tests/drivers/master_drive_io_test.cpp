@@ -9,7 +9,9 @@
 
 #include <thread>
 
+#include "breakable_bus.hpp"
 #include "config/robot_loader.hpp"
+#include "daemon/cycle.hpp"
 #include "fake_drives.hpp"
 
 using namespace ff;
@@ -299,6 +301,99 @@ TEST(MasterDriveIo, the_temperature_staleness_count_saturates_and_never_wraps_ba
   EXPECT_TRUE(c.within(100));
   c.tick(false);
   EXPECT_FALSE(c.within(100));
+}
+
+// `ip link set vcan0 down` mid-hold, below the process: a bus that reports Down (as a raw CAN
+// socket on a downed interface) -> the master's link state -> MasterDriveIo -> the cycle's
+// fault monitor. The cycle faults; bus_down stays a present cause, named in status, for every
+// cycle the link is down, so reset is refused with the interface's name (it was accepted in
+// the first second before: the send errors of the sync-last schedule never reached the
+// monitor). Once the link is up and the drives answer again, reset goes to disabled.
+TEST(MasterDriveIo, a_bus_link_down_is_a_present_fault_cause_and_reset_waits_for_the_link) {
+  const auto robot = demo_robot();
+  const std::string bus = "sim:mdio-down-" + std::to_string(getpid());
+  std::string err;
+  std::atomic<bool> down{false};
+  std::vector<std::unique_ptr<drivers::CanBus>> fb, mb;
+  fb.push_back(drivers::open_bus(bus, {}, err));
+  mb.push_back(std::make_unique<drivers::testing::BreakableBus>(drivers::open_bus(bus, {}, err), down));
+  std::vector<drivers::testing::FakeDriveSpec> specs;
+  for (const auto& j : robot.joints)
+    specs.push_back({static_cast<std::uint8_t>(j.node_id), 0, {}, static_cast<std::uint32_t>(std::lround(1000 * j.rated_current_A)), false});
+  drivers::testing::FakeDriveSet fakes(std::move(fb), specs);
+  std::vector<drivers::DriveConfig> drives;
+  ASSERT_TRUE(daemon::drive_configs_from_description(robot, 1, drives, err)) << err;
+  drivers::MasterConfig mc;
+  mc.period = 4ms;
+  mc.sdo_timeout = 500ms;
+  auto master = drivers::Master::configure(std::move(mb), {}, mc, std::move(drives), err);
+  ASSERT_TRUE(master) << err;
+  daemon::MasterDriveIo io(std::move(master));
+  fakes.start();
+  ASSERT_TRUE(io.bring_up(err)) << err;
+  const std::optional<model::Model> model = model::Model::build(robot, &err);
+  ASSERT_TRUE(model) << err;
+  daemon::CycleConfig cc;
+  cc.period = 4ms;
+  daemon::ControlCycle cycle(*model, io, cc, true);
+  std::uint32_t seq = 0;
+  auto run = [&](int n) {
+    for (int k = 0; k < n; ++k) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const std::int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(t0.time_since_epoch()).count();
+      cycle.step(now, now + 3'000'000, 0);
+      std::this_thread::sleep_until(t0 + 4ms);
+    }
+  };
+  // The reply to a command (taken by the next step).
+  auto send = [&](daemon::CommandKind kind, daemon::Mode m = daemon::Mode::disabled) {
+    daemon::Command c;
+    c.kind = kind;
+    c.mode = m;
+    c.seq = ++seq;
+    EXPECT_TRUE(cycle.commands().push(c));
+    daemon::CommandReply r;
+    for (int k = 0; k < 400; ++k) {  // a drive fault reset replies once the drives are reset
+      run(1);
+      while (cycle.replies().pop(r))
+        if (r.seq == c.seq) return r;
+    }
+    ADD_FAILURE() << "no reply";
+    return r;
+  };
+  auto status = [&] {
+    daemon::Status st;
+    EXPECT_TRUE(cycle.status().load(st));
+    return st;
+  };
+  const std::string reason = "bus_down: " + bus + " is down";
+  run(20);
+  ASSERT_TRUE(send(daemon::CommandKind::set_mode, daemon::Mode::hold).ok);
+  run(20);
+  ASSERT_EQ(cycle.mode(), daemon::Mode::hold);
+  down = true;
+  run(3);
+  ASSERT_EQ(cycle.mode(), daemon::Mode::fault);
+  EXPECT_NE(status().fault_latched & daemon::kFaultBusDown, 0u);
+  for (int k = 0; k < 50; ++k) {  // down: present every cycle, named
+    run(1);
+    const daemon::Status st = status();
+    ASSERT_NE(st.fault_causes & daemon::kFaultBusDown, 0u) << "cycle " << k;
+    ASSERT_EQ(st.fault_reason, reason) << "cycle " << k;
+  }
+  const daemon::CommandReply refused = send(daemon::CommandKind::reset);
+  EXPECT_FALSE(refused.ok);
+  EXPECT_EQ(refused.reason, reason);
+  EXPECT_EQ(cycle.mode(), daemon::Mode::fault);
+  down = false;
+  bool reset = false;
+  for (int k = 0; k < 20 && !reset; ++k) reset = send(daemon::CommandKind::reset).ok;  // once the drives answer again
+  EXPECT_TRUE(reset);
+  EXPECT_EQ(cycle.mode(), daemon::Mode::disabled);  // never back to torque by itself
+  EXPECT_EQ(status().fault_causes & daemon::kFaultBusDown, 0u);
+  EXPECT_TRUE(status().fault_reason.empty());
+  fakes.stop();
+  (void)drivers::unlink_sim_bus(bus, err);
 }
 
 }  // namespace

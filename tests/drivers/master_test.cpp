@@ -5,6 +5,7 @@
 
 #include <thread>
 
+#include "breakable_bus.hpp"
 #include "master_rig.hpp"
 
 using namespace ff::drivers;
@@ -327,24 +328,6 @@ TEST(Master, startup_timeout_says_what_the_drive_should_have_done) {
 
 }  // namespace
 
-namespace {
-// A bus that can be switched to report Down, around a real one.
-class BreakableBus final : public CanBus {
- public:
-  BreakableBus(std::unique_ptr<CanBus> inner, std::atomic<bool>& down) : inner_(std::move(inner)), down_(down) {}
-  SendStatus send(const can_frame& f) noexcept override { return inner_->send(f); }
-  RecvStatus receive(can_frame& f, Clock::time_point d) noexcept override {
-    return down_.load() ? RecvStatus::Down : inner_->receive(f, d);
-  }
-  bool set_filters(std::span<const can_filter> fl, std::string& e) override { return inner_->set_filters(fl, e); }
-  BusCounters counters() const noexcept override { return inner_->counters(); }
-  std::string_view name() const noexcept override { return inner_->name(); }
-
- private:
-  std::unique_ptr<CanBus> inner_;
-  std::atomic<bool>& down_;
-};
-}  // namespace
 
 TEST(Master, bus_down_while_collecting_is_a_bus_error) {
   std::string err;
@@ -373,4 +356,49 @@ TEST(Master, bus_down_while_collecting_is_a_bus_error) {
   EXPECT_NE(m->cycle(in, out, Clock::now() + 3ms), CycleResult::BusError);
   fakes.stop();
   (void)unlink_sim_bus(name, err);
+}
+
+// The link state comes from the cycle's own bus I/O: down from the first Down a send or
+// receive reports, for every cycle it stays down, on the bus that is down only; up from the
+// first frame that goes through again.
+TEST(Master, a_bus_that_reports_down_is_down_every_cycle_until_a_frame_goes_through) {
+  std::string err;
+  const std::string a = std::string("sim:linka-").append(std::to_string(getpid()));
+  const std::string b = std::string("sim:linkb-").append(std::to_string(getpid()));
+  std::atomic<bool> down{false}, never{false};
+  std::vector<std::unique_ptr<CanBus>> mb, fb;
+  mb.push_back(std::make_unique<BreakableBus>(open_bus(a, {}, err), never));
+  mb.push_back(std::make_unique<BreakableBus>(open_bus(b, {}, err), down));
+  fb.push_back(open_bus(a, {}, err));
+  fb.push_back(open_bus(b, {}, err));
+  FakeDriveSet fakes(std::move(fb), {{1, 0}, {2, 1}});
+  std::vector<DriveConfig> drives(2);
+  for (std::uint8_t i = 0; i < 2; ++i) {
+    drives[i].name = "J" + std::to_string(i + 1);
+    drives[i].node_id = static_cast<std::uint8_t>(i + 1);
+    drives[i].bus_index = i;
+    drives[i].scaling = {4096, 100, 1, 76.0, 8.0};
+  }
+  MasterConfig mc;
+  mc.period = 4ms;
+  auto m = Master::configure(std::move(mb), {}, mc, drives, err);
+  ASSERT_TRUE(m) << err;
+  fakes.start();
+  ASSERT_TRUE(m->startup(err, false)) << err;
+  Targets in{};
+  Actuals out{};
+  (void)m->cycle(in, out, Clock::now() + 3ms);
+  EXPECT_EQ(m->buses_down(), 0u);
+  down = true;
+  for (int i = 0; i < 5; ++i) {  // the SYNC and the RPDOs of every cycle report Down
+    EXPECT_EQ(m->cycle(in, out, Clock::now() + 3ms), CycleResult::BusError);
+    EXPECT_EQ(m->buses_down(), 2u) << "cycle " << i << ": bus 1 down, bus 0 up";
+    std::this_thread::sleep_for(1ms);
+  }
+  down = false;
+  (void)m->cycle(in, out, Clock::now() + 3ms);
+  EXPECT_EQ(m->buses_down(), 0u) << "the first frame sent again: up";
+  fakes.stop();
+  (void)unlink_sim_bus(a, err);
+  (void)unlink_sim_bus(b, err);
 }

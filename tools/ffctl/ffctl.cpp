@@ -297,6 +297,7 @@ std::string table(const json& s) {
   o << line;
   const std::string fc = join(s.value("fault_causes", json::array())), fl = join(s.value("fault_latched", json::array()));
   o << "faults " << (fc.empty() ? "-" : fc) << "  latched " << (fl.empty() ? "-" : fl) << "\n";
+  if (s.contains("fault_reason") && s["fault_reason"].is_string()) o << "fault reason " << s["fault_reason"].get<std::string>() << "\n";
   if (s.contains("fault_emcy") && s["fault_emcy"].is_object()) {
     const json& e = s["fault_emcy"];
     o << "fault EMCY " << e.value("code_hex", "?") << " " << e.value("text", "") << " (joint "
