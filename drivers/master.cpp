@@ -250,7 +250,7 @@ CycleResult Master::collect(Actuals& out, Clock::time_point deadline) noexcept {
     for (;;) {
       if (stop_when_complete && pending_[b] == 0) return;
       const RecvStatus st = buses_[b]->receive(f, until);
-      if (st == RecvStatus::Ok || st == RecvStatus::Down) note_link(b, st == RecvStatus::Down);
+      if (st == RecvStatus::Down) note_link(b, true);  // (a frame received may predate the down)
       if (st == RecvStatus::Ok) {
         handle_frame(b, f, late);
         continue;

@@ -278,8 +278,9 @@ class Master {
   [[nodiscard]] const MasterConfig& config() const noexcept { return cfg_; }
   // RT-safe. Bit b: bus b's link is down. Learnt from the bus I/O the cycle does anyway (no
   // syscall of its own): a send or receive that reports Down (ENETDOWN: `ip link set ... down`)
-  // sets it, a frame sent or received clears it. Every cycle sends a SYNC on every bus, so it
-  // is at most one cycle old.
+  // sets it, a frame sent clears it. Not a frame received: the socket's queue still holds
+  // frames from before the down. Every cycle sends a SYNC on every bus, so it is at most one
+  // cycle old.
   [[nodiscard]] std::uint32_t buses_down() const noexcept { return link_down_; }
 
  private:

@@ -358,9 +358,9 @@ TEST(Master, bus_down_while_collecting_is_a_bus_error) {
   (void)unlink_sim_bus(name, err);
 }
 
-// The link state comes from the cycle's own bus I/O: down from the first Down a send or
-// receive reports, for every cycle it stays down, on the bus that is down only; up from the
-// first frame that goes through again.
+// The link state comes from the cycle's own bus I/O: down from the first Down a send
+// reports, for every cycle it stays down, on the bus that is down only, even while frames
+// still arrive (a socket's queue from before the down); up from the first frame sent again.
 TEST(Master, a_bus_that_reports_down_is_down_every_cycle_until_a_frame_goes_through) {
   std::string err;
   const std::string a = std::string("sim:linka-").append(std::to_string(getpid()));
@@ -368,9 +368,10 @@ TEST(Master, a_bus_that_reports_down_is_down_every_cycle_until_a_frame_goes_thro
   std::atomic<bool> down{false}, never{false};
   std::vector<std::unique_ptr<CanBus>> mb, fb;
   mb.push_back(std::make_unique<BreakableBus>(open_bus(a, {}, err), never));
-  mb.push_back(std::make_unique<BreakableBus>(open_bus(b, {}, err), down));
+  mb.push_back(std::make_unique<BreakableBus>(open_bus(b, {}, err), down, /*receive_down=*/false));
   fb.push_back(open_bus(a, {}, err));
   fb.push_back(open_bus(b, {}, err));
+  const auto other = open_bus(b, {}, err);  // a node whose frames still reach the master
   FakeDriveSet fakes(std::move(fb), {{1, 0}, {2, 1}});
   std::vector<DriveConfig> drives(2);
   for (std::uint8_t i = 0; i < 2; ++i) {
@@ -381,6 +382,7 @@ TEST(Master, a_bus_that_reports_down_is_down_every_cycle_until_a_frame_goes_thro
   }
   MasterConfig mc;
   mc.period = 4ms;
+  mc.sync_last = true;  // forcefreed's schedule: collect() only drains, the sends come after
   auto m = Master::configure(std::move(mb), {}, mc, drives, err);
   ASSERT_TRUE(m) << err;
   fakes.start();
@@ -390,8 +392,13 @@ TEST(Master, a_bus_that_reports_down_is_down_every_cycle_until_a_frame_goes_thro
   (void)m->cycle(in, out, Clock::now() + 3ms);
   EXPECT_EQ(m->buses_down(), 0u);
   down = true;
-  for (int i = 0; i < 5; ++i) {  // the SYNC and the RPDOs of every cycle report Down
-    EXPECT_EQ(m->cycle(in, out, Clock::now() + 3ms), CycleResult::BusError);
+  EXPECT_EQ(m->send_targets(in), CycleResult::BusError);  // the RPDOs and the SYNC report Down
+  for (int i = 0; i < 5; ++i) {
+    const std::uint8_t operational[] = {0x05};
+    ASSERT_EQ(other->send(make_frame(0x702, operational)), SendStatus::Ok);  // node 2's heartbeat
+    (void)m->collect(out, Clock::now() + 3ms);  // receives it
+    EXPECT_EQ(m->buses_down(), 2u) << "cycle " << i << ", after collect(): bus 1 down, bus 0 up";  // what the daemon reads
+    EXPECT_EQ(m->send_targets(in), CycleResult::BusError);
     EXPECT_EQ(m->buses_down(), 2u) << "cycle " << i << ": bus 1 down, bus 0 up";
     std::this_thread::sleep_for(1ms);
   }
