@@ -356,7 +356,7 @@ TEST_P(HilVcan, starts_disabled_with_every_drive_and_the_bus_shows_the_nmt_start
   ASSERT_TRUE(rig.wait_mode("hold")) << rig.events();
   s = rig.wait_all_enabled(true);  // every drive reports Operation enabled
   for (const auto& d : s["drives"]) EXPECT_TRUE(d["enabled"].get<bool>()) << d.dump();
-  std::this_thread::sleep_for(2s);
+  std::this_thread::sleep_for(1s);
   const double t_end = realtime_s();
   EXPECT_EQ(rig.ffctl({"mode", "disabled"}).rc, 0);
   EXPECT_TRUE(rig.wait_mode("disabled"));
@@ -415,7 +415,7 @@ TEST_P(HilVcan, hold_teach_by_hand_keepalive_loss_to_hold_then_record_and_play) 
   auto teach = rig.teach();
   ASSERT_TRUE(rig.wait_mode("teach")) << teach->output() << rig.events();
   double teach_moved = 0;
-  for (int i = 0; i < 40 && teach_moved < 3.0; ++i) {
+  for (int i = 0; i < 40 && teach_moved < 2.0; ++i) {  // asserted: > 1 deg
     std::this_thread::sleep_for(200ms);
     const json s = rig.status();
     teach_moved = std::max({std::abs(rig.q_deg(s, 1) - j1_0), std::abs(rig.q_deg(s, 2) - j2_0), std::abs(rig.q_deg(s, 3) - j3_0)});
@@ -470,7 +470,7 @@ TEST_P(HilVcan, a_silent_drive_faults_and_reset_waits_until_it_is_back) {
   rig.start_all();
   ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
   ASSERT_TRUE(rig.wait_mode("hold"));
-  std::this_thread::sleep_for(1s);
+  std::this_thread::sleep_for(500ms);
   const double t_silent = realtime_s();
   ASSERT_EQ(rig.sim({"silent", "3", "on"}).rc, 0);
   ASSERT_TRUE(rig.wait_mode("fault", 30s)) << rig.events();
@@ -507,7 +507,7 @@ TEST_P(HilVcan, an_emcy_is_on_the_bus_and_faults_the_cycle_with_its_code) {
   rig.start_all();
   ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
   ASSERT_TRUE(rig.wait_mode("hold"));
-  std::this_thread::sleep_for(1s);
+  std::this_thread::sleep_for(500ms);
   const double t_emcy = realtime_s();
   ASSERT_EQ(rig.sim({"emcy", "3", "0x2310"}).rc, 0);
   ASSERT_TRUE(rig.wait_mode("fault")) << rig.events();
@@ -541,7 +541,7 @@ TEST_P(HilVcan, estop_is_a_fault_that_disables_every_drive_and_reset_clears_to_d
   rig.start_all();
   ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
   ASSERT_TRUE(rig.wait_mode("hold"));
-  std::this_thread::sleep_for(1s);
+  std::this_thread::sleep_for(500ms);
   const double t_estop = realtime_s();
   EXPECT_EQ(rig.ffctl({"estop"}).rc, 0);
   ASSERT_TRUE(rig.wait_mode("fault"));
@@ -579,7 +579,7 @@ TEST_P(HilVcan, a_killed_daemon_leaves_the_drives_to_their_watchdog_and_a_restar
   for (int attempt = 0; attempt < 3 && !in_teach; ++attempt) {
     teach = rig.teach();
     in_teach = rig.wait_mode("teach", 20s);
-    if (in_teach) std::this_thread::sleep_for(1s);
+    if (in_teach) std::this_thread::sleep_for(500ms);
     in_teach = in_teach && teach->running() && rig.mode() == "teach";
     if (!in_teach) std::printf("  note: teach attempt %d ended early\n", attempt + 1);
   }
@@ -618,11 +618,24 @@ TEST_P(HilVcan, a_killed_daemon_leaves_the_drives_to_their_watchdog_and_a_restar
     EXPECT_TRUE(rig.reset_until_ok()) << rig.events();
   }
   EXPECT_TRUE(rig.wait_mode("disabled")) << rig.events();
+  const double t_hold = realtime_s();
   ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0) << rig.events();
   EXPECT_TRUE(rig.wait_mode("hold")) << rig.events();
   rig.daemon->stop();
   const CandumpLog log = rig.stop_dump();
   check_cyclic(rig, log, cyclic_window(log, rig, t0, t_kill), "hold, teach until the kill");
+  // On the bus, from the restart until the operator's hold: the drives report (TPDO1), and
+  // none of them in Operation enabled.
+  for (const auto& [node, iface] : rig.node_bus) {
+    std::size_t tpdos = 0, enabled = 0;
+    for (const auto& f : log.frames)
+      if (f.t_s > t_tripped && f.t_s < t_hold && f.frame.can_id == co::tpdo_id(0, static_cast<std::uint8_t>(node)) && f.frame.len >= 2) {
+        ++tpdos;
+        enabled += cia::decode_state(static_cast<std::uint16_t>(co::get_le(f.frame.data, 2))) == cia::State::OperationEnabled;
+      }
+    EXPECT_GT(tpdos, 0u) << "node " << node << ": no TPDO1 after the restart";
+    EXPECT_EQ(enabled, 0u) << "node " << node << ": Operation enabled after the restart, before hold";
+  }
   // After the last SYNC of the killed daemon: every node's communication EMCY (the drive's
   // quick stop by its watchdog), and no SYNC/RPDO until the restart.
   for (const auto& [node, iface] : rig.node_bus) {
@@ -638,16 +651,17 @@ TEST_P(HilVcan, a_killed_daemon_leaves_the_drives_to_their_watchdog_and_a_restar
   }
 }
 
-// `ip link set vcan0 down` in hold: the daemon faults with the bus as the cause; after `up`
-// the drives on vcan0 are re-configured while the torque is off, reset clears the fault, and
-// hold works again.
+// `ip link set vcan0 down` in hold: the daemon faults, and bus_down is a present cause naming
+// vcan0 for as long as it is down, so reset is refused with that reason; after `up` the drives
+// on vcan0 are re-configured while the torque is off, reset clears the fault, and hold works
+// again.
 TEST_P(HilVcan, vcan0_down_in_hold_faults_with_the_bus_as_cause_and_recovers_after_up) {
   VcanRig rig(GetParam());
   const double t0 = realtime_s();
   rig.start_all();
   ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
   ASSERT_TRUE(rig.wait_mode("hold"));
-  std::this_thread::sleep_for(1s);
+  std::this_thread::sleep_for(500ms);
   const double t_down = realtime_s();
   const RunResult down = run({"/bin/sh", "-c", "ip link set vcan0 down"});
   ASSERT_EQ(down.rc, 0) << down.out << down.err;
@@ -657,21 +671,30 @@ TEST_P(HilVcan, vcan0_down_in_hold_faults_with_the_bus_as_cause_and_recovers_aft
   } up_on_exit;
   ASSERT_TRUE(rig.wait_mode("fault", 30s)) << rig.events();
   const json s = rig.status();
-  const std::string latched = s["fault_latched"].dump();
-  std::printf("  vcan0 down: fault_latched %s, fault_causes %s\n", latched.c_str(), s["fault_causes"].dump().c_str());
-  EXPECT_NE(latched.find("bus"), std::string::npos) << s.dump() << rig.events();
-  // While vcan0 stays down its drives send nothing: after the data-lost budget that cause is
-  // present and reset is refused.
-  json s1;
-  const auto until = std::chrono::steady_clock::now() + 60s;
-  while (std::chrono::steady_clock::now() < until) {
-    s1 = rig.status();
-    if (s1.is_object() && s1["fault_causes"].dump().find("data_lost") != std::string::npos) break;
-    std::this_thread::sleep_for(200ms);
+  std::printf("  vcan0 down: fault_latched %s, fault_causes %s, fault_reason %s\n", s["fault_latched"].dump().c_str(),
+              s["fault_causes"].dump().c_str(), s["fault_reason"].dump().c_str());
+  EXPECT_NE(s["fault_latched"].dump().find("bus_down"), std::string::npos) << s.dump() << rig.events();
+  // Present at once and for as long as vcan0 is down (it was empty here before: a reset in
+  // the first second was accepted and the cycle faulted again on data_lost later).
+  for (int i = 0; i < 3; ++i) {
+    const json si = rig.status();
+    EXPECT_NE(si["fault_causes"].dump().find("bus_down"), std::string::npos) << si.dump();
+    EXPECT_EQ(si.value("fault_reason", json()).dump(), "\"bus_down: vcan0 is down\"") << si.dump();
+    const RunResult refused = rig.ffctl({"reset"});
+    EXPECT_EQ(refused.rc, 3) << refused.out << refused.err << rig.events();  // vcan0 still down
+    // With the reason; or, once every drive has been silent for the data-lost budget (one
+    // bus: all of them), while the daemon pauses the cycle to probe its lost drives.
+    const std::string said = refused.out + refused.err;
+    const bool named = said.find("bus_down: vcan0 is down") != std::string::npos;
+    const bool probing = said.find("re-configuring drives") != std::string::npos;
+    EXPECT_TRUE(named || (i > 0 && probing)) << said;
+    EXPECT_EQ(rig.mode(), "fault");
+    for (int k = 0; k < 10; ++k) {  // in every status between (about every cycle)
+      std::this_thread::sleep_for(50ms);
+      const json sk = rig.status();
+      EXPECT_NE(sk["fault_causes"].dump().find("bus_down"), std::string::npos) << sk.dump();
+    }
   }
-  EXPECT_NE(s1["fault_causes"].dump().find("data_lost"), std::string::npos) << s1.dump();
-  EXPECT_EQ(rig.ffctl({"reset"}).rc, 3) << rig.events();  // vcan0 still down
-  EXPECT_NE(rig.mode(), "hold");
   const double t_up_cmd = realtime_s();
   const RunResult up = run({"/bin/sh", "-c", "ip link set vcan0 up"});
   ASSERT_EQ(up.rc, 0) << up.out << up.err;

@@ -45,25 +45,46 @@ plant_host=${FF_HIL_PLANT_PERIOD_US:-$period_us} plant_vm=${FF_HIL_PLANT_PERIOD_
 # for longer than 200 ms on a loaded host (teach then ended on its own).
 keepalive_host=${FF_HIL_KEEPALIVE_MS:-200} keepalive_vm=${FF_HIL_KEEPALIVE_MS:-1000}
 
+# vcan0..2 up on this host, or false with why_no_vcan: the one-line reason (not root, no
+# vcan module in this kernel, ...). It creates the interfaces it can.
+why_no_vcan=
 host_has_vcan() {
-  [ "$(id -u)" -eq 0 ] || return 1
-  if ! ip link show vcan0 >/dev/null 2>&1; then
-    modprobe vcan 2>/dev/null || return 1
+  local err
+  if [ "$(id -u)" -ne 0 ]; then
+    why_no_vcan="not root (creating vcan0..2 and taking vcan0 down need root)"
+    return 1
+  fi
+  if ! ip link show vcan0 >/dev/null 2>&1 && ! err=$(modprobe vcan 2>&1); then
+    why_no_vcan="modprobe vcan failed ($(echo "${err:-no message}" | tr '\n' ' ' | sed 's/ *$//')): this kernel has no CAN"
+    return 1
   fi
   for i in vcan0 vcan1 vcan2; do
-    ip link show "$i" >/dev/null 2>&1 || ip link add dev "$i" type vcan 2>/dev/null || return 1
-    ip link set "$i" up || return 1
+    if ! ip link show "$i" >/dev/null 2>&1 && ! err=$(ip link add dev "$i" type vcan 2>&1); then
+      why_no_vcan="ip link add dev $i type vcan failed ($(echo "$err" | tr '\n' ' ' | sed 's/ *$//'))"
+      return 1
+    fi
+    if ! err=$(ip link set "$i" up 2>&1); then
+      why_no_vcan="ip link set $i up failed ($(echo "$err" | tr '\n' ' ' | sed 's/ *$//'))"
+      return 1
+    fi
   done
 }
 
-if [ "$where" = auto ]; then
-  if host_has_vcan; then where=host; else where=vm; fi
-fi
+case $where in
+  auto)
+    if host_has_vcan; then where=host; else
+      echo "run-hil-vcan: no vcan on this host ($why_no_vcan): running in the VM"
+      where=vm
+    fi ;;
+  host)
+    host_has_vcan || { echo "run-hil-vcan: --where host impossible: $why_no_vcan"; exit 1; } ;;
+  vm) ;;
+  *) echo "run-hil-vcan: --where auto|host|vm, not '$where'" >&2; exit 1 ;;
+esac
 echo "run-hil-vcan: running on the $where (period ${period_us} us, watchdog ${watchdog_ms} ms, max missed ${max_missed})"
 start=$(date +%s)
 case $where in
   host)
-    host_has_vcan || { echo "run-hil-vcan: --where host: no vcan here (needs root and a kernel with CAN: modprobe vcan)"; exit 1; }
     command -v candump >/dev/null || { echo "run-hil-vcan: candump not installed (can-utils)"; exit 1; }
     set +e
     FF_HIL_FORCEFREED=$forcefreed FF_HIL_FFSIM=$ffsim FF_HIL_FFCTL=$ffctl FF_HIL_CANDUMP=$(command -v candump) \
@@ -77,9 +98,8 @@ case $where in
   vm)
     command -v candump >/dev/null || { echo "SKIP: candump (can-utils) not installed; run scripts/vm-prepare"; exit 77; }
     command -v chrt >/dev/null || { echo "run-hil-vcan: chrt (util-linux) not found" >&2; exit 1; }
-    # One boot, under 5 minutes on a 2-core host: every scenario on the cabinet layout
-    # (vcan0..2), the start-up on vcan0 alone; `-- --gtest_filter=*` runs all 14.
-    [ ${#gtest_args[@]} -gt 0 ] || gtest_args=("--gtest_filter=*three_buses:*starts_disabled*one_bus")
+    # One boot for all 14 (every scenario on vcan0 alone and on vcan0..2); arguments after
+    # -- narrow it, e.g. -- --gtest_filter='*one_bus'.
     set +e
     # Large socket buffers in the guest: a TCG vCPU can stall for a few hundred ms on a busy
     # host, and no socket (ffsim's, the daemon's, candump's) may drop frames meanwhile.
@@ -94,7 +114,6 @@ FF_HIL_MAX_MISSED=$max_missed FF_HIL_PLANT_PERIOD_US=$plant_vm FF_HIL_KEEPALIVE_
     rc=$?
     set -e
     ;;
-  *) echo "run-hil-vcan: --where auto|host|vm, not '$where'" >&2; exit 1 ;;
 esac
 echo "run-hil-vcan: $where suite took $(( $(date +%s) - start )) s, exit $rc"
 exit "$rc"

@@ -24,10 +24,8 @@ trap 'rm -rf "$work"' EXIT
 root="$work/root"
 mkdir -p "$root"/{bin,sbin,proc,sys,dev,tmp,tests,lib,lib64,usr/lib}
 cp /bin/busybox "$root/bin/busybox"
-for applet in $(/bin/busybox --list); do
-  [ "$applet" = busybox ] && continue  # never overwrite the binary with a link to itself
-  ln -sf busybox "$root/bin/$applet"
-done
+# The applets' links are made by the guest's init (busybox --install): ~270 ln forks here took
+# 2 s of every boot on a loaded host.
 ln -sf ../bin/busybox "$root/sbin/modprobe"
 cp -a "$DIR/modules/lib/modules" "$root/lib/"
 copy_libs() {
@@ -50,6 +48,7 @@ for pair in ${FF_VM_FILES:-}; do
 done
 cat > "$root/init" <<INIT
 #!/bin/busybox sh
+/bin/busybox --install -s /bin
 mount -t proc proc /proc
 mount -t sysfs sys /sys
 mount -t devtmpfs dev /dev
@@ -73,12 +72,13 @@ printf "\\\\00\$rc" | dd of=/dev/port bs=1 seek=244 count=1 2>/dev/null
 poweroff -f
 INIT
 chmod +x "$root/init"
-(cd "$root" && find . | cpio -o -H newc -R 0:0 --quiet | gzip -1) > "$work/initrd.gz"
+# Uncompressed: a few MB, and neither gzip here nor the TCG guest's decompression costs time.
+(cd "$root" && find . | cpio -o -H newc -R 0:0 --quiet) > "$work/initrd.cpio"
 
 set +e
 timeout "${FF_VM_TIMEOUT:-240}" qemu-system-x86_64 -accel tcg -cpu max -m 512 -smp 2 -nodefaults -no-user-config \
   -display none -no-reboot -serial stdio -device isa-debug-exit,iobase=0xf4,iosize=0x04 \
-  -kernel "$DIR/vmlinux" -initrd "$work/initrd.gz" -append "console=ttyS0 quiet panic=-1" </dev/null
+  -kernel "$DIR/vmlinux" -initrd "$work/initrd.cpio" -append "console=ttyS0 quiet panic=-1" </dev/null
 qrc=$?
 set -e
 # isa-debug-exit: QEMU exits with (guest byte << 1) | 1; 0 = the guest never reported.
