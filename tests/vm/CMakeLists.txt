@@ -4,8 +4,11 @@
 if(TARGET test_bus AND TARGET test_master AND TARGET test_master_alloc)
   add_test(NAME vm_socketcan_bus_suite
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-vm-tests.sh $<TARGET_FILE:test_bus>)
+  # Guest socket buffers of 4 MiB by default (as run-hil-vcan.sh): with the kernel's ~200 KiB a
+  # vCPU stall on a loaded host overflowed the reader of concurrent_writers_each_arrive_in_their_order
+  # (its last frames dropped, counted). The slow-reader test sets its own tiny SO_RCVBUF.
   set_tests_properties(vm_socketcan_bus_suite PROPERTIES
-    ENVIRONMENT "FF_VM_GTEST_ARGS=--gtest_filter=-SocketCan.reports_missing_kernel_support_clearly"
+    ENVIRONMENT "FF_VM_GTEST_ARGS=--gtest_filter=-SocketCan.reports_missing_kernel_support_clearly;FF_VM_PRE=echo 8388608 > /proc/sys/net/core/rmem_max && echo 4194304 > /proc/sys/net/core/rmem_default"
     SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS "vm" RUN_SERIAL TRUE)
   add_test(NAME vm_socketcan_master
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-vm-tests.sh $<TARGET_FILE:test_master> $<TARGET_FILE:test_master_alloc>)
