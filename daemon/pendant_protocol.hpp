@@ -29,8 +29,8 @@
 // Commands (access: R read-only, any socket; S stop, anyone on the pendant socket; C
 // control: pendant socket and peer uid 0, the daemon's own uid, or a member of the control
 // group, checked by SO_PEERCRED + the peer's groups):
-//   status                          R  -> mode, fault_causes, fault_latched, fault_emcy, k, speed_scale,
-//                                        enabling, trajectory, drives[], rt, recorder, server
+//   status                          R  -> mode, fault_causes, fault_latched, fault_reason, fault_emcy, k,
+//                                        speed_scale, enabling, trajectory, drives[], rt, recorder, server
 //   version                         R  -> version, protocol, robot, joints
 //   events      [n]                 R  -> events[] (last n <= kEventsKept, oldest first); a
 //                                        drive_event, and a fault an EMCY caused, carry
