@@ -161,17 +161,20 @@ void ControlCycle::request_mode(Mode to, const Command* c) noexcept {
   tc.gravity_inconsistent = gravity_.verdict() == GravityVerdict::inconsistent;
   const TransitionResult r = check_transition(mode_, to, tc);
   if (!r.allowed) {
-    // A refusal by the gravity check carries its numbers (the server words them).
+    // A refusal by the gravity check carries its numbers (the server words them); a reset
+    // refused for a cause with its own words (the bus that is down) says which.
     const bool by_gravity = r.reason == kGravitySettlingReason || r.reason == kGravityInconsistentReason;
+    const bool named = mode_ == Mode::fault && to == Mode::disabled && !faults_.present_reason().empty();
+    const std::string_view why = named ? faults_.present_reason() : r.reason;
     Event e;
     e.kind = EventKind::refused;
     e.cycle = cycle_;
     e.t_ns = now_ns_;
     e.from = e.to = mode_;
-    e.reason = r.reason;
+    e.reason = why;
     if (by_gravity) e.gravity = gravity_.report();
     events_.push(e);
-    if (c) reply(*c, false, r.reason, nullptr, by_gravity ? &gravity_.report() : nullptr);
+    if (c) reply(*c, false, why, nullptr, by_gravity ? &gravity_.report() : nullptr);
     return;
   }
   if (mode_ == Mode::fault && to == Mode::disabled) faults_.clear_latched();
@@ -484,12 +487,15 @@ void ControlCycle::supervise(const DriveIoStatus& rs, std::int64_t missed) noexc
   in.tau_cmd_Nm = &tau_;
   in.missed_deadlines = missed;
   in.bus_error = rs.bus_error;
+  in.buses_down = rs.buses_down;
+  in.bus_down_reason = rs.down_reason;
   in.estop = estop_;
   in.recovery = recovery_;
   in.recovery_bound_rad = &recovery_bound_;
   if (!faults_.evaluate(in)) return;
   const bool emcy = faults_.has_emcy();
-  event(EventKind::fault, emcy ? "drive EMCY" : "fault", faults_.present(), faults_.blamed_joint(),
+  const std::string_view why = faults_.present_reason().empty() ? std::string_view("fault") : faults_.present_reason();
+  event(EventKind::fault, emcy ? "drive EMCY" : why, faults_.present(), faults_.blamed_joint(),
         emcy ? &faults_.fault_emcy() : nullptr);
   enter(Mode::fault, emcy ? "drive EMCY" : "fault");
 }
@@ -630,6 +636,7 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
   st.last = s;
   st.fault_causes = faults_.present();
   st.fault_latched = faults_.latched();
+  st.fault_reason = faults_.present_reason();
   st.fault_emcy = faults_.fault_emcy();
   st.enabling_client = enabling_client_;
   st.last_keepalive_ns = last_keepalive_ns_;

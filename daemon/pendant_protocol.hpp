@@ -29,8 +29,8 @@
 // Commands (access: R read-only, any socket; S stop, anyone on the pendant socket; C
 // control: pendant socket and peer uid 0, the daemon's own uid, or a member of the control
 // group, checked by SO_PEERCRED + the peer's groups):
-//   status                          R  -> mode, fault_causes, fault_latched, fault_emcy, k, speed_scale,
-//                                        enabling, trajectory, drives[], rt, recorder, server
+//   status                          R  -> mode, fault_causes, fault_latched, fault_reason, fault_emcy, k,
+//                                        speed_scale, enabling, trajectory, drives[], rt, recorder, server
 //   version                         R  -> version, protocol, robot, joints
 //   events      [n]                 R  -> events[] (last n <= kEventsKept, oldest first); a
 //                                        drive_event, and a fault an EMCY caused, carry
@@ -166,7 +166,7 @@ struct BitName {
 };
 
 // daemon/modes.hpp FaultCause.
-inline constexpr std::array<BitName, 8> kFaultNames{{
+inline constexpr std::array<BitName, 9> kFaultNames{{
     {1u << 0, "drive"},
     {1u << 1, "data_lost"},
     {1u << 2, "hard_limit"},
@@ -175,6 +175,7 @@ inline constexpr std::array<BitName, 8> kFaultNames{{
     {1u << 5, "estop"},
     {1u << 6, "speed"},
     {1u << 7, "bus"},
+    {1u << 8, "bus_down"},
 }};
 
 // daemon/control_api.hpp JointFlag (low byte) and model::TeachFlag (high byte).
