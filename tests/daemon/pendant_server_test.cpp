@@ -44,7 +44,9 @@ json status_of(LineClient& c) {
 bool wait_mode(LineClient& c, const std::string& mode, int timeout_ms) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(10 * timeout_ms + 5000);
   while (std::chrono::steady_clock::now() < end) {
-    if (c.cmd("status")["mode"] == mode) return true;
+    // status_of: a status the cycle published after the request that changes the mode (an
+    // older one can still show the mode being left).
+    if (status_of(c)["mode"] == mode) return true;
     std::this_thread::sleep_for(5ms);
   }
   return false;
