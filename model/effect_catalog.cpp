@@ -52,6 +52,9 @@ constexpr EffectParamInfo kTorqueConstant[] = {
 constexpr EffectParamInfo kCurrentOffset[] = {
     {"i0_A", -1000.0, 1000.0, std::nullopt, "current sensor bias"},
 };
+constexpr EffectParamInfo kTorqueOffset[] = {
+    {"tau0_Nm", -5000.0, 5000.0, std::nullopt, "joint-torque sensor bias"},
+};
 constexpr EffectParamInfo kLoadFriction[] = {
     {"mu", 0.0, 10.0, std::nullopt, "extra friction per Nm of transmitted load torque"},
 };
@@ -91,6 +94,8 @@ constexpr EffectInfo kCatalog[] = {
      "the error is proportional to the whole predicted current: the torque constant Kt is off"},
     {EffectKind::current_offset, "current_offset", EffectScope::joint, true, false, kCurrentOffset,
      "the error is a constant current in every state: a current-sensor bias"},
+    {EffectKind::torque_offset, "torque_offset", EffectScope::joint, true, false, kTorqueOffset,
+     "the error is a constant torque in every state: a joint-torque sensor bias (torque logs)"},
     {EffectKind::load_friction, "load_friction", EffectScope::joint, true, false, kLoadFriction,
      "friction grows with the torque the gear transmits: load-dependent friction"},
     {EffectKind::hysteresis, "hysteresis", EffectScope::joint, false, false, kHysteresis,

@@ -23,6 +23,7 @@ enum class EffectKind {
   payload,
   torque_constant,
   current_offset,
+  torque_offset,
   load_friction,
   hysteresis,
   lugre,  // plant truth only: LuGre (Canudas de Wit 1995), the "other form" of hysteresis

@@ -118,7 +118,8 @@ double effect_torque_Nm(const Effect& e, const EffectInput& in, double state) no
     }
     case EffectKind::payload:
     case EffectKind::torque_constant:
-    case EffectKind::current_offset: return 0.0;
+    case EffectKind::current_offset:
+    case EffectKind::torque_offset: return 0.0;
   }
   return 0.0;
 }
@@ -159,6 +160,7 @@ LinearPart linear_part(EffectKind kind) noexcept {
     case EffectKind::position_ripple: set({1, 2, 3, 4, 5, 6}); break;
     case EffectKind::inertia: set({0}); break;
     case EffectKind::current_offset: set({0}); break;  // row in amperes
+    case EffectKind::torque_offset: set({0}); break;   // row in the torque log's Nm
     case EffectKind::load_friction: set({0}); break;
     case EffectKind::payload:          // arm level: rnea.hpp payload_regressor()
     case EffectKind::torque_constant:  // multiplies the whole prediction
@@ -172,7 +174,7 @@ void effect_regressor(const Effect& e, const EffectInput& in, double state,
                       std::span<double> row) noexcept {
   const LinearPart lp = linear_part(e.kind);
   if (row.size() < static_cast<size_t>(lp.count)) return;
-  if (e.kind == EffectKind::current_offset) {
+  if (e.kind == EffectKind::current_offset || e.kind == EffectKind::torque_offset) {  // a constant of the sensor
     row[0] = 1.0;
     return;
   }
@@ -258,10 +260,12 @@ bool JointFriction::has_effect(EffectKind k) const noexcept {
 void JointFriction::refresh_sensor_params() noexcept {
   kt_ratio_ = 1.0;
   i0_A_ = 0.0;
+  tau0_Nm_ = 0.0;
   for (int i = 0; i < effect_count_; ++i) {
     const Effect& e = effects_[static_cast<size_t>(i)];
     if (e.kind == EffectKind::torque_constant) kt_ratio_ = e.p[0];
     if (e.kind == EffectKind::current_offset) i0_A_ = e.p[0];
+    if (e.kind == EffectKind::torque_offset) tau0_Nm_ = e.p[0];
   }
 }
 

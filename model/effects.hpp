@@ -5,8 +5,8 @@
 // overcome it, tau_f of paper 000 eq. (1) (tau_m = tau_f + tau_e + tau_d), positive in the
 // direction of motion; thesis 001 eq. (3.1) writes the same tau_friction on the load side.
 // All values are joint-side Nm in q (pos) coordinates. Sensor effects (torque_constant,
-// current_offset) do not produce a torque: they change how torque becomes measured current
-// (see current_from_torque()).
+// current_offset, torque_offset) do not produce a torque: they change how torque becomes the
+// measured effort (see current_from_torque_A() and measured_torque_Nm()).
 //
 // Everything here is noexcept and allocation-free (fixed arrays); RT-safe unless noted.
 #pragma once
@@ -92,6 +92,10 @@ class JointFriction {
   double current_from_torque_A(double tau_motor_Nm) const noexcept;
   double kt_effective_Nm_per_A() const noexcept { return kt_Nm_per_A_ * kt_ratio_; }
   double current_offset_A() const noexcept { return i0_A_; }
+  // Joint torque a torque sensor reads (torque logs) for the torque the motor delivers, with
+  // the torque_offset sensor bias: tau_meas = tau + tau0 (docs/lab-effects.md, torque_offset).
+  double measured_torque_Nm(double tau_motor_Nm) const noexcept { return tau_motor_Nm + tau0_Nm_; }
+  double torque_offset_Nm() const noexcept { return tau0_Nm_; }
 
   void advance_states(const EffectInput& in, std::span<double> states, double dt_s) const noexcept;
 
@@ -130,6 +134,7 @@ class JointFriction {
   double kt_Nm_per_A_ = 1.0;
   double kt_ratio_ = 1.0;
   double i0_A_ = 0.0;
+  double tau0_Nm_ = 0.0;
 };
 
 // Smooth sign used where a sign(v) would chatter: tanh(b v / 2) (paper 000 eq. 8:

@@ -179,6 +179,21 @@ TEST(Effects, sensor_effects_change_the_current_not_the_torque) {
   EXPECT_EQ(f.torque_Nm(at_speed(1.0), {}), 0.0);
 }
 
+TEST(Effects, torque_offset_is_the_torque_sensors_bias_not_a_torque) {
+  const JointFriction f = build(FrictionTable{}, {{"torque_offset", {{"tau0_Nm", -0.3}}}}, 20.0);
+  EXPECT_NEAR(f.measured_torque_Nm(2.0), 1.7, 1e-15);  // tau_meas = tau + tau0
+  EXPECT_EQ(f.torque_offset_Nm(), -0.3);
+  EXPECT_EQ(f.torque_Nm(at_speed(1.0), {}), 0.0);       // the motor supplies nothing for it
+  EXPECT_EQ(f.current_from_torque_A(20.0), 1.0);         // nor does the current sensor see it
+  Effect e;
+  std::string err;
+  ASSERT_TRUE(Effect::from_spec({"torque_offset", {{"tau0_Nm", 0.2}}}, &e, &err)) << err;
+  ASSERT_EQ(linear_part(e.kind).count, 1);
+  std::array<double, 1> row{};
+  effect_regressor(e, at_speed(-0.5), 0.0, row);
+  EXPECT_EQ(row[0], 1.0);
+}
+
 }  // namespace
 }  // namespace ff::model
 

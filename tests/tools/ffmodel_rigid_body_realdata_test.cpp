@@ -1,15 +1,17 @@
-// ffmodel identify --rigid-body on the Franka Panda log (label realdata; shared/data/real/
-// panda_gaz2019, path $FF_SHARED_DIR else the build's FF_SHARED_DIR; skipped, saying so, when
-// absent). Fit on the first 70 % of the rows, scored on the last 30 % (compare's rmse, rest
-// excluded). Targets of issue 9 item 3: every link physically consistent, no joint's
-// validation rmse above the published model's on that segment, and the sum over the joints
-// <= 0.85 x the published model's. The published model's figures on that segment are the
-// command's rmse_before (0.545/1.195/0.603/0.664/0.155/0.155/0.069 Nm, checked here too).
-// NOT MET: the sum reaches 0.884 x (measured at commit time). The 0.85 x target is kept as
-// the DISABLED_ test below (gtest lists it as disabled); the enabled test asserts <= 0.90 x, the
-// figure reached, so that a regression shows. Why: a torque log's prediction has no offset term
-// (current_offset acts on current logs only), and the physically consistent links cost joint 2
-// about 0.1 Nm against the infeasible unconstrained fit (0.86 on the validation rows).
+// ffmodel identify --rigid-body and ffmodel fit on the Franka Panda log (label realdata;
+// shared/data/real/panda_gaz2019, path $FF_SHARED_DIR else the build's FF_SHARED_DIR; skipped,
+// saying so, when absent). Fit on the first 70 % of the rows, scored on the last 30 %
+// (compare's rmse, rest excluded). Targets of issue 9 items 3 and 4: every link physically
+// consistent, no joint's validation rmse above the published model's on that segment, the sum
+// over the joints <= 0.85 x the published model's, and fit lowers the validation error on every
+// joint each kept change touches (raising it on none). The published model's figures on that
+// segment are the commands' "before" (0.545/1.195/0.603/0.664/0.155/0.155/0.069 Nm, checked).
+// NOT MET: the 0.85 x sum. identify --rigid-body (scale form, offsets as torque_offset) reaches
+// 0.879 x, fit 0.863 x (measured at commit time; the coulomb-viscous form alone 0.864 x). The
+// 0.85 x targets are kept as the DISABLED_ tests below (gtest lists them as disabled); the
+// enabled tests assert the figures reached (0.885 x, 0.87 x), so that a regression shows. Why:
+// with consistent links joint 2 keeps ~0.09 Nm more than the infeasible unconstrained fit
+// (0.87 Nm), whatever the COM box, prior weight or friction form.
 #include "run_process.hpp"
 
 #include <gtest/gtest.h>
@@ -74,7 +76,7 @@ TEST(RigidBodyRealData, panda_time_split_meets_the_targets_and_is_consistent) {
     sum_after += after;
   }
   std::printf("sum %.4f -> %.4f (%.3f x)\n", sum_before, sum_after, sum_after / sum_before);
-  EXPECT_LE(sum_after, 0.90 * sum_before) << "reached 0.884 x at commit time (issue target 0.85 x: not met, see header)";
+  EXPECT_LE(sum_after, 0.885 * sum_before) << "reached 0.879 x at commit time (issue target 0.85 x: not met, see header)";
   EXPECT_TRUE(j["physically_consistent"].get<bool>());
   for (const auto& l : j["links"]) {
     EXPECT_TRUE(l["check"]["ok"].get<bool>()) << "link " << l["link"] << ": " << l["check"]["why"];
@@ -90,6 +92,79 @@ TEST(RigidBodyRealData, panda_time_split_meets_the_targets_and_is_consistent) {
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("# Franka Emika Panda (7 joints)"), std::string::npos);
   EXPECT_NE(text.find("c_z not identifiable"), std::string::npos);
+  // A torque log's offsets are written as the torque sensor's bias.
+  EXPECT_NE(text.find("effect: torque_offset"), std::string::npos);
+  for (const auto& jt : j["joints"]) EXPECT_TRUE(jt["friction"].contains("offset_Nm"));
+  fs::remove_all(tmp);
+}
+
+// ffmodel fit: the loop on the same split.
+Json run_fit(const fs::path& tmp, const std::string& out) {
+  fs::create_directories(tmp);
+  const auto r = run_process(kExe + " fit --config " + kPanda + " --log " + csv_path() + " --holdout 0.3 --out " + out +
+                             " --history " + (tmp / "hist").string() + " --json");
+  EXPECT_EQ(r.rc, 0) << r.err;
+  return r.rc == 0 ? Json::parse(r.out) : Json();
+}
+
+TEST(FitRealData, DISABLED_panda_fit_sum_within_0_85_of_the_published_model) {
+  if (!fs::exists(csv_path())) GTEST_SKIP() << "real data absent: " << csv_path();
+  const fs::path tmp = fs::temp_directory_path() / ("ff_fit85_" + std::to_string(::getpid()));
+  const Json j = run_fit(tmp, (tmp / "panda-fit.yaml").string());
+  ASSERT_FALSE(j.is_null());
+  double before = 0.0, after = 0.0;
+  for (const auto& jt : j["joints"]) {
+    before += jt["val_before"].get<double>();
+    after += jt["val_after"].get<double>();
+  }
+  EXPECT_LE(after, 0.85 * before);
+  fs::remove_all(tmp);
+}
+
+TEST(FitRealData, panda_time_split_lowers_every_changed_joint_and_stays_consistent) {
+  if (!fs::exists(csv_path())) GTEST_SKIP() << "real data absent: " << csv_path() << " (set FF_SHARED_DIR to the shared folder)";
+  const fs::path tmp = fs::temp_directory_path() / ("ff_fit_" + std::to_string(::getpid()));
+  const std::string out = (tmp / "panda-fit.yaml").string();
+  const Json j = run_fit(tmp, out);
+  ASSERT_FALSE(j.is_null());
+  ASSERT_EQ(j["joints"].size(), 7u);
+  double sum_before = 0.0, sum_after = 0.0;
+  for (int i = 0; i < 7; ++i) {
+    const Json& jt = j["joints"][i];
+    const double before = jt["val_before"].get<double>(), after = jt["val_after"].get<double>();
+    std::printf("joint %d: validation rmse %.4f -> %.4f Nm (published %.3f)\n", i + 1, before, after, kPublished[i]);
+    EXPECT_NEAR(before, kPublished[i], 0.0006) << "the published model's figure on the last 30 %, joint " << i + 1;
+    EXPECT_LE(after, before) << "joint " << i + 1;
+    sum_before += before;
+    sum_after += after;
+  }
+  std::printf("sum %.4f -> %.4f (%.3f x)\n", sum_before, sum_after, sum_after / sum_before);
+  EXPECT_LE(sum_after, 0.87 * sum_before) << "reached 0.863 x at commit time (issue target 0.85 x: not met, see header)";
+  // Every kept change lowers the validation rmse of a joint it changes and raises none; a kept
+  // rigid body has every link consistent. No kept change breaks a bound (fit proposes only
+  // claimed, plausible candidates; add refuses a fit outside the bounds: nothing to re-check
+  // beyond the written config loading).
+  int kept = 0;
+  for (const auto& r : j["revisions"]) {
+    if (!r["accepted"].get<bool>()) continue;
+    ++kept;
+    bool falls = false;
+    for (const auto& pj : r["per_joint"]) {
+      if (!pj["val_before"].is_number()) continue;
+      const double b = pj["val_before"].get<double>(), a = pj["val_after"].get<double>();
+      EXPECT_LE(a, b * (1.0 + 1e-9)) << r["effect"] << " round " << r["round"] << " joint " << pj["joint"];
+      falls |= a < b;
+    }
+    EXPECT_TRUE(falls) << r["effect"] << " round " << r["round"];
+    if (r["effect"] == "rigid_body") {
+      EXPECT_EQ(r["params"]["links_consistent"].get<double>(), 7.0);
+    }
+  }
+  EXPECT_GT(kept, 0);
+  // The written config loads (the loader checks mass, inertia and the triangle inequalities;
+  // fit itself re-scores it and exits 1 when it does not give what was printed).
+  const auto m = run_process(kExe + " model --config " + out + " --json");
+  EXPECT_EQ(m.rc, 0) << m.err;
   fs::remove_all(tmp);
 }
 

@@ -689,11 +689,10 @@ void run_fit(const std::string& effect, int seeds = kSeeds) {
 
 TEST(HiddenEffectFit, pure_noise_adds_nothing) { run_fit("none"); }
 TEST(HiddenEffectFit, two_effects_on_two_joints) { run_fit("two_effects"); }
-// NOT YET ACHIEVED: 14-17 / 20 seeds. Every failing seed has the ripple period 2 pi / 60
-// (0.105 rad, 2.9 repeats in the 0.3 rad travel): the ripple is kept first and J1 is then at its
-// noise floor without the Stribeck term (the ripple's add re-fits the eq. (9) table, which takes
-// up the Stribeck). --gtest_also_run_disabled_tests to run.
-TEST(HiddenEffectFit, DISABLED_two_effects_on_one_joint) { run_fit("two_effects_one_joint"); }
+// Stribeck and a ripple on J1: when the ripple is kept first, add re-fits only the friction terms
+// the ripple overlaps, so the eq. (9) table cannot take up the Stribeck dip (it failed 6 / 20
+// seeds, all of period 2 pi / 60, while add re-fitted the whole table).
+TEST(HiddenEffectFit, two_effects_on_one_joint) { run_fit("two_effects_one_joint"); }
 TEST(HiddenEffectFit, kt_error_next_to_payload) { run_fit("kt_next_to_payload"); }
 TEST(HiddenEffectFit, payload) { run_fit("payload"); }
 TEST(HiddenEffectFit, torque_constant_with_friction_in_A) { run_fit("torque_constant"); }

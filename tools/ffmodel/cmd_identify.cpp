@@ -78,8 +78,8 @@ constexpr const char* kHelp =
     "frame origin and the next one, widened by M m, default 0.1), regularised towards the config's values\n"
     "(weight W, default 1e-4) so that what the data do not see stays there. Friction: scale (default: the\n"
     "config's friction form, its level scaled, plus a viscous term), keep (fixed), coulomb-viscous (replaces\n"
-    "coulomb/viscous effects). A constant offset per joint on current logs (current_offset), not on torque\n"
-    "logs (their prediction has no offset term); --no-offset drops it. Fitted on the first 1-F of the rows\n"
+    "coulomb/viscous effects). A constant sensor offset per joint (current logs: current_offset, torque logs:\n"
+    "torque_offset), inside the bounds table's limit; --no-offset drops it. Fitted on the first 1-F of the rows\n"
     "(F = --holdout, default 0.3) and scored on the last F, or fitted on all of L and scored on L2\n"
     "(--validate): per-joint rmse (rest excluded, as compare) before/after on the rows not fitted. Links\n"
     "(mass_kg, com_m, inertia_kg_m2) and friction are spliced into C2; every written link is checked.\n";

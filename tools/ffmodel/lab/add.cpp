@@ -17,6 +17,9 @@ using namespace detail;
 constexpr double kNegInf = -std::numeric_limits<double>::infinity();
 // Long logs: add's shape search uses every k-th row so that at most this many remain.
 constexpr std::size_t kAddShapeMaxRows = 60000;  // == kDiagnoseMaxRows
+// An existing friction term is re-fitted with a new effect when one of the effect's columns
+// has at least this |cosine| with the term's column over the moving rows.
+constexpr double kBaseRefitMinCosine = 0.3;
 using JU = std::size_t;
 inline JU u(int i) { return static_cast<JU>(i); }
 
@@ -159,10 +162,11 @@ Result<AddResult> add_effect(const model::Model& m, const log::Log& lg, const st
       sv.stride = def.shapes.size() > 1 ? std::max<std::size_t>(1, (lg.rows + kAddShapeMaxRows - 1) / kAddShapeMaxRows) : 1;
       double best = std::numeric_limits<double>::infinity();
       lab::LsResult best_r;
+      std::optional<lab::LsAccumulator> best_acc;
       int best_s = 0;
       for (std::size_t s = 0; s < def.shapes.size(); ++s) {
-        const auto acc = merged(fold_accumulators(sv, def.ncols, &def.shapes[s].fill, true,
-                                                  def.y_add ? &def.y_add : nullptr), -1);
+        auto acc = merged(fold_accumulators(sv, def.ncols, &def.shapes[s].fill, true,
+                                            def.y_add ? &def.y_add : nullptr), -1);
         if (acc.rows() == 0) invalid_input(fmt("joint %d: no moving samples in the log", v.j + 1));
         lab::LsResult r = lab::solve_bounded(acc, lower);
         const double rss = acc.rss(r.params);
@@ -170,12 +174,38 @@ Result<AddResult> add_effect(const model::Model& m, const log::Log& lg, const st
           best = rss;
           best_r = std::move(r);
           best_s = static_cast<int>(s);
+          best_acc = std::move(acc);
         }
       }
-      if (sv.stride > 1) {
-        const auto acc = merged(fold_accumulators(fv, def.ncols, &def.shapes[u(best_s)].fill, true,
-                                                  def.y_add ? &def.y_add : nullptr), -1);
-        best_r = lab::solve_bounded(acc, lower);
+      {
+        // The chosen shape on every row. The joint's existing terms are re-fitted only where
+        // the new effect's columns overlap them (|cosine| >= kBaseRefitMinCosine over the
+        // moving rows): those are the terms whose values the new effect shifts. A term the
+        // effect does not overlap stays as configured, so it cannot take up a second,
+        // unrelated error of the joint (e.g. a re-fitted eq. (9) table mimicking a Stribeck
+        // dip while a position ripple is added); that error stays for the next round.
+        if (sv.stride > 1)
+          best_acc = merged(fold_accumulators(fv, def.ncols, &def.shapes[u(best_s)].fill, true,
+                                              def.y_add ? &def.y_add : nullptr), -1);
+        const lab::LsAccumulator& acc = *best_acc;
+        const Eigen::MatrixXd R = acc.r_factor();
+        const Eigen::MatrixXd G = R.transpose() * R;
+        std::vector<double> lo(lower.begin(), lower.end()), hi(lower.size(), std::numeric_limits<double>::infinity());
+        bool fixed_any = false;
+        for (std::size_t b = 0; b < nb; ++b) {
+          double c = 0.0;
+          for (int e = 0; e < def.ncols; ++e) {
+            const auto ie = static_cast<Eigen::Index>(nb + u(e)), ib = static_cast<Eigen::Index>(b);
+            const double d = std::sqrt(G(ib, ib) * G(ie, ie));
+            if (d > 0.0) c = std::max(c, std::abs(G(ib, ie)) / d);
+          }
+          if (c < kBaseRefitMinCosine) {
+            lo[b] = hi[b] = 0.0;
+            fixed_any = true;
+          }
+        }
+        if (fixed_any) best_r = lab::solve_box(acc, lo, hi);
+        else if (sv.stride > 1) best_r = lab::solve_bounded(acc, lower);
       }
       auto params = def.params(def.shapes[u(best_s)], best_r.params.data() + nb);
       model::JointFriction f = res.fitted.friction(v.j);

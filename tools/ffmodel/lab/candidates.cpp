@@ -207,7 +207,9 @@ std::vector<BaseColumn> base_columns(const model::JointFriction& f) {
   if (ft) cols.push_back({BaseColumn::table_ft, -1, 0, "velocity_poly", "table ft"});
   for (int e = 0; e < f.effect_count(); ++e) {
     const auto kind = f.effect(e).kind;
-    if (kind == model::EffectKind::current_offset || kind == model::EffectKind::torque_constant) continue;
+    if (kind == model::EffectKind::current_offset || kind == model::EffectKind::torque_constant ||
+        kind == model::EffectKind::torque_offset)
+      continue;
     const auto lp = model::linear_part(kind);
     const auto& info = model::effect_info(kind);
     for (int k = 0; k < lp.count; ++k)
@@ -434,6 +436,18 @@ std::vector<CandidateDef> candidate_defs(const JointView& v, std::vector<std::st
         d.lower = {kNegInf};
         d.shapes.push_back({"", {}, regressor_fill(vp, make_effect(k, {}), 1.0)});  // row in amperes
         d.params = [i0](const Shape&, const double* th) { return std::map<std::string, double>{{"i0_A", i0 + th[0]}}; };
+        break;
+      }
+      case K::torque_offset: {
+        if (current_log) {
+          skip(k, "a current log has no torque sensor (current_offset is its bias)");
+          continue;
+        }
+        const double t0 = f.torque_offset_Nm();
+        d.ncols = 1;
+        d.lower = {kNegInf};
+        d.shapes.push_back({"", {}, regressor_fill(vp, make_effect(k, {}), 1.0)});  // row in Nm
+        d.params = [t0](const Shape&, const double* th) { return std::map<std::string, double>{{"tau0_Nm", t0 + th[0]}}; };
         break;
       }
       case K::load_friction:

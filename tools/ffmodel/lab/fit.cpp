@@ -9,9 +9,6 @@
 #include <numeric>
 #include <set>
 #include <tuple>
-#include <chrono>
-#include <cstdio>
-#include <cstdlib>
 
 namespace ff::ffmodel::lablib {
 
@@ -19,6 +16,7 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // Claimed candidates of one joint tried per round (each one add on the training rows).
 constexpr int kMaxTried = 4;
+constexpr int kMaxRigidTries = 2;
 using JU = std::size_t;
 inline JU u(int i) { return static_cast<JU>(i); }
 
@@ -95,7 +93,10 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
     dopt.rated_payload_kg = o.rated_payload_kg;
     // Changes reverted since the joint last changed (not proposed again until it does).
     std::set<std::pair<std::string, int>> refused;  // (effect, joint; -1 = arm level)
-    bool rigid_tried = !o.rigid_body;
+    // The rigid body is tried when no vocabulary effect is left, again after effects were kept
+    // since its last try (they change what the links must explain), at most kMaxRigidTries times.
+    int rigid_tries = o.rigid_body ? 0 : kMaxRigidTries;
+    bool changed_since_rigid = true;
     auto norm_gain = [&](const std::vector<int>& changed, const std::vector<double>& after) {
       double g = 0.0;
       for (int j : changed) {
@@ -107,7 +108,6 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
     };
     // Scores a candidate model on both logs; the revision row is filled in.
     auto judge_trial = [&](Trial& t, int round) {
-      const auto tj = std::chrono::steady_clock::now();
       t.rev.round = round;
       t.rev.train_before = rT;
       t.rev.val_before = rV;
@@ -116,9 +116,6 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
       t.rev.accepted = why.empty();
       t.rev.reason = why;
       t.gain = norm_gain(t.rev.changed0, t.rev.val_after);
-      if (std::getenv("FF_FIT_DEBUG"))
-        std::fprintf(stderr, "  judge %s %.2f s\n", t.rev.effect.c_str(),
-                     std::chrono::duration<double>(std::chrono::steady_clock::now() - tj).count());
     };
     auto record_rejected = [&](FitRevision rev, const std::string& why, int round) {
       rev.round = round;
@@ -155,15 +152,6 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
     // One add as a trial (nullopt: add refused it, recorded).
     auto add_trial = [&](const model::Model& base, const std::string& effect, const std::vector<int>& joints0,
                          double explained, int round) -> std::optional<Trial> {
-      const auto ta = std::chrono::steady_clock::now();
-      struct Tm {
-        std::chrono::steady_clock::time_point t;
-        std::string e;
-        ~Tm() {
-          if (std::getenv("FF_FIT_DEBUG"))
-            std::fprintf(stderr, "  add %s %.2f s\n", e.c_str(), std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count());
-        }
-      } tm{ta, effect};
       AddOptions aob = ao;
       if (&base == &m) aob.prediction = &pT;
       Result<AddResult> ar = add_effect(base, T, effect, joints0, aob);
@@ -193,11 +181,7 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
     int round = 0;
     for (round = 1; round <= o.max_rounds; ++round) {
       res.rounds = round;
-      const auto td = std::chrono::steady_clock::now();
       const Diagnosis dg = diagnose_joints(m, T, pT, all, dopt).value();
-      if (std::getenv("FF_FIT_DEBUG"))
-        std::fprintf(stderr, "round %d diagnose %.2f s\n", round,
-                     std::chrono::duration<double>(std::chrono::steady_clock::now() - td).count());
       bool open = false;
       for (const auto& d : dg.joints) open |= d.scored && d.score.moving.n > 0 && !d.at_noise_floor;
       if (!open) {
@@ -262,8 +246,6 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
             left_out.push_back(d.joint0);
           }
         }
-        if (std::getenv("FF_FIT_DEBUG"))
-          for (std::size_t s = 0; s < subsets.size(); ++s) std::fprintf(stderr, "round %d payload subset leaves out %d\n", round, left_out[s] + 1);
         for (std::size_t s = 0; s < subsets.size(); ++s) {
           std::optional<Trial> t = add_trial(m, "payload", subsets[s], kNaN, round);
           if (!t) continue;
@@ -347,50 +329,100 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
           changed = true;
         }
       }
-      if (changed) continue;
-      // No vocabulary effect left: the rigid body (once) when a joint is above its noise floor.
-      if (!rigid_tried) {
-        rigid_tried = true;
-        FitRevision rev;
-        rev.effect = "rigid_body";
-        rev.joints0 = all;
-        rev.changed0 = moving0;
-        rev.explained = kNaN;
-        try {
-          // The scale form refuses joints with effects it cannot scale (those fit added): then
-          // the friction is kept as it is and only the links are fitted.
-          RigidBodyFit rb = [&] {
-            try {
-              return identify_rigid_body(m, T, o.rigid);
-            } catch (const CliError&) {
-              if (o.rigid.friction != FrictionForm::scale) throw;
-              RigidBodyOptions k = o.rigid;
-              k.friction = FrictionForm::keep;
-              return identify_rigid_body(m, T, k);
+      if (changed) {
+        changed_since_rigid = true;
+        continue;
+      }
+      // No vocabulary effect left: the rigid body (once) when a joint is above its noise floor,
+      // with each friction form the current model admits (the configured one, else keep; and
+      // coulomb-viscous); the consistent fit that lowers the validation error most is kept.
+      if (rigid_tries < kMaxRigidTries && changed_since_rigid) {
+        ++rigid_tries;
+        changed_since_rigid = false;
+        std::vector<FrictionForm> forms{o.rigid.friction};
+        if (o.rigid.friction == FrictionForm::scale) forms.push_back(FrictionForm::coulomb_viscous);
+        if (o.rigid.friction != FrictionForm::keep) forms.push_back(FrictionForm::keep);
+        std::optional<Trial> best;
+        std::string best_form;
+        for (FrictionForm form : forms) {
+          FitRevision rev;
+          rev.effect = "rigid_body";
+          rev.joints0 = all;
+          rev.changed0 = moving0;
+          rev.explained = kNaN;
+          RigidBodyOptions ro = o.rigid;
+          ro.friction = form;
+          try {
+            // A form the model does not admit (e.g. coulomb-viscous on a Dahl joint): the
+            // configured form falls back to keep (only the links and offsets fitted).
+            RigidBodyFit rb = [&] {
+              try {
+                return identify_rigid_body(m, T, ro);
+              } catch (const CliError&) {
+                if (form != o.rigid.friction || form == FrictionForm::keep) throw;
+                ro.friction = FrictionForm::keep;
+                return identify_rigid_body(m, T, ro);
+              }
+            }();
+            const std::string fname = friction_form_name(rb.form);
+            Trial t;
+            t.rev = rev;
+            t.after = rb.fitted;
+            int ok_links = 0;
+            for (const auto& c : rb.checks) ok_links += c.ok() ? 1 : 0;
+            t.rev.params["rank"] = rb.rank;
+            t.rev.params["links_consistent"] = ok_links;
+            FitStep st;
+            st.before = m;
+            st.after = rb.fitted;
+            st.rigid = std::move(rb);
+            t.steps.push_back(std::move(st));
+            judge_trial(t, round);
+            // The rigid body has no diagnose claim: it must explain at least the claim
+            // threshold's fraction of the validation residual (sum over the moving joints of
+            // rmse^2, before -> after), or it is a fit of noise with many parameters.
+            double ss_before = 0.0, ss_after = 0.0;
+            for (int j : moving0) {
+              ss_before += rV[u(j)] * rV[u(j)];
+              ss_after += t.rev.val_after[u(j)] * t.rev.val_after[u(j)];
             }
-          }();
-          Trial t;
-          t.rev = rev;
-          t.after = rb.fitted;
-          int ok_links = 0;
-          for (const auto& c : rb.checks) ok_links += c.ok() ? 1 : 0;
-          t.rev.params["rank"] = rb.rank;
-          t.rev.params["links_consistent"] = ok_links;
-          FitStep s;
-          s.before = m;
-          s.after = rb.fitted;
-          s.rigid = std::move(rb);
-          t.steps.push_back(std::move(s));
-          judge_trial(t, round);
-          if (t.rev.accepted && ok_links == n) {
-            apply(t, "kept: the rigid-body identification lowers the validation error");
-            continue;
+            const double explained = ss_before > 0.0 ? 1.0 - ss_after / ss_before : 0.0;
+            t.rev.explained = explained;
+            if (t.rev.accepted && ok_links != n) {
+              t.rev.accepted = false;
+              t.rev.reason = "reverted: a link is not physically consistent (friction " + fname + ")";
+            } else if (t.rev.accepted && !(explained >= kClaimExplained)) {
+              t.rev.accepted = false;
+              t.rev.reason = fmt("reverted: explains %.4f of the validation residual (claim threshold %.2f) (friction %s)",
+                                 explained, kClaimExplained, fname.c_str());
+            }
+            if (!t.rev.accepted) {
+              if (t.rev.reason.find("(friction ") == std::string::npos) t.rev.reason += " (friction " + fname + ")";
+              res.revisions.push_back(t.rev);
+              continue;
+            }
+            if (best && best->gain >= t.gain) {
+              t.rev.accepted = false;
+              t.rev.reason = fmt("not kept: the rigid body with friction %s lowers the validation error more (gain %.4g vs %.4g)",
+                                 best_form.c_str(), best->gain, t.gain);
+              res.revisions.push_back(t.rev);
+              continue;
+            }
+            if (best) {
+              best->rev.accepted = false;
+              best->rev.reason = fmt("not kept: the rigid body with friction %s lowers the validation error more (gain %.4g vs %.4g)",
+                                     fname.c_str(), t.gain, best->gain);
+              res.revisions.push_back(best->rev);
+            }
+            best = std::move(t);
+            best_form = fname;
+          } catch (const CliError& e) {
+            record_rejected(rev, std::string("not fitted: ") + e.what(), round);
           }
-          if (t.rev.accepted) t.rev.reason = "reverted: a link is not physically consistent";
-          t.rev.accepted = false;
-          res.revisions.push_back(t.rev);
-        } catch (const CliError& e) {
-          record_rejected(rev, std::string("not fitted: ") + e.what(), round);
+        }
+        if (best) {
+          apply(*best, "kept: the rigid-body identification (friction " + best_form + ") lowers the validation error");
+          continue;
         }
       }
       res.stop_reason = "no claimed, plausible change lowers the validation error";

@@ -4,7 +4,11 @@
 // until no joint has a claimed effect left (every moving joint at its noise floor, or nothing
 // explains its residual) or no change lowers the validation error. Rigid-body identification
 // (lab/rigid_body.hpp) is a candidate when no vocabulary effect is left and a joint is still
-// above its noise floor.
+// above its noise floor, fitted with each friction form the model admits (the configured one,
+// coulomb-viscous, keep; the consistent one that lowers the validation error most wins), and
+// tried again (at most twice in all) when effects were kept since its last try. Having no
+// diagnose claim, it must explain >= kClaimExplained of the validation residual (sum of rmse^2
+// over the moving joints).
 //
 // Acceptance (the loop never raises the validation error): a change is kept only when it lowers
 // the validation rmse (rest excluded, as compare) of at least one joint it changes and raises it
@@ -39,7 +43,8 @@ struct FitRevision {
   std::vector<int> joints0;      // joints it was fitted on
   std::vector<int> changed0;     // moving joints whose prediction it changes (acceptance checks these)
   std::map<std::string, double> params;
-  double explained = 0.0;        // diagnose's held-out explained fraction on its joint (NaN: rigid body)
+  double explained = 0.0;        // diagnose's held-out explained fraction on its joint (rigid body: of the
+                                 // validation residual over the moving joints; NaN: payload)
   // Per joint of the model (NaN: joint not scored on that log), rest excluded, effort units.
   std::vector<double> train_before, train_after, val_before, val_after;
   bool accepted = false;

@@ -52,6 +52,8 @@ const std::vector<Bound>& table() {
        }},
       {"current_offset", [](const auto& c) { return fmt("|i0| <= %g x the rated current (%.3g A)", kOffsetMaxRated, kOffsetMaxRated * c.rated_current_A); },
        [](const Params& p, const auto& c) { return std::abs(get(p, "i0_A")) <= kOffsetMaxRated * c.rated_current_A; }},
+      {"torque_offset", [](const auto& c) { return fmt("|tau0| <= %g x the peak torque (%.3g Nm)", kTorqueOffsetMaxPeak, kTorqueOffsetMaxPeak * c.peak_torque_Nm); },
+       [](const Params& p, const auto& c) { return std::abs(get(p, "tau0_Nm")) <= kTorqueOffsetMaxPeak * c.peak_torque_Nm; }},
       {"coulomb", [](const auto& c) { return fmt("fc <= the peak torque %.4g Nm", c.peak_torque_Nm); },
        [](const Params& p, const auto& c) { return get(p, "fc_Nm") <= kTorqueMaxPeak * c.peak_torque_Nm; }},
       {"viscous", [](const auto& c) { return fmt("fv x the log's top speed <= the peak torque %.4g Nm", c.peak_torque_Nm); },
@@ -107,6 +109,7 @@ std::string meaning_of(const std::string& effect, const Params& p, const Plausib
                  : "the motor's torque constant is " + percent(r - 1) + " above the configured Kt (the model's Kt is too low)";
   }
   if (effect == "current_offset") return fmt("the current sensor reads %+.4g A at zero current", get(p, "i0_A"));
+  if (effect == "torque_offset") return fmt("the torque sensor reads %+.4g Nm at zero torque", get(p, "tau0_Nm"));
   if (effect == "temperature_viscous") {
     const double d = get(p, "dfv_dT_Nm_s_per_rad_K");
     return fmt("viscous friction %s by %.4g Nm s/rad per K as the joint warms", d < 0 ? "falls" : "rises", std::abs(d));

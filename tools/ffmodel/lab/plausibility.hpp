@@ -40,6 +40,7 @@ inline constexpr double kStribeckMaxCoulomb = 3.0;  // Stribeck extra <= 3 fc
 inline constexpr double kLoadFrictionMuMax = 0.5;
 inline constexpr double kKtRatioMin = 0.5, kKtRatioMax = 2.0;
 inline constexpr double kOffsetMaxRated = 0.25;     // |i0| <= 25 % of the rated current
+inline constexpr double kTorqueOffsetMaxPeak = 0.05;  // |tau0| <= 5 % of the peak torque
 inline constexpr double kHysteresisLevelMin = 0.5, kHysteresisLevelMax = 2.0;  // Dahl fc / model fc
 inline constexpr double kHysteresisPreslidingMax_rad = 0.1;  // ~6 deg
 inline constexpr double kInertiaMaxFactor = 10.0;   // inertia change <= 10 x the model's max M_jj

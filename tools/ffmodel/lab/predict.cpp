@@ -220,7 +220,7 @@ void friction_pass(const model::Model& m, const log::Log& lg, Prediction& p, std
     ta[r] = table_A ? f.table_torque_Nm(in) : 0.0;
     tc[r] = in.temp_C;
     const double pred = lg.effort_kind == log::EffortKind::current_A ? f.current_from_torque_A(tau_rb[r] + tf)
-                                                                       : tau_rb[r] + tf;
+                                                                       : f.measured_torque_Nm(tau_rb[r] + tf);
     pr[r] = pred;
     rs[r] = lg.effort[ju][r] - pred;
     const bool mv = std::abs(in.dq_rad_s) >= thr;

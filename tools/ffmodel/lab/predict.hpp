@@ -5,7 +5,8 @@
 //         + JointFriction::torque_Nm (table at the row's temperature + effects; stateful
 //           effects advanced along the log's time stamps),
 // converted to the log's effort: current logs (i{j}_A) through
-// JointFriction::current_from_torque_A (Kt, kt_ratio, i0), torque logs (tau{j}_Nm) in Nm.
+// JointFriction::current_from_torque_A (Kt, kt_ratio, i0), torque logs (tau{j}_Nm) in Nm
+// through JointFriction::measured_torque_Nm (the torque_offset sensor bias tau0).
 // ddq is the log's column, else a central difference of dq over +-diff_window samples.
 // Temperature: the log's temp{j}_C column where present, else the joint's configured fixed
 // temperature (the lab looks at the physics, whatever the controller's temperature source).

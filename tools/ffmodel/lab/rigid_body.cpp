@@ -8,6 +8,7 @@
 #include "tools/ffmodel/lab/differentiate.hpp"
 #include "tools/ffmodel/lab/least_squares.hpp"
 #include "tools/ffmodel/lab/parallel.hpp"
+#include "tools/ffmodel/lab/plausibility.hpp"
 
 #include <algorithm>
 #include <fstream>
@@ -49,6 +50,21 @@ double viscous_level(const model::JointFriction& f) {
   return 0.0;
 }
 
+// The part of a joint's friction torque that a form re-fits (stateless terms only): scale the
+// eq. (9) table and the amplitude effects, coulomb_viscous the coulomb and viscous effects,
+// keep nothing. The other effects stay fixed.
+double refitted_friction_Nm(const model::JointFriction& f, const model::EffectInput& in, FrictionForm form) {
+  if (form == FrictionForm::keep) return 0.0;
+  double t = form == FrictionForm::scale ? f.table_torque_Nm(in) : 0.0;
+  for (int e = 0; e < f.effect_count(); ++e) {
+    const auto k = f.effect(e).kind;
+    const bool refit = form == FrictionForm::scale ? amplitude_effect(k)
+                                                   : k == model::EffectKind::coulomb || k == model::EffectKind::viscous;
+    if (refit) t += model::effect_torque_Nm(f.effect(e), in, 0.0);
+  }
+  return t;
+}
+
 // The joint's friction with the fitted parameters (the same object predict() evaluates).
 model::JointFriction fitted_friction(const model::JointFriction& f0, FrictionForm form, const JointFrictionFit& p,
                                      bool current_log) {
@@ -85,12 +101,33 @@ model::JointFriction fitted_friction(const model::JointFriction& f0, FrictionFor
     if (model::Effect::from_spec({"coulomb", {{"fc_Nm", p.fc_Nm}}}, &c, &err)) f.add_effect(c, &err);
     if (model::Effect::from_spec({"viscous", {{"fv_Nm_s_per_rad", p.fv_Nm_s_per_rad}}}, &v, &err)) f.add_effect(v, &err);
   }
-  if (current_log && p.offset_Nm != 0.0) {
+  if (p.offset_Nm != 0.0) {
     model::Effect o;
-    const double i0 = f0.current_offset_A() + p.offset_Nm / f0.kt_effective_Nm_per_A();
-    if (model::Effect::from_spec({"current_offset", {{"i0_A", i0}}}, &o, &err)) f.add_effect(o, &err);
+    if (current_log) {
+      const double i0 = f0.current_offset_A() + p.offset_Nm / f0.kt_effective_Nm_per_A();
+      if (model::Effect::from_spec({"current_offset", {{"i0_A", i0}}}, &o, &err)) f.add_effect(o, &err);
+    } else {
+      const double tau0 = f0.torque_offset_Nm() + p.offset_Nm;
+      if (model::Effect::from_spec({"torque_offset", {{"tau0_Nm", tau0}}}, &o, &err)) f.add_effect(o, &err);
+    }
   }
   return f;
+}
+
+// The interval of the fitted offset column (Nm, on top of the config's offset) that keeps the
+// joint's offset inside its bound of the bounds table (lab/plausibility.hpp): torque logs
+// |tau0| <= kTorqueOffsetMaxPeak x the peak torque, current logs |i0| <= kOffsetMaxRated x the
+// rated current.
+std::pair<double, double> offset_interval_Nm(const model::Model& m, int j, bool current_log) {
+  const auto& f = m.friction(j);
+  const auto& jm = m.joint(j);
+  const double kt = f.kt_effective_Nm_per_A();
+  if (current_log) {
+    const double b = lablib::kOffsetMaxRated * jm.rated_current_A;
+    return {(-b - f.current_offset_A()) * kt, (b - f.current_offset_A()) * kt};
+  }
+  const double b = lablib::kTorqueOffsetMaxPeak * jm.kt_joint_Nm_per_A * jm.peak_current_A * (kt / f.kt_Nm_per_A());
+  return {-b - f.torque_offset_Nm(), b - f.torque_offset_Nm()};
 }
 
 // 4x4 pseudo-inertia of pi and back.
@@ -283,25 +320,20 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
   const bool current_log = lg.effort_kind == log::EffortKind::current_A;
   RigidBodyFit fit;
   fit.form = o.friction;
-  fit.offsets = o.offsets && current_log;
+  fit.offsets = o.offsets;
   const int nf = friction_columns(o.friction, fit.offsets);
   const int p = n * kP + n * nf;
   fit.params = p;
-  // The friction forms the config allows.
+  // The friction forms the config allows. Effects a form does not re-fit stay as they are.
   for (int j = 0; j < n; ++j) {
     const auto& f = m.friction(j);
     for (int e = 0; e < f.effect_count(); ++e) {
       const auto k = f.effect(e).kind;
-      if (o.friction == FrictionForm::scale && !amplitude_effect(k) && k != model::EffectKind::current_offset &&
-          k != model::EffectKind::torque_constant)
-        throw CliError(kExitInvalid, "joint " + std::to_string(j + 1) + ": --friction scale scales coulomb, viscous, velocity_poly and "
-                                     "stribeck terms; the joint has " + std::string(model::effect_info(k).name) +
-                                     " (use --friction keep)");
-      if (o.friction == FrictionForm::coulomb_viscous && k != model::EffectKind::coulomb && k != model::EffectKind::viscous &&
-          k != model::EffectKind::current_offset && k != model::EffectKind::torque_constant)
-        throw CliError(kExitInvalid, "joint " + std::to_string(j + 1) + ": --friction coulomb-viscous replaces coulomb and viscous "
-                                     "effects only; the joint has " + std::string(model::effect_info(k).name) +
-                                     " (use --friction keep or scale)");
+      // Dahl / LuGre are the joint's Coulomb term (docs/lab-effects.md): no second one on top.
+      if (o.friction == FrictionForm::coulomb_viscous && (k == model::EffectKind::hysteresis || k == model::EffectKind::lugre))
+        throw CliError(kExitInvalid, "joint " + std::to_string(j + 1) + ": --friction coulomb-viscous would add a Coulomb term to "
+                                     "the joint's " + std::string(model::effect_info(k).name) +
+                                     ", which is its Coulomb term (use --friction keep or scale)");
     }
     if (o.friction == FrictionForm::coulomb_viscous && !f.table().sets.empty())
       throw CliError(kExitInvalid, "joint " + std::to_string(j + 1) + ": --friction coulomb-viscous does not rewrite an eq. (9) "
@@ -332,19 +364,27 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
         for (int j = 0; j < n; ++j) {
           if (!pr.moving[u(j)][r]) continue;
           const auto& f = m.friction(j);
+          model::EffectInput in;
+          in.q_rad = q[j];
+          in.dq_rad_s = dq[j];
+          in.ddq_rad_s2 = ddq[j];
+          in.temp_C = pr.temp_C[u(j)][r];
+          // The part of the friction the form re-fits; the rest stays fixed (in y).
+          const double refit = refitted_friction_Nm(f, in, o.friction);
+          const double fixed = pr.friction_Nm[u(j)][r] - refit;
           double y = lg.effort[u(j)][r];
-          if (current_log) y = (y - f.current_offset_A()) * f.kt_effective_Nm_per_A();
+          // The torque the motor delivers (inverse of current_from_torque_A / measured_torque_Nm).
+          y = current_log ? (y - f.current_offset_A()) * f.kt_effective_Nm_per_A() : y - f.torque_offset_Nm();
           y -= m.joint(j).armature_kg_m2 * ddq[j];  // known, configured (model/inertial_regressor.hpp)
           std::fill(x.begin(), x.end(), 0.0);
           for (int k = 0; k < n * kP; ++k) x[u(k)] = Y(j, k);
           double* fx = &x[u(n * kP + j * nf)];
           const double v = lg.dq_rad_s[u(j)][r];
-          if (o.friction == FrictionForm::keep) {
-            y -= pr.friction_Nm[u(j)][r];
-          } else if (o.friction == FrictionForm::scale) {
-            fx[0] = pr.friction_Nm[u(j)][r];
+          y -= fixed;
+          if (o.friction == FrictionForm::scale) {
+            fx[0] = refit;
             fx[1] = v;
-          } else {
+          } else if (o.friction == FrictionForm::coulomb_viscous) {
             fx[0] = model::sign_of(v);
             fx[1] = v;
           }
@@ -497,6 +537,31 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
   std::vector<char> squared(u(p), 0);
   for (int j = 0; j < n; ++j)
     if (o.friction != FrictionForm::keep) squared[u(n * kP + j * nf)] = squared[u(n * kP + j * nf + 1)] = 1;
+  // Offsets inside their bound (offset_interval_Nm): beta = mid + half tanh(x).
+  std::vector<char> bounded(u(p), 0);
+  std::vector<double> mid(u(p), 0.0), half(u(p), 1.0);
+  if (fit.offsets)
+    for (int j = 0; j < n; ++j) {
+      const int k = n * kP + j * nf + nf - 1;
+      const auto [lo, hi] = offset_interval_Nm(m, j, current_log);
+      bounded[u(k)] = 1;
+      mid[u(k)] = 0.5 * (lo + hi);
+      half[u(k)] = std::max(0.5 * (hi - lo), 1e-12);
+    }
+  auto beta_of_x = [&](int k, double xk) {
+    return squared[u(k)] ? xk * xk : (bounded[u(k)] ? mid[u(k)] + half[u(k)] * std::tanh(xk) : xk);
+  };
+  auto dbeta_dx = [&](int k, double xk) {
+    if (squared[u(k)]) return 2.0 * xk;
+    if (!bounded[u(k)]) return 1.0;
+    const double t = std::tanh(xk);
+    return half[u(k)] * (1.0 - t * t);
+  };
+  auto x_of_beta = [&](int k, double bk) {
+    if (squared[u(k)]) return std::sqrt(std::max(bk, 1e-4));
+    if (!bounded[u(k)]) return bk;
+    return std::atanh(std::clamp((bk - mid[u(k)]) / half[u(k)], -0.999, 0.999));
+  };
   auto theta_of = [&](const Eigen::Ref<const Eigen::VectorXd>& xl, int i) {
     LogCholesky th = xl;
     for (int k = 0; k < 3; ++k) {
@@ -519,7 +584,7 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
   auto beta_of = [&](const Eigen::VectorXd& x) {
     Eigen::VectorXd b(p);
     for (int i = 0; i < n; ++i) b.segment<kP>(i * kP) = link_of(x.segment<kP>(i * kP), i);
-    for (int k = n * kP; k < p; ++k) b[k] = squared[u(k)] ? x[k] * x[k] : x[k];
+    for (int k = n * kP; k < p; ++k) b[k] = beta_of_x(k, x[k]);
     return b;
   };
   auto cost_of = [&](const Eigen::VectorXd& b) {
@@ -528,7 +593,7 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
   auto x_of = [&](const Eigen::VectorXd& b) {
     Eigen::VectorXd x(nx);
     for (int i = 0; i < n; ++i) x.segment<kP>(i * kP) = xlink_of(log_cholesky_from_params(b.segment<kP>(i * kP)), i);
-    for (int k = n * kP; k < p; ++k) x[k] = squared[u(k)] ? std::sqrt(std::max(b[k], 1e-4)) : b[k];
+    for (int k = n * kP; k < p; ++k) x[k] = x_of_beta(k, b[k]);
     return x;
   };
   const Eigen::MatrixXd M = Rw.transpose() * Rw + lambda * Eigen::MatrixXd(scale.cwiseInverse().cwiseAbs2().asDiagonal());
@@ -552,7 +617,7 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
           xc[k] -= h;
           Bl[u(i)].col(k) = (link_of(xa, i) - link_of(xc, i)) / (2 * h);
         }
-      for (int k = n * kP; k < p; ++k) Bf[k - n * kP] = squared[u(k)] ? 2.0 * x[k] : 1.0;
+      for (int k = n * kP; k < p; ++k) Bf[k - n * kP] = dbeta_dx(k, x[k]);
       // MB = M B and H = B^T M B, using the block structure of B.
       for (int i = 0; i < n; ++i) MB.middleCols<kP>(i * kP).noalias() = M.middleCols<kP>(i * kP) * Bl[u(i)];
       for (int k = n * kP; k < p; ++k) MB.col(k) = M.col(k) * Bf[k - n * kP];
@@ -645,7 +710,9 @@ std::string write_rigid_body(const std::string& text_in, const std::string& file
     if (fit.form != FrictionForm::keep || fit.offsets) {
       for (int e = 0; e < ff.effect_count(); ++e) {
         const model::Effect& ef = ff.effect(e);
-        if (fit.form == FrictionForm::keep && ef.kind != model::EffectKind::current_offset) continue;
+        if (fit.form == FrictionForm::keep && ef.kind != model::EffectKind::current_offset &&
+            ef.kind != model::EffectKind::torque_offset)
+          continue;
         if (f0.has_effect(ef.kind)) {
           // Only the parameters that changed (the coulomb form's smoothing goes to 0 in coulomb-viscous).
           model::EffectSpec spec = ef.to_spec();

@@ -12,8 +12,10 @@
 //          published form kept, its level corrected (default);
 //   coulomb_viscous  fc_j sign(dq) + fv_j dq, both >= 0, replacing the config's friction
 //          (only for joints whose friction is a coulomb and/or viscous effect, or none).
-// Offsets: a constant torque per joint, only for current logs (written as the current_offset
-// effect; a torque log's prediction has no offset term, so none is fitted there).
+// Offsets: a constant sensor bias per joint, fitted in Nm, written as the current_offset effect
+// (current logs, i0 = offset / Kt) or the torque_offset effect (torque logs, tau0); bounded as
+// the bounds table bounds them (lab/plausibility.hpp: |i0| <= 25 % of the rated current,
+// |tau0| <= 5 % of the peak torque) by offset = mid + half tanh(x) in the physical fit.
 //
 // Weighting: per joint 1/sigma_j^2, sigma_j = rmse of the unconstrained fit on that joint
 // (the joints' noise levels differ by 10x on the Panda).
@@ -58,7 +60,7 @@ const char* friction_form_name(FrictionForm f) noexcept;
 
 struct RigidBodyOptions {
   FrictionForm friction = FrictionForm::scale;
-  bool offsets = true;            // only where the log can show one (current logs)
+  bool offsets = true;            // a sensor bias per joint (current_offset or torque_offset)
   double prior_weight = 1e-4;     // lambda / sum_j n_j
   double com_margin_m = 0.1;
   int max_iterations = 1000;
@@ -101,7 +103,7 @@ struct JointFrictionFit {
   double scale = 1.0;           // scale form
   double fc_Nm = 0.0;           // coulomb_viscous form
   double fv_Nm_s_per_rad = 0.0;  // scale: added viscous; coulomb_viscous: the viscous term
-  double offset_Nm = 0.0;       // current logs only
+  double offset_Nm = 0.0;       // on top of the config's offset (current logs: / Kt into i0)
 };
 
 struct ParameterInfo {
@@ -155,8 +157,8 @@ std::string splice_links(const std::string& text, const std::string& file,
                          const std::vector<model::LinkInertia>& links);
 
 // The whole result into the config text: links (splice_links) and the friction of the form
-// (table sets and effect parameters in place, new viscous / coulomb / current_offset effects
-// appended), comments and layout kept.
+// (table sets and effect parameters in place, new viscous / coulomb / current_offset /
+// torque_offset effects appended), comments and layout kept.
 std::string write_rigid_body(const std::string& text, const std::string& file, const model::Model& m,
                              const RigidBodyFit& fit);
 
