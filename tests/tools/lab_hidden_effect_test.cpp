@@ -694,6 +694,10 @@ TEST(HiddenEffectFit, two_effects_on_two_joints) { run_fit("two_effects"); }
 // seeds, all of period 2 pi / 60, while add re-fitted the whole table).
 TEST(HiddenEffectFit, two_effects_on_one_joint) { run_fit("two_effects_one_joint"); }
 TEST(HiddenEffectFit, kt_error_next_to_payload) { run_fit("kt_next_to_payload"); }
+// Dahl / LuGre replacing the Coulomb term and a ripple of 1.3-1.8 repeats, through the whole loop.
+TEST(HiddenEffectFit, hysteresis_lugre_replacing_coulomb) { run_fit("hysteresis"); }
+TEST(HiddenEffectFit, hysteresis_dahl_replacing_coulomb) { run_fit("hysteresis_dahl"); }
+TEST(HiddenEffectFit, position_ripple_1_3_to_1_8_repeats) { run_fit("position_ripple_long"); }
 TEST(HiddenEffectFit, payload) { run_fit("payload"); }
 TEST(HiddenEffectFit, torque_constant_with_friction_in_A) { run_fit("torque_constant"); }
 

@@ -22,6 +22,7 @@ namespace {
 using JU = std::size_t;
 inline JU u(int i) { return static_cast<JU>(i); }
 constexpr int kP = model::kLinkParams;
+constexpr std::size_t kRigidMaxRows = 60000;  // rows of the log used by the fit (header; == kDiagnoseMaxRows)
 
 // Friction columns per joint for a form (after the 10 n link columns).
 int friction_columns(FrictionForm f, bool offsets) {
@@ -345,6 +346,9 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
   fit.rows_per_joint.assign(u(n), 0);
   {
     const std::size_t blocks = std::max<std::size_t>(1, std::min<std::size_t>(16, lg.rows / 2048));
+    // A long log: every stride-th row (at most kRigidMaxRows rows; neighbouring samples carry
+    // nearly the same information, and the streamed QR costs p^2 per joint-row).
+    const std::size_t stride = std::max<std::size_t>(1, (lg.rows + kRigidMaxRows - 1) / kRigidMaxRows);
     std::vector<std::vector<lab::LsAccumulator>> part(blocks, acc);
     lab::parallel_for(blocks, [&](std::size_t b) {
       model::Workspace ws(m);
@@ -352,6 +356,7 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
       model::InertialRegressor Y;
       std::vector<double> x(u(p));
       for (std::size_t r = lab::block_begin(lg.rows, blocks, b); r < lab::block_begin(lg.rows, blocks, b + 1); ++r) {
+        if (r % stride != 0) continue;
         bool any = false;
         for (int j = 0; j < n; ++j) any |= pr.moving[u(j)][r] != 0;
         if (!any) continue;

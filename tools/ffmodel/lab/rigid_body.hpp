@@ -20,7 +20,8 @@
 // Weighting: per joint 1/sigma_j^2, sigma_j = rmse of the unconstrained fit on that joint
 // (the joints' noise levels differ by 10x on the Panda).
 // Steps:
-//  1. One pass over the rows into one streamed QR per joint (lab::LsAccumulator, p columns):
+//  1. One pass over the rows (every k-th row of a log longer than 60 000 rows, k the
+//     smallest that leaves at most 60 000) into one streamed QR per joint (lab::LsAccumulator, p columns):
 //     S_j(beta) = |R_j beta - z_j|^2 + rho_j^2, so every later step works on p x p factors.
 //  2. Base parameters: QR with column pivoting of the weighted, column-scaled factor; rank
 //     = columns with |r_kk| > 1e-8 |r_11|; the others are not identifiable from this log
