@@ -77,7 +77,7 @@ void ControlCycle::flush_orphans() noexcept {
 }
 
 void ControlCycle::event(EventKind k, std::string_view reason, std::uint32_t code, int joint,
-                         const DriveEvent* drive) noexcept {
+                         const DriveEvent* drive, const GravityReport* gravity) noexcept {
   Event e;
   e.kind = k;
   e.cycle = cycle_;
@@ -87,6 +87,7 @@ void ControlCycle::event(EventKind k, std::string_view reason, std::uint32_t cod
   e.joint = joint;
   e.reason = reason;
   if (drive) e.drive = *drive;
+  if (gravity) e.gravity = *gravity;
   events_.push(e);
 }
 
@@ -166,14 +167,7 @@ void ControlCycle::request_mode(Mode to, const Command* c) noexcept {
     const bool by_gravity = r.reason == kGravitySettlingReason || r.reason == kGravityInconsistentReason;
     const bool named = mode_ == Mode::fault && to == Mode::disabled && !faults_.present_reason().empty();
     const std::string_view why = named ? faults_.present_reason() : r.reason;
-    Event e;
-    e.kind = EventKind::refused;
-    e.cycle = cycle_;
-    e.t_ns = now_ns_;
-    e.from = e.to = mode_;
-    e.reason = why;
-    if (by_gravity) e.gravity = gravity_.report();
-    events_.push(e);
+    event(EventKind::refused, why, 0, -1, nullptr, by_gravity ? &gravity_.report() : nullptr);
     if (c) reply(*c, false, why, nullptr, by_gravity ? &gravity_.report() : nullptr);
     return;
   }
@@ -512,15 +506,7 @@ void ControlCycle::check_gravity() noexcept {
 }
 
 void ControlCycle::gravity_event(std::string_view reason) noexcept {
-  Event e;
-  e.kind = EventKind::gravity_check;
-  e.cycle = cycle_;
-  e.t_ns = now_ns_;
-  e.from = e.to = mode_;
-  e.reason = reason;
-  e.gravity = gravity_.report();
-  e.joint = e.gravity.joint;
-  events_.push(e);
+  event(EventKind::gravity_check, reason, 0, gravity_.report().joint, nullptr, &gravity_.report());
 }
 
 void ControlCycle::progress_reset() noexcept {

@@ -135,7 +135,7 @@ class ControlCycle {
   void gravity_event(std::string_view reason) noexcept;
   void flush_orphans() noexcept;
   void event(EventKind k, std::string_view reason, std::uint32_t code = 0, int joint = -1,
-             const DriveEvent* drive = nullptr) noexcept;
+             const DriveEvent* drive = nullptr, const GravityReport* gravity = nullptr) noexcept;
   void adopt_model(LoadedModel* next) noexcept;
   bool drives_ready() const noexcept;
 
