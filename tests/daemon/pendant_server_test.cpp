@@ -588,12 +588,17 @@ TEST(PendantServer, a_disconnecting_pendant_releases_the_enabling_device_at_once
   ASSERT_TRUE(wait_mode(obs, "hold", 500));
   // Released because the socket closed, not by the 200 ms keepalive timeout: the cycle's
   // keepalive_lost event never came (the reason, not the time, tells the two apart).
-  const json ev = obs.cmd("events", {{"n", 50}});
-  ASSERT_EQ(ev["ok"], true) << ev.dump();
+  // The server drains the cycle's events on its own schedule: wait for the transition's event.
+  json ev;
   bool released = false, timed_out = false;
-  for (const json& e : ev["events"]) {
-    timed_out |= e["kind"] == "keepalive_lost";
-    released |= e["kind"] == "mode_changed" && e.value("reason", "").find("enabling device released") != std::string::npos;
+  for (const auto end = std::chrono::steady_clock::now() + 10s; !released && std::chrono::steady_clock::now() < end;) {
+    ev = obs.cmd("events", {{"n", 50}});
+    ASSERT_EQ(ev["ok"], true) << ev.dump();
+    for (const json& e : ev["events"]) {
+      timed_out |= e["kind"] == "keepalive_lost";
+      released |= e["kind"] == "mode_changed" && e.value("reason", "").find("enabling device released") != std::string::npos;
+    }
+    if (!released) std::this_thread::sleep_for(5ms);
   }
   EXPECT_FALSE(timed_out) << ev.dump();
   EXPECT_TRUE(released) << ev.dump();
