@@ -21,6 +21,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <utility>
 
 namespace {
 
@@ -46,6 +47,23 @@ Json run_identify(const fs::path& tmp) {
   return r.rc == 0 ? Json::parse(r.out) : Json();
 }
 
+// Per joint: the published model's figure before (the split is the one the issue measured),
+// no joint worse after; returns the sums before and after.
+std::pair<double, double> score_against_published(const Json& j, const char* before_key, const char* after_key) {
+  double sum_before = 0.0, sum_after = 0.0;
+  for (int i = 0; i < 7; ++i) {
+    const Json& jt = j["joints"][i];
+    const double before = jt[before_key].get<double>(), after = jt[after_key].get<double>();
+    std::printf("joint %d: validation rmse %.4f -> %.4f Nm (published %.3f)\n", i + 1, before, after, kPublished[i]);
+    EXPECT_NEAR(before, kPublished[i], 0.0006) << "the published model's figure on the last 30 %, joint " << i + 1;
+    EXPECT_LE(after, before) << "joint " << i + 1;
+    sum_before += before;
+    sum_after += after;
+  }
+  std::printf("sum %.4f -> %.4f (%.3f x)\n", sum_before, sum_after, sum_after / sum_before);
+  return {sum_before, sum_after};
+}
+
 TEST(RigidBodyRealData, DISABLED_panda_sum_within_0_85_of_the_published_model) {
   if (!fs::exists(csv_path())) GTEST_SKIP() << "real data absent: " << csv_path();
   const fs::path tmp = fs::temp_directory_path() / ("ff_rigidbody85_" + std::to_string(::getpid()));
@@ -58,24 +76,11 @@ TEST(RigidBodyRealData, DISABLED_panda_sum_within_0_85_of_the_published_model) {
 TEST(RigidBodyRealData, panda_time_split_meets_the_targets_and_is_consistent) {
   if (!fs::exists(csv_path())) GTEST_SKIP() << "real data absent: " << csv_path() << " (set FF_SHARED_DIR to the shared folder)";
   const fs::path tmp = fs::temp_directory_path() / ("ff_rigidbody_" + std::to_string(::getpid()));
-  fs::create_directories(tmp);
   const std::string out = (tmp / "panda-rb.yaml").string();
-  const auto r = run_process(kExe + " identify --rigid-body --config " + kPanda + " --log " + csv_path() + " --holdout 0.3 --out " +
-                             out + " --history " + (tmp / "hist").string() + " --json");
-  ASSERT_EQ(r.rc, 0) << r.err;
-  const Json j = Json::parse(r.out);
+  const Json j = run_identify(tmp);
+  ASSERT_FALSE(j.is_null());
   ASSERT_EQ(j["joints"].size(), 7u);
-  double sum_before = 0.0, sum_after = 0.0;
-  for (int i = 0; i < 7; ++i) {
-    const Json& jt = j["joints"][i];
-    const double before = jt["rmse_before"].get<double>(), after = jt["rmse_after"].get<double>();
-    std::printf("joint %d: validation rmse %.4f -> %.4f Nm (published %.3f)\n", i + 1, before, after, kPublished[i]);
-    EXPECT_NEAR(before, kPublished[i], 0.0006) << "the published model's figure on the last 30 %, joint " << i + 1;
-    EXPECT_LE(after, before) << "joint " << i + 1;
-    sum_before += before;
-    sum_after += after;
-  }
-  std::printf("sum %.4f -> %.4f (%.3f x)\n", sum_before, sum_after, sum_after / sum_before);
+  const auto [sum_before, sum_after] = score_against_published(j, "rmse_before", "rmse_after");
   EXPECT_LE(sum_after, 0.885 * sum_before) << "reached 0.879 x at commit time (issue target 0.85 x: not met, see header)";
   EXPECT_TRUE(j["physically_consistent"].get<bool>());
   for (const auto& l : j["links"]) {
@@ -128,17 +133,7 @@ TEST(FitRealData, panda_time_split_lowers_every_changed_joint_and_stays_consiste
   const Json j = run_fit(tmp, out);
   ASSERT_FALSE(j.is_null());
   ASSERT_EQ(j["joints"].size(), 7u);
-  double sum_before = 0.0, sum_after = 0.0;
-  for (int i = 0; i < 7; ++i) {
-    const Json& jt = j["joints"][i];
-    const double before = jt["val_before"].get<double>(), after = jt["val_after"].get<double>();
-    std::printf("joint %d: validation rmse %.4f -> %.4f Nm (published %.3f)\n", i + 1, before, after, kPublished[i]);
-    EXPECT_NEAR(before, kPublished[i], 0.0006) << "the published model's figure on the last 30 %, joint " << i + 1;
-    EXPECT_LE(after, before) << "joint " << i + 1;
-    sum_before += before;
-    sum_after += after;
-  }
-  std::printf("sum %.4f -> %.4f (%.3f x)\n", sum_before, sum_after, sum_after / sum_before);
+  const auto [sum_before, sum_after] = score_against_published(j, "val_before", "val_after");
   EXPECT_LE(sum_after, 0.87 * sum_before) << "reached 0.863 x at commit time (issue target 0.85 x: not met, see header)";
   // Every kept change lowers the validation rmse of a joint it changes and raises none; a kept
   // rigid body has every link consistent. No kept change breaks a bound (fit proposes only
