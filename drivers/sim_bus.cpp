@@ -135,12 +135,13 @@ class SimBus final : public CanBus {
     Slot& slot = slots_[s & mask_];
     std::array<std::uint64_t, 2> w{};
     std::memcpy(w.data(), &frame, sizeof frame);
+    // Seqlock without fences (rt/seqlock.hpp explains the ordering): release payload stores
+    // stay after the "writing" stamp.
     at(slot.stamp).store(2 * s + 1, std::memory_order_relaxed);
-    std::atomic_thread_fence(std::memory_order_release);  // seqlock: "writing" before payload
-    at(slot.sender).store(sender_, std::memory_order_relaxed);
-    at(slot.arrival_ns).store(arrival, std::memory_order_relaxed);
-    at(slot.w[0]).store(w[0], std::memory_order_relaxed);
-    at(slot.w[1]).store(w[1], std::memory_order_relaxed);
+    at(slot.sender).store(sender_, std::memory_order_release);
+    at(slot.arrival_ns).store(arrival, std::memory_order_release);
+    at(slot.w[0]).store(w[0], std::memory_order_release);
+    at(slot.w[1]).store(w[1], std::memory_order_release);
     at(slot.stamp).store(2 * s + 2, std::memory_order_release);
     // Dekker pair with the reader: (futex_seq++ ; load waiters) vs (waiters++ ; load futex_seq).
     at(hdr_->futex_seq).fetch_add(1, std::memory_order_seq_cst);
@@ -163,11 +164,11 @@ class SimBus final : public CanBus {
       const std::uint64_t want = 2 * r + 2;
       const std::uint64_t st = at(slot.stamp).load(std::memory_order_acquire);
       if (st == want) {
-        const std::uint64_t sender = at(slot.sender).load(std::memory_order_relaxed);
-        const std::int64_t arrival = at(slot.arrival_ns).load(std::memory_order_relaxed);
-        std::array<std::uint64_t, 2> w{at(slot.w[0]).load(std::memory_order_relaxed),
-                                       at(slot.w[1]).load(std::memory_order_relaxed)};
-        std::atomic_thread_fence(std::memory_order_acquire);
+        // Acquire payload loads keep the stamp re-read after them (rt/seqlock.hpp).
+        const std::uint64_t sender = at(slot.sender).load(std::memory_order_acquire);
+        const std::int64_t arrival = at(slot.arrival_ns).load(std::memory_order_acquire);
+        std::array<std::uint64_t, 2> w{at(slot.w[0]).load(std::memory_order_acquire),
+                                       at(slot.w[1]).load(std::memory_order_acquire)};
         if (at(slot.stamp).load(std::memory_order_relaxed) != want) continue;  // overwritten meanwhile
         if (arrival != 0) {
           const std::int64_t now = now_ns();

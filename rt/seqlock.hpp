@@ -1,7 +1,11 @@
 // Single-writer seqlock for a trivially copyable snapshot (status read by the socket
-// server while the cycle writes it). The payload is stored as relaxed atomic words, so the
+// server while the cycle writes it). The payload is stored as atomic words, so the
 // concurrent copy is not a data race; the sequence number (odd while writing) tells a
-// reader to retry. Writer: RT-safe, wait-free. Reader: lock-free, retries while torn (yielding
+// reader to retry. Ordering without fences (TSan does not model atomic_thread_fence): each
+// payload word is a release store, so it is ordered after the odd sequence number, and each
+// read is an acquire load, so the final sequence re-read is ordered after the payload. A
+// reader that saw any word of a new write therefore re-reads a changed sequence and retries.
+// On x86-64 release stores and acquire loads are plain moves: no cost over relaxed. Writer: RT-safe, wait-free. Reader: lock-free, retries while torn (yielding
 // every 64 tries; not RT).
 #pragma once
 
@@ -25,8 +29,7 @@ class SeqLock {
     std::memcpy(buf.data(), &value, sizeof(T));
     const std::uint64_t s = seq_.load(std::memory_order_relaxed);
     seq_.store(s + 1, std::memory_order_relaxed);
-    std::atomic_thread_fence(std::memory_order_release);
-    for (std::size_t i = 0; i < kWords; ++i) words_[i].store(buf[i], std::memory_order_relaxed);
+    for (std::size_t i = 0; i < kWords; ++i) words_[i].store(buf[i], std::memory_order_release);
     seq_.store(s + 2, std::memory_order_release);
   }
 
@@ -39,8 +42,7 @@ class SeqLock {
       if (tries % 64 == 0) std::this_thread::yield();
       const std::uint64_t s0 = seq_.load(std::memory_order_acquire);
       if (s0 & 1) continue;
-      for (std::size_t i = 0; i < kWords; ++i) buf[i] = words_[i].load(std::memory_order_relaxed);
-      std::atomic_thread_fence(std::memory_order_acquire);
+      for (std::size_t i = 0; i < kWords; ++i) buf[i] = words_[i].load(std::memory_order_acquire);
       if (seq_.load(std::memory_order_relaxed) == s0) {
         if (s0 == 0) return false;
         std::memcpy(static_cast<void*>(&out), buf.data(), sizeof(T));  // T is trivially copyable (asserted)
