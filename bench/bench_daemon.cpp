@@ -41,6 +41,7 @@
 // timing DriveIo wrapper adds four clock reads per cycle.
 #include "config/robot_loader.hpp"
 #include "daemon/master_drive_io.hpp"
+#include "daemon/modes.hpp"
 #include "daemon/pendant_server.hpp"
 #include "daemon/recorder.hpp"
 #include "daemon/rt_loop.hpp"
@@ -713,10 +714,11 @@ class Teacher {
       bool asked = false;
       while (!stop_.load()) {
         (void)client_.request(R"("cmd":"enable")");
-        if (!asked) {
+        if (!asked) {  // again while the gravity check settles or probes (daemon/modes.hpp)
           const json r = client_.request(R"("cmd":"mode","mode":"teach")");
-          if (!ok_reply(r)) std::fprintf(stderr, "bench_daemon: teach refused: %s\n", r.dump().c_str());
-          asked = true;
+          const std::string msg = r.contains("error") && r["error"].is_object() ? r["error"].value("message", "") : "";
+          asked = ok_reply(r) || !daemon::teach_retry_reason(msg);
+          if (!ok_reply(r) && asked) std::fprintf(stderr, "bench_daemon: teach refused: %s\n", r.dump().c_str());
         }
         std::this_thread::sleep_for(20ms);
       }

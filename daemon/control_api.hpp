@@ -68,12 +68,13 @@ struct Command {
 // The gravity check's evidence (daemon/gravity_check.hpp, docs/teaching.md section 5): the
 // joint it names (the worst inconsistent joint; for consistent / cannot tell the joint with
 // the largest |G|), its mean measured and model torque and the band (GC1).
-enum class GravityVerdict : std::uint8_t { none, pending, consistent, cannot_tell, inconsistent };
+enum class GravityVerdict : std::uint8_t { none, pending, probing, consistent, cannot_tell, inconsistent };
 
 constexpr std::string_view gravity_verdict_name(GravityVerdict v) noexcept {
   switch (v) {
     case GravityVerdict::none: return "none";
     case GravityVerdict::pending: return "pending";
+    case GravityVerdict::probing: return "probing";
     case GravityVerdict::consistent: return "consistent";
     case GravityVerdict::cannot_tell: return "cannot_tell";
     case GravityVerdict::inconsistent: return "inconsistent";

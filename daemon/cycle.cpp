@@ -30,6 +30,7 @@ ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleCo
   ddq_est_ = model::VecJ::Zero(n_);
   temp_ = model::VecJ::Zero(n_);
   q_hold_ = model::VecJ::Zero(n_);
+  probe_target_ = model::VecJ::Zero(n_);
   tau_ = model::VecJ::Zero(n_);
   teach_ = model::TeachSettings::from_model(model);
   teach_out_.tau_Nm = model::VecJ::Zero(n_);
@@ -141,10 +142,12 @@ void ControlCycle::enter(Mode to, std::string_view reason) noexcept {
       shaper_.tau_Nm.setZero();
       shaper_.primed = false;
       locked_mask_ = 0;
+      gravity_.forget_probe();
       break;
     case Mode::disabled:
       enable_started_ns_ = 0;
       locked_mask_ = 0;
+      gravity_.forget_probe();  // the next enable probes again
       break;
     default: break;
   }
@@ -158,13 +161,17 @@ void ControlCycle::request_mode(Mode to, const Command* c) noexcept {
   tc.enabling_held = enabling_client_ != 0 && now_ns_ - last_keepalive_ns_ <= cfg_.keepalive_timeout.count();
   tc.has_path = trajectory_ != nullptr;
   tc.fault_cause_gone = faults_.present() == 0;
+  // The first teach request after enable starts the probe (gravity_check.hpp, GC2).
+  if (to == Mode::teach && mode_ == Mode::hold && gravity_.probe_needed()) gravity_.start_probe();
   tc.gravity_settling = gravity_.verdict() == GravityVerdict::pending;
+  tc.gravity_probing = gravity_.probing();
   tc.gravity_inconsistent = gravity_.verdict() == GravityVerdict::inconsistent;
   const TransitionResult r = check_transition(mode_, to, tc);
   if (!r.allowed) {
     // A refusal by the gravity check carries its numbers (the server words them); a reset
     // refused for a cause with its own words (the bus that is down) says which.
-    const bool by_gravity = r.reason == kGravitySettlingReason || r.reason == kGravityInconsistentReason;
+    const bool by_gravity = r.reason == kGravitySettlingReason || r.reason == kGravityProbingReason ||
+                            r.reason == kGravityInconsistentReason;
     const bool named = mode_ == Mode::fault && to == Mode::disabled && !faults_.present_reason().empty();
     const std::string_view why = named ? faults_.present_reason() : r.reason;
     event(EventKind::refused, why, 0, -1, nullptr, by_gravity ? &gravity_.report() : nullptr);
@@ -197,6 +204,9 @@ void ControlCycle::handle(const Command& c) noexcept {
         reply(c, false, "another pendant holds the enabling device");
         return;
       }
+      // Taken anew (after a release or a lapse): an inconsistent probe may be retried.
+      if (enabling_client_ != c.client || now_ns_ - last_keepalive_ns_ > cfg_.keepalive_timeout.count())
+        gravity_.new_enabling_session();
       enabling_client_ = c.client;
       last_keepalive_ns_ = now_ns_;
       reply(c, true, "");
@@ -204,6 +214,7 @@ void ControlCycle::handle(const Command& c) noexcept {
     case CommandKind::release:
       if (c.client == enabling_client_) {
         enabling_client_ = 0;
+        gravity_.new_enabling_session();
         if (mode_ == Mode::teach) enter(Mode::hold, "enabling device released");
       }
       reply(c, true, "");
@@ -304,10 +315,11 @@ void ControlCycle::handle(const Command& c) noexcept {
   }
 }
 
-void ControlCycle::hold_law(const model::VecJ& q_hold, model::VecJ& tau) noexcept {
+// Computed torque to q_hold, moving at dq_hold on every joint (the gravity probe) or still.
+void ControlCycle::hold_law(const model::VecJ& q_hold, double dq_hold_rad_s, model::VecJ& tau) noexcept {
   const double wn = kTwoPi * cfg_.hold_bandwidth_Hz, z = cfg_.hold_damping_ratio;
   model::mass_matrix(*model_, ws_, q_);
-  const model::VecJ a = wn * wn * (q_hold - q_) - 2.0 * z * wn * dq_;
+  const model::VecJ a = wn * wn * (q_hold - q_) - 2.0 * z * wn * (dq_.array() - dq_hold_rad_s).matrix();
   tau = ws_.M * a;
   model::gravity_torque(*model_, ws_, q_);
   tau += ws_.tau;
@@ -445,7 +457,14 @@ void ControlCycle::control_law() noexcept {
   switch (mode_) {
     case Mode::disabled:
     case Mode::fault: tau_.setZero(); break;
-    case Mode::hold: hold_law(q_hold_, tau_); break;
+    case Mode::hold:
+      if (gravity_.probing()) {
+        probe_target_ = (q_hold_.array() + gravity_.probe_offset_rad()).matrix();
+        hold_law(probe_target_, gravity_.probe_velocity_rad_s(), tau_);
+      } else {
+        hold_law(q_hold_, 0.0, tau_);
+      }
+      break;
     case Mode::teach: {
       model::TeachInput in;
       in.q_rad = q_;
@@ -497,7 +516,11 @@ void ControlCycle::supervise(const DriveIoStatus& rs, std::int64_t missed) noexc
 // The gravity check (gravity_check.hpp) on this cycle's measurement, in hold only; one event
 // when it finds the model inconsistent (again only after the arm moved or left hold).
 void ControlCycle::check_gravity() noexcept {
+  const bool was_probing = gravity_.probing();
   gravity_.update(mode_ == Mode::hold, act_, temp_, ws_);
+  // The probe is over: hold where the arm came to rest (friction leaves it a fraction of a
+  // degree off the start), so that teach starts without the hold law's spring torque.
+  if (was_probing && !gravity_.probing() && mode_ == Mode::hold) q_hold_ = q_;
   const GravityVerdict v = gravity_.verdict();
   if (v == GravityVerdict::pending) gravity_reported_ = false;
   if (v != GravityVerdict::inconsistent || gravity_reported_) return;

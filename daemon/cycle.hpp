@@ -126,7 +126,7 @@ class ControlCycle {
   void handle(const Command& c) noexcept;
   void request_mode(Mode to, const Command* c) noexcept;
   void enter(Mode to, std::string_view reason) noexcept;
-  void hold_law(const model::VecJ& q_hold, model::VecJ& tau) noexcept;
+  void hold_law(const model::VecJ& q_hold, double dq_hold_rad_s, model::VecJ& tau) noexcept;
   void lock_law(model::VecJ& tau) noexcept;
   void recovery_law(model::VecJ& tau) noexcept;
   void tracking_law(model::VecJ& tau) noexcept;
@@ -157,7 +157,7 @@ class ControlCycle {
   std::int64_t enable_started_ns_ = 0;
   std::array<JointActual, kJ> act_{};
   std::array<bool, kJ> seen_{};  // the drive has sent data at least once
-  model::VecJ q_, dq_, ddq_est_, temp_, q_hold_, tau_;
+  model::VecJ q_, dq_, ddq_est_, temp_, q_hold_, probe_target_, tau_;
   std::array<double, kJ> dq_prev_{};
   std::array<double, kJ> tau_out_{};
   std::atomic<bool> estop_request_{false};

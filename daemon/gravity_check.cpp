@@ -32,7 +32,8 @@ double static_friction_Nm(const model::Model& m, int j, double q_rad, double tem
 }  // namespace
 
 GravityReport judge_gravity(const model::Model& m, const double* tau_meas_Nm, const double* tau_model_Nm,
-                            const double* temp_C, const GravityCheckSettings& s) noexcept {
+                            const double* temp_C, const GravityCheckSettings& s, double fc_scale,
+                            const bool* judged) noexcept {
   GravityReport worst;  // the inconsistent joint furthest outside its band
   GravityReport largest;  // otherwise the joint with the largest |G|
   double worst_excess = 0.0;
@@ -41,10 +42,11 @@ GravityReport judge_gravity(const model::Model& m, const double* tau_meas_Nm, co
     const model::JointModel& jm = m.joint(j);
     const double floor = s.noise_floor_ratio * jm.kt_joint_Nm_per_A * jm.peak_current_A;
     // q only moves position-dependent friction effects; the check runs at rest, q is not needed.
-    const double fc = static_friction_Nm(m, j, 0.0, temp_C[j]);
+    const double fc = fc_scale * static_friction_Nm(m, j, 0.0, temp_C[j]);
     double band = 0.0;
-    const GravityVerdict v = judge_gravity_joint(tau_meas_Nm[j], tau_model_Nm[j], fc, m.compensation(j).friction_uncertainty,
-                                                 floor, s.relative_margin, &band);
+    GravityVerdict v = judge_gravity_joint(tau_meas_Nm[j], tau_model_Nm[j], fc, m.compensation(j).friction_uncertainty,
+                                           floor, s.relative_margin, &band);
+    if (judged && !judged[j]) v = GravityVerdict::cannot_tell;
     const GravityReport r{v, j, tau_meas_Nm[j], tau_model_Nm[j], band};
     if (v == GravityVerdict::inconsistent) {
       const double excess = std::abs(tau_meas_Nm[j] - tau_model_Nm[j]) - band;
@@ -62,7 +64,7 @@ GravityReport judge_gravity(const model::Model& m, const double* tau_meas_Nm, co
 }
 
 GravityCheck::GravityCheck(const model::Model& m, const GravityCheckSettings& s, std::chrono::nanoseconds period) noexcept
-    : model_(&m), s_(s) {
+    : model_(&m), s_(s), period_s_(static_cast<double>(period.count()) * 1e-9) {
   const auto cycles = [&](std::chrono::nanoseconds d) {
     const auto n = period.count() > 0 ? d.count() / period.count() : 0;
     return static_cast<int>(n < 1 ? 1 : n);
@@ -84,6 +86,10 @@ void GravityCheck::restart() noexcept {
 
 void GravityCheck::update(bool holding, const std::array<JointActual, kJ>& act, const model::VecJ& temp_C,
                           model::Workspace& ws) noexcept {
+  if (probe_ == ProbeState::running) {
+    update_probe(holding, act, temp_C, ws);
+    return;
+  }
   const int n = model_->joints();
   bool at_rest = holding;
   for (int j = 0; j < n && at_rest; ++j) {
@@ -119,6 +125,124 @@ void GravityCheck::update(bool holding, const std::array<JointActual, kJ>& act, 
   sum_meas_.fill(0.0);
   sum_model_.fill(0.0);
   sum_temp_.fill(0.0);
+}
+
+// ---- The probe (GC2) ----
+
+bool GravityCheck::probe_needed() const noexcept {
+  const GravityVerdict v = report_.verdict;
+  return s_.probe_amplitude_rad > 0.0 && s_.probe_speed_rad_s > 0.0 && probe_ == ProbeState::idle &&
+         (v == GravityVerdict::consistent || v == GravityVerdict::cannot_tell);
+}
+
+void GravityCheck::start_probe() noexcept {
+  if (!probe_needed()) return;
+  probe_ = ProbeState::running;
+  probe_cycle_ = 0;
+  up_sum_.fill(0.0);
+  down_sum_.fill(0.0);
+  probe_grav_.fill(0.0);
+  probe_temp_.fill(0.0);
+  up_n_.fill(0);
+  down_n_.fill(0);
+  probe_report_ = GravityReport{};
+  probe_report_.verdict = GravityVerdict::probing;
+}
+
+void GravityCheck::forget_probe() noexcept {
+  probe_ = ProbeState::idle;
+  probe_report_ = GravityReport{};
+}
+
+void GravityCheck::new_enabling_session() noexcept {
+  if (probe_ == ProbeState::done && probe_report_.verdict == GravityVerdict::inconsistent) forget_probe();
+}
+
+// Once probed, the probe's verdict stands (GC1 starting over after the motion, or in teach,
+// does not hide it), unless GC1 finds the hold inconsistent again.
+const GravityReport& GravityCheck::report() const noexcept {
+  return probe_ != ProbeState::idle && report_.verdict != GravityVerdict::inconsistent ? probe_report_ : report_;
+}
+
+double GravityCheck::probe_time_s() const noexcept { return probe_cycle_ * period_s_; }
+
+// The triangle: 0 -> A in A/v, A -> -A in 2A/v, -A -> 0 in A/v.
+double GravityCheck::probe_offset_rad() const noexcept {
+  if (probe_ != ProbeState::running) return 0.0;
+  const double A = s_.probe_amplitude_rad, v = s_.probe_speed_rad_s, t = probe_time_s();
+  const double t1 = A / v, t2 = 3.0 * A / v, t3 = 4.0 * A / v;
+  if (t < t1) return v * t;
+  if (t < t2) return A - v * (t - t1);
+  if (t < t3) return -A + v * (t - t2);
+  return 0.0;
+}
+
+double GravityCheck::probe_velocity_rad_s() const noexcept {
+  if (probe_ != ProbeState::running) return 0.0;
+  const double A = s_.probe_amplitude_rad, v = s_.probe_speed_rad_s, t = probe_time_s();
+  if (t < A / v) return v;
+  if (t < 3.0 * A / v) return -v;
+  if (t < 4.0 * A / v) return v;
+  return 0.0;
+}
+
+void GravityCheck::update_probe(bool holding, const std::array<JointActual, kJ>& act, const model::VecJ& temp_C,
+                                model::Workspace& ws) noexcept {
+  const int n = model_->joints();
+  bool ok = holding, usable = true;
+  for (int j = 0; j < n && ok; ++j) {
+    const JointActual& a = act[static_cast<std::size_t>(j)];
+    ok = a.enabled && !a.fault;
+    usable = usable && a.fresh && std::isfinite(a.q_rad) && std::isfinite(a.dq_rad_s) && std::isfinite(a.current_A);
+  }
+  if (!ok) {  // left hold, a drive dropped out: the probe did not happen; GC1 starts over
+    forget_probe();
+    restart();
+    return;
+  }
+  // A cycle without fresh, finite data (a late frame) is not a sample; the probe goes on.
+  const double A = s_.probe_amplitude_rad, v = s_.probe_speed_rad_s, t = probe_time_s();
+  const double t1 = A / v, t2 = 3.0 * A / v, t3 = 4.0 * A / v;
+  const double settle = static_cast<double>(s_.probe_settle.count()) * 1e-9;
+  const bool up_window = (t >= settle && t < t1) || (t >= t2 + settle && t < t3);
+  const bool down_window = t >= t1 + settle && t < t2;
+  if (usable && (up_window || down_window)) {
+    q_.resize(n);
+    for (int j = 0; j < n; ++j) q_[j] = act[static_cast<std::size_t>(j)].q_rad;
+    model::gravity_torque(*model_, ws, q_);
+    for (int j = 0; j < n; ++j) {
+      const auto k = static_cast<std::size_t>(j);
+      const double dq = act[k].dq_rad_s;
+      const double e = model::motor_torque_from_current_Nm(*model_, j, act[k].current_A) - ws.tau[j];
+      if (up_window && dq > 0.5 * v) {
+        up_sum_[k] += e;
+        ++up_n_[k];
+      } else if (down_window && dq < -0.5 * v) {
+        down_sum_[k] += e;
+        ++down_n_[k];
+      } else {
+        continue;
+      }
+      probe_grav_[k] += ws.tau[j];
+      probe_temp_[k] += temp_C[j];
+    }
+  }
+  if (++probe_cycle_ * period_s_ < t3 + settle) return;  // and at rest at the start pose again
+  // Enough sliding in each direction: a fifth of each window's length.
+  const int min_n = static_cast<int>(0.2 * (t1 - settle) / period_s_) + 1;
+  std::array<double, kJ> meas{}, grav{}, temp{};
+  std::array<bool, kJ> judged{};
+  for (int j = 0; j < n; ++j) {
+    const auto k = static_cast<std::size_t>(j);
+    judged[k] = up_n_[k] >= min_n && down_n_[k] >= min_n;
+    const int both = up_n_[k] + down_n_[k];
+    grav[k] = both > 0 ? probe_grav_[k] / both : 0.0;
+    temp[k] = both > 0 ? probe_temp_[k] / both : temp_C[j];
+    const double e = judged[k] ? 0.5 * (up_sum_[k] / up_n_[k] + down_sum_[k] / down_n_[k]) : 0.0;
+    meas[k] = grav[k] + e;
+  }
+  probe_report_ = judge_gravity(*model_, meas.data(), grav.data(), temp.data(), s_, s_.probe_asymmetry, judged.data());
+  probe_ = ProbeState::done;
 }
 
 }  // namespace ff::daemon

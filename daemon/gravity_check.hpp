@@ -21,6 +21,24 @@
 // the joint's peak torque (current noise, quantisation, offset drift). The arm's verdict:
 // inconsistent if any joint is; else cannot tell if every joint is; else consistent.
 //
+// The probe (GC2, docs/teaching.md section 5), for what a hold cannot see (a Kt x 1.5, a
+// mass x 1.5): on the first teach request after enable (GC1 consistent or cannot tell), the
+// hold pose of every joint follows a triangle, up by A, down to -A, back to 0, at speed v
+// (probe_amplitude, probe_speed), and teach waits for it. While a joint slides up the drive
+// delivers s (G + F), sliding down s (G - F) (s: the file's Kt over the true one, F the
+// sliding friction), so the mean of the two cancels the friction and leaves s G:
+//   e = (mean_up(tau_meas - G) + mean_down(tau_meas - G)) / 2                      (GC2)
+// judged by (GC1) with fc replaced by probe_asymmetry x fc (friction that differs between
+// the two directions). Only samples after probe_settle past each reversal, and only where
+// the joint itself moves at more than half of v in the target's direction, count (the probe
+// then rests probe_settle at the start pose, and the cycle takes the pose the arm stopped
+// in as its new hold pose, so that no spring torque is left for teach to start from); a joint
+// with too few of them (held by a hand, stuck) cannot tell. A consistent (or cannot tell)
+// verdict stands until the drives are disabled or the model is reloaded (forget_probe()); an
+// inconsistent one refuses teach until the enabling device is released and taken again
+// (new_enabling_session(): the next teach probes again, since a hand on the arm reads as
+// inconsistent too; a client's retries within one session do not re-probe). GC1 keeps running.
+//
 // RT: update() is noexcept and allocation-free (fixed-size arrays, model::Workspace).
 #pragma once
 
@@ -40,15 +58,25 @@ struct GravityCheckSettings {
   double still_rad_s = 0.005;       // |dq| at rest (0.29 deg/s; ffsim's noise is 1e-4 rad/s)
   double relative_margin = 0.20;    // r of (GC1)
   double noise_floor_ratio = 0.005; // floor of (GC1), fraction of Kt x peak current
+  // The probe (GC2). probe_amplitude_rad 0: no probe, GC1 alone decides.
+  double probe_amplitude_rad = 0.017453292519943295;  // A: 1 deg
+  double probe_speed_rad_s = 0.03490658503988659;     // v: 2 deg/s
+  std::chrono::nanoseconds probe_settle{std::chrono::milliseconds(250)};  // after a reversal
+  double probe_asymmetry = 0.25;  // up/down friction difference allowed, share of fc
 };
+
+enum class ProbeState : std::uint8_t { idle, running, done };
 
 // (GC1) for one joint. fc_Nm >= 0 the model's static friction, delta its uncertainty.
 GravityVerdict judge_gravity_joint(double tau_meas_Nm, double tau_model_Nm, double fc_Nm, double delta,
                                    double floor_Nm, double relative_margin, double* band_Nm) noexcept;
 
-// The arm's verdict from per-joint means (the second half of the header comment).
+// The arm's verdict from per-joint means (the second half of the header comment). fc_scale
+// multiplies the static friction in the band (1 for GC1, probe_asymmetry for GC2); a joint
+// whose judged[j] is false cannot tell (nullptr: every joint is judged).
 GravityReport judge_gravity(const model::Model& m, const double* tau_meas_Nm, const double* tau_model_Nm,
-                            const double* temp_C, const GravityCheckSettings& s) noexcept;
+                            const double* temp_C, const GravityCheckSettings& s, double fc_scale = 1.0,
+                            const bool* judged = nullptr) noexcept;
 
 class GravityCheck {
  public:
@@ -57,6 +85,7 @@ class GravityCheck {
   void set_model(const model::Model& m) noexcept {
     model_ = &m;
     restart();
+    forget_probe();
   }
   // RT, once a cycle. holding: the cycle is in hold (its law commands the torque the
   // currents show). A cycle that is not at rest (a joint moving, a drive not enabled or
@@ -65,10 +94,27 @@ class GravityCheck {
   void update(bool holding, const std::array<JointActual, kJ>& act, const model::VecJ& temp_C,
               model::Workspace& ws) noexcept;
   void restart() noexcept;
-  const GravityReport& report() const noexcept { return report_; }
-  GravityVerdict verdict() const noexcept { return report_.verdict; }
+  // The probe (GC2). probe_needed(): GC1 has a verdict that lets teach go, the probe is on
+  // and has not run since forget_probe() or found the arm inconsistent. start_probe() begins
+  // it (RT); probing() while it
+  // runs; probe_offset_rad() is the hold pose's offset this cycle (the same on every joint)
+  // and probe_velocity_rad_s() its rate.
+  bool probe_needed() const noexcept;
+  void start_probe() noexcept;
+  bool probing() const noexcept { return probe_ == ProbeState::running; }
+  double probe_offset_rad() const noexcept;
+  double probe_velocity_rad_s() const noexcept;
+  void forget_probe() noexcept;
+  void new_enabling_session() noexcept;
+  // The probe's report once it started (unless GC1 is inconsistent), else GC1's.
+  const GravityReport& report() const noexcept;
+  GravityVerdict verdict() const noexcept { return report().verdict; }
 
  private:
+  void update_probe(bool holding, const std::array<JointActual, kJ>& act, const model::VecJ& temp_C,
+                    model::Workspace& ws) noexcept;
+  double probe_time_s() const noexcept;
+
   const model::Model* model_;
   GravityCheckSettings s_;
   int settle_cycles_, window_cycles_;
@@ -76,6 +122,14 @@ class GravityCheck {
   std::array<double, kJ> sum_meas_{}, sum_model_{}, sum_temp_{};
   GravityReport report_{};
   model::VecJ q_;
+  // The probe: its cycle count, per-joint sums of tau_meas - G (and G, temperature) per
+  // direction, and sample counts.
+  ProbeState probe_ = ProbeState::idle;
+  double period_s_;
+  int probe_cycle_ = 0;
+  std::array<double, kJ> up_sum_{}, down_sum_{}, probe_grav_{}, probe_temp_{};
+  std::array<int, kJ> up_n_{}, down_n_{};
+  GravityReport probe_report_{};
 };
 
 }  // namespace ff::daemon

@@ -87,6 +87,8 @@ void usage(std::FILE* to) {
       "  --max-missed N        consecutive cycles without drive data before a fault (default 3)\n"
       "  --overrun-budget N    deadlines the cycle may miss at once before a fault (default 5)\n"
       "  --keepalive-ms N      teach falls back to hold after N ms without an enabling keepalive (default 200)\n"
+      "  --gravity-probe-deg N the gravity probe before the first teach after enable moves each joint\n"
+      "                        N deg up and down in hold (default 1; 0: no probe, docs/teaching.md section 5)\n"
       "  --schedule S          bus schedule: sync-last (default: inputs since the last SYNC, law,\n"
       "                        RPDOs, SYNC; never waits on the bus) or wait (SYNC, wait for the\n"
       "                        TPDOs until 60 % of the period, law, RPDOs): daemon/rt_loop.hpp\n"
@@ -105,6 +107,7 @@ struct Options {
   int pendant_priority = -1;  // -1: priority - 10
   int recorder_min_free_kb = 16384;
   int keepalive_ms = 200;  // enabling keepalive timeout: teach -> hold
+  int gravity_probe_deg = 1;  // GC2 amplitude (daemon/gravity_check.hpp)
 };
 
 // 0: parsed; otherwise the exit code.
@@ -175,6 +178,8 @@ int parse(int argc, char** argv, Options& o) {
       ok = number(o.overrun_budget, 1, 100000);
     } else if (arg == "--keepalive-ms") {
       ok = number(o.keepalive_ms, 50, 5000);
+    } else if (arg == "--gravity-probe-deg") {
+      ok = number(o.gravity_probe_deg, 0, 5);
     } else {
       std::cerr << "forcefreed: unknown argument '" << arg << "'\n";
       usage(stderr);
@@ -183,7 +188,8 @@ int parse(int argc, char** argv, Options& o) {
     if (!ok) {
       std::cerr << "forcefreed: " << arg << " needs a value"
                 << (arg == "--priority" || arg == "--cpu" || arg == "--period-us" || arg == "--max-missed" || arg == "--overrun-budget" ||
-                           arg == "--drive-retry-ms" || arg == "--pendant-priority" || arg == "--recorder-min-free-kb" || arg == "--keepalive-ms"
+                           arg == "--drive-retry-ms" || arg == "--pendant-priority" || arg == "--recorder-min-free-kb" || arg == "--keepalive-ms" ||
+                           arg == "--gravity-probe-deg"
                        ? " (a number in range)"
                        : "") << "\n";
       usage(stderr);
@@ -347,6 +353,7 @@ int main(int argc, char** argv) {
   cc.max_missed_cycles = static_cast<std::uint32_t>(opt.max_missed);
   cc.overrun_budget = opt.overrun_budget;
   cc.keepalive_timeout = std::chrono::milliseconds(opt.keepalive_ms);
+  cc.gravity_check.probe_amplitude_rad = opt.gravity_probe_deg * (3.14159265358979323846 / 180.0);
   // Heap: the telemetry ring alone is several MB. rt_ok is decided once the RT thread runs.
   auto cycle = std::make_unique<daemon::ControlCycle>(*model, *io, cc, false);
   daemon::Recorder recorder(cycle->telemetry(), *model, opt.log_dir, 2000, std::uint64_t{1024} * static_cast<std::uint64_t>(opt.recorder_min_free_kb));

@@ -63,6 +63,7 @@ struct TransitionConditions {
   bool fault_cause_gone = false;
   // The gravity check in hold (daemon/gravity_check.hpp, docs/teaching.md section 5):
   bool gravity_settling = false;      // no verdict yet: the arm has not rested long enough
+  bool gravity_probing = false;       // the probe (GC2) moves the arm: teach waits for it
   bool gravity_inconsistent = false;  // the holding torque contradicts the model's gravity
 };
 
@@ -70,6 +71,14 @@ struct TransitionConditions {
 inline constexpr std::string_view kGravitySettlingReason =
     "gravity check pending: the arm must rest in hold (drives enabled, still) for a moment first; try again";
 
+// The refusal while the probe (GC2) runs; clients may retry on it too.
+inline constexpr std::string_view kGravityProbingReason =
+    "gravity check probing: each joint moves 1 deg up and down in hold (2 s) to weigh the arm; try again";
+// A teach refusal a client should answer by asking again shortly (ffctl teach does, up to 8 s).
+constexpr bool teach_retry_reason(std::string_view reason) noexcept {
+  return reason.find(kGravitySettlingReason) != std::string_view::npos ||
+         reason.find(kGravityProbingReason) != std::string_view::npos;
+}
 inline constexpr std::string_view kGravityInconsistentReason =
     "the torque holding the arm does not match the model's gravity: check kt / mass / payload in the robot file "
     "(or let go of the arm)";
@@ -101,6 +110,7 @@ constexpr TransitionResult check_transition(Mode from, Mode to, const Transition
     case Mode::teach:
       if (!c.enabling_held) return {false, "teach", "teach needs the enabling device held (ffctl teach, or enable keepalives at >= 20 Hz)"};
       if (c.gravity_settling) return {false, "teach", kGravitySettlingReason};
+      if (c.gravity_probing) return {false, "teach", kGravityProbingReason};
       if (c.gravity_inconsistent) return {false, "teach", kGravityInconsistentReason};
       return {true, "teach", ""};
     case Mode::playback:

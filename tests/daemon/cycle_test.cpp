@@ -74,6 +74,20 @@ struct Rig {
     c.seq = ++seq;
     cycle->commands().push(c);
   }
+  // Teach as ffctl asks for it: keepalive, and again every 50 ms while the gravity check
+  // settles or runs its probe (daemon/gravity_check.hpp, GC2: 2 s on the first request).
+  CommandReply teach() {
+    keepalive();
+    CommandReply r = mode(Mode::teach);
+    for (int k = 0; k < 160 && !r.ok && teach_retry_reason(r.reason); ++k) {
+      run(50, [&, i = 0]() mutable {
+        if (i++ % 20 == 0) keepalive();
+      });
+      keepalive();
+      r = mode(Mode::teach);
+    }
+    return r;
+  }
   void drain() {
     CommandReply r;
     while (cycle->replies().pop(r)) {
@@ -150,8 +164,7 @@ TEST(Cycle, teach_needs_the_keepalive_and_falls_back_to_hold_without_it) {
   ASSERT_TRUE(rig.mode(Mode::hold).ok);
   rig.run(300);  // the gravity check's verdict (daemon/gravity_check.hpp) comes first
   EXPECT_FALSE(rig.mode(Mode::teach).ok);
-  rig.keepalive();
-  ASSERT_TRUE(rig.mode(Mode::teach).ok);
+  ASSERT_TRUE(rig.teach().ok);
   // Keepalives at 50 Hz keep teach.
   rig.run(1000, [&, k = 0]() mutable {
     if (k++ % 20 == 0) rig.keepalive();
@@ -389,8 +402,7 @@ PushResult push_joint1(Mode mode, double k) {
     c.kind = CommandKind::set_k;
     c.value = k;
     EXPECT_TRUE(rig.send(c).ok);
-    rig.keepalive();
-    EXPECT_TRUE(rig.mode(Mode::teach).ok);
+    EXPECT_TRUE(rig.teach().ok);
   }
   const double q0 = rig.q(j);
   model::VecJ push = model::VecJ::Zero(rig.model->joints());
@@ -485,8 +497,7 @@ void enter_mode(Rig& rig, Mode m) {
   ASSERT_TRUE(rig.mode(Mode::hold).ok);
   rig.run(300);
   if (m == Mode::teach) {
-    rig.keepalive();
-    ASSERT_TRUE(rig.mode(Mode::teach).ok);
+    ASSERT_TRUE(rig.teach().ok);
   } else if (m == Mode::playback || m == Mode::identify) {
     Command c;
     c.kind = m == Mode::playback ? CommandKind::play : CommandKind::identify;
@@ -705,8 +716,7 @@ double push_j5(Rig& rig, double tau, int cycles, double v_ref = 0.0) {
 // Teach J5 back in: an outward push is walled, an inward hand at 10 deg/s moves it in; true
 // once it is inside, out of recovery, and teach went on without a fault.
 bool teach_j5_back_in(Rig& rig) {
-  rig.keepalive();
-  EXPECT_TRUE(rig.mode(Mode::teach).ok);
+  EXPECT_TRUE(rig.teach().ok);
   const double q_before = rig.q(kJ5);
   const double q_out = push_j5(rig, +j5_push_Nm(rig), 500);  // outward, 2 x Coulomb: the wall holds
   std::printf("J5 in recovery at %.2f deg pushed outward with 2 x Coulomb: %.3f deg further out\n", q_before / kDeg,
@@ -819,6 +829,9 @@ TEST(Cycle, step_allocates_nothing_in_any_mode) {
   rig.keepalive();
   c.mode = Mode::teach;
   push(c);
+  count_run(2600, true);  // the first teach request runs the gravity probe (GC2), in hold
+  rig.keepalive();
+  push(c);
   push(lock(1));
   count_run(1000, true);  // teach, J2 locked, J5 in recovery
   c.mode = Mode::hold;
@@ -880,8 +893,7 @@ TEST(Cycle, takes_no_page_faults_after_warm_up) {
     rig.run(5);
     rig.mode(Mode::hold);
     rig.run(1000);
-    rig.keepalive();
-    rig.mode(Mode::teach);
+    rig.teach();
     int k = 0;
     auto ka = [&] {
       if (k++ % 20 == 0) rig.keepalive();

@@ -144,7 +144,20 @@ struct Rig {
     while (cycle->events().pop(e)) out.push_back(e);
     return out;
   }
-  // hold, wait for the check's verdict (settle + window + the drives' enabling), ask for teach.
+  // Asks for teach as ffctl does: again every 50 ms while the check is settling or probing
+  // (up to 8 s). probed: set when a refusal said the probe runs.
+  CommandReply teach_retrying(bool* probed = nullptr) {
+    CommandReply r = mode(Mode::teach);
+    for (int k = 0; k < 160 && !r.ok && teach_retry_reason(r.reason); ++k) {
+      if (probed && r.reason == kGravityProbingReason) *probed = true;
+      run(50);
+      keepalive();
+      r = mode(Mode::teach);
+    }
+    return r;
+  }
+  // hold, wait for the check's verdict (settle + window + the drives' enabling), ask for teach
+  // (the probe, GC2, runs on that request).
   CommandReply hold_then_teach(GravityReport* seen = nullptr) {
     if (cycle->mode() != Mode::hold) {
       run(5);
@@ -155,7 +168,8 @@ struct Rig {
     Status st;
     EXPECT_TRUE(cycle->status().load(st));
     if (seen) *seen = st.gravity;
-    CommandReply r = mode(Mode::teach);
+    CommandReply r = teach_retrying();
+    EXPECT_TRUE(cycle->status().load(st));
     if (r.gravity.verdict == GravityVerdict::none) r.gravity = st.gravity;  // allowed: the verdict it was allowed on
     return r;
   }
@@ -192,9 +206,92 @@ TEST(GravityCheckCycle, the_right_file_teaches_once_the_check_has_its_verdict) {
   Status st;
   ASSERT_TRUE(rig.cycle->status().load(st));
   EXPECT_EQ(st.gravity.verdict, GravityVerdict::consistent);
-  const CommandReply r = rig.mode(Mode::teach);
+  // The first teach request starts the probe (GC2): refused while the arm moves its 1 deg.
+  const model::VecJ q_before = rig.plant->state().q_rad;
+  const CommandReply first = rig.mode(Mode::teach);
+  EXPECT_FALSE(first.ok);
+  EXPECT_EQ(first.reason, kGravityProbingReason);
+  double moved_rad = 0.0;
+  for (int k = 0; k < 50; ++k) {  // 1 s, half of the probe
+    rig.run(20);
+    moved_rad = std::max(moved_rad, (rig.plant->state().q_rad - q_before).cwiseAbs().maxCoeff());
+  }
+  EXPECT_GT(moved_rad, 0.5 * kDeg);  // it did move ...
+  EXPECT_LT(moved_rad, 1.5 * kDeg);  // ... by about its amplitude
+  rig.keepalive();
+  bool probed = false;
+  const CommandReply r = rig.teach_retrying(&probed);
+  EXPECT_TRUE(probed);
   EXPECT_TRUE(r.ok) << r.reason;
   EXPECT_EQ(rig.cycle->mode(), Mode::teach);
+  ASSERT_TRUE(rig.cycle->status().load(st));
+  EXPECT_EQ(st.gravity.verdict, GravityVerdict::consistent);
+  // Back in hold the probe is not repeated: teach is allowed at once.
+  ASSERT_TRUE(rig.mode(Mode::hold).ok);
+  rig.run(400);
+  rig.keepalive();
+  EXPECT_TRUE(rig.mode(Mode::teach).ok);
+}
+
+// What a hold cannot see (the static-friction test above) the probe (GC2) sees: a Kt x 1.5
+// on J2 with J2 forward, and a link 3 1.5 x too heavy with the arm stretched out. Hold stays.
+TEST(GravityCheckCycle, the_probe_finds_a_kt_of_j2_one_and_a_half_times_too_large_and_keeps_hold) {
+  Rig rig(kForward, [](model::RobotDescription& d) { d.joints[1].kt_joint_Nm_per_A *= 1.5; });
+  const CommandReply r = rig.hold_then_teach();
+  print("probe: kt J2 x 1.5, J2 at 60 deg", r);
+  EXPECT_FALSE(r.ok);
+  EXPECT_EQ(r.reason, kGravityInconsistentReason);
+  EXPECT_EQ(r.gravity.verdict, GravityVerdict::inconsistent);
+  EXPECT_EQ(r.gravity.joint, 1);
+  EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+  int gravity_events = 0;
+  for (const Event& e : rig.events())
+    if (e.kind == EventKind::gravity_check && e.gravity.verdict == GravityVerdict::inconsistent) ++gravity_events;
+  EXPECT_EQ(gravity_events, 1);  // once per verdict
+  // Retries within the enabling session are refused at once; released and taken again, the
+  // next teach probes again (a hand may have pushed), and is refused again. Hold holds.
+  rig.run(500);
+  rig.keepalive();
+  EXPECT_EQ(rig.mode(Mode::teach).reason, kGravityInconsistentReason);
+  Command release;
+  release.kind = CommandKind::release;
+  release.client = 7;
+  release.seq = ++rig.seq;
+  rig.cycle->commands().push(release);
+  rig.run(100);
+  rig.keepalive();
+  bool probed = false;
+  EXPECT_EQ(rig.teach_retrying(&probed).reason, kGravityInconsistentReason);
+  EXPECT_TRUE(probed);
+  const double q2 = rig.plant->state().q_rad[1];
+  rig.run(1500);
+  EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+  EXPECT_NEAR(rig.plant->state().q_rad[1], q2, 0.5 * kDeg);
+}
+
+// The probe's band keeps r = 0.2 of G (a file 10-15 % wrong must teach): a link 3 alone 1.5 x
+// too heavy moves G_J2 by about 18 % and passes (the figures below); every link 1.5 x does not.
+TEST(GravityCheckCycle, the_probe_finds_every_link_mass_one_and_a_half_times_too_large) {
+  Rig rig(kReach, [](model::RobotDescription& d) {
+    for (auto& j : d.joints) j.mass_kg *= 1.5;
+  });
+  const CommandReply r = rig.hold_then_teach();
+  print("probe: every mass x 1.5, stretched", r);
+  EXPECT_FALSE(r.ok);
+  EXPECT_EQ(r.reason, kGravityInconsistentReason);
+  EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+}
+
+// A disable forgets the probe: the next enable probes again.
+TEST(GravityCheckCycle, the_probe_runs_again_after_a_disable) {
+  Rig rig(kForward, nullptr);
+  ASSERT_TRUE(rig.hold_then_teach().ok);
+  ASSERT_TRUE(rig.mode(Mode::disabled).ok);
+  rig.run(50);
+  ASSERT_TRUE(rig.mode(Mode::hold).ok);
+  rig.run(rig.hold_cycles);
+  rig.keepalive();
+  EXPECT_EQ(rig.mode(Mode::teach).reason, kGravityProbingReason);
 }
 
 // A Kt x 1.5 on J2 hides in its static friction (above); x 3 at a pose with much gravity does not.
@@ -245,7 +342,8 @@ TEST(GravityCheckCycle, a_model_twelve_percent_wrong_still_teaches) {
 
 // What the check sees for the campaign's two plausible wrong files, and for other errors,
 // at several poses: figures, not targets (the targets are the tests above). Per case: the
-// verdict after 3 s of hold, when it first came, and how far the arm sagged.
+// verdict after 3 s of hold and the probe (GC2), when GC1's first came, and how far the arm
+// sagged in hold before the probe.
 void figure(const char* what, const model::VecJ& q0, const std::function<void(model::RobotDescription&)>& edit) {
   Rig rig(q0, edit);
   rig.run(5);
@@ -255,6 +353,9 @@ void figure(const char* what, const model::VecJ& q0, const std::function<void(mo
   int j_sag = 0;
   for (int k = 0; k < 3000; ++k) {
     rig.run(1);
+    CommandReply drained;  // the keepalives' replies: the ring must not fill
+    while (rig.cycle->replies().pop(drained)) {
+    }
     Status st;
     rig.cycle->status().load(st);
     if (first < 0 && st.gravity.verdict != GravityVerdict::pending) first = k;
@@ -277,6 +378,9 @@ TEST(GravityCheckCycle, figures_for_the_fault_campaign_files) {
     figure("kt J3 x 1.5", q, [](model::RobotDescription& d) { d.joints[2].kt_joint_Nm_per_A *= 1.5; });
     figure("mass link 3 x 1.5", q, [](model::RobotDescription& d) { d.joints[2].mass_kg *= 1.5; });
     figure("mass link 3 / 1.5", q, [](model::RobotDescription& d) { d.joints[2].mass_kg /= 1.5; });
+    figure("every mass x 1.5", q, [](model::RobotDescription& d) {
+      for (auto& j : d.joints) j.mass_kg *= 1.5;
+    });
     figure("payload +4 kg (plant lacks it)", q, [](model::RobotDescription& d) { d.payload.mass_kg += 4.0; });
   }
 }

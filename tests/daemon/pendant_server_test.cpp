@@ -65,6 +65,21 @@ void enable_hold(LineClient& c) {
   }
 }
 
+// Asks for teach as ffctl teach does: with the enabling device held, again while the gravity
+// check settles or probes (daemon/gravity_check.hpp: the probe moves the arm for 2 s on the
+// first request after enable; the same hang allowance as wait_mode).
+json teach(LineClient& c) {
+  const auto end = std::chrono::steady_clock::now() + 25s;
+  for (;;) {
+    const json e = c.cmd("enable");
+    if (e["ok"] != true) return e;
+    const json r = c.cmd("mode", {{"mode", "teach"}});
+    const std::string msg = r.contains("error") ? r["error"].value("message", "") : "";
+    if (!teach_retry_reason(msg) || std::chrono::steady_clock::now() > end) return r;
+    std::this_thread::sleep_for(20ms);
+  }
+}
+
 TEST(PendantServer, status_has_the_documented_keys) {
   ServerRig rig;
   LineClient c(rig.pendant);
@@ -531,8 +546,7 @@ TEST(PendantServer, enabling_keepalive_holds_teach_and_its_loss_falls_back_to_ho
   LineClient c(rig.pendant);
   enable_hold(c);
   EXPECT_EQ(error_code(c.cmd("mode", {{"mode", "teach"}})), "refused");  // no keepalive yet
-  ASSERT_EQ(c.cmd("enable")["ok"], true);
-  ASSERT_EQ(c.cmd("mode", {{"mode", "teach"}})["ok"], true);
+  ASSERT_EQ(teach(c)["ok"], true);
   // 500 ms of keepalives at 50 Hz. The 200 ms timeout is wall-clock time by design, and a
   // starved test thread can miss it for real; the test asserts what must follow from the gaps
   // that actually happened (and says so when the machine made a gap too long to tell).
@@ -580,8 +594,7 @@ TEST(PendantServer, a_disconnecting_pendant_releases_the_enabling_device_at_once
   {
     LineClient c(rig.pendant);
     enable_hold(c);
-    ASSERT_EQ(c.cmd("enable")["ok"], true);
-    ASSERT_EQ(c.cmd("mode", {{"mode", "teach"}})["ok"], true);
+    ASSERT_EQ(teach(c)["ok"], true);
     ASSERT_EQ(c.cmd("enable")["ok"], true);
     c.close();
   }

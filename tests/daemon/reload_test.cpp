@@ -47,7 +47,7 @@ struct Rig {
   bool keepalive = false;
   std::filesystem::path dir;
 
-  Rig() {
+  explicit Rig(CycleConfig config = {}) {
     const auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo-payload.yaml");
     if (!r.plant) throw std::runtime_error(config::format_errors(r.errors));
     std::string err;
@@ -56,7 +56,7 @@ struct Rig {
     plant = std::make_unique<model::PlantSim>(*truth, r.plant->options);
     plant->reset(model::VecJ::Zero(model->joints()));  // as ffsim starts: the tool's weight loads J3
     io = std::make_unique<testing::PlantDriveIo>(*plant, 1ms);
-    cycle = std::make_unique<ControlCycle>(*model, *io, CycleConfig{}, true);
+    cycle = std::make_unique<ControlCycle>(*model, *io, config, true);
     dir = std::filesystem::temp_directory_path() / ("ff-reload-test-" + std::to_string(::getpid()));
     std::filesystem::create_directories(dir);
   }
@@ -237,7 +237,12 @@ TEST(Reload, a_drive_change_needs_a_restart_and_is_refused) {
 }
 
 TEST(Reload, is_refused_in_teach_with_the_mode_named_and_the_model_kept) {
-  Rig rig;
+  // The rig's file lacks the plant's 4 kg tool on purpose (the lab's case), which the gravity
+  // probe refuses to teach with (daemon/gravity_check.hpp, GC2; tested there and in the demo):
+  // this test is about a reload in teach, so it teaches without the probe.
+  CycleConfig no_probe;
+  no_probe.gravity_check.probe_amplitude_rad = 0.0;
+  Rig rig(no_probe);
   rig.run(5);
   ASSERT_TRUE(rig.mode(Mode::hold));
   rig.run(1000);  // the gravity check's verdict (daemon/gravity_check.hpp) first: the wrist settles

@@ -152,7 +152,13 @@ struct TeachRig {
       EXPECT_TRUE(send(c).ok);
     }
     keepalive();
-    EXPECT_TRUE(mode(Mode::teach).ok);
+    CommandReply teach = mode(Mode::teach);
+    // The first teach request runs the gravity probe (daemon/gravity_check.hpp, GC2): again.
+    for (int k = 0; k < 160 && !teach.ok && teach_retry_reason(teach.reason); ++k) {
+      run(50);
+      teach = mode(Mode::teach);
+    }
+    EXPECT_TRUE(teach.ok) << teach.reason;
   }
   void step() {
     if (tick++ % 20 == 0) keepalive();

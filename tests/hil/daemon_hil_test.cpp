@@ -92,7 +92,7 @@ class Rig {
     args.insert(args.begin(), {FFSIM_EXE, "ctl", "--ctl", dir.path() + "/ffsim.sock"});
     return run(args);
   }
-  bool wait_mode(const std::string& mode, std::chrono::milliseconds timeout = 5s) {
+  bool wait_mode(const std::string& mode, std::chrono::milliseconds timeout = 15s) {
     const auto until = std::chrono::steady_clock::now() + timeout;
     while (std::chrono::steady_clock::now() < until) {
       const json s = status();
@@ -350,15 +350,45 @@ TEST(Hil, a_hand_moves_the_arm_in_teach_and_not_in_hold) {
   ASSERT_EQ(rig.sim({"hand", "--offset", "0.3,0.2,-0.1", "--stiffness", "400", "--damping", "80", "--max-force", "60"}).rc, 0);
   std::this_thread::sleep_for(1500ms);
   const double hold_moved = std::max(std::abs(rig.q_deg(1) - j1_0), std::abs(rig.q_deg(2) - j2_0));
+  // The hand lets go for the gravity probe before teach (a pull would read as a wrong model:
+  // the next test), then takes the arm again in teach.
+  ASSERT_EQ(rig.sim({"release"}).rc, 0);
+  std::this_thread::sleep_for(300ms);
   Process teach({FFCTL_EXE, "--socket", rig.dir.path() + "/pendant.sock", "teach"});
   ASSERT_TRUE(rig.wait_mode("teach")) << teach.output() << rig.events();
+  const double j1_t = rig.q_deg(1), j2_t = rig.q_deg(2);
+  ASSERT_EQ(rig.sim({"hand", "--offset", "0.3,0.2,-0.1", "--stiffness", "400", "--damping", "80", "--max-force", "60"}).rc, 0);
   std::this_thread::sleep_for(2500ms);
-  const double teach_moved = std::max(std::abs(rig.q_deg(1) - j1_0), std::abs(rig.q_deg(2) - j2_0));
+  const double teach_moved = std::max(std::abs(rig.q_deg(1) - j1_t), std::abs(rig.q_deg(2) - j2_t));
   ::kill(teach.pid(), SIGINT);
   EXPECT_TRUE(rig.wait_mode("hold")) << rig.events() << teach.output();
   std::printf("hand pulling with <= 60 N: hold moved %.2f deg, teach moved %.2f deg (J1/J2, max)\n", hold_moved, teach_moved);
   EXPECT_LT(hold_moved, 0.5);
   EXPECT_GT(teach_moved, 1.0);
+}
+
+// The gravity probe (daemon/gravity_check.hpp, GC2) weighs the arm with a 1 deg motion before
+// the first teach: a hand pulling meanwhile reads as a wrong model, so teach is refused with
+// the numbers and "let go"; once the hand lets go, the next teach probes again and teaches.
+TEST(Hil, a_hand_pulling_during_the_gravity_probe_refuses_teach_until_it_lets_go) {
+  Rig rig;
+  ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+  ASSERT_TRUE(rig.wait_mode("hold"));
+  std::this_thread::sleep_for(300ms);
+  ASSERT_EQ(rig.sim({"hand", "--offset", "0.3,0.2,-0.1", "--stiffness", "400", "--damping", "80", "--max-force", "60"}).rc, 0);
+  std::this_thread::sleep_for(500ms);
+  const RunResult refused = rig.ffctl({"teach"});
+  EXPECT_EQ(refused.rc, 3) << refused.out << refused.err;
+  EXPECT_NE(refused.err.find("gravity probe"), std::string::npos) << refused.err;
+  EXPECT_NE(refused.err.find("or let go of the arm"), std::string::npos) << refused.err;
+  EXPECT_EQ(rig.status().value("mode", ""), "hold");
+  ASSERT_EQ(rig.sim({"release"}).rc, 0);
+  std::this_thread::sleep_for(300ms);
+  Process teach({FFCTL_EXE, "--socket", rig.dir.path() + "/pendant.sock", "teach"});
+  ASSERT_TRUE(rig.wait_mode("teach")) << teach.output() << rig.events();
+  EXPECT_EQ(rig.status()["gravity"].value("verdict", ""), "consistent") << rig.status()["gravity"].dump();
+  ::kill(teach.pid(), SIGINT);
+  EXPECT_TRUE(rig.wait_mode("hold")) << rig.events() << teach.output();
 }
 
 // Review hole 7: drive power comes up after the PC. The daemon must not exit: it waits,

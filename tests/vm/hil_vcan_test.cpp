@@ -176,7 +176,11 @@ class VcanRig {
         settings().forcefreed, "--config", settings().robot(), "--bus", layout.bus(), "--socket", socket, "--status-socket",
         dir.path() + "/" + name + "-status.sock", "--log-dir", dir.path() + "/logs", "--no-rt", "--period-us",
         std::to_string(settings().period_us), "--max-missed", std::to_string(settings().max_missed), "--overrun-budget", "1000",
-        "--drive-retry-ms", "500", "--keepalive-ms", std::to_string(settings().keepalive_ms)});
+        "--drive-retry-ms", "500", "--keepalive-ms", std::to_string(settings().keepalive_ms),
+        // No gravity probe: the guest's plant runs in slow motion (a SYNC steps it by less than
+        // the daemon's period), so a weighing motion measures nothing true here; the probe is
+        // tested on the host (gravity_check_test, daemon_hil_test).
+        "--gravity-probe-deg", "0"});
     if (!daemon->wait_for("forcefreed: ready", 90s)) throw std::runtime_error("forcefreed did not start: " + daemon->output());
   }
   void start_all() {

@@ -553,11 +553,18 @@ int teach(Conn& c) {
   if (!r) return no_answer(c);
   if (!r->value("ok", false)) return report_error(*r);
   r = c.call({{"cmd", "mode"}, {"mode", "teach"}});
-  // Right after hold the daemon's gravity check has no verdict yet (daemon/gravity_check.hpp):
-  // keep the enabling device held and ask again, for up to 3 s.
-  for (int tries = 0; r && !r->value("ok", false) && tries < 60 && !g_interrupted.load(); ++tries) {
+  // Right after hold the daemon's gravity check has no verdict yet, and the first teach
+  // request starts its probe (daemon/gravity_check.hpp, 2 s of motion): keep the enabling
+  // device held and ask again, for up to 8 s.
+  bool told = false;
+  for (int tries = 0; r && !r->value("ok", false) && tries < 160 && !g_interrupted.load(); ++tries) {
     const json& e = (*r)["error"];
-    if (!e.is_object() || e.value("message", "").find(ff::daemon::kGravitySettlingReason) == std::string::npos) break;
+    const std::string msg = e.is_object() ? e.value("message", "") : "";
+    if (!ff::daemon::teach_retry_reason(msg)) break;
+    if (!told && msg.find(ff::daemon::kGravityProbingReason) != std::string::npos) {
+      std::fprintf(stderr, "ffctl: gravity probe: the arm moves 1 deg up and down on each joint (2 s), then teach\n");
+      told = true;
+    }
     ::usleep(50'000);
     r = c.call({{"cmd", "enable"}});
     if (!r || !r->value("ok", false)) break;
