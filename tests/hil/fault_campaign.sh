@@ -149,7 +149,7 @@ class Rig:
         self.teach_err = self.dir + "/teach.err"
         self.teach = subprocess.Popen([FFCTL, "--socket", self.dir + "/pendant.sock", "teach"], stdout=subprocess.DEVNULL,
                                       stderr=open(self.teach_err, "w"))
-        if not self.wait_mode("teach"):
+        if not self.wait_mode("teach", 15.0):  # the gravity probe first (2 s of motion)
             raise RuntimeError("teach did not start: %s; status %s" % (open(self.teach_err).read(), json.dumps(self.status())[:300]))
         time.sleep(0.5)
 
@@ -393,7 +393,8 @@ if want("pendant_vanishes"): pendant_vanishes()
 
 
 # 8. A config with a wrong Kt or mass: absurd values are refused by --check; a plausible but
-#    wrong one (Kt of J2 x 1.5, J2 link mass x 1.5) passes and is seen as drift in teach.
+#    wrong one (Kt of J2 x 1.5, link 3 mass x 1.5) passes --check and meets the gravity check:
+#    in hold (GC1) and the probe before teach (GC2); if it teaches, the drift in 10 s.
 def wrong_config(label, pattern, repl):
     text = open(ROBOT).read()
     new, n = re.subn(pattern, repl, text, count=1)
@@ -424,15 +425,27 @@ def plausible_row(name, path, sim_args, pose):
         verdict_ms = ms(t_hold, mono())
         said = gravity_text(st)
         q0 = [x["q_rad"] for x in st["drives"]]
-        rc, out, err = r.ffctl("teach", timeout=3) if st.get("gravity", {}).get("verdict") == "inconsistent" else (None, "", "")
-        if rc is not None:
+        # ffctl teach: refused at once by the hold's check (GC1), or after the gravity probe (GC2,
+        # 2 s of motion), or teaching.
+        t_teach = mono()
+        teach_err = r.dir + "/teach.err"
+        r.teach = subprocess.Popen([FFCTL, "--socket", r.dir + "/pendant.sock", "teach"], stdout=subprocess.DEVNULL,
+                                   stderr=open(teach_err, "w"))
+        end = time.time() + 15
+        while time.time() < end and r.teach.poll() is None and r.mode() != "teach": time.sleep(0.02)
+        if r.teach.poll() is not None:
+            err = open(teach_err).read()
             ev = next((x for x in r.events if x.get("kind") == "gravity_check"), None)
             st = r.status()
-            row(name, "teach refused (exit %d), %s (%s), %s" % (rc, st.get("mode"), causes(st), torque_text(st)),
-                "verdict %s after hold (polled every 20 ms); %s" % (verdict_ms, said),
+            by = "the probe (GC2)" if "gravity probe" in err else "the hold check (GC1)"
+            row(name, "teach refused by %s (exit %d), %s (%s), %s" % (by, r.teach.returncode, st.get("mode"), causes(st), torque_text(st)),
+                "refused %s after the teach request (GC1 verdict %s after hold); %s" % (ms(t_teach, mono()), verdict_ms, gravity_text(st)),
                 "ffctl teach: \"%s\"; event `gravity_check` %s" % (one_line(err), "yes" if ev else "no"))
             return
-        r.start_teach()
+        time.sleep(0.5)
+        st = r.status()
+        said = gravity_text(st)
+        q0 = [x["q_rad"] for x in st["drives"]]
         t0 = mono()
         e, peak, jmax = None, 0.0, 0
         end = time.time() + 10
