@@ -100,17 +100,32 @@ struct Result {
   double update_us[2] = {0, 0};
   double joint_se[2][model::kMaxJoints] = {};  // sum of squared joint-torque errors
   long joint_n = 0;
+  // Error budget of the momentum observer (see kParts): sum of squares per part and joint.
+  double part_se[9][model::kMaxJoints] = {};
+  long stuck_n[model::kMaxJoints] = {};
+  double ext_max[model::kMaxJoints] = {};  // max |tau_ext true| per joint
 };
+
+// The momentum observer's error r - tau_ext split into parts, each passed through the
+// observer's own first-order lag (r follows the model's instantaneous estimate
+// e = dyn_model + f_model(dq_meas) - tau_m_meas with time constant 1/K, and
+// e - tau_ext = (dyn_model - dyn_true) + (f_model(dq_meas) - f_true) - (tau_m_meas - tau_m_true)).
+const char* const kParts[9] = {"total", "lag", "noise", "dynamics", "sign", "fric_scale", "stribeck", "stiction",
+                               "rest"};
 
 struct Bench {
   model::Model m, truth;
   model::PlantOptions opt;
   VecJ q0;
+  bool sign_from_reference = false;
 
   Result run(Contact c, double duration_s, bool keep_series) {
     model::PlantSim plant(truth, opt);
     plant.reset(q0);
     model::Workspace ws(m), wst(truth);
+    model::Workspace wsd(m), wsdt(truth);  // error budget
+    VecJ part_lag[8];
+    for (auto& v : part_lag) v = VecJ::Zero(m.joints());
     model::QuasiStaticEstimator qs(m);
     model::MomentumObserver mo(m);
     const int n = m.joints();
@@ -162,6 +177,7 @@ struct Bench {
       in.dq_rad_s = me.dq_rad_s;
       in.tau_motor_Nm.resize(n);
       in.temp_C.resize(n);
+      if (sign_from_reference) in.dq_ref_rad_s = dq_ref;
       for (int j = 0; j < n; ++j) {
         in.tau_motor_Nm[j] = model::motor_torque_from_current_Nm(m, j, me.current_A[j]);
         in.temp_C[j] = model::friction_temperature_C(m, j, me.temperature_C[j], true);
@@ -207,6 +223,59 @@ struct Bench {
             const double d = est[e].tau_ext_Nm[j] - plant.state().tau_ext_Nm[j];
             r.joint_se[e][j] += d * d;
           }
+      }
+      // Error budget (truth state at this sample; see kParts).
+      {
+        const model::PlantState& st = plant.state();
+        model::inverse_dynamics(truth, wsdt, st.q_rad, st.dq_rad_s, st.ddq_rad_s2);
+        model::inverse_dynamics(m, wsd, st.q_rad, st.dq_rad_s, st.ddq_rad_s2);
+        VecJ x[8];
+        for (auto& v : x) v = VecJ::Zero(n);
+        for (int j = 0; j < n; ++j) {
+          const double f_true_eff = st.tau_motor_Nm[j] + st.tau_ext_Nm[j] - wsdt.tau[j];
+          double fm_meas = 0, fm_true = 0, bnd = 0;
+          model::model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &fm_meas, &bnd,
+                                          sign_from_reference ? dq_ref[j] : std::nan(""));
+          model::model_friction_with_band(m, j, st.q_rad[j], st.dq_rad_s[j], in.temp_C[j], &fm_true, &bnd);
+          x[0][j] = st.tau_ext_Nm[j];                          // lag: L[tau_ext] - tau_ext
+          x[1][j] = -(in.tau_motor_Nm[j] - st.tau_motor_Nm[j]);  // current noise, quantisation
+          x[2][j] = wsd.tau[j] - wsdt.tau[j];                  // mass / inertia error
+          if (st.stuck[j]) {
+            // At rest: the holding torque (static friction) against the model's estimate of it
+            // (its sign from the measured, or the commanded, speed).
+            x[6][j] = fm_meas - f_true_eff;
+            if (t >= 1.0) ++r.stuck_n[j];
+          } else {
+            model::EffectInput ei;
+            ei.q_rad = st.q_rad[j];
+            ei.dq_rad_s = st.dq_rad_s[j];
+            ei.temp_C = st.temperature_C[j];
+            const auto tt = truth.friction(j).terms(ei, {});
+            const double f_table_true = tt.coulomb_Nm * model::sign_of(st.dq_rad_s[j]) + tt.viscous_Nm;
+            x[3][j] = fm_meas - fm_true;       // sign while sliding (velocity noise, reversals)
+            x[4][j] = fm_true - f_table_true;  // friction scale (+-10 %) and the sign model
+            x[5][j] = -(f_true_eff - f_table_true);  // Stribeck (the truth's other terms)
+          }
+        }
+        const double a = 1.0 - std::exp(-mo.gain_per_s(0) * kDt);
+        for (int p = 0; p < 8; ++p)
+          for (int j = 0; j < n; ++j) part_lag[p][j] += a * (x[p][j] - part_lag[p][j]);
+        if (t >= 1.0) {
+          for (int j = 0; j < n; ++j) {
+            const double tot = est[1].tau_ext_Nm[j] - st.tau_ext_Nm[j];
+            double parts[9];
+            parts[0] = tot;
+            parts[1] = part_lag[0][j] - st.tau_ext_Nm[j];
+            double sum = parts[1];
+            for (int p = 1; p < 7; ++p) {
+              parts[p + 1] = part_lag[p][j];
+              sum += part_lag[p][j];
+            }
+            parts[8] = tot - sum;
+            for (int p = 0; p < 9; ++p) r.part_se[p][j] += parts[p] * parts[p];
+            r.ext_max[j] = std::max(r.ext_max[j], std::abs(st.tau_ext_Nm[j]));
+          }
+        }
       }
       if (c == Contact::free && t >= 1.0) {
         ++r.samples;
@@ -262,10 +331,13 @@ double pct(long a, long b) { return 100.0 * static_cast<double>(a) / static_cast
 
 int main(int argc, char** argv) {
   double free_s = 600.0;
+  std::string sign = "reference";
   std::string plant_file = std::string(FF_SOURCE_DIR) + "/config/plants/mismatch.yaml";
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--free-s") && i + 1 < argc) {
       free_s = std::atof(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--sign") && i + 1 < argc) {
+      sign = argv[++i];
     } else if (!std::strcmp(argv[i], "--plant") && i + 1 < argc) {
       plant_file = argv[++i];
     } else {
@@ -289,6 +361,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_force: a 6-axis plant expected\n");
     return 1;
   }
+  b.sign_from_reference = sign == "reference";
   b.q0 << 0.2, 0.4, -0.3, 0.3, 0.8, 0.2;  // rad: an ordinary working pose, away from singularities
 
   std::printf("bench_force: plant %s, 1 kHz, simulated time\n", plant_file.c_str());
@@ -321,6 +394,12 @@ int main(int argc, char** argv) {
         std::printf("figure rmse_pct %s %s %s: %.1f\n", e ? "mo" : "qs", name(cases[c]), axes[i], sc[c][e][i]);
 
   const Result fr = b.run(Contact::free, free_s, false);
+  {
+    model::PlantSim ps(b.truth, b.opt);
+    std::printf("\ntruth breakaway torque (static friction a held joint can resist), Nm:");
+    for (int j = 0; j < b.m.joints(); ++j) std::printf(" %.1f", ps.breakaway_Nm(j));
+    std::printf("\n");
+  }
   std::printf("\nfree motion: %.0f s, TCP speed max %.0f mm/s (sinusoidal case %.0f mm/s)\n", free_s,
               1e3 * fr.tcp_speed_max, 1e3 * res[1].tcp_speed_max);
   for (int e = 0; e < 2; ++e) {
@@ -338,6 +417,21 @@ int main(int argc, char** argv) {
     std::printf("figure update_us %s: %.2f\n", en, fr.update_us[e]);
     for (int c = 0; c < 5; ++c) {
       const Result& rr = c < 4 ? res[c] : fr;
+      if (e == 1) {
+        std::printf("error budget mo %s (RMS Nm per joint J1..J%d; stuck %%, max |tau_ext|):\n",
+                    c < 4 ? name(cases[c]) : "free", b.m.joints());
+        for (int p = 0; p < 9; ++p) {
+          std::printf("  %-10s", kParts[p]);
+          for (int j = 0; j < b.m.joints(); ++j)
+            std::printf(" %7.2f", std::sqrt(rr.part_se[p][j] / static_cast<double>(std::max(1L, rr.joint_n))));
+          std::printf("\n");
+        }
+        std::printf("  %-10s", "stuck%");
+        for (int j = 0; j < b.m.joints(); ++j) std::printf(" %7.1f", pct(rr.stuck_n[j], rr.joint_n));
+        std::printf("\n  %-10s", "ext_max");
+        for (int j = 0; j < b.m.joints(); ++j) std::printf(" %7.2f", rr.ext_max[j]);
+        std::printf("\n");
+      }
       std::printf("figure joint_rmse_Nm %s %s:", en, c < 4 ? name(cases[c]) : "free");
       for (int j = 0; j < b.m.joints(); ++j)
         std::printf(" %.2f", std::sqrt(rr.joint_se[e][j] / static_cast<double>(std::max(1L, rr.joint_n))));

@@ -14,19 +14,31 @@ double motor_torque_from_current_Nm(const Model& m, int joint, double current_A)
 }
 
 void model_friction_with_band(const Model& m, int joint, double q_rad, double dq_rad_s,
-                              double temp_C, double* tau_f_Nm, double* band_Nm) noexcept {
+                              double temp_C, double* tau_f_Nm, double* band_Nm, double dq_ref_rad_s) noexcept {
   EffectInput in;
   in.q_rad = q_rad;
   in.dq_rad_s = dq_rad_s;
   in.temp_C = temp_C;
   const JointFriction::Terms t = m.friction(joint).terms(in, {});
   const JointCompensation& jc = m.compensation(joint);
-  const double s = std::tanh(dq_rad_s / kEstimatorSignSpeed_rad_s);
+  const double s_meas = std::tanh(dq_rad_s / kEstimatorSignSpeed_rad_s);
+  // Where the measured speed gives no sign, the commanded one (header, "sign").
+  const double s = std::isnan(dq_ref_rad_s)
+                       ? s_meas
+                       : s_meas + (1.0 - std::abs(s_meas)) * std::tanh(dq_ref_rad_s / kEstimatorSignSpeed_rad_s);
   const double f = t.coulomb_Nm * s + t.viscous_Nm + t.other_Nm;
   const double delta = jc.friction_uncertainty;
   *tau_f_Nm = f;
-  *band_Nm = delta * std::abs(f) + (1.0 - std::abs(s)) * (1.0 + delta) * t.coulomb_Nm;
+  // The stiction term stays on the measured speed: a joint at rest may hold any torque within
+  // its breakaway, whatever the command.
+  *band_Nm = delta * std::abs(f) + (1.0 - std::abs(s_meas)) * (1.0 + delta) * t.coulomb_Nm;
 }
+
+namespace {
+double ref_speed(const ExternalTorqueInput& in, int j) noexcept {
+  return in.dq_ref_rad_s.size() > j ? in.dq_ref_rad_s[j] : std::numeric_limits<double>::quiet_NaN();
+}
+}  // namespace
 
 void coriolis_transpose_torque(const Model& m, Workspace& ws, const VecJ& q, const VecJ& dq,
                                VecJ& out) noexcept {
@@ -67,7 +79,7 @@ void QuasiStaticEstimator::update(const Model& m, const ExternalTorqueInput& in,
   out.band_Nm.resize(n);
   for (int j = 0; j < n; ++j) {
     double f = 0.0, band = 0.0;
-    model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &f, &band);
+    model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &f, &band, ref_speed(in, j));
     const double unexplained = in.tau_motor_Nm[j] - ws_.tau[j] - f;  // eq. 7.4, tau'_denso - tau_fric
     if (capture_) ref_Nm_[j] = unexplained;
     out.tau_ext_Nm[j] = -(unexplained - ref_Nm_[j]);
@@ -113,7 +125,7 @@ void MomentumObserver::update(const Model& m, const ExternalTorqueInput& in,
   beta -= ws_.tau;
   for (int j = 0; j < n; ++j) {
     double f = 0.0, band = 0.0;
-    model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &f, &band);
+    model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &f, &band, ref_speed(in, j));
     beta[j] -= f;
     out.band_Nm[j] = band;  // instantaneous; filtered below
   }

@@ -56,6 +56,7 @@
 #include "model/robot_model.hpp"
 
 #include <chrono>
+#include <limits>
 
 namespace ff::model {
 
@@ -64,6 +65,9 @@ inline constexpr double kEstimatorSignSpeed_rad_s = 2e-3;
 // One cycle's inputs (q coordinates).
 struct ExternalTorqueInput {
   VecJ q_rad, dq_rad_s;
+  // Optional (size 0: none): the commanded joint velocity of a motion in progress (playback's
+  // reference). Gives the Coulomb sign where the measured velocity cannot (header, "sign").
+  VecJ dq_ref_rad_s;
   VecJ tau_motor_Nm;  // measured: motor_torque_from_current()
   VecJ temp_C;        // joint temperature the friction table is read at
 };
@@ -77,9 +81,11 @@ struct ExternalTorqueEstimate {
 // I = tau / (Kt kt_ratio) + i0, inverted).
 double motor_torque_from_current_Nm(const Model& m, int joint, double current_A) noexcept;
 
-// Model friction f(dq) and its band (see the header comment) for one joint.
+// Model friction f(dq) and its band (see the header comment) for one joint; dq_ref_rad_s the
+// commanded velocity (NaN: none).
 void model_friction_with_band(const Model& m, int joint, double q_rad, double dq_rad_s,
-                              double temp_C, double* tau_f_Nm, double* band_Nm) noexcept;
+                              double temp_C, double* tau_f_Nm, double* band_Nm,
+                              double dq_ref_rad_s = std::numeric_limits<double>::quiet_NaN()) noexcept;
 
 // C^T(q, dq) dq into `out` by the identity above. Uses ws (overwrites tau, M, kinematics).
 void coriolis_transpose_torque(const Model& m, Workspace& ws, const VecJ& q, const VecJ& dq,
