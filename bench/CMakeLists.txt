@@ -68,7 +68,7 @@ ff_set_warnings(bench_rigid_body)
 # bench_force: sensorless external torque and flange wrench (issue 11) against the plant's
 # truth in process, in the layout of thesis 001 Table 8.2 (own output, see the file header).
 add_executable(bench_force bench_force.cpp)
-target_link_libraries(bench_force PRIVATE ff_model ff_config)
+target_link_libraries(bench_force PRIVATE ff_model ff_config ff_log ff_modellab)
 target_compile_definitions(bench_force PRIVATE FF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 ff_set_warnings(bench_force)
 

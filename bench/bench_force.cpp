@@ -32,13 +32,21 @@
 #include "model/kinematics.hpp"
 #include "model/plant.hpp"
 #include "model/rnea.hpp"
+#include "model/trajectory.hpp"
 #include "model/wrench.hpp"
+#include "config/robot_loader.hpp"
+#include "log/log_v1.hpp"
+#include "tools/ffmodel/commands.hpp"
 
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
+#include <span>
+#include <stdexcept>
+#include <unistd.h>
 #include <limits>
 #include <optional>
 #include <string>
@@ -110,8 +118,15 @@ struct Result {
 // observer's own first-order lag (r follows the model's instantaneous estimate
 // e = dyn_model + f_model(dq_meas) - tau_m_meas with time constant 1/K, and
 // e - tau_ext = (dyn_model - dyn_true) + (f_model(dq_meas) - f_true) - (tau_m_meas - tau_m_true)).
-const char* const kParts[9] = {"total", "lag", "noise", "dynamics", "sign", "fric_scale", "stribeck", "stiction",
-                               "rest"};
+// Parts: lag (L[tau_ext] - tau_ext), tau_m (measured motor torque: current noise, quantisation,
+// and a refitted Kt), dynamics (M, C, G of the model vs the truth: the 2 % mass), sign (model
+// friction at the estimator's sign vs at the true speed, sliding joints), sliding (model friction
+// at the true speed vs the true friction, sliding joints: the +-10 % scale and the unmodelled
+// Stribeck), stiction (stuck joints: the model's friction vs the static friction holding them),
+// rest (the remainder: discretisation). "of which Stribeck" is the truth's Stribeck term alone,
+// part of sliding (not added).
+const char* const kParts[9] = {"total", "lag", "tau_m", "dynamics", "sign", "sliding", "stiction", "rest",
+                               "(Stribeck)"};
 
 struct Bench {
   model::Model m, truth;
@@ -227,6 +242,8 @@ struct Bench {
       // Error budget (truth state at this sample; see kParts).
       {
         const model::PlantState& st = plant.state();
+        model::inverse_dynamics(m, wsd, in.q_rad, in.dq_rad_s, VecJ::Zero(n));  // load torque (load_friction)
+        const VecJ load_m = wsd.tau;
         model::inverse_dynamics(truth, wsdt, st.q_rad, st.dq_rad_s, st.ddq_rad_s2);
         model::inverse_dynamics(m, wsd, st.q_rad, st.dq_rad_s, st.ddq_rad_s2);
         VecJ x[8];
@@ -235,8 +252,9 @@ struct Bench {
           const double f_true_eff = st.tau_motor_Nm[j] + st.tau_ext_Nm[j] - wsdt.tau[j];
           double fm_meas = 0, fm_true = 0, bnd = 0;
           model::model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &fm_meas, &bnd,
-                                          sign_from_reference ? dq_ref[j] : std::nan(""));
-          model::model_friction_with_band(m, j, st.q_rad[j], st.dq_rad_s[j], in.temp_C[j], &fm_true, &bnd);
+                                          sign_from_reference ? dq_ref[j] : std::nan(""), load_m[j]);
+          model::model_friction_with_band(m, j, st.q_rad[j], st.dq_rad_s[j], in.temp_C[j], &fm_true, &bnd,
+                                          std::nan(""), load_m[j]);
           x[0][j] = st.tau_ext_Nm[j];                          // lag: L[tau_ext] - tau_ext
           x[1][j] = -(in.tau_motor_Nm[j] - st.tau_motor_Nm[j]);  // current noise, quantisation
           x[2][j] = wsd.tau[j] - wsdt.tau[j];                  // mass / inertia error
@@ -253,8 +271,8 @@ struct Bench {
             const auto tt = truth.friction(j).terms(ei, {});
             const double f_table_true = tt.coulomb_Nm * model::sign_of(st.dq_rad_s[j]) + tt.viscous_Nm;
             x[3][j] = fm_meas - fm_true;       // sign while sliding (velocity noise, reversals)
-            x[4][j] = fm_true - f_table_true;  // friction scale (+-10 %) and the sign model
-            x[5][j] = -(f_true_eff - f_table_true);  // Stribeck (the truth's other terms)
+            x[4][j] = fm_true - f_true_eff;             // sliding friction error
+            x[5][j] = -(f_true_eff - f_table_true);  // of which the truth's Stribeck (other terms)
           }
         }
         const double a = 1.0 - std::exp(-mo.gain_per_s(0) * kDt);
@@ -266,12 +284,13 @@ struct Bench {
             double parts[9];
             parts[0] = tot;
             parts[1] = part_lag[0][j] - st.tau_ext_Nm[j];
-            double sum = parts[1];
-            for (int p = 1; p < 7; ++p) {
-              parts[p + 1] = part_lag[p][j];
-              sum += part_lag[p][j];
-            }
-            parts[8] = tot - sum;
+            parts[2] = part_lag[1][j];
+            parts[3] = part_lag[2][j];
+            parts[4] = part_lag[3][j];
+            parts[5] = part_lag[4][j];
+            parts[6] = part_lag[6][j];
+            parts[7] = tot - (parts[1] + parts[2] + parts[3] + parts[4] + parts[5] + parts[6]);
+            parts[8] = part_lag[5][j];
             for (int p = 0; p < 9; ++p) r.part_se[p][j] += parts[p] * parts[p];
             r.ext_max[j] = std::max(r.ext_max[j], std::abs(st.tau_ext_Nm[j]));
           }
@@ -294,12 +313,13 @@ struct Bench {
       VecJ a = ddq_ref + kp * (q_ref - in.q_rad) + kd * (dq_ref - in.dq_rad_s);
       VecJ tau = ws.M * a;
       model::coriolis_torque(m, ws, in.q_rad, in.dq_rad_s);
-      tau += ws.tau;
+      VecJ load = ws.tau;
       model::gravity_torque(m, ws, in.q_rad);
-      tau += ws.tau;
+      load += ws.tau;
+      tau += load;
       for (int j = 0; j < n; ++j) {
         double f = 0.0, band = 0.0;
-        model::model_friction_with_band(m, j, in.q_rad[j], dq_ref[j], in.temp_C[j], &f, &band);
+        model::model_friction_with_band(m, j, in.q_rad[j], dq_ref[j], in.temp_C[j], &f, &band, std::nan(""), load[j]);
         plant.set_torque_command(j, tau[j] + f);
       }
       plant.step(1ms);
@@ -327,23 +347,231 @@ Vec6 score(const std::vector<Vec6>& truth, const std::vector<Vec6>& est) {
 
 double pct(long a, long b) { return 100.0 * static_cast<double>(a) / static_cast<double>(std::max(1L, b)); }
 
+// The identification run of the lab refit: free motion (no contact) of every joint at
+// constant speeds 0.02..0.4 rad/s both ways (paper 000 Fig. 4, model::ConstantVelocitySteps), on
+// the truth plant, controlled by a stiffer computed torque on the model (15 Hz), logged as log v1
+// from the measurements only (q, dq, current, temperature; ddq left to the lab's differentiation).
+void write_identification_log(const Bench& b, double seconds, const std::string& path) {
+  const model::Model& m = b.m;
+  const int n = m.joints();
+  model::PlantOptions o = b.opt;
+  o.seed = b.opt.seed + 1000;  // other noise than the scored runs
+  model::PlantSim plant(b.truth, o);
+  const std::vector<double> speeds = {0.02, 0.05, 0.1, 0.2, 0.4};
+  const double range[6] = {0.15, 0.15, 0.15, 0.3, 0.3, 0.4};
+  std::vector<model::ConstantVelocitySteps> steps;
+  for (int j = 0; j < n; ++j) steps.emplace_back(-range[j], range[j], speeds, 2.0);
+  auto ref = [&](double t, VecJ& q, VecJ& dq, VecJ& ddq) {
+    q = b.q0;
+    dq = VecJ::Zero(n);
+    ddq = VecJ::Zero(n);
+    for (int j = 0; j < n; ++j) {
+      const auto& st = steps[static_cast<size_t>(j)];
+      const auto a = st.sample(std::fmod(t + 3.0 * j, st.duration_s()));  // joints out of phase
+      q[j] += a.q, dq[j] = a.dq, ddq[j] = a.ddq;
+    }
+  };
+  VecJ q(n), dq(n), ddq(n);
+  ref(0.0, q, dq, ddq);
+  plant.reset(q);
+  model::Workspace ws(m);
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) throw std::runtime_error("cannot write " + path);
+  log::LogColumns cols;
+  cols.joints = n;
+  cols.effort_kind = log::EffortKind::current_A;
+  cols.temp = true;
+  log::LogWriter w(f, cols, {{"rate_hz", "1000"}});
+  const double wc = 2 * kPi * 15.0, kp = wc * wc, kd = 2 * wc;
+  const int warm = 1000, cycles = static_cast<int>(seconds / kDt);
+  for (int k = 0; k < warm + cycles; ++k) {
+    const double t = k * kDt;
+    const model::PlantMeasurement me = plant.measure();
+    if (k >= warm) {
+      log::LogRow row;
+      row.t_s = (k - warm) * kDt;
+      row.q_rad = std::span<const double>(me.q_rad.data(), static_cast<size_t>(n));
+      row.dq_rad_s = std::span<const double>(me.dq_rad_s.data(), static_cast<size_t>(n));
+      row.effort = std::span<const double>(me.current_A.data(), static_cast<size_t>(n));
+      row.temp_C = std::span<const double>(me.temperature_C.data(), static_cast<size_t>(n));
+      w.write(row);
+    }
+    ref(t + kDt, q, dq, ddq);
+    const VecJ a = ddq + kp * (q - me.q_rad) + kd * (dq - me.dq_rad_s);
+    model::inverse_dynamics(m, ws, me.q_rad, me.dq_rad_s, a);
+    for (int j = 0; j < n; ++j) {
+      model::EffectInput in;
+      in.q_rad = me.q_rad[j];
+      in.dq_rad_s = dq[j];
+      in.temp_C = model::friction_temperature_C(m, j, me.temperature_C[j], true);
+      plant.set_torque_command(j, ws.tau[j] + m.friction(j).torque_Nm(in, {}));
+    }
+    plant.step(1ms);
+  }
+  std::fclose(f);
+}
+
+// `ffmodel fit --config ROBOT --log L --holdout 0.3 --out OUT` in process; the written model.
+std::optional<model::Model> lab_refit(const Bench& b, const std::string& robot_file, double seconds,
+                                      const std::vector<std::string>& steps) {
+  namespace fs = std::filesystem;
+  const fs::path tmp = fs::temp_directory_path() / ("ff_bench_force_" + std::to_string(::getpid()));
+  fs::create_directories(tmp);
+  const std::string log = (tmp / "identification.csv").string(), out = (tmp / "refit.yaml").string();
+  write_identification_log(b, seconds, log);
+  // The engineer's two steps: the friction tables (paper 000 II.D), then the lab's loop.
+  std::vector<std::vector<std::string>> commands;
+  std::string in = robot_file;
+  std::printf("\nlab refit: %.0f s identification run (free motion, truth plant, measured signals), then\n", seconds);
+  for (size_t k = 0; k < steps.size(); ++k) {
+    const std::string o = k + 1 == steps.size() ? out : (tmp / ("step" + std::to_string(k) + ".yaml")).string();
+    if (steps[k] == "identify")
+      commands.push_back({"ffmodel", "identify", "--config", in, "--log", log, "--out", o, "--history", (tmp / "hist").string()});
+    else
+      commands.push_back({"ffmodel", "fit", "--config", in, "--log", log, "--holdout", "0.3", "--out", o, "--history",
+                          (tmp / "hist").string()});
+    std::printf("  ffmodel %s --config %s --log identification.csv%s --out %s\n", steps[k].c_str(),
+                k ? "(previous)" : "ROBOT", steps[k] == "fit" ? " --holdout 0.3" : "", k + 1 == steps.size() ? "refit.yaml" : "(next)");
+    in = o;
+  }
+  int rc = 0;
+  for (auto args : commands) {
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    std::fflush(stdout);
+    try {
+      rc = args[1] == "identify" ? ff::ffmodel::cmd_identify(static_cast<int>(argv.size()), argv.data(), 2)
+                                 : ff::ffmodel::cmd_fit(static_cast<int>(argv.size()), argv.data(), 2);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "%s failed: %s\n", args[1].c_str(), e.what());
+      rc = 1;
+    }
+    std::fflush(stdout);
+    if (rc != 0) break;
+  }
+  std::optional<model::Model> fitted;
+  if (rc == 0) {
+    const auto r = config::load_robot_file(out);
+    std::string err;
+    if (r.robot) fitted = model::Model::build(*r.robot, &err);
+    if (!fitted) std::fprintf(stderr, "refit config: %s\n", err.c_str());
+  }
+  fs::remove_all(tmp);
+  return fitted;
+}
+
+// Runs every case with b's model and prints the table and figures, tagged `tag`.
+void report(Bench& b, const char* tag, double free_s) {
+  const char* axes[6] = {"Fx", "Fy", "Fz", "Mx", "My", "Mz"};
+  // Thesis 001 Table 8.2 (static, sinusoidal, step), %.
+  const double thesis[3][6] = {{46.2, 45.5, 26.5, 146.7, 186.1, 408.7},
+                               {7.0, 79.9, 33.7, 247.2, 683.4, 90.3},
+                               {6.8, 61.4, 29.1, 136.6, 532.1, 51.2}};
+  const Contact cases[4] = {Contact::static_push, Contact::sinusoidal, Contact::step, Contact::approach};
+  Result res[4];
+  for (int c = 0; c < 4; ++c) res[c] = b.run(cases[c], cases[c] == Contact::sinusoidal ? 8.0 : 6.0, true);
+  const std::string qs = std::string("qs") + tag, mo = std::string("mo") + tag;
+  const char* en[2] = {qs.c_str(), mo.c_str()};
+
+  std::printf("\n[%s] RMSE / (max - min) %% per axis (flange wrench, base frame):\n", *tag ? tag + 1 : "config model");
+  std::printf("%-4s", "");
+  for (int c = 0; c < 3; ++c) std::printf(" | %-10s %7s %7s %7s", name(cases[c]), "thesis", "qs", "mo");
+  std::printf(" | %-8s %7s %7s\n", name(cases[3]), "qs", "mo");
+  Vec6 sc[4][2];
+  for (int c = 0; c < 4; ++c)
+    for (int e = 0; e < 2; ++e) sc[c][e] = score(res[c].s.truth, res[c].s.est[e]);
+  for (int i = 0; i < 6; ++i) {
+    std::printf("%-4s", axes[i]);
+    for (int c = 0; c < 3; ++c) std::printf(" | %-10s %7.1f %7.1f %7.1f", "", thesis[c][i], sc[c][0][i], sc[c][1][i]);
+    std::printf(" | %-8s %7.1f %7.1f\n", "", sc[3][0][i], sc[3][1][i]);
+  }
+  for (int c = 0; c < 4; ++c)
+    for (int e = 0; e < 2; ++e)
+      for (int i = 0; i < 6; ++i)
+        std::printf("figure rmse_pct %s %s %s: %.1f\n", en[e], name(cases[c]), axes[i], sc[c][e][i]);
+
+  const Result fr = b.run(Contact::free, free_s, false);
+  std::printf("\nfree motion: %.0f s, TCP speed max %.0f mm/s (sinusoidal case %.0f mm/s)\n", free_s,
+              1e3 * fr.tcp_speed_max, 1e3 * res[1].tcp_speed_max);
+  for (int e = 0; e < 2; ++e) {
+    for (int d = 0; d < 2; ++d) {
+      const char* dn = d ? "band-aware" : "plain";
+      for (int c : {2, 3}) {
+        const double l = res[c].detect_latency_ms[e][d];
+        std::printf("figure detect_latency_ms %s %s %s 20N: %.0f%s\n", en[e], dn, name(cases[c]), l, l < 0 ? " (not detected)" : "");
+      }
+      std::printf("figure false_detections %s %s free %.0fs: %ld\n", en[e], dn, free_s, fr.false_detections[e][d]);
+    }
+    std::printf("figure band_coverage_pct %s free joints: %.2f\n", en[e], pct(fr.inside[e], fr.samples));
+    std::printf("figure band_coverage_pct %s free Fxyz: %.2f\n", en[e], pct(fr.inside_wrench[e], fr.samples));
+    std::printf("figure update_us %s: %.2f\n", en[e], fr.update_us[e]);
+    for (int c = 0; c < 5; ++c) {
+      const Result& rr = c < 4 ? res[c] : fr;
+      if (e == 1) {
+        std::printf("error budget %s %s (RMS Nm per joint J1..J%d; stuck %%, max |tau_ext|):\n", en[e],
+                    c < 4 ? name(cases[c]) : "free", b.m.joints());
+        for (int p = 0; p < 9; ++p) {
+          std::printf("  %-10s", kParts[p]);
+          for (int j = 0; j < b.m.joints(); ++j)
+            std::printf(" %7.2f", std::sqrt(rr.part_se[p][j] / static_cast<double>(std::max(1L, rr.joint_n))));
+          std::printf("\n");
+        }
+        std::printf("  %-10s", "stuck%");
+        for (int j = 0; j < b.m.joints(); ++j) std::printf(" %7.1f", pct(rr.stuck_n[j], rr.joint_n));
+        std::printf("\n  %-10s", "ext_max");
+        for (int j = 0; j < b.m.joints(); ++j) std::printf(" %7.2f", rr.ext_max[j]);
+        std::printf("\n");
+      }
+      std::printf("figure joint_rmse_Nm %s %s:", en[e], c < 4 ? name(cases[c]) : "free");
+      for (int j = 0; j < b.m.joints(); ++j)
+        std::printf(" %.2f", std::sqrt(rr.joint_se[e][j] / static_cast<double>(std::max(1L, rr.joint_n))));
+      std::printf("\n");
+    }
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  double free_s = 600.0;
+  double free_s = 600.0, ident_s = 120.0;
   std::string sign = "reference";
+  bool refit = true;
+  std::vector<std::string> refit_steps = {"fit", "identify", "fit"};
   std::string plant_file = std::string(FF_SOURCE_DIR) + "/config/plants/mismatch.yaml";
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--free-s") && i + 1 < argc) {
       free_s = std::atof(argv[++i]);
     } else if (!std::strcmp(argv[i], "--sign") && i + 1 < argc) {
       sign = argv[++i];
+    } else if (!std::strcmp(argv[i], "--identify-s") && i + 1 < argc) {
+      ident_s = std::atof(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--refit") && i + 1 < argc) {
+      refit_steps.clear();
+      std::string v = argv[++i];
+      for (size_t p = 0; p <= v.size();) {
+        const size_t e = std::min(v.find(',', p), v.size());
+        refit_steps.push_back(v.substr(p, e - p));
+        p = e + 1;
+      }
+      for (const auto& st : refit_steps)
+        if (st != "identify" && st != "fit") {
+          std::fprintf(stderr, "bench_force: --refit takes identify and fit steps, e.g. identify,fit\n");
+          return 2;
+        }
+    } else if (!std::strcmp(argv[i], "--no-refit")) {
+      refit = false;
     } else if (!std::strcmp(argv[i], "--plant") && i + 1 < argc) {
       plant_file = argv[++i];
     } else {
-      std::fprintf(stderr, "usage: bench_force [--free-s SECONDS] [--plant FILE]\n");
+      std::fprintf(stderr,
+                   "usage: bench_force [--free-s SECONDS] [--sign reference|measured] [--identify-s SECONDS]\n"
+                   "                   [--refit identify,fit | --no-refit] [--plant FILE]\n");
       return 2;
     }
+  }
+  if (sign != "reference" && sign != "measured") {
+    std::fprintf(stderr, "bench_force: --sign takes reference or measured\n");
+    return 2;
   }
   const config::PlantLoadResult lr = config::load_plant_file(plant_file);
   if (!lr.plant) {
@@ -364,79 +592,23 @@ int main(int argc, char** argv) {
   b.sign_from_reference = sign == "reference";
   b.q0 << 0.2, 0.4, -0.3, 0.3, 0.8, 0.2;  // rad: an ordinary working pose, away from singularities
 
-  std::printf("bench_force: plant %s, 1 kHz, simulated time\n", plant_file.c_str());
+  std::printf("bench_force: plant %s, 1 kHz, simulated time, Coulomb sign from the %s velocity\n",
+              plant_file.c_str(), sign == "reference" ? "measured, else the commanded," : "measured");
   std::printf("estimators: qs = quasi-static (thesis eq. 7.4-7.5), mo = momentum observer (K = %.0f 1/s joint 1)\n",
               b.m.compensation(0).observer_gain_per_s);
-  const char* axes[6] = {"Fx", "Fy", "Fz", "Mx", "My", "Mz"};
-  // Thesis 001 Table 8.2 (static, sinusoidal, step), %.
-  const double thesis[3][6] = {{46.2, 45.5, 26.5, 146.7, 186.1, 408.7},
-                               {7.0, 79.9, 33.7, 247.2, 683.4, 90.3},
-                               {6.8, 61.4, 29.1, 136.6, 532.1, 51.2}};
-  const Contact cases[4] = {Contact::static_push, Contact::sinusoidal, Contact::step, Contact::approach};
-  Result res[4];
-  for (int c = 0; c < 4; ++c) res[c] = b.run(cases[c], cases[c] == Contact::sinusoidal ? 8.0 : 6.0, true);
-
-  std::printf("\nRMSE / (max - min) %% per axis (flange wrench, base frame):\n");
-  std::printf("%-4s", "");
-  for (int c = 0; c < 3; ++c) std::printf(" | %-10s %7s %7s %7s", name(cases[c]), "thesis", "qs", "mo");
-  std::printf(" | %-8s %7s %7s\n", name(cases[3]), "qs", "mo");
-  Vec6 sc[4][2];
-  for (int c = 0; c < 4; ++c)
-    for (int e = 0; e < 2; ++e) sc[c][e] = score(res[c].s.truth, res[c].s.est[e]);
-  for (int i = 0; i < 6; ++i) {
-    std::printf("%-4s", axes[i]);
-    for (int c = 0; c < 3; ++c) std::printf(" | %-10s %7.1f %7.1f %7.1f", "", thesis[c][i], sc[c][0][i], sc[c][1][i]);
-    std::printf(" | %-8s %7.1f %7.1f\n", "", sc[3][0][i], sc[3][1][i]);
-  }
-  for (int c = 0; c < 4; ++c)
-    for (int e = 0; e < 2; ++e)
-      for (int i = 0; i < 6; ++i)
-        std::printf("figure rmse_pct %s %s %s: %.1f\n", e ? "mo" : "qs", name(cases[c]), axes[i], sc[c][e][i]);
-
-  const Result fr = b.run(Contact::free, free_s, false);
   {
     model::PlantSim ps(b.truth, b.opt);
-    std::printf("\ntruth breakaway torque (static friction a held joint can resist), Nm:");
+    std::printf("truth breakaway torque (static friction a held joint can resist), Nm:");
     for (int j = 0; j < b.m.joints(); ++j) std::printf(" %.1f", ps.breakaway_Nm(j));
     std::printf("\n");
   }
-  std::printf("\nfree motion: %.0f s, TCP speed max %.0f mm/s (sinusoidal case %.0f mm/s)\n", free_s,
-              1e3 * fr.tcp_speed_max, 1e3 * res[1].tcp_speed_max);
-  for (int e = 0; e < 2; ++e) {
-    const char* en = e ? "mo" : "qs";
-    for (int d = 0; d < 2; ++d) {
-      const char* dn = d ? "band-aware" : "plain";
-      for (int c : {2, 3}) {
-        const double l = res[c].detect_latency_ms[e][d];
-        std::printf("figure detect_latency_ms %s %s %s 20N: %.0f%s\n", en, dn, name(cases[c]), l, l < 0 ? " (not detected)" : "");
-      }
-      std::printf("figure false_detections %s %s free %.0fs: %ld\n", en, dn, free_s, fr.false_detections[e][d]);
-    }
-    std::printf("figure band_coverage_pct %s free joints: %.2f\n", en, pct(fr.inside[e], fr.samples));
-    std::printf("figure band_coverage_pct %s free Fxyz: %.2f\n", en, pct(fr.inside_wrench[e], fr.samples));
-    std::printf("figure update_us %s: %.2f\n", en, fr.update_us[e]);
-    for (int c = 0; c < 5; ++c) {
-      const Result& rr = c < 4 ? res[c] : fr;
-      if (e == 1) {
-        std::printf("error budget mo %s (RMS Nm per joint J1..J%d; stuck %%, max |tau_ext|):\n",
-                    c < 4 ? name(cases[c]) : "free", b.m.joints());
-        for (int p = 0; p < 9; ++p) {
-          std::printf("  %-10s", kParts[p]);
-          for (int j = 0; j < b.m.joints(); ++j)
-            std::printf(" %7.2f", std::sqrt(rr.part_se[p][j] / static_cast<double>(std::max(1L, rr.joint_n))));
-          std::printf("\n");
-        }
-        std::printf("  %-10s", "stuck%");
-        for (int j = 0; j < b.m.joints(); ++j) std::printf(" %7.1f", pct(rr.stuck_n[j], rr.joint_n));
-        std::printf("\n  %-10s", "ext_max");
-        for (int j = 0; j < b.m.joints(); ++j) std::printf(" %7.2f", rr.ext_max[j]);
-        std::printf("\n");
-      }
-      std::printf("figure joint_rmse_Nm %s %s:", en, c < 4 ? name(cases[c]) : "free");
-      for (int j = 0; j < b.m.joints(); ++j)
-        std::printf(" %.2f", std::sqrt(rr.joint_se[e][j] / static_cast<double>(std::max(1L, rr.joint_n))));
-      std::printf("\n");
-    }
+  report(b, "", free_s);
+  if (refit) {
+    std::optional<model::Model> fitted = lab_refit(b, lr.plant->model.source_file, ident_s, refit_steps);
+    if (!fitted) return 1;
+    Bench br = b;
+    br.m = *fitted;
+    report(br, "+refit", free_s);
   }
   return 0;
 }

@@ -14,24 +14,40 @@ double motor_torque_from_current_Nm(const Model& m, int joint, double current_A)
 }
 
 void model_friction_with_band(const Model& m, int joint, double q_rad, double dq_rad_s,
-                              double temp_C, double* tau_f_Nm, double* band_Nm, double dq_ref_rad_s) noexcept {
+                              double temp_C, double* tau_f_Nm, double* band_Nm, double dq_ref_rad_s,
+                              double load_Nm) noexcept {
+  // The terms one way and the other at the joint's speed (at least creeping speed): the
+  // effects' odd part g (Stribeck, load friction, ...: sign(v) g(|v|)) takes the smoothed sign
+  // as the Coulomb term does, the even part e (position ripple, ...) is kept (header).
+  const JointFriction& jf = m.friction(joint);
   EffectInput in;
   in.q_rad = q_rad;
-  in.dq_rad_s = dq_rad_s;
   in.temp_C = temp_C;
-  const JointFriction::Terms t = m.friction(joint).terms(in, {});
+  in.load_Nm = load_Nm;
+  in.dq_rad_s = std::max(std::abs(dq_rad_s), 1e-9);
+  const JointFriction::Terms tp = jf.terms(in, {});
+  in.dq_rad_s = -in.dq_rad_s;
+  const JointFriction::Terms tn = jf.terms(in, {});
+  const double other_odd = 0.5 * (tp.other_Nm - tn.other_Nm), other_even = 0.5 * (tp.other_Nm + tn.other_Nm);
+  const double viscous = dq_rad_s >= 0.0 ? tp.viscous_Nm : tn.viscous_Nm;
   const JointCompensation& jc = m.compensation(joint);
   const double s_meas = std::tanh(dq_rad_s / kEstimatorSignSpeed_rad_s);
   // Where the measured speed gives no sign, the commanded one (header, "sign").
   const double s = std::isnan(dq_ref_rad_s)
                        ? s_meas
                        : s_meas + (1.0 - std::abs(s_meas)) * std::tanh(dq_ref_rad_s / kEstimatorSignSpeed_rad_s);
-  const double f = t.coulomb_Nm * s + t.viscous_Nm + t.other_Nm;
+  const double f = (tp.coulomb_Nm + other_odd) * s + viscous + other_even;
   const double delta = jc.friction_uncertainty;
   *tau_f_Nm = f;
   // The stiction term stays on the measured speed: a joint at rest may hold any torque within
-  // its breakaway, whatever the command.
-  *band_Nm = delta * std::abs(f) + (1.0 - std::abs(s_meas)) * (1.0 + delta) * t.coulomb_Nm;
+  // its breakaway (Coulomb plus the odd effects at creeping speed), whatever the command.
+  *band_Nm = delta * std::abs(f) + (1.0 - std::abs(s_meas)) * (1.0 + delta) * std::abs(tp.coulomb_Nm + other_odd);
+}
+
+bool friction_uses_load(const Model& m) noexcept {
+  for (int j = 0; j < m.joints(); ++j)
+    if (m.friction(j).has_effect(EffectKind::load_friction)) return true;
+  return false;
 }
 
 namespace {
@@ -63,7 +79,8 @@ void coriolis_transpose_torque(const Model& m, Workspace& ws, const VecJ& q, con
 // ---------------------------------------------------------------------------------------
 // (a) Quasi-static, thesis eq. 7.4-7.5.
 
-QuasiStaticEstimator::QuasiStaticEstimator(const Model& m) : ws_(m), ref_Nm_(VecJ::Zero(m.joints())) {}
+QuasiStaticEstimator::QuasiStaticEstimator(const Model& m)
+    : ws_(m), ref_Nm_(VecJ::Zero(m.joints())), load_Nm_(VecJ::Zero(m.joints())) {}
 
 void QuasiStaticEstimator::clear_reference() noexcept {
   ref_Nm_.setZero();
@@ -74,12 +91,18 @@ void QuasiStaticEstimator::clear_reference() noexcept {
 void QuasiStaticEstimator::update(const Model& m, const ExternalTorqueInput& in,
                                   ExternalTorqueEstimate& out) noexcept {
   const int n = m.joints();
+  const bool load = friction_uses_load(m);
+  if (load) {  // C dq + G, the lab's load torque
+    coriolis_torque(m, ws_, in.q_rad, in.dq_rad_s);
+    load_Nm_ = ws_.tau;
+  }
   gravity_torque(m, ws_, in.q_rad);
   out.tau_ext_Nm.resize(n);
   out.band_Nm.resize(n);
   for (int j = 0; j < n; ++j) {
     double f = 0.0, band = 0.0;
-    model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &f, &band, ref_speed(in, j));
+    model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &f, &band, ref_speed(in, j),
+                             load ? load_Nm_[j] + ws_.tau[j] : 0.0);
     const double unexplained = in.tau_motor_Nm[j] - ws_.tau[j] - f;  // eq. 7.4, tau'_denso - tau_fric
     if (capture_) ref_Nm_[j] = unexplained;
     out.tau_ext_Nm[j] = -(unexplained - ref_Nm_[j]);
@@ -100,7 +123,8 @@ MomentumObserver::MomentumObserver(const Model& m)
       S_(VecJ::Zero(m.joints())),
       r_(VecJ::Zero(m.joints())),
       beta_prev_(VecJ::Zero(m.joints())),
-      band_(VecJ::Zero(m.joints())) {
+      band_(VecJ::Zero(m.joints())),
+      load_Nm_(VecJ::Zero(m.joints())) {
   for (int j = 0; j < m.joints(); ++j) gain_per_s_[j] = m.compensation(j).observer_gain_per_s;
 }
 
@@ -120,12 +144,18 @@ void MomentumObserver::update(const Model& m, const ExternalTorqueInput& in,
   p.noalias() = ws_.M * in.dq_rad_s;
   // beta = -f + C^T dq - G (the model terms; tau_m is added on its own below).
   VecJ beta(n);
+  const bool load = friction_uses_load(m);
+  if (load) {  // C dq (+ G below), the lab's load torque
+    coriolis_torque(m, ws_, in.q_rad, in.dq_rad_s);
+    load_Nm_ = ws_.tau;
+  }
   coriolis_transpose_torque(m, ws_, in.q_rad, in.dq_rad_s, beta);
   gravity_torque(m, ws_, in.q_rad);
   beta -= ws_.tau;
   for (int j = 0; j < n; ++j) {
     double f = 0.0, band = 0.0;
-    model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &f, &band, ref_speed(in, j));
+    model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &f, &band, ref_speed(in, j),
+                             load ? load_Nm_[j] + ws_.tau[j] : 0.0);
     beta[j] -= f;
     out.band_Nm[j] = band;  // instantaneous; filtered below
   }

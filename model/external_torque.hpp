@@ -82,10 +82,14 @@ struct ExternalTorqueEstimate {
 double motor_torque_from_current_Nm(const Model& m, int joint, double current_A) noexcept;
 
 // Model friction f(dq) and its band (see the header comment) for one joint; dq_ref_rad_s the
-// commanded velocity (NaN: none).
+// commanded velocity (NaN: none), load_Nm the rigid-body torque C dq + G the gear transmits
+// (read by a load_friction effect only; the lab's predict uses the same).
 void model_friction_with_band(const Model& m, int joint, double q_rad, double dq_rad_s,
                               double temp_C, double* tau_f_Nm, double* band_Nm,
-                              double dq_ref_rad_s = std::numeric_limits<double>::quiet_NaN()) noexcept;
+                              double dq_ref_rad_s = std::numeric_limits<double>::quiet_NaN(),
+                              double load_Nm = 0.0) noexcept;
+// Whether any joint's friction reads the load torque (a load_friction effect).
+bool friction_uses_load(const Model& m) noexcept;
 
 // C^T(q, dq) dq into `out` by the identity above. Uses ws (overwrites tau, M, kinematics).
 void coriolis_transpose_torque(const Model& m, Workspace& ws, const VecJ& q, const VecJ& dq,
@@ -105,6 +109,7 @@ class QuasiStaticEstimator {
  private:
   Workspace ws_;
   VecJ ref_Nm_;  // (tau_m - G - f) at the reference
+  VecJ load_Nm_;
   bool capture_ = false, referenced_ = false;
 };
 
@@ -125,7 +130,7 @@ class MomentumObserver {
 
  private:
   Workspace ws_;
-  VecJ gain_per_s_, S_, r_, beta_prev_, band_;
+  VecJ gain_per_s_, S_, r_, beta_prev_, band_, load_Nm_;
   bool primed_ = false;
 };
 
