@@ -70,3 +70,15 @@ if(TARGET ffmodel)
   target_compile_definitions(test_ffmodel_fit_process PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
   add_dependencies(test_ffmodel_fit_process ffmodel)
 endif()
+if(TARGET ff_modellab)
+  # The external torque estimate on the real Panda log stays within the lab's residual (issue 11).
+  ff_add_test(test_external_torque_panda_realdata SOURCES external_torque_panda_realdata_test.cpp
+              LIBS ff_modellab ff_config ff_model LABELS realdata)
+endif()
+if(TARGET ffmodel)
+  # ffmodel compare scores an external torque estimate against the truth (issue 11).
+  ff_add_test(test_ffmodel_external_score SOURCES ffmodel_external_score_test.cpp
+              LIBS ff_modellab nlohmann_json::nlohmann_json LABELS process)
+  target_compile_definitions(test_ffmodel_external_score PRIVATE FFMODEL_EXE="$<TARGET_FILE:ffmodel>")
+  add_dependencies(test_ffmodel_external_score ffmodel)
+endif()

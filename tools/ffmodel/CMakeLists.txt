@@ -25,6 +25,7 @@ add_library(ff_modellab
   lab/diagnose.cpp
   lab/add.cpp
   lab/fit.cpp
+  lab/external_score.cpp
   config_write.cpp
   output.cpp
   cmd_model.cpp

@@ -1,7 +1,9 @@
-// ffmodel compare --config C --log L [--validate L2] [--diff-window N] [--skip-bad-rows] [--include-teach] [--json]
+// ffmodel compare --config C --log L [--validate L2] [--truth T [--truth-offset-s D]] [--diff-window N]
+//                 [--skip-bad-rows] [--include-teach] [--json]
 #include "tools/ffmodel/cli.hpp"
 #include "tools/ffmodel/commands.hpp"
 #include "tools/ffmodel/engine.hpp"
+#include "tools/ffmodel/lab/external_score.hpp"
 
 #include <iostream>
 
@@ -10,7 +12,7 @@ namespace ff::ffmodel {
 namespace {
 constexpr const char* kHelp =
     "usage: ffmodel compare --config C --log L [--validate L2] [--joints 1,4,6] [--diff-window N]\n"
-    "                       [--skip-bad-rows] [--include-teach] [--json]\n"
+    "                       [--truth T [--truth-offset-s D]] [--skip-bad-rows] [--include-teach] [--json]\n"
     "Error of the model on a log (residual = measured - predicted, in the log's effort unit: A for\n"
     "i{j}_A logs, Nm for tau{j}_Nm logs). Prediction = RNEA(q, dq, ddq) + friction (table + effects),\n"
     "converted with Kt (kt_ratio, i0) for current logs. ddq: the log's column, else a central\n"
@@ -22,11 +24,16 @@ constexpr const char* kHelp =
     "velocity, position, temperature if logged, acceleration, time), worst (described regions).\n"
     "--validate L2: the same figures on a second log, side by side (identification vs validation).\n"
     "Rows where a hand acts are not scored: the log's mode column says teach (the operator's torque is\n"
-    "the residual there); they are counted in mode_exclusion. --include-teach scores them too.\n";
+    "the residual there); they are counted in mode_exclusion. --include-teach scores them too.\n"
+    "External torque estimate: when L has tau_ext_est{j}_Nm columns (the daemon's recorder), they are\n"
+    "scored against the truth tau_ext{j}_Nm of T (ffsim's truth log) or, without --truth, of L itself:\n"
+    "per joint rmse and max_abs [Nm] and, with tau_ext_band{j}_Nm columns, within_band (share of rows\n"
+    "with |estimate - truth| <= band). T's time = L's time + D; without --truth-offset-s, D is the offset\n"
+    "that best matches the two logs' positions q (reported with the q residual). JSON: external_torque.\n";
 }
 
 int cmd_compare(int argc, char** argv, int first) {
-  const Args a = parse_args(argc, argv, first, {"config", "log", "validate", "diff-window", "joints"},
+  const Args a = parse_args(argc, argv, first, {"config", "log", "validate", "diff-window", "joints", "truth", "truth-offset-s"},
                             {"json", "skip-bad-rows", "include-teach"});
   if (a.help) {
     std::cout << kHelp;
@@ -57,6 +64,38 @@ int cmd_compare(int argc, char** argv, int first) {
     j["validate_log"] = lv.file;
     j["validate_mode_exclusion"] = mode_exclusion_json(exv);
   }
+  // External torque estimate vs truth (tools/ffmodel/lab/external_score.hpp).
+  std::optional<double> offset;
+  if (a.has("truth-offset-s")) {
+    const auto v = parse_number_list("truth-offset-s", a.get("truth-offset-s"));
+    if (v.size() != 1) throw CliError(kExitInvalid, "--truth-offset-s takes one number (seconds)");
+    offset = v[0];
+  }
+  if (offset && !a.has("truth")) throw CliError(kExitInvalid, "--truth-offset-s needs --truth");
+  std::optional<lablib::ExternalTorqueScore> ext;
+  try {
+    ext = lablib::score_external_torque(a.get("log"), r.model.joints(), a.get_or("truth", ""), offset);
+  } catch (const std::runtime_error& e) {
+    throw CliError(kExitInvalid, e.what());
+  }
+  if (a.has("truth") && !ext) throw CliError(kExitInvalid, a.get("log") + ": --truth given but no tau_ext_est{j}_Nm columns to score");
+  if (ext) {
+    Json x = {{"truth", ext->truth_source}, {"rows", ext->rows}, {"has_band", ext->has_band}};
+    if (ext->truth_source != "same log") {
+      x["offset_s"] = ext->offset_s;
+      x["offset_found"] = ext->offset_found;
+      x["q_rms_rad"] = ext->q_rms_rad;
+    }
+    Json js = Json::array();
+    for (int jj : joints) {
+      const auto u = static_cast<std::size_t>(jj);
+      Json o = {{"joint", jj + 1}, {"rmse_Nm", ext->rmse_Nm[u]}, {"max_abs_Nm", ext->max_abs_Nm[u]}};
+      if (ext->has_band) o["within_band"] = ext->within_band[u];
+      js.push_back(o);
+    }
+    x["joints"] = js;
+    j["external_torque"] = x;
+  }
   if (a.flag("json")) {
     print_json(j);
     return kExitOk;
@@ -85,6 +124,20 @@ int cmd_compare(int argc, char** argv, int first) {
   std::cout << "worst:\n";
   for (const auto& o : j["joints"])
     for (const auto& w : o["worst"]) std::cout << "  " << w.get<std::string>() << "\n";
+  if (ext) {
+    std::cout << "external torque estimate (tau_ext_est) vs truth (" << ext->truth_source;
+    if (ext->truth_source != "same log")
+      std::cout << fmt(", offset %.4f s %s, q residual %.3g rad", ext->offset_s, ext->offset_found ? "found" : "given",
+                       ext->q_rms_rad);
+    std::cout << fmt("), %zu rows:\n", ext->rows);
+    std::cout << "joint  rmse_Nm     max_abs_Nm" << (ext->has_band ? "  within_band" : "") << "\n";
+    for (int jj : joints) {
+      const auto u = static_cast<std::size_t>(jj);
+      std::cout << fmt("J%-5d %-10.4g  %-10.4g", jj + 1, ext->rmse_Nm[u], ext->max_abs_Nm[u]);
+      if (ext->has_band) std::cout << fmt("  %.2f %%", 100.0 * ext->within_band[u]);
+      std::cout << "\n";
+    }
+  }
   return kExitOk;
 }
 
