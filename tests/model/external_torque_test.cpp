@@ -2,7 +2,8 @@
 // numerically built Christoffel matrix; the momentum observer's first-order convergence on a
 // known constant external torque (time constant 1/K) and its zero estimate in free motion
 // with a perfect model, both on the plant (model/plant.hpp); the quasi-static estimator's
-// reference; the config key; no allocation.
+// reference; the friction model's sign (commanded velocity, the effects' odd part) and load
+// torque; the config key; no allocation.
 #include "alloc_counter.hpp"
 #include "config/robot_loader.hpp"
 #include "model/external_torque.hpp"
@@ -302,6 +303,93 @@ TEST(QuasiStaticEstimator, referenced_at_the_pre_contact_point_reads_the_push) {
     EXPECT_NEAR(est.tau_ext_Nm[j], tau_e[j], 0.02 * std::abs(tau_e[j]) + 0.05) << "joint " << j;
 }
 
+// A 6-axis arm with Coulomb 20 Nm + viscous 1 Nm s/rad on every joint, delta 0.15, and extra
+// effects on joint 0 (Stribeck 6 Nm at vs 0.03 rad/s, load friction mu 0.05).
+Model friction_arm() {
+  RobotDescription d = arm(19, 6);
+  for (auto& j : d.joints) {
+    j.friction.effort_unit = EffortUnit::torque_Nm;
+    j.friction.velocity_unit = VelocityUnit::rad_s;
+    j.friction.sets = {{25.0, 20.0, 1.0, 0.0, 0.0}};
+    j.compensation.friction_uncertainty = 0.15;
+  }
+  d.joints[0].effects = {{"stribeck", {{"delta_fs_Nm", 6.0}, {"vs_rad_s", 0.03}}}, {"load_friction", {{"mu", 0.05}}}};
+  return testing::build_or_die(d);
+}
+
+TEST(ModelFriction, coulomb_sign_from_the_commanded_velocity_where_the_measured_one_gives_none) {
+  const Model m = friction_arm();
+  const int j = 2;  // table friction only
+  double f = 0, band = 0;
+  // At rest without a command: no sign, the whole static friction in the band.
+  model_friction_with_band(m, j, 0.1, 0.0, 25.0, &f, &band);
+  EXPECT_NEAR(f, 0.0, 1e-6);
+  EXPECT_NEAR(band, 1.15 * 20.0, 1e-6);
+  // At rest, commanded +-0.1 rad/s: the commanded direction's Coulomb torque; the band keeps the
+  // stiction term (a joint at rest may hold anything within its breakaway).
+  for (double v_ref : {0.1, -0.1}) {
+    model_friction_with_band(m, j, 0.1, 0.0, 25.0, &f, &band, v_ref);
+    EXPECT_NEAR(f, 20.0 * std::tanh(v_ref / kEstimatorSignSpeed_rad_s), 1e-6) << v_ref;
+    EXPECT_GE(band, 1.15 * 20.0) << v_ref;
+  }
+  // Sliding: the measured direction wins over a command the other way.
+  double f_free = 0;
+  model_friction_with_band(m, j, 0.1, 0.2, 25.0, &f, &band, -0.2);
+  model_friction_with_band(m, j, 0.1, 0.2, 25.0, &f_free, &band);
+  EXPECT_NEAR(f, 20.0 + 0.2, 1e-6);
+  EXPECT_NEAR(f, f_free, 1e-6);
+}
+
+TEST(ModelFriction, odd_effects_take_the_smoothed_sign_and_the_stiction_band) {
+  const Model m = friction_arm();
+  double f = 0, band = 0;
+  // Sliding at 0.1 rad/s both ways: the physical model (Stribeck, load friction) exactly.
+  for (double v : {0.1, -0.1, 0.02}) {
+    model_friction_with_band(m, 0, 0.3, v, 25.0, &f, &band, std::nan(""), 40.0);
+    EffectInput in;
+    in.q_rad = 0.3;
+    in.dq_rad_s = v;
+    in.temp_C = 25.0;
+    in.load_Nm = 40.0;
+    EXPECT_NEAR(f, m.friction(0).torque_Nm(in, {}), 1e-6) << v;
+  }
+  // Around zero the Stribeck term follows the smoothed sign: no jump of 2 (fc + fs) between
+  // two speeds inside the encoder's noise.
+  double fp = 0, fn = 0;
+  model_friction_with_band(m, 0, 0.3, 1e-5, 25.0, &fp, &band);
+  model_friction_with_band(m, 0, 0.3, -1e-5, 25.0, &fn, &band);
+  EXPECT_LT(std::abs(fp - fn), 0.02 * 2 * 26.0);
+  // At rest the band holds the breakaway: Coulomb + Stribeck (+ the load friction).
+  model_friction_with_band(m, 0, 0.3, 0.0, 25.0, &f, &band, std::nan(""), 40.0);
+  EXPECT_NEAR(band, 1.15 * (20.0 + 6.0 + 0.05 * 40.0), 1e-6);
+}
+
+TEST(ModelFriction, estimators_give_load_friction_its_load_torque) {
+  const Model m = friction_arm();
+  ASSERT_TRUE(friction_uses_load(m));
+  Workspace ws(m);
+  std::mt19937 rng(19);
+  ExternalTorqueInput in;
+  in.q_rad = testing::random_vec(rng, 6, 1.0);
+  in.dq_rad_s = testing::random_vec(rng, 6, 0.5);
+  in.dq_rad_s[0] = 0.3;
+  in.tau_motor_Nm = testing::random_vec(rng, 6, 30.0);
+  in.temp_C = VecJ::Constant(6, 25.0);
+  QuasiStaticEstimator qs(m);
+  ExternalTorqueEstimate est;
+  qs.update(m, in, est);
+  // By hand: load = C dq + G (the lab's, tools/ffmodel/lab/predict.cpp), eq. 7.4 unreferenced.
+  inverse_dynamics(m, ws, in.q_rad, in.dq_rad_s, VecJ::Zero(6));
+  const double load = ws.tau[0];
+  gravity_torque(m, ws, in.q_rad);
+  double f = 0, band = 0;
+  model_friction_with_band(m, 0, in.q_rad[0], in.dq_rad_s[0], 25.0, &f, &band, std::nan(""), load);
+  EXPECT_NEAR(est.tau_ext_Nm[0], -(in.tau_motor_Nm[0] - ws.tau[0] - f), 1e-9);
+  double f0 = 0;
+  model_friction_with_band(m, 0, in.q_rad[0], in.dq_rad_s[0], 25.0, &f0, &band);
+  EXPECT_GT(std::abs(f - f0), 0.01 * std::abs(load));  // the load term is there
+}
+
 TEST(ExternalTorqueConfig, observer_gain_is_read_with_a_default_and_a_range) {
   const std::string path = std::string(FF_SOURCE_DIR) + "/config/robots/industrial-6kg-1400mm.yaml";
   std::ifstream f(path);
@@ -332,7 +420,7 @@ TEST(ExternalTorqueNoAlloc, estimators_and_wrench_allocate_nothing) {
   RobotDescription d = arm(17, 7);
   for (auto& j : d.joints) {
     j.friction.sets = {{20.0, 0.5, 1e-3, 1e-6, 0}};
-    j.effects = {{"stribeck", {{"delta_fs_Nm", 2.0}, {"vs_rad_s", 0.05}}}};
+    j.effects = {{"stribeck", {{"delta_fs_Nm", 2.0}, {"vs_rad_s", 0.05}}}, {"load_friction", {{"mu", 0.02}}}};
   }
   const Model m = testing::build_or_die(d);
   Workspace ws(m);
@@ -346,6 +434,7 @@ TEST(ExternalTorqueNoAlloc, estimators_and_wrench_allocate_nothing) {
     in.dq_rad_s = testing::random_vec(rng, 7, 1.0);
     in.tau_motor_Nm = testing::random_vec(rng, 7, 20.0);
     in.temp_C = VecJ::Constant(7, 30.0);
+    if (k % 2) in.dq_ref_rad_s = testing::random_vec(rng, 7, 1.0);  // commanded sign on half the cycles
     ins.push_back(in);
   }
   ExternalTorqueEstimate est, est_qs;
