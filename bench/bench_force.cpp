@@ -105,6 +105,7 @@ struct Result {
   long false_detections[2][2] = {{0, 0}, {0, 0}};
   long inside[2] = {0, 0}, samples = 0;
   long inside_wrench[2] = {0, 0};
+  long inside_joint[2][model::kMaxJoints] = {};
   double update_us[2] = {0, 0};
   double joint_se[2][model::kMaxJoints] = {};  // sum of squared joint-torque errors
   long joint_n = 0;
@@ -300,7 +301,11 @@ struct Bench {
         ++r.samples;
         for (int e = 0; e < 2; ++e) {
           bool ok = true;
-          for (int j = 0; j < n; ++j) ok = ok && std::abs(est[e].tau_ext_Nm[j]) <= est[e].band_Nm[j];
+          for (int j = 0; j < n; ++j) {
+            const bool in_band = std::abs(est[e].tau_ext_Nm[j]) <= est[e].band_Nm[j];
+            r.inside_joint[e][j] += in_band;
+            ok = ok && in_band;
+          }
           if (ok) ++r.inside[e];
           bool okw = true;
           for (int i = 0; i < 3; ++i) okw = okw && std::abs(we[e].wrench[i]) <= we[e].band[i];
@@ -475,15 +480,20 @@ void report(Bench& b, const char* tag, double free_s) {
 
   std::printf("\n[%s] RMSE / (max - min) %% per axis (flange wrench, base frame):\n", *tag ? tag + 1 : "config model");
   std::printf("%-4s", "");
-  for (int c = 0; c < 3; ++c) std::printf(" | %-10s %7s %7s %7s", name(cases[c]), "thesis", "qs", "mo");
-  std::printf(" | %-8s %7s %7s\n", name(cases[3]), "qs", "mo");
-  Vec6 sc[4][2];
-  for (int c = 0; c < 4; ++c)
+  for (int c = 0; c < 3; ++c) std::printf(" | %-10s %6s %6s %6s %6s", name(cases[c]), "thesis", "zero", "qs", "mo");
+  std::printf(" | %-8s %6s %6s %6s\n", name(cases[3]), "zero", "qs", "mo");
+  Vec6 sc[4][2], zero[4];
+  for (int c = 0; c < 4; ++c) {
     for (int e = 0; e < 2; ++e) sc[c][e] = score(res[c].s.truth, res[c].s.est[e]);
+    // The score of an estimate that is always zero (what a force the arm's static friction
+    // holds leaves the estimators with).
+    zero[c] = score(res[c].s.truth, std::vector<Vec6>(res[c].s.truth.size(), Vec6::Zero()));
+  }
   for (int i = 0; i < 6; ++i) {
     std::printf("%-4s", axes[i]);
-    for (int c = 0; c < 3; ++c) std::printf(" | %-10s %7.1f %7.1f %7.1f", "", thesis[c][i], sc[c][0][i], sc[c][1][i]);
-    std::printf(" | %-8s %7.1f %7.1f\n", "", sc[3][0][i], sc[3][1][i]);
+    for (int c = 0; c < 3; ++c)
+      std::printf(" | %-10s %6.1f %6.1f %6.1f %6.1f", "", thesis[c][i], zero[c][i], sc[c][0][i], sc[c][1][i]);
+    std::printf(" | %-8s %6.1f %6.1f %6.1f\n", "", zero[3][i], sc[3][0][i], sc[3][1][i]);
   }
   for (int c = 0; c < 4; ++c)
     for (int e = 0; e < 2; ++e)
@@ -504,6 +514,9 @@ void report(Bench& b, const char* tag, double free_s) {
     }
     std::printf("figure band_coverage_pct %s free joints: %.2f\n", en[e], pct(fr.inside[e], fr.samples));
     std::printf("figure band_coverage_pct %s free Fxyz: %.2f\n", en[e], pct(fr.inside_wrench[e], fr.samples));
+    std::printf("figure band_coverage_pct %s free per joint:", en[e]);
+    for (int j = 0; j < b.m.joints(); ++j) std::printf(" %.2f", pct(fr.inside_joint[e][j], fr.samples));
+    std::printf("\n");
     std::printf("figure update_us %s: %.2f\n", en[e], fr.update_us[e]);
     for (int c = 0; c < 5; ++c) {
       const Result& rr = c < 4 ? res[c] : fr;
