@@ -3,12 +3,17 @@
 // mapped to a flange wrench (model/wrench.hpp), scored against the plant's truth. In process:
 // model::PlantSim stepped at 1 kHz on simulated time, no daemon, no bus.
 //
-//   build/bench/bench_force [--free-s SECONDS] [--plant FILE]
-//     --free-s   length of the free-motion playback for the false-detection count (default
-//                600 s: the 10 minutes)
-//     --plant    plant file (default config/plants/mismatch.yaml: the shipped 6-axis arm against
-//                a truth with friction x0.90..1.10, Stribeck on joints 1, 4, 6, links 2 % heavier,
-//                the drives' current noise and quantisation)
+//   build/bench/bench_force [--free-s SECONDS] [--sign reference|measured] [--identify-s SECONDS]
+//                           [--refit identify,fit | --no-refit] [--plant FILE]
+//     --free-s      length of the free-motion playback for the false-detection count (default
+//                   600 s: the 10 minutes)
+//     --sign        the estimators' Coulomb sign: reference (default: the measured velocity,
+//                   else the commanded one, ExternalTorqueInput::dq_ref_rad_s) or measured only
+//     --identify-s  length of the lab refit's identification run (default 120 s)
+//     --refit       the lab refit's commands, in order (default fit,identify,fit); --no-refit: none
+//     --plant       plant file (default config/plants/mismatch.yaml: the shipped 6-axis arm against
+//                   a truth with friction x0.90..1.10, Stribeck on joints 1, 4, 6, links 2 % heavier,
+//                   the drives' current noise and quantisation)
 //
 // Control: computed torque on the *model* (M(q)(ddq_ref + Kp e + Kd de) + C dq + G + f(dq_ref)),
 // Kp = (2 pi 4 Hz)^2, Kd = 2 x 2 pi 4 Hz, from noisy measurements. Motion (sinusoidal and free):
@@ -18,14 +23,38 @@
 //   static      arm held at q0; F = (40, 15, -30) N x a 3 s half-sine bump from t = 1 s
 //   sinusoidal  arm moving; F = (30, 10, -20) N x (1 - cos(2 pi 0.5 t)) / 2 for t in [1, 7) s
 //   step        arm held; F = (40, 10, -30) N from t = 2 s to t = 5 s
+//   approach    joints at constant speed (thesis 9.2.1: move slowly to contact), the step's force
 //   free        arm moving, no contact (band coverage, false detections)
 // The quasi-static estimator is referenced at t = 0.5 s (the pre-contact point, thesis 7.4
 // step 3; moving cases: after the motion has started, the thesis's option B).
 // Figures per estimator and contact type: RMSE / (max - min) of each wrench component over
-// the run, in %, beside the thesis's Table 8.2. Contact detection: |F_est| > 20 N (thesis 9.2);
-// latency from the step (the true force jumps past 20 N at t = 2 s); false detections =
-// rising edges in the free playback. Band coverage: share of free-motion samples (after 1 s)
-// where every joint's |tau_ext_est| <= its band.
+// the run, in %, beside the thesis's Table 8.2 and beside "zero", the score of an estimate that
+// is always zero. Contact detection: |F_est| > 20 N (thesis 9.2); latency from the step (the
+// true force jumps past 20 N at t = 2 s); false detections = rising edges in the free playback.
+// Band coverage: share of free-motion samples (after 1 s) where every joint's |tau_ext_est| <=
+// its band (and per joint). Error budget of the momentum observer per joint (kParts below).
+// Lab refit (the engineer's answer to a 10 %-wrong friction model, a separate "+refit" table so
+// that the config-model row stays the thesis comparison): a free-motion identification run on
+// the truth plant (constant speeds 0.02..0.4 rad/s both ways on every joint, 15 Hz computed
+// torque, measured signals only, other noise seed), then `ffmodel fit`, `ffmodel identify`,
+// `ffmodel fit` on it in process; the estimators and the controller then use the written config.
+//
+// Measured (2-core shared machine, 2026-12-18, `build/bench/bench_force`, 600 s free playback;
+// the run takes about 2 min):
+//                       momentum observer Fx/Fy/Fz, Mx/My/Mz %          thesis Fx/Fy/Fz
+//   static              52/52/50, 62/46/47     (zero estimate 52)       46/45/26
+//   sinusoidal          48/88/39, 31/100/35    (zero 55/55/55)          7/80/34
+//   step                73/70/73, 40/59/37     (zero 74)                7/61/29
+//   sinusoidal +refit   8.2/34.8/9.8, 16.4/20.3/22.9
+//   approach +refit     6.9/14.5/8.7, 29.6/39.2/37.5
+//   band coverage (free, every joint)   86.8 % config model, 99.73 % after the refit
+//   20 N approach detected after 5 ms (config model: 12 624 false detections in 600 s) and
+//   11 ms after the refit (0 false detections in 600 s); the held step is never detected.
+//   With --sign measured (the estimator before the commanded sign): sinusoidal 82/174/86,
+//   coverage 62 %. Held cases: J1-J3 stuck 100 % of the time, the largest true external
+//   torque (28.9/45.7/19.2 Nm) below the breakaway (86.1/61.7/31.4 Nm): the force goes into
+//   static friction, the motor current does not change, and no motor-side estimator can see it
+//   (their score equals the zero estimate's). README "Force estimation" has the full table.
 #include "config/plant_loader.hpp"
 #include "model/compensation.hpp"
 #include "model/external_torque.hpp"

@@ -35,16 +35,32 @@
 // friction (model/effects.hpp Terms at the joint temperature) with the Coulomb sign smoothed
 // over kEstimatorSignSpeed (far narrower than the teaching law's sigmoid, which is tuned for
 // feel, not accuracy; wide enough for encoder-velocity noise):
-//        f = fc s(v) + f_visc + f_other,   s(v) = tanh(v / kEstimatorSignSpeed).
+//        f = (fc + g(|v|)) s + f_visc(v) + e(v),   s = tanh(v / kEstimatorSignSpeed),
+// where the effects' torque (Stribeck, load friction, ripple, ...) is split into its odd part
+// g(|v|) sign(v) = (t(|v|) - t(-|v|)) / 2, which takes the same smoothed sign as the Coulomb
+// term (a Stribeck term on a hard sign(v) would flip by 2 fs on velocity noise at rest), and
+// its even part e (position ripple) kept as is. load_friction reads the rigid-body torque
+// C dq + G as its load (the lab's, tools/ffmodel/lab/predict.cpp).
+// Sign where the measured speed gives none: with a commanded velocity v_ref (playback's
+// reference, ExternalTorqueInput::dq_ref_rad_s),
+//        s = s(v) + (1 - |s(v)|) tanh(v_ref / kEstimatorSignSpeed),
+// so a sliding joint keeps its measured sign and a joint at rest takes the command's: a joint
+// stuck at a reversal holds the controller's friction feed-forward for the new direction,
+// which the measured sign (zero) would read as an external torque (bench/bench_force: the
+// largest error of the moving cases, J1 14.4 -> 3.7 Nm RMS). Teach has no command: the
+// measured sign alone.
 // Uncertainty band per joint (the friction_uncertainty delta of the config, model/
 // compensation.hpp assumption A1):
-//        band = delta |f(dq)| + (1 - |s(v)|) (1 + delta) fc,
+//        band = delta |f(dq)| + (1 - |s(v)|) (1 + delta) |fc + g(0+)|,
 // the first term the sliding friction's known uncertainty, the second the static friction
-// a joint at rest may hold (anywhere within plus or minus its breakaway, docs/physics.md
-// "Friction"): the estimate cannot tell an external torque below it from stiction. The
+// a joint at rest may hold (anywhere within plus or minus its breakaway, Coulomb plus the odd
+// effects at creeping speed, docs/physics.md "Friction"; on the measured speed, whatever the
+// command): the estimate cannot tell an external torque below it from stiction. The
 // observer's r is a first-order lag of tau_ext plus the friction error, so its band is the
 // same lag of the instantaneous band (|lag(e)| <= lag(|e|)); the quasi-static band is
-// instantaneous (and excludes the reference sample's own friction error).
+// instantaneous (and excludes the reference sample's own friction error). Effects the model
+// lacks (an unmodelled Stribeck, a mass error) are not in the band: bench/bench_force measures
+// its coverage before and after the lab's refit.
 //
 // Sign: tau_ext is the torque the environment applies to the arm (model/plant.hpp,
 // docs/physics.md "Sign conventions"); thesis 001's F_contact (force the robot gives to the
