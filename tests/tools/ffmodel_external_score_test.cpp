@@ -142,6 +142,15 @@ TEST(ExternalScore, no_estimate_columns_is_nothing_to_score_and_bad_input_is_an_
   LogSpec partial;
   partial.est_joints = 4;
   EXPECT_THROW(score_external_torque(write_log("partial.csv", partial), kJ, "", std::nullopt), std::runtime_error);
+  // A bad row: an error, or skipped and counted with skip_bad_rows (compare --skip-bad-rows).
+  LogSpec with_truth;
+  with_truth.truth = true;
+  const std::string bad = write_log("badrow.csv", with_truth);
+  std::ofstream(bad, std::ios::app) << "4.0,1,2\n";
+  EXPECT_THROW(score_external_torque(bad, kJ, "", std::nullopt), std::runtime_error);
+  const auto skipped = score_external_torque(bad, kJ, "", std::nullopt, true);
+  ASSERT_TRUE(skipped);
+  EXPECT_EQ(skipped->rows, 4000u);
   // An estimate but no truth anywhere.
   EXPECT_THROW(score_external_torque(write_log("notruth.csv", {}), kJ, "", std::nullopt), std::runtime_error);
   // An arm at rest cannot be aligned by position; with the offset it can be scored.

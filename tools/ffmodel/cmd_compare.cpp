@@ -74,7 +74,8 @@ int cmd_compare(int argc, char** argv, int first) {
   if (offset && !a.has("truth")) throw CliError(kExitInvalid, "--truth-offset-s needs --truth");
   std::optional<lablib::ExternalTorqueScore> ext;
   try {
-    ext = lablib::score_external_torque(a.get("log"), r.model.joints(), a.get_or("truth", ""), offset);
+    ext = lablib::score_external_torque(a.get("log"), r.model.joints(), a.get_or("truth", ""), offset,
+                                        lo.skip_bad_rows);
   } catch (const std::runtime_error& e) {
     throw CliError(kExitInvalid, e.what());
   }

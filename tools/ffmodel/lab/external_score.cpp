@@ -67,7 +67,21 @@ const std::vector<double>* NamedColumns::find(const std::string& name) const {
   return nullptr;
 }
 
-NamedColumns read_named_columns(const std::string& path, const std::vector<std::string>& wanted) {
+std::vector<std::string> header_names(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw std::runtime_error(path + ": cannot open");
+  std::string line;
+  while (std::getline(f, line)) {
+    const std::string_view l = trim(line);
+    if (l.empty() || l.front() == '#') continue;
+    std::vector<std::string> out;
+    for (const auto& p : split(l)) out.emplace_back(p);
+    return out;
+  }
+  throw std::runtime_error(path + ": no header line");
+}
+
+NamedColumns read_named_columns(const std::string& path, const std::vector<std::string>& wanted, bool skip_bad_rows) {
   std::ifstream f(path);
   if (!f) throw std::runtime_error(path + ": cannot open");
   NamedColumns out;
@@ -93,18 +107,23 @@ NamedColumns read_named_columns(const std::string& path, const std::vector<std::
       out.columns.resize(out.names.size());
       continue;
     }
+    std::string bad;
     if (parts.size() != fields)
-      throw std::runtime_error(path + ":" + std::to_string(line_no) + ": " + std::to_string(parts.size()) +
-                               " fields, the header has " + std::to_string(fields));
-    for (std::size_t c = 0; c < index.size(); ++c) {
+      bad = path + ":" + std::to_string(line_no) + ": " + std::to_string(parts.size()) + " fields, the header has " +
+            std::to_string(fields);
+    std::vector<double> row(index.size());
+    for (std::size_t c = 0; c < index.size() && bad.empty(); ++c) {
       const std::string_view s = parts[static_cast<std::size_t>(index[c])];
-      double v = 0.0;
-      const auto r = std::from_chars(s.data(), s.data() + s.size(), v);
-      if (r.ec != std::errc() || r.ptr != s.data() + s.size() || !std::isfinite(v))
-        throw std::runtime_error(path + ":" + std::to_string(line_no) + ": not a finite number in column '" +
-                                 out.names[c] + "'");
-      out.columns[c].push_back(v);
+      const auto r = std::from_chars(s.data(), s.data() + s.size(), row[c]);
+      if (r.ec != std::errc() || r.ptr != s.data() + s.size() || !std::isfinite(row[c]))
+        bad = path + ":" + std::to_string(line_no) + ": not a finite number in column '" + out.names[c] + "'";
     }
+    if (!bad.empty()) {
+      if (!skip_bad_rows) throw std::runtime_error(bad);
+      ++out.skipped_rows;
+      continue;
+    }
+    for (std::size_t c = 0; c < index.size(); ++c) out.columns[c].push_back(row[c]);
     ++out.rows;
   }
   if (!header) throw std::runtime_error(path + ": no header line");
@@ -113,7 +132,12 @@ NamedColumns read_named_columns(const std::string& path, const std::vector<std::
 
 std::optional<ExternalTorqueScore> score_external_torque(const std::string& log, int joints,
                                                          const std::string& truth_log,
-                                                         std::optional<double> offset_s) {
+                                                         std::optional<double> offset_s, bool skip_bad_rows) {
+  {  // Nothing to score (and nothing parsed) without an estimate column.
+    const auto h = header_names(log);
+    if (std::none_of(h.begin(), h.end(), [](const std::string& c) { return c.rfind("tau_ext_est", 0) == 0; }))
+      return std::nullopt;
+  }
   std::vector<std::string> want = {"t_s"};
   for (int j = 1; j <= joints; ++j) {
     want.push_back(col("q", j, "_rad"));
@@ -121,7 +145,7 @@ std::optional<ExternalTorqueScore> score_external_torque(const std::string& log,
     want.push_back(col("tau_ext_band", j, "_Nm"));
     want.push_back(col("tau_ext", j, "_Nm"));
   }
-  const NamedColumns e = read_named_columns(log, want);
+  const NamedColumns e = read_named_columns(log, want, skip_bad_rows);
   const auto q_e = per_joint(e, "q", "_rad", joints), est = per_joint(e, "tau_ext_est", "_Nm", joints),
              band = per_joint(e, "tau_ext_band", "_Nm", joints), truth_e = per_joint(e, "tau_ext", "_Nm", joints);
   if (present(est) == 0) return std::nullopt;
@@ -168,7 +192,7 @@ std::optional<ExternalTorqueScore> score_external_torque(const std::string& log,
       tw.push_back(col("q", j, "_rad"));
       tw.push_back(col("tau_ext", j, "_Nm"));
     }
-    const NamedColumns tr = read_named_columns(truth_log, tw);
+    const NamedColumns tr = read_named_columns(truth_log, tw, skip_bad_rows);
     const auto q_t = per_joint(tr, "q", "_rad", joints), tau_t = per_joint(tr, "tau_ext", "_Nm", joints);
     need_all(tau_t, "tau_ext{j}_Nm", truth_log);
     const std::vector<double>* t_tr = tr.find("t_s");

@@ -35,14 +35,19 @@ inline constexpr double kAlignAmbiguity_s = 0.05;
 inline constexpr double kAlignAmbiguity_rad = 1e-4;
 
 // Named numeric columns of a log v1 file. Missing names are left out of `columns` (the caller
-// decides what is required). Throws std::runtime_error "FILE:LINE: message" on bad text.
+// decides what is required). Throws std::runtime_error "FILE:LINE: message" on bad text; with
+// skip_bad_rows a bad row (field count, a requested field not a finite number) is skipped and
+// counted instead (as log v1's reader does).
 struct NamedColumns {
   std::vector<std::string> names;               // the requested ones found, in request order
   std::vector<std::vector<double>> columns;     // same order
-  std::size_t rows = 0;
+  std::size_t rows = 0, skipped_rows = 0;
   const std::vector<double>* find(const std::string& name) const;
 };
-NamedColumns read_named_columns(const std::string& path, const std::vector<std::string>& wanted);
+NamedColumns read_named_columns(const std::string& path, const std::vector<std::string>& wanted,
+                                bool skip_bad_rows = false);
+// The header's column names (the first line that is not blank or '#').
+std::vector<std::string> header_names(const std::string& path);
 
 struct ExternalTorqueScore {
   bool has_band = false;
@@ -54,11 +59,13 @@ struct ExternalTorqueScore {
   std::vector<double> rmse_Nm, max_abs_Nm, within_band;  // per joint (within_band empty without band)
 };
 
-// nullopt when `log` has no tau_ext_est columns (nothing to score). truth_log empty: the truth
-// columns of `log` itself (error if absent). offset_s: nullopt = find it (truth log only).
-// Throws std::runtime_error on inconsistent input (joint counts, no overlap, no motion to align).
+// nullopt when `log`'s header has no tau_ext_est columns (nothing to score, no row read).
+// truth_log empty: the truth columns of `log` itself (error if absent). offset_s: nullopt =
+// find it (truth log only). skip_bad_rows: as read_named_columns. Throws std::runtime_error on
+// inconsistent input (joint counts, no overlap, no motion to align, bad rows).
 std::optional<ExternalTorqueScore> score_external_torque(const std::string& log, int joints,
                                                          const std::string& truth_log,
-                                                         std::optional<double> offset_s);
+                                                         std::optional<double> offset_s,
+                                                         bool skip_bad_rows = false);
 
 }  // namespace ff::ffmodel::lablib
