@@ -20,6 +20,8 @@ void model_friction_with_band(const Model& m, int joint, double q_rad, double dq
   // effects' odd part g (Stribeck, load friction, ...: sign(v) g(|v|)) takes the smoothed sign
   // as the Coulomb term does, the even part e (position ripple, ...) is kept (header).
   const JointFriction& jf = m.friction(joint);
+  const double s_meas = std::tanh(dq_rad_s / kEstimatorSignSpeed_rad_s);
+  const bool has_ref = !std::isnan(dq_ref_rad_s);
   EffectInput in;
   in.q_rad = q_rad;
   in.temp_C = temp_C;
@@ -28,20 +30,30 @@ void model_friction_with_band(const Model& m, int joint, double q_rad, double dq
   const JointFriction::Terms tp = jf.terms(in, {});
   in.dq_rad_s = -in.dq_rad_s;
   const JointFriction::Terms tn = jf.terms(in, {});
-  const double other_odd = 0.5 * (tp.other_Nm - tn.other_Nm), other_even = 0.5 * (tp.other_Nm + tn.other_Nm);
+  const double other_even = 0.5 * (tp.other_Nm + tn.other_Nm);
   const double viscous = dq_rad_s >= 0.0 ? tp.viscous_Nm : tn.viscous_Nm;
+  const double odd_creep = 0.5 * (tp.other_Nm - tn.other_Nm);  // g at the measured speed
+  // The odd part's magnitude at the speed the sign comes from: the measured one while sliding,
+  // the commanded one at rest (header, "sign").
+  double other_odd = odd_creep;
+  if (has_ref && std::abs(s_meas) < 1.0) {
+    in.dq_rad_s = std::max(std::abs(dq_rad_s), (1.0 - std::abs(s_meas)) * std::abs(dq_ref_rad_s));
+    if (in.dq_rad_s > std::abs(dq_rad_s)) {
+      const double gp = jf.terms(in, {}).other_Nm;
+      in.dq_rad_s = -in.dq_rad_s;
+      other_odd = 0.5 * (gp - jf.terms(in, {}).other_Nm);
+    }
+  }
   const JointCompensation& jc = m.compensation(joint);
-  const double s_meas = std::tanh(dq_rad_s / kEstimatorSignSpeed_rad_s);
   // Where the measured speed gives no sign, the commanded one (header, "sign").
-  const double s = std::isnan(dq_ref_rad_s)
-                       ? s_meas
-                       : s_meas + (1.0 - std::abs(s_meas)) * std::tanh(dq_ref_rad_s / kEstimatorSignSpeed_rad_s);
+  const double s = has_ref ? s_meas + (1.0 - std::abs(s_meas)) * std::tanh(dq_ref_rad_s / kEstimatorSignSpeed_rad_s)
+                           : s_meas;
   const double f = (tp.coulomb_Nm + other_odd) * s + viscous + other_even;
   const double delta = jc.friction_uncertainty;
   *tau_f_Nm = f;
   // The stiction term stays on the measured speed: a joint at rest may hold any torque within
   // its breakaway (Coulomb plus the odd effects at creeping speed), whatever the command.
-  *band_Nm = delta * std::abs(f) + (1.0 - std::abs(s_meas)) * (1.0 + delta) * std::abs(tp.coulomb_Nm + other_odd);
+  *band_Nm = delta * std::abs(f) + (1.0 - std::abs(s_meas)) * (1.0 + delta) * std::abs(tp.coulomb_Nm + odd_creep);
 }
 
 bool friction_uses_load(const Model& m) noexcept {

@@ -44,7 +44,8 @@
 // Sign where the measured speed gives none: with a commanded velocity v_ref (playback's
 // reference, ExternalTorqueInput::dq_ref_rad_s),
 //        s = s(v) + (1 - |s(v)|) tanh(v_ref / kEstimatorSignSpeed),
-// so a sliding joint keeps its measured sign and a joint at rest takes the command's: a joint
+// and the odd part g at the speed the sign comes from, max(|v|, (1 - |s(v)|) |v_ref|), so a
+// sliding joint keeps its measured sign and a joint at rest takes the command's: a joint
 // stuck at a reversal holds the controller's friction feed-forward for the new direction,
 // which the measured sign (zero) would read as an external torque (bench/bench_force: the
 // largest error of the moving cases, J1 14.4 -> 3.7 Nm RMS). Teach has no command: the

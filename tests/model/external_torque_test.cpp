@@ -359,6 +359,13 @@ TEST(ModelFriction, odd_effects_take_the_smoothed_sign_and_the_stiction_band) {
   model_friction_with_band(m, 0, 0.3, 1e-5, 25.0, &fp, &band);
   model_friction_with_band(m, 0, 0.3, -1e-5, 25.0, &fn, &band);
   EXPECT_LT(std::abs(fp - fn), 0.02 * 2 * 26.0);
+  // At rest with a command, the odd part at the commanded speed (what a stuck joint holds of the
+  // controller's feed-forward), not at zero: (20 + 6 exp(-(v_ref / 0.03)^2)) s(v_ref).
+  for (double v_ref : {0.1, 0.01}) {
+    model_friction_with_band(m, 0, 0.3, 0.0, 25.0, &f, &band, v_ref);
+    EXPECT_NEAR(f, (20.0 + 6.0 * std::exp(-std::pow(v_ref / 0.03, 2.0))) * std::tanh(v_ref / kEstimatorSignSpeed_rad_s),
+                1e-6) << v_ref;
+  }
   // At rest the band holds the breakaway: Coulomb + Stribeck (+ the load friction).
   model_friction_with_band(m, 0, 0.3, 0.0, 25.0, &f, &band, std::nan(""), 40.0);
   EXPECT_NEAR(band, 1.15 * (20.0 + 6.0 + 0.05 * 40.0), 1e-6);
