@@ -181,6 +181,7 @@ TEST(ExternalScore, compare_prints_and_reports_the_score) {
   const Json j = Json::parse(r.out);
   ASSERT_TRUE(j.contains("external_torque"));
   const Json& x = j["external_torque"];
+  EXPECT_TRUE(x["scored"].get<bool>());
   EXPECT_NEAR(x["offset_s"].get<double>(), 2.5, 1e-4);
   EXPECT_TRUE(x["offset_found"].get<bool>());
   ASSERT_EQ(x["joints"].size(), static_cast<size_t>(kJ));
@@ -193,15 +194,20 @@ TEST(ExternalScore, compare_prints_and_reports_the_score) {
   ASSERT_EQ(t.rc, 0) << t.err;
   EXPECT_NE(t.out.find("external torque estimate (tau_ext_est) vs truth"), std::string::npos) << t.out;
   EXPECT_NE(t.out.find("75.00 %"), std::string::npos) << t.out;
-  // --truth for a log without an estimate, and an estimate with no truth: invalid input (2).
+  // --truth for a log without an estimate: invalid input (2).
   LogSpec none;
   none.est = none.band = false;
   const auto e1 = run_process(kExe + " compare --config " + kIndustrial + " --log " + write_log("cmp_none.csv", none) +
                               " --truth " + tr);
   EXPECT_EQ(e1.rc, 2) << e1.out;
-  const auto e2 = run_process(kExe + " compare --config " + kIndustrial + " --log " + lg);
-  EXPECT_EQ(e2.rc, 2) << e2.out;
-  EXPECT_NE(e2.err.find("no truth"), std::string::npos) << e2.err;
+  // A recorder log (an estimate, no truth, no --truth) is compared as before and says why the
+  // estimate is not scored.
+  const auto e2 = run_process(kExe + " compare --config " + kIndustrial + " --log " + lg + " --json");
+  ASSERT_EQ(e2.rc, 0) << e2.err;
+  const Json j2 = Json::parse(e2.out);
+  EXPECT_FALSE(j2["external_torque"]["scored"].get<bool>());
+  EXPECT_NE(j2["external_torque"]["reason"].get<std::string>().find("--truth"), std::string::npos);
+  EXPECT_EQ(j2["joints"].size(), static_cast<size_t>(kJ));
   for (const char* n : {"cmp.csv", "cmp_truth.csv", "cmp_none.csv"}) fs::remove(tmp(n));
 }
 

@@ -29,7 +29,8 @@ constexpr const char* kHelp =
     "scored against the truth tau_ext{j}_Nm of T (ffsim's truth log) or, without --truth, of L itself:\n"
     "per joint rmse and max_abs [Nm] and, with tau_ext_band{j}_Nm columns, within_band (share of rows\n"
     "with |estimate - truth| <= band). T's time = L's time + D; without --truth-offset-s, D is the offset\n"
-    "that best matches the two logs' positions q (reported with the q residual). JSON: external_torque.\n";
+    "that best matches the two logs' positions q (reported with the q residual). JSON: external_torque.\n"
+    "An estimate with no truth (a recorder log without --truth) is said to be not scored.\n";
 }
 
 int cmd_compare(int argc, char** argv, int first) {
@@ -73,15 +74,23 @@ int cmd_compare(int argc, char** argv, int first) {
   }
   if (offset && !a.has("truth")) throw CliError(kExitInvalid, "--truth-offset-s needs --truth");
   std::optional<lablib::ExternalTorqueScore> ext;
-  try {
-    ext = lablib::score_external_torque(a.get("log"), r.model.joints(), a.get_or("truth", ""), offset,
-                                        lo.skip_bad_rows);
-  } catch (const std::runtime_error& e) {
-    throw CliError(kExitInvalid, e.what());
+  std::string ext_not_scored;  // an estimate with no truth: said, not an error (a recorder log)
+  if (!a.has("truth") && lablib::has_external_torque_estimate(a.get("log")) &&
+      !lablib::has_external_torque_truth(a.get("log"))) {
+    ext_not_scored = "the log has tau_ext_est{j}_Nm but no truth (tau_ext{j}_Nm): --truth T scores it against ffsim's truth log";
+  } else {
+    try {
+      ext = lablib::score_external_torque(a.get("log"), r.model.joints(), a.get_or("truth", ""), offset,
+                                          lo.skip_bad_rows);
+    } catch (const std::runtime_error& e) {
+      throw CliError(kExitInvalid, e.what());
+    }
   }
-  if (a.has("truth") && !ext) throw CliError(kExitInvalid, a.get("log") + ": --truth given but no tau_ext_est{j}_Nm columns to score");
+  if (a.has("truth") && !ext)
+    throw CliError(kExitInvalid, a.get("log") + ": --truth given but no tau_ext_est{j}_Nm columns to score");
+  if (!ext_not_scored.empty()) j["external_torque"] = {{"scored", false}, {"reason", ext_not_scored}};
   if (ext) {
-    Json x = {{"truth", ext->truth_source}, {"rows", ext->rows}, {"has_band", ext->has_band}};
+    Json x = {{"scored", true}, {"truth", ext->truth_source}, {"rows", ext->rows}, {"has_band", ext->has_band}};
     if (ext->truth_source != "same log") {
       x["offset_s"] = ext->offset_s;
       x["offset_found"] = ext->offset_found;
@@ -125,6 +134,7 @@ int cmd_compare(int argc, char** argv, int first) {
   std::cout << "worst:\n";
   for (const auto& o : j["joints"])
     for (const auto& w : o["worst"]) std::cout << "  " << w.get<std::string>() << "\n";
+  if (!ext_not_scored.empty()) std::cout << "external torque estimate: not scored, " << ext_not_scored << "\n";
   if (ext) {
     std::cout << "external torque estimate (tau_ext_est) vs truth (" << ext->truth_source;
     if (ext->truth_source != "same log")

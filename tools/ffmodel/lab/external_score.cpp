@@ -81,6 +81,21 @@ std::vector<std::string> header_names(const std::string& path) {
   throw std::runtime_error(path + ": no header line");
 }
 
+namespace {
+bool header_has(const std::string& path, const char* stem) {
+  const auto h = header_names(path);
+  const std::string st(stem);
+  return std::any_of(h.begin(), h.end(), [&](const std::string& c) {
+    if (c.rfind(st, 0) != 0 || c.size() <= st.size() + 3 || c.compare(c.size() - 3, 3, "_Nm") != 0) return false;
+    const std::string mid = c.substr(st.size(), c.size() - st.size() - 3);  // the joint number
+    return !mid.empty() && std::all_of(mid.begin(), mid.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+  });
+}
+}  // namespace
+
+bool has_external_torque_estimate(const std::string& path) { return header_has(path, "tau_ext_est"); }
+bool has_external_torque_truth(const std::string& path) { return header_has(path, "tau_ext"); }
+
 NamedColumns read_named_columns(const std::string& path, const std::vector<std::string>& wanted, bool skip_bad_rows) {
   std::ifstream f(path);
   if (!f) throw std::runtime_error(path + ": cannot open");
@@ -133,11 +148,7 @@ NamedColumns read_named_columns(const std::string& path, const std::vector<std::
 std::optional<ExternalTorqueScore> score_external_torque(const std::string& log, int joints,
                                                          const std::string& truth_log,
                                                          std::optional<double> offset_s, bool skip_bad_rows) {
-  {  // Nothing to score (and nothing parsed) without an estimate column.
-    const auto h = header_names(log);
-    if (std::none_of(h.begin(), h.end(), [](const std::string& c) { return c.rfind("tau_ext_est", 0) == 0; }))
-      return std::nullopt;
-  }
+  if (!has_external_torque_estimate(log)) return std::nullopt;  // nothing to score, nothing parsed
   std::vector<std::string> want = {"t_s"};
   for (int j = 1; j <= joints; ++j) {
     want.push_back(col("q", j, "_rad"));

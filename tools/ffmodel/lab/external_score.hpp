@@ -48,6 +48,9 @@ NamedColumns read_named_columns(const std::string& path, const std::vector<std::
                                 bool skip_bad_rows = false);
 // The header's column names (the first line that is not blank or '#').
 std::vector<std::string> header_names(const std::string& path);
+// Whether the header has tau_ext_est{j}_Nm / tau_ext{j}_Nm columns (any joint).
+bool has_external_torque_estimate(const std::string& path);
+bool has_external_torque_truth(const std::string& path);
 
 struct ExternalTorqueScore {
   bool has_band = false;
