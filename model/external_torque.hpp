@@ -35,16 +35,33 @@
 // friction (model/effects.hpp Terms at the joint temperature) with the Coulomb sign smoothed
 // over kEstimatorSignSpeed (far narrower than the teaching law's sigmoid, which is tuned for
 // feel, not accuracy; wide enough for encoder-velocity noise):
-//        f = fc s(v) + f_visc + f_other,   s(v) = tanh(v / kEstimatorSignSpeed).
+//        f = (fc + g(|v|)) s + f_visc(v) + e(v),   s = tanh(v / kEstimatorSignSpeed),
+// where the effects' torque (Stribeck, load friction, ripple, ...) is split into its odd part
+// g(|v|) sign(v) = (t(|v|) - t(-|v|)) / 2, which takes the same smoothed sign as the Coulomb
+// term (a Stribeck term on a hard sign(v) would flip by 2 fs on velocity noise at rest), and
+// its even part e (position ripple) kept as is. load_friction reads the rigid-body torque
+// C dq + G as its load (the lab's, tools/ffmodel/lab/predict.cpp).
+// Sign where the measured speed gives none: with a commanded velocity v_ref (playback's
+// reference, ExternalTorqueInput::dq_ref_rad_s),
+//        s = s(v) + (1 - |s(v)|) tanh(v_ref / kEstimatorSignSpeed),
+// and the odd part g at the speed the sign comes from, max(|v|, (1 - |s(v)|) |v_ref|), so a
+// sliding joint keeps its measured sign and a joint at rest takes the command's: a joint
+// stuck at a reversal holds the controller's friction feed-forward for the new direction,
+// which the measured sign (zero) would read as an external torque (bench/bench_force: the
+// largest error of the moving cases, J1 14.4 -> 3.7 Nm RMS). Teach has no command: the
+// measured sign alone.
 // Uncertainty band per joint (the friction_uncertainty delta of the config, model/
 // compensation.hpp assumption A1):
-//        band = delta |f(dq)| + (1 - |s(v)|) (1 + delta) fc,
+//        band = delta |f(dq)| + (1 - |s(v)|) (1 + delta) |fc + g(0+)|,
 // the first term the sliding friction's known uncertainty, the second the static friction
-// a joint at rest may hold (anywhere within plus or minus its breakaway, docs/physics.md
-// "Friction"): the estimate cannot tell an external torque below it from stiction. The
+// a joint at rest may hold (anywhere within plus or minus its breakaway, Coulomb plus the odd
+// effects at creeping speed, docs/physics.md "Friction"; on the measured speed, whatever the
+// command): the estimate cannot tell an external torque below it from stiction. The
 // observer's r is a first-order lag of tau_ext plus the friction error, so its band is the
 // same lag of the instantaneous band (|lag(e)| <= lag(|e|)); the quasi-static band is
-// instantaneous (and excludes the reference sample's own friction error).
+// instantaneous (and excludes the reference sample's own friction error). Effects the model
+// lacks (an unmodelled Stribeck, a mass error) are not in the band: bench/bench_force measures
+// its coverage before and after the lab's refit.
 //
 // Sign: tau_ext is the torque the environment applies to the arm (model/plant.hpp,
 // docs/physics.md "Sign conventions"); thesis 001's F_contact (force the robot gives to the
@@ -56,6 +73,7 @@
 #include "model/robot_model.hpp"
 
 #include <chrono>
+#include <limits>
 
 namespace ff::model {
 
@@ -64,6 +82,9 @@ inline constexpr double kEstimatorSignSpeed_rad_s = 2e-3;
 // One cycle's inputs (q coordinates).
 struct ExternalTorqueInput {
   VecJ q_rad, dq_rad_s;
+  // Optional (size 0: none): the commanded joint velocity of a motion in progress (playback's
+  // reference). Gives the Coulomb sign where the measured velocity cannot (header, "sign").
+  VecJ dq_ref_rad_s;
   VecJ tau_motor_Nm;  // measured: motor_torque_from_current()
   VecJ temp_C;        // joint temperature the friction table is read at
 };
@@ -77,9 +98,15 @@ struct ExternalTorqueEstimate {
 // I = tau / (Kt kt_ratio) + i0, inverted).
 double motor_torque_from_current_Nm(const Model& m, int joint, double current_A) noexcept;
 
-// Model friction f(dq) and its band (see the header comment) for one joint.
+// Model friction f(dq) and its band (see the header comment) for one joint; dq_ref_rad_s the
+// commanded velocity (NaN: none), load_Nm the rigid-body torque C dq + G the gear transmits
+// (read by a load_friction effect only; the lab's predict uses the same).
 void model_friction_with_band(const Model& m, int joint, double q_rad, double dq_rad_s,
-                              double temp_C, double* tau_f_Nm, double* band_Nm) noexcept;
+                              double temp_C, double* tau_f_Nm, double* band_Nm,
+                              double dq_ref_rad_s = std::numeric_limits<double>::quiet_NaN(),
+                              double load_Nm = 0.0) noexcept;
+// Whether any joint's friction reads the load torque (a load_friction effect).
+bool friction_uses_load(const Model& m) noexcept;
 
 // C^T(q, dq) dq into `out` by the identity above. Uses ws (overwrites tau, M, kinematics).
 void coriolis_transpose_torque(const Model& m, Workspace& ws, const VecJ& q, const VecJ& dq,
@@ -99,6 +126,7 @@ class QuasiStaticEstimator {
  private:
   Workspace ws_;
   VecJ ref_Nm_;  // (tau_m - G - f) at the reference
+  VecJ load_Nm_;
   bool capture_ = false, referenced_ = false;
 };
 
@@ -119,7 +147,7 @@ class MomentumObserver {
 
  private:
   Workspace ws_;
-  VecJ gain_per_s_, S_, r_, beta_prev_, band_;
+  VecJ gain_per_s_, S_, r_, beta_prev_, band_, load_Nm_;
   bool primed_ = false;
 };
 
