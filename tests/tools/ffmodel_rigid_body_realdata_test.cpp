@@ -6,12 +6,12 @@
 // over the joints <= 0.85 x the published model's, and fit lowers the validation error on every
 // joint each kept change touches (raising it on none). The published model's figures on that
 // segment are the commands' "before" (0.545/1.195/0.603/0.664/0.155/0.155/0.069 Nm, checked).
-// NOT MET: the 0.85 x sum. identify --rigid-body (scale form, offsets as torque_offset) reaches
-// 0.879 x, fit 0.863 x (measured at commit time; the coulomb-viscous form alone 0.864 x). The
-// 0.85 x targets are kept as the DISABLED_ tests below (gtest lists them as disabled); the
-// enabled tests assert the figures reached (0.885 x, 0.87 x), so that a regression shows. Why:
-// with consistent links joint 2 keeps ~0.09 Nm more than the infeasible unconstrained fit
-// (0.87 Nm), whatever the COM box, prior weight or friction form.
+// Reached (measured at commit time): identify --rigid-body with the defaults (scale form)
+// 0.879 x; with --friction-form coulomb-viscous --inertia (a signed inertia term per joint
+// fitted with the links, inside the bounds table) 0.849 x; fit with the defaults 0.863 x; fit
+// --rigid-first (the rigid body tried before the vocabulary effects) 0.846 x. The 0.85 x tests
+// use those options; the default-option tests assert the figures the defaults reach, so that a
+// regression shows.
 #include "run_process.hpp"
 
 #include <gtest/gtest.h>
@@ -39,10 +39,10 @@ std::string csv_path() {
   return (dir / "data/real/panda_gaz2019/panda_exciting_traj_1.csv").string();
 }
 
-Json run_identify(const fs::path& tmp) {
+Json run_identify(const fs::path& tmp, const std::string& options = "") {
   fs::create_directories(tmp);
   const auto r = run_process(kExe + " identify --rigid-body --config " + kPanda + " --log " + csv_path() + " --holdout 0.3 --out " +
-                             (tmp / "panda-rb.yaml").string() + " --history " + (tmp / "hist").string() + " --json");
+                             (tmp / "panda-rb.yaml").string() + " --history " + (tmp / "hist").string() + " --json " + options);
   EXPECT_EQ(r.rc, 0) << r.err;
   return r.rc == 0 ? Json::parse(r.out) : Json();
 }
@@ -64,12 +64,25 @@ std::pair<double, double> score_against_published(const Json& j, const char* bef
   return {sum_before, sum_after};
 }
 
-TEST(RigidBodyRealData, DISABLED_panda_sum_within_0_85_of_the_published_model) {
+// The joint inertia terms with the links: every link consistent, every joint's effective inertia
+// (the fitted links' smallest M_jj over the log + j) positive, as the bounds table requires.
+TEST(RigidBodyRealData, panda_sum_within_0_85_of_the_published_model) {
   if (!fs::exists(csv_path())) GTEST_SKIP() << "real data absent: " << csv_path();
   const fs::path tmp = fs::temp_directory_path() / ("ff_rigidbody85_" + std::to_string(::getpid()));
-  const Json j = run_identify(tmp);
+  const Json j = run_identify(tmp, "--friction-form coulomb-viscous --inertia");
   ASSERT_FALSE(j.is_null());
-  EXPECT_LE(j["rmse_sum_ratio"].get<double>(), 0.85);
+  const auto [sum_before, sum_after] = score_against_published(j, "rmse_before", "rmse_after");
+  EXPECT_LE(sum_after, 0.85 * sum_before);
+  EXPECT_NEAR(j["rmse_sum_ratio"].get<double>(), sum_after / sum_before, 1e-9);
+  EXPECT_TRUE(j["physically_consistent"].get<bool>());
+  for (const auto& l : j["links"]) EXPECT_TRUE(l["check"]["ok"].get<bool>()) << "link " << l["link"] << ": " << l["check"]["why"];
+  for (const auto& jt : j["joints"]) {
+    EXPECT_GT(jt["friction"]["effective_inertia_min_kg_m2"].get<double>(), 0.0) << "joint " << jt["joint"];
+    EXPECT_TRUE(jt["friction"].contains("inertia_j_kg_m2"));
+  }
+  // The written file scores what was printed (identify scores the re-loaded C2) and loads.
+  const auto m = run_process(kExe + " model --config " + (tmp / "panda-rb.yaml").string() + " --json");
+  EXPECT_EQ(m.rc, 0) << m.err;
   fs::remove_all(tmp);
 }
 
@@ -81,7 +94,7 @@ TEST(RigidBodyRealData, panda_time_split_meets_the_targets_and_is_consistent) {
   ASSERT_FALSE(j.is_null());
   ASSERT_EQ(j["joints"].size(), 7u);
   const auto [sum_before, sum_after] = score_against_published(j, "rmse_before", "rmse_after");
-  EXPECT_LE(sum_after, 0.885 * sum_before) << "reached 0.879 x at commit time (issue target 0.85 x: not met, see header)";
+  EXPECT_LE(sum_after, 0.885 * sum_before) << "reached 0.879 x at commit time with the defaults (0.85 x: the test above, with its options)";
   EXPECT_TRUE(j["physically_consistent"].get<bool>());
   for (const auto& l : j["links"]) {
     EXPECT_TRUE(l["check"]["ok"].get<bool>()) << "link " << l["link"] << ": " << l["check"]["why"];
@@ -104,41 +117,17 @@ TEST(RigidBodyRealData, panda_time_split_meets_the_targets_and_is_consistent) {
 }
 
 // ffmodel fit: the loop on the same split.
-Json run_fit(const fs::path& tmp, const std::string& out) {
+Json run_fit(const fs::path& tmp, const std::string& out, const std::string& options = "") {
   fs::create_directories(tmp);
   const auto r = run_process(kExe + " fit --config " + kPanda + " --log " + csv_path() + " --holdout 0.3 --out " + out +
-                             " --history " + (tmp / "hist").string() + " --json");
+                             " --history " + (tmp / "hist").string() + " --json " + options);
   EXPECT_EQ(r.rc, 0) << r.err;
   return r.rc == 0 ? Json::parse(r.out) : Json();
 }
 
-TEST(FitRealData, DISABLED_panda_fit_sum_within_0_85_of_the_published_model) {
-  if (!fs::exists(csv_path())) GTEST_SKIP() << "real data absent: " << csv_path();
-  const fs::path tmp = fs::temp_directory_path() / ("ff_fit85_" + std::to_string(::getpid()));
-  const Json j = run_fit(tmp, (tmp / "panda-fit.yaml").string());
-  ASSERT_FALSE(j.is_null());
-  double before = 0.0, after = 0.0;
-  for (const auto& jt : j["joints"]) {
-    before += jt["val_before"].get<double>();
-    after += jt["val_after"].get<double>();
-  }
-  EXPECT_LE(after, 0.85 * before);
-  fs::remove_all(tmp);
-}
-
-TEST(FitRealData, panda_time_split_lowers_every_changed_joint_and_stays_consistent) {
-  if (!fs::exists(csv_path())) GTEST_SKIP() << "real data absent: " << csv_path() << " (set FF_SHARED_DIR to the shared folder)";
-  const fs::path tmp = fs::temp_directory_path() / ("ff_fit_" + std::to_string(::getpid()));
-  const std::string out = (tmp / "panda-fit.yaml").string();
-  const Json j = run_fit(tmp, out);
-  ASSERT_FALSE(j.is_null());
-  ASSERT_EQ(j["joints"].size(), 7u);
-  const auto [sum_before, sum_after] = score_against_published(j, "val_before", "val_after");
-  EXPECT_LE(sum_after, 0.87 * sum_before) << "reached 0.863 x at commit time (issue target 0.85 x: not met, see header)";
-  // Every kept change lowers the validation rmse of a joint it changes and raises none; a kept
-  // rigid body has every link consistent. No kept change breaks a bound (fit proposes only
-  // claimed, plausible candidates; add refuses a fit outside the bounds: nothing to re-check
-  // beyond the written config loading).
+// Every kept change lowers the validation rmse of a joint it changes and raises none; a kept
+// rigid body has every link consistent.
+void expect_every_kept_change_lowers(const Json& j) {
   int kept = 0;
   for (const auto& r : j["revisions"]) {
     if (!r["accepted"].get<bool>()) continue;
@@ -156,6 +145,36 @@ TEST(FitRealData, panda_time_split_lowers_every_changed_joint_and_stays_consiste
     }
   }
   EXPECT_GT(kept, 0);
+}
+
+TEST(FitRealData, panda_fit_rigid_first_sum_within_0_85_of_the_published_model) {
+  if (!fs::exists(csv_path())) GTEST_SKIP() << "real data absent: " << csv_path();
+  const fs::path tmp = fs::temp_directory_path() / ("ff_fit85_" + std::to_string(::getpid()));
+  const std::string out = (tmp / "panda-fit.yaml").string();
+  const Json j = run_fit(tmp, out, "--rigid-first");
+  ASSERT_FALSE(j.is_null());
+  const auto [sum_before, sum_after] = score_against_published(j, "val_before", "val_after");
+  EXPECT_LE(sum_after, 0.85 * sum_before);
+  ASSERT_FALSE(j["revisions"].empty());
+  EXPECT_EQ(j["revisions"][0]["effect"], "rigid_body") << "--rigid-first: the rigid body is tried first";
+  expect_every_kept_change_lowers(j);
+  const auto m = run_process(kExe + " model --config " + out + " --json");
+  EXPECT_EQ(m.rc, 0) << m.err;
+  fs::remove_all(tmp);
+}
+
+TEST(FitRealData, panda_time_split_lowers_every_changed_joint_and_stays_consistent) {
+  if (!fs::exists(csv_path())) GTEST_SKIP() << "real data absent: " << csv_path() << " (set FF_SHARED_DIR to the shared folder)";
+  const fs::path tmp = fs::temp_directory_path() / ("ff_fit_" + std::to_string(::getpid()));
+  const std::string out = (tmp / "panda-fit.yaml").string();
+  const Json j = run_fit(tmp, out);
+  ASSERT_FALSE(j.is_null());
+  ASSERT_EQ(j["joints"].size(), 7u);
+  const auto [sum_before, sum_after] = score_against_published(j, "val_before", "val_after");
+  EXPECT_LE(sum_after, 0.87 * sum_before) << "reached 0.863 x at commit time with the defaults (0.85 x: --rigid-first, the test above)";
+  // No kept change breaks a bound (fit proposes only claimed, plausible candidates; add refuses
+  // a fit outside the bounds: nothing to re-check beyond the written config loading).
+  expect_every_kept_change_lowers(j);
   // The written config loads (the loader checks mass, inertia and the triangle inequalities;
   // fit itself re-scores it and exits 1 when it does not give what was printed).
   const auto m = run_process(kExe + " model --config " + out + " --json");

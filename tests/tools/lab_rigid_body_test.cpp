@@ -266,9 +266,10 @@ TEST(RigidBody, noise_free_base_parameters_reproduce_the_torques) {
   noise_free_case(12);
 }
 
-// KNOWN FAILURE (kept visible as DISABLED_): on seed 13 the physical fit stops in a local
-// minimum (rmse 0.04-0.08 Nm instead of ~0, one link flagged inconsistent): the
-// Levenberg-Marquardt search over log-Cholesky coordinates from two starts is not global.
+// KNOWN FAILURE (kept visible as DISABLED_): on seed 13 the physical fit does not converge:
+// both Levenberg-Marquardt starts over log-Cholesky coordinates run to the 1000-iteration cap
+// (held-out rmse 3-5e-3 Nm on J5/J6 instead of < 1e-3); 2000 further iterations from the better
+// one lowered the cost by 2 % only (5.51e11 -> 5.39e11, measured), so a longer run is no fix.
 TEST(RigidBody, DISABLED_noise_free_seed_13_local_minimum) { noise_free_case(13); }
 
 TEST(RigidBody, with_noise_base_parameters_lie_in_their_confidence_intervals) {
@@ -282,8 +283,8 @@ TEST(RigidBody, with_noise_base_parameters_lie_in_their_confidence_intervals) {
 // extrapolate badly. Seed 22 stays at the noise level.
 TEST(RigidBody, DISABLED_with_noise_seed_23_heldout_with_offsets) { noisy_cases({23u}, true); }
 
-// KNOWN FAILURE: seed 21's held-out rmse on another trajectory is 1.1-1.7 x the noise (weakly
-// excited directions extrapolate badly).
-TEST(RigidBody, DISABLED_with_noise_seed_21_heldout_at_noise_level) { noisy_cases({21u}, true); }
+// Seed 21's held-out rmse on another trajectory at the noise level (with offsets; it was
+// 1.1-1.7 x the noise in an earlier version of the fit).
+TEST(RigidBody, with_noise_seed_21_heldout_at_noise_level) { noisy_cases({21u}, true); }
 
 }  // namespace

@@ -19,7 +19,7 @@ namespace {
 constexpr const char* kHelp =
     "usage: ffmodel fit --config C --log L [--validate L2 | --holdout F] --out C2 [--in-place] [--history DIR]\n"
     "                   [--max-rounds N] [--rated-payload-kg M] [--no-rigid-body] [--diff-window N]\n"
-    "                   [--skip-bad-rows] [--include-teach] [--json]\n"
+    "                   [--rigid-first] [--rigid-inertia] [--skip-bad-rows] [--include-teach] [--json]\n"
     "The model lab's loop in one command. Fits on the first 1-F of L's rows (F = --holdout, default 0.3) and\n"
     "decides on the last F, or fits on all of L and decides on L2 (--validate). Each round: diagnose the\n"
     "training rows; per joint, add the first claimed candidate (held-out explained >= 0.03, not at the noise\n"
@@ -28,7 +28,9 @@ constexpr const char* kHelp =
     "offset) is kept instead when it lowers the validation error more than the joint-level changes together.\n"
     "A change that raises the validation rmse of any joint it changes, or lowers none, is reverted and listed\n"
     "with the reason. When no vocabulary effect is left and a joint is above its noise floor, the rigid-body\n"
-    "identification (identify --rigid-body defaults) is tried once on the same terms (--no-rigid-body: not).\n"
+    "identification (identify --rigid-body defaults) is tried once on the same terms (--no-rigid-body: not);\n"
+    "--rigid-first tries it also before the first vocabulary effect, --rigid-inertia fits it with identify's\n"
+    "--inertia (a signed inertia term per joint).\n"
     "Stops when every moving joint is at its noise floor, when no change lowers the validation error, or\n"
     "after N rounds (--max-rounds, default 8). Prints the revision table (round, effect, joint, params,\n"
     "train and validation rmse per joint before -> after), writes C2 by splicing the kept changes into C\n"
@@ -42,7 +44,7 @@ int cmd_fit(int argc, char** argv, int first) {
   const Args a = parse_args(argc, argv, first,
                             {"config", "log", "validate", "holdout", "out", "history", "max-rounds", "rated-payload-kg",
                              "diff-window"},
-                            {"json", "in-place", "skip-bad-rows", "include-teach", "no-rigid-body"});
+                            {"json", "in-place", "skip-bad-rows", "include-teach", "no-rigid-body", "rigid-inertia", "rigid-first"});
   if (a.help) {
     std::cout << kHelp;
     return kExitOk;
@@ -61,6 +63,8 @@ int cmd_fit(int argc, char** argv, int first) {
   lablib::FitOptions fo;
   fo.max_rounds = a.get_int("max-rounds", fo.max_rounds, 1, 100);
   fo.rigid_body = !a.flag("no-rigid-body");
+  fo.rigid.inertia = a.flag("rigid-inertia");
+  fo.rigid_first = a.flag("rigid-first");
   if (a.has("rated-payload-kg")) {
     const auto v = parse_number_list("rated-payload-kg", a.get("rated-payload-kg"));
     if (v.size() != 1 || !(v[0] > 0.0)) throw CliError(kExitInvalid, "--rated-payload-kg takes one positive number");

@@ -68,7 +68,7 @@ constexpr const char* kHelp =
     "Rigid-body identification (tools/ffmodel/lab/rigid_body.hpp):\n"
     "  ffmodel identify --rigid-body --config C --log L [--holdout F | --validate L2] --out C2\n"
     "                   [--friction-form scale|keep|coulomb-viscous] [--no-offset] [--prior-weight W]\n"
-    "                   [--com-margin-m M] [--in-place] [--history DIR] [--diff-window N] [--json]\n"
+    "                   [--com-margin-m M] [--inertia] [--in-place] [--history DIR] [--diff-window N] [--json]\n"
     "The 10 inertial parameters of every link (m, m c, inertia about the link frame origin, modified-DH\n"
     "frames) and per-joint friction, fitted on the moving rows by least squares on the Newton-Euler\n"
     "regressor (model/inertial_regressor.hpp), reduced to the identifiable base parameters (pivoted QR:\n"
@@ -79,7 +79,9 @@ constexpr const char* kHelp =
     "(weight W, default 1e-4) so that what the data do not see stays there. Friction: scale (default: the\n"
     "config's friction form, its level scaled, plus a viscous term), keep (fixed), coulomb-viscous (replaces\n"
     "coulomb/viscous effects). A constant sensor offset per joint (current logs: current_offset, torque logs:\n"
-    "torque_offset), inside the bounds table's limit; --no-offset drops it. Fitted on the first 1-F of the rows\n"
+    "torque_offset), inside the bounds table's limit; --no-offset drops it. --inertia: a signed inertia term\n"
+    "j ddq per joint (the inertia effect) fitted with the links, kept inside the bounds table (the fitted\n"
+    "links' smallest M_jj over the log + j >= half that M_jj; j <= 10 x the mean M_jj). Fitted on the first 1-F of the rows\n"
     "(F = --holdout, default 0.3) and scored on the last F, or fitted on all of L and scored on L2\n"
     "(--validate): per-joint rmse (rest excluded, as compare) before/after on the rows not fitted. Links\n"
     "(mass_kg, com_m, inertia_kg_m2) and friction are spliced into C2; every written link is checked.\n";
@@ -283,7 +285,7 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
   const Args a = parse_args(argc, argv, first,
                             {"config", "log", "out", "history", "diff-window", "holdout", "validate", "friction-form",
                              "prior-weight", "com-margin-m", "weight-exponent"},
-                            {"rigid-body", "json", "in-place", "skip-bad-rows", "no-offset"});
+                            {"rigid-body", "json", "in-place", "skip-bad-rows", "no-offset", "inertia"});
   const auto t0 = std::chrono::steady_clock::now();
   const std::string config = a.get("config"), out = a.get("out");
   {
@@ -300,6 +302,7 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
   o.prior_weight = positive_number(a, "prior-weight", o.prior_weight, true);
   o.com_margin_m = positive_number(a, "com-margin-m", o.com_margin_m, true);
   o.weight_exponent = positive_number(a, "weight-exponent", o.weight_exponent, true);
+  o.inertia = a.flag("inertia");
   const LoadedRobot r = load_robot(config);
   const model::Model& m = r.model;
   const int n = m.joints();
@@ -323,11 +326,13 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
   model::Model ls_model = fit.fitted;  // unconstrained links, the fitted friction (reference only)
   for (int i = 0; i < n; ++i) ls_model.set_link(i, fit.links_ls[static_cast<std::size_t>(i)]);
   const Prediction pl = predict(ls_model, val_log);
-  std::vector<double> rb, ra, rl;
+  const Prediction pf = predict(fit.fitted, val_log);
+  std::vector<double> rb, ra, rl, rf;
   for (int j = 0; j < n; ++j) {
     rb.push_back(score_joint(val_log, pb, j).moving.rmse);
     ra.push_back(score_joint(val_log, pa, j).moving.rmse);
     rl.push_back(score_joint(val_log, pl, j).moving.rmse);
+    rf.push_back(score_joint(val_log, pf, j).moving.rmse);
   }
   const double sb = std::accumulate(rb.begin(), rb.end(), 0.0), sa = std::accumulate(ra.begin(), ra.end(), 0.0);
   const std::string unit(log::effort_unit(val_log.effort_kind));
@@ -364,10 +369,14 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
     if (fit.form == FrictionForm::scale) fr = {{"scale", num(f.scale)}, {"fv_Nm_s_per_rad", num(f.fv_Nm_s_per_rad)}};
     if (fit.form == FrictionForm::coulomb_viscous) fr = {{"fc_Nm", num(f.fc_Nm)}, {"fv_Nm_s_per_rad", num(f.fv_Nm_s_per_rad)}};
     if (fit.offsets) fr["offset_Nm"] = num(f.offset_Nm);
+    if (o.inertia) {
+      fr["inertia_j_kg_m2"] = num(f.inertia_kg_m2);
+      fr["effective_inertia_min_kg_m2"] = num(fit.inertia_min_kg_m2[ju]);
+    }
     js.push_back({{"joint", jn + 1}, {"fit_rows", fit.rows_per_joint[ju]}, {"weight", num(fit.weight[ju])},
                   {"rmse_fit_before", num(fit.rmse_fit_before_Nm[ju])}, {"rmse_fit_unconstrained", num(fit.rmse_fit_ls_Nm[ju])},
                   {"rmse_fit_after", num(fit.rmse_fit_after_Nm[ju])}, {"rmse_before", num(rb[ju])},
-                  {"rmse_after", num(ra[ju])}, {"rmse_unconstrained", num(rl[ju])}, {"friction", fr}});
+                  {"rmse_after", num(ra[ju])}, {"rmse_unconstrained", num(rl[ju])}, {"rmse_fitted_model", num(rf[ju])}, {"friction", fr}});
   }
   j["joints"] = js;
   j["rmse_sum_before"] = num(sb);
@@ -404,6 +413,7 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
                      : fit.form == FrictionForm::coulomb_viscous ? fmt("fc %.4g, fv %.4g", f.fc_Nm, f.fv_Nm_s_per_rad)
                                                                   : std::string("kept");
     if (fit.offsets) fr += fmt(", offset %+.4g Nm", f.offset_Nm);
+    if (fit.inertia) fr += fmt(", j %+.4g kg m^2", f.inertia_kg_m2);
     std::cout << fmt("J%-5d %-42s | %.4g -> %.4g   (unconstrained LS %.4g)\n", jn + 1, fr.c_str(), rb[ju], ra[ju], rl[ju]);
   }
   std::cout << fmt("sum %.4g -> %.4g (%.3f x); every link physically consistent: %s; %.2f s\n", sb, sa, sa / sb,

@@ -16,7 +16,7 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // Claimed candidates of one joint tried per round (each one add on the training rows).
 constexpr int kMaxTried = 4;
-constexpr int kMaxRigidTries = 2;
+constexpr int kMaxRigidTries = 3;
 using JU = std::size_t;
 inline JU u(int i) { return static_cast<JU>(i); }
 
@@ -179,6 +179,101 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
     };
 
     int round = 0;
+    // The rigid body, with each friction form the current model admits (the configured one,
+    // else keep; and coulomb-viscous); the consistent fit that lowers the validation error most
+    // is kept. True when one was kept.
+    auto try_rigid_body = [&]() -> bool {
+      if (rigid_tries < kMaxRigidTries && changed_since_rigid) {
+        ++rigid_tries;
+        changed_since_rigid = false;
+        std::vector<FrictionForm> forms{o.rigid.friction};
+        if (o.rigid.friction == FrictionForm::scale) forms.push_back(FrictionForm::coulomb_viscous);
+        if (o.rigid.friction != FrictionForm::keep) forms.push_back(FrictionForm::keep);
+        std::optional<Trial> best;
+        std::string best_form;
+        for (FrictionForm form : forms) {
+          FitRevision rev;
+          rev.effect = "rigid_body";
+          rev.joints0 = all;
+          rev.changed0 = moving0;
+          rev.explained = kNaN;
+          RigidBodyOptions ro = o.rigid;
+          ro.friction = form;
+          try {
+            // A form the model does not admit (e.g. coulomb-viscous on a Dahl joint): the
+            // configured form falls back to keep (only the links and offsets fitted).
+            RigidBodyFit rb = [&] {
+              try {
+                return identify_rigid_body(m, T, ro);
+              } catch (const CliError&) {
+                if (form != o.rigid.friction || form == FrictionForm::keep) throw;
+                ro.friction = FrictionForm::keep;
+                return identify_rigid_body(m, T, ro);
+              }
+            }();
+            const std::string fname = friction_form_name(rb.form);
+            Trial t;
+            t.rev = rev;
+            t.after = rb.fitted;
+            int ok_links = 0;
+            for (const auto& c : rb.checks) ok_links += c.ok() ? 1 : 0;
+            t.rev.params["rank"] = rb.rank;
+            t.rev.params["links_consistent"] = ok_links;
+            FitStep st;
+            st.before = m;
+            st.after = rb.fitted;
+            st.rigid = std::move(rb);
+            t.steps.push_back(std::move(st));
+            judge_trial(t, round);
+            // The rigid body has no diagnose claim: it must explain at least the claim
+            // threshold's fraction of the validation residual (sum over the moving joints of
+            // rmse^2, before -> after), or it is a fit of noise with many parameters.
+            double ss_before = 0.0, ss_after = 0.0;
+            for (int j : moving0) {
+              ss_before += rV[u(j)] * rV[u(j)];
+              ss_after += t.rev.val_after[u(j)] * t.rev.val_after[u(j)];
+            }
+            const double explained = ss_before > 0.0 ? 1.0 - ss_after / ss_before : 0.0;
+            t.rev.explained = explained;
+            if (t.rev.accepted && ok_links != n) {
+              t.rev.accepted = false;
+              t.rev.reason = "reverted: a link is not physically consistent (friction " + fname + ")";
+            } else if (t.rev.accepted && !(explained >= kClaimExplained)) {
+              t.rev.accepted = false;
+              t.rev.reason = fmt("reverted: explains %.4f of the validation residual (claim threshold %.2f) (friction %s)",
+                                 explained, kClaimExplained, fname.c_str());
+            }
+            if (!t.rev.accepted) {
+              if (t.rev.reason.find("(friction ") == std::string::npos) t.rev.reason += " (friction " + fname + ")";
+              res.revisions.push_back(t.rev);
+              continue;
+            }
+            if (best && best->gain >= t.gain) {
+              t.rev.accepted = false;
+              t.rev.reason = fmt("not kept: the rigid body with friction %s lowers the validation error more (gain %.4g vs %.4g)",
+                                 best_form.c_str(), best->gain, t.gain);
+              res.revisions.push_back(t.rev);
+              continue;
+            }
+            if (best) {
+              best->rev.accepted = false;
+              best->rev.reason = fmt("not kept: the rigid body with friction %s lowers the validation error more (gain %.4g vs %.4g)",
+                                     fname.c_str(), t.gain, best->gain);
+              res.revisions.push_back(best->rev);
+            }
+            best = std::move(t);
+            best_form = fname;
+          } catch (const CliError& e) {
+            record_rejected(rev, std::string("not fitted: ") + e.what(), round);
+          }
+        }
+        if (best) {
+          apply(*best, "kept: the rigid-body identification (friction " + best_form + ") lowers the validation error");
+          return true;
+        }
+      }
+      return false;
+    };
     for (round = 1; round <= o.max_rounds; ++round) {
       res.rounds = round;
       const Diagnosis dg = diagnose_joints(m, T, pT, all, dopt).value();
@@ -188,6 +283,9 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
         res.stop_reason = "every moving joint is at its noise floor";
         break;
       }
+      // Optionally the rigid body first (its links then carry what the vocabulary effects would
+      // otherwise approximate joint by joint).
+      if (round == 1 && o.rigid_first && try_rigid_body()) continue;
       // Joint level: per joint, of its claimed candidates (the first kMaxTried in diagnose's
       // order) the one whose add lowers the joint's validation error most without raising it.
       std::vector<Trial> joint_trials;
@@ -336,95 +434,7 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
       // No vocabulary effect left: the rigid body (once) when a joint is above its noise floor,
       // with each friction form the current model admits (the configured one, else keep; and
       // coulomb-viscous); the consistent fit that lowers the validation error most is kept.
-      if (rigid_tries < kMaxRigidTries && changed_since_rigid) {
-        ++rigid_tries;
-        changed_since_rigid = false;
-        std::vector<FrictionForm> forms{o.rigid.friction};
-        if (o.rigid.friction == FrictionForm::scale) forms.push_back(FrictionForm::coulomb_viscous);
-        if (o.rigid.friction != FrictionForm::keep) forms.push_back(FrictionForm::keep);
-        std::optional<Trial> best;
-        std::string best_form;
-        for (FrictionForm form : forms) {
-          FitRevision rev;
-          rev.effect = "rigid_body";
-          rev.joints0 = all;
-          rev.changed0 = moving0;
-          rev.explained = kNaN;
-          RigidBodyOptions ro = o.rigid;
-          ro.friction = form;
-          try {
-            // A form the model does not admit (e.g. coulomb-viscous on a Dahl joint): the
-            // configured form falls back to keep (only the links and offsets fitted).
-            RigidBodyFit rb = [&] {
-              try {
-                return identify_rigid_body(m, T, ro);
-              } catch (const CliError&) {
-                if (form != o.rigid.friction || form == FrictionForm::keep) throw;
-                ro.friction = FrictionForm::keep;
-                return identify_rigid_body(m, T, ro);
-              }
-            }();
-            const std::string fname = friction_form_name(rb.form);
-            Trial t;
-            t.rev = rev;
-            t.after = rb.fitted;
-            int ok_links = 0;
-            for (const auto& c : rb.checks) ok_links += c.ok() ? 1 : 0;
-            t.rev.params["rank"] = rb.rank;
-            t.rev.params["links_consistent"] = ok_links;
-            FitStep st;
-            st.before = m;
-            st.after = rb.fitted;
-            st.rigid = std::move(rb);
-            t.steps.push_back(std::move(st));
-            judge_trial(t, round);
-            // The rigid body has no diagnose claim: it must explain at least the claim
-            // threshold's fraction of the validation residual (sum over the moving joints of
-            // rmse^2, before -> after), or it is a fit of noise with many parameters.
-            double ss_before = 0.0, ss_after = 0.0;
-            for (int j : moving0) {
-              ss_before += rV[u(j)] * rV[u(j)];
-              ss_after += t.rev.val_after[u(j)] * t.rev.val_after[u(j)];
-            }
-            const double explained = ss_before > 0.0 ? 1.0 - ss_after / ss_before : 0.0;
-            t.rev.explained = explained;
-            if (t.rev.accepted && ok_links != n) {
-              t.rev.accepted = false;
-              t.rev.reason = "reverted: a link is not physically consistent (friction " + fname + ")";
-            } else if (t.rev.accepted && !(explained >= kClaimExplained)) {
-              t.rev.accepted = false;
-              t.rev.reason = fmt("reverted: explains %.4f of the validation residual (claim threshold %.2f) (friction %s)",
-                                 explained, kClaimExplained, fname.c_str());
-            }
-            if (!t.rev.accepted) {
-              if (t.rev.reason.find("(friction ") == std::string::npos) t.rev.reason += " (friction " + fname + ")";
-              res.revisions.push_back(t.rev);
-              continue;
-            }
-            if (best && best->gain >= t.gain) {
-              t.rev.accepted = false;
-              t.rev.reason = fmt("not kept: the rigid body with friction %s lowers the validation error more (gain %.4g vs %.4g)",
-                                 best_form.c_str(), best->gain, t.gain);
-              res.revisions.push_back(t.rev);
-              continue;
-            }
-            if (best) {
-              best->rev.accepted = false;
-              best->rev.reason = fmt("not kept: the rigid body with friction %s lowers the validation error more (gain %.4g vs %.4g)",
-                                     fname.c_str(), t.gain, best->gain);
-              res.revisions.push_back(best->rev);
-            }
-            best = std::move(t);
-            best_form = fname;
-          } catch (const CliError& e) {
-            record_rejected(rev, std::string("not fitted: ") + e.what(), round);
-          }
-        }
-        if (best) {
-          apply(*best, "kept: the rigid-body identification (friction " + best_form + ") lowers the validation error");
-          continue;
-        }
-      }
+      if (try_rigid_body()) continue;
       res.stop_reason = "no claimed, plausible change lowers the validation error";
       break;
     }

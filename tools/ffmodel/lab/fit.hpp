@@ -33,6 +33,7 @@ struct FitOptions {
   double rated_payload_kg = 0.0;  // as DiagnoseOptions
   int max_rounds = 8;             // diagnose/add rounds
   bool rigid_body = true;         // try identify --rigid-body when no effect is left
+  bool rigid_first = false;       // and once before the vocabulary effects (round 1)
   RigidBodyOptions rigid;
 };
 

@@ -1,5 +1,7 @@
 #include "tools/ffmodel/lab/rigid_body.hpp"
 
+#include "model/rnea.hpp"
+
 #include "config/splice.hpp"
 #include "config/yaml_dom.hpp"
 #include "tools/ffmodel/cli.hpp"
@@ -23,10 +25,43 @@ using JU = std::size_t;
 inline JU u(int i) { return static_cast<JU>(i); }
 constexpr int kP = model::kLinkParams;
 constexpr std::size_t kRigidMaxRows = 60000;  // rows of the log used by the fit (header; == kDiagnoseMaxRows)
+constexpr double kInertiaMinFraction = 0.5;    // inertia j >= -0.5 x the config's smallest M_jj (header)
+
+// The config's effective inertia M_jj over the log (at most 1000 rows, evenly spaced, as the
+// bounds table's context measures it): per joint {min, mean}.
+std::vector<std::pair<double, double>> effective_inertia_range(const model::Model& m, const log::Log& lg) {
+  const int n = m.joints();
+  std::vector<std::pair<double, double>> r(static_cast<std::size_t>(n), {std::numeric_limits<double>::infinity(), 0.0});
+  const std::size_t step = std::max<std::size_t>(1, lg.rows / 1000);
+  model::Workspace ws(m);
+  model::VecJ q(n);
+  std::size_t cnt = 0;
+  for (std::size_t row = 0; row < lg.rows; row += step, ++cnt) {
+    for (int k = 0; k < n; ++k) q[k] = lg.q_rad[static_cast<std::size_t>(k)][row];
+    model::mass_matrix(m, ws, q);
+    for (int j = 0; j < n; ++j) {
+      auto& e = r[static_cast<std::size_t>(j)];
+      e.first = std::min(e.first, ws.M(j, j));
+      e.second += ws.M(j, j);
+    }
+  }
+  for (auto& e : r) e.second = cnt ? e.second / static_cast<double>(cnt) : 0.0;
+  return r;
+}
 
 // Friction columns per joint for a form (after the 10 n link columns).
-int friction_columns(FrictionForm f, bool offsets) {
-  return (f == FrictionForm::keep ? 0 : 2) + (offsets ? 1 : 0);
+// Per joint: [form columns (scale: s, fv; coulomb_viscous: fc, fv; keep: none)] [inertia j]
+// [offset] (the offset last).
+struct JointColumns {
+  int form = 0, inertia = -1, offset = -1, count = 0;
+};
+JointColumns joint_columns(FrictionForm f, bool offsets, bool inertia) {
+  JointColumns c;
+  c.form = f == FrictionForm::keep ? 0 : 2;
+  c.count = c.form;
+  if (inertia) c.inertia = c.count++;
+  if (offsets) c.offset = c.count++;
+  return c;
 }
 
 bool amplitude_effect(model::EffectKind k) {
@@ -102,6 +137,13 @@ model::JointFriction fitted_friction(const model::JointFriction& f0, FrictionFor
     if (model::Effect::from_spec({"coulomb", {{"fc_Nm", p.fc_Nm}}}, &c, &err)) f.add_effect(c, &err);
     if (model::Effect::from_spec({"viscous", {{"fv_Nm_s_per_rad", p.fv_Nm_s_per_rad}}}, &v, &err)) f.add_effect(v, &err);
   }
+  if (p.inertia_kg_m2 != 0.0) {
+    double j0 = 0.0;
+    for (int e = 0; e < f0.effect_count(); ++e)
+      if (f0.effect(e).kind == model::EffectKind::inertia) j0 = f0.effect(e).param("j_kg_m2");
+    model::Effect ie;
+    if (model::Effect::from_spec({"inertia", {{"j_kg_m2", j0 + p.inertia_kg_m2}}}, &ie, &err)) f.add_effect(ie, &err);
+  }
   if (p.offset_Nm != 0.0) {
     model::Effect o;
     if (current_log) {
@@ -157,13 +199,11 @@ std::string number_text(double v) {
   return std::string(buf, r.ptr);
 }
 
-std::string param_name(int k, int n, FrictionForm form, bool offsets) {
+std::string param_name(int k, int n, FrictionForm form, const JointColumns& jc) {
   if (k < n * kP) return "link" + std::to_string(k / kP + 1) + "." + model::link_param_name(k % kP);
-  const int fc = friction_columns(form, offsets);
-  const int r = k - n * kP, j = r / fc, c = r % fc;
-  const char* names_scale[] = {"scale", "fv", "offset"};
-  const char* names_cv[] = {"fc", "fv", "offset"};
-  const char* nm = form == FrictionForm::keep ? "offset" : (form == FrictionForm::scale ? names_scale[c] : names_cv[c]);
+  const int r = k - n * kP, j = r / jc.count, c = r % jc.count;
+  const char* nm = c == jc.inertia ? "inertia" : c == jc.offset ? "offset"
+                   : form == FrictionForm::scale ? (c == 0 ? "scale" : "fv") : (c == 0 ? "fc" : "fv");
   return "joint" + std::to_string(j + 1) + "." + nm;
 }
 
@@ -322,7 +362,9 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
   RigidBodyFit fit;
   fit.form = o.friction;
   fit.offsets = o.offsets;
-  const int nf = friction_columns(o.friction, fit.offsets);
+  fit.inertia = o.inertia;
+  const JointColumns jc = joint_columns(o.friction, fit.offsets, o.inertia);
+  const int nf = jc.count;
   const int p = n * kP + n * nf;
   fit.params = p;
   // The friction forms the config allows. Effects a form does not re-fit stay as they are.
@@ -393,6 +435,7 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
             fx[0] = model::sign_of(v);
             fx[1] = v;
           }
+          if (jc.inertia >= 0) fx[jc.inertia] = ddq[j];
           if (fit.offsets) fx[nf - 1] = 1.0;
           part[b][u(j)].add_row(x, y);
         }
@@ -408,6 +451,10 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
   if (fit.equations < static_cast<std::size_t>(3 * p))
     throw CliError(kExitInvalid, lg.file + ": " + std::to_string(fit.equations) + " moving joint-rows for " + std::to_string(p) +
                                      " parameters: too few to identify the rigid body (move every joint)");
+  const std::vector<std::pair<double, double>> inertia_range =
+      jc.inertia >= 0 ? effective_inertia_range(m, lg) : std::vector<std::pair<double, double>>();
+  std::vector<double> inertia_mean(u(n), 0.0);
+  for (std::size_t j = 0; j < inertia_range.size(); ++j) inertia_mean[j] = inertia_range[j].second;
   // The prior beta0 and its scales.
   Eigen::VectorXd beta0 = Eigen::VectorXd::Zero(p), scale = Eigen::VectorXd::Ones(p);
   fit.boxes.resize(u(n));
@@ -433,6 +480,7 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
       beta0[c + 1] = viscous_level(m.friction(j));
       scale[c + 1] = 0.1;
     }
+    if (jc.inertia >= 0) scale[c + jc.inertia] = std::max(inertia_mean[u(j)], 1e-4);
     if (fit.offsets) scale[c + nf - 1] = 1.0;
   }
   auto per_joint_rmse = [&](const Eigen::VectorXd& beta) {
@@ -483,7 +531,7 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
   const auto perm = cq.colsPermutation().indices();
   std::vector<int> indep(perm.data(), perm.data() + rank), dep(perm.data() + rank, perm.data() + p);
   fit.parameters.resize(u(p));
-  for (int k = 0; k < p; ++k) fit.parameters[u(k)].name = param_name(k, n, o.friction, fit.offsets);
+  for (int k = 0; k < p; ++k) fit.parameters[u(k)].name = param_name(k, n, o.friction, jc);
   Eigen::VectorXd beta_ls = beta0;
   {
     const Eigen::MatrixXd Rqr = cq.matrixQR().topRows(rank).triangularView<Eigen::Upper>();
@@ -540,8 +588,9 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
   const int nx = p;
   const double rmin = o.min_thickness_m;
   std::vector<char> squared(u(p), 0);
-  for (int j = 0; j < n; ++j)
+  for (int j = 0; j < n; ++j) {
     if (o.friction != FrictionForm::keep) squared[u(n * kP + j * nf)] = squared[u(n * kP + j * nf + 1)] = 1;
+  }
   // Offsets inside their bound (offset_interval_Nm): beta = mid + half tanh(x).
   std::vector<char> bounded(u(p), 0);
   std::vector<double> mid(u(p), 0.0), half(u(p), 1.0);
@@ -549,6 +598,14 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
     for (int j = 0; j < n; ++j) {
       const int k = n * kP + j * nf + nf - 1;
       const auto [lo, hi] = offset_interval_Nm(m, j, current_log);
+      bounded[u(k)] = 1;
+      mid[u(k)] = 0.5 * (lo + hi);
+      half[u(k)] = std::max(0.5 * (hi - lo), 1e-12);
+    }
+  if (jc.inertia >= 0)
+    for (int j = 0; j < n; ++j) {
+      const int k = n * kP + j * nf + jc.inertia;
+      const double lo = -kInertiaMinFraction * inertia_range[u(j)].first, hi = lablib::kInertiaMaxFactor * inertia_range[u(j)].second;
       bounded[u(k)] = 1;
       mid[u(k)] = 0.5 * (lo + hi);
       half[u(k)] = std::max(0.5 * (hi - lo), 1e-12);
@@ -662,17 +719,47 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
   const auto r1 = lm(x_prior, &it1);
   const auto r2 = lm(x_ls, &it2);
   const bool first = r1.second <= r2.second;
-  const Eigen::VectorXd xbest = first ? r1.first : r2.first;
+  Eigen::VectorXd xbest = first ? r1.first : r2.first;
   fit.cost_end = first ? r1.second : r2.second;
   fit.iterations = it1 + it2;
-  const Eigen::VectorXd beta = beta_of(xbest);
+  Eigen::VectorXd beta = beta_of(xbest);
+  // The links as the dynamics use them (payload merged) less the payload.
+  auto link_of_beta = [&](const Eigen::VectorXd& b, int i) {
+    model::LinkParams pi = b.segment<kP>(i * kP);
+    if (i == n - 1) pi -= model::link_params(m.link(i)) - model::link_params(m.link_without_payload(i));
+    return model::link_inertia(pi);
+  };
+  // The inertia bound holds for the config's M_jj; the fitted links' M_jj can be smaller: where
+  // j < -kInertiaMinFraction x their smallest M_jj, the lower bound moves there and the fit runs
+  // again from its result (at most 3 times).
+  for (int pass = 0; jc.inertia >= 0 && pass < 3; ++pass) {
+    model::Model mf = m;
+    for (int i = 0; i < n; ++i) mf.set_link(i, link_of_beta(beta, i));
+    const auto r = effective_inertia_range(mf, lg);
+    bool tightened = false;
+    Eigen::VectorXd b2 = beta;
+    for (int j = 0; j < n; ++j) {
+      const int k = n * kP + j * nf + jc.inertia;
+      const double lo = -kInertiaMinFraction * r[u(j)].first;
+      if (beta[k] >= lo) continue;
+      const double hi = mid[u(k)] + half[u(k)];
+      mid[u(k)] = 0.5 * (lo + hi);
+      half[u(k)] = std::max(0.5 * (hi - lo), 1e-12);
+      b2[k] = lo;
+      tightened = true;
+    }
+    if (!tightened) break;
+    int it = 0;
+    const auto r3 = lm(x_of(b2), &it);
+    fit.iterations += it;
+    xbest = r3.first;
+    fit.cost_end = r3.second;
+    beta = beta_of(xbest);
+  }
   fit.rmse_fit_after_Nm = per_joint_rmse(beta);
-  // The fitted model: the links as the dynamics use them (payload merged) less the payload.
   fit.fitted = m;
   for (int i = 0; i < n; ++i) {
-    model::LinkParams pi = beta.segment<kP>(i * kP);
-    if (i == n - 1) pi -= model::link_params(m.link(i)) - model::link_params(m.link_without_payload(i));
-    model::LinkInertia l = model::link_inertia(pi);
+    model::LinkInertia l = link_of_beta(beta, i);
     fit.links.push_back(l);
     fit.checks.push_back(check_physical(l, fit.boxes[u(i)]));
     fit.fitted.set_link(i, l);
@@ -689,7 +776,19 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
       f.fv_Nm_s_per_rad = beta[c + 1];
     }
     if (fit.offsets) f.offset_Nm = beta[c + nf - 1];
+    if (jc.inertia >= 0) f.inertia_kg_m2 = beta[c + jc.inertia];
     fit.fitted.set_friction(j, fitted_friction(m.friction(j), o.friction, f, current_log));
+  }
+  // The bounds table's inertia bound on the fitted model: M_jj (fitted links) + j > 0 over the log.
+  if (jc.inertia >= 0) {
+    const auto r = effective_inertia_range(fit.fitted, lg);
+    for (int j = 0; j < n; ++j) {
+      double jt = 0.0;
+      const auto& f = fit.fitted.friction(j);
+      for (int e = 0; e < f.effect_count(); ++e)
+        if (f.effect(e).kind == model::EffectKind::inertia) jt = f.effect(e).param("j_kg_m2");
+      fit.inertia_min_kg_m2.push_back(r[u(j)].first + jt);
+    }
   }
   return fit;
 }
@@ -712,11 +811,11 @@ std::string write_rigid_body(const std::string& text_in, const std::string& file
       je.sets = ff.table().sets;
       any = true;
     }
-    if (fit.form != FrictionForm::keep || fit.offsets) {
+    if (fit.form != FrictionForm::keep || fit.offsets || fit.inertia) {
       for (int e = 0; e < ff.effect_count(); ++e) {
         const model::Effect& ef = ff.effect(e);
         if (fit.form == FrictionForm::keep && ef.kind != model::EffectKind::current_offset &&
-            ef.kind != model::EffectKind::torque_offset)
+            ef.kind != model::EffectKind::torque_offset && ef.kind != model::EffectKind::inertia)
           continue;
         if (f0.has_effect(ef.kind)) {
           // Only the parameters that changed (the coulomb form's smoothing goes to 0 in coulomb-viscous).

@@ -16,6 +16,13 @@
 // (current logs, i0 = offset / Kt) or the torque_offset effect (torque logs, tau0); bounded as
 // the bounds table bounds them (lab/plausibility.hpp: |i0| <= 25 % of the rated current,
 // |tau0| <= 5 % of the peak torque) by offset = mid + half tanh(x) in the physical fit.
+// Inertia (RigidBodyOptions::inertia): a signed j_j ddq_j per joint, the vocabulary's inertia
+// effect (docs/lab-effects.md), fitted with the links and written as that effect (added to an
+// existing one). Bounded by j = mid + half tanh(x) to [-kInertiaMinFraction (0.5) x the
+// config's smallest M_jj over the log, kInertiaMaxFactor x its mean]; where the fitted links'
+// smallest M_jj is smaller than the config's and j falls below -0.5 x it, the lower bound moves
+// there and the fit runs again (at most 3 times): the effective inertia M_jj + j stays >= half
+// the fitted links' M_jj (the bounds table requires > 0).
 //
 // Weighting: per joint 1/sigma_j^2, sigma_j = rmse of the unconstrained fit on that joint
 // (the joints' noise levels differ by 10x on the Panda).
@@ -68,6 +75,10 @@ struct RigidBodyOptions {
   double rank_tol = 1e-8;         // relative |r_kk| of the pivoted QR below which a column is dependent
   double weight_exponent = 2.0;   // w_j = 1 / sigma_j^k (2: noise weighting; 0: none)
   double min_thickness_m = 0.002; // lower bound of e^d_k: no link flatter than this (strict consistency)
+  // A signed inertia term j ddq per joint (the vocabulary's inertia effect, docs/lab-effects.md),
+  // fitted with the links and bounded as the bounds table bounds it: -kInertiaMinFraction x the
+  // config's smallest M_jj over the fitted rows <= j <= kInertiaMaxFactor x its mean M_jj.
+  bool inertia = false;
 };
 
 struct LinkBox {
@@ -105,6 +116,7 @@ struct JointFrictionFit {
   double fc_Nm = 0.0;           // coulomb_viscous form
   double fv_Nm_s_per_rad = 0.0;  // scale: added viscous; coulomb_viscous: the viscous term
   double offset_Nm = 0.0;       // on top of the config's offset (current logs: / Kt into i0)
+  double inertia_kg_m2 = 0.0;   // RigidBodyOptions::inertia: j, on top of the config's inertia effect
 };
 
 struct ParameterInfo {
@@ -116,6 +128,7 @@ struct ParameterInfo {
 struct RigidBodyFit {
   FrictionForm form = FrictionForm::scale;
   bool offsets = false;
+  bool inertia = false;
   std::size_t equations = 0;
   std::vector<std::size_t> rows_per_joint;
   int params = 0;
@@ -140,6 +153,8 @@ struct RigidBodyFit {
   int iterations = 0;
   double cost_start = 0.0, cost_end = 0.0;
   model::Model fitted;  // the config's model with the fitted links and friction
+  // inertia: per joint the fitted model's smallest M_jj + j over the log (the bounds table: > 0).
+  std::vector<double> inertia_min_kg_m2;
 };
 
 // Throws CliError(2) when the log has too few moving rows or a friction form does not fit
