@@ -16,7 +16,7 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // Claimed candidates of one joint tried per round (each one add on the training rows).
 constexpr int kMaxTried = 4;
-constexpr int kMaxRigidTries = 3;
+constexpr int kMaxRigidTries = 2;  // + 1 with FitOptions::rigid_first
 using JU = std::size_t;
 inline JU u(int i) { return static_cast<JU>(i); }
 
@@ -95,7 +95,8 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
     std::set<std::pair<std::string, int>> refused;  // (effect, joint; -1 = arm level)
     // The rigid body is tried when no vocabulary effect is left, again after effects were kept
     // since its last try (they change what the links must explain), at most kMaxRigidTries times.
-    int rigid_tries = o.rigid_body ? 0 : kMaxRigidTries;
+    const int max_rigid_tries = kMaxRigidTries + (o.rigid_first ? 1 : 0);
+    int rigid_tries = o.rigid_body ? 0 : max_rigid_tries;
     bool changed_since_rigid = true;
     auto norm_gain = [&](const std::vector<int>& changed, const std::vector<double>& after) {
       double g = 0.0;
@@ -183,7 +184,7 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
     // else keep; and coulomb-viscous); the consistent fit that lowers the validation error most
     // is kept. True when one was kept.
     auto try_rigid_body = [&]() -> bool {
-      if (rigid_tries < kMaxRigidTries && changed_since_rigid) {
+      if (rigid_tries < max_rigid_tries && changed_since_rigid) {
         ++rigid_tries;
         changed_since_rigid = false;
         std::vector<FrictionForm> forms{o.rigid.friction};

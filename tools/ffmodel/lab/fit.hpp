@@ -8,7 +8,8 @@
 // coulomb-viscous, keep; the consistent one that lowers the validation error most wins), and
 // tried again (at most twice in all) when effects were kept since its last try. Having no
 // diagnose claim, it must explain >= kClaimExplained of the validation residual (sum of rmse^2
-// over the moving joints).
+// over the moving joints). FitOptions::rigid_first (fit --rigid-first): also tried in round 1,
+// before the vocabulary effects (then at most three times in all).
 //
 // Acceptance (the loop never raises the validation error): a change is kept only when it lowers
 // the validation rmse (rest excluded, as compare) of at least one joint it changes and raises it
