@@ -525,6 +525,17 @@ struct Bench {
         figure("fall_drift_deg", who, "missing", c, "(hold refused: " + r->mode_detail() + ")");
         continue;
       }
+      // The gravity probe (daemon/gravity_check.hpp) moves the arm 1 deg before the first teach
+      // of an enable; it is a deliberate motion, not a fall: a first teach runs it, then hold.
+      if (!r->teach_start()) {
+        figure("fall_drift_deg", who, "missing", c, "(teach refused: " + r->mode_detail() + ")");
+        continue;
+      }
+      r->teach_stop();
+      if (!r->wait_mode("hold", 15s)) {
+        figure("fall_drift_deg", who, "missing", c, "(no hold after the probe: " + r->mode_detail() + ")");
+        continue;
+      }
       r->truth_start("fall" + std::to_string(p));  // from hold: the entry into teach counts too
       if (!r->teach_start()) {
         (void)r->truth_stop();
