@@ -36,6 +36,8 @@ constexpr Key kTopKeys[] = {
      .description = "known payload at the flange; default none"},
     {.name = "compensation", .type = Type::mapping, .section = "compensation",
      .description = "arm-wide settings of the teaching law; defaults from paper 000"},
+    {.name = "contact", .type = Type::mapping, .section = "contact",
+     .description = "contact detection and collision reaction on the estimated force; safe defaults"},
 };
 constexpr Section kTop{kTopLevel, kTopKeys, "Top level of a robot file."};
 
@@ -202,6 +204,10 @@ constexpr Key kJointCompKeys[] = {
     {.name = "observer_gain_per_s", .unit = kPerSecond, .default_number = 50, .min = 0, .max = 1000,
      .min_open = true,
      .description = "momentum-observer gain K: external torque estimated with time constant 1/K"},
+    {.name = "contact_threshold_Nm", .type = Type::number_or_auto, .unit = kNm, .default_text = "auto",
+     .min = 0, .max = 5000, .min_open = true,
+     .description = "contact: |external torque| beyond its band by more than this (playback, "
+                    "identify; x contact.teach_joint_ratio in teach); auto = 10 % of Kt x peak current"},
 };
 constexpr Section kJointComp{"joint compensation", kJointCompKeys,
                              "Per-joint settings of the teaching law (paper 000 III.C-E)."};
@@ -249,10 +255,28 @@ constexpr Key kCompKeys[] = {
 };
 constexpr Section kComp{"compensation", kCompKeys, "Arm-wide settings of the teaching law."};
 
+constexpr Unit kNewton{"N", 1.0};
+constexpr Key kContactKeys[] = {
+    {.name = "force_threshold_N", .unit = kNewton, .default_number = 20, .min = 0, .max = 1000,
+     .min_open = true,
+     .description = "contact in playback and identify: |flange force| beyond its band by more than this "
+                    "(thesis 001 9.2: 20 N)"},
+    {.name = "teach_force_threshold_N", .unit = kNewton, .default_number = 150, .min = 0, .max = 2000,
+     .min_open = true,
+     .description = "the same while hand guiding (the hand is an external force), >= force_threshold_N"},
+    {.name = "teach_joint_ratio", .default_number = 3, .min = 1, .max = 100,
+     .description = "joint thresholds (contact_threshold_Nm) x this while hand guiding"},
+    {.name = "max_force_N", .unit = kNewton, .default_number = 0, .min = 0, .max = 1000,
+     .description = "force-limited playback: |flange force| above this stops playback; 0: no limit"},
+};
+constexpr Section kContact{"contact", kContactKeys,
+                           "Contact detection and collision reaction (daemon/contact_check.hpp): a "
+                           "detection stops playback, identify and teach in hold with a contact event."};
+
 constexpr const Section* kAllSections[] = {&kTop,    &kRobot,        &kJoint,       &kDh,
                                            &kLimits, &kDrive,        &kTemperature, &kLink,
                                            &kInertia, &kFriction,    &kFrictionSet, &kJointComp,
-                                           &kPose,   &kPayload,      &kComp};
+                                           &kPose,   &kPayload,      &kComp,        &kContact};
 
 // ---------------------------------------------------------------------------------------
 // Semantic checks and conversion.
@@ -421,6 +445,7 @@ void read_joint(const Node& jn, Diagnostics& d, JointDescription& j) {
   c.friction_uncertainty = comp.number("friction_uncertainty");
   c.wall_zone_rad = comp.number("wall_zone_deg");
   c.observer_gain_per_s = comp.number("observer_gain_per_s");
+  c.contact_threshold_Nm = comp.is_auto("contact_threshold_Nm") ? 0.0 : comp.number("contact_threshold_Nm");
   if (lim.has("speed_max_deg_s") && c.teach_speed_limit_rad_s > j.speed_max_rad_s)
     d.error(comp.where("teach_speed_limit_deg_s"),
             "expected teach_speed_limit_deg_s <= limits.speed_max_deg_s (" +
@@ -529,6 +554,17 @@ std::optional<RobotDescription> read_robot(const Node& root, Diagnostics& d,
   c.overspeed_time_constant_s = comp.number("overspeed_time_constant_ms");
   c.wall_force_ratio = comp.number("wall_force_ratio");
   c.wall_damping_ratio = comp.number("wall_damping_ratio");
+
+  const Fields contact(top.node("contact"), kContact, d, &root);
+  auto& ct = robot.contact;
+  ct.force_threshold_N = contact.number("force_threshold_N");
+  ct.teach_force_threshold_N = contact.number("teach_force_threshold_N");
+  ct.teach_joint_ratio = contact.number("teach_joint_ratio");
+  ct.max_force_N = contact.number("max_force_N");
+  if (contact.clean() && ct.teach_force_threshold_N < ct.force_threshold_N)
+    d.error(contact.where("teach_force_threshold_N"),
+            "expected teach_force_threshold_N >= force_threshold_N (" + num(ct.force_threshold_N) +
+                " N): guiding by hand needs the higher threshold, got " + num(ct.teach_force_threshold_N));
   if (d.errors().size() != errors_before) return std::nullopt;
   return robot;
 }

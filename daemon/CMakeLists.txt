@@ -1,6 +1,6 @@
 # ff_daemon: the cycle, modes and the non-RT services of forcefreed (library, so unit tests
 # and the process share it); forcefreed: the executable.
-add_library(ff_daemon cycle.cpp fault_monitor.cpp gravity_check.cpp recorder.cpp)
+add_library(ff_daemon cycle.cpp contact_check.cpp fault_monitor.cpp gravity_check.cpp recorder.cpp)
 add_library(forcefree::daemon ALIAS ff_daemon)
 target_include_directories(ff_daemon PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 target_link_libraries(ff_daemon PUBLIC ff_model ff_rt ff_log Threads::Threads)

@@ -87,6 +87,29 @@ struct GravityReport {
   double tau_meas_Nm = 0.0, tau_model_Nm = 0.0, band_Nm = 0.0;
 };
 
+// A contact detection (daemon/contact_check.hpp (CD1)-(CD3)): what fired, the joint with the
+// largest excess over its threshold and the estimated flange wrench with its band.
+enum class ContactKind : std::uint8_t { none, joint, force, force_limit };
+
+constexpr std::string_view contact_kind_name(ContactKind k) noexcept {
+  switch (k) {
+    case ContactKind::none: return "none";
+    case ContactKind::joint: return "joint";
+    case ContactKind::force: return "force";
+    case ContactKind::force_limit: return "force_limit";
+  }
+  return "?";
+}
+
+struct ContactReport {
+  ContactKind kind = ContactKind::none;
+  int joint = -1;                       // 0-based
+  double tau_ext_Nm = 0.0, tau_band_Nm = 0.0;  // that joint's estimate and band
+  double threshold = 0.0;               // of the test that fired: Nm (joint) or N (force, force_limit)
+  std::array<double, 3> F_N{}, M_Nm{}, F_band_N{};  // flange wrench, base frame (model/wrench.hpp)
+  double force_N = 0.0, force_band_N = 0.0;          // |F|, |band_F|
+};
+
 struct CommandReply {
   std::uint32_t seq = 0;
   bool ok = false;
@@ -115,6 +138,11 @@ struct TelemetrySample {
   std::array<double, kJ> q{}, dq{}, current_A{}, temp_C{}, tau_cmd_Nm{}, current_model_A{};
   // External torque on the arm, momentum observer (model/external_torque.hpp), and its +- band.
   std::array<double, kJ> tau_ext_est_Nm{}, tau_ext_band_Nm{};
+  // The wrench at the flange that explains it (model/wrench.hpp, damped least squares): Fx, Fy,
+  // Fz [N], Mx, My, Mz [Nm], base frame, moments about the flange; its +- band, and the
+  // condition number of the flange Jacobian (inf at a singularity).
+  std::array<double, 6> wrench_est{}, wrench_band{};
+  double wrench_condition = 0.0;
   std::array<std::uint16_t, kJ> flags{};
   std::array<std::uint8_t, kJ> drive_state{};  // drivers::cia402::State
 };
@@ -147,6 +175,7 @@ enum class EventKind : std::uint8_t {
   drive_event,      // DriveEvent from the drives (code = drive.code, joint)
   trajectory_done,
   gravity_check,    // the hold torque contradicts the model's gravity (gravity: the numbers)
+  contact,          // a contact / collision stopped the motion in hold (contact: the estimate)
 };
 
 struct Event {
@@ -160,6 +189,7 @@ struct Event {
   // drive_event: what the drive sent; fault / mode_changed into fault: the EMCY that caused it.
   DriveEvent drive{};
   GravityReport gravity{};  // gravity_check, and refused by it
+  ContactReport contact{};  // contact (kind none otherwise)
 };
 
 // The latest state for status queries, written by the cycle every cycle.
@@ -180,6 +210,8 @@ struct Status {
   std::array<double, kJ> pos_min_rad{}, pos_max_rad{};
   std::array<std::uint32_t, kJ> consecutive_missed{};
   GravityReport gravity{};  // the gravity check's latest verdict (daemon/gravity_check.hpp)
+  ContactReport contact{};  // the latest contact detection since start (kind none: none)
+  std::uint64_t contact_cycle = 0;  // its cycle
   bool rt_ok = false;
 };
 

@@ -1,5 +1,6 @@
 #include "daemon/cycle.hpp"
 
+#include "daemon/contact_check.hpp"
 #include "model/rnea.hpp"
 
 #include <algorithm>
@@ -24,7 +25,8 @@ FaultLimits fault_limits(const CycleConfig& c) noexcept {
 
 ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleConfig& config, bool rt_ok)
     : model_(&model), io_(io), cfg_(config), rt_ok_(rt_ok), n_(model.joints()), ws_(model),
-      faults_(model, fault_limits(config)), gravity_(model, config.gravity_check, config.period), observer_(model) {
+      faults_(model, fault_limits(config)), gravity_(model, config.gravity_check, config.period), observer_(model),
+      wrench_ws_(model) {
   q_ = model::VecJ::Zero(n_);
   dq_ = model::VecJ::Zero(n_);
   ddq_est_ = model::VecJ::Zero(n_);
@@ -77,7 +79,8 @@ void ControlCycle::flush_orphans() noexcept {
 }
 
 void ControlCycle::event(EventKind k, std::string_view reason, std::uint32_t code, int joint,
-                         const DriveEvent* drive, const GravityReport* gravity) noexcept {
+                         const DriveEvent* drive, const GravityReport* gravity,
+                         const ContactReport* contact) noexcept {
   Event e;
   e.kind = k;
   e.cycle = cycle_;
@@ -88,6 +91,7 @@ void ControlCycle::event(EventKind k, std::string_view reason, std::uint32_t cod
   e.reason = reason;
   if (drive) e.drive = *drive;
   if (gravity) e.gravity = *gravity;
+  if (contact) e.contact = *contact;
   events_.push(e);
 }
 
@@ -441,6 +445,39 @@ void ControlCycle::update_recovery() noexcept {
   }
 }
 
+// External torque from the measured currents (model/external_torque.hpp; it is meaningful
+// while the drives hold the arm: brakes and disabled drives are external torques too), and
+// the flange wrench that explains it (model/wrench.hpp). The observer starts afresh in every
+// mode.
+void ControlCycle::estimate_external() noexcept {
+  if (mode_ != observer_mode_) observer_.reset();
+  observer_mode_ = mode_;
+  for (int j = 0; j < n_; ++j) {
+    ext_in_.q_rad[j] = act_[j].q_rad;
+    ext_in_.dq_rad_s[j] = act_[j].dq_rad_s;
+    ext_in_.tau_motor_Nm[j] = model::motor_torque_from_current_Nm(*model_, j, act_[j].current_A);
+    ext_in_.temp_C[j] = temp_[j];
+  }
+  observer_.update(*model_, ext_in_, cfg_.period, ext_est_);
+  model::wrench_from_joint_torque(*model_, wrench_ws_, ext_in_.q_rad, ext_est_.tau_ext_Nm, ext_est_.band_Nm,
+                                  model::WrenchPoint::flange, wrench_settings_, wrench_);
+}
+
+// Contact detection (daemon/contact_check.hpp) in playback, identify and teach: the motion
+// stops in hold this very cycle, with a contact event carrying the estimate.
+void ControlCycle::check_contact() noexcept {
+  if (mode_ != Mode::playback && mode_ != Mode::identify && mode_ != Mode::teach) return;
+  const ContactReport r = judge_contact(*model_, mode_, ext_est_, wrench_);
+  if (r.kind == ContactKind::none) return;
+  contact_ = r;
+  contact_cycle_ = cycle_;
+  const std::string_view why = r.kind == ContactKind::joint ? "contact: external joint torque beyond its threshold"
+                               : r.kind == ContactKind::force ? "contact: flange force beyond its threshold"
+                                                              : "force limit: flange force above contact.max_force_N";
+  event(EventKind::contact, why, 0, r.joint, nullptr, nullptr, &contact_);
+  enter(Mode::hold, r.kind == ContactKind::force_limit ? "force limit" : "contact");
+}
+
 void ControlCycle::control_law() noexcept {
   switch (mode_) {
     case Mode::disabled:
@@ -541,6 +578,8 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
   take_commands();
   check_keepalive();
   update_recovery();
+  estimate_external();
+  check_contact();
   control_law();
   clamp_torque();
   supervise(rs, missed);
@@ -575,17 +614,11 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
   s.mode = mode_;
   s.joints = static_cast<std::uint8_t>(n_);
   s.fault = faults_.latched();
-  // External torque from the measured currents (model/external_torque.hpp; it is meaningful
-  // while the drives hold the arm: brakes and disabled drives are external torques too).
-  if (mode_ != observer_mode_) observer_.reset();
-  observer_mode_ = mode_;
-  for (int j = 0; j < n_; ++j) {
-    ext_in_.q_rad[j] = act_[j].q_rad;
-    ext_in_.dq_rad_s[j] = act_[j].dq_rad_s;
-    ext_in_.tau_motor_Nm[j] = model::motor_torque_from_current_Nm(*model_, j, act_[j].current_A);
-    ext_in_.temp_C[j] = temp_[j];
+  for (int i = 0; i < 6; ++i) {
+    s.wrench_est[static_cast<std::size_t>(i)] = wrench_.wrench[i];
+    s.wrench_band[static_cast<std::size_t>(i)] = wrench_.band[i];
   }
-  observer_.update(*model_, ext_in_, cfg_.period, ext_est_);
+  s.wrench_condition = wrench_.condition;
   // Model current for the live table: rigid body at zero acceleration + friction.
   model::inverse_dynamics(*model_, ws_, q_, dq_, model::VecJ::Zero(n_));
   for (int j = 0; j < n_; ++j) {
@@ -637,6 +670,8 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
     st.consecutive_missed[j] = act_[j].missed;
   }
   st.gravity = gravity_.report();
+  st.contact = contact_;
+  st.contact_cycle = contact_cycle_;
   st.trajectory_t_s = traj_t_s_;
   st.trajectory_duration_s = trajectory_ ? trajectory_->duration_s() : 0.0;
   st.rt_ok = rt_ok_;

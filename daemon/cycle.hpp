@@ -35,6 +35,11 @@
 // Drive events (DriveIo::pop_event(), at most kDriveEventsPerCycle a cycle) become
 // drive_event events; an EMCY with an error (code != 0x0000) while torque is on (hold, teach,
 // playback, identify) is a drive fault, and the fault's events and status carry that EMCY.
+// External torque and contact (issue 11): every cycle, right after the read, the momentum
+// observer (model/external_torque.hpp) and the flange wrench (model/wrench.hpp) from the
+// measured currents; in playback, identify and teach a contact (daemon/contact_check.hpp)
+// stops the motion in hold in that same cycle (the hold law runs instead of the mode's law)
+// and latches a `contact` event with the estimate (also in status).
 // Torque is never enabled automatically: only a command (enable/hold) leaves disabled.
 #pragma once
 
@@ -45,6 +50,7 @@
 #include "daemon/reload.hpp"
 #include "model/compensation.hpp"
 #include "model/external_torque.hpp"
+#include "model/wrench.hpp"
 #include "model/robot_model.hpp"
 #include "rt/seqlock.hpp"
 #include "rt/spsc_ring.hpp"
@@ -115,6 +121,8 @@ class ControlCycle {
   void take_commands() noexcept;
   void check_keepalive() noexcept;
   void update_recovery() noexcept;
+  void estimate_external() noexcept;
+  void check_contact() noexcept;
   void control_law() noexcept;
   void clamp_torque() noexcept;
   void supervise(const DriveIoStatus& rs, std::int64_t missed) noexcept;
@@ -135,7 +143,8 @@ class ControlCycle {
   void gravity_event(std::string_view reason) noexcept;
   void flush_orphans() noexcept;
   void event(EventKind k, std::string_view reason, std::uint32_t code = 0, int joint = -1,
-             const DriveEvent* drive = nullptr, const GravityReport* gravity = nullptr) noexcept;
+             const DriveEvent* drive = nullptr, const GravityReport* gravity = nullptr,
+             const ContactReport* contact = nullptr) noexcept;
   void adopt_model(LoadedModel* next) noexcept;
   bool drives_ready() const noexcept;
 
@@ -201,6 +210,12 @@ class ControlCycle {
   model::ExternalTorqueInput ext_in_;
   model::ExternalTorqueEstimate ext_est_;
   Mode observer_mode_ = Mode::disabled;
+  // Flange wrench of that estimate (its own workspace: the laws' kinematics stay untouched).
+  model::Workspace wrench_ws_;
+  model::WrenchSettings wrench_settings_{};
+  model::WrenchEstimate wrench_{};
+  ContactReport contact_{};  // the latest detection
+  std::uint64_t contact_cycle_ = 0;
 };
 
 }  // namespace ff::daemon

@@ -196,8 +196,9 @@ inline constexpr std::array<BitName, 10> kJointFlagNames{{
 inline constexpr std::array<std::string_view, 3> kStaticFrictionNames{{"sign", "sigmoid", "dither"}};
 
 // daemon/control_api.hpp EventKind, in enum order.
-inline constexpr std::array<std::string_view, 8> kEventKindNames{
-    {"mode_changed", "refused", "fault", "keepalive_lost", "overrun", "drive_event", "trajectory_done", "gravity_check"}};
+inline constexpr std::array<std::string_view, 9> kEventKindNames{
+    {"mode_changed", "refused", "fault", "keepalive_lost", "overrun", "drive_event", "trajectory_done", "gravity_check",
+     "contact"}};
 
 // daemon/control_api.hpp DriveEventKind, in enum order (the "event" key of a "drive" object).
 inline constexpr std::array<std::string_view, 5> kDriveEventNames{

@@ -231,6 +231,32 @@ std::string gravity_reason(std::string_view reason, const GravityReport& g) {
   return buf + std::string(reason);
 }
 
+// A contact's reason with its numbers (daemon/contact_check.hpp), e.g. "contact: flange force
+// beyond its threshold: |F| 34.2 N +- 3.1 N > 20.0 N, F (0.3, -34.1, 1.0) N, joint J2 12.0 Nm +- 1.1 Nm".
+std::string contact_reason(std::string_view reason, const ContactReport& c) {
+  if (c.kind == ContactKind::none) return std::string(reason);
+  char buf[320];
+  const bool joint = c.kind == ContactKind::joint;
+  std::snprintf(buf, sizeof buf, ": %s %.1f %s +- %.1f %s > %.1f %s, F (%.1f, %.1f, %.1f) N, M (%.1f, %.1f, %.1f) Nm, J%d %.1f Nm +- %.1f Nm",
+                joint ? "torque" : "|F|", joint ? std::abs(c.tau_ext_Nm) : c.force_N, joint ? "Nm" : "N",
+                joint ? c.tau_band_Nm : c.force_band_N, joint ? "Nm" : "N", c.threshold, joint ? "Nm" : "N", c.F_N[0], c.F_N[1],
+                c.F_N[2], c.M_Nm[0], c.M_Nm[1], c.M_Nm[2], c.joint + 1, c.tau_ext_Nm, c.tau_band_Nm);
+  return std::string(reason) + buf;
+}
+
+json contact_json(const ContactReport& c) {
+  return {{"kind", std::string(contact_kind_name(c.kind))},
+          {"joint", c.joint >= 0 ? json(c.joint + 1) : json(nullptr)},
+          {"tau_ext_Nm", c.tau_ext_Nm},
+          {"tau_band_Nm", c.tau_band_Nm},
+          {"threshold", c.threshold},
+          {"F_N", c.F_N},
+          {"M_Nm", c.M_Nm},
+          {"F_band_N", c.F_band_N},
+          {"force_N", c.force_N},
+          {"force_band_N", c.force_band_N}};
+}
+
 // "<label>: 0x2310 Continuous over current, error register 0x03, node 3" and the like.
 std::string drive_reason(std::string_view label, const DriveEvent& d) {
   char buf[160];
@@ -1318,6 +1344,17 @@ json PendantServer::Impl::status_json(const Status& st) const {
                    {"band_Nm", st.gravity.band_Nm}}},
       {"waypoints", waypoints().size()},
       {"drives", drives},
+      {"wrench", {{"point", "flange"},
+                  {"F_N", {s.wrench_est[0], s.wrench_est[1], s.wrench_est[2]}},
+                  {"M_Nm", {s.wrench_est[3], s.wrench_est[4], s.wrench_est[5]}},
+                  {"F_band_N", {s.wrench_band[0], s.wrench_band[1], s.wrench_band[2]}},
+                  {"M_band_Nm", {s.wrench_band[3], s.wrench_band[4], s.wrench_band[5]}},
+                  {"condition", std::isfinite(s.wrench_condition) ? json(s.wrench_condition) : json(nullptr)}}},
+      {"contact", st.contact.kind == ContactKind::none ? json(nullptr) : [&] {
+         json c = contact_json(st.contact);
+         c["cycle"] = st.contact_cycle;
+         return c;
+       }()},
       {"rt", {{"ok", st.rt_ok}, {"overruns", st.overruns}, {"missed_deadlines", st.missed_deadlines},
               {"telemetry_dropped", cycle_.telemetry().dropped()}, {"events_dropped", cycle_.events().dropped()},
               {"commands_dropped", cycle_.commands().dropped()}, {"replies_dropped", cycle_.replies().dropped()}}},
@@ -1357,8 +1394,11 @@ json PendantServer::Impl::event_json(const Event& e) const {
             {"t_ns", e.t_ns},
             {"kind", k < proto::kEventKindNames.size() ? proto::kEventKindNames[k] : "?"},
             {"mode", mode_name(e.to)},
-            {"reason", e.drive.kind != DriveEventKind::none ? drive_reason(e.reason, e.drive) : gravity_reason(e.reason, e.gravity)}};
+            {"reason", e.drive.kind != DriveEventKind::none      ? drive_reason(e.reason, e.drive)
+                       : e.contact.kind != ContactKind::none ? contact_reason(e.reason, e.contact)
+                                                             : gravity_reason(e.reason, e.gravity)}};
   if (e.drive.kind != DriveEventKind::none) j["drive"] = drive_json(e.drive);
+  if (e.contact.kind != ContactKind::none) j["contact"] = contact_json(e.contact);
   if (e.gravity.joint >= 0)
     j["gravity"] = {{"verdict", gravity_verdict_name(e.gravity.verdict)}, {"joint", e.gravity.joint + 1},
                     {"tau_meas_Nm", e.gravity.tau_meas_Nm}, {"tau_model_Nm", e.gravity.tau_model_Nm}, {"band_Nm", e.gravity.band_Nm}};

@@ -28,6 +28,8 @@ log::LogColumns columns(int joints) {
   c.effort_kind = log::EffortKind::current_A;
   c.temp = true;
   c.tau_cmd = true;
+  c.tau_ext_est = true;  // issue 11: the estimates next to what they explain
+  c.wrench_est = true;
   c.mode = true;
   c.seq = true;
   return c;
@@ -43,6 +45,8 @@ log::LogRow to_row(const TelemetrySample& s, std::int64_t t0_ns) {
   row.effort = {s.current_A.data(), n};
   row.temp_C = {s.temp_C.data(), n};
   row.tau_cmd_Nm = {s.tau_cmd_Nm.data(), n};
+  row.tau_ext_est_Nm = {s.tau_ext_est_Nm.data(), n};
+  row.wrench_est = {s.wrench_est.data(), s.wrench_est.size()};
   row.mode = mode_name(s.mode);
   row.seq = static_cast<std::int64_t>(s.seq);
   return row;

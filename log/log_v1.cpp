@@ -94,8 +94,12 @@ std::string excerpt(std::string_view s) {
 
 // Column groups of the header.
 enum class Group : std::uint8_t {
-  t, q, dq, ddq, current, torque, temp, tau_cmd, tau_ext, mode, seq, unknown
+  t, q, dq, ddq, current, torque, temp, tau_cmd, tau_ext, tau_ext_est, wrench_est, mode, seq, unknown
 };
+
+// The estimated flange wrench (arm-wide, six columns, all or none): index 1..6 as "joint".
+constexpr std::string_view kWrenchColumns[] = {"f_ext_est_x_N",  "f_ext_est_y_N",  "f_ext_est_z_N",
+                                               "m_ext_est_x_Nm", "m_ext_est_y_Nm", "m_ext_est_z_Nm"};
 
 struct GroupPattern {
   Group group;
@@ -110,9 +114,11 @@ constexpr GroupPattern kPatterns[] = {
     {Group::ddq, "ddq", "_rad_s2"},    {Group::current, "i", "_A"},
     {Group::torque, "tau", "_Nm"},     {Group::temp, "temp", "_C"},
     {Group::tau_cmd, "tau_cmd", "_Nm"}, {Group::tau_ext, "tau_ext", "_Nm"},
+    {Group::tau_ext_est, "tau_ext_est", "_Nm"},
 };
 
 std::string group_column(Group g, int joint) {
+  if (g == Group::wrench_est) return std::string(kWrenchColumns[static_cast<std::size_t>(joint - 1)]);
   for (const auto& p : kPatterns) {
     if (p.group == g) return std::string(p.prefix) + std::to_string(joint) + std::string(p.suffix);
   }
@@ -128,6 +134,8 @@ Classified classify(std::string_view name) noexcept {
   if (name == "t_s") return {Group::t, 0};
   if (name == "mode") return {Group::mode, 0};
   if (name == "seq") return {Group::seq, 0};
+  for (std::size_t k = 0; k < std::size(kWrenchColumns); ++k)
+    if (name == kWrenchColumns[k]) return {Group::wrench_est, static_cast<int>(k) + 1};
   for (const auto& p : kPatterns) {
     if (name.size() <= p.prefix.size() + p.suffix.size()) continue;
     if (name.substr(0, p.prefix.size()) != p.prefix) continue;
@@ -330,6 +338,8 @@ std::vector<double>* column_of(Log& log, Group g, int joint) noexcept {
     case Group::temp: grp = &log.temp_C; break;
     case Group::tau_cmd: grp = &log.tau_cmd_Nm; break;
     case Group::tau_ext: grp = &log.tau_ext_Nm; break;
+    case Group::tau_ext_est: grp = &log.tau_ext_est_Nm; break;
+    case Group::wrench_est: grp = &log.wrench_est; break;
     default: return nullptr;
   }
   return &(*grp)[static_cast<std::size_t>(joint - 1)];
@@ -350,7 +360,7 @@ class Parser {
     log_.joints = head.log_.joints;
     log_.effort_kind = head.log_.effort_kind;
     for (auto g : {&Log::q_rad, &Log::dq_rad_s, &Log::effort, &Log::ddq_rad_s2, &Log::temp_C, &Log::tau_cmd_Nm,
-                   &Log::tau_ext_Nm})
+                   &Log::tau_ext_Nm, &Log::tau_ext_est_Nm, &Log::wrench_est})
       (log_.*g).resize((head.log_.*g).size());
     plan_ = head.plan_;
     for (auto& p : plan_)
@@ -656,17 +666,18 @@ class Parser {
 
     // Per-joint columns beyond N, and optional groups: all joints or none.
     for (std::size_t c = 0; c < ncols; ++c) {
-      if (cls[c].joint > n) {
+      if (cls[c].joint > n && cls[c].group != Group::wrench_est) {
         fail(header_line_, c + 1, names[c],
              "column refers to joint " + std::to_string(cls[c].joint) + " but the log has joints 1.." +
                  std::to_string(n) + " (q1_rad..q" + std::to_string(n) + "_rad)");
       }
     }
-    for (Group g : {Group::ddq, Group::temp, Group::tau_cmd, Group::tau_ext}) {
+    for (Group g : {Group::ddq, Group::temp, Group::tau_cmd, Group::tau_ext, Group::tau_ext_est, Group::wrench_est}) {
       int present = 0;
       for (const auto& k : cls) present += k.group == g ? 1 : 0;
-      if (present == 0 || present == n) continue;
-      for (int j = 1; j <= n; ++j) {
+      const int all = g == Group::wrench_est ? static_cast<int>(std::size(kWrenchColumns)) : n;
+      if (present == 0 || present == all) continue;
+      for (int j = 1; j <= all; ++j) {
         if (!seen.count(group_column(g, j))) {
           std::size_t col = 0;
           while (cls[col].group != g) ++col;
@@ -688,6 +699,7 @@ class Parser {
         case Group::temp: return opt_.load_temp;
         case Group::tau_cmd: return opt_.load_tau_cmd;
         case Group::tau_ext: return opt_.load_tau_ext;
+        case Group::tau_ext_est: case Group::wrench_est: return opt_.load_ext_est;
         case Group::mode: return opt_.load_mode;
         case Group::seq: return opt_.load_seq;
         case Group::unknown: return false;
@@ -703,12 +715,15 @@ class Parser {
         case Group::temp: return &log_.temp_C;
         case Group::tau_cmd: return &log_.tau_cmd_Nm;
         case Group::tau_ext: return &log_.tau_ext_Nm;
+        case Group::tau_ext_est: return &log_.tau_ext_est_Nm;
+        case Group::wrench_est: return &log_.wrench_est;
         default: return nullptr;
       }
     };
     for (std::size_t c = 0; c < ncols; ++c) {
       auto* v = group_vec(cls[c].group);
-      if (v && want(cls[c].group) && v->empty()) v->resize(nj);
+      if (v && want(cls[c].group) && v->empty())
+        v->resize(cls[c].group == Group::wrench_est ? std::size(kWrenchColumns) : nj);
     }
 
     plan_.resize(ncols);
@@ -1099,6 +1114,9 @@ std::string LogWriter::header() const {
   if (columns_.temp) group(Group::temp);
   if (columns_.tau_cmd) group(Group::tau_cmd);
   if (columns_.tau_ext) group(Group::tau_ext);
+  if (columns_.tau_ext_est) group(Group::tau_ext_est);
+  if (columns_.wrench_est)
+    for (std::string_view w : kWrenchColumns) (h += ',') += w;
   if (columns_.mode) h += ",mode";
   if (columns_.seq) h += ",seq";
   return h;
@@ -1139,6 +1157,8 @@ void LogWriter::write(const LogRow& row) {
   if (columns_.temp) append_group(line_, row.temp_C, n, "temp_C");
   if (columns_.tau_cmd) append_group(line_, row.tau_cmd_Nm, n, "tau_cmd_Nm");
   if (columns_.tau_ext) append_group(line_, row.tau_ext_Nm, n, "tau_ext_Nm");
+  if (columns_.tau_ext_est) append_group(line_, row.tau_ext_est_Nm, n, "tau_ext_est_Nm");
+  if (columns_.wrench_est) append_group(line_, row.wrench_est, std::size(kWrenchColumns), "wrench_est");
   if (columns_.mode) {
     if (row.mode.find_first_of(",\r\n") != std::string_view::npos || trim(row.mode).empty() ||
         row.mode[0] == '#') {

@@ -70,6 +70,10 @@ struct JointCompensation {
   // External torque estimation (model/external_torque.hpp): momentum-observer gain K, the
   // estimate follows the true external torque with time constant 1/K.
   double observer_gain_per_s = 50.0;
+  // Contact detection (daemon/contact_check.hpp): an external torque beyond its band by more
+  // than this is a contact in playback and identify (x ContactSettings::teach_joint_ratio in
+  // teach). 0: auto, 10 % of the joint's peak torque Kt x I_peak.
+  double contact_threshold_Nm = 0.0;
 };
 
 struct JointDescription {
@@ -124,6 +128,15 @@ struct CompensationSettings {
   double wall_damping_ratio = 1.0;           // wall damping / critical (2 sqrt(K M_jj))
 };
 
+// Contact detection and collision reaction (daemon/contact_check.hpp, docs/physics.md
+// "Contact detection"): arm-wide thresholds on the estimated flange force.
+struct ContactSettings {
+  double force_threshold_N = 20.0;         // |F| beyond its band (thesis 001 9.2: 20 N)
+  double teach_force_threshold_N = 150.0;  // the same while hand guiding (the hand is a force)
+  double teach_joint_ratio = 3.0;          // joint thresholds x this while hand guiding
+  double max_force_N = 0.0;                // force-limited playback: |F| beyond this stops (0: off)
+};
+
 struct RobotDescription {
   std::string name;
   Eigen::Vector3d gravity_m_s2{0.0, 0.0, -9.81};  // in the base frame
@@ -132,6 +145,7 @@ struct RobotDescription {
   Eigen::Isometry3d flange_T_tcp = Eigen::Isometry3d::Identity();
   PayloadDescription payload;
   CompensationSettings compensation;
+  ContactSettings contact;
   std::string source_file;  // for messages
 };
 

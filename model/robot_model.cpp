@@ -41,6 +41,7 @@ std::optional<Model> Model::build(const RobotDescription& d, std::string* error)
   m.last_T_flange_ = d.last_T_flange;
   m.flange_T_tcp_ = d.flange_T_tcp;
   m.comp_ = d.compensation;
+  m.contact_ = d.contact;
   for (int i = 0; i < n; ++i) {
     const JointDescription& jd = d.joints[i];
     if (jd.direction != 1.0 && jd.direction != -1.0) return fail(jd.name + ": direction must be +1 or -1");

@@ -73,6 +73,7 @@ class Model {
     return joint_comp_[static_cast<size_t>(i)];
   }
   const CompensationSettings& compensation() const noexcept { return comp_; }
+  const ContactSettings& contact() const noexcept { return contact_; }
   const Eigen::Vector3d& gravity() const noexcept { return gravity_; }
   const Eigen::Isometry3d& last_T_flange() const noexcept { return last_T_flange_; }
   const Eigen::Isometry3d& flange_T_tcp() const noexcept { return flange_T_tcp_; }
@@ -98,6 +99,7 @@ class Model {
   std::array<JointFriction, kMaxJoints> friction_{};
   std::array<JointCompensation, kMaxJoints> joint_comp_{};
   CompensationSettings comp_{};
+  ContactSettings contact_{};
   Eigen::Vector3d gravity_{0.0, 0.0, -9.81};
   Eigen::Isometry3d last_T_flange_ = Eigen::Isometry3d::Identity();
   Eigen::Isometry3d flange_T_tcp_ = Eigen::Isometry3d::Identity();

@@ -273,7 +273,11 @@ std::string ctl_usage() {
          "  wrench FX FY FZ TX TY TZ         wrench at the flange, base frame (N, Nm)\n"
          "  hand --target X,Y,Z | --offset DX,DY,DZ [--stiffness N_per_m] [--damping N_s_per_m]\n"
          "       [--max-force N]             spring pulling the TCP towards a point (m)\n"
-         "  release                          all external forces off\n"
+         "  wall --point X,Y,Z | --offset DX,DY,DZ --normal NX,NY,NZ [--stiffness N_per_m]\n"
+         "       [--damping N_s_per_m]       a plane the flange cannot pass without a contact force\n"
+         "                                   (offset: from the flange now; normal: to the free side)\n"
+         "  wall off                         the wall gone\n"
+         "  release                          all external forces off (the wall too)\n"
          "  ambient C                        ambient temperature (degC)\n"
          "  silent NODE on|off               the node stops answering entirely\n"
          "  emcy NODE CODE                   the node sends EMCY CODE (e.g. 0x2310) and faults\n"
@@ -344,6 +348,26 @@ bool ctl_args_to_json(const std::vector<std::string>& a, std::string& request, s
       }
     }
     if (j.contains("target") == j.contains("offset")) return fail("ffsim ctl hand: give exactly one of --target or --offset");
+  } else if (cmd == "wall") {
+    if (a.size() == 2 && a[1] == "off") {
+      j["off"] = true;
+    } else {
+      for (std::size_t i = 1; i < a.size(); i += 2) {
+        if (i + 1 >= a.size()) return fail("ffsim ctl wall: " + a[i] + " needs a value");
+        const std::string& k = a[i];
+        if (k == "--point" || k == "--offset" || k == "--normal") {
+          json v;
+          if (!parse_vec3(a[i + 1], v)) return fail("ffsim ctl wall: " + k + " expects X,Y,Z");
+          j[k.substr(2)] = v;
+        } else if (k == "--stiffness" || k == "--damping") {
+          if (!number(i + 1, k.substr(2).c_str())) return fail("ffsim ctl wall: " + k + " expects a number");
+        } else {
+          return fail("ffsim ctl wall: unknown option '" + k + "'");
+        }
+      }
+      if (j.contains("point") == j.contains("offset") || !j.contains("normal"))
+        return fail("ffsim ctl wall: give --normal and exactly one of --point or --offset (or: wall off)");
+    }
   } else if (cmd == "release" || cmd == "state" || cmd == "lockstep") {
     if (!need(0)) return fail("ffsim ctl " + cmd + ": takes no arguments");
   } else if (cmd == "ambient") {

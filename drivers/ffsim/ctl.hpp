@@ -11,7 +11,15 @@
 //                                                       omitted: the previous hand's values, first
 //                                                       500 N/m, 20 N s/m, 200 N; offset: from the
 //                                                       TCP now
-//   {"cmd":"release"}                                   every external force off
+//   {"cmd":"wall","point":[x,y,z] | "offset":[dx,dy,dz],"normal":[nx,ny,nz],
+//    "stiffness":N_per_m,"damping":N_s_per_m}           a wall: the plane through point (offset:
+//                                                       from the flange now) with the normal to
+//                                                       the free side; penetrated by d, it pushes
+//                                                       the flange out with max(0, k d - c n.v) n
+//                                                       (emulator.hpp "Wall", W1) through the
+//                                                       flange-wrench path; defaults 1e4 N/m,
+//                                                       100 N s/m; {"cmd":"wall","off":true}
+//   {"cmd":"release"}                                   every external force off (the wall too)
 //   {"cmd":"ambient","C":X}
 //   {"cmd":"silent","node":N,"on":bool}                 the node stops answering entirely
 //   {"cmd":"emcy","node":N,"code":C}                    send an EMCY and go to Fault
@@ -19,7 +27,10 @@
 //   {"cmd":"state"}                                     true state: t_s, steps, syncs, q_rad, dq_rad_s,
 //                                                       ddq_rad_s2, current_A, tau_motor_Nm,
 //                                                       tau_friction_Nm, tau_ext_Nm, temperature_C,
-//                                                       stuck, brakes, tcp_m, hand, truth_log,
+//                                                       stuck, brakes, tcp_m, flange_m, hand,
+//                                                       wall{active, point_m, normal, stiffness,
+//                                                       damping, penetration_m, force_N[3],
+//                                                       max_penetration_m, max_force_N}, truth_log,
 //                                                       drives[{joint,name,node,bus,nmt,state,
 //                                                       statusword,mode,silent,sdo_mute,last_emcy,
 //                                                       watchdog_trips,current_command_A}], lockstep

@@ -213,8 +213,29 @@ void Emulator::apply_commands() {
   }
 }
 
+// (W1) of emulator.hpp "Wall", from the state at the start of the step.
+void Emulator::apply_wall() {
+  if (!wall_.active) return;
+  const model::PlantState& s = plant_.state();
+  const model::Model& m = plant_.truth();
+  model::forward_kinematics(m, ws_, s.q_rad);
+  const Eigen::Vector3d p = ws_.base_T_flange.translation();
+  model::jacobian_at(m, ws_, p, m.joints() - 1, ws_.J);
+  const Eigen::Vector3d v = ws_.J.topRows<3>() * s.dq_rad_s;
+  const double d = -wall_.normal.dot(p - wall_.point_m);
+  const double f = d > 0.0 ? std::max(0.0, wall_.stiffness_N_per_m * d - wall_.damping_N_s_per_m * wall_.normal.dot(v)) : 0.0;
+  wall_.penetration_m = std::max(d, 0.0);
+  wall_.force_N = f * wall_.normal;
+  wall_.max_penetration_m = std::max(wall_.max_penetration_m, wall_.penetration_m);
+  wall_.max_force_N = std::max(wall_.max_force_N, f);
+  Eigen::Matrix<double, 6, 1> w = wrench_;
+  w.head<3>() += wall_.force_N;
+  plant_.set_external_wrench(w);
+}
+
 void Emulator::step_plant() {
   apply_commands();
+  apply_wall();
   // External torques: ramps run on simulated time.
   const double t = plant_.state().t_s;
   bool any_ramp = false;
@@ -528,6 +549,18 @@ std::string Emulator::state_json() {
                {"stiffness_N_per_m", hand_.stiffness_N_per_m},
                {"damping_N_s_per_m", hand_.damping_N_s_per_m},
                {"max_force_N", hand_.max_force_N}};
+  j["wall"] = {{"active", wall_.active},
+               {"point_m", {wall_.point_m.x(), wall_.point_m.y(), wall_.point_m.z()}},
+               {"normal", {wall_.normal.x(), wall_.normal.y(), wall_.normal.z()}},
+               {"stiffness_N_per_m", wall_.stiffness_N_per_m},
+               {"damping_N_s_per_m", wall_.damping_N_s_per_m},
+               {"penetration_m", wall_.penetration_m},
+               {"force_N", {wall_.force_N.x(), wall_.force_N.y(), wall_.force_N.z()}},
+               {"max_penetration_m", wall_.max_penetration_m},
+               {"max_force_N", wall_.max_force_N}};
+  forward_kinematics(plant_.truth(), ws_, s.q_rad);
+  const Eigen::Vector3d pf = ws_.base_T_flange.translation();
+  j["flange_m"] = {pf.x(), pf.y(), pf.z()};
   j["lockstep"] = lockstep_json();
   j["truth_log"] = truth_log_ ? truth_log_path_ : "";
   if (!truth_log_error_.empty()) j["truth_log_error"] = truth_log_error_;
@@ -641,7 +674,36 @@ std::string Emulator::ctl(const std::string& request) {
     plant_.set_hand(hand_);
     return json{{"ok", true}, {"target_m", {target.x(), target.y(), target.z()}}}.dump();
   }
+  if (cmd == "wall") {
+    if (req.contains("off")) {
+      if (!req["off"].is_boolean() || !req["off"].get<bool>()) return error_reply("wall: \"off\" must be true").dump();
+      wall_.active = false;
+      plant_.set_external_wrench(wrench_);
+      return json{{"ok", true}}.dump();
+    }
+    Eigen::Vector3d point, offset, normal;
+    const bool has_point = vec3("point", point), has_offset = vec3("offset", offset);
+    if (has_point == has_offset || !vec3("normal", normal) || !(normal.norm() > 1e-9))
+      return error_reply("wall needs exactly one of \"point\": [x,y,z] or \"offset\": [dx,dy,dz] (m, offset: from the "
+                         "flange now) and \"normal\": [nx,ny,nz] (towards the free side), or \"off\": true").dump();
+    Wall w;
+    if (has_offset) {
+      forward_kinematics(plant_.truth(), ws_, plant_.state().q_rad);
+      point = ws_.base_T_flange.translation() + offset;
+    }
+    w.active = true;
+    w.point_m = point;
+    w.normal = normal.normalized();
+    double v = 0;
+    if (num("stiffness", v)) w.stiffness_N_per_m = v;
+    if (num("damping", v)) w.damping_N_s_per_m = v;
+    if (!(w.stiffness_N_per_m > 0 && w.stiffness_N_per_m <= 1e6) || !(w.damping_N_s_per_m >= 0 && w.damping_N_s_per_m <= 1e4))
+      return error_reply("wall: stiffness must be in (0, 1e6] N/m and damping in [0, 1e4] N s/m").dump();
+    wall_ = w;
+    return json{{"ok", true}, {"point_m", {point.x(), point.y(), point.z()}}, {"normal", {w.normal.x(), w.normal.y(), w.normal.z()}}}.dump();
+  }
   if (cmd == "release") {
+    wall_.active = false;
     for (auto& r : ramps_) r.active = false;
     for (auto& r : releases_) r.armed = false;
     ext_tau_.setZero();
@@ -696,7 +758,7 @@ std::string Emulator::ctl(const std::string& request) {
     }
     return error_reply("truth-log needs \"action\": \"start\" (with \"file\") or \"stop\"").dump();
   }
-  return error_reply("unknown cmd '" + cmd + "' (torque, ramp, wrench, hand, release, ambient, silent, emcy, sdo-mute, state, lockstep, truth-log)").dump();
+  return error_reply("unknown cmd '" + cmd + "' (torque, ramp, wrench, hand, wall, release, ambient, silent, emcy, sdo-mute, state, lockstep, truth-log)").dump();
 }
 
 }  // namespace ff::ffsim

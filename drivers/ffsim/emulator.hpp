@@ -141,7 +141,22 @@ class Emulator {
     double until_speed_rad_s = 0, t_end_s = 0;
     double released_t_s = -1, released_dq_rad_s = 0;  // for `state`
   };
+  // A wall (ctl "wall"): the plane through `point` with unit `normal` (pointing to the free
+  // side, base frame). Where the flange has penetrated it by d = -normal . (p - point) > 0 it
+  // pushes the flange out with
+  //   F = max(0, k d - c normal . v) normal                                           (W1)
+  // (spring-damper, never pulling), applied through the plant's flange-wrench path on top of
+  // the ctl wrench, updated once per plant step (k up to a few 1e5 N/m is stable at 1 kHz for
+  // the arms here). The largest penetration and force since the wall was set are kept (state).
+  struct Wall {
+    bool active = false;
+    Eigen::Vector3d point_m = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::UnitZ();
+    double stiffness_N_per_m = 1e4, damping_N_s_per_m = 100.0;
+    double penetration_m = 0.0, max_penetration_m = 0.0, max_force_N = 0.0;
+    Eigen::Vector3d force_N = Eigen::Vector3d::Zero();
+  };
   Emulator(const model::Model& truth, const model::PlantOptions& options);
+  void apply_wall();
   void handle(std::size_t bus, const can_frame& f, Clock::time_point now);
   void housekeeping(Clock::time_point now);
   void step_plant();
@@ -172,6 +187,7 @@ class Emulator {
   std::vector<Release> releases_;
   model::HandSpring hand_;
   Eigen::Matrix<double, 6, 1> wrench_ = Eigen::Matrix<double, 6, 1>::Zero();
+  Wall wall_;
   std::FILE* truth_file_ = nullptr;
   std::unique_ptr<log::LogWriter> truth_log_;
   std::string truth_log_path_, truth_log_error_;

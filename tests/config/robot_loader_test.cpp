@@ -141,6 +141,12 @@ const Rejection kRejections[] = {
      "expected teach_speed_limit_deg_s <= limits.speed_max_deg_s (180), got 200"},
     {"rejects_k_zero", "k_zero.yaml", 17, 19, "expected 'k' in (0, 1], got 0"},
     {"rejects_k_above_one", "k_above_one.yaml", 17, 19, "expected 'k' in (0, 1], got 1.5"},
+    {"rejects_a_zero_contact_force_threshold", "contact_force_threshold_zero.yaml", 17, 30,
+     "expected 'force_threshold_N' in (0, 1000], got 0"},
+    {"rejects_a_guiding_threshold_below_the_playback_one", "contact_teach_threshold_below_playback.yaml", 17, 59,
+     "expected teach_force_threshold_N >= force_threshold_N (50 N)"},
+    {"rejects_absurd_contact_threshold", "absurd_contact_threshold.yaml", 17, 42,
+     "'contact_threshold_Nm' in (0, 5000]"},
     {"rejects_lowpass_cutoff_at_nyquist", "lowpass_at_nyquist.yaml", 17, 35,
      "expected 'lowpass_cutoff_Hz' in (0, 500) Hz, got 500"},
     // Physical ranges (hole 10): finite but absurd numbers, one fixture per key.
@@ -383,6 +389,25 @@ TEST(CompensationRule, accepts_k_of_one_for_experiments_and_defaults_to_the_pape
   EXPECT_EQ(d.robot->joints[0].fixed_temperature_C, 25.0);
   EXPECT_TRUE(d.robot->joints[0].friction.sets.empty());
   EXPECT_TRUE(d.robot->last_T_flange.isApprox(Eigen::Isometry3d::Identity()));
+}
+
+TEST(ContactRule, defaults_are_20_N_150_N_guiding_auto_joint_thresholds_and_no_force_limit) {
+  const LoadResult d = load_robot_text(one_joint("{xx: 0, yy: 0, zz: 0}"), "t");
+  ASSERT_TRUE(d.robot);
+  EXPECT_EQ(d.robot->contact.force_threshold_N, 20.0);
+  EXPECT_EQ(d.robot->contact.teach_force_threshold_N, 150.0);
+  EXPECT_EQ(d.robot->contact.teach_joint_ratio, 3.0);
+  EXPECT_EQ(d.robot->contact.max_force_N, 0.0);
+  EXPECT_EQ(d.robot->joints[0].compensation.contact_threshold_Nm, 0.0);  // auto
+  const LoadResult r = load_robot_text(
+      one_joint("{xx: 0, yy: 0, zz: 0}", "1",
+                "contact: {force_threshold_N: 30, teach_force_threshold_N: 200, teach_joint_ratio: 2, max_force_N: 80}\n"),
+      "t");
+  ASSERT_TRUE(r.robot) << ff::config::format_errors(r.errors);
+  EXPECT_EQ(r.robot->contact.force_threshold_N, 30.0);
+  EXPECT_EQ(r.robot->contact.teach_force_threshold_N, 200.0);
+  EXPECT_EQ(r.robot->contact.teach_joint_ratio, 2.0);
+  EXPECT_EQ(r.robot->contact.max_force_N, 80.0);
 }
 
 TEST(PoseRule, converts_rpy_degrees_to_a_rotation) {

@@ -1,6 +1,10 @@
 // The cycle publishes the momentum observer's external-torque estimate (model/
 // external_torque.hpp) in telemetry and status: in hold on the demo plant it stays within its
-// band with no push, and reads a push on the wrist joint within its band.
+// band with no push, and reads a push on the wrist joint within its band. The flange wrench
+// (model/wrench.hpp) reads a push at the flange. Contact detection (daemon/contact_check.hpp):
+// a push in playback or identify stops the motion in hold with a contact event carrying the
+// estimate; a free playback completes; teach uses the higher guiding threshold; the force
+// limit stops playback above contact.max_force_N.
 #include "config/plant_loader.hpp"
 #include "daemon/cycle.hpp"
 #include "plant_drive_io.hpp"
@@ -9,7 +13,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <functional>
 #include <memory>
+#include <vector>
 
 namespace ff::daemon {
 namespace {
@@ -25,9 +32,10 @@ struct Rig {
   std::int64_t now = 1'000'000'000;
   std::uint32_t seq = 0;
 
-  Rig() {
-    const auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
+  explicit Rig(const std::function<void(model::RobotDescription&)>& tweak = nullptr) {
+    auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
     if (!r.plant) throw std::runtime_error(config::format_errors(r.errors));
+    if (tweak) tweak(r.plant->model);  // the controller's robot file (its contact: settings)
     std::string err;
     if (!config::build_plant(*r.plant, model, truth, &err)) throw std::runtime_error(err);
     plant = std::make_unique<model::PlantSim>(*truth, r.plant->options);
@@ -44,8 +52,33 @@ struct Rig {
       now += kPeriodNs;
       TelemetrySample s;
       while (cycle->telemetry().pop(s)) last = s;
+      Event e;
+      while (cycle->events().pop(e)) events.push_back(e);
     }
   }
+  CommandReply send(Command c) {
+    c.seq = ++seq;
+    EXPECT_TRUE(cycle->commands().push(c));
+    run(1);
+    CommandReply r;
+    while (cycle->replies().pop(r))
+      if (r.seq == c.seq) return r;
+    ADD_FAILURE() << "no reply";
+    return r;
+  }
+  void keepalive() {
+    Command c;
+    c.kind = CommandKind::keepalive;
+    c.client = 7;
+    c.seq = ++seq;
+    cycle->commands().push(c);
+  }
+  const Event* find(EventKind k) const {
+    for (const Event& e : events)
+      if (e.kind == k) return &e;
+    return nullptr;
+  }
+  std::vector<Event> events;
   bool mode(Mode m) {
     Command c;
     c.kind = CommandKind::set_mode;
@@ -92,6 +125,190 @@ TEST(CycleExternalTorque, hold_reads_no_push_within_the_band_and_a_wrist_push_wi
   EXPECT_EQ(st.last.mode, Mode::hold);
   EXPECT_NEAR(st.last.tau_ext_est_Nm[5], 3.0, st.last.tau_ext_band_Nm[5] + kNoise_Nm);
   EXPECT_GT(st.last.tau_ext_est_Nm[5], 1.5);
+}
+
+// A smooth move of every joint (q0 + A_j (1 - cos(pi t / T)) / 2), then at rest at its end.
+// Every joint moves: a joint at rest has its static friction in its band (docs/physics.md X6),
+// tens of N at the flange on the heavy joints, which no contact below it can exceed.
+class MoveTrajectory : public JointTrajectory {
+ public:
+  MoveTrajectory(const std::array<double, kJ>& q0, const std::array<double, kJ>& amplitude_rad, double duration_s)
+      : q0_(q0), a_(amplitude_rad), T_(duration_s) {}
+  double duration_s() const noexcept override { return T_; }
+  void sample(double t_s, double* q, double* dq, double* ddq, int n) const noexcept override {
+    const double t = std::clamp(t_s, 0.0, T_), w = M_PI / T_;
+    const bool moving = t_s < T_;
+    for (int j = 0; j < n; ++j) {
+      q[j] = q0_[j] + a_[j] * (1.0 - std::cos(w * t)) / 2.0;
+      dq[j] = moving ? a_[j] * w * std::sin(w * t) / 2.0 : 0.0;
+      ddq[j] = moving ? a_[j] * w * w * std::cos(w * t) / 2.0 : 0.0;
+    }
+  }
+
+ private:
+  std::array<double, kJ> q0_, a_;
+  double T_;
+};
+
+// Hold for 0.3 s, then play (or identify) a 2 s move of every joint (J1 0.4 rad, ...).
+void start_motion(Rig& rig, CommandKind kind) {
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold));
+  rig.run(300);
+  std::array<double, kJ> q0{};
+  for (int j = 0; j < rig.model->joints(); ++j) q0[j] = rig.q(j);
+  Command c;
+  c.kind = kind;
+  c.trajectory = new MoveTrajectory(q0, {0.4, 0.2, -0.3, 0.3, 0.2, 0.3}, 2.0);
+  ASSERT_TRUE(rig.send(c).ok);
+  ASSERT_EQ(rig.cycle->mode(), kind == CommandKind::play ? Mode::playback : Mode::identify);
+}
+
+model::Vec6 force(double fx, double fy, double fz) {
+  model::Vec6 w = model::Vec6::Zero();
+  w << fx, fy, fz, 0.0, 0.0, 0.0;
+  return w;
+}
+
+// cos of the angle between the estimated and the applied force.
+double alignment(const ContactReport& c, const model::Vec6& applied) {
+  const Eigen::Vector3d est(c.F_N[0], c.F_N[1], c.F_N[2]);
+  return est.dot(applied.head<3>()) / (est.norm() * applied.head<3>().norm());
+}
+
+TEST(CycleContact, a_free_playback_and_identify_complete_without_a_detection) {
+  for (CommandKind kind : {CommandKind::play, CommandKind::identify}) {
+    Rig rig;
+    start_motion(rig, kind);
+    double max_force_N = 0.0;
+    for (int k = 0; k < 2200; ++k) {
+      rig.run(1);
+      const Eigen::Vector3d F(rig.last.wrench_est[0], rig.last.wrench_est[1], rig.last.wrench_est[2]);
+      max_force_N = std::max(max_force_N, F.norm());
+    }
+    EXPECT_EQ(rig.find(EventKind::contact), nullptr) << "max |F| " << max_force_N << " N";
+    EXPECT_NE(rig.find(EventKind::trajectory_done), nullptr);
+    EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+    EXPECT_EQ(rig.status().contact.kind, ContactKind::none);
+    EXPECT_TRUE(std::isfinite(rig.last.wrench_condition));
+  }
+}
+
+TEST(CycleContact, a_push_in_playback_or_identify_stops_in_hold_with_the_estimated_force) {
+  for (CommandKind kind : {CommandKind::play, CommandKind::identify}) {
+    Rig rig;
+    start_motion(rig, kind);
+    rig.run(600);  // moving
+    // A 60 N push at the flange, sideways and down (thesis 001 9.2 detects 20 N).
+    const model::Vec6 push = force(0.0, 45.0, -40.0);
+    rig.plant->set_external_wrench(push);
+    int cycles = 0;
+    while (rig.cycle->mode() != Mode::hold && cycles < 500) {
+      rig.run(1);
+      ++cycles;
+    }
+    ASSERT_EQ(rig.cycle->mode(), Mode::hold)
+        << "no detection: F " << rig.last.wrench_est[0] << " " << rig.last.wrench_est[1] << " " << rig.last.wrench_est[2]
+        << " band " << rig.last.wrench_band[0] << " " << rig.last.wrench_band[1] << " " << rig.last.wrench_band[2]
+        << " cond " << rig.last.wrench_condition;
+    const Event* e = rig.find(EventKind::contact);
+    ASSERT_NE(e, nullptr);
+    // The observer follows the step as 1 - exp(-K t) (K = 50 1/s: 20 ms); (CD2) fires once it
+    // exceeds 20 N plus the band of the moving arm (about 30 N here): 2-3 time constants.
+    std::printf("%s: 60 N step detected after %d ms (%s), |F| %.1f +- %.1f N\n", kind == CommandKind::play ? "playback" : "identify",
+                cycles, std::string(contact_kind_name(e->contact.kind)).c_str(), e->contact.force_N, e->contact.force_band_N);
+    EXPECT_LE(cycles, 100);
+    EXPECT_NE(e->contact.kind, ContactKind::none);
+    EXPECT_NE(e->reason.find("contact"), std::string_view::npos) << e->reason;
+    EXPECT_GT(alignment(e->contact, push), 0.8) << e->contact.F_N[0] << " " << e->contact.F_N[1] << " " << e->contact.F_N[2];
+    EXPECT_EQ(rig.find(EventKind::trajectory_done), nullptr);  // stopped, not finished
+    const Status st = rig.status();
+    EXPECT_EQ(st.contact.kind, e->contact.kind);  // latched in status
+    EXPECT_EQ(st.contact.F_N, e->contact.F_N);
+    // It stays in hold against the push: no motion resumes by itself.
+    rig.run(500);
+    EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+  }
+}
+
+TEST(CycleContact, teach_takes_the_hand_below_the_guiding_threshold_and_stops_beyond_it) {
+  Rig rig;
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold));
+  rig.run(300);
+  rig.keepalive();
+  ASSERT_TRUE(rig.mode(Mode::teach));
+  auto run_teach = [&](int cycles) {
+    for (int k = 0; k < cycles && rig.cycle->mode() == Mode::teach; ++k) {
+      if (k % 20 == 0) rig.keepalive();
+      rig.run(1);
+    }
+  };
+  // 40 N: a contact in playback (20 N), a guiding hand in teach (150 N).
+  const model::Vec6 hand = force(0.0, 40.0, 0.0);
+  rig.plant->set_external_wrench(hand);
+  double max_est_N = 0.0;
+  for (int k = 0; k < 300 && rig.cycle->mode() == Mode::teach; ++k) {
+    run_teach(1);
+    max_est_N = std::max(max_est_N, std::hypot(rig.last.wrench_est[0], rig.last.wrench_est[1], rig.last.wrench_est[2]));
+  }
+  EXPECT_EQ(rig.cycle->mode(), Mode::teach) << (rig.find(EventKind::contact) ? rig.find(EventKind::contact)->reason : "");
+  EXPECT_GT(max_est_N, rig.model->contact().force_threshold_N);  // above the playback threshold
+  EXPECT_EQ(rig.find(EventKind::contact), nullptr);
+  // Far beyond the guiding threshold: a collision while guiding.
+  const model::Vec6 hit = force(0.0, 400.0, 0.0);
+  rig.plant->set_external_wrench(hit);
+  run_teach(200);
+  EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+  const Event* e = rig.find(EventKind::contact);
+  ASSERT_NE(e, nullptr);
+  EXPECT_GT(alignment(e->contact, hit), 0.8);
+  if (e->contact.kind == ContactKind::force) {
+    EXPECT_EQ(e->contact.threshold, rig.model->contact().teach_force_threshold_N);
+  }
+}
+
+TEST(CycleContact, force_limited_playback_stops_above_the_maximum_contact_force) {
+  Rig rig([](model::RobotDescription& d) {
+    d.contact.force_threshold_N = 500.0;  // detection out of the way: only the limit acts
+    d.contact.teach_force_threshold_N = 500.0;
+    for (auto& j : d.joints) j.compensation.contact_threshold_Nm = 4000.0;
+    d.contact.max_force_N = 30.0;
+  });
+  start_motion(rig, CommandKind::play);
+  rig.run(600);
+  const model::Vec6 push = force(0.0, 0.0, -60.0);
+  rig.plant->set_external_wrench(push);
+  rig.run(300);
+  EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+  const Event* e = rig.find(EventKind::contact);
+  ASSERT_NE(e, nullptr);
+  EXPECT_EQ(e->contact.kind, ContactKind::force_limit);
+  EXPECT_EQ(e->contact.threshold, 30.0);
+  EXPECT_GT(e->contact.force_N, 30.0);
+  EXPECT_NE(e->reason.find("force limit"), std::string_view::npos) << e->reason;
+}
+
+TEST(CycleContact, the_flange_wrench_reads_a_push_in_hold_with_its_band_and_condition) {
+  Rig rig;
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold));
+  rig.run(500);
+  const model::Vec6 push = force(30.0, 0.0, -20.0);
+  for (int k = 1; k <= 1000; ++k) {  // ramped, as a hand would
+    rig.plant->set_external_wrench(push * std::min(k / 500.0, 1.0));
+    rig.run(1);
+  }
+  const Status st = rig.status();
+  EXPECT_EQ(st.last.mode, Mode::hold);
+  EXPECT_TRUE(std::isfinite(st.last.wrench_condition));
+  EXPECT_GT(st.last.wrench_condition, 1.0);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_GE(st.last.wrench_band[i], 0.0);
+    // Within its band plus the observer's noise allowance, per axis.
+    EXPECT_NEAR(st.last.wrench_est[i], push[i], st.last.wrench_band[i] + 5.0) << "axis " << i;
+  }
+  EXPECT_EQ(rig.last.wrench_est, st.last.wrench_est);  // telemetry carries it too
 }
 
 }  // namespace

@@ -2,7 +2,7 @@
 // refusals, the enabling keepalive, faults and reset, the paper's teaching acceptance
 // (a push of 40 % of the Coulomb torque moves a joint in teach, not in hold; released at
 // speed it stops with k = 0.9 and, the guarantee capping k, with k = 1.0), and no allocation
-// in any mode.
+// in any mode (the external-torque estimate and flange wrench every cycle, a contact stop).
 #include "daemon/cycle.hpp"
 
 #include "alloc_counter.hpp"
@@ -835,6 +835,7 @@ TEST(Cycle, step_allocates_nothing_in_any_mode) {
   unsigned modes2 = 0;
   std::size_t allocations2 = 0;
   const std::function<void()> each2 = [&] { modes2 |= 1u << static_cast<unsigned>(rig2.cycle->mode()); };
+  bool contact_stopped = false;
   {
     Command p;
     p.kind = CommandKind::play;
@@ -842,7 +843,15 @@ TEST(Cycle, step_allocates_nothing_in_any_mode) {
     p.seq = ++rig2.seq;
     rig2.cycle->commands().push(p);
     ff::testing::AllocationScope scope;
-    rig2.run(400, each2);
+    rig2.run(100, each2);
+    // A collision in playback (daemon/contact_check.hpp): detected, event, hold, this cycle.
+    Eigen::Matrix<double, 6, 1> hit = Eigen::Matrix<double, 6, 1>::Zero();
+    hit[2] = -300.0;
+    rig2.plant->set_external_wrench(hit);
+    rig2.run(100, each2);
+    contact_stopped = rig2.cycle->mode() == Mode::hold;
+    rig2.plant->set_external_wrench(Eigen::Matrix<double, 6, 1>::Zero());
+    rig2.run(200, each2);
     p.kind = CommandKind::identify;
     p.trajectory = ident;
     p.seq = ++rig2.seq;
@@ -861,6 +870,8 @@ TEST(Cycle, step_allocates_nothing_in_any_mode) {
     EXPECT_NE(modes2 & (1u << static_cast<unsigned>(m)), 0u) << mode_name(m) << " never entered";
   EXPECT_TRUE(locked_in_teach);
   EXPECT_TRUE(recovery_in_teach);
+  EXPECT_TRUE(contact_stopped);
+  EXPECT_NE(rig2.status().contact.kind, ContactKind::none);
   EXPECT_EQ(allocations, 0u);
   EXPECT_EQ(allocations2, 0u);
 }

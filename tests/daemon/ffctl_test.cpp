@@ -200,6 +200,14 @@ TEST(Ffctl, watch_once_prints_one_table) {
   EXPECT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.out.find("pos[deg]"), std::string::npos);
   EXPECT_EQ(r.out.find("\x1b["), std::string::npos);  // no escapes with --once
+  // The estimated flange wrench (issue 11): force and moment with their band and the condition.
+  const std::size_t w = r.out.find("wrench F ");
+  ASSERT_NE(w, std::string::npos) << r.out;
+  const std::string line = r.out.substr(w, r.out.find('\n', w) - w);
+  EXPECT_NE(line.find(" N  +- "), std::string::npos) << line;
+  EXPECT_NE(line.find(" Nm  +- "), std::string::npos) << line;
+  EXPECT_NE(line.find("cond "), std::string::npos) << line;
+  EXPECT_EQ(line.find("nan"), std::string::npos) << line;  // every number came from status
 }
 
 TEST(Ffctl, watch_exits_1_when_the_daemon_goes_away_and_0_on_ctrl_c) {

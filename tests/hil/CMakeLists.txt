@@ -8,7 +8,7 @@ target_include_directories(ff_hil_process PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 ff_set_warnings(ff_hil_process)
 
 ff_add_test(hil_daemon_test SOURCES daemon_hil_test.cpp
-            LIBS ff_hil_process ff_log nlohmann_json::nlohmann_json LABELS hil SERIAL)
+            LIBS ff_hil_process ff_log ff_config nlohmann_json::nlohmann_json LABELS hil SERIAL)
 target_compile_definitions(hil_daemon_test PRIVATE
   FORCEFREED_EXE="$<TARGET_FILE:forcefreed>" FFSIM_EXE="$<TARGET_FILE:ffsim>" FFCTL_EXE="$<TARGET_FILE:ffctl>")
 add_dependencies(hil_daemon_test forcefreed ffsim ffctl)

@@ -8,7 +8,9 @@
 // The fault budgets are relaxed (--max-missed 200, --overrun-budget 1000) because CTest runs
 // these next to other tests on shared machines without PREEMPT_RT; the data-lost fault is
 // still provoked and checked.
+#include "config/robot_loader.hpp"
 #include "log/log_v1.hpp"
+#include "model/kinematics.hpp"
 #include "process.hpp"
 
 #include <gtest/gtest.h>
@@ -337,6 +339,12 @@ TEST(Hil, the_recorder_logs_every_cycle) {
   EXPECT_EQ(l.joints, 6);
   // No cycle missing: the cycle counter runs without gaps from the first row to the last.
   EXPECT_EQ(static_cast<std::size_t>(l.seq.back() - l.seq.front() + 1), l.rows);
+  // The estimates (issue 11): tau_ext_est{j}_Nm and the flange wrench, every row.
+  ASSERT_TRUE(l.has_tau_ext_est());
+  ASSERT_TRUE(l.has_wrench_est());
+  EXPECT_EQ(l.tau_ext_est_Nm.size(), 6u);
+  EXPECT_EQ(l.wrench_est.size(), 6u);
+  EXPECT_EQ(l.wrench_est[0].size(), l.rows);
   std::printf("recorded %zu cycles in 3 s, seq %lld..%lld, no gaps\n", l.rows, static_cast<long long>(l.seq.front()),
               static_cast<long long>(l.seq.back()));
 }
@@ -670,6 +678,128 @@ TEST(Hil, a_drive_fault_other_than_communication_survives_a_restart) {
   const std::vector<std::string> st = sim_drive_states(rig);
   ASSERT_EQ(st.size(), 6u);
   EXPECT_EQ(st[2], "fault");
+}
+
+// Issue 11: a playback into a wall (ffsim ctl wall: a spring-damper plane, emulator.hpp
+// "Wall") stops in hold with a contact event whose estimated force points along the wall's
+// normal, with the penetration and the contact force bounded; the same playback without the
+// wall completes with no detection. Every joint moves (a joint at rest hides tens of N behind
+// its static friction band, docs/physics.md X6).
+struct WallPath {
+  Eigen::Vector3d start_m, end_m;  // flange, base frame
+  std::string waypoint;            // the file name in the waypoint folder
+};
+
+constexpr double kWallStartDeg[6] = {0, 0, 0, 0, 45, 0};
+constexpr double kWallMoveDeg[6] = {20, 15, -15, 20, 15, 20};
+
+RigOptions wall_rig_options() {
+  RigOptions o;
+  o.sim_args = {"--initial-deg", "0,0,0,0,45,0"};
+  return o;
+}
+
+// Hold, the waypoint file written into the daemon's waypoint folder and loaded, and the
+// flange at both ends (forward kinematics of the robot file: the demo plant's geometry).
+WallPath prepare_wall_path(Rig& rig) {
+  EXPECT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+  EXPECT_TRUE(rig.wait_mode("hold"));
+  std::this_thread::sleep_for(500ms);
+  const auto r = config::load_robot_file(kSrc + "/config/robots/industrial-6kg-1400mm.yaml");
+  if (!r.robot) throw std::runtime_error("robot file");
+  std::string err;
+  const auto m = model::Model::build(*r.robot, &err);
+  if (!m) throw std::runtime_error(err);
+  model::Workspace ws(*m);
+  model::VecJ q(6);
+  json pts = json::array(), pt = json::array();
+  WallPath w;
+  for (int j = 0; j < 6; ++j) q[j] = kWallStartDeg[j] * M_PI / 180.0;
+  model::forward_kinematics(*m, ws, q);
+  w.start_m = ws.base_T_flange.translation();
+  for (int j = 0; j < 6; ++j) {
+    q[j] = (kWallStartDeg[j] + kWallMoveDeg[j]) * M_PI / 180.0;
+    pt.push_back(q[j]);
+  }
+  pts.push_back(pt);
+  model::forward_kinematics(*m, ws, q);
+  w.end_m = ws.base_T_flange.translation();
+  w.waypoint = "wall-path";
+  std::ofstream(rig.dir.path() + "/waypoints/" + w.waypoint + ".json")
+      << json{{"format", "forcefree waypoints v1"}, {"unit", "rad"}, {"joints", 6}, {"waypoints", pts}}.dump();
+  const RunResult load = rig.ffctl({"waypoint", "load", w.waypoint});
+  EXPECT_EQ(load.rc, 0) << load.out << load.err;
+  return w;
+}
+
+// Plays the loaded path and waits for the end of the motion (hold again), at most 15 s.
+json play_and_wait(Rig& rig) {
+  const RunResult play = rig.ffctl({"play", "--speed", "0.5"});
+  EXPECT_EQ(play.rc, 0) << play.out << play.err;
+  EXPECT_TRUE(rig.wait_mode("playback", 3s)) << rig.events();
+  EXPECT_TRUE(rig.wait_mode("hold", 15s)) << rig.events();
+  return json::parse(rig.ffctl({"--json", "events", "256"}).out, nullptr, false);
+}
+
+const json* find_event(const json& events, const std::string& kind) {
+  if (!events.is_object() || !events.contains("events")) return nullptr;
+  for (const json& e : events["events"])
+    if (e.value("kind", "") == kind) return &e;
+  return nullptr;
+}
+
+TEST(Hil, a_playback_without_the_wall_completes_with_no_contact_detected) {
+  Rig rig(wall_rig_options());
+  const WallPath w = prepare_wall_path(rig);
+  const json events = play_and_wait(rig);
+  EXPECT_NE(find_event(events, "trajectory_done"), nullptr) << rig.events();
+  EXPECT_EQ(find_event(events, "contact"), nullptr) << rig.events();
+  EXPECT_TRUE(rig.status()["contact"].is_null());
+  const json st = json::parse(rig.sim({"state"}).out, nullptr, false);
+  const Eigen::Vector3d end(st["flange_m"][0].get<double>(), st["flange_m"][1].get<double>(), st["flange_m"][2].get<double>());
+  std::printf("free playback: flange moved %.3f m, ended %.4f m from the planned end\n", (w.end_m - w.start_m).norm(),
+              (end - w.end_m).norm());
+  EXPECT_LT((end - w.end_m).norm(), 0.01);
+}
+
+TEST(Hil, a_playback_into_a_wall_stops_in_hold_with_the_contact_force_along_its_normal) {
+  Rig rig(wall_rig_options());
+  const WallPath w = prepare_wall_path(rig);
+  // The wall across the path, 40 % of the way, facing the start.
+  const Eigen::Vector3d chord = w.end_m - w.start_m;
+  const Eigen::Vector3d normal = -chord.normalized(), point = w.start_m + 0.4 * chord;
+  char p[96], n[96];
+  std::snprintf(p, sizeof p, "%.6f,%.6f,%.6f", point.x(), point.y(), point.z());
+  std::snprintf(n, sizeof n, "%.6f,%.6f,%.6f", normal.x(), normal.y(), normal.z());
+  const RunResult wall = rig.sim({"wall", "--point", p, "--normal", n, "--stiffness", "20000", "--damping", "200"});
+  ASSERT_EQ(wall.rc, 0) << wall.out << wall.err;
+  const json events = play_and_wait(rig);
+  const json* contact = find_event(events, "contact");
+  ASSERT_NE(contact, nullptr) << rig.events();
+  EXPECT_EQ(find_event(events, "trajectory_done"), nullptr) << rig.events();
+  const json s = rig.status();
+  EXPECT_EQ(s.value("mode", ""), "hold");
+  ASSERT_TRUE(s["contact"].is_object()) << s.dump();
+  const json& c = (*contact)["contact"];
+  const Eigen::Vector3d F(c["F_N"][0].get<double>(), c["F_N"][1].get<double>(), c["F_N"][2].get<double>());
+  const double along = F.dot(normal) / F.norm();
+  const json st = json::parse(rig.sim({"state"}).out, nullptr, false);
+  const double pen = st["wall"]["max_penetration_m"].get<double>(), fmax = st["wall"]["max_force_N"].get<double>();
+  std::printf("wall: detected %s, estimate |F| %.1f +- %.1f N, cos to the normal %.3f; true peak %.1f N, "
+              "penetration %.1f mm; trajectory at %.2f of %.2f s\n",
+              c.value("kind", "?").c_str(), c["force_N"].get<double>(), c["force_band_N"].get<double>(), along, fmax,
+              pen * 1e3, s["trajectory"]["t_s"].get<double>(), s["trajectory"]["duration_s"].get<double>());
+  EXPECT_GT(along, 0.8) << c.dump();
+  // Bounded: the arm stopped within a few mm of the wall, with a force of the order of the
+  // detection's (not the drives' full torque against a stiff wall).
+  EXPECT_LT(pen, 0.02);
+  EXPECT_LT(fmax, 400.0);
+  EXPECT_LT(s["trajectory"]["t_s"].get<double>(), s["trajectory"]["duration_s"].get<double>());
+  // Still holding, not pushing on: 1 s later the contact force is no larger.
+  std::this_thread::sleep_for(1s);
+  const json st2 = json::parse(rig.sim({"state"}).out, nullptr, false);
+  EXPECT_EQ(rig.status().value("mode", ""), "hold");
+  EXPECT_LE(st2["wall"]["max_force_N"].get<double>(), fmax + 1e-9);
 }
 
 }  // namespace

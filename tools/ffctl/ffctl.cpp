@@ -271,6 +271,40 @@ std::string notes(const json& s) {
   return o;
 }
 
+// The estimated flange wrench (status "wrench", daemon/PROTOCOL.md): force and moment with
+// their +- band and the Jacobian's condition number, e.g.
+//   wrench F    0.3  -34.1    1.0 N  +-  2.1   1.8   0.9   M   0.1  -0.2   0.0 Nm  +-  0.3   0.3   0.2   cond 42
+// and the latest contact detection, if any.
+std::string wrench_lines(const json& s) {
+  if (!s.contains("wrench") || !s["wrench"].is_object()) return "";
+  const json& w = s["wrench"];
+  auto at = [&](const char* k, std::size_t i) {
+    return w.contains(k) && w[k].is_array() && w[k].size() > i && w[k][i].is_number() ? w[k][i].get<double>() : std::nan("");
+  };
+  char line[320];
+  const json& c = w.value("condition", json());
+  char cond[32];
+  if (c.is_number()) std::snprintf(cond, sizeof cond, "%.0f", c.get<double>());
+  else std::snprintf(cond, sizeof cond, "inf (singular)");
+  std::snprintf(line, sizeof line,
+                "wrench F %7.1f %7.1f %7.1f N  +- %5.1f %5.1f %5.1f   M %6.2f %6.2f %6.2f Nm  +- %5.2f %5.2f %5.2f   cond %s
+",
+                at("F_N", 0), at("F_N", 1), at("F_N", 2), at("F_band_N", 0), at("F_band_N", 1), at("F_band_N", 2),
+                at("M_Nm", 0), at("M_Nm", 1), at("M_Nm", 2), at("M_band_Nm", 0), at("M_band_Nm", 1), at("M_band_Nm", 2),
+                cond);
+  std::string o = line;
+  if (s.contains("contact") && s["contact"].is_object()) {
+    const json& k = s["contact"];
+    std::snprintf(line, sizeof line, "last contact (cycle %llu): %s, |F| %.1f +- %.1f N, J%d %.1f +- %.1f Nm, threshold %.1f
+",
+                  static_cast<unsigned long long>(k.value("cycle", 0ull)), k.value("kind", "?").c_str(), num(k, "force_N"),
+                  num(k, "force_band_N"), k["joint"].is_number() ? k["joint"].get<int>() : 0, num(k, "tau_ext_Nm"),
+                  num(k, "tau_band_Nm"), num(k, "threshold"));
+    o += line;
+  }
+  return o;
+}
+
 // Who holds the enabling device: "NAME (pid P, uid U)" from the daemon's peer record, else the
 // server's client number.
 std::string holder(const json& en) {
@@ -321,6 +355,7 @@ std::string table(const json& s) {
                   num(j, "current_model_A"), num(j, "temp_C"), flags.c_str());
     o << line;
   }
+  o << wrench_lines(s);
   o << notes(s);
   return o.str();
 }
