@@ -142,7 +142,7 @@ const Rejection kRejections[] = {
     {"rejects_k_zero", "k_zero.yaml", 17, 19, "expected 'k' in (0, 1], got 0"},
     {"rejects_k_above_one", "k_above_one.yaml", 17, 19, "expected 'k' in (0, 1], got 1.5"},
     {"rejects_a_zero_contact_force_threshold", "contact_force_threshold_zero.yaml", 17, 30,
-     "expected 'force_threshold_N' in (0, 1000], got 0"},
+     "expected 'force_threshold_N' in (0, 1000] N, got 0"},
     {"rejects_a_guiding_threshold_below_the_playback_one", "contact_teach_threshold_below_playback.yaml", 17, 59,
      "expected teach_force_threshold_N >= force_threshold_N (50 N)"},
     {"rejects_absurd_contact_threshold", "absurd_contact_threshold.yaml", 17, 42,

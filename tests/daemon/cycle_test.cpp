@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <limits>
 #include <memory>
 #include <sys/resource.h>
@@ -31,9 +32,10 @@ struct Rig {
   std::int64_t now = 1'000'000'000;
   std::uint32_t seq = 0;
 
-  explicit Rig(const model::VecJ* q0 = nullptr) {
-    const auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
+  explicit Rig(const model::VecJ* q0 = nullptr, const std::function<void(model::RobotDescription&)>& tweak = nullptr) {
+    auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
     if (!r.plant) throw std::runtime_error(config::format_errors(r.errors));
+    if (tweak) tweak(r.plant->model);
     std::string err;
     if (!config::build_plant(*r.plant, model, truth, &err)) throw std::runtime_error(err);
     plant = std::make_unique<model::PlantSim>(*truth, r.plant->options);
@@ -610,8 +612,16 @@ struct DragResult {
   double dragged_peak_deg_s = 0.0;
   std::array<double, kJ> lock_dev_deg{};
 };
+// The hand here is a joint torque that keeps the joint at 30 deg/s against the teach speed
+// limit's damping: up to several Coulomb torques (dragging J2 with J3 locked reads as 260 N at
+// the flange), beyond the guiding thresholds of the contact detection (docs/teaching.md
+// section 6), which would end teach. This test is about the locks: the thresholds are raised
+// out of its way.
 DragResult drag_with_locks(int dragged, JointMask locks) {
-  Rig rig;
+  Rig rig(nullptr, [](model::RobotDescription& d) {
+    d.contact.teach_force_threshold_N = 2000.0;
+    d.contact.teach_joint_ratio = 100.0;
+  });
   enter_mode(rig, Mode::teach);
   for (int j = 0; j < rig.model->joints(); ++j) {
     if (locks & joint_bit(j)) {
@@ -843,20 +853,20 @@ TEST(Cycle, step_allocates_nothing_in_any_mode) {
     p.seq = ++rig2.seq;
     rig2.cycle->commands().push(p);
     ff::testing::AllocationScope scope;
+    rig2.run(400, each2);
+    p.kind = CommandKind::identify;
+    p.trajectory = ident;
+    p.seq = ++rig2.seq;
+    rig2.cycle->commands().push(p);
     rig2.run(100, each2);
-    // A collision in playback (daemon/contact_check.hpp): detected, event, hold, this cycle.
+    // A collision in identify (daemon/contact_check.hpp): detected, event, hold, this cycle.
     Eigen::Matrix<double, 6, 1> hit = Eigen::Matrix<double, 6, 1>::Zero();
     hit[2] = -300.0;
     rig2.plant->set_external_wrench(hit);
     rig2.run(100, each2);
     contact_stopped = rig2.cycle->mode() == Mode::hold;
     rig2.plant->set_external_wrench(Eigen::Matrix<double, 6, 1>::Zero());
-    rig2.run(200, each2);
-    p.kind = CommandKind::identify;
-    p.trajectory = ident;
-    p.seq = ++rig2.seq;
-    rig2.cycle->commands().push(p);
-    rig2.run(400, each2);
+    rig2.run(100, each2);
     allocations2 = scope.count();
   }
   CommandReply r;

@@ -70,12 +70,20 @@ TEST(PendantServer, status_has_the_documented_keys) {
   LineClient c(rig.pendant);
   const json s = status_of(c);
   for (const char* k : {"mode", "fault_causes", "fault_latched", "k", "speed_scale", "enabling", "trajectory", "gravity", "drives", "rt",
-                        "recorder", "server", "cycle", "t_ns", "age_ms", "waypoints"})
+                        "recorder", "server", "cycle", "t_ns", "age_ms", "waypoints", "wrench", "contact"})
     EXPECT_TRUE(s.contains(k)) << k;
+  // The flange wrench (issue 11): three-vectors with their band, and the condition number.
+  for (const char* k : {"F_N", "M_Nm", "F_band_N", "M_band_Nm"}) {
+    ASSERT_TRUE(s["wrench"][k].is_array()) << k;
+    EXPECT_EQ(s["wrench"][k].size(), 3u) << k;
+  }
+  EXPECT_EQ(s["wrench"]["point"], "flange");
+  EXPECT_TRUE(s["wrench"].contains("condition"));
+  EXPECT_TRUE(s["contact"].is_null());  // no detection yet
   EXPECT_EQ(s["mode"], "disabled");
   ASSERT_EQ(s["drives"].size(), 6u);
   for (const char* k : {"joint", "name", "node", "state", "q_rad", "dq_rad_s", "current_A", "current_model_A", "temp_C",
-                        "tau_cmd_Nm", "fresh", "locked", "enabled", "drive_fault", "flags", "static_friction", "limits"})
+                        "tau_cmd_Nm", "tau_ext_est_Nm", "tau_ext_band_Nm", "fresh", "locked", "enabled", "drive_fault", "flags", "static_friction", "limits"})
     EXPECT_TRUE(s["drives"][0].contains(k)) << k;
   EXPECT_EQ(s["drives"][0]["joint"], 1);
   EXPECT_EQ(s["drives"][0]["name"], "J1");

@@ -10,6 +10,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <sys/resource.h>
 
 #include <csignal>
@@ -69,6 +71,18 @@ TEST(Recorder, every_cycle_is_in_the_log_and_the_log_reads_back) {
   EXPECT_EQ(l.joints, 6);
   EXPECT_EQ(l.effort_kind, log::EffortKind::current_A);
   EXPECT_EQ(l.seq.back() - l.seq.front(), kCycles - 1);
+  // Issue 11: the external-torque estimate and the flange wrench, every row, as the cycle
+  // published them (the last row is the status's last sample, to the log's 9 digits).
+  ASSERT_TRUE(l.has_tau_ext_est());
+  ASSERT_TRUE(l.has_wrench_est());
+  ASSERT_EQ(l.tau_ext_est_Nm.size(), 6u);
+  ASSERT_EQ(l.wrench_est.size(), 6u);
+  Status status;
+  ASSERT_TRUE(rig.cycle->status().load(status));
+  for (int j = 0; j < 6; ++j)
+    EXPECT_NEAR(l.tau_ext_est_Nm[j].back(), status.last.tau_ext_est_Nm[j], 1e-7 * (1 + std::abs(status.last.tau_ext_est_Nm[j])));
+  for (int i = 0; i < 6; ++i)
+    EXPECT_NEAR(l.wrench_est[i].back(), status.last.wrench_est[i], 1e-7 * (1 + std::abs(status.last.wrench_est[i])));
 }
 
 TEST(Recorder, a_stalled_recorder_loses_samples_visibly_and_the_cycle_goes_on) {

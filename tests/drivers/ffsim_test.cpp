@@ -473,6 +473,50 @@ TEST(Ffsim, ctl_ramp_wrench_and_ambient_reach_the_plant) {
   EXPECT_GT(json::parse(rig.ctl_json(R"({"cmd":"state"})"))["temperature_C"][0].get<double>(), t0);
 }
 
+// Issue 11: ctl wall, a spring-damper plane (emulator.hpp "Wall", W1): a flange 5 mm inside
+// it is pushed out along the normal with k d, through the flange-wrench path (tau_ext), the
+// state reports penetration and force, and off / release remove it.
+TEST(Ffsim, ctl_wall_pushes_a_penetrating_flange_out_along_its_normal) {
+  fftest::FfsimRig rig;
+  ASSERT_TRUE(rig.io) << rig.error;
+  ASSERT_TRUE(rig.io->bring_up(rig.error)) << rig.error;
+  drivers::Actuals a{};
+  drivers::Targets in{};
+  for (int k = 0; k < 5; ++k) (void)rig.cycle(a, in);
+  EXPECT_EQ(json::parse(rig.ctl_json(R"({"cmd":"wall","offset":[0,0,0.005]})"))["ok"], false);  // no normal
+  EXPECT_EQ(json::parse(rig.ctl_json(R"({"cmd":"wall","offset":[0,0,0.005],"normal":[0,0,0]})"))["ok"], false);
+  EXPECT_EQ(json::parse(rig.ctl_json(R"({"cmd":"wall","offset":[0,0,0.005],"normal":[0,0,1],"stiffness":-1})"))["ok"], false);
+  const json set = json::parse(rig.ctl_json(R"({"cmd":"wall","offset":[0,0,0.005],"normal":[0,0,2],"stiffness":10000,"damping":0})"));
+  ASSERT_EQ(set["ok"], true) << set.dump();
+  EXPECT_NEAR(set["normal"][2].get<double>(), 1.0, 1e-12);  // normalised
+  for (int k = 0; k < 3; ++k) (void)rig.cycle(a, in);
+  const json st = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  const json& w = st["wall"];
+  ASSERT_TRUE(w["active"].get<bool>());
+  EXPECT_NEAR(w["penetration_m"].get<double>(), 0.005, 5e-4) << w.dump();  // the braked arm barely moves
+  EXPECT_NEAR(w["force_N"][2].get<double>(), 10000.0 * w["penetration_m"].get<double>(), 1e-6);
+  EXPECT_EQ(w["force_N"][0].get<double>(), 0.0);
+  EXPECT_GE(w["max_force_N"].get<double>(), w["force_N"][2].get<double>());
+  double sum = 0;
+  for (int j = 0; j < 6; ++j) sum += std::abs(st["tau_ext_Nm"][j].get<double>());
+  EXPECT_GT(sum, 5.0);  // 50 N up at the flange, through the joints
+  ASSERT_EQ(json::parse(rig.ctl_json(R"({"cmd":"wall","off":true})"))["ok"], true);
+  for (int k = 0; k < 2; ++k) (void)rig.cycle(a, in);
+  const json off = json::parse(rig.ctl_json(R"({"cmd":"state"})"));
+  EXPECT_FALSE(off["wall"]["active"].get<bool>());
+  for (int j = 0; j < 6; ++j) EXPECT_EQ(off["tau_ext_Nm"][j].get<double>(), 0.0);
+  // The CLI words build the same request.
+  std::string req, err;
+  ASSERT_TRUE(ffsim::ctl_args_to_json({"wall", "--offset", "0,0,0.01", "--normal", "0,0,1", "--stiffness", "2e4"}, req, err)) << err;
+  const json r = json::parse(req);
+  EXPECT_EQ(r["cmd"], "wall");
+  EXPECT_EQ(r["stiffness"], 20000.0);
+  EXPECT_EQ(r["normal"][2], 1.0);
+  EXPECT_TRUE(ffsim::ctl_args_to_json({"wall", "off"}, req, err));
+  EXPECT_EQ(json::parse(req)["off"], true);
+  EXPECT_FALSE(ffsim::ctl_args_to_json({"wall", "--offset", "0,0,0.01"}, req, err));  // no normal
+}
+
 // The hand that lets go on simulated time (bench_teach's flap push): the torque is removed
 // at the first plant step past the speed, or after the duration, whatever the host's load.
 TEST(Ffsim, ctl_torque_lets_go_on_simulated_time_at_a_speed_or_after_a_duration) {

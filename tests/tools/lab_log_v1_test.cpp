@@ -346,6 +346,65 @@ TEST(LogV1, rejects_incomplete_optional_groups_duplicates_and_other_versions) {
   EXPECT_NE(ver.message().find("unsupported log format"), std::string::npos);
 }
 
+// Issue 11: forcefreed's recorder logs the estimates; the reader knows them, and logs
+// without them (every older log) read as before.
+TEST(LogV1, estimate_columns_round_trip_and_logs_without_them_read_as_before) {
+  std::string text;
+  {
+    char* buf = nullptr;
+    std::size_t len = 0;
+    std::FILE* f = ::open_memstream(&buf, &len);
+    ASSERT_NE(f, nullptr);
+    LogColumns cols;
+    cols.joints = 2;
+    cols.tau_ext_est = cols.wrench_est = true;
+    {
+      LogWriter w(f, cols);
+      EXPECT_EQ(w.header(),
+                "t_s,q1_rad,q2_rad,dq1_rad_s,dq2_rad_s,i1_A,i2_A,tau_ext_est1_Nm,tau_ext_est2_Nm,"
+                "f_ext_est_x_N,f_ext_est_y_N,f_ext_est_z_N,m_ext_est_x_Nm,m_ext_est_y_Nm,m_ext_est_z_Nm");
+      const double q[2] = {0.1, 0.2}, tau[2] = {1.5, -2.5}, wr[6] = {10, -20, 30, 1, -2, 3};
+      for (int i = 0; i < 3; ++i) {
+        LogRow r;
+        r.t_s = 0.001 * i;
+        r.q_rad = r.dq_rad_s = r.effort = q;
+        r.tau_ext_est_Nm = tau;
+        r.wrench_est = wr;
+        w.write(r);
+      }
+      LogRow bad;
+      bad.q_rad = bad.dq_rad_s = bad.effort = q;
+      bad.tau_ext_est_Nm = tau;
+      bad.wrench_est = std::span<const double>(wr, 3);
+      EXPECT_THROW(w.write(bad), std::invalid_argument);
+    }
+    std::fclose(f);
+    text.assign(buf, len);
+    std::free(buf);
+  }
+  const Log log = parse_log_v1(text, "est.csv");
+  ASSERT_TRUE(log.has_tau_ext_est());
+  ASSERT_TRUE(log.has_wrench_est());  // six columns on a 2-joint log: not "joint 6"
+  EXPECT_EQ(log.rows, 3u);
+  EXPECT_EQ(log.tau_ext_est_Nm[1][2], -2.5);
+  EXPECT_EQ(log.wrench_est[2][0], 30.0);
+  EXPECT_EQ(log.wrench_est[5][1], 3.0);
+  EXPECT_TRUE(log.ignored_columns.empty());
+  // Not wanted: not stored.
+  ReadOptions no;
+  no.load_ext_est = false;
+  const Log lean = parse_log_v1(text, "est.csv", no);
+  EXPECT_FALSE(lean.has_tau_ext_est() || lean.has_wrench_est());
+  // An old log: no estimate groups, nothing else changes.
+  const Log old = parse_log_v1(kHeader2 + "0,1,2,3,4,5,6\n", "old.csv");
+  EXPECT_FALSE(old.has_tau_ext_est() || old.has_wrench_est());
+  EXPECT_EQ(old.rows, 1u);
+  // Part of the wrench only: all six or none.
+  const LogError inc = expect_error("t_s,q1_rad,dq1_rad_s,i1_A,f_ext_est_x_N\n0,1,2,3,4\n");
+  EXPECT_EQ(inc.column(), 5u);
+  EXPECT_NE(inc.message().find("f_ext_est_y_N"), std::string::npos) << inc.what();
+}
+
 TEST(LogV1, rejects_empty_file_comment_only_file_and_header_only) {
   const LogError empty = expect_error("");
   EXPECT_EQ(empty.line(), 1u);

@@ -287,16 +287,14 @@ std::string wrench_lines(const json& s) {
   if (c.is_number()) std::snprintf(cond, sizeof cond, "%.0f", c.get<double>());
   else std::snprintf(cond, sizeof cond, "inf (singular)");
   std::snprintf(line, sizeof line,
-                "wrench F %7.1f %7.1f %7.1f N  +- %5.1f %5.1f %5.1f   M %6.2f %6.2f %6.2f Nm  +- %5.2f %5.2f %5.2f   cond %s
-",
+                "wrench F %7.1f %7.1f %7.1f N  +- %5.1f %5.1f %5.1f   M %6.2f %6.2f %6.2f Nm  +- %5.2f %5.2f %5.2f   cond %s\n",
                 at("F_N", 0), at("F_N", 1), at("F_N", 2), at("F_band_N", 0), at("F_band_N", 1), at("F_band_N", 2),
                 at("M_Nm", 0), at("M_Nm", 1), at("M_Nm", 2), at("M_band_Nm", 0), at("M_band_Nm", 1), at("M_band_Nm", 2),
                 cond);
   std::string o = line;
   if (s.contains("contact") && s["contact"].is_object()) {
     const json& k = s["contact"];
-    std::snprintf(line, sizeof line, "last contact (cycle %llu): %s, |F| %.1f +- %.1f N, J%d %.1f +- %.1f Nm, threshold %.1f
-",
+    std::snprintf(line, sizeof line, "last contact (cycle %llu): %s, |F| %.1f +- %.1f N, J%d %.1f +- %.1f Nm, threshold %.1f\n",
                   static_cast<unsigned long long>(k.value("cycle", 0ull)), k.value("kind", "?").c_str(), num(k, "force_N"),
                   num(k, "force_band_N"), k["joint"].is_number() ? k["joint"].get<int>() : 0, num(k, "tau_ext_Nm"),
                   num(k, "tau_band_Nm"), num(k, "threshold"));
