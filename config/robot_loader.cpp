@@ -268,6 +268,9 @@ constexpr Key kContactKeys[] = {
      .description = "joint thresholds (contact_threshold_Nm) x this while hand guiding"},
     {.name = "max_force_N", .unit = kNewton, .default_number = 0, .min = 0, .max = 1000,
      .description = "force-limited playback: |flange force| above this stops playback; 0: no limit"},
+    {.name = "confirm_ms", .unit = kMs, .default_number = 3, .min = 1, .max = 100,
+     .description = "a detection must hold this long in a row, on fresh drive data (a one-cycle "
+                    "measurement glitch is no contact)"},
 };
 constexpr Section kContact{"contact", kContactKeys,
                            "Contact detection and collision reaction (daemon/contact_check.hpp): a "
@@ -561,6 +564,7 @@ std::optional<RobotDescription> read_robot(const Node& root, Diagnostics& d,
   ct.teach_force_threshold_N = contact.number("teach_force_threshold_N");
   ct.teach_joint_ratio = contact.number("teach_joint_ratio");
   ct.max_force_N = contact.number("max_force_N");
+  ct.confirm_s = contact.number("confirm_ms");
   if (contact.clean() && ct.teach_force_threshold_N < ct.force_threshold_N)
     d.error(contact.where("teach_force_threshold_N"),
             "expected teach_force_threshold_N >= force_threshold_N (" + num(ct.force_threshold_N) +

@@ -19,7 +19,10 @@
 //                        (UR and Franka use a separate, higher limit while hand guiding)
 //   hold, disabled, fault  none (hold already stops; the estimate is reset on every mode change)
 // The first test that fires names the report's kind: a joint (the largest excess), else the
-// wrench, else the force limit.
+// wrench, else the force limit. A detection counts once a test has fired on every cycle for
+// contact.confirm_ms (3 ms) in a row, every drive's data fresh in each of them
+// (ContactConfirmation): a one-cycle measurement glitch (a velocity jump after a late TPDO
+// reads as a momentum impulse, tens of Nm for one cycle) is no contact.
 // RT: noexcept, no allocation.
 #pragma once
 
@@ -37,5 +40,21 @@ double joint_contact_threshold_Nm(const model::Model& m, int joint) noexcept;
 // the estimate either way (joint: the joint with the largest excess over its band).
 ContactReport judge_contact(const model::Model& m, Mode mode, const model::ExternalTorqueEstimate& tau,
                             const model::WrenchEstimate& wrench) noexcept;
+
+// The persistence rule above. RT.
+class ContactConfirmation {
+ public:
+  // cycles: contact.confirm_ms over the cycle period, at least 1.
+  void set_cycles(int cycles) noexcept { cycles_ = cycles < 1 ? 1 : cycles; }
+  void reset() noexcept { count_ = 0; }
+  // This cycle's judgement; true once it has fired on `cycles` consecutive fresh cycles.
+  bool update(const ContactReport& r, bool fresh) noexcept {
+    count_ = r.kind != ContactKind::none && fresh ? count_ + 1 : 0;
+    return count_ >= cycles_;
+  }
+
+ private:
+  int cycles_ = 1, count_ = 0;
+};
 
 }  // namespace ff::daemon

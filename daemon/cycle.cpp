@@ -1,6 +1,5 @@
 #include "daemon/cycle.hpp"
 
-#include "daemon/contact_check.hpp"
 #include "model/rnea.hpp"
 
 #include <algorithm>
@@ -466,9 +465,17 @@ void ControlCycle::estimate_external() noexcept {
 // Contact detection (daemon/contact_check.hpp) in playback, identify and teach: the motion
 // stops in hold this very cycle, with a contact event carrying the estimate.
 void ControlCycle::check_contact() noexcept {
-  if (mode_ != Mode::playback && mode_ != Mode::identify && mode_ != Mode::teach) return;
+  if (mode_ != Mode::playback && mode_ != Mode::identify && mode_ != Mode::teach) {
+    contact_confirm_.reset();
+    return;
+  }
   const ContactReport r = judge_contact(*model_, mode_, ext_est_, wrench_);
-  if (r.kind == ContactKind::none) return;
+  bool fresh = true;
+  for (int j = 0; j < n_; ++j) fresh = fresh && act_[j].fresh;
+  const double period_s = std::chrono::duration<double>(cfg_.period).count();
+  contact_confirm_.set_cycles(static_cast<int>(std::lround(model_->contact().confirm_s / period_s)));
+  if (!contact_confirm_.update(r, fresh)) return;
+  contact_confirm_.reset();
   contact_ = r;
   contact_cycle_ = cycle_;
   const std::string_view why = r.kind == ContactKind::joint ? "contact: external joint torque beyond its threshold"

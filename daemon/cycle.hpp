@@ -43,6 +43,7 @@
 // Torque is never enabled automatically: only a command (enable/hold) leaves disabled.
 #pragma once
 
+#include "daemon/contact_check.hpp"
 #include "daemon/control_api.hpp"
 #include "daemon/drive_io.hpp"
 #include "daemon/fault_monitor.hpp"
@@ -214,6 +215,7 @@ class ControlCycle {
   model::Workspace wrench_ws_;
   model::WrenchSettings wrench_settings_{};
   model::WrenchEstimate wrench_{};
+  ContactConfirmation contact_confirm_;
   ContactReport contact_{};  // the latest detection
   std::uint64_t contact_cycle_ = 0;
 };

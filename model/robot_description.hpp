@@ -135,6 +135,7 @@ struct ContactSettings {
   double teach_force_threshold_N = 150.0;  // the same while hand guiding (the hand is a force)
   double teach_joint_ratio = 3.0;          // joint thresholds x this while hand guiding
   double max_force_N = 0.0;                // force-limited playback: |F| beyond this stops (0: off)
+  double confirm_s = 0.003;                // a test must fire this long in a row, on fresh data
 };
 
 struct RobotDescription {

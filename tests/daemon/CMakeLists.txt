@@ -3,6 +3,7 @@ ff_add_test(daemon_recorder_test SOURCES recorder_test.cpp LIBS ff_daemon ff_con
 ff_add_test(daemon_cycle_test SOURCES cycle_test.cpp LIBS ff_daemon ff_config ff_alloc_counter)
 ff_add_test(daemon_fault_monitor_test SOURCES fault_monitor_test.cpp LIBS ff_daemon ff_config)
 ff_add_test(daemon_gravity_check_test SOURCES gravity_check_test.cpp LIBS ff_daemon ff_config)
+ff_add_test(daemon_contact_check_test SOURCES contact_check_test.cpp LIBS ff_daemon ff_config)
 ff_add_test(daemon_startup_faults_test SOURCES startup_faults_test.cpp LIBS ff_model)
 ff_add_test(daemon_reload_test SOURCES reload_test.cpp LIBS ff_reload ff_config ff_alloc_counter)
 # The teaching law on the in-process plant: figures and targets (docs/teaching.md section 4).
