@@ -261,10 +261,10 @@ constexpr Key kContactKeys[] = {
      .min_open = true,
      .description = "contact in playback and identify: |flange force| beyond its band by more than this "
                     "(thesis 001 9.2: 20 N)"},
-    {.name = "teach_force_threshold_N", .unit = kNewton, .default_number = 150, .min = 0, .max = 2000,
+    {.name = "teach_force_threshold_N", .unit = kNewton, .default_number = 500, .min = 0, .max = 2000,
      .min_open = true,
      .description = "the same while hand guiding (the hand is an external force), >= force_threshold_N"},
-    {.name = "teach_joint_ratio", .default_number = 3, .min = 1, .max = 100,
+    {.name = "teach_joint_ratio", .default_number = 8, .min = 1, .max = 100,
      .description = "joint thresholds (contact_threshold_Nm) x this while hand guiding"},
     {.name = "max_force_N", .unit = kNewton, .default_number = 0, .min = 0, .max = 1000,
      .description = "force-limited playback: |flange force| above this stops playback; 0: no limit"},

@@ -132,8 +132,8 @@ struct CompensationSettings {
 // "Contact detection"): arm-wide thresholds on the estimated flange force.
 struct ContactSettings {
   double force_threshold_N = 20.0;         // |F| beyond its band (thesis 001 9.2: 20 N)
-  double teach_force_threshold_N = 150.0;  // the same while hand guiding (the hand is a force)
-  double teach_joint_ratio = 3.0;          // joint thresholds x this while hand guiding
+  double teach_force_threshold_N = 500.0;  // the same while hand guiding (the hand is a force)
+  double teach_joint_ratio = 8.0;          // joint thresholds x this while hand guiding
   double max_force_N = 0.0;                // force-limited playback: |F| beyond this stops (0: off)
   double confirm_s = 0.003;                // a test must fire this long in a row, on fresh data
 };

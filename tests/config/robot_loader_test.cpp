@@ -391,12 +391,12 @@ TEST(CompensationRule, accepts_k_of_one_for_experiments_and_defaults_to_the_pape
   EXPECT_TRUE(d.robot->last_T_flange.isApprox(Eigen::Isometry3d::Identity()));
 }
 
-TEST(ContactRule, defaults_are_20_N_150_N_guiding_auto_joint_thresholds_and_no_force_limit) {
+TEST(ContactRule, defaults_are_20_N_500_N_guiding_auto_joint_thresholds_and_no_force_limit) {
   const LoadResult d = load_robot_text(one_joint("{xx: 0, yy: 0, zz: 0}"), "t");
   ASSERT_TRUE(d.robot);
   EXPECT_EQ(d.robot->contact.force_threshold_N, 20.0);
-  EXPECT_EQ(d.robot->contact.teach_force_threshold_N, 150.0);
-  EXPECT_EQ(d.robot->contact.teach_joint_ratio, 3.0);
+  EXPECT_EQ(d.robot->contact.teach_force_threshold_N, 500.0);
+  EXPECT_EQ(d.robot->contact.teach_joint_ratio, 8.0);
   EXPECT_EQ(d.robot->contact.max_force_N, 0.0);
   EXPECT_EQ(d.robot->joints[0].compensation.contact_threshold_Nm, 0.0);  // auto
   const LoadResult r = load_robot_text(

@@ -51,25 +51,25 @@ TEST(ContactCheck, a_force_beyond_its_band_and_threshold_is_a_contact_in_playbac
 
 TEST(ContactCheck, teach_uses_the_guiding_thresholds) {
   Fixture f;
-  f.w.wrench << 100.0, 0.0, 0.0, 0.0, 0.0, 0.0;  // a hand: beyond 20 N, below 150 N
+  f.w.wrench << 100.0, 0.0, 0.0, 0.0, 0.0, 0.0;  // a hand: beyond 20 N, below 500 N
   EXPECT_EQ(f.judge(Mode::playback).kind, ContactKind::force);
   EXPECT_EQ(f.judge(Mode::teach).kind, ContactKind::none);
-  f.w.wrench[0] = 160.0;
+  f.w.wrench[0] = 510.0;
   const ContactReport r = f.judge(Mode::teach);
   EXPECT_EQ(r.kind, ContactKind::force);
-  EXPECT_EQ(r.threshold, 150.0);
-  // Joints: 3 x the threshold while guiding.
+  EXPECT_EQ(r.threshold, 500.0);
+  // Joints: 8 x the threshold while guiding.
   f.w.wrench.setZero();
   const double t = joint_contact_threshold_Nm(*f.m, 1);
   f.tau.tau_ext_Nm[1] = -2.0 * t;
   EXPECT_EQ(f.judge(Mode::playback).kind, ContactKind::joint);
   EXPECT_EQ(f.judge(Mode::teach).kind, ContactKind::none);
-  f.tau.tau_ext_Nm[1] = -3.5 * t;
+  f.tau.tau_ext_Nm[1] = -8.5 * t;
   const ContactReport j = f.judge(Mode::teach);
   EXPECT_EQ(j.kind, ContactKind::joint);
   EXPECT_EQ(j.joint, 1);
-  EXPECT_DOUBLE_EQ(j.threshold, 3.0 * t);
-  EXPECT_EQ(j.tau_ext_Nm, -3.5 * t);
+  EXPECT_DOUBLE_EQ(j.threshold, 8.0 * t);
+  EXPECT_EQ(j.tau_ext_Nm, -8.5 * t);
 }
 
 TEST(ContactCheck, the_joint_with_the_largest_excess_is_named_and_a_nan_never_is) {

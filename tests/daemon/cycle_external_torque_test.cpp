@@ -244,7 +244,7 @@ TEST(CycleContact, teach_takes_the_hand_below_the_guiding_threshold_and_stops_be
       rig.run(1);
     }
   };
-  // 40 N: a contact in playback (20 N), a guiding hand in teach (150 N).
+  // 40 N: a contact in playback (20 N), a guiding hand in teach (500 N).
   const model::Vec6 hand = force(0.0, 40.0, 0.0);
   rig.plant->set_external_wrench(hand);
   double max_est_N = 0.0;
@@ -256,7 +256,7 @@ TEST(CycleContact, teach_takes_the_hand_below_the_guiding_threshold_and_stops_be
   EXPECT_GT(max_est_N, rig.model->contact().force_threshold_N);  // above the playback threshold
   EXPECT_EQ(rig.find(EventKind::contact), nullptr);
   // Far beyond the guiding threshold: a collision while guiding.
-  const model::Vec6 hit = force(0.0, 400.0, 0.0);
+  const model::Vec6 hit = force(0.0, 1000.0, 0.0);
   rig.plant->set_external_wrench(hit);
   run_teach(200);
   EXPECT_EQ(rig.cycle->mode(), Mode::hold);
