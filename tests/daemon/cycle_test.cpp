@@ -2,7 +2,7 @@
 // refusals, the enabling keepalive, faults and reset, the paper's teaching acceptance
 // (a push of 40 % of the Coulomb torque moves a joint in teach, not in hold; released at
 // speed it stops with k = 0.9 and, the guarantee capping k, with k = 1.0), and no allocation
-// in any mode.
+// in any mode (the external-torque estimate and flange wrench every cycle, a contact stop).
 #include "daemon/cycle.hpp"
 
 #include "alloc_counter.hpp"
@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <limits>
 #include <memory>
 #include <sys/resource.h>
@@ -31,9 +32,10 @@ struct Rig {
   std::int64_t now = 1'000'000'000;
   std::uint32_t seq = 0;
 
-  explicit Rig(const model::VecJ* q0 = nullptr) {
-    const auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
+  explicit Rig(const model::VecJ* q0 = nullptr, const std::function<void(model::RobotDescription&)>& tweak = nullptr) {
+    auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
     if (!r.plant) throw std::runtime_error(config::format_errors(r.errors));
+    if (tweak) tweak(r.plant->model);
     std::string err;
     if (!config::build_plant(*r.plant, model, truth, &err)) throw std::runtime_error(err);
     plant = std::make_unique<model::PlantSim>(*truth, r.plant->options);
@@ -621,8 +623,16 @@ struct DragResult {
   double dragged_peak_deg_s = 0.0;
   std::array<double, kJ> lock_dev_deg{};
 };
+// The hand here is a joint torque that keeps the joint at 30 deg/s against the teach speed
+// limit's damping: up to several Coulomb torques (dragging J2 with J3 locked reads as 260 N at
+// the flange), beyond the guiding thresholds of the contact detection (docs/teaching.md
+// section 6), which would end teach. This test is about the locks: the thresholds are raised
+// out of its way.
 DragResult drag_with_locks(int dragged, JointMask locks) {
-  Rig rig;
+  Rig rig(nullptr, [](model::RobotDescription& d) {
+    d.contact.teach_force_threshold_N = 2000.0;
+    d.contact.teach_joint_ratio = 100.0;
+  });
   enter_mode(rig, Mode::teach);
   for (int j = 0; j < rig.model->joints(); ++j) {
     if (locks & joint_bit(j)) {
@@ -848,6 +858,7 @@ TEST(Cycle, step_allocates_nothing_in_any_mode) {
   unsigned modes2 = 0;
   std::size_t allocations2 = 0;
   const std::function<void()> each2 = [&] { modes2 |= 1u << static_cast<unsigned>(rig2.cycle->mode()); };
+  bool contact_stopped = false;
   {
     Command p;
     p.kind = CommandKind::play;
@@ -860,7 +871,15 @@ TEST(Cycle, step_allocates_nothing_in_any_mode) {
     p.trajectory = ident;
     p.seq = ++rig2.seq;
     rig2.cycle->commands().push(p);
-    rig2.run(400, each2);
+    rig2.run(100, each2);
+    // A collision in identify (daemon/contact_check.hpp): detected, event, hold, this cycle.
+    Eigen::Matrix<double, 6, 1> hit = Eigen::Matrix<double, 6, 1>::Zero();
+    hit[2] = -300.0;
+    rig2.plant->set_external_wrench(hit);
+    rig2.run(100, each2);
+    contact_stopped = rig2.cycle->mode() == Mode::hold;
+    rig2.plant->set_external_wrench(Eigen::Matrix<double, 6, 1>::Zero());
+    rig2.run(100, each2);
     allocations2 = scope.count();
   }
   CommandReply r;
@@ -874,6 +893,8 @@ TEST(Cycle, step_allocates_nothing_in_any_mode) {
     EXPECT_NE(modes2 & (1u << static_cast<unsigned>(m)), 0u) << mode_name(m) << " never entered";
   EXPECT_TRUE(locked_in_teach);
   EXPECT_TRUE(recovery_in_teach);
+  EXPECT_TRUE(contact_stopped);
+  EXPECT_NE(rig2.status().contact.kind, ContactKind::none);
   EXPECT_EQ(allocations, 0u);
   EXPECT_EQ(allocations2, 0u);
 }
