@@ -32,6 +32,7 @@ ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleCo
   temp_ = model::VecJ::Zero(n_);
   q_hold_ = model::VecJ::Zero(n_);
   probe_target_ = model::VecJ::Zero(n_);
+  dq_ref_ = model::VecJ::Zero(n_);
   tau_ = model::VecJ::Zero(n_);
   teach_ = model::TeachSettings::from_model(model);
   teach_out_.tau_Nm = model::VecJ::Zero(n_);
@@ -155,6 +156,7 @@ void ControlCycle::enter(Mode to, std::string_view reason) noexcept {
     default: break;
   }
   if (from == Mode::disabled && to == Mode::hold) enable_started_ns_ = now_ns_;
+  if (to == Mode::playback || to == Mode::identify) dq_ref_.setZero();  // no reference yet
 }
 
 void ControlCycle::request_mode(Mode to, const Command* c) noexcept {
@@ -370,6 +372,7 @@ void ControlCycle::tracking_law(model::VecJ& tau) noexcept {
     a[j] = ddqd[j] + wn * wn * (qd[j] - q_[j]) + 2.0 * z * wn * (dqd[j] - dq_[j]);
     v[j] = dqd[j];
   }
+  dq_ref_ = v;  // the next cycle's estimate reads it
   model::inverse_dynamics(*model_, ws_, q_, dq_, a);
   tau = ws_.tau;
   for (int j = 0; j < n_; ++j) {
@@ -469,6 +472,11 @@ void ControlCycle::estimate_external() noexcept {
     ext_in_.tau_motor_Nm[j] = model::motor_torque_from_current_Nm(*model_, j, act_[j].current_A);
     ext_in_.temp_C[j] = temp_[j];
   }
+  // The reference velocity the tracking law commanded for the interval just measured: the
+  // Coulomb sign where a stuck joint's measured velocity gives none (external_torque.hpp).
+  const bool tracking = mode_ == Mode::playback || mode_ == Mode::identify;
+  ext_in_.dq_ref_rad_s.resize(tracking && dq_ref_.size() == n_ ? n_ : 0);  // fixed capacity: no allocation
+  if (ext_in_.dq_ref_rad_s.size() == n_) ext_in_.dq_ref_rad_s = dq_ref_;
   observer_.update(*model_, ext_in_, cfg_.period, ext_est_);
   model::wrench_from_joint_torque(*model_, wrench_ws_, ext_in_.q_rad, ext_est_.tau_ext_Nm, ext_est_.band_Nm,
                                   model::WrenchPoint::flange, wrench_settings_, wrench_);

@@ -168,6 +168,7 @@ class ControlCycle {
   std::array<JointActual, kJ> act_{};
   std::array<bool, kJ> seen_{};  // the drive has sent data at least once
   model::VecJ q_, dq_, ddq_est_, temp_, q_hold_, probe_target_, tau_;
+  model::VecJ dq_ref_;  // the tracking law's last reference velocity (the estimator's sign)
   std::array<double, kJ> dq_prev_{};
   std::array<double, kJ> tau_out_{};
   std::atomic<bool> estop_request_{false};

@@ -237,7 +237,16 @@ TEST(CycleContact, teach_takes_the_hand_below_the_guiding_threshold_and_stops_be
   ASSERT_TRUE(rig.mode(Mode::hold));
   rig.run(300);
   rig.keepalive();
-  ASSERT_TRUE(rig.mode(Mode::teach));
+  // The first teach request runs the gravity probe (daemon/gravity_check.hpp, GC2): again.
+  bool teach = rig.mode(Mode::teach);
+  for (int k = 0; k < 160 && !teach; ++k) {
+    for (int i = 0; i < 50; ++i) {
+      if (i % 20 == 0) rig.keepalive();
+      rig.run(1);
+    }
+    teach = rig.mode(Mode::teach);
+  }
+  ASSERT_TRUE(teach);
   auto run_teach = [&](int cycles) {
     for (int k = 0; k < cycles && rig.cycle->mode() == Mode::teach; ++k) {
       if (k % 20 == 0) rig.keepalive();

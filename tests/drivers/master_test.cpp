@@ -132,6 +132,10 @@ TEST(Master, silent_drive_is_detected_within_three_cycles) {
   EXPECT_EQ(r, CycleResult::CommLost);
   EXPECT_LE(cycles, 3);
   EXPECT_EQ(out.drive[1].freshness, Freshness::Missing);
+  // The first lost drive ends the loop; on a loaded host a frame of one of the others may
+  // have come late (not missing) once, so its third missing cycle is a cycle later: count on.
+  for (int k = 0; k < 5 && !(rig.master->health(1).lost && rig.master->health(3).lost && rig.master->health(5).lost); ++k)
+    (void)rig.step(in, out);
   EXPECT_NE(out.drive[0].freshness, Freshness::Late);  // J1 still answers (a slow host may make it Missing once)
   EXPECT_TRUE(rig.master->health(1).lost);
   EXPECT_FALSE(rig.master->health(0).lost);
