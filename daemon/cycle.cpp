@@ -485,7 +485,7 @@ void ControlCycle::estimate_external() noexcept {
 // Contact detection (daemon/contact_check.hpp) in playback, identify and teach: the motion
 // stops in hold this very cycle, with a contact event carrying the estimate.
 void ControlCycle::check_contact() noexcept {
-  if (mode_ != Mode::playback && mode_ != Mode::identify && mode_ != Mode::teach) {
+  if (!cfg_.contact_detection || (mode_ != Mode::playback && mode_ != Mode::identify && mode_ != Mode::teach)) {
     contact_confirm_.reset();
     return;
   }

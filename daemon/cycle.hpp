@@ -80,6 +80,9 @@ struct CycleConfig {
   double recovery_wall_rad = 0.25 * 3.14159265358979323846 / 180.0;
   // Gravity consistency in hold; teach waits for its verdict (daemon/gravity_check.hpp).
   GravityCheckSettings gravity_check{};
+  // Contact detection (daemon/contact_check.hpp); off only for a plant that does not run in
+  // real time (forcefreed --no-contact-detection: the QEMU guest's slow-motion plant).
+  bool contact_detection = true;
 };
 
 class ControlCycle {

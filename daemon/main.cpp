@@ -93,6 +93,7 @@ void usage(std::FILE* to) {
       "                        RPDOs, SYNC; never waits on the bus) or wait (SYNC, wait for the\n"
       "                        TPDOs until 60 % of the period, law, RPDOs): daemon/rt_loop.hpp\n"
       "  --no-rt               development: allow enabling drives without real-time scheduling\n"
+      "  --no-contact-detection  development: no contact stop (a plant slower than real time, e.g. in QEMU)\n"
       "  --help-config         print the robot-file schema\n"
       "  --version             print the version (project version and git commit)\n",
       to);
@@ -108,6 +109,7 @@ struct Options {
   int recorder_min_free_kb = 16384;
   int keepalive_ms = 200;  // enabling keepalive timeout: teach -> hold
   int gravity_probe_deg = 1;  // GC2 amplitude (daemon/gravity_check.hpp)
+  bool no_contact = false;    // development: contact detection off
 };
 
 // 0: parsed; otherwise the exit code.
@@ -142,6 +144,8 @@ int parse(int argc, char** argv, Options& o) {
       o.check = true;
     } else if (arg == "--no-rt") {
       o.no_rt = true;
+    } else if (arg == "--no-contact-detection") {
+      o.no_contact = true;
     } else if (arg == "--config") {
       ok = value(o.config);
     } else if (arg == "--schedule") {
@@ -354,6 +358,7 @@ int main(int argc, char** argv) {
   cc.overrun_budget = opt.overrun_budget;
   cc.keepalive_timeout = std::chrono::milliseconds(opt.keepalive_ms);
   cc.gravity_check.probe_amplitude_rad = opt.gravity_probe_deg * (3.14159265358979323846 / 180.0);
+  cc.contact_detection = !opt.no_contact;
   // Heap: the telemetry ring alone is several MB. rt_ok is decided once the RT thread runs.
   auto cycle = std::make_unique<daemon::ControlCycle>(*model, *io, cc, false);
   daemon::Recorder recorder(cycle->telemetry(), *model, opt.log_dir, 2000, std::uint64_t{1024} * static_cast<std::uint64_t>(opt.recorder_min_free_kb));

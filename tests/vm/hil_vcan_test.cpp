@@ -180,7 +180,10 @@ class VcanRig {
         // No gravity probe: the guest's plant runs in slow motion (a SYNC steps it by less than
         // the daemon's period), so a weighing motion measures nothing true here; the probe is
         // tested on the host (gravity_check_test, daemon_hil_test).
-        "--gravity-probe-deg", "0"});
+        "--gravity-probe-deg", "0",
+        // Nor contact detection: the slow-motion plant's dynamics are not the model's at the
+        // daemon's period, so the estimate reads 100+ N in free playback (tested on the host).
+        "--no-contact-detection"});
     if (!daemon->wait_for("forcefreed: ready", 90s)) throw std::runtime_error("forcefreed did not start: " + daemon->output());
   }
   void start_all() {
