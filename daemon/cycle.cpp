@@ -475,8 +475,8 @@ void ControlCycle::estimate_external() noexcept {
   // The reference velocity the tracking law commanded for the interval just measured: the
   // Coulomb sign where a stuck joint's measured velocity gives none (external_torque.hpp).
   const bool tracking = mode_ == Mode::playback || mode_ == Mode::identify;
-  ext_in_.dq_ref_rad_s.resize(tracking && dq_ref_.size() == n_ ? n_ : 0);  // fixed capacity: no allocation
-  if (ext_in_.dq_ref_rad_s.size() == n_) ext_in_.dq_ref_rad_s = dq_ref_;
+  ext_in_.dq_ref_rad_s.resize(tracking ? n_ : 0);  // fixed capacity: no allocation
+  if (tracking) ext_in_.dq_ref_rad_s = dq_ref_;
   observer_.update(*model_, ext_in_, cfg_.period, ext_est_);
   model::wrench_from_joint_torque(*model_, wrench_ws_, ext_in_.q_rad, ext_est_.tau_ext_Nm, ext_est_.band_Nm,
                                   model::WrenchPoint::flange, wrench_settings_, wrench_);
