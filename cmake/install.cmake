@@ -129,9 +129,10 @@ set(CPACK_STRIP_FILES ON)
 set(CPACK_DEBIAN_PACKAGE_SECTION misc)
 set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
 # Library dependencies from dpkg-shlibdeps (package dpkg-dev); systemd for the maintainer
-# scripts (systemd-sysusers, systemd-tmpfiles) and the unit.
+# scripts (systemd-sysusers, systemd-tmpfiles) and the unit; procps for the unit's
+# ExecReload=/bin/kill.
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
-set(CPACK_DEBIAN_PACKAGE_DEPENDS systemd)
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "systemd, procps")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     ${PROJECT_SOURCE_DIR}/cmake/deb/conffiles
     ${PROJECT_SOURCE_DIR}/cmake/deb/postinst
