@@ -580,6 +580,18 @@ void ControlCycle::check_gravity() noexcept {
   gravity_event(kGravityInconsistentReason);
 }
 
+// (GC3, gravity_check.hpp) In teach, a joint the probe could not verify leaves the pose range
+// where its gravity stays below what the probe tells: hold this very cycle, and the next
+// teach request probes where the arm now is.
+void ControlCycle::check_gravity_window() noexcept {
+  if (mode_ != Mode::teach) return;
+  const int j = gravity_.outside_window(act_);
+  if (j < 0) return;
+  gravity_.forget_probe();
+  event(EventKind::gravity_check, kGravityWindowReason, 0, j);
+  enter(Mode::hold, "gravity window");
+}
+
 void ControlCycle::gravity_event(std::string_view reason) noexcept {
   event(EventKind::gravity_check, reason, 0, gravity_.report().joint, nullptr, &gravity_.report());
 }
@@ -618,6 +630,7 @@ void ControlCycle::step(std::int64_t now_ns, std::int64_t deadline_ns, std::int6
   update_recovery();
   estimate_external();
   check_contact();
+  check_gravity_window();
   control_law();
   clamp_torque();
   supervise(rs, missed);

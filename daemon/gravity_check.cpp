@@ -3,19 +3,43 @@
 #include "model/external_torque.hpp"
 
 #include <cmath>
+#include <limits>
 
 namespace ff::daemon {
 
 // (GC1), gravity_check.hpp / docs/teaching.md section 5.
+namespace {
+// What friction and noise can hide (GC1).
+double hidden_Nm(double fc_Nm, double delta, double floor_Nm) noexcept { return fc_Nm * (1.0 + delta) + floor_Nm; }
+// The |G| from which a joint can tell (GC1): (1/2 - r) |G| > hidden.
+double tell_level_Nm(double hidden, double relative_margin) noexcept {
+  return relative_margin < 0.5 ? hidden / (0.5 - relative_margin) : std::numeric_limits<double>::infinity();
+}
+}  // namespace
+
 GravityVerdict judge_gravity_joint(double tau_meas_Nm, double tau_model_Nm, double fc_Nm, double delta,
                                    double floor_Nm, double relative_margin, double* band_Nm) noexcept {
-  const double hidden_Nm = fc_Nm * (1.0 + delta) + floor_Nm;  // what friction and noise can hide
+  const double hidden = hidden_Nm(fc_Nm, delta, floor_Nm);
   const double g = std::abs(tau_model_Nm);
-  const double band = hidden_Nm + relative_margin * g;
+  const double band = hidden + relative_margin * g;
   if (band_Nm) *band_Nm = band;
   if (!(std::abs(tau_meas_Nm - tau_model_Nm) <= band)) return GravityVerdict::inconsistent;
-  if ((0.5 - relative_margin) * g <= hidden_Nm) return GravityVerdict::cannot_tell;
+  if (!(g > tell_level_Nm(hidden, relative_margin))) return GravityVerdict::cannot_tell;
   return GravityVerdict::consistent;
+}
+
+// (GC3), gravity_check.hpp: G = R cos(D - phi); |cos x| < rho = limit / R holds for x within
+// asin(rho) of pi/2 + k pi, the k whose interval holds the probe pose (D = 0).
+bool gravity_window(double q0_rad, double g0_Nm, double g90_Nm, double limit_Nm, double* lo_rad, double* hi_rad) noexcept {
+  constexpr double kPi = 3.14159265358979323846;
+  const double R = std::hypot(g0_Nm, g90_Nm);
+  if (!(limit_Nm > std::abs(g0_Nm)) || !(R > limit_Nm)) return false;
+  const double w = std::asin(limit_Nm / R);
+  const double x0 = -std::atan2(g90_Nm, g0_Nm);
+  const double u0 = x0 - (0.5 * kPi + kPi * std::round((x0 - 0.5 * kPi) / kPi));  // |u0| < w
+  *lo_rad = q0_rad - w - u0;
+  *hi_rad = q0_rad + w - u0;
+  return true;
 }
 
 namespace {
@@ -29,6 +53,17 @@ double static_friction_Nm(const model::Model& m, int j, double q_rad, double tem
   const model::JointFriction::Terms t = m.friction(j).terms(in, {});
   return std::abs(t.coulomb_Nm) + std::abs(t.viscous_Nm + t.other_Nm);
 }
+
+// fc (times fc_scale), delta and floor of (GC1) for joint j.
+struct HiddenTerms {
+  double fc_Nm, delta, floor_Nm;
+};
+HiddenTerms hidden_terms(const model::Model& m, int j, double temp_C, const GravityCheckSettings& s, double fc_scale) noexcept {
+  const model::JointModel& jm = m.joint(j);
+  // q only moves position-dependent friction effects; the check runs at rest, q is not needed.
+  return {fc_scale * static_friction_Nm(m, j, 0.0, temp_C), m.compensation(j).friction_uncertainty,
+          s.noise_floor_ratio * jm.kt_joint_Nm_per_A * jm.peak_current_A};
+}
 }  // namespace
 
 GravityReport judge_gravity(const model::Model& m, const double* tau_meas_Nm, const double* tau_model_Nm,
@@ -39,13 +74,10 @@ GravityReport judge_gravity(const model::Model& m, const double* tau_meas_Nm, co
   double worst_excess = 0.0;
   bool every_cannot_tell = true;
   for (int j = 0; j < m.joints(); ++j) {
-    const model::JointModel& jm = m.joint(j);
-    const double floor = s.noise_floor_ratio * jm.kt_joint_Nm_per_A * jm.peak_current_A;
-    // q only moves position-dependent friction effects; the check runs at rest, q is not needed.
-    const double fc = fc_scale * static_friction_Nm(m, j, 0.0, temp_C[j]);
+    const HiddenTerms h = hidden_terms(m, j, temp_C[j], s, fc_scale);
     double band = 0.0;
-    GravityVerdict v = judge_gravity_joint(tau_meas_Nm[j], tau_model_Nm[j], fc, m.compensation(j).friction_uncertainty,
-                                           floor, s.relative_margin, &band);
+    GravityVerdict v =
+        judge_gravity_joint(tau_meas_Nm[j], tau_model_Nm[j], h.fc_Nm, h.delta, h.floor_Nm, s.relative_margin, &band);
     if (judged && !judged[j]) v = GravityVerdict::cannot_tell;
     const GravityReport r{v, j, tau_meas_Nm[j], tau_model_Nm[j], band};
     if (v == GravityVerdict::inconsistent) {
@@ -73,6 +105,7 @@ GravityCheck::GravityCheck(const model::Model& m, const GravityCheckSettings& s,
   window_cycles_ = cycles(s.window);
   q_ = model::VecJ::Zero(m.joints());
   report_.verdict = GravityVerdict::pending;
+  clear_windows();
 }
 
 void GravityCheck::restart() noexcept {
@@ -147,11 +180,60 @@ void GravityCheck::start_probe() noexcept {
   down_n_.fill(0);
   probe_report_ = GravityReport{};
   probe_report_.verdict = GravityVerdict::probing;
+  clear_windows();
 }
 
 void GravityCheck::forget_probe() noexcept {
   probe_ = ProbeState::idle;
   probe_report_ = GravityReport{};
+  clear_windows();
+}
+
+void GravityCheck::clear_windows() noexcept {
+  window_lo_.fill(-std::numeric_limits<double>::infinity());
+  window_hi_.fill(std::numeric_limits<double>::infinity());
+}
+
+int GravityCheck::outside_window(const std::array<JointActual, kJ>& act) const noexcept {
+  if (probe_ != ProbeState::done) return -1;
+  for (int j = 0; j < model_->joints(); ++j) {
+    const auto k = static_cast<std::size_t>(j);
+    const double q = act[k].q_rad;
+    if (std::isfinite(q) && (q < window_lo_[k] || q > window_hi_[k])) return j;
+  }
+  return -1;
+}
+
+// (GC3) for every joint the probe moved and found cannot tell, around the pose it ended in.
+void GravityCheck::set_windows(const std::array<JointActual, kJ>& act, const double* meas, const double* grav,
+                               const double* temp, const bool* judged, model::Workspace& ws) noexcept {
+  constexpr double kQuarterTurn = 1.57079632679489661923;
+  clear_windows();
+  const int n = model_->joints();
+  q_.resize(n);
+  for (int j = 0; j < n; ++j) q_[j] = act[static_cast<std::size_t>(j)].q_rad;
+  if (!q_.allFinite()) return;
+  std::array<double, kJ> g0{};
+  model::gravity_torque(*model_, ws, q_);
+  for (int j = 0; j < n; ++j) g0[static_cast<std::size_t>(j)] = ws.tau[j];
+  for (int j = 0; j < n; ++j) {
+    const auto k = static_cast<std::size_t>(j);
+    if (!judged[k]) continue;
+    const HiddenTerms h = hidden_terms(*model_, j, temp[k], s_, s_.probe_asymmetry);
+    if (judge_gravity_joint(meas[k], grav[k], h.fc_Nm, h.delta, h.floor_Nm, s_.relative_margin, nullptr) !=
+        GravityVerdict::cannot_tell)
+      continue;
+    const double limit = s_.probe_window_margin * tell_level_Nm(hidden_Nm(h.fc_Nm, h.delta, h.floor_Nm), s_.relative_margin);
+    if (!std::isfinite(limit)) continue;
+    q_[j] += kQuarterTurn;
+    model::gravity_torque(*model_, ws, q_);
+    q_[j] -= kQuarterTurn;
+    double lo = 0.0, hi = 0.0;
+    if (gravity_window(q_[j], g0[k], ws.tau[j], limit, &lo, &hi)) {
+      window_lo_[k] = lo;
+      window_hi_[k] = hi;
+    }
+  }
 }
 
 void GravityCheck::new_enabling_session() noexcept {
@@ -243,6 +325,7 @@ void GravityCheck::update_probe(bool holding, const std::array<JointActual, kJ>&
   }
   probe_report_ = judge_gravity(*model_, meas.data(), grav.data(), temp.data(), s_, s_.probe_asymmetry, judged.data());
   probe_ = ProbeState::done;
+  set_windows(act, meas.data(), grav.data(), temp.data(), judged.data(), ws);
 }
 
 }  // namespace ff::daemon

@@ -39,6 +39,18 @@
 // (new_enabling_session(): the next teach probes again, since a hand on the arm reads as
 // inconsistent too; a client's retries within one session do not re-probe). GC1 keeps running.
 //
+// The unverified window (GC3, docs/teaching.md section 5): a joint the probe moved but could
+// not tell (its |G| at the probe pose too small against its band, e.g. J2 with the arm
+// upright) may hide any scale error, which shows only where its gravity is large. Turning
+// joint j alone by D from the probe pose q0 turns the distal mass rigidly about its axis, so
+//   G_j(q0 + D e_j) = G_j(q0) cos D + G_j(q0 + pi/2 e_j) sin D = R cos(D - phi)       (GC3)
+// exactly. Teach keeps such a joint inside the pose range around q0 where
+// |G_j| < probe_window_margin x T_j, T_j = hidden_j / (1/2 - r) the level from which the probe
+// tells (GC1's cannot-tell rule); leaving it ends teach in hold (daemon/cycle.cpp), and the
+// next teach request probes there, where it can tell. A joint whose R never reaches that
+// level gets no window (its gravity is too small to matter anywhere), nor does a joint the
+// probe could not move (its verdict says nothing about gravity).
+//
 // RT: update() is noexcept and allocation-free (fixed-size arrays, model::Workspace).
 #pragma once
 
@@ -63,7 +75,13 @@ struct GravityCheckSettings {
   double probe_speed_rad_s = 0.03490658503988659;     // v: 2 deg/s
   std::chrono::nanoseconds probe_settle{std::chrono::milliseconds(250)};  // after a reversal
   double probe_asymmetry = 0.25;  // up/down friction difference allowed, share of fc
+  double probe_window_margin = 1.25;  // (GC3): the window's edge, a share above the level the probe tells
 };
+
+// The window of one joint (GC3): q0 the probe pose, g0_Nm = G_j(q0), g90_Nm = G_j(q0 + pi/2
+// e_j), limit_Nm > |g0_Nm| the level at its edges. false: |G_j| stays below limit_Nm at every
+// angle (no window); else [*lo_rad, *hi_rad] around q0.
+bool gravity_window(double q0_rad, double g0_Nm, double g90_Nm, double limit_Nm, double* lo_rad, double* hi_rad) noexcept;
 
 enum class ProbeState : std::uint8_t { idle, running, done };
 
@@ -109,6 +127,11 @@ class GravityCheck {
   // The probe's report once it started (unless GC1 is inconsistent), else GC1's.
   const GravityReport& report() const noexcept;
   GravityVerdict verdict() const noexcept { return report().verdict; }
+  // (GC3): the first joint outside its unverified window at these positions, else -1 (no
+  // probe verdict, or every joint verified or without a window). window_lo/hi: +-inf if none.
+  int outside_window(const std::array<JointActual, kJ>& act) const noexcept;
+  double window_lo_rad(int j) const noexcept { return window_lo_[static_cast<std::size_t>(j)]; }
+  double window_hi_rad(int j) const noexcept { return window_hi_[static_cast<std::size_t>(j)]; }
 
  private:
   void update_probe(bool holding, const std::array<JointActual, kJ>& act, const model::VecJ& temp_C,
@@ -130,6 +153,10 @@ class GravityCheck {
   std::array<double, kJ> up_sum_{}, down_sum_{}, probe_grav_{}, probe_temp_{};
   std::array<int, kJ> up_n_{}, down_n_{};
   GravityReport probe_report_{};
+  std::array<double, kJ> window_lo_{}, window_hi_{};  // (GC3)
+  void clear_windows() noexcept;
+  void set_windows(const std::array<JointActual, kJ>& act, const double* meas, const double* grav, const double* temp,
+                   const bool* judged, model::Workspace& ws) noexcept;
 };
 
 }  // namespace ff::daemon

@@ -79,6 +79,10 @@ constexpr bool teach_retry_reason(std::string_view reason) noexcept {
   return reason.find(kGravitySettlingReason) != std::string_view::npos ||
          reason.find(kGravityProbingReason) != std::string_view::npos;
 }
+// Teach ended in hold by the unverified window (gravity_check.hpp, GC3).
+inline constexpr std::string_view kGravityWindowReason =
+    "gravity window: a joint the gravity probe could not verify at the teach start (its gravity too small there) "
+    "left the range where a wrong kt or mass cannot drop it; hold. Teach again: the probe weighs the arm here";
 inline constexpr std::string_view kGravityInconsistentReason =
     "the torque holding the arm does not match the model's gravity: check kt / mass / payload in the robot file "
     "(or let go of the arm)";

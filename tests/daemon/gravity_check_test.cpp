@@ -2,7 +2,10 @@
 // a model 12 % wrong passes, a pose without gravity cannot tell), and in the cycle against
 // the in-process demo plant whose truth keeps the shipped Kt and masses while the robot
 // file the cycle runs is wrong: teach refused with the numbers, a gravity_check event, hold
-// kept; with the right file teach is allowed once the check has its verdict.
+// kept; with the right file teach is allowed once the check has its verdict. The unverified
+// window (GC3): its formula against the RNEA, and an upright arm with a Kt x 1.5 on J2 that
+// GC1 and GC2 cannot see: teach ends in hold where J2's gravity grows, and the next probe
+// there refuses; with the right file the next probe lets teach go on over the whole range.
 #include "daemon/gravity_check.hpp"
 
 #include "config/plant_loader.hpp"
@@ -127,13 +130,15 @@ struct Rig {
     cycle->commands().push(c);
   }
   CommandReply mode(Mode m) {
+    CommandReply r, out;
+    while (cycle->replies().pop(r)) {  // the keepalives' replies of a long run would fill the ring
+    }
     Command c;
     c.kind = CommandKind::set_mode;
     c.mode = m;
     c.seq = ++seq;
     EXPECT_TRUE(cycle->commands().push(c));
     run(1);
-    CommandReply r, out;
     while (cycle->replies().pop(r))
       if (r.seq == c.seq) out = r;
     return out;
@@ -396,6 +401,126 @@ TEST(GravityCheckCycle, an_upright_arm_cannot_tell_and_teaches_with_an_event) {
   EXPECT_EQ(r.gravity.verdict, GravityVerdict::cannot_tell);
   EXPECT_TRUE(r.ok) << r.reason;
   EXPECT_TRUE(said);
+}
+
+// (GC3): turning one joint alone, its gravity torque is g0 cos D + g90 sin D, exactly; the
+// window's edges are where |G| reaches the limit, and |G| stays below it in between.
+TEST(GravityCheck, the_window_is_where_the_gravity_of_one_joint_turned_alone_stays_below_the_limit) {
+  const auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
+  ASSERT_TRUE(r.plant) << config::format_errors(r.errors);
+  std::string err;
+  std::optional<model::Model> m, truth;
+  ASSERT_TRUE(config::build_plant(*r.plant, m, truth, &err)) << err;
+  model::Workspace ws(*m);
+  const auto G = [&](const model::VecJ& q, int j) {
+    model::gravity_torque(*m, ws, q);
+    return ws.tau[j];
+  };
+  int windows = 0;
+  for (const model::VecJ& q0 : {pose({0, 0, 0, 0, 0, 0}), pose({10, 35, -60, 20, 40, -30}), pose({-40, -20, 80, 0, -70, 10})}) {
+    for (int j = 1; j < 6; ++j) {
+      model::VecJ q = q0;
+      const double g0 = G(q, j);
+      q[j] += 90 * kDeg;
+      const double g90 = G(q, j);
+      double worst = 0.0;
+      for (double d = -180; d <= 180; d += 7.5) {
+        q = q0;
+        q[j] += d * kDeg;
+        worst = std::max(worst, std::abs(G(q, j) - (g0 * std::cos(d * kDeg) + g90 * std::sin(d * kDeg))));
+      }
+      EXPECT_LT(worst, 1e-9 * (1.0 + std::hypot(g0, g90))) << "joint " << j + 1;
+      const double limit = std::abs(g0) + 0.5 * (std::hypot(g0, g90) - std::abs(g0));  // between |g0| and the amplitude
+      double lo = 0.0, hi = 0.0;
+      if (!gravity_window(q0[j], g0, g90, limit, &lo, &hi)) continue;
+      ++windows;
+      EXPECT_LT(lo, q0[j]);
+      EXPECT_GT(hi, q0[j]);
+      for (const double edge : {lo, hi}) {
+        q = q0;
+        q[j] = edge;
+        EXPECT_NEAR(std::abs(G(q, j)), limit, 1e-6 * limit) << "joint " << j + 1;
+      }
+      for (int k = 1; k < 20; ++k) {
+        q = q0;
+        q[j] = lo + (hi - lo) * k / 20.0;
+        EXPECT_LT(std::abs(G(q, j)), limit) << "joint " << j + 1;
+      }
+    }
+  }
+  EXPECT_GT(windows, 6);
+  double lo = 0.0, hi = 0.0;
+  EXPECT_FALSE(gravity_window(0.0, 10.0, 0.0, 20.0, &lo, &hi));  // |G| never reaches 20 Nm
+  EXPECT_FALSE(gravity_window(0.0, 30.0, 0.0, 20.0, &lo, &hi));  // already beyond: no window
+}
+
+// The hole GC1 and GC2 leave: upright (ffsim's start pose) J2's gravity is within its band,
+// so a Kt x 1.5 on J2 passes both, and in teach J2 falls (146 deg in the fault campaign,
+// README). With GC3 teach goes on only while J2 stays where its gravity is too small to drop
+// it; beyond, hold, and the next teach probes there and refuses with the numbers.
+TEST(GravityCheckCycle, upright_a_kt_of_j2_one_and_a_half_too_large_ends_teach_in_hold_and_the_next_probe_refuses) {
+  Rig rig(kCampaignPose, [](model::RobotDescription& d) { d.joints[1].kt_joint_Nm_per_A *= 1.5; });
+  const CommandReply r = rig.hold_then_teach();
+  print("upright, kt J2 x 1.5: first probe", r);
+  ASSERT_TRUE(r.ok) << r.reason;
+  (void)rig.events();
+  double fell_deg = 0.0;
+  const double q2_start = rig.plant->state().q_rad[1];
+  for (int k = 0; k < 500 && rig.cycle->mode() == Mode::teach; ++k) rig.run(20);  // up to 10 s, nobody holds the arm
+  ASSERT_EQ(rig.cycle->mode(), Mode::hold);
+  bool window_event = false;
+  for (const Event& e : rig.events())
+    if (e.kind == EventKind::gravity_check && e.reason == kGravityWindowReason && e.joint == 1) window_event = true;
+  EXPECT_TRUE(window_event);
+  rig.run(1000);  // hold catches it
+  fell_deg = std::abs(rig.plant->state().q_rad[1] - q2_start) / kDeg;
+  std::printf("  upright, kt J2 x 1.5: teach ended in hold after J2 moved %.1f deg (without GC3: 146 deg)\n", fell_deg);
+  EXPECT_GT(fell_deg, 1.0);
+  EXPECT_LT(fell_deg, 30.0);
+  rig.keepalive();
+  bool probed = false;
+  const CommandReply again = rig.teach_retrying(&probed);
+  Status st;
+  ASSERT_TRUE(rig.cycle->status().load(st));
+  CommandReply shown = again;
+  shown.gravity = st.gravity;
+  print("upright, kt J2 x 1.5: probe where it stopped", shown);
+  EXPECT_TRUE(probed);
+  EXPECT_FALSE(again.ok);
+  EXPECT_EQ(again.reason, kGravityInconsistentReason);
+  EXPECT_EQ(st.gravity.joint, 1);
+  EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+}
+
+// The right file from the same pose: a push drives J2 out of its window (hold, event); the
+// next teach probes there, can tell, and teach then follows the push without a window.
+TEST(GravityCheckCycle, upright_the_right_file_leaves_its_window_once_then_teaches_the_whole_range) {
+  Rig rig(kCampaignPose, nullptr);
+  ASSERT_TRUE(rig.hold_then_teach().ok);
+  (void)rig.events();
+  const int n = rig.model->joints();
+  model::VecJ push = model::VecJ::Zero(n);
+  push[1] = 120.0;  // Nm on J2, beyond its static friction
+  rig.plant->set_external_torque(push);
+  for (int k = 0; k < 500 && rig.cycle->mode() == Mode::teach; ++k) rig.run(20);
+  ASSERT_EQ(rig.cycle->mode(), Mode::hold);
+  rig.plant->set_external_torque(model::VecJ::Zero(n));
+  const double q2_hold = rig.plant->state().q_rad[1];
+  bool window_event = false;
+  for (const Event& e : rig.events())
+    if (e.kind == EventKind::gravity_check && e.reason == kGravityWindowReason && e.joint == 1) window_event = true;
+  EXPECT_TRUE(window_event);
+  rig.run(1000);
+  rig.keepalive();
+  const CommandReply again = rig.teach_retrying();
+  ASSERT_TRUE(again.ok) << again.reason;
+  rig.plant->set_external_torque(push);
+  rig.run(1500);
+  rig.plant->set_external_torque(model::VecJ::Zero(n));
+  std::printf("  upright, right file: J2 left its window at %.1f deg, then moved on to %.1f deg in teach\n", q2_hold / kDeg,
+              rig.plant->state().q_rad[1] / kDeg);
+  EXPECT_EQ(rig.cycle->mode(), Mode::teach);
+  EXPECT_GT(std::abs(rig.plant->state().q_rad[1] - q2_hold), 5.0 * kDeg);
 }
 
 }  // namespace
