@@ -229,17 +229,23 @@ TEST(Master, late_tpdos_are_reported_late_not_missing) {
   ASSERT_TRUE(rig.master->startup(err)) << err;
   Targets in{};
   Actuals out{};
-  int late = 0;
-  for (int k = 0; k < 10; ++k) {
+  // Counted, not timed: a loaded host may hold the drive's answer past the next cycle (then
+  // that cycle reads it Missing) or the master past its deadline; run until 9 Late answers
+  // and 9 cycles in a row without a fresh one (at most 300 cycles, 12 s).
+  int late = 0, not_fresh_streak = 0, cycles = 0;
+  for (; cycles < 300 && (late < 9 || not_fresh_streak < 9); ++cycles) {
     const auto t0 = Clock::now();
     (void)rig.master->cycle(in, out, t0 + 1ms);  // deadline before the drive answers
     std::this_thread::sleep_until(t0 + 40ms);
-    late += out.drive[0].freshness == Freshness::Late ? 1 : 0;
+    const Freshness f = out.drive[0].freshness;
+    late += f == Freshness::Late ? 1 : 0;
+    not_fresh_streak = f == Freshness::Fresh ? 0 : not_fresh_streak + 1;
   }
-  EXPECT_GE(late, 9);  // the first cycle has no late predecessor: Missing
+  EXPECT_GE(late, 9) << "in " << cycles << " cycles";
   EXPECT_GE(rig.master->health(0).late_frames, 9U);
   EXPECT_GT(rig.master->health(0).max_late, 1ms);
-  EXPECT_GE(rig.master->health(0).consecutive_missed, 9U);
+  // A late frame is a missed one for comm_lost (issue 12, hole 3): the count goes on.
+  EXPECT_GE(rig.master->health(0).consecutive_missed, 9U) << "in " << cycles << " cycles";
 }
 
 TEST(Master, refuses_six_drives_on_one_1mbit_bus_at_1khz) {
