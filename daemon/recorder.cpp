@@ -29,6 +29,7 @@ log::LogColumns columns(int joints) {
   c.temp = true;
   c.tau_cmd = true;
   c.tau_ext_est = true;  // issue 11: the estimates next to what they explain
+  c.tau_ext_band = true;  // and the band the estimate claims (ffmodel compare scores its coverage)
   c.wrench_est = true;
   c.mode = true;
   c.seq = true;
@@ -46,6 +47,7 @@ log::LogRow to_row(const TelemetrySample& s, std::int64_t t0_ns) {
   row.temp_C = {s.temp_C.data(), n};
   row.tau_cmd_Nm = {s.tau_cmd_Nm.data(), n};
   row.tau_ext_est_Nm = {s.tau_ext_est_Nm.data(), n};
+  row.tau_ext_band_Nm = {s.tau_ext_band_Nm.data(), n};
   row.wrench_est = {s.wrench_est.data(), s.wrench_est.size()};
   row.mode = mode_name(s.mode);
   row.seq = static_cast<std::int64_t>(s.seq);

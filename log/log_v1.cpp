@@ -94,7 +94,7 @@ std::string excerpt(std::string_view s) {
 
 // Column groups of the header.
 enum class Group : std::uint8_t {
-  t, q, dq, ddq, current, torque, temp, tau_cmd, tau_ext, tau_ext_est, wrench_est, mode, seq, unknown
+  t, q, dq, ddq, current, torque, temp, tau_cmd, tau_ext, tau_ext_est, tau_ext_band, wrench_est, mode, seq, unknown
 };
 
 // The estimated flange wrench (arm-wide, six columns, all or none): index 1..6 as "joint".
@@ -114,7 +114,7 @@ constexpr GroupPattern kPatterns[] = {
     {Group::ddq, "ddq", "_rad_s2"},    {Group::current, "i", "_A"},
     {Group::torque, "tau", "_Nm"},     {Group::temp, "temp", "_C"},
     {Group::tau_cmd, "tau_cmd", "_Nm"}, {Group::tau_ext, "tau_ext", "_Nm"},
-    {Group::tau_ext_est, "tau_ext_est", "_Nm"},
+    {Group::tau_ext_est, "tau_ext_est", "_Nm"}, {Group::tau_ext_band, "tau_ext_band", "_Nm"},
 };
 
 std::string group_column(Group g, int joint) {
@@ -339,6 +339,7 @@ std::vector<double>* column_of(Log& log, Group g, int joint) noexcept {
     case Group::tau_cmd: grp = &log.tau_cmd_Nm; break;
     case Group::tau_ext: grp = &log.tau_ext_Nm; break;
     case Group::tau_ext_est: grp = &log.tau_ext_est_Nm; break;
+    case Group::tau_ext_band: grp = &log.tau_ext_band_Nm; break;
     case Group::wrench_est: grp = &log.wrench_est; break;
     default: return nullptr;
   }
@@ -360,7 +361,7 @@ class Parser {
     log_.joints = head.log_.joints;
     log_.effort_kind = head.log_.effort_kind;
     for (auto g : {&Log::q_rad, &Log::dq_rad_s, &Log::effort, &Log::ddq_rad_s2, &Log::temp_C, &Log::tau_cmd_Nm,
-                   &Log::tau_ext_Nm, &Log::tau_ext_est_Nm, &Log::wrench_est})
+                   &Log::tau_ext_Nm, &Log::tau_ext_est_Nm, &Log::tau_ext_band_Nm, &Log::wrench_est})
       (log_.*g).resize((head.log_.*g).size());
     plan_ = head.plan_;
     for (auto& p : plan_)
@@ -672,7 +673,8 @@ class Parser {
                  std::to_string(n) + " (q1_rad..q" + std::to_string(n) + "_rad)");
       }
     }
-    for (Group g : {Group::ddq, Group::temp, Group::tau_cmd, Group::tau_ext, Group::tau_ext_est, Group::wrench_est}) {
+    for (Group g : {Group::ddq, Group::temp, Group::tau_cmd, Group::tau_ext, Group::tau_ext_est, Group::tau_ext_band,
+                    Group::wrench_est}) {
       int present = 0;
       for (const auto& k : cls) present += k.group == g ? 1 : 0;
       const int all = g == Group::wrench_est ? static_cast<int>(std::size(kWrenchColumns)) : n;
@@ -699,7 +701,7 @@ class Parser {
         case Group::temp: return opt_.load_temp;
         case Group::tau_cmd: return opt_.load_tau_cmd;
         case Group::tau_ext: return opt_.load_tau_ext;
-        case Group::tau_ext_est: case Group::wrench_est: return opt_.load_ext_est;
+        case Group::tau_ext_est: case Group::tau_ext_band: case Group::wrench_est: return opt_.load_ext_est;
         case Group::mode: return opt_.load_mode;
         case Group::seq: return opt_.load_seq;
         case Group::unknown: return false;
@@ -716,6 +718,7 @@ class Parser {
         case Group::tau_cmd: return &log_.tau_cmd_Nm;
         case Group::tau_ext: return &log_.tau_ext_Nm;
         case Group::tau_ext_est: return &log_.tau_ext_est_Nm;
+        case Group::tau_ext_band: return &log_.tau_ext_band_Nm;
         case Group::wrench_est: return &log_.wrench_est;
         default: return nullptr;
       }
@@ -1115,6 +1118,7 @@ std::string LogWriter::header() const {
   if (columns_.tau_cmd) group(Group::tau_cmd);
   if (columns_.tau_ext) group(Group::tau_ext);
   if (columns_.tau_ext_est) group(Group::tau_ext_est);
+  if (columns_.tau_ext_band) group(Group::tau_ext_band);
   if (columns_.wrench_est)
     for (std::string_view w : kWrenchColumns) (h += ',') += w;
   if (columns_.mode) h += ",mode";
@@ -1158,6 +1162,7 @@ void LogWriter::write(const LogRow& row) {
   if (columns_.tau_cmd) append_group(line_, row.tau_cmd_Nm, n, "tau_cmd_Nm");
   if (columns_.tau_ext) append_group(line_, row.tau_ext_Nm, n, "tau_ext_Nm");
   if (columns_.tau_ext_est) append_group(line_, row.tau_ext_est_Nm, n, "tau_ext_est_Nm");
+  if (columns_.tau_ext_band) append_group(line_, row.tau_ext_band_Nm, n, "tau_ext_band_Nm");
   if (columns_.wrench_est) append_group(line_, row.wrench_est, std::size(kWrenchColumns), "wrench_est");
   if (columns_.mode) {
     if (row.mode.find_first_of(",\r\n") != std::string_view::npos || trim(row.mode).empty() ||

@@ -13,9 +13,10 @@
 //              or tau{j}_Nm (measured joint torque); mixing the two is an error
 //   optional   ddq{j}_rad_s2, temp{j}_C, tau_cmd{j}_Nm, tau_ext{j}_Nm (all joints or none),
 //              mode (text), seq (integer);
-//              estimates (forcefreed's recorder, issue 11): tau_ext_est{j}_Nm (all joints or
-//              none) and the flange wrench f_ext_est_{x,y,z}_N, m_ext_est_{x,y,z}_Nm (all six
-//              or none); logs without them read as before
+//              estimates (forcefreed's recorder, issue 11): tau_ext_est{j}_Nm and its +- band
+//              tau_ext_band{j}_Nm (each all joints or none) and the flange wrench
+//              f_ext_est_{x,y,z}_N, m_ext_est_{x,y,z}_Nm (all six or none); logs without them
+//              (older recordings, e.g. without the band) read as before
 //   unknown columns are ignored (listed in Log::ignored_columns) and not parsed.
 // Time stamps may be irregular; equal consecutive time stamps are allowed (sample-and-hold),
 // decreasing ones are an error.
@@ -90,6 +91,7 @@ struct Log {
   std::vector<std::vector<double>> tau_cmd_Nm;  // optional
   std::vector<std::vector<double>> tau_ext_Nm;  // optional (simulation truth)
   std::vector<std::vector<double>> tau_ext_est_Nm;  // optional (the daemon's estimate)
+  std::vector<std::vector<double>> tau_ext_band_Nm;  // optional: its +- band (friction uncertainty)
   std::vector<std::vector<double>> wrench_est;  // optional: [0..5] = Fx, Fy, Fz [N], Mx, My, Mz [Nm]
   std::vector<std::uint16_t> mode;              // optional: index into mode_names per row
   std::vector<std::string> mode_names;          // distinct mode strings in order of appearance
@@ -106,6 +108,7 @@ struct Log {
   bool has_tau_cmd() const noexcept { return !tau_cmd_Nm.empty(); }
   bool has_tau_ext() const noexcept { return !tau_ext_Nm.empty(); }
   bool has_tau_ext_est() const noexcept { return !tau_ext_est_Nm.empty(); }
+  bool has_tau_ext_band() const noexcept { return !tau_ext_band_Nm.empty(); }
   bool has_wrench_est() const noexcept { return !wrench_est.empty(); }
   bool has_mode() const noexcept { return !mode.empty(); }
   bool has_seq() const noexcept { return !seq.empty(); }
@@ -123,7 +126,7 @@ struct ReadOptions {
   bool load_temp = true;
   bool load_tau_cmd = true;
   bool load_tau_ext = true;
-  bool load_ext_est = true;  // tau_ext_est{j}_Nm and the wrench columns
+  bool load_ext_est = true;  // tau_ext_est{j}_Nm, tau_ext_band{j}_Nm and the wrench columns
   bool load_mode = true;
   bool load_seq = true;
   // read_log_v1 only: the file is read in pieces of this many bytes into a buffer that is
@@ -150,6 +153,7 @@ struct LogColumns {
   bool tau_cmd = false;
   bool tau_ext = false;
   bool tau_ext_est = false;  // tau_ext_est{j}_Nm
+  bool tau_ext_band = false;  // tau_ext_band{j}_Nm
   bool wrench_est = false;   // f_ext_est_{x,y,z}_N, m_ext_est_{x,y,z}_Nm
   bool mode = false;
   bool seq = false;
@@ -166,6 +170,7 @@ struct LogRow {
   std::span<const double> tau_cmd_Nm;
   std::span<const double> tau_ext_Nm;
   std::span<const double> tau_ext_est_Nm;
+  std::span<const double> tau_ext_band_Nm;
   std::span<const double> wrench_est;  // 6 values
   std::string_view mode;  // must not contain ',', '\r', '\n'
   std::int64_t seq = 0;

@@ -75,12 +75,34 @@ TEST(Recorder, every_cycle_is_in_the_log_and_the_log_reads_back) {
   // published them (the last row is the status's last sample, to the log's 9 digits).
   ASSERT_TRUE(l.has_tau_ext_est());
   ASSERT_TRUE(l.has_wrench_est());
+  ASSERT_TRUE(l.has_tau_ext_band());  // the estimate's +- band, read by ffmodel compare
   ASSERT_EQ(l.tau_ext_est_Nm.size(), 6u);
+  ASSERT_EQ(l.tau_ext_band_Nm.size(), 6u);
   ASSERT_EQ(l.wrench_est.size(), 6u);
   Status status;
   ASSERT_TRUE(rig.cycle->status().load(status));
   for (int j = 0; j < 6; ++j)
     EXPECT_NEAR(l.tau_ext_est_Nm[j].back(), status.last.tau_ext_est_Nm[j], 1e-7 * (1 + std::abs(status.last.tau_ext_est_Nm[j])));
+  bool some_band = false;
+  for (int j = 0; j < 6; ++j) {
+    EXPECT_NEAR(l.tau_ext_band_Nm[j].back(), status.last.tau_ext_band_Nm[j], 1e-7 * (1 + status.last.tau_ext_band_Nm[j]));
+    for (double b : l.tau_ext_band_Nm[j]) EXPECT_GE(b, 0.0) << "joint " << j + 1;
+    some_band = some_band || status.last.tau_ext_band_Nm[j] > 0.0;
+  }
+  EXPECT_TRUE(some_band) << "a band of zero on every joint: the column would not show what it is for";
+  // By the names ffmodel compare reads (tools/ffmodel/lab/external_score.cpp: tau_ext_band{j}_Nm).
+  EXPECT_TRUE(l.ignored_columns.empty());
+  {
+    std::ifstream in(path);
+    std::string line, header;
+    while (std::getline(in, line))
+      if (!line.empty() && line[0] != '#') {
+        header = line;
+        break;
+      }
+    for (int j = 1; j <= 6; ++j)
+      EXPECT_NE(header.find(",tau_ext_band" + std::to_string(j) + "_Nm,"), std::string::npos) << header;
+  }
   for (int i = 0; i < 6; ++i)
     EXPECT_NEAR(l.wrench_est[i].back(), status.last.wrench_est[i], 1e-7 * (1 + std::abs(status.last.wrench_est[i])));
 }

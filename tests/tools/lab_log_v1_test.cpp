@@ -357,26 +357,34 @@ TEST(LogV1, estimate_columns_round_trip_and_logs_without_them_read_as_before) {
     ASSERT_NE(f, nullptr);
     LogColumns cols;
     cols.joints = 2;
-    cols.tau_ext_est = cols.wrench_est = true;
+    cols.tau_ext_est = cols.tau_ext_band = cols.wrench_est = true;
     {
       LogWriter w(f, cols);
       EXPECT_EQ(w.header(),
                 "t_s,q1_rad,q2_rad,dq1_rad_s,dq2_rad_s,i1_A,i2_A,tau_ext_est1_Nm,tau_ext_est2_Nm,"
+                "tau_ext_band1_Nm,tau_ext_band2_Nm,"
                 "f_ext_est_x_N,f_ext_est_y_N,f_ext_est_z_N,m_ext_est_x_Nm,m_ext_est_y_Nm,m_ext_est_z_Nm");
-      const double q[2] = {0.1, 0.2}, tau[2] = {1.5, -2.5}, wr[6] = {10, -20, 30, 1, -2, 3};
+      const double q[2] = {0.1, 0.2}, tau[2] = {1.5, -2.5}, band[2] = {4.25, 0.5}, wr[6] = {10, -20, 30, 1, -2, 3};
       for (int i = 0; i < 3; ++i) {
         LogRow r;
         r.t_s = 0.001 * i;
         r.q_rad = r.dq_rad_s = r.effort = q;
         r.tau_ext_est_Nm = tau;
+        r.tau_ext_band_Nm = band;
         r.wrench_est = wr;
         w.write(r);
       }
       LogRow bad;
       bad.q_rad = bad.dq_rad_s = bad.effort = q;
       bad.tau_ext_est_Nm = tau;
+      bad.tau_ext_band_Nm = band;
       bad.wrench_est = std::span<const double>(wr, 3);
       EXPECT_THROW(w.write(bad), std::invalid_argument);
+      LogRow no_band;  // the band enabled but not given: refused like any short group
+      no_band.q_rad = no_band.dq_rad_s = no_band.effort = q;
+      no_band.tau_ext_est_Nm = tau;
+      no_band.wrench_est = wr;
+      EXPECT_THROW(w.write(no_band), std::invalid_argument);
     }
     std::fclose(f);
     text.assign(buf, len);
@@ -387,6 +395,10 @@ TEST(LogV1, estimate_columns_round_trip_and_logs_without_them_read_as_before) {
   ASSERT_TRUE(log.has_wrench_est());  // six columns on a 2-joint log: not "joint 6"
   EXPECT_EQ(log.rows, 3u);
   EXPECT_EQ(log.tau_ext_est_Nm[1][2], -2.5);
+  ASSERT_TRUE(log.has_tau_ext_band());
+  ASSERT_EQ(log.tau_ext_band_Nm.size(), 2u);
+  EXPECT_EQ(log.tau_ext_band_Nm[0][1], 4.25);
+  EXPECT_EQ(log.tau_ext_band_Nm[1][2], 0.5);
   EXPECT_EQ(log.wrench_est[2][0], 30.0);
   EXPECT_EQ(log.wrench_est[5][1], 3.0);
   EXPECT_TRUE(log.ignored_columns.empty());
@@ -394,11 +406,25 @@ TEST(LogV1, estimate_columns_round_trip_and_logs_without_them_read_as_before) {
   ReadOptions no;
   no.load_ext_est = false;
   const Log lean = parse_log_v1(text, "est.csv", no);
-  EXPECT_FALSE(lean.has_tau_ext_est() || lean.has_wrench_est());
+  EXPECT_FALSE(lean.has_tau_ext_est() || lean.has_tau_ext_band() || lean.has_wrench_est());
+  EXPECT_TRUE(lean.ignored_columns.empty());  // known, just not stored
   // An old log: no estimate groups, nothing else changes.
   const Log old = parse_log_v1(kHeader2 + "0,1,2,3,4,5,6\n", "old.csv");
-  EXPECT_FALSE(old.has_tau_ext_est() || old.has_wrench_est());
+  EXPECT_FALSE(old.has_tau_ext_est() || old.has_tau_ext_band() || old.has_wrench_est());
   EXPECT_EQ(old.rows, 1u);
+  // A recording from before the band column (estimate and wrench, no band) reads as it did.
+  const Log pre_band = parse_log_v1(
+      "t_s,q1_rad,dq1_rad_s,i1_A,tau_ext_est1_Nm,f_ext_est_x_N,f_ext_est_y_N,f_ext_est_z_N,m_ext_est_x_Nm,"
+      "m_ext_est_y_Nm,m_ext_est_z_Nm\n0,1,2,3,4,5,6,7,8,9,10\n",
+      "pre_band.csv");
+  EXPECT_TRUE(pre_band.has_tau_ext_est());
+  EXPECT_FALSE(pre_band.has_tau_ext_band());
+  EXPECT_EQ(pre_band.tau_ext_est_Nm[0][0], 4.0);
+  EXPECT_EQ(pre_band.wrench_est[5][0], 10.0);
+  // Part of the band only: all joints or none (the name is not read as tau_ext{j}_Nm either).
+  const LogError half = expect_error("t_s,q1_rad,q2_rad,dq1_rad_s,dq2_rad_s,i1_A,i2_A,tau_ext_band1_Nm\n0,1,2,3,4,5,6,7\n");
+  EXPECT_EQ(half.column(), 8u);
+  EXPECT_NE(half.message().find("tau_ext_band2_Nm"), std::string::npos) << half.what();
   // Part of the wrench only: all six or none.
   const LogError inc = expect_error("t_s,q1_rad,dq1_rad_s,i1_A,f_ext_est_x_N\n0,1,2,3,4\n");
   EXPECT_EQ(inc.column(), 5u);

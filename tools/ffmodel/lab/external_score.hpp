@@ -5,7 +5,7 @@
 //   estimate  tau_ext_est{j}_Nm      the daemon's recorder (model/external_torque.hpp)
 //   band      tau_ext_band{j}_Nm     optional: the estimate's +- band
 //   truth     tau_ext{j}_Nm          ffsim's truth log (or the same log, e.g. a simulation)
-// log v1's reader ignores the estimate and band columns, so they are read here, with the same
+// They are read here by name (log v1's reader, log/log_v1.hpp, knows them too), with the same
 // rules ('#' lines skipped, one header, comma-separated finite numbers, std::from_chars).
 //
 // Matching the truth log: the two logs have their own clocks (the recorder's t_s from its start,
