@@ -55,6 +55,40 @@
 //   torque (28.9/45.7/19.2 Nm) below the breakaway (86.1/61.7/31.4 Nm): the force goes into
 //   static friction, the motor current does not change, and no motor-side estimator can see it
 //   (their score equals the zero estimate's). README "Force estimation" has the full table.
+//
+// Why sinusoidal +refit misses on Fy, My, Mz (the "(target ..: ...)" note printed next to each
+// momentum-observer figure above its target, from the axis attribution and the error budget;
+// same run). Not the estimator's mapping, sign or lag: the condition number of J is 8.3..9.5
+// (no damping, the DLS schedule starts at 200; with n = 6 and J full rank the weighted or
+// unweighted least squares are the same exact J^-T, so joint weighting cannot change these
+// figures), the sign part of the budget is 0.19 Nm on J1, the observer lag 0.39 Nm. It is the
+// refitted friction model of the joints that carry the axis, in free motion as in contact
+// (J1 3.41 Nm RMS in free motion, 3.55 Nm with the push):
+//   Fy   range 10 N, RMSE 3.48 N, of which J1's torque error alone 3.35 N. At this pose J1 (base
+//        yaw, lever ~1.05 m) carries Fy (J2, J3 add 0.42 N each): the 10 N push puts 10.5 Nm on J1,
+//        inside J1's own RMS band 16.7 Nm (15 % of a 67 Nm Coulomb + Stribeck). J1's error is
+//        its sliding friction (3.28 Nm of 3.55; 1.23 Nm without it), in its Stribeck region
+//        |v| < 0.03 rad/s, which the sinusoid crosses at every reversal: the lab's first `fit`
+//        fitted J1's Stribeck (29.1 Nm, vs 31 mrad/s, exponent 2.5) on the config's 62.4 Nm
+//        Coulomb, `identify` then corrected the Coulomb to 67.4 Nm (the truth's 62.4 x 1.08) and
+//        the last `fit` adds effects, never refits one: at 12 mrad/s the model reads 93.9 Nm,
+//        the truth 83.3 Nm (18.7 Nm Stribeck, exponent 2), 10.6 Nm high. The identification run
+//        has one speed (0.02 rad/s) below the Stribeck velocity. (--refit identify,fit finds no
+//        Stribeck on J1 at all: Fy 49.7 %.)
+//   Mz   range 2.35 Nm, RMSE 0.54 Nm: J6 0.31, J4 0.29, J1 0.26 Nm. J6 carries no external
+//        torque in this contact (the force acts on the flange axis) but is at rest 36 % of the
+//        run: the truth's breakaway (1.9 Nm, Stribeck 0.45 Nm) exceeds the refitted Coulomb
+//        (1.43 Nm, no Stribeck found), so at each reversal J6 sticks until the controller's PD
+//        torque breaks it free, and that PD torque reads as external (0.19 Nm RMS, all stiction,
+//        within its band 1.1 Nm RMS).
+//   My   range 1.46 Nm (the smallest: r x F with r = 0.15 m), RMSE 0.30 Nm, of which J3 0.28:
+//        J3's sliding friction after the refit (0.84 Nm RMS, 0.66 without it), the push loads J3
+//        with 1.4 Nm against its 9.0 Nm band. With --refit identify,fit: My 12.2 %.
+//   Proof by experiment (a plant file with a truth friction equal to the config's on the given
+//   joints: friction_scale 1.0, no Stribeck; all else as mismatch.yaml): J1 exact: Fy 7.8 %,
+//   Mz 18.1 %; J1, J4, J6 exact: Fy 6.2 %, Mx 10.7 %, Mz 11.3 %, My 20.8 % (J3 unchanged).
+//   What would fix it is the lab's, not the estimator's: an identification run with creeping
+//   speeds on J1, and a fit that refits an effect after `identify` moved the Coulomb.
 #include "config/plant_loader.hpp"
 #include "model/compensation.hpp"
 #include "model/external_torque.hpp"
@@ -140,8 +174,23 @@ struct Result {
   long joint_n = 0;
   // Error budget of the momentum observer (see kParts): sum of squares per part and joint.
   double part_se[9][model::kMaxJoints] = {};
+  // Sum of squares of (total - part): the joint's error were that part gone (parts can cancel,
+  // e.g. a refitted Kt absorbs the mass error: the largest part is not always the one to fix).
+  double part_rem_se[9][model::kMaxJoints] = {};
   long stuck_n[model::kMaxJoints] = {};
   double ext_max[model::kMaxJoints] = {};  // max |tau_ext true| per joint
+  // Axis attribution of the momentum observer's wrench error over the scoring window (see
+  // attribution()): per axis the sum of squares of the part each joint's torque error
+  // contributes (column j of the wrench map times e_j), of the wrench band, and the
+  // condition number's range.
+  double axis_joint_se[6][model::kMaxJoints] = {};
+  double axis_band_ss[6] = {};
+  // Sum of |J(i, j)| (flange Jacobian of the model at the measured q: the torque a unit wrench
+  // on axis i puts on joint j, J^T) and of the squared joint band, for the same samples.
+  double jac_abs_sum[6][model::kMaxJoints] = {};
+  double joint_band_ss[model::kMaxJoints] = {};
+  long axis_n = 0;
+  double cond_min = std::numeric_limits<double>::infinity(), cond_max = 0.0;
 };
 
 // The momentum observer's error r - tau_ext split into parts, each passed through the
@@ -150,8 +199,9 @@ struct Result {
 // e - tau_ext = (dyn_model - dyn_true) + (f_model(dq_meas) - f_true) - (tau_m_meas - tau_m_true)).
 // Parts: lag (L[tau_ext] - tau_ext), tau_m (measured motor torque: current noise, quantisation,
 // and a refitted Kt), dynamics (M, C, G of the model vs the truth: the 2 % mass), sign (model
-// friction at the estimator's sign vs at the true speed, sliding joints), sliding (model friction
-// at the true speed vs the true friction, sliding joints: the +-10 % scale and the unmodelled
+// friction at the estimator's smoothed, measured-else-commanded sign and the measured speed vs
+// the model's friction at the true state with the exact sign(v), sliding joints), sliding (that
+// model friction vs the true friction, sliding joints: the +-10 % scale and the unmodelled
 // Stribeck), stiction (stuck joints: the model's friction vs the static friction holding them),
 // rest (the remainder: discretisation). "of which Stribeck" is the truth's Stribeck term alone,
 // part of sliding (not added).
@@ -246,6 +296,24 @@ struct Bench {
         r.s.t.push_back(t);
         r.s.truth.push_back(W);
         for (int e = 0; e < 2; ++e) r.s.est[e].push_back(we[e].wrench);
+        // Attribution: the wrench error of joint j's torque error alone (the map is linear).
+        ++r.axis_n;
+        r.cond_min = std::min(r.cond_min, we[1].condition);
+        r.cond_max = std::max(r.cond_max, we[1].condition);
+        for (int i = 0; i < 6; ++i) r.axis_band_ss[i] += we[1].band[i] * we[1].band[i];
+        for (int j = 0; j < n; ++j) r.joint_band_ss[j] += est[1].band_Nm[j] * est[1].band_Nm[j];
+        model::forward_kinematics(m, ws, in.q_rad);
+        model::jacobian_at(m, ws, ws.base_T_flange.translation(), n - 1, ws.J);
+        for (int i = 0; i < 6; ++i)
+          for (int j = 0; j < n; ++j) r.jac_abs_sum[i][j] += std::abs(ws.J(i, j));
+        const VecJ zero = VecJ::Zero(n);
+        for (int j = 0; j < n; ++j) {
+          VecJ ej = VecJ::Zero(n);
+          ej[j] = est[1].tau_ext_Nm[j] - plant.state().tau_ext_Nm[j];
+          model::WrenchEstimate wj;
+          model::wrench_from_joint_torque(m, ws, in.q_rad, ej, zero, model::WrenchPoint::flange, {}, wj);
+          for (int i = 0; i < 6; ++i) r.axis_joint_se[i][j] += wj.wrench[i] * wj.wrench[i];
+        }
       }
       // Detectors: plain |F| > 20 N, and band-aware |F| - |band| > 20 N (claims only a
       // force the friction uncertainty cannot explain).
@@ -283,8 +351,15 @@ struct Bench {
           double fm_meas = 0, fm_true = 0, bnd = 0;
           model::model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &fm_meas, &bnd,
                                           sign_from_reference ? dq_ref[j] : std::nan(""), load_m[j]);
-          model::model_friction_with_band(m, j, st.q_rad[j], st.dq_rad_s[j], in.temp_C[j], &fm_true, &bnd,
-                                          std::nan(""), load_m[j]);
+          {  // the model's friction at the true state with the exact sign(v) (the physical model,
+             // model/effects.hpp torque_Nm): what a perfect sign and speed would give
+            model::EffectInput ei;
+            ei.q_rad = st.q_rad[j];
+            ei.dq_rad_s = st.dq_rad_s[j];
+            ei.temp_C = in.temp_C[j];
+            ei.load_Nm = load_m[j];
+            fm_true = m.friction(j).torque_Nm(ei, {});
+          }
           x[0][j] = st.tau_ext_Nm[j];                          // lag: L[tau_ext] - tau_ext
           x[1][j] = -(in.tau_motor_Nm[j] - st.tau_motor_Nm[j]);  // current noise, quantisation
           x[2][j] = wsd.tau[j] - wsdt.tau[j];                  // mass / inertia error
@@ -321,7 +396,10 @@ struct Bench {
             parts[6] = part_lag[6][j];
             parts[7] = tot - (parts[1] + parts[2] + parts[3] + parts[4] + parts[5] + parts[6]);
             parts[8] = part_lag[5][j];
-            for (int p = 0; p < 9; ++p) r.part_se[p][j] += parts[p] * parts[p];
+            for (int p = 0; p < 9; ++p) {
+              r.part_se[p][j] += parts[p] * parts[p];
+              r.part_rem_se[p][j] += (tot - parts[p]) * (tot - parts[p]);
+            }
             r.ext_max[j] = std::max(r.ext_max[j], std::abs(st.tau_ext_Nm[j]));
           }
         }
@@ -494,6 +572,51 @@ std::optional<model::Model> lab_refit(const Bench& b, const std::string& robot_f
   return fitted;
 }
 
+// Why the momentum observer's wrench misses its target on axis i of a case, from what the bench
+// measured: the joint whose torque error alone makes most of the axis's RMS wrench error (the
+// map is linear: column j of the wrench map times e_j, Result::axis_joint_se), that joint's
+// RMS torque error and the largest part of its error budget (kParts), the axis's range, and
+// the estimator's own RMS band on the axis (what the friction uncertainty of the config lets it
+// tell, model/wrench.hpp "Band"). Whether the contact's force reaches the joint at all: its
+// largest true external torque against the breakaway of a joint at rest, when the joint is
+// stuck most of the run (the held cases: the force goes into static friction).
+std::string miss_reason(const Bench& b, const Result& r, int i) {
+  const char* unit = i < 3 ? "N" : "Nm";
+  const int n = b.m.joints();
+  const double nn = static_cast<double>(std::max(1L, r.axis_n));
+  double lo = 1e300, hi = -1e300, se = 0.0;
+  for (size_t k = 0; k < r.s.truth.size(); ++k) {
+    lo = std::min(lo, r.s.truth[k][i]);
+    hi = std::max(hi, r.s.truth[k][i]);
+    se += (r.s.est[1][k][i] - r.s.truth[k][i]) * (r.s.est[1][k][i] - r.s.truth[k][i]);
+  }
+  const double rmse = std::sqrt(se / nn);
+  int jd = 0;
+  for (int j = 1; j < n; ++j)
+    if (r.axis_joint_se[i][j] > r.axis_joint_se[i][jd]) jd = j;
+  const double jn = static_cast<double>(std::max(1L, r.joint_n));
+  int pd = 1;  // the part whose removal lowers the joint's error most
+  for (int p = 2; p <= 6; ++p)
+    if (r.part_rem_se[p][jd] < r.part_rem_se[pd][jd]) pd = p;
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "range %.2f %s, RMSE %.2f %s, of which J%d's torque error alone %.2f %s (J%d %.2f Nm RMS, %.2f "
+                "without its %s part; stuck %.0f %%); the axis's range alone loads J%d with %.1f Nm against its RMS "
+                "band %.1f Nm; RMS band of the axis %.1f %s = %.1f x the range",
+                hi - lo, unit, rmse, unit, jd + 1, std::sqrt(r.axis_joint_se[i][jd] / nn), unit, jd + 1,
+                std::sqrt(r.part_se[0][jd] / jn), std::sqrt(r.part_rem_se[pd][jd] / jn), kParts[pd],
+                pct(r.stuck_n[jd], r.joint_n), jd + 1, (hi - lo) * r.jac_abs_sum[i][jd] / nn,
+                std::sqrt(r.joint_band_ss[jd] / nn), std::sqrt(r.axis_band_ss[i] / nn), unit,
+                std::sqrt(r.axis_band_ss[i] / nn) / std::max(1e-12, hi - lo));
+  std::string out = buf;
+  const double load = (hi - lo) * r.jac_abs_sum[i][jd] / nn, band = std::sqrt(r.joint_band_ss[jd] / nn);
+  if (pct(r.stuck_n[jd], r.joint_n) > 90.0)
+    out += "; J" + std::to_string(jd + 1) + " is at rest: the force goes into its static friction";
+  else if (load < band)
+    out += "; the push is within J" + std::to_string(jd + 1) + "'s friction uncertainty";
+  return out;
+}
+
 // Runs every case with b's model and prints the table and figures, tagged `tag`.
 void report(Bench& b, const char* tag, double free_s) {
   const char* axes[6] = {"Fx", "Fy", "Fz", "Mx", "My", "Mz"};
@@ -526,8 +649,14 @@ void report(Bench& b, const char* tag, double free_s) {
   }
   for (int c = 0; c < 4; ++c)
     for (int e = 0; e < 2; ++e)
-      for (int i = 0; i < 6; ++i)
-        std::printf("figure rmse_pct %s %s %s: %.1f\n", en[e], name(cases[c]), axes[i], sc[c][e][i]);
+      for (int i = 0; i < 6; ++i) {
+        std::printf("figure rmse_pct %s %s %s: %.1f", en[e], name(cases[c]), axes[i], sc[c][e][i]);
+        // The momentum observer against the target (10 % force, 20 % moment axes): where
+        // it misses, why, from the attribution (see Result::axis_joint_se).
+        const double target = i < 3 ? 10.0 : 20.0;
+        if (e == 1 && sc[c][e][i] > target) std::printf("  (target %.0f: %s)", target, miss_reason(b, res[c], i).c_str());
+        std::printf("\n");
+      }
 
   const Result fr = b.run(Contact::free, free_s, false);
   std::printf("\nfree motion: %.0f s, TCP speed max %.0f mm/s (sinusoidal case %.0f mm/s)\n", free_s,
@@ -563,6 +692,23 @@ void report(Bench& b, const char* tag, double free_s) {
         std::printf("\n  %-10s", "ext_max");
         for (int j = 0; j < b.m.joints(); ++j) std::printf(" %7.2f", rr.ext_max[j]);
         std::printf("\n");
+      }
+      if (e == 1 && c < 4) {
+        const Result& ra = res[c];
+        const double nn = static_cast<double>(std::max(1L, ra.axis_n));
+        std::printf("axis attribution %s %s (condition %.1f..%.1f): range, RMSE, RMS band, RMS wrench error from each joint's torque error J1..J%d\n",
+                    en[e], name(cases[c]), ra.cond_min, ra.cond_max, b.m.joints());
+        for (int i = 0; i < 6; ++i) {
+          double lo = 1e300, hi = -1e300, se = 0.0;
+          for (size_t k = 0; k < ra.s.truth.size(); ++k) {
+            lo = std::min(lo, ra.s.truth[k][i]);
+            hi = std::max(hi, ra.s.truth[k][i]);
+            se += (ra.s.est[1][k][i] - ra.s.truth[k][i]) * (ra.s.est[1][k][i] - ra.s.truth[k][i]);
+          }
+          std::printf("  %-3s %6.2f %6.2f %6.2f |", axes[i], hi - lo, std::sqrt(se / nn), std::sqrt(ra.axis_band_ss[i] / nn));
+          for (int j = 0; j < b.m.joints(); ++j) std::printf(" %6.2f", std::sqrt(ra.axis_joint_se[i][j] / nn));
+          std::printf("\n");
+        }
       }
       std::printf("figure joint_rmse_Nm %s %s:", en[e], c < 4 ? name(cases[c]) : "free");
       for (int j = 0; j < b.m.joints(); ++j)
