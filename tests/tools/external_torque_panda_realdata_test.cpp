@@ -47,6 +47,7 @@ TEST(PandaRealData, external_torque_estimate_stays_within_the_lab_residual) {
   ASSERT_EQ(n, 7);
   ffmodel::lablib::LogLoadOptions lo;
   lo.diff_window = 15;  // as the README's residual row (tests/tools/ffmodel_panda_realdata_test.cpp)
+  lo.ddq_mode = lab::DdqFilter::Mode::off;  // the raw difference, as that row
   const auto lg_r = ffmodel::lablib::read_log(csv_path(), *m, lo);
   ASSERT_TRUE(lg_r.ok()) << lg_r.error().message;
   const log::Log& lg = lg_r.value();

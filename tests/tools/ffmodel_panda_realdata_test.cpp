@@ -1,8 +1,9 @@
 // The model lab on real data (label realdata): the Franka Panda identification trajectory of
 // shared/data/real/panda_gaz2019 (path: $FF_SHARED_DIR, else the build's FF_SHARED_DIR).
-//  - compare --diff-window 15 with the full published model reproduces the README's
-//    "tau - RNEA - tau_f" RMSE row within 10 % per joint. The README used every 10th sample
-//    of the whole log; we use every sample (rmse_all: the same population, 10x the samples).
+//  - compare --diff-window 15 --ddq-filter off (ddq the raw difference, as the README's) with
+//    the full published model reproduces the README's "tau - RNEA - tau_f" RMSE row within
+//    10 % per joint. The README used every 10th sample of the whole log; we use every sample
+//    (rmse_all: the same population, 10x the samples).
 //  - with the friction removed from the config, diagnose points at friction on joints 4-7,
 //    and after `add` of Coulomb friction the rmse on joints 4-7 is <= 1.1 x the README row.
 #include "run_process.hpp"
@@ -50,7 +51,7 @@ std::string panda_without_friction() {
 
 TEST(PandaRealData, compare_reproduces_readme_rmse_row) {
   SKIP_WITHOUT_DATA();
-  const auto r = run_process(kExe + " compare --config " + kPanda + " --log " + csv_path() + " --diff-window 15 --json");
+  const auto r = run_process(kExe + " compare --config " + kPanda + " --log " + csv_path() + " --diff-window 15 --ddq-filter off --json");
   ASSERT_EQ(r.rc, 0) << r.err;
   const Json j = Json::parse(r.out);
   EXPECT_EQ(j["effort_unit"], "Nm");

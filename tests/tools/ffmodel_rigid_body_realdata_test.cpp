@@ -4,14 +4,15 @@
 // (compare's rmse, rest excluded). Targets of issue 9 items 3 and 4: every link physically
 // consistent, no joint's validation rmse above the published model's on that segment, the sum
 // over the joints <= 0.85 x the published model's, and fit lowers the validation error on every
-// joint each kept change touches (raising it on none). The published model's figures on that
-// segment are the commands' "before" (0.545/1.195/0.603/0.664/0.155/0.155/0.069 Nm, checked).
-// Reached (measured at commit time): identify --rigid-body with the defaults (scale form)
-// 0.879 x; with --friction-form coulomb-viscous --inertia (a signed inertia term per joint
-// fitted with the links, inside the bounds table) 0.849 x; fit with the defaults 0.863 x; fit
-// --rigid-first (the rigid body tried before the vocabulary effects) 0.846 x. The 0.85 x tests
-// use those options; the default-option tests assert the figures the defaults reach, so that a
-// regression shows.
+// joint each kept change touches (raising it on none), with the options a user gets by default.
+// ddq is derived from the logged dq as every command derives it (docs/lab-effects.md
+// "Acceleration from a log": zero-phase low-pass at 5 x the motion's bandwidth, then the
+// +-15-sample difference); the published model's figures on that segment are the commands'
+// "before": 0.378/0.771/0.333/0.493/0.153/0.144/0.069 Nm (0.545/1.195/0.603/0.664/0.155/0.155/
+// 0.069 with the raw difference, --ddq-filter off, the figures issue 9 quoted).
+// Reached (measured at commit time): identify --rigid-body defaults 0.762 x, --friction-form
+// coulomb-viscous 0.746 x; fit defaults 0.842 x; fit --rigid-first 0.717 x. Each test asserts
+// the 0.85 x target and a margin above the figure reached, so that a regression shows.
 #include "run_process.hpp"
 
 #include <gtest/gtest.h>
@@ -31,7 +32,9 @@ namespace fs = std::filesystem;
 
 const std::string kExe = FFMODEL_EXE;
 const std::string kPanda = std::string(FF_SOURCE_DIR) + "/config/robots/franka-panda.yaml";
-const double kPublished[7] = {0.545, 1.195, 0.603, 0.664, 0.155, 0.155, 0.069};
+const double kPublished[7] = {0.3783, 0.7712, 0.3330, 0.4934, 0.1527, 0.1439, 0.0692};
+// The same model on the same rows with ddq from the raw dq (--ddq-filter off).
+const double kPublishedRawDdq[7] = {0.5452, 1.1947, 0.6031, 0.6641, 0.1552, 0.1546, 0.0693};
 
 std::string csv_path() {
   const char* env = std::getenv("FF_SHARED_DIR");
@@ -49,13 +52,14 @@ Json run_identify(const fs::path& tmp, const std::string& options = "") {
 
 // Per joint: the published model's figure before (the split is the one the issue measured),
 // no joint worse after; returns the sums before and after.
-std::pair<double, double> score_against_published(const Json& j, const char* before_key, const char* after_key) {
+std::pair<double, double> score_against_published(const Json& j, const char* before_key, const char* after_key,
+                                                  const double* published = kPublished) {
   double sum_before = 0.0, sum_after = 0.0;
   for (int i = 0; i < 7; ++i) {
     const Json& jt = j["joints"][i];
     const double before = jt[before_key].get<double>(), after = jt[after_key].get<double>();
-    std::printf("joint %d: validation rmse %.4f -> %.4f Nm (published %.3f)\n", i + 1, before, after, kPublished[i]);
-    EXPECT_NEAR(before, kPublished[i], 0.0006) << "the published model's figure on the last 30 %, joint " << i + 1;
+    std::printf("joint %d: validation rmse %.4f -> %.4f Nm (published %.4f)\n", i + 1, before, after, published[i]);
+    EXPECT_NEAR(before, published[i], 0.0006) << "the published model's figure on the last 30 %, joint " << i + 1;
     EXPECT_LE(after, before) << "joint " << i + 1;
     sum_before += before;
     sum_after += after;
@@ -64,25 +68,41 @@ std::pair<double, double> score_against_published(const Json& j, const char* bef
   return {sum_before, sum_after};
 }
 
-// The joint inertia terms with the links: every link consistent, every joint's effective inertia
-// (the fitted links' smallest M_jj over the log + j) positive, as the bounds table requires.
-TEST(RigidBodyRealData, panda_sum_within_0_85_of_the_published_model) {
+// The negative joint inertia is the noisy acceleration (errors in variables,
+// docs/lab-effects.md "Acceleration from a log"): with the inertia terms fitted beside the links,
+// ddq from the raw dq gives a negative j on every joint (measured: J1-J4 -0.08/-0.27/-0.19/-0.12
+// kg m^2); from the low-passed dq J1-J4 are 2-6x smaller (-0.05/-0.05/-0.06/-0.07) and the terms
+// no longer pay: the sum is within 0.01 x of the fit without them. Every effective inertia
+// (the fitted links' smallest M_jj + j) stays positive, as the bounds table requires.
+TEST(RigidBodyRealData, panda_negative_inertia_comes_from_the_noisy_acceleration) {
   if (!fs::exists(csv_path())) GTEST_SKIP() << "real data absent: " << csv_path();
-  const fs::path tmp = fs::temp_directory_path() / ("ff_rigidbody85_" + std::to_string(::getpid()));
-  const Json j = run_identify(tmp, "--friction-form coulomb-viscous --inertia");
-  ASSERT_FALSE(j.is_null());
-  const auto [sum_before, sum_after] = score_against_published(j, "rmse_before", "rmse_after");
-  EXPECT_LE(sum_after, 0.85 * sum_before);
-  EXPECT_NEAR(j["rmse_sum_ratio"].get<double>(), sum_after / sum_before, 1e-9);
-  EXPECT_TRUE(j["physically_consistent"].get<bool>());
-  for (const auto& l : j["links"]) EXPECT_TRUE(l["check"]["ok"].get<bool>()) << "link " << l["link"] << ": " << l["check"]["why"];
-  for (const auto& jt : j["joints"]) {
-    EXPECT_GT(jt["friction"]["effective_inertia_min_kg_m2"].get<double>(), 0.0) << "joint " << jt["joint"];
-    EXPECT_TRUE(jt["friction"].contains("inertia_j_kg_m2"));
+  const fs::path tmp = fs::temp_directory_path() / ("ff_rigidbody_eiv_" + std::to_string(::getpid()));
+  const Json raw = run_identify(tmp, "--friction-form coulomb-viscous --inertia --ddq-filter off");
+  const Json lp = run_identify(tmp / "lp", "--friction-form coulomb-viscous --inertia");
+  const Json plain = run_identify(tmp / "plain", "--friction-form coulomb-viscous");
+  ASSERT_FALSE(raw.is_null() || lp.is_null() || plain.is_null());
+  score_against_published(raw, "rmse_before", "rmse_after", kPublishedRawDdq);
+  score_against_published(lp, "rmse_before", "rmse_after");
+  EXPECT_NE(raw["ddq_fit"].get<std::string>().find("central difference"), std::string::npos);
+  EXPECT_EQ(raw["ddq_fit"].get<std::string>().find("low-passed"), std::string::npos);
+  EXPECT_NE(lp["ddq_fit"].get<std::string>().find("low-passed zero-phase"), std::string::npos);
+  double raw_j = 0.0, lp_j = 0.0;
+  for (int i = 0; i < 7; ++i) {
+    const double jr = raw["joints"][i]["friction"]["inertia_j_kg_m2"].get<double>();
+    const double jl = lp["joints"][i]["friction"]["inertia_j_kg_m2"].get<double>();
+    std::printf("joint %d: j %+.4f (raw difference) %+.4f (low-passed) kg m^2\n", i + 1, jr, jl);
+    EXPECT_LT(jr, 0.0) << "joint " << i + 1;
+    if (i < 4) {
+      raw_j += jr;
+      lp_j += jl;
+    }
+    for (const Json* j : {&raw, &lp})
+      EXPECT_GT((*j)["joints"][i]["friction"]["effective_inertia_min_kg_m2"].get<double>(), 0.0) << "joint " << i + 1;
   }
-  // The written file scores what was printed (identify scores the re-loaded C2) and loads.
-  const auto m = run_process(kExe + " model --config " + (tmp / "panda-rb.yaml").string() + " --json");
-  EXPECT_EQ(m.rc, 0) << m.err;
+  EXPECT_GT(std::abs(raw_j), 2.0 * std::abs(lp_j)) << "J1-J4: the low-passed acceleration removes most of it";
+  EXPECT_LT(plain["rmse_sum_ratio"].get<double>() - lp["rmse_sum_ratio"].get<double>(), 0.01)
+      << "with the low-passed ddq the inertia terms explain little";
+  EXPECT_TRUE(lp["physically_consistent"].get<bool>());
   fs::remove_all(tmp);
 }
 
@@ -94,7 +114,9 @@ TEST(RigidBodyRealData, panda_time_split_meets_the_targets_and_is_consistent) {
   ASSERT_FALSE(j.is_null());
   ASSERT_EQ(j["joints"].size(), 7u);
   const auto [sum_before, sum_after] = score_against_published(j, "rmse_before", "rmse_after");
-  EXPECT_LE(sum_after, 0.885 * sum_before) << "reached 0.879 x at commit time with the defaults (0.85 x: the test above, with its options)";
+  EXPECT_LE(sum_after, 0.85 * sum_before) << "issue 9's target, with the defaults";
+  EXPECT_LE(sum_after, 0.78 * sum_before) << "reached 0.762 x at commit time";
+  EXPECT_EQ(j["joints"][0]["friction"].count("inertia_j_kg_m2"), 0u) << "the default fits no inertia term";
   EXPECT_TRUE(j["physically_consistent"].get<bool>());
   for (const auto& l : j["links"]) {
     EXPECT_TRUE(l["check"]["ok"].get<bool>()) << "link " << l["link"] << ": " << l["check"]["why"];
@@ -155,6 +177,7 @@ TEST(FitRealData, panda_fit_rigid_first_sum_within_0_85_of_the_published_model) 
   ASSERT_FALSE(j.is_null());
   const auto [sum_before, sum_after] = score_against_published(j, "val_before", "val_after");
   EXPECT_LE(sum_after, 0.85 * sum_before);
+  EXPECT_LE(sum_after, 0.75 * sum_before) << "reached 0.717 x at commit time";
   ASSERT_FALSE(j["revisions"].empty());
   EXPECT_EQ(j["revisions"][0]["effect"], "rigid_body") << "--rigid-first: the rigid body is tried first";
   expect_every_kept_change_lowers(j);
@@ -171,7 +194,7 @@ TEST(FitRealData, panda_time_split_lowers_every_changed_joint_and_stays_consiste
   ASSERT_FALSE(j.is_null());
   ASSERT_EQ(j["joints"].size(), 7u);
   const auto [sum_before, sum_after] = score_against_published(j, "val_before", "val_after");
-  EXPECT_LE(sum_after, 0.87 * sum_before) << "reached 0.863 x at commit time with the defaults (0.85 x: --rigid-first, the test above)";
+  EXPECT_LE(sum_after, 0.85 * sum_before) << "issue 9's target, with the defaults (reached 0.842 x at commit time)";
   // No kept change breaks a bound (fit proposes only claimed, plausible candidates; add refuses
   // a fit outside the bounds: nothing to re-check beyond the written config loading).
   expect_every_kept_change_lowers(j);

@@ -9,11 +9,13 @@
 #include "model/inertial_regressor.hpp"
 #include "model/rnea.hpp"
 #include "tests/model/random_robot.hpp"
+#include "tools/ffmodel/lab/differentiate.hpp"
 #include "tools/ffmodel/lab/rigid_body.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 namespace {
@@ -87,8 +89,16 @@ TEST(InertialRegressor, conversions_round_trip) {
 
 // A simulated log of `truth` along a 5-harmonic excitation trajectory (ddq analytic),
 // torque = inverse dynamics + Coulomb/viscous friction + noise.
+// Optional: a sample step other than 2 ms, a rotor (armature) inertia a_j ddq_j per joint in
+// the truth, and white noise on the logged dq (the drive's velocity estimate; ddq stays the
+// analytic one, drop it to have the lab derive it).
+struct DriveOptions {
+  double dt_s = 2e-3;
+  std::vector<double> armature_kg_m2;
+  double velocity_noise_rad_s = 0.0;
+};
 log::Log simulate(const model::Model& truth, std::size_t rows, double noise_Nm, unsigned seed,
-                  const std::vector<double>& fc, const std::vector<double>& fv) {
+                  const std::vector<double>& fc, const std::vector<double>& fv, const DriveOptions& drive = {}) {
   const int n = truth.joints();
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
@@ -107,7 +117,7 @@ log::Log simulate(const model::Model& truth, std::size_t rows, double noise_Nm, 
   model::Workspace ws(truth);
   model::VecJ q(n), dq(n), ddq(n);
   for (std::size_t r = 0; r < rows; ++r) {
-    const double t = 2e-3 * static_cast<double>(r);
+    const double t = drive.dt_s * static_cast<double>(r);
     lg.t_s[r] = t;
     for (int j = 0; j < n; ++j) {
       q[j] = dq[j] = ddq[j] = 0.0;
@@ -124,9 +134,10 @@ log::Log simulate(const model::Model& truth, std::size_t rows, double noise_Nm, 
     for (int j = 0; j < n; ++j) {
       const auto ju = static_cast<std::size_t>(j);
       lg.q_rad[ju][r] = q[j];
-      lg.dq_rad_s[ju][r] = dq[j];
+      lg.dq_rad_s[ju][r] = dq[j] + (drive.velocity_noise_rad_s > 0.0 ? drive.velocity_noise_rad_s * nd(rng) : 0.0);
       lg.ddq_rad_s2[ju][r] = ddq[j];
-      lg.effort[ju][r] = ws.tau[j] + fc[ju] * model::sign_of(dq[j]) + fv[ju] * dq[j] + noise_Nm * nd(rng);
+      const double armature = drive.armature_kg_m2.empty() ? 0.0 : drive.armature_kg_m2[ju] * ddq[j];
+      lg.effort[ju][r] = ws.tau[j] + armature + fc[ju] * model::sign_of(dq[j]) + fv[ju] * dq[j] + noise_Nm * nd(rng);
     }
   }
   return lg;
@@ -259,6 +270,80 @@ void noisy_cases(std::initializer_list<unsigned> seeds, bool check_heldout, bool
   }
   // 3 sigma: 99.7 % expected; allow a few outside.
   EXPECT_GE(inside, static_cast<int>(0.97 * total)) << inside << " of " << total;
+}
+
+// Errors in variables (docs/lab-effects.md "Acceleration from a log"): a truth with a rotor
+// inertia on every joint, logged at 1 kHz with white noise on dq and no ddq column, as the
+// Panda log is. Fitted with the inertia terms (RigidBodyOptions::inertia), the effective inertia
+// about each axis (mean over the log of the links' M_jj(q) + j_j) is compared with the truth's.
+// ddq as the central difference of the noisy dq alone: the noise in the regressor pulls the
+// inertia down (attenuation); ddq from the zero-phase low-passed dq: unbiased.
+struct InertiaBias {
+  std::vector<double> rel_error;  // (fitted - truth) / truth, per joint
+  std::vector<double> j_kg_m2;    // the fitted inertia terms
+};
+InertiaBias effective_inertia_bias(unsigned seed, const lab::DdqFilter& ddq) {
+  SimCase c = make_case(seed);
+  const int n = c.truth.joints();
+  DriveOptions drive;
+  drive.dt_s = 1e-3;
+  drive.velocity_noise_rad_s = 0.01;
+  model::Workspace ws(c.truth);
+  // Armature 20 % of the joint's M_jj at q = 0.
+  model::mass_matrix(c.truth, ws, model::VecJ::Zero(n));
+  for (int j = 0; j < n; ++j) drive.armature_kg_m2.push_back(0.2 * ws.M(j, j));
+  log::Log lg = simulate(c.truth, 16000, 0.05, seed, c.fc, c.fv, drive);
+  lg.ddq_rad_s2.clear();
+  lab::ensure_ddq(lg, ddq);
+  ffmodel::RigidBodyOptions o;
+  o.friction = ffmodel::FrictionForm::coulomb_viscous;
+  o.com_margin_m = 0.25;
+  o.inertia = true;
+  const ffmodel::RigidBodyFit fit = ffmodel::identify_rigid_body(c.config, lg, o);
+  expect_consistent(fit);
+  model::Workspace wf(fit.fitted);
+  std::vector<double> truth_sum(static_cast<std::size_t>(n), 0.0), fit_sum(truth_sum);
+  model::VecJ q(n);
+  for (std::size_t r = 0; r < lg.rows; r += 10) {
+    for (int j = 0; j < n; ++j) q[j] = lg.q_rad[static_cast<std::size_t>(j)][r];
+    model::mass_matrix(c.truth, ws, q);
+    model::mass_matrix(fit.fitted, wf, q);
+    for (int j = 0; j < n; ++j) {
+      const auto ju = static_cast<std::size_t>(j);
+      truth_sum[ju] += ws.M(j, j) + drive.armature_kg_m2[ju];
+      fit_sum[ju] += wf.M(j, j) + fit.friction[ju].inertia_kg_m2;
+    }
+  }
+  InertiaBias out;
+  for (int j = 0; j < n; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    out.rel_error.push_back(fit_sum[ju] / truth_sum[ju] - 1.0);
+    out.j_kg_m2.push_back(fit.friction[ju].inertia_kg_m2);
+  }
+  return out;
+}
+
+// Measured (0.01 rad/s on dq, 0.05 Nm on tau, 16 s at 1 kHz, armature 20 % of M_jj(0)): the
+// central difference gives -10 .. -75 % on every joint of seeds 31, 33, 34 (every one of the
+// 18 negative), the low-passed dq -1.4 .. +0.4 %. Seeds 32 and 35 are left out: there the
+// physical fit with the low-passed ddq stops at its iteration cap (both starts, cost 1.6-3x the
+// converged level) and the wrist joints are off by 6-9 %; with noise-free dq seed 32's J6 is
+// off by +4.6 % (central difference) and -53 % (low-passed, the ddq within 0.2 % of the truth):
+// the optimiser, not the acceleration (see RigidBody.noise_free_seed_13).
+TEST(RigidBody, velocity_noise_biases_the_inertia_down_unless_ddq_is_low_passed) {
+  for (unsigned seed : {31u, 33u, 34u}) {
+    const InertiaBias raw = effective_inertia_bias(seed, {lab::DdqFilter::Mode::off, 0.0, 15});
+    const InertiaBias filtered = effective_inertia_bias(seed, {lab::DdqFilter::Mode::automatic, 0.0, 15});
+    double raw_mean = 0.0;
+    for (int j = 0; j < 6; ++j) {
+      std::printf("seed %u J%d effective inertia error: central difference %+.2f %%, low-passed %+.2f %% (j %+.4f / %+.4f)\n",
+                  seed, j + 1, 100 * raw.rel_error[j], 100 * filtered.rel_error[j], raw.j_kg_m2[j], filtered.j_kg_m2[j]);
+      raw_mean += raw.rel_error[j] / 6.0;
+      EXPECT_LT(raw.rel_error[j], -0.05) << seed << " joint " << j + 1 << ": the noisy regressor attenuates the inertia";
+      EXPECT_LT(std::abs(filtered.rel_error[j]), 0.02) << seed << " joint " << j + 1;
+    }
+    EXPECT_LT(raw_mean, -0.15) << seed;
+  }
 }
 
 TEST(RigidBody, noise_free_base_parameters_reproduce_the_torques) {

@@ -28,7 +28,7 @@ constexpr const char* kHelp =
 
 int cmd_add(int argc, char** argv, int first) {
   const Args a = parse_args(argc, argv, first,
-                            {"config", "log", "effect", "joint", "joints", "out", "history", "diff-window"},
+                            {"config", "log", "effect", "joint", "joints", "out", "history", "diff-window", "ddq-filter", "ddq-filter"},
                             {"json", "in-place", "skip-bad-rows", "include-teach"});
   if (a.help) {
     std::cout << kHelp;

@@ -12,11 +12,14 @@ namespace ff::ffmodel {
 namespace {
 constexpr const char* kHelp =
     "usage: ffmodel compare --config C --log L [--validate L2] [--joints 1,4,6] [--diff-window N]\n"
-    "                       [--truth T [--truth-offset-s D]] [--skip-bad-rows] [--include-teach] [--json]\n"
+    "                       [--ddq-filter auto|off|HZ] [--truth T [--truth-offset-s D]] [--skip-bad-rows]\n"
+    "                       [--include-teach] [--json]\n"
     "Error of the model on a log (residual = measured - predicted, in the log's effort unit: A for\n"
     "i{j}_A logs, Nm for tau{j}_Nm logs). Prediction = RNEA(q, dq, ddq) + friction (table + effects),\n"
     "converted with Kt (kt_ratio, i0) for current logs. ddq: the log's column, else a central\n"
-    "difference of dq over +-N samples using the time stamps (--diff-window N, default 15).\n"
+    "difference over +-N samples (--diff-window N, default 15) of dq low-passed zero-phase at 5 x each\n"
+    "joint's motion bandwidth (--ddq-filter auto, the default; off: the raw dq; HZ: a fixed cut-off;\n"
+    "every command that reads a log takes it; docs/lab-effects.md \"Acceleration from a log\").\n"
     "Samples with |dq| < max(0.01 rad/s, 1 % of the joint's speed limit) are excluded from the\n"
     "scores (friction is indeterminate at rest) and counted (excluded_at_rest); rmse_all uses all.\n"
     "Per joint: rmse, nrmse (rmse / std of measured), r2, max_abs, noise (estimated from the log:\n"
@@ -34,7 +37,7 @@ constexpr const char* kHelp =
 }
 
 int cmd_compare(int argc, char** argv, int first) {
-  const Args a = parse_args(argc, argv, first, {"config", "log", "validate", "diff-window", "joints", "truth", "truth-offset-s"},
+  const Args a = parse_args(argc, argv, first, {"config", "log", "validate", "diff-window", "ddq-filter", "joints", "truth", "truth-offset-s"},
                             {"json", "skip-bad-rows", "include-teach"});
   if (a.help) {
     std::cout << kHelp;
@@ -49,7 +52,7 @@ int cmd_compare(int argc, char** argv, int first) {
   const Prediction p = predict(r.model, lg);
   Json j = compare_json(r.model, lg, p, joints);
   j["diff_window"] = lo.diff_window;
-  j["ddq_source"] = lg.has_ddq() ? "log column or central difference" : "central difference";
+  j["ddq_source"] = lab::ddq_description(lg);
   j["mode_exclusion"] = mode_exclusion_json(ex);
   if (a.has("validate")) {
     ModeExclusion exv;
@@ -114,6 +117,7 @@ int cmd_compare(int argc, char** argv, int first) {
   std::cout << r.model.name() << " on " << lg.file << ": " << lg.rows << " rows, effort in " << unit
             << ", diff window " << lo.diff_window << (lg.skipped_rows ? fmt(", %zu bad rows skipped", lg.skipped_rows) : "")
             << "\n";
+  std::cout << "ddq: " << lab::ddq_description(lg) << "\n";
   std::cout << mode_exclusion_text(ex) << "\n";
   std::cout << "joint  rmse        nrmse   r2       max_abs     noise       rmse/noise  white  at_rest"
             << (a.has("validate") ? "  | val_rmse    val_nrmse" : "") << "\n";

@@ -35,7 +35,7 @@ constexpr const char* kHelp =
 }
 
 int cmd_diagnose(int argc, char** argv, int first) {
-  const Args a = parse_args(argc, argv, first, {"config", "log", "joints", "diff-window", "rated-payload-kg"},
+  const Args a = parse_args(argc, argv, first, {"config", "log", "joints", "diff-window", "ddq-filter", "rated-payload-kg"},
                             {"json", "skip-bad-rows", "include-teach"});
   if (a.help) {
     std::cout << kHelp;

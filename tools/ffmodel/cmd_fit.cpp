@@ -43,7 +43,7 @@ constexpr const char* kHelp =
 int cmd_fit(int argc, char** argv, int first) {
   const Args a = parse_args(argc, argv, first,
                             {"config", "log", "validate", "holdout", "out", "history", "max-rounds", "rated-payload-kg",
-                             "diff-window"},
+                             "diff-window", "ddq-filter", "ddq-filter"},
                             {"json", "in-place", "skip-bad-rows", "include-teach", "no-rigid-body", "rigid-inertia", "rigid-first"});
   if (a.help) {
     std::cout << kHelp;

@@ -283,7 +283,7 @@ Json check_json(const PhysicalCheck& c) {
 
 int identify_rigid_body_command(int argc, char** argv, int first) {
   const Args a = parse_args(argc, argv, first,
-                            {"config", "log", "out", "history", "diff-window", "holdout", "validate", "friction-form",
+                            {"config", "log", "out", "history", "diff-window", "ddq-filter", "holdout", "validate", "friction-form",
                              "prior-weight", "com-margin-m", "weight-exponent"},
                             {"rigid-body", "json", "in-place", "skip-bad-rows", "no-offset", "inertia"});
   const auto t0 = std::chrono::steady_clock::now();
@@ -342,6 +342,8 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
   Json j;
   j["method"] = "rigid body: Newton-Euler regressor, base parameters by pivoted QR, log-Cholesky physical fit with prior";
   j["split"] = split;
+  j["ddq_fit"] = lab::ddq_description(logs.fit);
+  j["ddq_validation"] = lab::ddq_description(logs.validation);
   j["friction_form"] = friction_form_name(fit.form);
   j["offsets"] = fit.offsets;
   j["equations"] = fit.equations;
@@ -391,6 +393,7 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
     return kExitOk;
   }
   std::cout << "Rigid-body identification (" << split << ")\n";
+  std::cout << "ddq (fitted rows): " << lab::ddq_description(fit_log) << "\n";
   std::cout << fmt("regressor: %zu equations x %d parameters (10 per link + friction '%s'%s), rank %d\n", fit.equations,
                    fit.params, friction_form_name(fit.form), fit.offsets ? " + offsets" : "", fit.rank);
   std::cout << "not identifiable from this log (kept at the config's values by the prior):\n";
@@ -427,7 +430,7 @@ int cmd_identify(int argc, char** argv, int first) {
   for (int k = first; k < argc; ++k)
     if (std::string(argv[k]) == "--rigid-body") return identify_rigid_body_command(argc, argv, first);
   const Args a = parse_args(argc, argv, first,
-                            {"config", "log", "out", "history", "bin-width-K", "min-samples", "diff-window", "joints",
+                            {"config", "log", "out", "history", "bin-width-K", "min-samples", "diff-window", "ddq-filter", "joints",
                              "payload-log", "payload-mass", "payload-com", "holds", "payload-holds", "hold-speed",
                              "hold-min-s", "hold-settle-s", "pose-tol-deg", "kt-min-signal", "kt-max-rel-se"},
                             {"json", "in-place", "skip-bad-rows", "friction", "include-teach"});

@@ -145,7 +145,7 @@ Series bin_means(const std::vector<lab::Bin>& bins) {
 }  // namespace
 
 int cmd_report(int argc, char** argv, int first) {
-  const Args a = parse_args(argc, argv, first, {"config", "log", "out", "history", "joints", "diff-window"}, {"skip-bad-rows", "include-teach"});
+  const Args a = parse_args(argc, argv, first, {"config", "log", "out", "history", "joints", "diff-window", "ddq-filter", "ddq-filter"}, {"skip-bad-rows", "include-teach"});
   if (a.help) {
     std::cout << kHelp;
     return kExitOk;

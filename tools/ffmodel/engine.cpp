@@ -14,6 +14,20 @@ int exit_code(const LabError& e) {
 lablib::LogLoadOptions lablib::LogLoadOptions::from_args(const Args& a) {
   LogLoadOptions o;
   o.diff_window = a.get_int("diff-window", 15, 1, 100000);
+  if (a.has("ddq-filter")) {
+    const std::string v = a.get("ddq-filter");
+    if (v == "auto") {
+      o.ddq_mode = lab::DdqFilter::Mode::automatic;
+    } else if (v == "off") {
+      o.ddq_mode = lab::DdqFilter::Mode::off;
+    } else {
+      const std::vector<double> hz = parse_number_list("ddq-filter", v);
+      if (hz.size() != 1 || !(hz[0] > 0.0))
+        throw CliError(kExitInvalid, "--ddq-filter expects auto, off or a cut-off in Hz > 0, got '" + v + "'");
+      o.ddq_mode = lab::DdqFilter::Mode::fixed;
+      o.ddq_cutoff_Hz = hz[0];
+    }
+  }
   o.skip_bad_rows = a.flag("skip-bad-rows");
   o.include_teach = a.flag("include-teach");
   return o;
@@ -47,8 +61,8 @@ FitValidationLogs fit_validation_logs(const Args& a, const model::Model& m, cons
     throw CliError(kExitInvalid, full.file + ": " + std::to_string(full.rows) + " rows: too few to split " +
                                      fmt("%.0f/%.0f %%", 100 * (1 - f), 100 * f));
   const bool keep_ddq = log_file_has_ddq(full.file);
-  out.fit = slice_log(full, 0, cut, keep_ddq, options.diff_window);
-  out.validation = slice_log(full, cut, full.rows, keep_ddq, options.diff_window);
+  out.fit = slice_log(full, 0, cut, keep_ddq, options.ddq_filter());
+  out.validation = slice_log(full, cut, full.rows, keep_ddq, options.ddq_filter());
   out.described = fmt("time split: rows 1-%zu fitted (%.0f %%), rows %zu-%zu validate", cut, 100 * (1 - f), cut + 1, full.rows);
   return out;
 }

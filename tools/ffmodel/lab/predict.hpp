@@ -7,7 +7,8 @@
 // converted to the log's effort: current logs (i{j}_A) through
 // JointFriction::current_from_torque_A (Kt, kt_ratio, i0), torque logs (tau{j}_Nm) in Nm
 // through JointFriction::measured_torque_Nm (the torque_offset sensor bias tau0).
-// ddq is the log's column, else a central difference of dq over +-diff_window samples.
+// ddq is the log's column, else derived from dq (lab/differentiate.hpp: zero-phase low-pass at
+// 5 x the motion's bandwidth, then a central difference over +-diff_window samples).
 // Temperature: the log's temp{j}_C column where present, else the joint's configured fixed
 // temperature (the lab looks at the physics, whatever the controller's temperature source).
 //
@@ -21,6 +22,7 @@
 
 #include "log/log_v1.hpp"
 #include "model/robot_model.hpp"
+#include "tools/ffmodel/lab/differentiate.hpp"
 #include "tools/ffmodel/lab/result.hpp"
 
 #include <cstdint>
@@ -55,6 +57,11 @@ double effort_per_Nm(const model::Model& m, int joint, log::EffortKind kind);
 
 struct LogLoadOptions {
   int diff_window = 15;
+  // ddq of a log without a ddq column (lab/differentiate.hpp, docs/lab-effects.md
+  // "Acceleration from a log"): --ddq-filter auto (default) | off | a cut-off in Hz.
+  lab::DdqFilter::Mode ddq_mode = lab::DdqFilter::Mode::automatic;
+  double ddq_cutoff_Hz = 0.0;
+  lab::DdqFilter ddq_filter() const { return {ddq_mode, ddq_cutoff_Hz, diff_window}; }
   bool skip_bad_rows = false;
   bool include_teach = false;
   // --diff-window N (1..100000, default 15), --skip-bad-rows and --include-teach of every

@@ -306,7 +306,7 @@ bool log_file_has_ddq(const std::string& path) {
   return false;
 }
 
-log::Log slice_log(const log::Log& lg, std::size_t begin, std::size_t end, bool keep_ddq, int diff_window) {
+log::Log slice_log(const log::Log& lg, std::size_t begin, std::size_t end, bool keep_ddq, const lab::DdqFilter& ddq) {
   log::Log s;
   s.file = lg.file;
   s.joints = lg.joints;
@@ -325,7 +325,7 @@ log::Log slice_log(const log::Log& lg, std::size_t begin, std::size_t end, bool 
   cut_all(lg.effort, s.effort);
   cut_all(lg.temp_C, s.temp_C);
   if (keep_ddq) cut_all(lg.ddq_rad_s2, s.ddq_rad_s2);
-  else lab::ensure_ddq(s, diff_window);
+  else lab::ensure_ddq(s, ddq);
   return s;
 }
 

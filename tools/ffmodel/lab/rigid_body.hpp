@@ -54,6 +54,7 @@
 #include "log/log_v1.hpp"
 #include "model/inertial_regressor.hpp"
 #include "model/robot_model.hpp"
+#include "tools/ffmodel/lab/differentiate.hpp"
 
 #include <Eigen/Dense>
 #include <string>
@@ -162,8 +163,9 @@ struct RigidBodyFit {
 RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& fit_log, const RigidBodyOptions& options);
 
 // The rows [begin, end) of a log as a log of their own; ddq is differentiated again over
-// +-diff_window samples within the part unless `keep_ddq` (the file had a ddq column).
-log::Log slice_log(const log::Log& lg, std::size_t begin, std::size_t end, bool keep_ddq, int diff_window);
+// derived again within the part (lab::ensure_ddq with `ddq`) unless `keep_ddq` (the file had a
+// ddq column).
+log::Log slice_log(const log::Log& lg, std::size_t begin, std::size_t end, bool keep_ddq, const lab::DdqFilter& ddq);
 // True when the log file's header names a ddq column (then slices keep it, as compare would).
 bool log_file_has_ddq(const std::string& path);
 
