@@ -354,7 +354,16 @@ TEST(RigidBody, noise_free_base_parameters_reproduce_the_torques) {
 // KNOWN FAILURE (kept visible as DISABLED_): on seed 13 the physical fit does not converge:
 // both Levenberg-Marquardt starts over log-Cholesky coordinates run to the 1000-iteration cap
 // (held-out rmse 3-5e-3 Nm on J5/J6 instead of < 1e-3); 2000 further iterations from the better
-// one lowered the cost by 2 % only (5.51e11 -> 5.39e11, measured), so a longer run is no fix.
+// one lowered the cost by 2 % only (5.51e11 -> 5.39e11, measured), so a longer run is no fix
+// (20 000 iterations: 5.06e11; the converged seeds reach ~2e-4). Cause (measured): the iterate
+// is pressed against the bounds while the truth is well inside them (every truth link's e^d >=
+// 0.038 m, its COM 1 cm inside the box): e^d at the 2 mm floor on links 1-5, link 3's COM on a
+// face of its box and link 4's in a corner. The maps that enforce the bounds (e^d = r_min + e^v,
+// t = centre + half tanh(u)) lose their slope on the way to a bound, so an iterate that got
+// there does not come back. Tried: maps that pass through the bound (r_min + v^2, centre +
+// half sin(u)): every rigid-body test of this file failed, reverted. The fix this needs is a
+// solver in the linear parameters, where the problem is convex (pseudo-inertia >= 0, the COM
+// box linear in m and m c: lo m <= m c <= hi m): not done.
 TEST(RigidBody, DISABLED_noise_free_seed_13_local_minimum) { noise_free_case(13); }
 
 TEST(RigidBody, with_noise_base_parameters_lie_in_their_confidence_intervals) {
