@@ -39,7 +39,10 @@ log::Log load_log(const std::string& path, const model::Model& m, const LogLoadO
 
 FitValidationLogs fit_validation_logs(const Args& a, const model::Model& m, const LogLoadOptions& options) {
   FitValidationLogs out;
-  const log::Log full = load_log(a.get("log"), m, options);
+  // A time split derives ddq within each part (slice_log): the whole log's would be discarded.
+  LogLoadOptions whole = options;
+  whole.derive_ddq = a.has("validate");
+  const log::Log full = load_log(a.get("log"), m, whole);
   if (a.has("validate")) {
     out.validation = load_log(a.get("validate"), m, options);
     if (out.validation.effort_kind != full.effort_kind)

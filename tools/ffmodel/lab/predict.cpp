@@ -181,7 +181,7 @@ Result<log::Log> read_log(const std::string& path, const model::Model& m, const 
       if (lg.has_temp())
         check_column(lg, lg.temp_C[u(j)], "temp" + n + "_C", {"joint temperature", "C", kMinTempC, kMaxTempC});
     }
-    lab::ensure_ddq(lg, options.ddq_filter());
+    if (options.derive_ddq) lab::ensure_ddq(lg, options.ddq_filter());
     const ModeExclusion ex = exclude_hand_rows(lg, path, options.include_teach);
     if (excluded) *excluded = ex;
     return lg;

@@ -62,6 +62,9 @@ struct LogLoadOptions {
   lab::DdqFilter::Mode ddq_mode = lab::DdqFilter::Mode::automatic;
   double ddq_cutoff_Hz = 0.0;
   lab::DdqFilter ddq_filter() const { return {ddq_mode, ddq_cutoff_Hz, diff_window}; }
+  // false: a log without a ddq column is returned without one (the caller derives it, e.g. per
+  // part of a time split).
+  bool derive_ddq = true;
   bool skip_bad_rows = false;
   bool include_teach = false;
   // --diff-window N (1..100000, default 15), --skip-bad-rows and --include-teach of every
