@@ -103,6 +103,19 @@ TEST(RigidBodyRealData, panda_negative_inertia_comes_from_the_noisy_acceleration
   EXPECT_LT(plain["rmse_sum_ratio"].get<double>() - lp["rmse_sum_ratio"].get<double>(), 0.01)
       << "with the low-passed ddq the inertia terms explain little";
   EXPECT_TRUE(lp["physically_consistent"].get<bool>());
+  // diagnose with the raw difference claims no lower inertia: the bounds table rejects it as
+  // the noise's bias (lab/plausibility.cpp), on every joint (J5/J6 break M_jj + j > 0 first).
+  const auto d = run_process(kExe + " diagnose --config " + kPanda + " --log " + csv_path() + " --ddq-filter off --json");
+  ASSERT_EQ(d.rc, 0) << d.err;
+  int rejected_as_bias = 0;
+  const Json dj = Json::parse(d.out);
+  for (const auto& jt : dj["joints"])
+    for (const auto& c : jt["candidates"]) {
+      if (c["effect"] != "inertia") continue;
+      EXPECT_FALSE(c["claimed"].get<bool>() && c["params"]["j_kg_m2"].get<double>() < 0.0) << "joint " << jt["joint"];
+      rejected_as_bias += c["bound"].is_string() && c["bound"].get<std::string>().find("raw difference") != std::string::npos;
+    }
+  EXPECT_GE(rejected_as_bias, 4);
   fs::remove_all(tmp);
 }
 

@@ -57,6 +57,7 @@ PlausibilityContext context_of(const model::Model& m, const log::Log& lg, const 
   c.rated_current_A = jm.rated_current_A;
   c.kt_ratio_config = f.kt_effective_Nm_per_A() / f.kt_Nm_per_A();
   c.presliding_min_rad = 0.01 * 3.14159265358979323846 / 180.0;
+  c.ddq_raw_difference = lab::ddq_derived_unfiltered(lg, j);
   // Effective inertia M_jj along the log (at most 1000 rows, evenly spaced).
   const std::size_t step = std::max<std::size_t>(1, lg.rows / 1000);
   model::Workspace ws(m);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <numbers>
 #include <stdexcept>
 
@@ -155,6 +156,17 @@ std::string ddq_description(const Log& log) {
   return it == log.meta.end() ? "the log's ddq column" : it->second;
 }
 
+bool ddq_derived_unfiltered(const Log& log, int joint) {
+  const auto it = log.meta.find(kDdqCutoffMetaKey);
+  if (it == log.meta.end()) return false;
+  std::size_t pos = 0;
+  for (int j = 0; j < joint && pos != std::string::npos; ++j) {
+    pos = it->second.find(',', pos);
+    if (pos != std::string::npos) ++pos;
+  }
+  return pos != std::string::npos && !(std::strtod(it->second.c_str() + pos, nullptr) > 0.0);
+}
+
 bool ensure_ddq(Log& log, const DdqFilter& f) {
   if (log.has_ddq()) return false;
   const std::size_t n = log.dq_rad_s.size();
@@ -183,6 +195,9 @@ bool ensure_ddq(Log& log, const DdqFilter& f) {
     d += f.mode == DdqFilter::Mode::automatic ? " (5 x each joint's motion bandwidth)" : " (--ddq-filter)";
   }
   log.meta[kDdqMetaKey] = d;
+  std::string list;
+  for (std::size_t j = 0; j < n; ++j) list += (j ? "," : "") + std::to_string(cutoff[j]);
+  log.meta[kDdqCutoffMetaKey] = list;
   return true;
 }
 

@@ -85,5 +85,9 @@ inline bool ensure_ddq(Log& log, int half_window = kDefaultDiffWindow) {
 }
 // How the log's ddq came about: log.meta[kDdqMetaKey], or "the log's ddq column".
 std::string ddq_description(const Log& log);
+// True when ensure_ddq derived joint j's ddq without the low-pass (off, or no band found);
+// false for a ddq column. The cut-offs per joint: log.meta[kDdqCutoffMetaKey], "f1,f2,.." Hz.
+inline constexpr const char* kDdqCutoffMetaKey = "ffmodel.ddq_cutoff_Hz";
+bool ddq_derived_unfiltered(const Log& log, int joint);
 
 }  // namespace ff::lab

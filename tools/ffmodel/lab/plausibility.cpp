@@ -39,6 +39,8 @@ const std::vector<Bound>& table() {
        [](const Params& p, const auto& c) { return c.inertia_min_kg_m2 + get(p, "j_kg_m2") > 0.0; }},
       {"inertia", [](const auto& c) { return fmt("j <= %g x the model's inertia (%.4g kg m^2)", kInertiaMaxFactor, kInertiaMaxFactor * c.inertia_mean_kg_m2); },
        [](const Params& p, const auto& c) { return get(p, "j_kg_m2") <= kInertiaMaxFactor * c.inertia_mean_kg_m2; }},
+      {"inertia", [](const auto&) { return std::string("j >= 0 when ddq is the raw difference of dq (--ddq-filter off): a lower inertia is then the noise's bias"); },
+       [](const Params& p, const auto& c) { return !c.ddq_raw_difference || get(p, "j_kg_m2") >= 0.0; }},
       {"stribeck", [](const auto& c) { return fmt("Stribeck extra delta_fs <= %g x fc (%.4g Nm)", kStribeckMaxCoulomb, kStribeckMaxCoulomb * c.coulomb_Nm); },
        [](const Params& p, const auto& c) { return c.coulomb_Nm <= 0.0 || get(p, "delta_fs_Nm") <= kStribeckMaxCoulomb * c.coulomb_Nm; }},
       {"stribeck", [](const auto& c) { return fmt("delta_fs <= the peak torque %.4g Nm", c.peak_torque_Nm); },

@@ -21,6 +21,10 @@ struct PlausibilityContext {
   double rated_current_A = 0.0;
   double kt_ratio_config = 1.0;         // the config's kt_ratio (torque_constant) of the joint
   double presliding_min_rad = 0.0;      // hysteresis: the search's smallest pre-sliding distance
+  // The log's ddq is the central difference of the raw dq (--ddq-filter off): a negative
+  // inertia change is then the errors-in-variables bias (docs/lab-effects.md "Acceleration from
+  // a log"), not a finding.
+  bool ddq_raw_difference = false;
 };
 
 struct Plausibility {
