@@ -7,7 +7,6 @@
 
 namespace ff::daemon {
 
-// (GC1), gravity_check.hpp / docs/teaching.md section 5.
 namespace {
 // What friction and noise can hide (GC1).
 double hidden_Nm(double fc_Nm, double delta, double floor_Nm) noexcept { return fc_Nm * (1.0 + delta) + floor_Nm; }
@@ -17,6 +16,7 @@ double tell_level_Nm(double hidden, double relative_margin) noexcept {
 }
 }  // namespace
 
+// (GC1), gravity_check.hpp / docs/teaching.md section 5.
 GravityVerdict judge_gravity_joint(double tau_meas_Nm, double tau_model_Nm, double fc_Nm, double delta,
                                    double floor_Nm, double relative_margin, double* band_Nm) noexcept {
   const double hidden = hidden_Nm(fc_Nm, delta, floor_Nm);

@@ -79,8 +79,8 @@ struct GravityCheckSettings {
 };
 
 // The window of one joint (GC3): q0 the probe pose, g0_Nm = G_j(q0), g90_Nm = G_j(q0 + pi/2
-// e_j), limit_Nm > |g0_Nm| the level at its edges. false: |G_j| stays below limit_Nm at every
-// angle (no window); else [*lo_rad, *hi_rad] around q0.
+// e_j), limit_Nm the level at its edges. false: no window (|G_j| stays below limit_Nm at every
+// angle, or is not below it at q0); else [*lo_rad, *hi_rad] around q0.
 bool gravity_window(double q0_rad, double g0_Nm, double g90_Nm, double limit_Nm, double* lo_rad, double* hi_rad) noexcept;
 
 enum class ProbeState : std::uint8_t { idle, running, done };
