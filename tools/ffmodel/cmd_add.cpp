@@ -14,7 +14,8 @@ namespace ff::ffmodel {
 namespace {
 constexpr const char* kHelp =
     "usage: ffmodel add --config C --log L --effect NAME (--joint J | --joints all|1,4,6) --out C2\n"
-    "                   [--in-place] [--history DIR] [--diff-window N] [--skip-bad-rows] [--json]\n"
+    "                   [--in-place] [--history DIR] [--diff-window N] [--ddq-filter auto|off|HZ]\n"
+    "                   [--skip-bad-rows] [--json]\n"
     "Adds one effect (joint-level: to each joint given, fitted per joint; arm-level payload: --joints all,\n"
     "one fit over every joint given) and fits its parameters TOGETHER with the joint's existing linear\n"
     "friction parameters (table fc, fv, fb, ft and linear effect parameters, re-fitted jointly; shape\n"
@@ -28,7 +29,7 @@ constexpr const char* kHelp =
 
 int cmd_add(int argc, char** argv, int first) {
   const Args a = parse_args(argc, argv, first,
-                            {"config", "log", "effect", "joint", "joints", "out", "history", "diff-window", "ddq-filter", "ddq-filter"},
+                            {"config", "log", "effect", "joint", "joints", "out", "history", "diff-window", "ddq-filter"},
                             {"json", "in-place", "skip-bad-rows", "include-teach"});
   if (a.help) {
     std::cout << kHelp;

@@ -11,7 +11,7 @@ namespace ff::ffmodel {
 namespace {
 constexpr const char* kHelp =
     "usage: ffmodel diagnose --config C --log L [--joints 1,4,6] [--rated-payload-kg M] [--diff-window N]\n"
-    "                        [--skip-bad-rows] [--json]\n"
+    "                        [--ddq-filter auto|off|HZ] [--skip-bad-rows] [--json]\n"
     "Per joint: status at_noise_floor (rest-excluded rmse <= 1.3 x the noise estimated from the log AND\n"
     "the residual is white at 99.9 %) or model_incomplete, and the candidates: every vocabulary effect the\n"
     "joint's model lacks (coulomb/viscous/velocity_poly only when the friction table has no such term),\n"

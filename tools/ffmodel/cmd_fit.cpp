@@ -19,7 +19,8 @@ namespace {
 constexpr const char* kHelp =
     "usage: ffmodel fit --config C --log L [--validate L2 | --holdout F] --out C2 [--in-place] [--history DIR]\n"
     "                   [--max-rounds N] [--rated-payload-kg M] [--no-rigid-body] [--diff-window N]\n"
-    "                   [--rigid-first] [--rigid-inertia] [--skip-bad-rows] [--include-teach] [--json]\n"
+    "                   [--ddq-filter auto|off|HZ] [--rigid-first] [--rigid-inertia] [--skip-bad-rows]\n"
+    "                   [--include-teach] [--json]\n"
     "The model lab's loop in one command. Fits on the first 1-F of L's rows (F = --holdout, default 0.3) and\n"
     "decides on the last F, or fits on all of L and decides on L2 (--validate). Each round: diagnose the\n"
     "training rows; per joint, add the first claimed candidate (held-out explained >= 0.03, not at the noise\n"
@@ -43,7 +44,7 @@ constexpr const char* kHelp =
 int cmd_fit(int argc, char** argv, int first) {
   const Args a = parse_args(argc, argv, first,
                             {"config", "log", "validate", "holdout", "out", "history", "max-rounds", "rated-payload-kg",
-                             "diff-window", "ddq-filter", "ddq-filter"},
+                             "diff-window", "ddq-filter"},
                             {"json", "in-place", "skip-bad-rows", "include-teach", "no-rigid-body", "rigid-inertia", "rigid-first"});
   if (a.help) {
     std::cout << kHelp;

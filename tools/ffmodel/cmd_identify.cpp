@@ -22,7 +22,8 @@ namespace ff::ffmodel {
 namespace {
 constexpr const char* kHelp =
     "usage: ffmodel identify --config C --log L --out C2 [--in-place] [--history DIR] [--bin-width-K W]\n"
-    "                        [--min-samples N] [--diff-window N] [--skip-bad-rows] [--json]\n"
+    "                        [--min-samples N] [--diff-window N] [--ddq-filter auto|off|HZ] [--skip-bad-rows]\n"
+    "                        [--json]\n"
     "Paper 000 II.D rapid friction identification. Per joint, the friction effort is measured minus the\n"
     "rigid-body prediction (RNEA with the log's q, dq, ddq; other friction effects of the config kept),\n"
     "in the friction table's units (A over deg/s for the shipped robot); eq. (9)\n"
@@ -68,7 +69,8 @@ constexpr const char* kHelp =
     "Rigid-body identification (tools/ffmodel/lab/rigid_body.hpp):\n"
     "  ffmodel identify --rigid-body --config C --log L [--holdout F | --validate L2] --out C2\n"
     "                   [--friction-form scale|keep|coulomb-viscous] [--no-offset] [--prior-weight W]\n"
-    "                   [--com-margin-m M] [--inertia] [--in-place] [--history DIR] [--diff-window N] [--json]\n"
+    "                   [--com-margin-m M] [--inertia] [--in-place] [--history DIR] [--diff-window N]\n"
+    "                   [--ddq-filter auto|off|HZ] [--json]\n"
     "The 10 inertial parameters of every link (m, m c, inertia about the link frame origin, modified-DH\n"
     "frames) and per-joint friction, fitted on the moving rows by least squares on the Newton-Euler\n"
     "regressor (model/inertial_regressor.hpp), reduced to the identifiable base parameters (pivoted QR:\n"

@@ -17,7 +17,7 @@ namespace ff::ffmodel {
 namespace {
 constexpr const char* kHelp =
     "usage: ffmodel report --config C --log L --out report.html [--history DIR] [--joints LIST]\n"
-    "                      [--diff-window N] [--skip-bad-rows]\n"
+    "                      [--diff-window N] [--ddq-filter auto|off|HZ] [--skip-bad-rows]\n"
     "One self-contained HTML file (inline SVG, no JavaScript, no network): per joint measured vs model\n"
     "over time (decimated to about 2000 points), the residual against velocity, position and temperature\n"
     "(if logged) with binned means, the diagnose candidate ranking, and the rmse of every revision\n"
@@ -145,7 +145,7 @@ Series bin_means(const std::vector<lab::Bin>& bins) {
 }  // namespace
 
 int cmd_report(int argc, char** argv, int first) {
-  const Args a = parse_args(argc, argv, first, {"config", "log", "out", "history", "joints", "diff-window", "ddq-filter", "ddq-filter"}, {"skip-bad-rows", "include-teach"});
+  const Args a = parse_args(argc, argv, first, {"config", "log", "out", "history", "joints", "diff-window", "ddq-filter"}, {"skip-bad-rows", "include-teach"});
   if (a.help) {
     std::cout << kHelp;
     return kExitOk;

@@ -32,7 +32,7 @@
 // Acceleration (ensure_ddq): per joint, dq low-passed zero-phase at fc = kCutoffPerBand (5)
 // x its bandwidth (the filter keeps >= 99.8 % of the amplitude inside the band), then the
 // central difference over +-N of the filtered dq. DdqFilter::off: the central difference of
-// the logged dq alone; a fixed cut-off: --ddq-cutoff-hz. The logged q, dq and effort stay as
+// the logged dq alone; a fixed cut-off: --ddq-filter HZ. The logged q, dq and effort stay as
 // logged (docs/lab-effects.md says why).
 #pragma once
 
