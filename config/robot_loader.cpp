@@ -204,6 +204,10 @@ constexpr Key kJointCompKeys[] = {
     {.name = "observer_gain_per_s", .unit = kPerSecond, .default_number = 50, .min = 0, .max = 1000,
      .min_open = true,
      .description = "momentum-observer gain K: external torque estimated with time constant 1/K"},
+    {.name = "contact_observer_gain_per_s", .unit = kPerSecond, .default_number = 150, .min = 0,
+     .max = 1000, .min_open = true,
+     .description = "momentum observer's detection residual gain K_c: contact detection judges "
+                    "the estimate lagged by 1/K_c"},
     {.name = "contact_threshold_Nm", .type = Type::number_or_auto, .unit = kNm, .default_text = "auto",
      .min = 0, .max = 5000, .min_open = true,
      .description = "contact: |external torque| beyond its band by more than this (playback, "
@@ -448,6 +452,7 @@ void read_joint(const Node& jn, Diagnostics& d, JointDescription& j) {
   c.friction_uncertainty = comp.number("friction_uncertainty");
   c.wall_zone_rad = comp.number("wall_zone_deg");
   c.observer_gain_per_s = comp.number("observer_gain_per_s");
+  c.contact_observer_gain_per_s = comp.number("contact_observer_gain_per_s");
   c.contact_threshold_Nm = comp.is_auto("contact_threshold_Nm") ? 0.0 : comp.number("contact_threshold_Nm");
   if (lim.has("speed_max_deg_s") && c.teach_speed_limit_rad_s > j.speed_max_rad_s)
     d.error(comp.where("teach_speed_limit_deg_s"),

@@ -16,16 +16,22 @@ double joint_contact_threshold_Nm(const model::Model& m, int joint) noexcept {
   return kAutoJointThresholdRatio * jm.kt_joint_Nm_per_A * jm.peak_current_A;
 }
 
-ContactReport judge_contact(const model::Model& m, Mode mode, const model::ExternalTorqueEstimate& tau,
-                            const model::WrenchEstimate& wrench) noexcept {
-  ContactReport r;
+namespace {
+void set_wrench(ContactReport& r, const model::WrenchEstimate& w) noexcept {
   for (int i = 0; i < 3; ++i) {
-    r.F_N[static_cast<std::size_t>(i)] = wrench.wrench[i];
-    r.M_Nm[static_cast<std::size_t>(i)] = wrench.wrench[3 + i];
-    r.F_band_N[static_cast<std::size_t>(i)] = wrench.band[i];
+    r.F_N[static_cast<std::size_t>(i)] = w.wrench[i];
+    r.M_Nm[static_cast<std::size_t>(i)] = w.wrench[3 + i];
+    r.F_band_N[static_cast<std::size_t>(i)] = w.band[i];
   }
-  r.force_N = wrench.wrench.head<3>().norm();
-  r.force_band_N = wrench.band.head<3>().norm();
+  r.force_N = w.wrench.head<3>().norm();
+  r.force_band_N = w.band.head<3>().norm();
+}
+}  // namespace
+
+ContactReport judge_contact(const model::Model& m, Mode mode, const model::ExternalTorqueEstimate& tau,
+                            const model::WrenchEstimate& wrench, const model::WrenchEstimate* limit_wrench) noexcept {
+  ContactReport r;
+  set_wrench(r, wrench);
   const bool moving = mode == Mode::playback || mode == Mode::identify;
   const bool guiding = mode == Mode::teach;
   const model::ContactSettings& c = m.contact();
@@ -55,7 +61,9 @@ ContactReport judge_contact(const model::Model& m, Mode mode, const model::Exter
     return r;
   }
   // (CD3)
-  if (mode == Mode::playback && c.max_force_N > 0.0 && r.force_N > c.max_force_N) {
+  const model::WrenchEstimate& limited = limit_wrench ? *limit_wrench : wrench;
+  if (mode == Mode::playback && c.max_force_N > 0.0 && limited.wrench.head<3>().norm() > c.max_force_N) {
+    set_wrench(r, limited);
     r.kind = ContactKind::force_limit;
     r.threshold = c.max_force_N;
   }

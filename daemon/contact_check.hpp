@@ -4,6 +4,9 @@
 // the momentum observer) and flange wrench (model/wrench.hpp); the cycle's mode logic
 // reacts (daemon/cycle.cpp check_contact(): hold, and a `contact` event carrying this report).
 //
+// Detection judges the momentum observer's detection residual, a faster lag (1/K_c, 150 1/s)
+// of the same estimate than the one shown (1/K, 50 1/s): a 60 N step while moving is then
+// confirmed in about 15 ms instead of 48 (docs/physics.md X7).
 // Every estimate carries a +- band (the friction uncertainty), so the true magnitude is at
 // least the estimate's minus its band. A contact is a lower bound beyond a threshold: what the
 // estimate can tell from friction, and so no detection from friction alone (the band's
@@ -36,10 +39,15 @@ namespace ff::daemon {
 // T_j for playback and identify (the auto rule resolved).
 double joint_contact_threshold_Nm(const model::Model& m, int joint) noexcept;
 
-// (CD1)-(CD3) for a cycle in `mode`; report.kind none when nothing fires. The report carries
-// the estimate either way (joint: the joint with the largest excess over its band).
+// (CD1)-(CD3) for a cycle in `mode`; report.kind none when nothing fires. (CD1) and (CD2)
+// judge `tau` and `wrench`, the observer's detection residual (gain K_c; model/
+// external_torque.hpp); (CD3), a limit on the force itself, judges `limit_wrench`, the
+// estimate (gain K: the accurate one), when given, else `wrench`. The report carries what it
+// judged either way (joint: the joint with the largest excess over its band; the force limit:
+// the estimate's force).
 ContactReport judge_contact(const model::Model& m, Mode mode, const model::ExternalTorqueEstimate& tau,
-                            const model::WrenchEstimate& wrench) noexcept;
+                            const model::WrenchEstimate& wrench,
+                            const model::WrenchEstimate* limit_wrench = nullptr) noexcept;
 
 // The persistence rule above. RT.
 class ContactConfirmation {

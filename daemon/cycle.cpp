@@ -39,6 +39,7 @@ ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleCo
   teach_out_.limit_Nm = model::VecJ::Zero(n_);  // read by update_recovery() before the first teach cycle
   ext_in_.q_rad = ext_in_.dq_rad_s = ext_in_.tau_motor_Nm = ext_in_.temp_C = model::VecJ::Zero(n_);
   ext_est_.tau_ext_Nm = ext_est_.band_Nm = model::VecJ::Zero(n_);
+  ext_detect_ = ext_est_;
 }
 
 ControlCycle::~ControlCycle() {
@@ -477,9 +478,10 @@ void ControlCycle::estimate_external() noexcept {
   const bool tracking = mode_ == Mode::playback || mode_ == Mode::identify;
   ext_in_.dq_ref_rad_s.resize(tracking ? n_ : 0);  // fixed capacity: no allocation
   if (tracking) ext_in_.dq_ref_rad_s = dq_ref_;
-  observer_.update(*model_, ext_in_, cfg_.period, ext_est_);
-  model::wrench_from_joint_torque(*model_, wrench_ws_, ext_in_.q_rad, ext_est_.tau_ext_Nm, ext_est_.band_Nm,
-                                  model::WrenchPoint::flange, wrench_settings_, wrench_);
+  observer_.update(*model_, ext_in_, cfg_.period, ext_est_, &ext_detect_);
+  model::wrench_map(*model_, wrench_ws_, ext_in_.q_rad, model::WrenchPoint::flange, wrench_settings_, wrench_map_);
+  model::apply_wrench_map(wrench_map_, ext_est_.tau_ext_Nm, ext_est_.band_Nm, wrench_);
+  model::apply_wrench_map(wrench_map_, ext_detect_.tau_ext_Nm, ext_detect_.band_Nm, wrench_detect_);
 }
 
 // Contact detection (daemon/contact_check.hpp) in playback, identify and teach: the motion
@@ -489,7 +491,7 @@ void ControlCycle::check_contact() noexcept {
     contact_confirm_.reset();
     return;
   }
-  const ContactReport r = judge_contact(*model_, mode_, ext_est_, wrench_);
+  const ContactReport r = judge_contact(*model_, mode_, ext_detect_, wrench_detect_, &wrench_);
   bool fresh = true;
   for (int j = 0; j < n_; ++j) fresh = fresh && act_[j].fresh;
   const double period_s = std::chrono::duration<double>(cfg_.period).count();

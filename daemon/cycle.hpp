@@ -220,6 +220,10 @@ class ControlCycle {
   model::Workspace wrench_ws_;
   model::WrenchSettings wrench_settings_{};
   model::WrenchEstimate wrench_{};
+  // The observer's detection residual and its wrench: what contact detection judges.
+  model::ExternalTorqueEstimate ext_detect_;
+  model::WrenchMap wrench_map_{};
+  model::WrenchEstimate wrench_detect_{};
   ContactConfirmation contact_confirm_;
   ContactReport contact_{};  // the latest detection
   std::uint64_t contact_cycle_ = 0;

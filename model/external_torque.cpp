@@ -130,23 +130,39 @@ void QuasiStaticEstimator::update(const Model& m, const ExternalTorqueInput& in,
 // (b) Momentum observer, docs/physics.md eq. X1-X4.
 
 MomentumObserver::MomentumObserver(const Model& m)
-    : ws_(m),
-      gain_per_s_(VecJ::Zero(m.joints())),
-      S_(VecJ::Zero(m.joints())),
-      r_(VecJ::Zero(m.joints())),
-      beta_prev_(VecJ::Zero(m.joints())),
-      band_(VecJ::Zero(m.joints())),
-      load_Nm_(VecJ::Zero(m.joints())) {
-  for (int j = 0; j < m.joints(); ++j) gain_per_s_[j] = m.compensation(j).observer_gain_per_s;
+    : ws_(m), beta_prev_(VecJ::Zero(m.joints())), load_Nm_(VecJ::Zero(m.joints())) {
+  for (Residual* r : {&est_, &det_}) r->gain_per_s = r->S = r->r = r->band = VecJ::Zero(m.joints());
+  rebind(m);
 }
 
 void MomentumObserver::rebind(const Model& m) noexcept {
-  for (int j = 0; j < m.joints(); ++j) gain_per_s_[j] = m.compensation(j).observer_gain_per_s;
+  for (int j = 0; j < m.joints(); ++j) {
+    est_.gain_per_s[j] = m.compensation(j).observer_gain_per_s;
+    det_.gain_per_s[j] = m.compensation(j).contact_observer_gain_per_s;
+  }
   primed_ = false;
 }
 
-void MomentumObserver::update(const Model& m, const ExternalTorqueInput& in,
-                              std::chrono::nanoseconds period, ExternalTorqueEstimate& out) noexcept {
+void MomentumObserver::Residual::start(const VecJ& p, const VecJ& band0) noexcept {
+  S = p;  // S_0 = p(0), r_0 = 0
+  r.setZero();
+  band = band0;
+}
+
+void MomentumObserver::Residual::step(const VecJ& p, const VecJ& tau_motor, const VecJ& beta,
+                                      const VecJ& beta_prev, const VecJ& band_now, double h) noexcept {
+  for (int j = 0; j < p.size(); ++j) {
+    // The motor torque as measured now, the model terms by the trapezoid (header, eq. X3).
+    S[j] += h * (tau_motor[j] + 0.5 * (beta[j] + beta_prev[j]) + r[j]);
+    const double Kd = (1.0 - std::exp(-gain_per_s[j] * h)) / h;  // exact 1/K lag at any h
+    r[j] = Kd * (p[j] - S[j]);
+    // The friction error reaches r through the same first-order lag (header: band).
+    band[j] += Kd * h * (band_now[j] - band[j]);
+  }
+}
+
+void MomentumObserver::update(const Model& m, const ExternalTorqueInput& in, std::chrono::nanoseconds period,
+                              ExternalTorqueEstimate& out, ExternalTorqueEstimate* detection) noexcept {
   const int n = m.joints();
   out.tau_ext_Nm.resize(n);
   out.band_Nm.resize(n);
@@ -164,37 +180,30 @@ void MomentumObserver::update(const Model& m, const ExternalTorqueInput& in,
   coriolis_transpose_torque(m, ws_, in.q_rad, in.dq_rad_s, beta);
   gravity_torque(m, ws_, in.q_rad);
   beta -= ws_.tau;
+  VecJ band_now(n);  // instantaneous; each residual lags it with its gain
   for (int j = 0; j < n; ++j) {
     double f = 0.0, band = 0.0;
     model_friction_with_band(m, j, in.q_rad[j], in.dq_rad_s[j], in.temp_C[j], &f, &band, ref_speed(in, j),
                              load ? load_Nm_[j] + ws_.tau[j] : 0.0);
     beta[j] -= f;
-    out.band_Nm[j] = band;  // instantaneous; filtered below
+    band_now[j] = band;
   }
   const double h = std::chrono::duration<double>(period).count();
-  if (!primed_ || h <= 0.0) {
-    if (!primed_) {
-      S_ = p;  // S_0 = p(0), r_0 = 0
-      r_.setZero();
-      band_ = out.band_Nm;
-      primed_ = true;
-    }
-    beta_prev_ = beta;
-    out.tau_ext_Nm = r_;
-    out.band_Nm = band_;
-    return;
-  }
-  for (int j = 0; j < n; ++j) {
-    // The motor torque as measured now, the model terms by the trapezoid (header, eq. X3).
-    S_[j] += h * (in.tau_motor_Nm[j] + 0.5 * (beta[j] + beta_prev_[j]) + r_[j]);
-    const double Kd = (1.0 - std::exp(-gain_per_s_[j] * h)) / h;  // exact 1/K lag at any h
-    r_[j] = Kd * (p[j] - S_[j]);
-    // The friction error reaches r through the same first-order lag (header: band).
-    band_[j] += Kd * h * (out.band_Nm[j] - band_[j]);
+  if (!primed_) {
+    est_.start(p, band_now);
+    det_.start(p, band_now);
+    primed_ = true;
+  } else if (h > 0.0) {
+    est_.step(p, in.tau_motor_Nm, beta, beta_prev_, band_now, h);
+    det_.step(p, in.tau_motor_Nm, beta, beta_prev_, band_now, h);
   }
   beta_prev_ = beta;
-  out.tau_ext_Nm = r_;
-  out.band_Nm = band_;
+  out.tau_ext_Nm = est_.r;
+  out.band_Nm = est_.band;
+  if (detection) {
+    detection->tau_ext_Nm = det_.r;
+    detection->band_Nm = det_.band;
+  }
 }
 
 }  // namespace ff::model

@@ -130,24 +130,40 @@ class QuasiStaticEstimator {
   bool capture_ = false, referenced_ = false;
 };
 
-// (b) Generalized-momentum observer. Gains K [1/s] per joint from the config
-// (joints[i].compensation.observer_gain_per_s).
+// (b) Generalized-momentum observer with two residuals over the one integrand (eq. X3):
+//  - the estimate, gain K per joint (joints[i].compensation.observer_gain_per_s, 50 1/s): the
+//    force the operator and telemetry see, smooth enough for the wrench's accuracy;
+//  - the detection residual, gain K_c (contact_observer_gain_per_s, 150 1/s): the same
+//    equation with its own S and r, so it follows a collision three times faster, at the cost
+//    of more measurement noise, which only the thresholds of daemon/contact_check.hpp see
+//    (collision detection wants bandwidth, force estimation accuracy: docs/physics.md X7).
+// Both share p, beta and the friction band, so the second costs a few flops per joint.
 class MomentumObserver {
  public:
   explicit MomentumObserver(const Model& m);
-  void set_gain(int joint, double K_per_s) noexcept { gain_per_s_[joint] = K_per_s; }
-  double gain_per_s(int joint) const noexcept { return gain_per_s_[joint]; }
+  void set_gain(int joint, double K_per_s) noexcept { est_.gain_per_s[joint] = K_per_s; }
+  double gain_per_s(int joint) const noexcept { return est_.gain_per_s[joint]; }
+  void set_detection_gain(int joint, double K_per_s) noexcept { det_.gain_per_s[joint] = K_per_s; }
+  double detection_gain_per_s(int joint) const noexcept { return det_.gain_per_s[joint]; }
   // The next update() starts again from r = 0, p(0) = its p.
   void reset() noexcept { primed_ = false; }
   // A reloaded model of the same joint count: its gains, and a fresh start. RT-safe.
   void rebind(const Model& m) noexcept;
-  // One cycle of length `period` (the time since the previous update).
+  // One cycle of length `period` (the time since the previous update). `detection`, when
+  // given, receives the detection residual and its band.
   void update(const Model& m, const ExternalTorqueInput& in, std::chrono::nanoseconds period,
-              ExternalTorqueEstimate& out) noexcept;
+              ExternalTorqueEstimate& out, ExternalTorqueEstimate* detection = nullptr) noexcept;
 
  private:
+  struct Residual {  // eq. X3 with one gain: S_k, r_k and the lagged band
+    VecJ gain_per_s, S, r, band;
+    void start(const VecJ& p, const VecJ& band0) noexcept;
+    void step(const VecJ& p, const VecJ& tau_motor, const VecJ& beta, const VecJ& beta_prev,
+              const VecJ& band_now, double h) noexcept;
+  };
   Workspace ws_;
-  VecJ gain_per_s_, S_, r_, beta_prev_, band_, load_Nm_;
+  Residual est_, det_;
+  VecJ beta_prev_, load_Nm_;
   bool primed_ = false;
 };
 

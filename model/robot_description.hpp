@@ -70,6 +70,9 @@ struct JointCompensation {
   // External torque estimation (model/external_torque.hpp): momentum-observer gain K, the
   // estimate follows the true external torque with time constant 1/K.
   double observer_gain_per_s = 50.0;
+  // Its detection residual's gain K_c (model/external_torque.hpp): what contact detection
+  // judges, a faster lag 1/K_c of the same estimate.
+  double contact_observer_gain_per_s = 150.0;
   // Contact detection (daemon/contact_check.hpp): an external torque beyond its band by more
   // than this is a contact in playback and identify (x ContactSettings::teach_joint_ratio in
   // teach). 0: auto, 10 % of the joint's peak torque Kt x I_peak.

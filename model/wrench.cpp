@@ -9,9 +9,8 @@
 
 namespace ff::model {
 
-void wrench_from_joint_torque(const Model& m, Workspace& ws, const VecJ& q, const VecJ& tau_ext_Nm,
-                              const VecJ& band_Nm, WrenchPoint point, const WrenchSettings& s,
-                              WrenchEstimate& out) noexcept {
+void wrench_map(const Model& m, Workspace& ws, const VecJ& q, WrenchPoint point, const WrenchSettings& s,
+                WrenchMap& out) noexcept {
   const int n = m.joints();
   forward_kinematics(m, ws, q);
   const Eigen::Vector3d p = point == WrenchPoint::tcp ? ws.base_T_tcp.translation()
@@ -38,10 +37,25 @@ void wrench_from_joint_torque(const Model& m, Workspace& ws, const VecJ& q, cons
   }
   const Eigen::Matrix<double, 6, 6> V = eig.eigenvectors();
   const Eigen::Matrix<double, 6, 6> P = V * inv.asDiagonal() * V.transpose();
-  Mat6J A(6, n);
-  A.noalias() = P * ws.J;
-  out.wrench.noalias() = A * tau_ext_Nm;
-  out.band.noalias() = A.cwiseAbs() * band_Nm;
+  out.A.resize(6, n);
+  out.A.noalias() = P * ws.J;
 }
+
+void apply_wrench_map(const WrenchMap& map, const VecJ& tau_ext_Nm, const VecJ& band_Nm,
+                      WrenchEstimate& out) noexcept {
+  out.condition = map.condition;
+  out.damping = map.damping;
+  out.wrench.noalias() = map.A * tau_ext_Nm;
+  out.band.noalias() = map.A.cwiseAbs() * band_Nm;
+}
+
+void wrench_from_joint_torque(const Model& m, Workspace& ws, const VecJ& q, const VecJ& tau_ext_Nm,
+                              const VecJ& band_Nm, WrenchPoint point, const WrenchSettings& s,
+                              WrenchEstimate& out) noexcept {
+  WrenchMap map;
+  wrench_map(m, ws, q, point, s, map);
+  apply_wrench_map(map, tau_ext_Nm, band_Nm, out);
+}
+
 
 }  // namespace ff::model

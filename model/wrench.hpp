@@ -49,4 +49,15 @@ void wrench_from_joint_torque(const Model& m, Workspace& ws, const VecJ& q, cons
                               const VecJ& band_Nm, WrenchPoint point, const WrenchSettings& s,
                               WrenchEstimate& out) noexcept;
 
+// The same in two steps, for several torques at one pose (the cycle maps the estimate and the
+// detection residual): A with its condition and damping, then F = A tau, band_F = |A| band_tau.
+struct WrenchMap {
+  Mat6J A;
+  double condition = 0.0, damping = 0.0;
+};
+void wrench_map(const Model& m, Workspace& ws, const VecJ& q, WrenchPoint point, const WrenchSettings& s,
+                WrenchMap& out) noexcept;
+void apply_wrench_map(const WrenchMap& map, const VecJ& tau_ext_Nm, const VecJ& band_Nm,
+                      WrenchEstimate& out) noexcept;
+
 }  // namespace ff::model

@@ -109,6 +109,17 @@ TEST(ContactCheck, the_force_limit_stops_playback_on_the_estimate_itself) {
   EXPECT_EQ(judge_contact(*m, Mode::teach, tau, w).kind, ContactKind::none);
   w.wrench[2] = -35.0;
   EXPECT_EQ(judge_contact(*m, Mode::playback, tau, w).kind, ContactKind::none);
+  // The limit judges the estimate (limit_wrench) when one is given, not the detection
+  // residual, and the report then carries the estimate's force.
+  model::WrenchEstimate estimate;
+  estimate.wrench << 0.0, 0.0, -42.0, 0.0, 0.0, 0.0;
+  const ContactReport q = judge_contact(*m, Mode::playback, tau, w, &estimate);
+  EXPECT_EQ(q.kind, ContactKind::force_limit);
+  EXPECT_DOUBLE_EQ(q.force_N, 42.0);
+  EXPECT_DOUBLE_EQ(q.F_N[2], -42.0);
+  w.wrench[2] = -45.0;
+  estimate.wrench[2] = -35.0;
+  EXPECT_EQ(judge_contact(*m, Mode::playback, tau, w, &estimate).kind, ContactKind::none);
 }
 
 TEST(ContactCheck, a_detection_needs_consecutive_fresh_cycles) {

@@ -213,11 +213,13 @@ TEST(CycleContact, a_push_in_playback_or_identify_stops_in_hold_with_the_estimat
         << " cond " << rig.last.wrench_condition;
     const Event* e = rig.find(EventKind::contact);
     ASSERT_NE(e, nullptr);
-    // The observer follows the step as 1 - exp(-K t) (K = 50 1/s: 20 ms); (CD2) fires once it
-    // exceeds 20 N plus the band of the moving arm (about 30 N here): 2-3 time constants.
+    // Detection judges the observer's detection residual, which follows the step as
+    // 1 - exp(-K_c t) (K_c = 150 1/s: 6.7 ms); (CD2) fires once it exceeds 20 N plus the band
+    // of the moving arm (about 34 N here): 2.3 time constants and the 3 ms confirmation. The
+    // issue's target: within 20 ms (it was 48 ms when detection judged the K = 50 estimate).
     std::printf("%s: 60 N step detected after %d ms (%s), |F| %.1f +- %.1f N\n", kind == CommandKind::play ? "playback" : "identify",
                 cycles, std::string(contact_kind_name(e->contact.kind)).c_str(), e->contact.force_N, e->contact.force_band_N);
-    EXPECT_LE(cycles, 100);
+    EXPECT_LE(cycles, 20);
     EXPECT_NE(e->contact.kind, ContactKind::none);
     EXPECT_NE(e->reason.find("contact"), std::string_view::npos) << e->reason;
     EXPECT_GT(alignment(e->contact, push), 0.8) << e->contact.F_N[0] << " " << e->contact.F_N[1] << " " << e->contact.F_N[2];

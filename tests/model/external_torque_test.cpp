@@ -181,6 +181,46 @@ TEST(MomentumObserver, converges_on_a_constant_external_torque_with_time_constan
   }
 }
 
+// The detection residual is the same equation with its own gain: on one run the estimate
+// follows the push with 1/K and the detection residual with 1/K_c, and both settle on it.
+TEST(MomentumObserver, detection_residual_follows_with_its_own_time_constant) {
+  const Model m = testing::build_or_die(arm(5, 6));
+  EXPECT_EQ(MomentumObserver(m).detection_gain_per_s(0), 150.0);  // the config default
+  std::mt19937 rng(7);
+  const VecJ q0 = testing::random_vec(rng, 6, 1.0);
+  VecJ tau_e(6);
+  tau_e << 8.0, -5.0, 4.0, -2.0, 1.5, -1.0;
+  Rig rig(m, m, no_reversal_stick());
+  rig.plant.reset(q0);
+  MomentumObserver obs(m);
+  const double K = 50.0, Kc = 250.0;
+  for (int j = 0; j < 6; ++j) {
+    obs.set_gain(j, K);
+    obs.set_detection_gain(j, Kc);
+  }
+  ExternalTorqueEstimate est, det;
+  const int k_on = 200;
+  std::vector<VecJ> r, rd;
+  for (int k = 0; k < 800; ++k) {
+    if (k == k_on) rig.plant.set_external_torque(tau_e);
+    const ExternalTorqueInput in = rig.sample();
+    obs.update(m, in, 1ms, est, &det);
+    r.push_back(est.tau_ext_Nm);
+    rd.push_back(det.tau_ext_Nm);
+    for (int j = 0; j < 6; ++j) EXPECT_GE(det.band_Nm[j], 0.0);
+    rig.control(in, q0, 200.0, 1.0);
+    rig.plant.step(1ms);
+  }
+  const auto at = [&](double gain) { return static_cast<size_t>(k_on + std::lround(1000.0 / gain)); };
+  for (int j = 0; j < 6; ++j) {
+    EXPECT_NEAR(r[at(K)][j] / tau_e[j], 1.0 - std::exp(-1.0), 0.02) << "joint " << j;
+    EXPECT_NEAR(rd[at(Kc)][j] / tau_e[j], 1.0 - std::exp(-1.0), 0.02) << "joint " << j;
+    EXPECT_NEAR(rd[at(K)][j] / tau_e[j], 1.0 - std::exp(-Kc / K), 0.02) << "joint " << j;  // far ahead
+    EXPECT_NEAR(rd.back()[j], tau_e[j], 0.01 * std::abs(tau_e[j])) << "joint " << j;
+    EXPECT_NEAR(r.back()[j], tau_e[j], 0.01 * std::abs(tau_e[j])) << "joint " << j;
+  }
+}
+
 TEST(MomentumObserver, zero_estimate_in_free_motion_with_a_perfect_model) {
   for (int n : {6, 7}) {
     RobotDescription d = arm(7 + n, n);
@@ -421,6 +461,20 @@ TEST(ExternalTorqueConfig, observer_gain_is_read_with_a_default_and_a_range) {
   ASSERT_FALSE(lb.robot);
   ASSERT_FALSE(lb.errors.empty());
   EXPECT_NE(lb.errors[0].message.find("observer_gain_per_s"), std::string::npos) << lb.errors[0].message;
+  // The detection residual's gain: default 150, its own key, the same range.
+  EXPECT_EQ(plain.robot->joints[0].compensation.contact_observer_gain_per_s, 150.0);
+  std::string fast = text;
+  fast.replace(at, key.size(), "friction_uncertainty: 0.15, wall_zone_deg: 3, contact_observer_gain_per_s: 300}");
+  const config::LoadResult lf = config::load_robot_text(fast, "robot.yaml");
+  ASSERT_TRUE(lf.robot);
+  EXPECT_EQ(lf.robot->joints[0].compensation.contact_observer_gain_per_s, 300.0);
+  EXPECT_EQ(lf.robot->joints[0].compensation.observer_gain_per_s, 50.0);
+  std::string huge = text;
+  huge.replace(at, key.size(), "friction_uncertainty: 0.15, wall_zone_deg: 3, contact_observer_gain_per_s: 5000}");
+  const config::LoadResult lh = config::load_robot_text(huge, "robot.yaml");
+  ASSERT_FALSE(lh.robot);
+  ASSERT_FALSE(lh.errors.empty());
+  EXPECT_NE(lh.errors[0].message.find("contact_observer_gain_per_s"), std::string::npos) << lh.errors[0].message;
 }
 
 TEST(ExternalTorqueNoAlloc, estimators_and_wrench_allocate_nothing) {
