@@ -48,8 +48,11 @@
 //   sinusoidal +refit   8.2/34.8/9.8, 16.4/20.3/22.9
 //   approach +refit     6.9/14.5/8.7, 29.6/39.2/37.5
 //   band coverage (free, every joint)   86.8 % config model, 99.73 % after the refit
-//   20 N approach detected after 5 ms (config model: 12 624 false detections in 600 s) and
-//   11 ms after the refit (0 false detections in 600 s); the held step is never detected.
+//   20 N approach detected (plain |F| > 20 N) after 5 ms (config model: 12 624 false
+//   detections in 600 s) and 11 ms after the refit (0 false detections in 600 s); on the
+//   detection residual (mo-detect, K_c 150 1/s, what the daemon judges) 2 ms (30 104 false)
+//   and 4 ms after the refit (0 false in 600 s; its band covers 97.6 %). The band-aware
+//   detector (CD2) cannot see 20 N in motion (band about 34 N); the held step is never detected.
 //   With --sign measured (the estimator before the commanded sign): sinusoidal 82/174/86,
 //   coverage 62 %. Held cases: J1-J3 stuck 100 % of the time, the largest true external
 //   torque (28.9/45.7/19.2 Nm) below the breakaway (86.1/61.7/31.4 Nm): the force goes into
@@ -164,11 +167,12 @@ struct Series {
 struct Result {
   Series s;
   double tcp_speed_max = 0.0;
-  double detect_latency_ms[2][2] = {{-1, -1}, {-1, -1}};  // [estimator][detector]
-  long false_detections[2][2] = {{0, 0}, {0, 0}};
-  long inside[2] = {0, 0}, samples = 0;
-  long inside_wrench[2] = {0, 0};
-  long inside_joint[2][model::kMaxJoints] = {};
+  // [estimator][detector]; estimator 2: the observer's detection residual (docs/physics.md X7)
+  double detect_latency_ms[3][2] = {{-1, -1}, {-1, -1}, {-1, -1}};
+  long false_detections[3][2] = {{0, 0}, {0, 0}, {0, 0}};
+  long inside[3] = {0, 0, 0}, samples = 0;
+  long inside_wrench[3] = {0, 0, 0};
+  long inside_joint[3][model::kMaxJoints] = {};
   double update_us[2] = {0, 0};
   double joint_se[2][model::kMaxJoints] = {};  // sum of squared joint-torque errors
   long joint_n = 0;
@@ -229,7 +233,7 @@ struct Bench {
     // Motion: amplitudes keep the TCP below 250 mm/s.
     const double A[6] = {0.12, 0.08, 0.08, 0.15, 0.15, 0.2};
     const double w = 2 * kPi * 0.15;
-    bool above[2][2] = {{false, false}, {false, false}};
+    bool above[3][2] = {{false, false}, {false, false}, {false, false}};
     const int cycles = static_cast<int>(duration_s / kDt);
     long update_ns[2] = {0, 0};
     for (int k = 0; k < cycles; ++k) {
@@ -278,16 +282,16 @@ struct Bench {
         in.temp_C[j] = model::friction_temperature_C(m, j, me.temperature_C[j], true);
       }
       if (std::abs(t - 0.5) < 0.5 * kDt) qs.capture_reference();
-      model::ExternalTorqueEstimate est[2];
+      model::ExternalTorqueEstimate est[3];  // qs, mo, mo's detection residual
       auto t0 = std::chrono::steady_clock::now();
       qs.update(m, in, est[0]);
       auto t1 = std::chrono::steady_clock::now();
-      mo.update(m, in, 1ms, est[1]);
+      mo.update(m, in, 1ms, est[1], &est[2]);
       auto t2 = std::chrono::steady_clock::now();
       update_ns[0] += std::chrono::duration_cast<std::chrono::nanoseconds>(t1 - t0).count();
       update_ns[1] += std::chrono::duration_cast<std::chrono::nanoseconds>(t2 - t1).count();
-      model::WrenchEstimate we[2];
-      for (int e = 0; e < 2; ++e)
+      model::WrenchEstimate we[3];
+      for (int e = 0; e < 3; ++e)
         model::wrench_from_joint_torque(m, ws, in.q_rad, est[e].tau_ext_Nm, est[e].band_Nm,
                                         model::WrenchPoint::flange, {}, we[e]);
       // Scoring (the wrench applied during the step that ended at this sample is the
@@ -317,7 +321,7 @@ struct Bench {
       }
       // Detectors: plain |F| > 20 N, and band-aware |F| - |band| > 20 N (claims only a
       // force the friction uncertainty cannot explain).
-      for (int e = 0; e < 2; ++e) {
+      for (int e = 0; e < 3; ++e) {
         for (int d = 0; d < 2; ++d) {
           const double f = we[e].wrench.head<3>().norm() - (d ? we[e].band.head<3>().norm() : 0.0);
           const bool a = f > kDetect_N;
@@ -406,7 +410,7 @@ struct Bench {
       }
       if (c == Contact::free && t >= 1.0) {
         ++r.samples;
-        for (int e = 0; e < 2; ++e) {
+        for (int e = 0; e < 3; ++e) {
           bool ok = true;
           for (int j = 0; j < n; ++j) {
             const bool in_band = std::abs(est[e].tau_ext_Nm[j]) <= est[e].band_Nm[j];
@@ -627,8 +631,8 @@ void report(Bench& b, const char* tag, double free_s) {
   const Contact cases[4] = {Contact::static_push, Contact::sinusoidal, Contact::step, Contact::approach};
   Result res[4];
   for (int c = 0; c < 4; ++c) res[c] = b.run(cases[c], cases[c] == Contact::sinusoidal ? 8.0 : 6.0, true);
-  const std::string qs = std::string("qs") + tag, mo = std::string("mo") + tag;
-  const char* en[2] = {qs.c_str(), mo.c_str()};
+  const std::string qs = std::string("qs") + tag, mo = std::string("mo") + tag, mod = std::string("mo-detect") + tag;
+  const char* en[3] = {qs.c_str(), mo.c_str(), mod.c_str()};
 
   std::printf("\n[%s] RMSE / (max - min) %% per axis (flange wrench, base frame):\n", *tag ? tag + 1 : "config model");
   std::printf("%-4s", "");
@@ -661,7 +665,7 @@ void report(Bench& b, const char* tag, double free_s) {
   const Result fr = b.run(Contact::free, free_s, false);
   std::printf("\nfree motion: %.0f s, TCP speed max %.0f mm/s (sinusoidal case %.0f mm/s)\n", free_s,
               1e3 * fr.tcp_speed_max, 1e3 * res[1].tcp_speed_max);
-  for (int e = 0; e < 2; ++e) {
+  for (int e = 0; e < 3; ++e) {  // 2: detection figures only
     for (int d = 0; d < 2; ++d) {
       const char* dn = d ? "band-aware" : "plain";
       for (int c : {2, 3}) {
@@ -675,6 +679,7 @@ void report(Bench& b, const char* tag, double free_s) {
     std::printf("figure band_coverage_pct %s free per joint:", en[e]);
     for (int j = 0; j < b.m.joints(); ++j) std::printf(" %.2f", pct(fr.inside_joint[e][j], fr.samples));
     std::printf("\n");
+    if (e == 2) break;
     std::printf("figure update_us %s: %.2f\n", en[e], fr.update_us[e]);
     for (int c = 0; c < 5; ++c) {
       const Result& rr = c < 4 ? res[c] : fr;
@@ -782,8 +787,9 @@ int main(int argc, char** argv) {
 
   std::printf("bench_force: plant %s, 1 kHz, simulated time, Coulomb sign from the %s velocity\n",
               plant_file.c_str(), sign == "reference" ? "measured, else the commanded," : "measured");
-  std::printf("estimators: qs = quasi-static (thesis eq. 7.4-7.5), mo = momentum observer (K = %.0f 1/s joint 1)\n",
-              b.m.compensation(0).observer_gain_per_s);
+  std::printf("estimators: qs = quasi-static (thesis eq. 7.4-7.5), mo = momentum observer (K = %.0f 1/s joint 1),\n"
+              "            mo-detect = its detection residual (K_c = %.0f 1/s joint 1; detection figures only)\n",
+              b.m.compensation(0).observer_gain_per_s, b.m.compensation(0).contact_observer_gain_per_s);
   {
     model::PlantSim ps(b.truth, b.opt);
     std::printf("truth breakaway torque (static friction a held joint can resist), Nm:");
