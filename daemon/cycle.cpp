@@ -40,6 +40,13 @@ ControlCycle::ControlCycle(const model::Model& model, DriveIo& io, const CycleCo
   ext_in_.q_rad = ext_in_.dq_rad_s = ext_in_.tau_motor_Nm = ext_in_.temp_C = model::VecJ::Zero(n_);
   ext_est_.tau_ext_Nm = ext_est_.band_Nm = model::VecJ::Zero(n_);
   ext_detect_ = ext_est_;
+  set_contact_confirmation();
+}
+
+// contact.confirm_ms in cycles of the configured period (daemon/contact_check.hpp).
+void ControlCycle::set_contact_confirmation() noexcept {
+  const double period_s = std::chrono::duration<double>(cfg_.period).count();
+  contact_confirm_.set_cycles(static_cast<int>(std::lround(model_->contact().confirm_s / period_s)));
 }
 
 ControlCycle::~ControlCycle() {
@@ -494,8 +501,6 @@ void ControlCycle::check_contact() noexcept {
   const ContactReport r = judge_contact(*model_, mode_, ext_detect_, wrench_detect_, &wrench_);
   bool fresh = true;
   for (int j = 0; j < n_; ++j) fresh = fresh && act_[j].fresh;
-  const double period_s = std::chrono::duration<double>(cfg_.period).count();
-  contact_confirm_.set_cycles(static_cast<int>(std::lround(model_->contact().confirm_s / period_s)));
   if (!contact_confirm_.update(r, fresh)) return;
   contact_confirm_.reset();
   contact_ = r;
@@ -656,6 +661,7 @@ void ControlCycle::adopt_model(LoadedModel* next) noexcept {
   faults_.set_model(*model_);
   gravity_.set_model(*model_);
   observer_.rebind(*model_);
+  set_contact_confirmation();
   teach_ = next->teach;
   model_exchange_.answer(ModelExchange::Outcome::accepted, replaced);
 }

@@ -127,6 +127,7 @@ class ControlCycle {
   void update_recovery() noexcept;
   void estimate_external() noexcept;
   void check_contact() noexcept;
+  void set_contact_confirmation() noexcept;
   void check_gravity_window() noexcept;
   void control_law() noexcept;
   void clamp_torque() noexcept;
