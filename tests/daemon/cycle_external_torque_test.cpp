@@ -7,7 +7,7 @@
 // limit stops playback above contact.max_force_N.
 #include "config/plant_loader.hpp"
 #include "daemon/cycle.hpp"
-#include "plant_drive_io.hpp"
+#include "cycle_rig.hpp"
 
 #include <gtest/gtest.h>
 
@@ -22,82 +22,33 @@ namespace ff::daemon {
 namespace {
 
 using namespace std::chrono_literals;
-constexpr std::int64_t kPeriodNs = 1'000'000;
 
-struct Rig {
-  std::optional<model::Model> model, truth;
-  std::unique_ptr<model::PlantSim> plant;
-  std::unique_ptr<testing::PlantDriveIo> io;
-  std::unique_ptr<ControlCycle> cycle;
-  std::int64_t now = 1'000'000'000;
-  std::uint32_t seq = 0;
-
+struct Rig : testing::CycleRig {
   explicit Rig(const std::function<void(model::RobotDescription&)>& tweak = nullptr) {
-    auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
-    if (!r.plant) throw std::runtime_error(config::format_errors(r.errors));
-    if (tweak) tweak(r.plant->model);  // the controller's robot file (its contact: settings)
-    std::string err;
-    if (!config::build_plant(*r.plant, model, truth, &err)) throw std::runtime_error(err);
-    plant = std::make_unique<model::PlantSim>(*truth, r.plant->options);
-    model::VecJ q = model::VecJ::Zero(model->joints());
+    config::PlantDescription p = testing::load_plant("demo.yaml");
+    if (tweak) tweak(p.model);  // the controller's robot file (its contact: settings)
+    model::VecJ q = model::VecJ::Zero(static_cast<int>(p.model.joints.size()));
     q[1] = 0.3;
     q[4] = 0.5;
-    plant->reset(q);
-    io = std::make_unique<testing::PlantDriveIo>(*plant, 1ms);
-    cycle = std::make_unique<ControlCycle>(*model, *io, CycleConfig{}, true);
+    start(p, q);
+  }
+  void after_cycle() override {
+    TelemetrySample s;
+    while (cycle->telemetry().pop(s)) last = s;
+    Event e;
+    while (cycle->events().pop(e)) events.push_back(e);
   }
   void run(int cycles) {
-    for (int i = 0; i < cycles; ++i) {
-      cycle->step(now, now + kPeriodNs / 2, 0);
-      now += kPeriodNs;
-      TelemetrySample s;
-      while (cycle->telemetry().pop(s)) last = s;
-      Event e;
-      while (cycle->events().pop(e)) events.push_back(e);
-    }
+    for (int i = 0; i < cycles; ++i) step();
   }
-  CommandReply send(Command c) {
-    c.seq = ++seq;
-    EXPECT_TRUE(cycle->commands().push(c));
-    run(1);
-    CommandReply r;
-    while (cycle->replies().pop(r))
-      if (r.seq == c.seq) return r;
-    ADD_FAILURE() << "no reply";
-    return r;
-  }
-  void keepalive() {
-    Command c;
-    c.kind = CommandKind::keepalive;
-    c.client = 7;
-    c.seq = ++seq;
-    cycle->commands().push(c);
-  }
+  bool mode(Mode m) { return set_mode(m).ok; }
   const Event* find(EventKind k) const {
     for (const Event& e : events)
       if (e.kind == k) return &e;
     return nullptr;
   }
   std::vector<Event> events;
-  bool mode(Mode m) {
-    Command c;
-    c.kind = CommandKind::set_mode;
-    c.mode = m;
-    c.seq = ++seq;
-    EXPECT_TRUE(cycle->commands().push(c));
-    run(1);
-    CommandReply r;
-    while (cycle->replies().pop(r))
-      if (r.seq == c.seq) return r.ok;
-    return false;
-  }
-  Status status() const {
-    Status st;
-    EXPECT_TRUE(cycle->status().load(st));
-    return st;
-  }
   TelemetrySample last{};
-  double q(int j) const { return plant->state().q_rad[j]; }
 };
 
 TEST(CycleExternalTorque, hold_reads_no_push_within_the_band_and_a_wrist_push_within_it) {

@@ -8,7 +8,7 @@
 #include "alloc_counter.hpp"
 #include "config/plant_loader.hpp"
 #include "drivers/canopen.hpp"
-#include "plant_drive_io.hpp"
+#include "cycle_rig.hpp"
 
 #include <gtest/gtest.h>
 
@@ -22,98 +22,34 @@ namespace ff::daemon {
 namespace {
 
 using namespace std::chrono_literals;
-constexpr std::int64_t kPeriodNs = 1'000'000;
+constexpr std::int64_t kPeriodNs = testing::kCyclePeriodNs;
 
-struct Rig {
-  std::optional<model::Model> model, truth;
-  std::unique_ptr<model::PlantSim> plant;
-  std::unique_ptr<testing::PlantDriveIo> io;
-  std::unique_ptr<ControlCycle> cycle;
-  std::int64_t now = 1'000'000'000;
-  std::uint32_t seq = 0;
-
+struct Rig : testing::CycleRig {
   explicit Rig(const model::VecJ* q0 = nullptr, const std::function<void(model::RobotDescription&)>& tweak = nullptr) {
-    auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
-    if (!r.plant) throw std::runtime_error(config::format_errors(r.errors));
-    if (tweak) tweak(r.plant->model);
-    std::string err;
-    if (!config::build_plant(*r.plant, model, truth, &err)) throw std::runtime_error(err);
-    plant = std::make_unique<model::PlantSim>(*truth, r.plant->options);
-    model::VecJ q = model::VecJ::Zero(model->joints());
+    config::PlantDescription p = testing::load_plant("demo.yaml");
+    if (tweak) tweak(p.model);
+    model::VecJ q = model::VecJ::Zero(static_cast<int>(p.model.joints.size()));
     q[1] = 0.3;  // J2 forward, J3 level: gravity loads J2 and J3
     if (q0) q = *q0;
-    plant->reset(q);
-    io = std::make_unique<testing::PlantDriveIo>(*plant, 1ms);
-    cycle = std::make_unique<ControlCycle>(*model, *io, CycleConfig{}, true);
+    start(p, q);
   }
   void run(int cycles, std::function<void()> each = nullptr) {
     for (int i = 0; i < cycles; ++i) {
       if (each) each();
-      cycle->step(now, now + kPeriodNs / 2, 0);
-      now += kPeriodNs;
+      step();
     }
   }
-  CommandReply send(Command c) {
-    c.seq = ++seq;
-    EXPECT_TRUE(cycle->commands().push(c));
-    run(1);
-    CommandReply r;
-    while (cycle->replies().pop(r))
-      if (r.seq == c.seq) return r;
-    ADD_FAILURE() << "no reply";
-    return r;
-  }
-  CommandReply mode(Mode m) {
-    Command c;
-    c.kind = CommandKind::set_mode;
-    c.mode = m;
-    return send(c);
-  }
-  void keepalive(std::uint64_t client = 7) {
-    Command c;
-    c.kind = CommandKind::keepalive;
-    c.client = client;
-    c.seq = ++seq;
-    cycle->commands().push(c);
-  }
-  // Teach as ffctl asks for it: keepalive, and again every 50 ms while the gravity check
-  // settles or runs its probe (daemon/gravity_check.hpp, GC2: 2 s on the first request).
+  CommandReply mode(Mode m) { return set_mode(m); }
+  // Teach as ffctl asks for it (keepalives every 20 ms while it waits).
   CommandReply teach() {
     keepalive();
-    CommandReply r = mode(Mode::teach);
-    for (int k = 0; k < 160 && !r.ok && teach_retry_reason(r.reason); ++k) {
+    return teach_as_ffctl([this] {
       run(50, [&, i = 0]() mutable {
         if (i++ % 20 == 0) keepalive();
       });
-      keepalive();
-      r = mode(Mode::teach);
-    }
-    return r;
+    });
   }
-  void drain() {
-    CommandReply r;
-    while (cycle->replies().pop(r)) {
-    }
-    TelemetrySample s;
-    while (cycle->telemetry().pop(s)) {
-    }
-    Event e;
-    while (cycle->events().pop(e)) {
-    }
-  }
-  std::vector<Event> events() {
-    std::vector<Event> out;
-    Event e;
-    while (cycle->events().pop(e)) out.push_back(e);
-    return out;
-  }
-  Status status() const {
-    Status st;
-    EXPECT_TRUE(cycle->status().load(st));
-    return st;
-  }
-  double q(int j) const { return plant->state().q_rad[j]; }
-  double dq(int j) const { return plant->state().dq_rad_s[j]; }
+  std::vector<Event> events() { return take_events(); }
 };
 
 TEST(Cycle, starts_disabled_with_brakes_holding_and_no_torque) {

@@ -10,7 +10,7 @@
 
 #include "config/plant_loader.hpp"
 #include "daemon/cycle.hpp"
-#include "plant_drive_io.hpp"
+#include "cycle_rig.hpp"
 
 #include <gtest/gtest.h>
 
@@ -22,7 +22,6 @@ namespace ff::daemon {
 namespace {
 
 using namespace std::chrono_literals;
-constexpr std::int64_t kPeriodNs = 1'000'000;
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
 // (GC1) on a joint whose gravity torque dominates its friction: fc 20 Nm, delta 0.15,
@@ -90,76 +89,26 @@ TEST(GravityCheck, a_pose_without_gravity_cannot_tell) {
 }
 
 // The cycle with a robot file that differs from the plant's truth by `edit`.
-struct Rig {
-  std::optional<model::Model> model, truth;
-  std::unique_ptr<model::PlantSim> plant;
-  std::unique_ptr<testing::PlantDriveIo> io;
-  std::unique_ptr<ControlCycle> cycle;
-  std::int64_t now = 1'000'000'000;
-  std::uint32_t seq = 0;
+struct Rig : testing::CycleRig {
   int hold_cycles = 1000;
+  int tick = 0;
 
   Rig(const model::VecJ& q0, const std::function<void(model::RobotDescription&)>& edit) {
-    const auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
-    if (!r.plant) throw std::runtime_error(config::format_errors(r.errors));
-    std::string err;
-    std::optional<model::Model> unused;
-    if (!config::build_plant(*r.plant, unused, truth, &err)) throw std::runtime_error(err);
-    model::RobotDescription d = r.plant->model;
-    if (edit) edit(d);
-    model = model::Model::build(d, &err);
-    if (!model) throw std::runtime_error(err);
-    plant = std::make_unique<model::PlantSim>(*truth, r.plant->options);
-    plant->reset(q0);
-    io = std::make_unique<testing::PlantDriveIo>(*plant, 1ms);
+    config::PlantDescription p = testing::load_plant("demo.yaml");
+    if (edit) edit(p.model);  // the controller's robot file; the truth stays the plant's
+    start(p, q0);
     io->command_through(&*model);  // the file's Kt scales the commands, as on ffsim
-    cycle = std::make_unique<ControlCycle>(*model, *io, CycleConfig{}, true);
+  }
+  void before_cycle() override {
+    if (tick++ % 20 == 0) keepalive();
   }
   void run(int cycles) {
-    for (int i = 0; i < cycles; ++i) {
-      if (i % 20 == 0) keepalive();
-      cycle->step(now, now + kPeriodNs / 2, 0);
-      now += kPeriodNs;
-    }
+    for (int i = 0; i < cycles; ++i) step();
   }
-  void keepalive() {
-    Command c;
-    c.kind = CommandKind::keepalive;
-    c.client = 7;
-    c.seq = ++seq;
-    cycle->commands().push(c);
-  }
-  CommandReply mode(Mode m) {
-    CommandReply r, out;
-    while (cycle->replies().pop(r)) {  // the keepalives' replies of a long run would fill the ring
-    }
-    Command c;
-    c.kind = CommandKind::set_mode;
-    c.mode = m;
-    c.seq = ++seq;
-    EXPECT_TRUE(cycle->commands().push(c));
-    run(1);
-    while (cycle->replies().pop(r))
-      if (r.seq == c.seq) out = r;
-    return out;
-  }
-  std::vector<Event> events() {
-    std::vector<Event> out;
-    Event e;
-    while (cycle->events().pop(e)) out.push_back(e);
-    return out;
-  }
-  // Asks for teach as ffctl does: again every 50 ms while the check is settling or probing
-  // (up to 8 s). probed: set when a refusal said the probe runs.
+  CommandReply mode(Mode m) { return set_mode(m); }
+  std::vector<Event> events() { return take_events(); }
   CommandReply teach_retrying(bool* probed = nullptr) {
-    CommandReply r = mode(Mode::teach);
-    for (int k = 0; k < 160 && !r.ok && teach_retry_reason(r.reason); ++k) {
-      if (probed && r.reason == kGravityProbingReason) *probed = true;
-      run(50);
-      keepalive();
-      r = mode(Mode::teach);
-    }
-    return r;
+    return teach_as_ffctl([this] { run(50); }, probed);
   }
   // hold, wait for the check's verdict (settle + window + the drives' enabling), ask for teach
   // (the probe, GC2, runs on that request).

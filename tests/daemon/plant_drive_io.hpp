@@ -12,7 +12,8 @@ namespace ff::daemon::testing {
 
 class PlantDriveIo : public DriveIo {
  public:
-  PlantDriveIo(model::PlantSim& plant, std::chrono::nanoseconds period) : plant_(plant), period_(period) {
+  explicit PlantDriveIo(model::PlantSim& plant, std::chrono::nanoseconds period = std::chrono::milliseconds(1))
+      : plant_(plant), period_(period) {
     for (int j = 0; j < plant_.truth().joints(); ++j) plant_.set_brake(j, true);
   }
   int joints() const noexcept override { return plant_.truth().joints(); }

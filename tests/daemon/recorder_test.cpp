@@ -6,7 +6,7 @@
 #include "config/plant_loader.hpp"
 #include "daemon/cycle.hpp"
 #include "log/log_v1.hpp"
-#include "plant_drive_io.hpp"
+#include "cycle_rig.hpp"
 
 #include <gtest/gtest.h>
 
@@ -23,30 +23,18 @@ namespace {
 
 using namespace std::chrono_literals;
 
-struct Rig {
-  std::optional<model::Model> model, truth;
-  std::unique_ptr<model::PlantSim> plant;
-  std::unique_ptr<testing::PlantDriveIo> io;
-  std::unique_ptr<ControlCycle> cycle;
+struct Rig : testing::CycleRig {
   std::string dir;
-  std::int64_t now = 1'000'000'000;
   Rig() {
-    const auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
-    std::string err;
-    if (!r.plant || !config::build_plant(*r.plant, model, truth, &err)) throw std::runtime_error("plant");
-    plant = std::make_unique<model::PlantSim>(*truth, r.plant->options);
-    io = std::make_unique<testing::PlantDriveIo>(*plant, 1ms);
-    cycle = std::make_unique<ControlCycle>(*model, *io, CycleConfig{}, true);
+    const config::PlantDescription p = testing::load_plant("demo.yaml");
+    start(p, model::VecJ::Zero(static_cast<int>(p.model.joints.size())));
     dir = std::filesystem::temp_directory_path() / ("ff-recorder-" + std::to_string(::getpid()) + "-" +
                                                     ::testing::UnitTest::GetInstance()->current_test_info()->name());
     std::filesystem::remove_all(dir);
   }
-  ~Rig() { std::filesystem::remove_all(dir); }
+  ~Rig() override { std::filesystem::remove_all(dir); }
   void run(int n) {
-    for (int i = 0; i < n; ++i) {
-      cycle->step(now, now + 500'000, 0);
-      now += 1'000'000;
-    }
+    for (int i = 0; i < n; ++i) step();
   }
 };
 

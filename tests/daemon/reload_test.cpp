@@ -10,7 +10,7 @@
 #include "config/plant_loader.hpp"
 #include "daemon/cycle.hpp"
 #include "model/rnea.hpp"
-#include "plant_drive_io.hpp"
+#include "cycle_rig.hpp"
 
 #include <gtest/gtest.h>
 
@@ -25,7 +25,7 @@ namespace ff::daemon {
 namespace {
 
 using namespace std::chrono_literals;
-constexpr std::int64_t kPeriodNs = 1'000'000;
+constexpr std::int64_t kPeriodNs = testing::kCyclePeriodNs;
 const std::string kRobot = std::string(FF_SOURCE_DIR) + "/config/robots/industrial-6kg-1400mm.yaml";
 const std::string kPayloadLine = "payload: {mass_kg: 0, com_m: [0, 0, 0]}";
 
@@ -36,76 +36,30 @@ std::string read_file(const std::string& path) {
   return s.str();
 }
 
-struct Rig {
-  std::optional<model::Model> model, truth;
+struct Rig : testing::CycleRig {
   std::optional<model::RobotDescription> description;
-  std::unique_ptr<model::PlantSim> plant;
-  std::unique_ptr<testing::PlantDriveIo> io;
-  std::unique_ptr<ControlCycle> cycle;
-  std::int64_t now = 1'000'000'000;
-  std::uint32_t seq = 0;
-  bool keepalive = false;
+  bool keepalive_each_cycle = false;
   std::filesystem::path dir;
 
   explicit Rig(CycleConfig config = {}) {
-    const auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo-payload.yaml");
-    if (!r.plant) throw std::runtime_error(config::format_errors(r.errors));
-    std::string err;
-    if (!config::build_plant(*r.plant, model, truth, &err)) throw std::runtime_error(err);
-    description = r.plant->model;
-    plant = std::make_unique<model::PlantSim>(*truth, r.plant->options);
-    plant->reset(model::VecJ::Zero(model->joints()));  // as ffsim starts: the tool's weight loads J3
-    io = std::make_unique<testing::PlantDriveIo>(*plant, 1ms);
-    cycle = std::make_unique<ControlCycle>(*model, *io, config, true);
+    const config::PlantDescription p = testing::load_plant("demo-payload.yaml");
+    description = p.model;
+    start(p, model::VecJ::Zero(static_cast<int>(p.model.joints.size())), config);  // as ffsim starts: the tool's weight loads J3
     dir = std::filesystem::temp_directory_path() / ("ff-reload-test-" + std::to_string(::getpid()));
     std::filesystem::create_directories(dir);
   }
-  ~Rig() {
+  ~Rig() override {
     std::error_code ec;
     std::filesystem::remove_all(dir, ec);
   }
-  void step() {
-    if (keepalive) {
-      Command c;
-      c.kind = CommandKind::keepalive;
-      c.client = 7;
-      c.seq = ++seq;
-      cycle->commands().push(c);
-    }
-    cycle->step(now, now + kPeriodNs / 2, 0);
-    now += kPeriodNs;
-    CommandReply r;
-    while (cycle->replies().pop(r)) {
-    }
-    TelemetrySample s;
-    while (cycle->telemetry().pop(s)) {
-    }
-    Event e;
-    while (cycle->events().pop(e)) {
-    }
+  void before_cycle() override {
+    if (keepalive_each_cycle) keepalive();
   }
+  void after_cycle() override { drain(); }
   void run(int cycles) {
     for (int i = 0; i < cycles; ++i) step();
   }
-  bool mode(Mode m) {
-    Command c;
-    c.kind = CommandKind::set_mode;
-    c.mode = m;
-    c.seq = ++seq;
-    cycle->commands().push(c);
-    cycle->step(now, now + kPeriodNs / 2, 0);
-    now += kPeriodNs;
-    CommandReply r;
-    bool ok = false;
-    while (cycle->replies().pop(r))
-      if (r.seq == c.seq) ok = r.ok;
-    return ok;
-  }
-  Status status() const {
-    Status st;
-    cycle->status().load(st);
-    return st;
-  }
+  bool mode(Mode m) { return set_mode(m).ok; }
   // A robot file: the shipped one with `from` replaced by `to`.
   std::string write_robot(const std::string& name, const std::string& from, const std::string& to) const {
     std::string text = read_file(kRobot);
@@ -246,7 +200,7 @@ TEST(Reload, is_refused_in_teach_with_the_mode_named_and_the_model_kept) {
   rig.run(5);
   ASSERT_TRUE(rig.mode(Mode::hold));
   rig.run(1000);  // the gravity check's verdict (daemon/gravity_check.hpp) first: the wrist settles
-  rig.keepalive = true;
+  rig.keepalive_each_cycle = true;
   rig.run(2);
   ASSERT_TRUE(rig.mode(Mode::teach));
   const model::Model* before = &rig.cycle->model();

@@ -20,8 +20,7 @@
 // The robust law as shipped is asserted against the targets; k = 1.0, the paper's law
 // (delta = eps = 0, sigmoid on J2, J3, J5, no release damping, no wall) with k = 0.9 and
 // 1.0, and friction compensation off are measured and printed for comparison.
-#include "config/plant_loader.hpp"
-#include "daemon/cycle.hpp"
+#include "cycle_rig.hpp"
 #include "model/rnea.hpp"
 
 #include <gtest/gtest.h>
@@ -35,7 +34,6 @@ namespace ff::daemon {
 namespace {
 
 using namespace std::chrono_literals;
-constexpr std::int64_t kPeriodNs = 1'000'000;
 constexpr double kDt = 1e-3;
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
@@ -92,20 +90,12 @@ struct Variant {
 };
 constexpr Variant kShipped{"robust k=0.9", Law::robust, 0.9};
 
-struct TeachRig {
-  std::optional<model::Model> model, truth;
-  std::unique_ptr<model::PlantSim> plant;
-  std::unique_ptr<BrakedDriveIo> io;
-  std::unique_ptr<ControlCycle> cycle;
-  std::int64_t now = 1'000'000'000;
-  std::uint32_t seq = 0;
+struct TeachRig : testing::BasicCycleRig<BrakedDriveIo> {
   int tick = 0;
   int n = 0;
 
   TeachRig(double friction_scale, const Variant& v, const model::VecJ& q0) {
-    auto r = config::load_plant_file(std::string(FF_SOURCE_DIR) + "/config/plants/demo.yaml");
-    if (!r.plant) throw std::runtime_error(config::format_errors(r.errors));
-    config::PlantDescription& p = *r.plant;
+    config::PlantDescription p = testing::load_plant("demo.yaml");
     for (auto& j : p.truth.joints)  // what the plant file's friction_scale does
       for (auto& s : j.friction.sets) {
         s.fc *= friction_scale;
@@ -130,14 +120,8 @@ struct TeachRig {
     if (v.law == Law::no_table)  // as bench_teach's "compensation off": every friction set zero
       for (auto& j : p.model.joints)
         for (auto& s : j.friction.sets) s.fc = s.fv = s.fb = s.ft = 0.0;
-    std::string err;
-    if (!config::build_plant(p, model, truth, &err)) throw std::runtime_error(err);
+    start(p, q0);
     n = model->joints();
-    model::PlantOptions opt = p.options;
-    plant = std::make_unique<model::PlantSim>(*truth, opt);
-    plant->reset(q0);
-    io = std::make_unique<BrakedDriveIo>(*plant);
-    cycle = std::make_unique<ControlCycle>(*model, *io, CycleConfig{}, true);
     run(5);
     EXPECT_TRUE(mode(Mode::hold).ok);
     run(300);
@@ -152,64 +136,22 @@ struct TeachRig {
       EXPECT_TRUE(send(c).ok);
     }
     keepalive();
-    CommandReply teach = mode(Mode::teach);
-    // The first teach request runs the gravity probe (daemon/gravity_check.hpp, GC2): again.
-    for (int k = 0; k < 160 && !teach.ok && teach_retry_reason(teach.reason); ++k) {
-      run(50);
-      teach = mode(Mode::teach);
-    }
+    const CommandReply teach = teach_as_ffctl([this] { run(50); });
     EXPECT_TRUE(teach.ok) << teach.reason;
   }
-  void step() {
+  void before_cycle() override {
     if (tick++ % 20 == 0) keepalive();
-    cycle->step(now, now + kPeriodNs / 2, 0);
-    now += kPeriodNs;
-    drain();
   }
+  void after_cycle() override { drain(); }
   void run(int cycles) {
     for (int i = 0; i < cycles; ++i) step();
   }
-  void drain() {
-    CommandReply r;
-    while (cycle->replies().pop(r)) {
-    }
-    TelemetrySample s;
-    while (cycle->telemetry().pop(s)) {
-    }
-    Event e;
-    while (cycle->events().pop(e)) {
-    }
-  }
-  CommandReply send(Command c) {
-    c.seq = ++seq;
-    EXPECT_TRUE(cycle->commands().push(c));
-    cycle->step(now, now + kPeriodNs / 2, 0);
-    now += kPeriodNs;
-    CommandReply r, found;
-    while (cycle->replies().pop(r))
-      if (r.seq == c.seq) found = r;
-    return found;
-  }
-  CommandReply mode(Mode m) {
-    Command c;
-    c.kind = CommandKind::set_mode;
-    c.mode = m;
-    return send(c);
-  }
-  void keepalive() {
-    Command c;
-    c.kind = CommandKind::keepalive;
-    c.client = 7;
-    c.seq = ++seq;
-    cycle->commands().push(c);
-  }
+  CommandReply mode(Mode m) { return set_mode(m); }
   void push(int j, double tau_Nm) {
     model::VecJ t = model::VecJ::Zero(n);
     t[j] = tau_Nm;
     plant->set_external_torque(t);
   }
-  double q(int j) const { return plant->state().q_rad[j]; }
-  double dq(int j) const { return plant->state().dq_rad_s[j]; }
   // The true Coulomb torque (the plant's breakaway torque: no Stribeck in the demo truth).
   double fc_true(int j) const { return plant->breakaway_Nm(j); }
   double inertia(int j) const {
