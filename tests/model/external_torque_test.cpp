@@ -437,44 +437,42 @@ TEST(ModelFriction, estimators_give_load_friction_its_load_torque) {
   EXPECT_GT(std::abs(f - f0), 0.01 * std::abs(load));  // the load term is there
 }
 
-TEST(ExternalTorqueConfig, observer_gain_is_read_with_a_default_and_a_range) {
+// The shipped robot file with joint 1's compensation line extended by `extra` (e.g.
+// ", observer_gain_per_s: 120"), loaded.
+config::LoadResult robot_with_joint1(const std::string& extra) {
   const std::string path = std::string(FF_SOURCE_DIR) + "/config/robots/industrial-6kg-1400mm.yaml";
   std::ifstream f(path);
   std::stringstream ss;
   ss << f.rdbuf();
-  const std::string text = ss.str();
-  const config::LoadResult plain = config::load_robot_text(text, "robot.yaml");
+  std::string text = ss.str();
+  const std::string key = "friction_uncertainty: 0.15, wall_zone_deg: 3";
+  const auto at = text.find(key + "}");
+  EXPECT_NE(at, std::string::npos) << "no '" << key << "}' in " << path;
+  if (at != std::string::npos) text.insert(at + key.size(), extra);
+  return config::load_robot_text(text, "robot.yaml");
+}
+
+TEST(ExternalTorqueConfig, observer_gains_are_read_with_a_default_and_a_range) {
+  const config::LoadResult plain = robot_with_joint1("");
   ASSERT_TRUE(plain.robot);
   EXPECT_EQ(plain.robot->joints[0].compensation.observer_gain_per_s, 50.0);
-  const std::string key = "friction_uncertainty: 0.15, wall_zone_deg: 3}";
-  const auto at = text.find(key);
-  ASSERT_NE(at, std::string::npos);
-  std::string set = text;
-  set.replace(at, key.size(), "friction_uncertainty: 0.15, wall_zone_deg: 3, observer_gain_per_s: 120}");
-  const config::LoadResult lr = config::load_robot_text(set, "robot.yaml");
-  ASSERT_TRUE(lr.robot);
-  EXPECT_EQ(lr.robot->joints[0].compensation.observer_gain_per_s, 120.0);
-  EXPECT_EQ(lr.robot->joints[1].compensation.observer_gain_per_s, 50.0);
-  std::string bad = text;
-  bad.replace(at, key.size(), "friction_uncertainty: 0.15, wall_zone_deg: 3, observer_gain_per_s: 0}");
-  const config::LoadResult lb = config::load_robot_text(bad, "robot.yaml");
-  ASSERT_FALSE(lb.robot);
-  ASSERT_FALSE(lb.errors.empty());
-  EXPECT_NE(lb.errors[0].message.find("observer_gain_per_s"), std::string::npos) << lb.errors[0].message;
-  // The detection residual's gain: default 150, its own key, the same range.
   EXPECT_EQ(plain.robot->joints[0].compensation.contact_observer_gain_per_s, 150.0);
-  std::string fast = text;
-  fast.replace(at, key.size(), "friction_uncertainty: 0.15, wall_zone_deg: 3, contact_observer_gain_per_s: 300}");
-  const config::LoadResult lf = config::load_robot_text(fast, "robot.yaml");
-  ASSERT_TRUE(lf.robot);
-  EXPECT_EQ(lf.robot->joints[0].compensation.contact_observer_gain_per_s, 300.0);
-  EXPECT_EQ(lf.robot->joints[0].compensation.observer_gain_per_s, 50.0);
-  std::string huge = text;
-  huge.replace(at, key.size(), "friction_uncertainty: 0.15, wall_zone_deg: 3, contact_observer_gain_per_s: 5000}");
-  const config::LoadResult lh = config::load_robot_text(huge, "robot.yaml");
-  ASSERT_FALSE(lh.robot);
-  ASSERT_FALSE(lh.errors.empty());
-  EXPECT_NE(lh.errors[0].message.find("contact_observer_gain_per_s"), std::string::npos) << lh.errors[0].message;
+  // The estimate's gain and the detection residual's gain, each its own key.
+  for (const char* key : {"observer_gain_per_s", "contact_observer_gain_per_s"}) {
+    const bool detection = std::string(key) == "contact_observer_gain_per_s";
+    const config::LoadResult lr = robot_with_joint1(std::string(", ") + key + ": 120");
+    ASSERT_TRUE(lr.robot) << key;
+    const model::JointCompensation& c0 = lr.robot->joints[0].compensation;
+    EXPECT_EQ(detection ? c0.contact_observer_gain_per_s : c0.observer_gain_per_s, 120.0) << key;
+    EXPECT_EQ(detection ? c0.observer_gain_per_s : c0.contact_observer_gain_per_s, detection ? 50.0 : 150.0) << key;
+    EXPECT_EQ(lr.robot->joints[1].compensation.observer_gain_per_s, 50.0) << key;
+    for (const char* bad : {": 0", ": 5000"}) {
+      const config::LoadResult lb = robot_with_joint1(std::string(", ") + key + bad);
+      ASSERT_FALSE(lb.robot) << key << bad;
+      ASSERT_FALSE(lb.errors.empty());
+      EXPECT_NE(lb.errors[0].message.find(key), std::string::npos) << lb.errors[0].message;
+    }
+  }
 }
 
 TEST(ExternalTorqueNoAlloc, estimators_and_wrench_allocate_nothing) {
