@@ -138,19 +138,25 @@ RobotDescription arm(unsigned seed, int n) {
 
 // Step response of the observer with gain K: the arm held by a PD controller, settled for
 // 0.2 s, then a constant external torque from the step after sample k_on.
+// detection (with Kc): the detection residual of the same run.
 std::vector<VecJ> step_response(const Model& m, const VecJ& q0, const VecJ& tau_e, double K,
-                                int k_on, int steps) {
+                                int k_on, int steps, double Kc = 150.0, std::vector<VecJ>* detection = nullptr) {
   Rig rig(m, m, no_reversal_stick());
   rig.plant.reset(q0);
   MomentumObserver obs(m);
-  for (int j = 0; j < m.joints(); ++j) obs.set_gain(j, K);
-  ExternalTorqueEstimate est;
+  for (int j = 0; j < m.joints(); ++j) {
+    obs.set_gain(j, K);
+    obs.set_detection_gain(j, Kc);
+  }
+  ExternalTorqueEstimate est, det;
   std::vector<VecJ> r;
   for (int k = 0; k < steps; ++k) {
     if (k == k_on) rig.plant.set_external_torque(tau_e);
     const ExternalTorqueInput in = rig.sample();
-    obs.update(m, in, 1ms, est);
+    obs.update(m, in, 1ms, est, &det);
     r.push_back(est.tau_ext_Nm);
+    if (detection) detection->push_back(det.tau_ext_Nm);
+    for (int j = 0; j < m.joints(); ++j) EXPECT_GE(det.band_Nm[j], 0.0);
     rig.control(in, q0, 200.0, 1.0);
     rig.plant.step(1ms);
   }
@@ -190,27 +196,10 @@ TEST(MomentumObserver, detection_residual_follows_with_its_own_time_constant) {
   const VecJ q0 = testing::random_vec(rng, 6, 1.0);
   VecJ tau_e(6);
   tau_e << 8.0, -5.0, 4.0, -2.0, 1.5, -1.0;
-  Rig rig(m, m, no_reversal_stick());
-  rig.plant.reset(q0);
-  MomentumObserver obs(m);
   const double K = 50.0, Kc = 250.0;
-  for (int j = 0; j < 6; ++j) {
-    obs.set_gain(j, K);
-    obs.set_detection_gain(j, Kc);
-  }
-  ExternalTorqueEstimate est, det;
   const int k_on = 200;
-  std::vector<VecJ> r, rd;
-  for (int k = 0; k < 800; ++k) {
-    if (k == k_on) rig.plant.set_external_torque(tau_e);
-    const ExternalTorqueInput in = rig.sample();
-    obs.update(m, in, 1ms, est, &det);
-    r.push_back(est.tau_ext_Nm);
-    rd.push_back(det.tau_ext_Nm);
-    for (int j = 0; j < 6; ++j) EXPECT_GE(det.band_Nm[j], 0.0);
-    rig.control(in, q0, 200.0, 1.0);
-    rig.plant.step(1ms);
-  }
+  std::vector<VecJ> rd;
+  const std::vector<VecJ> r = step_response(m, q0, tau_e, K, k_on, 800, Kc, &rd);
   const auto at = [&](double gain) { return static_cast<size_t>(k_on + std::lround(1000.0 / gain)); };
   for (int j = 0; j < 6; ++j) {
     EXPECT_NEAR(r[at(K)][j] / tau_e[j], 1.0 - std::exp(-1.0), 0.02) << "joint " << j;
