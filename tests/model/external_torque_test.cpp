@@ -171,8 +171,19 @@ TEST(MomentumObserver, converges_on_a_constant_external_torque_with_time_constan
   VecJ tau_e(6);
   tau_e << 8.0, -5.0, 4.0, -2.0, 1.5, -1.0;
   const int k_on = 200;
+  EXPECT_EQ(MomentumObserver(m).detection_gain_per_s(0), 150.0);  // the config default
   for (double K : {50.0, 200.0}) {
-    const std::vector<VecJ> r = step_response(m, q0, tau_e, K, k_on, 800);
+    // The detection residual is the same equation with its own gain: in the same run it
+    // follows with 1/Kc (the K = 50 run: far ahead of the estimate).
+    const double Kc = 250.0;
+    std::vector<VecJ> rd;
+    const std::vector<VecJ> r = step_response(m, q0, tau_e, K, k_on, 800, Kc, &rd);
+    const auto at = [&](double gain) { return static_cast<size_t>(k_on + std::lround(1000.0 / gain)); };
+    for (int j = 0; j < 6; ++j) {
+      EXPECT_NEAR(rd[at(Kc)][j] / tau_e[j], 1.0 - std::exp(-1.0), 0.02) << "Kc, joint " << j;
+      EXPECT_NEAR(rd[at(K)][j] / tau_e[j], 1.0 - std::exp(-Kc / K), 0.02) << "Kc at 1/K, joint " << j;
+      EXPECT_NEAR(rd.back()[j], tau_e[j], 0.01 * std::abs(tau_e[j])) << "Kc, joint " << j;
+    }
     EXPECT_LT(r[k_on].cwiseAbs().maxCoeff(), 0.02) << "K " << K;  // before the push: nothing
     // Discrete first-order response: N samples after k_on (the push acts over N plant
     // steps) r = 1 - exp(-K h N); one time constant: 63 %, five: 99.3 %.
@@ -184,29 +195,6 @@ TEST(MomentumObserver, converges_on_a_constant_external_torque_with_time_constan
           << "K " << K << " joint " << j;
       EXPECT_NEAR(r.back()[j], tau_e[j], 0.01 * std::abs(tau_e[j])) << "K " << K << " joint " << j;
     }
-  }
-}
-
-// The detection residual is the same equation with its own gain: on one run the estimate
-// follows the push with 1/K and the detection residual with 1/K_c, and both settle on it.
-TEST(MomentumObserver, detection_residual_follows_with_its_own_time_constant) {
-  const Model m = testing::build_or_die(arm(5, 6));
-  EXPECT_EQ(MomentumObserver(m).detection_gain_per_s(0), 150.0);  // the config default
-  std::mt19937 rng(7);
-  const VecJ q0 = testing::random_vec(rng, 6, 1.0);
-  VecJ tau_e(6);
-  tau_e << 8.0, -5.0, 4.0, -2.0, 1.5, -1.0;
-  const double K = 50.0, Kc = 250.0;
-  const int k_on = 200;
-  std::vector<VecJ> rd;
-  const std::vector<VecJ> r = step_response(m, q0, tau_e, K, k_on, 800, Kc, &rd);
-  const auto at = [&](double gain) { return static_cast<size_t>(k_on + std::lround(1000.0 / gain)); };
-  for (int j = 0; j < 6; ++j) {
-    EXPECT_NEAR(r[at(K)][j] / tau_e[j], 1.0 - std::exp(-1.0), 0.02) << "joint " << j;
-    EXPECT_NEAR(rd[at(Kc)][j] / tau_e[j], 1.0 - std::exp(-1.0), 0.02) << "joint " << j;
-    EXPECT_NEAR(rd[at(K)][j] / tau_e[j], 1.0 - std::exp(-Kc / K), 0.02) << "joint " << j;  // far ahead
-    EXPECT_NEAR(rd.back()[j], tau_e[j], 0.01 * std::abs(tau_e[j])) << "joint " << j;
-    EXPECT_NEAR(r.back()[j], tau_e[j], 0.01 * std::abs(tau_e[j])) << "joint " << j;
   }
 }
 
