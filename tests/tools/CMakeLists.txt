@@ -56,6 +56,7 @@ endif()
 if(TARGET ff_modellab)
   # Rigid-body identification: regressor oracle, base parameters, physical fit (simulated arms).
   ff_add_test(test_lab_rigid_body SOURCES lab_rigid_body_test.cpp LIBS ff_modellab ff_config ff_model LABELS unit)
+  ff_add_test(test_lab_convex_fit SOURCES lab_convex_fit_test.cpp LIBS ff_modellab ff_model LABELS unit)
 endif()
 if(TARGET ffmodel)
   ff_add_test(test_ffmodel_rigid_body_realdata SOURCES ffmodel_rigid_body_realdata_test.cpp

@@ -1,6 +1,7 @@
 // Rigid-body identification (tools/ffmodel/lab/rigid_body.hpp, model/inertial_regressor.hpp):
 //  - the regressor against its oracle, model::inverse_dynamics, at random states of random arms;
-//  - parameter conversions (pi <-> LinkInertia, pi <-> log-Cholesky) round trip;
+//  - parameter conversions (pi <-> LinkInertia, pi <-> pseudo-inertia) round trip, and the
+//    pseudo-inertia's positive definiteness is physical consistency;
 //  - on a simulated random feasible arm (inverse dynamics + Coulomb/viscous friction along an
 //    excitation trajectory; the config's links perturbed by up to 40 %): noise-free, the base
 //    parameters reproduce the torques exactly and the physical fit's held-out error is ~0;
@@ -9,6 +10,7 @@
 #include "model/inertial_regressor.hpp"
 #include "model/rnea.hpp"
 #include "tests/model/random_robot.hpp"
+#include "tools/ffmodel/lab/convex_fit.hpp"
 #include "tools/ffmodel/lab/differentiate.hpp"
 #include "tools/ffmodel/lab/rigid_body.hpp"
 
@@ -69,22 +71,31 @@ TEST(InertialRegressor, conversions_round_trip) {
     EXPECT_NEAR(back.mass_kg, l.mass_kg, 1e-12);
     EXPECT_LT((back.com_m - l.com_m).norm(), 1e-12);
     EXPECT_LT((back.inertia_com_kg_m2 - l.inertia_com_kg_m2).norm(), 1e-10);
-    const ffmodel::LogCholesky th = ffmodel::log_cholesky_from_params(pi);
-    EXPECT_LT((ffmodel::params_from_log_cholesky(th) - pi).norm(), 1e-10 * pi.norm());
-    // COM = t of the log-Cholesky coordinates.
-    EXPECT_LT((th.tail<3>() - l.com_m).norm(), 1e-10);
+    const Eigen::Matrix4d J = ffmodel::pseudo_inertia(pi);
+    EXPECT_LT((ffmodel::params_of_pseudo_inertia(J) - pi).norm(), 1e-12 * pi.norm());
+    // J's last column is [m c; m].
+    EXPECT_NEAR(J(3, 3), l.mass_kg, 1e-12);
+    EXPECT_LT((J.topRightCorner<3, 1>() / J(3, 3) - l.com_m).norm(), 1e-12);
   }
-  // Every log-Cholesky value is a physically consistent link.
+  // Wensing et al. 2017: J positive definite exactly when the link is physically consistent
+  // (mass > 0, inertia about the COM positive definite, triangle inequalities): random
+  // parameters, both ways.
   std::mt19937 rng(5);
   std::normal_distribution<double> nd(0.0, 1.0);
   ffmodel::LinkBox big{Eigen::Vector3d::Constant(-1e9), Eigen::Vector3d::Constant(1e9)};
-  for (int k = 0; k < 200; ++k) {
-    ffmodel::LogCholesky th;
-    for (int c = 0; c < 10; ++c) th[c] = nd(rng);
-    const model::LinkInertia l = model::link_inertia(ffmodel::params_from_log_cholesky(th));
-    const ffmodel::PhysicalCheck c = ffmodel::check_physical(l, big);
-    EXPECT_TRUE(c.ok()) << c.why();
+  int consistent = 0;
+  for (int k = 0; k < 2000; ++k) {
+    model::LinkParams pi;
+    for (int c = 0; c < 10; ++c) pi[c] = 0.3 * nd(rng);
+    pi[0] = std::abs(nd(rng)) + 0.1;
+    for (int c : {4, 7, 9}) pi[c] = 2.0 * std::abs(pi[c]) + 1.0;  // diagonal of I_O: often consistent
+    const bool pd = Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d>(ffmodel::pseudo_inertia(pi)).eigenvalues().minCoeff() > 0.0;
+    const ffmodel::PhysicalCheck c = ffmodel::check_physical(model::link_inertia(pi), big);
+    EXPECT_EQ(pd, c.ok()) << k << ": " << c.why();
+    consistent += c.ok();
   }
+  EXPECT_GT(consistent, 200) << "both cases drawn";
+  EXPECT_LT(consistent, 1800) << "both cases drawn";
 }
 
 // A simulated log of `truth` along a 5-harmonic excitation trajectory (ddq analytic),
@@ -364,7 +375,7 @@ TEST(RigidBody, noise_free_base_parameters_reproduce_the_torques) {
 // half sin(u)): every rigid-body test of this file failed, reverted. The fix this needs is a
 // solver in the linear parameters, where the problem is convex (pseudo-inertia >= 0, the COM
 // box linear in m and m c: lo m <= m c <= hi m): not done.
-TEST(RigidBody, DISABLED_noise_free_seed_13_local_minimum) { noise_free_case(13); }
+TEST(RigidBody, noise_free_seed_13) { noise_free_case(13); }
 
 TEST(RigidBody, with_noise_base_parameters_lie_in_their_confidence_intervals) {
   noisy_cases({21u, 22u, 23u}, false);         // base parameters (offsets included): all three seeds
@@ -375,7 +386,7 @@ TEST(RigidBody, with_noise_base_parameters_lie_in_their_confidence_intervals) {
 // held-out rmse on another trajectory is 1.1-4.8 x the noise (measured): on this short
 // trajectory a constant per joint trades against weakly excited gravity directions, which
 // extrapolate badly. Seed 22 stays at the noise level.
-TEST(RigidBody, DISABLED_with_noise_seed_23_heldout_with_offsets) { noisy_cases({23u}, true); }
+TEST(RigidBody, with_noise_seed_23_heldout_with_offsets) { noisy_cases({23u}, true); }
 
 // Seed 21's held-out rmse on another trajectory at the noise level (with offsets; it was
 // 1.1-1.7 x the noise in an earlier version of the fit).

@@ -35,6 +35,7 @@ add_library(ff_modellab
   cmd_add.cpp
   cmd_identify.cpp
   lab/rigid_body.cpp
+  lab/convex_fit.cpp
   cmd_report.cpp
   cmd_fit.cpp
   kt_calibration.cpp

@@ -75,8 +75,8 @@ constexpr const char* kHelp =
     "frames) and per-joint friction, fitted on the moving rows by least squares on the Newton-Euler\n"
     "regressor (model/inertial_regressor.hpp), reduced to the identifiable base parameters (pivoted QR:\n"
     "rank and the parameters this log cannot see are printed), then fitted physically consistent: a\n"
-    "log-Cholesky parametrisation of each link's pseudo-inertia (mass > 0, inertia positive definite with\n"
-    "the triangle inequalities) with the COM in a box around the link (the segment between the link's\n"
+    "convex fit with each link's pseudo-inertia positive definite (mass > 0, inertia positive definite with\n"
+    "the triangle inequalities) and the COM in a box around the link (the segment between the link's\n"
     "frame origin and the next one, widened by M m, default 0.1), regularised towards the config's values\n"
     "(weight W, default 1e-4) so that what the data do not see stays there. Friction: scale (default: the\n"
     "config's friction form, its level scaled, plus a viscous term), keep (fixed), coulomb-viscous (replaces\n"
@@ -342,7 +342,7 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
                                           fit_log.file, unit, rb, ra);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   Json j;
-  j["method"] = "rigid body: Newton-Euler regressor, base parameters by pivoted QR, log-Cholesky physical fit with prior";
+  j["method"] = "rigid body: Newton-Euler regressor, base parameters by pivoted QR, convex physical fit (pseudo-inertia LMIs, barrier method) with prior";
   j["split"] = split;
   j["ddq_fit"] = lab::ddq_description(logs.fit);
   j["ddq_validation"] = lab::ddq_description(logs.validation);
@@ -355,7 +355,9 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
   for (const auto& p : fit.parameters)
     if (!p.identifiable) nid.push_back({{"parameter", p.name}, {"combination", p.combination.empty() ? "no effect on any joint" : p.combination}});
   j["not_identifiable"] = nid;
-  j["lm_iterations"] = fit.iterations;
+  j["newton_steps"] = fit.iterations;
+  j["converged"] = fit.converged;
+  j["duality_gap"] = num(fit.duality_gap);
   Json links = Json::array();
   for (int i = 0; i < n; ++i) {
     const auto iu = static_cast<std::size_t>(i);
@@ -401,6 +403,8 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
   std::cout << "not identifiable from this log (kept at the config's values by the prior):\n";
   for (const auto& p : fit.parameters)
     if (!p.identifiable) std::cout << "  " << p.name << ": " << (p.combination.empty() ? "no effect on any joint" : p.combination) << "\n";
+  std::cout << fmt("physical fit: %d Newton steps, duality gap %.2g%s\n", fit.iterations, fit.duality_gap,
+                   fit.converged ? "" : " (NOT converged: the step cap came first)");
   std::cout << "Link  mass_kg (config -> fitted)   COM_m fitted                     principal I_kg_m2 fitted        consistent\n";
   for (int i = 0; i < n; ++i) {
     const auto iu = static_cast<std::size_t>(i);

@@ -7,6 +7,7 @@
 #include "tools/ffmodel/cli.hpp"
 #include "tools/ffmodel/config_write.hpp"
 #include "tools/ffmodel/engine.hpp"
+#include "tools/ffmodel/lab/convex_fit.hpp"
 #include "tools/ffmodel/lab/differentiate.hpp"
 #include "tools/ffmodel/lab/least_squares.hpp"
 #include "tools/ffmodel/lab/parallel.hpp"
@@ -26,6 +27,9 @@ inline JU u(int i) { return static_cast<JU>(i); }
 constexpr int kP = model::kLinkParams;
 constexpr std::size_t kRigidMaxRows = 60000;  // rows of the log used by the fit (header; == kDiagnoseMaxRows)
 constexpr double kInertiaMinFraction = 0.5;    // inertia j >= -0.5 x the config's smallest M_jj (header)
+// The physical fit stops at a duality gap <= this x the equation count: the weighted cost is
+// ~ the equation count at the noise floor, so the cost is within 1e-9 of its minimum.
+constexpr double kGapPerEquation = 1e-9;
 
 // The config's effective inertia M_jj over the log (at most 1000 rows, evenly spaced, as the
 // bounds table's context measures it): per joint {min, mean}.
@@ -173,26 +177,6 @@ std::pair<double, double> offset_interval_Nm(const model::Model& m, int j, bool 
   return {-b - f.torque_offset_Nm(), b - f.torque_offset_Nm()};
 }
 
-// 4x4 pseudo-inertia of pi and back.
-Eigen::Matrix4d pseudo_inertia(const model::LinkParams& p) {
-  Eigen::Matrix3d I;
-  I << p[4], p[5], p[6], p[5], p[7], p[8], p[6], p[8], p[9];
-  Eigen::Matrix4d J;
-  J.topLeftCorner<3, 3>() = 0.5 * I.trace() * Eigen::Matrix3d::Identity() - I;
-  J.topRightCorner<3, 1>() = p.segment<3>(1);
-  J.bottomLeftCorner<1, 3>() = p.segment<3>(1).transpose();
-  J(3, 3) = p[0];
-  return J;
-}
-
-model::LinkParams params_of_pseudo(const Eigen::Matrix4d& J) {
-  const Eigen::Matrix3d S = J.topLeftCorner<3, 3>();
-  const Eigen::Matrix3d I = S.trace() * Eigen::Matrix3d::Identity() - S;
-  model::LinkParams p;
-  p << J(3, 3), J(0, 3), J(1, 3), J(2, 3), I(0, 0), I(0, 1), I(0, 2), I(1, 1), I(1, 2), I(2, 2);
-  return p;
-}
-
 std::string number_text(double v) {
   char buf[32];
   const auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 9);
@@ -254,48 +238,6 @@ PhysicalCheck check_physical(const model::LinkInertia& l, const LinkBox& box) {
   c.triangle_inequalities = e.allFinite() && e[2] < e[0] + e[1];
   c.com_in_box = box.contains(l.com_m);
   return c;
-}
-
-model::LinkParams params_from_log_cholesky(const LogCholesky& th) noexcept {
-  Eigen::Matrix4d U = Eigen::Matrix4d::Zero();
-  U(0, 0) = std::exp(th[1]);
-  U(1, 1) = std::exp(th[2]);
-  U(2, 2) = std::exp(th[3]);
-  U(0, 1) = th[4];
-  U(1, 2) = th[5];
-  U(0, 2) = th[6];
-  U(0, 3) = th[7];
-  U(1, 3) = th[8];
-  U(2, 3) = th[9];
-  U(3, 3) = 1.0;
-  U *= std::exp(th[0]);
-  return params_of_pseudo(U * U.transpose());
-}
-
-LogCholesky log_cholesky_from_params(const model::LinkParams& pi_in) noexcept {
-  model::LinkParams pi = pi_in;
-  if (!(pi[0] > 1e-6)) {
-    pi.setZero();
-    pi[0] = 1e-6;
-  }
-  Eigen::Matrix4d J = pseudo_inertia(pi);
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> es(J);
-  const double top = std::max(es.eigenvalues().maxCoeff(), 1e-12);
-  if (es.eigenvalues().minCoeff() < 1e-9 * top) {
-    const Eigen::Vector4d ev = es.eigenvalues().cwiseMax(1e-9 * top);
-    J = es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
-  }
-  // J = U U^T with U upper triangular: the lower Cholesky factor of the reversed matrix, reversed.
-  Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
-  for (int k = 0; k < 4; ++k) P(k, 3 - k) = 1.0;
-  const Eigen::Matrix4d L = Eigen::LLT<Eigen::Matrix4d>(P * J * P).matrixL();
-  const Eigen::Matrix4d U = P * L * P;
-  LogCholesky th;
-  const double ea = U(3, 3);
-  const Eigen::Matrix4d Ub = U / ea;
-  th << std::log(ea), std::log(Ub(0, 0)), std::log(Ub(1, 1)), std::log(Ub(2, 2)), Ub(0, 1), Ub(1, 2), Ub(0, 2), Ub(0, 3),
-      Ub(1, 3), Ub(2, 3);
-  return th;
 }
 
 bool log_file_has_ddq(const std::string& path) {
@@ -578,151 +520,57 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
     fit.links_ls.push_back(model::link_inertia(beta_ls.segment<kP>(i * kP)));
     fit.checks_ls.push_back(check_physical(fit.links_ls.back(), fit.boxes[u(i)]));
   }
-  // 3. Physical fit: Levenberg-Marquardt over smooth, unbounded coordinates x:
-  //    per link the log-Cholesky theta with e^d_k = r_min + e^v_k (no link thinner than r_min)
-  //    and t_k = centre_k + half_k tanh(u_k) (COM strictly inside the box); friction
-  //    parameters with a lower bound 0 as the square of x.
+  // 3. Physical fit: the convex problem of lab/convex_fit.hpp in beta itself (Wensing, Kim &
+  //    Slotine 2017): per link the pseudo-inertia LMIs with the thickness floor r_min
+  //    (min_thickness_m) and the COM box as lo m <= m c <= hi m; friction amplitudes >= 0;
+  //    offsets and inertia terms inside their intervals. The cost is the weighted data term
+  //    plus the prior: only the base parameters (the identifiable subspace) are fixed by the
+  //    data; the prior lambda |(beta - beta0) ./ scale|^2 (lambda = prior_weight x sum_j n_j,
+  //    small beside the weighted data term ~ sum_j n_j) fixes the directions the log does not
+  //    see at the config's values, and makes the problem strictly convex: one optimum, whatever
+  //    the start. Stopped at a duality gap <= kGapPerEquation x the equation count.
   double nsum = 0.0;
   for (int j = 0; j < n; ++j) nsum += static_cast<double>(acc[u(j)].rows());
-  const double lambda = o.prior_weight * nsum;
-  const int nx = p;
-  const double rmin = o.min_thickness_m;
-  std::vector<char> squared(u(p), 0);
-  for (int j = 0; j < n; ++j) {
-    if (o.friction != FrictionForm::keep) squared[u(n * kP + j * nf)] = squared[u(n * kP + j * nf + 1)] = 1;
+  ConvexProblem cp;
+  cp.R = Rw;
+  cp.z = zw;
+  cp.rho2 = rho2;
+  cp.lambda = o.prior_weight * nsum;
+  cp.x0 = beta0;
+  cp.scale = scale;
+  for (int i = 0; i < n; ++i) {
+    ConvexLink l;
+    l.first = i * kP;
+    l.min_thickness_m = o.min_thickness_m;
+    l.com_box = true;
+    l.com_lo_m = fit.boxes[u(i)].lo;
+    l.com_hi_m = fit.boxes[u(i)].hi;
+    cp.links.push_back(l);
   }
-  // Offsets inside their bound (offset_interval_Nm): beta = mid + half tanh(x).
-  std::vector<char> bounded(u(p), 0);
-  std::vector<double> mid(u(p), 0.0), half(u(p), 1.0);
-  if (fit.offsets)
-    for (int j = 0; j < n; ++j) {
-      const int k = n * kP + j * nf + nf - 1;
+  // Bounds of the friction columns: amplitudes (scale s, fv; fc, fv) >= 0, offsets inside the
+  // bounds table's interval (offset_interval_Nm), inertia terms in [lo, hi] (header).
+  std::vector<ConvexBound> inertia_bounds;
+  for (int j = 0; j < n; ++j) {
+    const int c = n * kP + j * nf;
+    if (o.friction != FrictionForm::keep) {
+      cp.bounds.push_back({c, 0.0, std::numeric_limits<double>::infinity()});
+      cp.bounds.push_back({c + 1, 0.0, std::numeric_limits<double>::infinity()});
+    }
+    if (fit.offsets) {
       const auto [lo, hi] = offset_interval_Nm(m, j, current_log);
-      bounded[u(k)] = 1;
-      mid[u(k)] = 0.5 * (lo + hi);
-      half[u(k)] = std::max(0.5 * (hi - lo), 1e-12);
+      cp.bounds.push_back({c + nf - 1, lo, hi});
     }
-  if (jc.inertia >= 0)
-    for (int j = 0; j < n; ++j) {
-      const int k = n * kP + j * nf + jc.inertia;
-      const double lo = -kInertiaMinFraction * inertia_range[u(j)].first, hi = lablib::kInertiaMaxFactor * inertia_range[u(j)].second;
-      bounded[u(k)] = 1;
-      mid[u(k)] = 0.5 * (lo + hi);
-      half[u(k)] = std::max(0.5 * (hi - lo), 1e-12);
-    }
-  auto beta_of_x = [&](int k, double xk) {
-    return squared[u(k)] ? xk * xk : (bounded[u(k)] ? mid[u(k)] + half[u(k)] * std::tanh(xk) : xk);
-  };
-  auto dbeta_dx = [&](int k, double xk) {
-    if (squared[u(k)]) return 2.0 * xk;
-    if (!bounded[u(k)]) return 1.0;
-    const double t = std::tanh(xk);
-    return half[u(k)] * (1.0 - t * t);
-  };
-  auto x_of_beta = [&](int k, double bk) {
-    if (squared[u(k)]) return std::sqrt(std::max(bk, 1e-4));
-    if (!bounded[u(k)]) return bk;
-    return std::atanh(std::clamp((bk - mid[u(k)]) / half[u(k)], -0.999, 0.999));
-  };
-  auto theta_of = [&](const Eigen::Ref<const Eigen::VectorXd>& xl, int i) {
-    LogCholesky th = xl;
-    for (int k = 0; k < 3; ++k) {
-      th[1 + k] = std::log(rmin + std::exp(xl[1 + k]));
-      const double c = 0.5 * (fit.boxes[u(i)].lo[k] + fit.boxes[u(i)].hi[k]), h = 0.5 * (fit.boxes[u(i)].hi[k] - fit.boxes[u(i)].lo[k]);
-      th[7 + k] = c + h * std::tanh(xl[7 + k]);
-    }
-    return th;
-  };
-  auto xlink_of = [&](const LogCholesky& th, int i) {
-    LogCholesky xl = th;
-    for (int k = 0; k < 3; ++k) {
-      xl[1 + k] = std::log(std::max(std::exp(th[1 + k]) - rmin, 1e-3 * rmin));
-      const double c = 0.5 * (fit.boxes[u(i)].lo[k] + fit.boxes[u(i)].hi[k]), h = 0.5 * (fit.boxes[u(i)].hi[k] - fit.boxes[u(i)].lo[k]);
-      xl[7 + k] = std::atanh(std::clamp((th[7 + k] - c) / h, -0.999, 0.999));
-    }
-    return xl;
-  };
-  auto link_of = [&](const Eigen::Ref<const Eigen::VectorXd>& xl, int i) { return params_from_log_cholesky(theta_of(xl, i)); };
-  auto beta_of = [&](const Eigen::VectorXd& x) {
-    Eigen::VectorXd b(p);
-    for (int i = 0; i < n; ++i) b.segment<kP>(i * kP) = link_of(x.segment<kP>(i * kP), i);
-    for (int k = n * kP; k < p; ++k) b[k] = beta_of_x(k, x[k]);
-    return b;
-  };
-  auto cost_of = [&](const Eigen::VectorXd& b) {
-    return (Rw * b - zw).squaredNorm() + rho2 + lambda * ((b - beta0).cwiseQuotient(scale)).squaredNorm();
-  };
-  auto x_of = [&](const Eigen::VectorXd& b) {
-    Eigen::VectorXd x(nx);
-    for (int i = 0; i < n; ++i) x.segment<kP>(i * kP) = xlink_of(log_cholesky_from_params(b.segment<kP>(i * kP)), i);
-    for (int k = n * kP; k < p; ++k) x[k] = x_of_beta(k, b[k]);
-    return x;
-  };
-  const Eigen::MatrixXd M = Rw.transpose() * Rw + lambda * Eigen::MatrixXd(scale.cwiseInverse().cwiseAbs2().asDiagonal());
-  const Eigen::VectorXd Rtz = Rw.transpose() * zw;
-  const Eigen::VectorXd inv_s2 = scale.cwiseInverse().cwiseAbs2();
-  auto lm = [&](Eigen::VectorXd x, int* iters) {
-    Eigen::VectorXd b = beta_of(x);
-    double cost = cost_of(b);
-    double mu = 1e-3;
-    int it = 0, small = 0;
-    // d beta / d x: 10 x 10 blocks per link (central differences), diagonal for friction.
-    std::vector<Eigen::Matrix<double, kP, kP>> Bl(u(n));
-    Eigen::VectorXd Bf(p - n * kP);
-    Eigen::MatrixXd MB(p, nx), H(nx, nx);
-    for (; it < o.max_iterations && small < 4; ++it) {
-      for (int i = 0; i < n; ++i)
-        for (int k = 0; k < kP; ++k) {
-          LogCholesky xa = x.segment<kP>(i * kP), xc = xa;
-          const double h = 1e-6 * std::max(1.0, std::abs(xa[k]));
-          xa[k] += h;
-          xc[k] -= h;
-          Bl[u(i)].col(k) = (link_of(xa, i) - link_of(xc, i)) / (2 * h);
-        }
-      for (int k = n * kP; k < p; ++k) Bf[k - n * kP] = dbeta_dx(k, x[k]);
-      // MB = M B and H = B^T M B, using the block structure of B.
-      for (int i = 0; i < n; ++i) MB.middleCols<kP>(i * kP).noalias() = M.middleCols<kP>(i * kP) * Bl[u(i)];
-      for (int k = n * kP; k < p; ++k) MB.col(k) = M.col(k) * Bf[k - n * kP];
-      for (int i = 0; i < n; ++i) H.middleRows<kP>(i * kP).noalias() = Bl[u(i)].transpose() * MB.middleRows<kP>(i * kP);
-      for (int k = n * kP; k < p; ++k) H.row(k) = Bf[k - n * kP] * MB.row(k);
-      const Eigen::VectorXd gb = M * b - Rtz - lambda * inv_s2.cwiseProduct(beta0);
-      Eigen::VectorXd g(nx);
-      for (int i = 0; i < n; ++i) g.segment<kP>(i * kP) = Bl[u(i)].transpose() * gb.segment<kP>(i * kP);
-      for (int k = n * kP; k < p; ++k) g[k] = Bf[k - n * kP] * gb[k];
-      bool accepted = false;
-      for (int tries = 0; tries < 30 && !accepted; ++tries) {
-        Eigen::MatrixXd Hd = H;
-        for (int k = 0; k < nx; ++k) Hd(k, k) += mu * std::max(H(k, k), 1e-12 * H.diagonal().maxCoeff());
-        const Eigen::VectorXd xn = x + Hd.ldlt().solve(-g);
-        const Eigen::VectorXd bn = beta_of(xn);
-        const double cn = cost_of(bn);
-        if (std::isfinite(cn) && cn < cost) {
-          small = (cost - cn) < 1e-9 * cost ? small + 1 : 0;
-          x = xn;
-          b = bn;
-          cost = cn;
-          mu = std::max(mu / 4.0, 1e-10);
-          accepted = true;
-        } else {
-          mu *= 4.0;
-        }
-      }
-      if (!accepted) break;
-    }
-    *iters = it;
-    return std::make_pair(x, cost);
-  };
-  // Two starts: the prior and the unconstrained LS made feasible; the lower cost wins.
-  int it1 = 0, it2 = 0;
-  const Eigen::VectorXd x_prior = x_of(beta0), x_ls = x_of(beta_ls);
-  fit.cost_start = cost_of(beta_of(x_prior));
-  const auto r1 = lm(x_prior, &it1);
-  const auto r2 = lm(x_ls, &it2);
-  const bool first = r1.second <= r2.second;
-  Eigen::VectorXd xbest = first ? r1.first : r2.first;
-  fit.cost_end = first ? r1.second : r2.second;
-  fit.iterations = it1 + it2;
-  Eigen::VectorXd beta = beta_of(xbest);
+    if (jc.inertia >= 0)
+      cp.bounds.push_back({c + jc.inertia, -kInertiaMinFraction * inertia_range[u(j)].first,
+                           lablib::kInertiaMaxFactor * inertia_range[u(j)].second});
+  }
+  ConvexOptions co;
+  co.gap_tol = kGapPerEquation * static_cast<double>(fit.equations);
+  co.max_newton = o.max_iterations;
+  fit.cost_start = convex_cost(cp, beta0);
+  ConvexResult cr = solve_convex(cp, feasible_start(cp, beta0), co);
+  fit.iterations = cr.newton_steps;
+  Eigen::VectorXd beta = cr.x;
   // The links as the dynamics use them (payload merged) less the payload.
   auto link_of_beta = [&](const Eigen::VectorXd& b, int i) {
     model::LinkParams pi = b.segment<kP>(i * kP);
@@ -737,25 +585,22 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
     for (int i = 0; i < n; ++i) mf.set_link(i, link_of_beta(beta, i));
     const auto r = effective_inertia_range(mf, lg);
     bool tightened = false;
-    Eigen::VectorXd b2 = beta;
-    for (int j = 0; j < n; ++j) {
-      const int k = n * kP + j * nf + jc.inertia;
-      const double lo = -kInertiaMinFraction * r[u(j)].first;
-      if (beta[k] >= lo) continue;
-      const double hi = mid[u(k)] + half[u(k)];
-      mid[u(k)] = 0.5 * (lo + hi);
-      half[u(k)] = std::max(0.5 * (hi - lo), 1e-12);
-      b2[k] = lo;
+    for (auto& bd : cp.bounds) {
+      const int rel = bd.index - n * kP;
+      if (rel < 0 || rel % nf != jc.inertia) continue;
+      const double lo = -kInertiaMinFraction * r[u(rel / nf)].first;
+      if (beta[bd.index] >= lo) continue;
+      bd.lo = lo;
       tightened = true;
     }
     if (!tightened) break;
-    int it = 0;
-    const auto r3 = lm(x_of(b2), &it);
-    fit.iterations += it;
-    xbest = r3.first;
-    fit.cost_end = r3.second;
-    beta = beta_of(xbest);
+    cr = solve_convex(cp, feasible_start(cp, beta), co);
+    fit.iterations += cr.newton_steps;
+    beta = cr.x;
   }
+  fit.cost_end = cr.cost;
+  fit.converged = cr.converged;
+  fit.duality_gap = cr.gap;
   fit.rmse_fit_after_Nm = per_joint_rmse(beta);
   fit.fitted = m;
   for (int i = 0; i < n; ++i) {

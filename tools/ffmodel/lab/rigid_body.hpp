@@ -34,15 +34,18 @@
 //     = columns with |r_kk| > 1e-8 |r_11|; the others are not identifiable from this log
 //     (each listed with the independent columns it is a combination of). Unconstrained
 //     least squares (minimum norm, lab::solve) for reference: often physically infeasible.
-//  3. Physical fit: Levenberg-Marquardt over the log-Cholesky coordinates of each link's 4x4
-//     pseudo-inertia (Rucker & Wensing 2022),
-//         J = [0.5 tr(I_O) 1 - I_O, m c; m c^T, m] = U U^T,
-//         U = e^a [e^d1 s12 s13 t1; 0 e^d2 s23 t2; 0 0 e^d3 t3; 0 0 0 1],
-//     so J is positive definite for every value (m > 0, inertia about the COM positive
-//     definite and obeying the triangle inequalities), and c = t: the COM box is a bound on
-//     t (projected). Friction parameters are projected onto their bounds. Cost:
+//  3. Physical fit: convex in beta (lab/convex_fit.hpp; Wensing, Kim & Slotine 2017): per link
+//     the 4x4 pseudo-inertia
+//         J = [0.5 tr(I_O) 1 - I_O, m c; m c^T, m]
+//     positive definite (m > 0, inertia about the COM positive definite and obeying the
+//     triangle inequalities), no link flatter than min_thickness_m (the Cholesky pivots of
+//     J = U U^T, U upper triangular, >= r_min^2 m: nested LMIs), the COM box as linear
+//     inequalities lo m <= m c <= hi m; friction amplitudes >= 0, offsets and inertia terms in
+//     their intervals. Cost:
 //         sum_j w_j S_j(beta) + lambda sum_k ((beta_k - beta0_k) / scale_k)^2
-//     beta0 = the config's values (the prior): directions the data do not see stay there.
+//     beta0 = the config's values (the prior): the data fix only the base parameters; the
+//     directions the data do not see stay at the prior, which also makes the problem strictly
+//     convex (one optimum, found from any start by the barrier method).
 //     scale: m_ref, m_ref L, m_ref L^2 per link (m_ref = max(config mass, 0.1 kg), L = the
 //     link's box diagonal / 2), 1 for s, 0.1 Nm s/rad for fv, fc's config level or 0.1 Nm.
 //     lambda = prior_weight x sum_j n_j (the weighted data term is ~ sum_j n_j at the fit).
@@ -72,10 +75,10 @@ struct RigidBodyOptions {
   bool offsets = true;            // a sensor bias per joint (current_offset or torque_offset)
   double prior_weight = 1e-4;     // lambda / sum_j n_j
   double com_margin_m = 0.1;
-  int max_iterations = 1000;
+  int max_iterations = 1000;     // Newton steps of the physical fit (lab/convex_fit.hpp)
   double rank_tol = 1e-8;         // relative |r_kk| of the pivoted QR below which a column is dependent
   double weight_exponent = 2.0;   // w_j = 1 / sigma_j^k (2: noise weighting; 0: none)
-  double min_thickness_m = 0.002; // lower bound of e^d_k: no link flatter than this (strict consistency)
+  double min_thickness_m = 0.002; // no link flatter than this: the Cholesky pivots of J >= r^2 m (strict consistency)
   // A signed inertia term j ddq per joint (the vocabulary's inertia effect, docs/lab-effects.md),
   // fitted with the links and bounded as the bounds table bounds it: -kInertiaMinFraction x the
   // config's smallest M_jj over the fitted rows <= j <= kInertiaMaxFactor x its mean M_jj.
@@ -103,14 +106,6 @@ struct PhysicalCheck {
   std::string why() const;  // "" when ok
 };
 PhysicalCheck check_physical(const model::LinkInertia& l, const LinkBox& box);
-
-// Log-Cholesky coordinates theta = [a, d1, d2, d3, s12, s23, s13, t1, t2, t3] (header).
-using LogCholesky = Eigen::Matrix<double, 10, 1>;
-model::LinkParams params_from_log_cholesky(const LogCholesky& theta) noexcept;
-// Of a physically consistent pi (pseudo-inertia positive definite); an inconsistent one is
-// first projected (eigenvalues of the pseudo-inertia raised to >= 1e-9 of its largest, mass
-// >= 1e-6 kg).
-LogCholesky log_cholesky_from_params(const model::LinkParams& pi) noexcept;
 
 struct JointFrictionFit {
   double scale = 1.0;           // scale form
@@ -151,8 +146,10 @@ struct RigidBodyFit {
   std::vector<PhysicalCheck> checks;
   std::vector<JointFrictionFit> friction;
   std::vector<double> rmse_fit_before_Nm, rmse_fit_after_Nm;  // on the fitted rows
-  int iterations = 0;
-  double cost_start = 0.0, cost_end = 0.0;
+  int iterations = 0;  // Newton steps of the physical fit
+  double cost_start = 0.0, cost_end = 0.0;  // at the prior and at the fit
+  bool converged = false;    // the duality gap reached its tolerance within max_iterations
+  double duality_gap = 0.0;  // cost_end - the optimum <= this (lab/convex_fit.hpp)
   model::Model fitted;  // the config's model with the fitted links and friction
   // inertia: per joint the fitted model's smallest M_jj + j over the log (the bounds table: > 0).
   std::vector<double> inertia_min_kg_m2;
