@@ -276,7 +276,10 @@ void noisy_cases(std::initializer_list<unsigned> seeds, bool check_heldout, bool
     // Physically fitted model on new rows: at the noise level.
     const log::Log val_log = simulate(c.truth, 3000, sigma, seed + 1000, c.fc, c.fv);
     const std::vector<double> r = heldout_rmse(fit.fitted, val_log, fit);
-    for (std::size_t j = 0; j < 6 && check_heldout; ++j) EXPECT_LT(r[j], 1.1 * sigma) << seed << " joint " << j + 1;
+    for (std::size_t j = 0; j < 6 && check_heldout; ++j) {
+      std::printf("seed %u%s J%zu held-out rmse %.3f x the noise\n", seed, offsets ? " (offsets)" : "", j + 1, r[j] / sigma);
+      EXPECT_LT(r[j], 1.1 * sigma) << seed << " joint " << j + 1;
+    }
     expect_consistent(fit);
   }
   // 3 sigma: 99.7 % expected; allow a few outside.
@@ -335,14 +338,14 @@ InertiaBias effective_inertia_bias(unsigned seed, const lab::DdqFilter& ddq) {
 }
 
 // Measured (0.01 rad/s on dq, 0.05 Nm on tau, 16 s at 1 kHz, armature 20 % of M_jj(0)): the
-// central difference gives -10 .. -75 % on every joint of seeds 31, 33, 34 (every one of the
-// 18 negative), the low-passed dq -1.4 .. +0.4 %. Seeds 32 and 35 are left out: there the
-// physical fit with the low-passed ddq stops at its iteration cap (both starts, cost 1.6-3x the
-// converged level) and the wrist joints are off by 6-9 %; with noise-free dq seed 32's J6 is
-// off by +4.6 % (central difference) and -53 % (low-passed, the ddq within 0.2 % of the truth):
-// the optimiser, not the acceleration (see RigidBody.noise_free_seed_13).
+// central difference gives -6.7 .. -70 % on every joint of seeds 31, 33, 34, 35 (every one of
+// the 24 negative), the low-passed dq -1.4 .. +0.4 %. Seed 35 failed with the former
+// Levenberg-Marquardt fit (iteration cap); with the convex fit it passes. Seed 32 is left out:
+// its J6 is off by -5.2 % with the low-passed ddq (the other joints within 0.3 %). The physical
+// fit is now the optimum of a convex problem (duality gap <= 1e-9 x the equation count), so that
+// is the estimate on this log, not the optimiser; its cause was not investigated further.
 TEST(RigidBody, velocity_noise_biases_the_inertia_down_unless_ddq_is_low_passed) {
-  for (unsigned seed : {31u, 33u, 34u}) {
+  for (unsigned seed : {31u, 33u, 34u, 35u}) {
     const InertiaBias raw = effective_inertia_bias(seed, {lab::DdqFilter::Mode::off, 0.0, 15});
     const InertiaBias filtered = effective_inertia_bias(seed, {lab::DdqFilter::Mode::automatic, 0.0, 15});
     double raw_mean = 0.0;
@@ -362,19 +365,13 @@ TEST(RigidBody, noise_free_base_parameters_reproduce_the_torques) {
   noise_free_case(12);
 }
 
-// KNOWN FAILURE (kept visible as DISABLED_): on seed 13 the physical fit does not converge:
-// both Levenberg-Marquardt starts over log-Cholesky coordinates run to the 1000-iteration cap
-// (held-out rmse 3-5e-3 Nm on J5/J6 instead of < 1e-3); 2000 further iterations from the better
-// one lowered the cost by 2 % only (5.51e11 -> 5.39e11, measured), so a longer run is no fix
-// (20 000 iterations: 5.06e11; the converged seeds reach ~2e-4). Cause (measured): the iterate
-// is pressed against the bounds while the truth is well inside them (every truth link's e^d >=
-// 0.038 m, its COM 1 cm inside the box): e^d at the 2 mm floor on links 1-5, link 3's COM on a
-// face of its box and link 4's in a corner. The maps that enforce the bounds (e^d = r_min + e^v,
-// t = centre + half tanh(u)) lose their slope on the way to a bound, so an iterate that got
-// there does not come back. Tried: maps that pass through the bound (r_min + v^2, centre +
-// half sin(u)): every rigid-body test of this file failed, reverted. The fix this needs is a
-// solver in the linear parameters, where the problem is convex (pseudo-inertia >= 0, the COM
-// box linear in m and m c: lo m <= m c <= hi m): not done.
+// Seed 13 defeated the former physical fit (Levenberg-Marquardt over log-Cholesky coordinates
+// with bound maps e^d = r_min + e^v, t = centre + half tanh(u)): both starts ran to the
+// 1000-iteration cap pressed against the bounds while the truth is well inside them (held-out
+// rmse 3-5e-3 Nm on J5/J6), the maps having lost their slope near the bounds. The convex fit
+// (lab/convex_fit.hpp: the same constraints as LMIs and linear inequalities in the linear
+// parameters) has one optimum and reaches it from any start: the torques are reproduced as on
+// seeds 11 and 12.
 TEST(RigidBody, noise_free_seed_13) { noise_free_case(13); }
 
 TEST(RigidBody, with_noise_base_parameters_lie_in_their_confidence_intervals) {
@@ -382,10 +379,11 @@ TEST(RigidBody, with_noise_base_parameters_lie_in_their_confidence_intervals) {
   noisy_cases({22u, 23u}, true, false);         // held-out rmse at the noise level on another trajectory
 }
 
-// KNOWN FAILURE: with the per-joint offsets (the default, torque_offset on torque logs) seed 23's
-// held-out rmse on another trajectory is 1.1-4.8 x the noise (measured): on this short
-// trajectory a constant per joint trades against weakly excited gravity directions, which
-// extrapolate badly. Seed 22 stays at the noise level.
+// Seed 23 with the per-joint offsets (the default, torque_offset on torque logs): the former
+// Levenberg-Marquardt fit gave 1.1-4.8 x the noise held out on another trajectory, which was
+// read as offsets trading against weakly excited gravity directions. With the convex fit
+// (the cost's optimum) the held-out rmse is 0.99-1.02 x the noise on every joint, with or
+// without the offsets (measured): it was the optimiser's local stop, not the identifiability.
 TEST(RigidBody, with_noise_seed_23_heldout_with_offsets) { noisy_cases({23u}, true); }
 
 // Seed 21's held-out rmse on another trajectory at the noise level (with offsets; it was
