@@ -10,8 +10,9 @@
 // +-15-sample difference); the published model's figures on that segment are the commands'
 // "before": 0.378/0.771/0.333/0.493/0.153/0.144/0.069 Nm (0.545/1.195/0.603/0.664/0.155/0.155/
 // 0.069 with the raw difference, --ddq-filter off, the figures issue 9 quoted).
-// Reached (measured at commit time): identify --rigid-body defaults 0.762 x, --friction-form
-// coulomb-viscous 0.746 x; fit defaults 0.842 x; fit --rigid-first 0.717 x. Each test asserts
+// Reached (measured at commit time; since the convex physical fit, lab/convex_fit.hpp):
+// identify --rigid-body defaults 0.759 x, --friction-form coulomb-viscous 0.745 x; fit defaults
+// 0.842 x; fit --rigid-first 0.709 x. Each test asserts
 // the 0.85 x target and a margin above the figure reached, so that a regression shows.
 #include "run_process.hpp"
 
@@ -128,7 +129,7 @@ TEST(RigidBodyRealData, panda_time_split_meets_the_targets_and_is_consistent) {
   ASSERT_EQ(j["joints"].size(), 7u);
   const auto [sum_before, sum_after] = score_against_published(j, "rmse_before", "rmse_after");
   EXPECT_LE(sum_after, 0.85 * sum_before) << "issue 9's target, with the defaults";
-  EXPECT_LE(sum_after, 0.78 * sum_before) << "reached 0.762 x at commit time";
+  EXPECT_LE(sum_after, 0.78 * sum_before) << "reached 0.759 x at commit time";
   EXPECT_EQ(j["joints"][0]["friction"].count("inertia_j_kg_m2"), 0u) << "the default fits no inertia term";
   EXPECT_TRUE(j["physically_consistent"].get<bool>());
   for (const auto& l : j["links"]) {
@@ -190,7 +191,7 @@ TEST(FitRealData, panda_fit_rigid_first_sum_within_0_85_of_the_published_model) 
   ASSERT_FALSE(j.is_null());
   const auto [sum_before, sum_after] = score_against_published(j, "val_before", "val_after");
   EXPECT_LE(sum_after, 0.85 * sum_before);
-  EXPECT_LE(sum_after, 0.75 * sum_before) << "reached 0.717 x at commit time";
+  EXPECT_LE(sum_after, 0.75 * sum_before) << "reached 0.709 x at commit time";
   ASSERT_FALSE(j["revisions"].empty());
   EXPECT_EQ(j["revisions"][0]["effect"], "rigid_body") << "--rigid-first: the rigid body is tried first";
   expect_every_kept_change_lowers(j);
