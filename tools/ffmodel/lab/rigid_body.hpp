@@ -15,10 +15,10 @@
 // Offsets: a constant sensor bias per joint, fitted in Nm, written as the current_offset effect
 // (current logs, i0 = offset / Kt) or the torque_offset effect (torque logs, tau0); bounded as
 // the bounds table bounds them (lab/plausibility.hpp: |i0| <= 25 % of the rated current,
-// |tau0| <= 5 % of the peak torque) by offset = mid + half tanh(x) in the physical fit.
+// |tau0| <= 5 % of the peak torque), an interval constraint of the physical fit.
 // Inertia (RigidBodyOptions::inertia): a signed j_j ddq_j per joint, the vocabulary's inertia
 // effect (docs/lab-effects.md), fitted with the links and written as that effect (added to an
-// existing one). Bounded by j = mid + half tanh(x) to [-kInertiaMinFraction (0.5) x the
+// existing one). Bounded (a constraint of the physical fit) to [-kInertiaMinFraction (0.5) x the
 // config's smallest M_jj over the log, kInertiaMaxFactor x its mean]; where the fitted links'
 // smallest M_jj is smaller than the config's and j falls below -0.5 x it, the lower bound moves
 // there and the fit runs again (at most 3 times): the effective inertia M_jj + j stays >= half
