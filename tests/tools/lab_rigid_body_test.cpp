@@ -193,6 +193,10 @@ SimCase make_case(unsigned seed) {
 
 void expect_consistent(const ffmodel::RigidBodyFit& fit) {
   for (std::size_t i = 0; i < fit.checks.size(); ++i) EXPECT_TRUE(fit.checks[i].ok()) << "link " << i + 1 << ": " << fit.checks[i].why();
+  // The convex fit reached its duality gap (1e-9 x the equations) within the step cap.
+  EXPECT_TRUE(fit.converged) << fit.iterations << " Newton steps, gap " << fit.duality_gap;
+  EXPECT_LE(fit.duality_gap, 1e-9 * static_cast<double>(fit.equations) * (1.0 + 1e-12));
+  EXPECT_LT(fit.cost_end, fit.cost_start) << "the fit lowers the cost from the config's";
 }
 
 // Held-out rmse of a model on a log (every row, torque logs).

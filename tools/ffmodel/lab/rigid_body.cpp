@@ -549,7 +549,6 @@ RigidBodyFit identify_rigid_body(const model::Model& m, const log::Log& lg, cons
   }
   // Bounds of the friction columns: amplitudes (scale s, fv; fc, fv) >= 0, offsets inside the
   // bounds table's interval (offset_interval_Nm), inertia terms in [lo, hi] (header).
-  std::vector<ConvexBound> inertia_bounds;
   for (int j = 0; j < n; ++j) {
     const int c = n * kP + j * nf;
     if (o.friction != FrictionForm::keep) {
