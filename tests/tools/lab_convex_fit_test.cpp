@@ -68,7 +68,7 @@ TEST(ConvexFit, target_outside_the_cone_gives_its_projection_on_the_boundary_wit
     o.gap_tol = 1e-12;
     const auto r = ffmodel::solve_convex(p, Eigen::VectorXd::Zero(10), o);
     ASSERT_TRUE(r.converged) << seed;
-    EXPECT_LE(r.gap, 1e-12);
+    EXPECT_LE(r.gap, 1e-12 * (1.0 + 1e-12));
     const Eigen::Matrix4d J = ffmodel::pseudo_inertia(r.x);
     EXPECT_LT((J - Jclip).norm(), 1e-5) << seed;
     EXPECT_NEAR(r.cost, (Jclip - Jt).squaredNorm(), 1e-10) << seed;
@@ -199,6 +199,31 @@ TEST(ConvexFit, noisy_data_cost_at_most_that_of_the_truth) {
     ASSERT_TRUE(r.converged);
     EXPECT_LE(r.cost, ffmodel::convex_cost(pr.p, pr.truth) + r.gap) << seed << ": the truth is feasible";
   }
+}
+
+}  // namespace
+
+namespace {
+
+// Termination for any tolerance, from a far start and from the solution (on the boundary, a
+// poor start for small t: the path is traced again). The outer loop compares t with
+// nu / gap_tol, never the rounded gap nu / t with gap_tol: a former version looped forever
+// when nu / (nu / gap_tol) rounded above gap_tol and the centrings took no Newton step (seen
+// in HiddenEffectFit.two_effects_on_one_joint).
+TEST(ConvexFit, ends_converged_for_any_tolerance_from_any_start) {
+  Problem pr = two_link_problem(5, 0.05);
+  int ended = 0;
+  for (int k = 0; k < 40; ++k) {
+    ConvexOptions o;
+    o.gap_tol = 1e-3 * std::pow(0.7, k);
+    const auto a = ffmodel::solve_convex(pr.p, pr.p.x0, o);
+    ASSERT_TRUE(a.converged) << o.gap_tol;
+    const auto b = ffmodel::solve_convex(pr.p, a.x, o);
+    EXPECT_TRUE(b.converged) << o.gap_tol;
+    EXPECT_LE(b.gap, o.gap_tol * (1.0 + 1e-12));
+    ended += b.converged;
+  }
+  EXPECT_EQ(ended, 40);
 }
 
 }  // namespace

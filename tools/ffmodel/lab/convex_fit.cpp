@@ -234,7 +234,8 @@ ConvexResult solve_convex(const ConvexProblem& p, const Eigen::VectorXd& start, 
     const double kappa = (sv.size() >= n ? sv[n - 1] * sv[n - 1] : 0.0) + p.lambda;
     if (kappa > 0.0) t = std::max(t, 0.5 / kappa);
   }
-  t = std::min(t, nu / o.gap_tol);
+  const double t_final = nu / o.gap_tol;  // nu / t_final = gap_tol (up to rounding: compare t, not the gap)
+  t = std::min(t, t_final);
   double phi = barrier(p, x);
   // Groups of columns whose barrier rows couple only them: each link, each other parameter.
   std::vector<int> group_of(static_cast<std::size_t>(n), -1);
@@ -332,13 +333,14 @@ ConvexResult solve_convex(const ConvexProblem& p, const Eigen::VectorXd& start, 
     ++res.centrings;
     res.newton_decrement2 = dec2;
     res.gap = nu / t;
-    if (res.gap <= o.gap_tol || res.newton_steps >= o.max_newton) {
+    const bool broken = !std::isfinite(dec2) && dec2 != kInf;
+    if (t >= t_final || res.newton_steps >= o.max_newton || broken) {
       // Converged: the gap reached, the last centring within the region of quadratic
       // convergence (there f(x) - f* <= (nu + decrement^2) / t).
-      res.converged = res.gap <= o.gap_tol && dec2 <= 0.25;
+      res.converged = t >= t_final && dec2 <= 0.25;
       break;
     }
-    t = std::min(t * o.t_factor, nu / o.gap_tol);
+    t = std::min(t * o.t_factor, t_final);
     phi = barrier(p, x);
   }
   res.x = x;
