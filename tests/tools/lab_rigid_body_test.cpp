@@ -1,6 +1,7 @@
 // Rigid-body identification (tools/ffmodel/lab/rigid_body.hpp, model/inertial_regressor.hpp):
 //  - the regressor against its oracle, model::inverse_dynamics, at random states of random arms;
-//  - parameter conversions (pi <-> LinkInertia, pi <-> log-Cholesky) round trip;
+//  - parameter conversions (pi <-> LinkInertia, pi <-> pseudo-inertia) round trip, and the
+//    pseudo-inertia's positive definiteness is physical consistency;
 //  - on a simulated random feasible arm (inverse dynamics + Coulomb/viscous friction along an
 //    excitation trajectory; the config's links perturbed by up to 40 %): noise-free, the base
 //    parameters reproduce the torques exactly and the physical fit's held-out error is ~0;
@@ -9,6 +10,7 @@
 #include "model/inertial_regressor.hpp"
 #include "model/rnea.hpp"
 #include "tests/model/random_robot.hpp"
+#include "tools/ffmodel/lab/convex_fit.hpp"
 #include "tools/ffmodel/lab/differentiate.hpp"
 #include "tools/ffmodel/lab/rigid_body.hpp"
 
@@ -69,22 +71,31 @@ TEST(InertialRegressor, conversions_round_trip) {
     EXPECT_NEAR(back.mass_kg, l.mass_kg, 1e-12);
     EXPECT_LT((back.com_m - l.com_m).norm(), 1e-12);
     EXPECT_LT((back.inertia_com_kg_m2 - l.inertia_com_kg_m2).norm(), 1e-10);
-    const ffmodel::LogCholesky th = ffmodel::log_cholesky_from_params(pi);
-    EXPECT_LT((ffmodel::params_from_log_cholesky(th) - pi).norm(), 1e-10 * pi.norm());
-    // COM = t of the log-Cholesky coordinates.
-    EXPECT_LT((th.tail<3>() - l.com_m).norm(), 1e-10);
+    const Eigen::Matrix4d J = ffmodel::pseudo_inertia(pi);
+    EXPECT_LT((ffmodel::params_of_pseudo_inertia(J) - pi).norm(), 1e-12 * pi.norm());
+    // J's last column is [m c; m].
+    EXPECT_NEAR(J(3, 3), l.mass_kg, 1e-12);
+    EXPECT_LT((J.topRightCorner<3, 1>() / J(3, 3) - l.com_m).norm(), 1e-12);
   }
-  // Every log-Cholesky value is a physically consistent link.
+  // Wensing et al. 2017: J positive definite exactly when the link is physically consistent
+  // (mass > 0, inertia about the COM positive definite, triangle inequalities): random
+  // parameters, both ways.
   std::mt19937 rng(5);
   std::normal_distribution<double> nd(0.0, 1.0);
   ffmodel::LinkBox big{Eigen::Vector3d::Constant(-1e9), Eigen::Vector3d::Constant(1e9)};
-  for (int k = 0; k < 200; ++k) {
-    ffmodel::LogCholesky th;
-    for (int c = 0; c < 10; ++c) th[c] = nd(rng);
-    const model::LinkInertia l = model::link_inertia(ffmodel::params_from_log_cholesky(th));
-    const ffmodel::PhysicalCheck c = ffmodel::check_physical(l, big);
-    EXPECT_TRUE(c.ok()) << c.why();
+  int consistent = 0;
+  for (int k = 0; k < 2000; ++k) {
+    model::LinkParams pi;
+    for (int c = 0; c < 10; ++c) pi[c] = 0.3 * nd(rng);
+    pi[0] = std::abs(nd(rng)) + 0.1;
+    for (int c : {4, 7, 9}) pi[c] = 2.0 * std::abs(pi[c]) + 1.0;  // diagonal of I_O: often consistent
+    const bool pd = Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d>(ffmodel::pseudo_inertia(pi)).eigenvalues().minCoeff() > 0.0;
+    const ffmodel::PhysicalCheck c = ffmodel::check_physical(model::link_inertia(pi), big);
+    EXPECT_EQ(pd, c.ok()) << k << ": " << c.why();
+    consistent += c.ok();
   }
+  EXPECT_GT(consistent, 200) << "both cases drawn";
+  EXPECT_LT(consistent, 1800) << "both cases drawn";
 }
 
 // A simulated log of `truth` along a 5-harmonic excitation trajectory (ddq analytic),
@@ -182,6 +193,10 @@ SimCase make_case(unsigned seed) {
 
 void expect_consistent(const ffmodel::RigidBodyFit& fit) {
   for (std::size_t i = 0; i < fit.checks.size(); ++i) EXPECT_TRUE(fit.checks[i].ok()) << "link " << i + 1 << ": " << fit.checks[i].why();
+  // The convex fit reached its duality gap (1e-9 x the equations) within the step cap.
+  EXPECT_TRUE(fit.converged) << fit.iterations << " Newton steps, gap " << fit.duality_gap;
+  EXPECT_LE(fit.duality_gap, 1e-9 * static_cast<double>(fit.equations) * (1.0 + 1e-12));
+  EXPECT_LT(fit.cost_end, fit.cost_start) << "the fit lowers the cost from the config's";
 }
 
 // Held-out rmse of a model on a log (every row, torque logs).
@@ -265,7 +280,10 @@ void noisy_cases(std::initializer_list<unsigned> seeds, bool check_heldout, bool
     // Physically fitted model on new rows: at the noise level.
     const log::Log val_log = simulate(c.truth, 3000, sigma, seed + 1000, c.fc, c.fv);
     const std::vector<double> r = heldout_rmse(fit.fitted, val_log, fit);
-    for (std::size_t j = 0; j < 6 && check_heldout; ++j) EXPECT_LT(r[j], 1.1 * sigma) << seed << " joint " << j + 1;
+    for (std::size_t j = 0; j < 6 && check_heldout; ++j) {
+      std::printf("seed %u%s J%zu held-out rmse %.3f x the noise\n", seed, offsets ? " (offsets)" : "", j + 1, r[j] / sigma);
+      EXPECT_LT(r[j], 1.1 * sigma) << seed << " joint " << j + 1;
+    }
     expect_consistent(fit);
   }
   // 3 sigma: 99.7 % expected; allow a few outside.
@@ -324,14 +342,14 @@ InertiaBias effective_inertia_bias(unsigned seed, const lab::DdqFilter& ddq) {
 }
 
 // Measured (0.01 rad/s on dq, 0.05 Nm on tau, 16 s at 1 kHz, armature 20 % of M_jj(0)): the
-// central difference gives -10 .. -75 % on every joint of seeds 31, 33, 34 (every one of the
-// 18 negative), the low-passed dq -1.4 .. +0.4 %. Seeds 32 and 35 are left out: there the
-// physical fit with the low-passed ddq stops at its iteration cap (both starts, cost 1.6-3x the
-// converged level) and the wrist joints are off by 6-9 %; with noise-free dq seed 32's J6 is
-// off by +4.6 % (central difference) and -53 % (low-passed, the ddq within 0.2 % of the truth):
-// the optimiser, not the acceleration (see RigidBody.noise_free_seed_13).
+// central difference gives -6.7 .. -70 % on every joint of seeds 31, 33, 34, 35 (every one of
+// the 24 negative), the low-passed dq -1.4 .. +0.4 %. Seed 35 failed with the former
+// Levenberg-Marquardt fit (iteration cap); with the convex fit it passes. Seed 32 is left out:
+// its J6 is off by -5.2 % with the low-passed ddq (the other joints within 0.3 %). The physical
+// fit is now the optimum of a convex problem (duality gap <= 1e-9 x the equation count), so that
+// is the estimate on this log, not the optimiser; its cause was not investigated further.
 TEST(RigidBody, velocity_noise_biases_the_inertia_down_unless_ddq_is_low_passed) {
-  for (unsigned seed : {31u, 33u, 34u}) {
+  for (unsigned seed : {31u, 33u, 34u, 35u}) {
     const InertiaBias raw = effective_inertia_bias(seed, {lab::DdqFilter::Mode::off, 0.0, 15});
     const InertiaBias filtered = effective_inertia_bias(seed, {lab::DdqFilter::Mode::automatic, 0.0, 15});
     double raw_mean = 0.0;
@@ -351,31 +369,26 @@ TEST(RigidBody, noise_free_base_parameters_reproduce_the_torques) {
   noise_free_case(12);
 }
 
-// KNOWN FAILURE (kept visible as DISABLED_): on seed 13 the physical fit does not converge:
-// both Levenberg-Marquardt starts over log-Cholesky coordinates run to the 1000-iteration cap
-// (held-out rmse 3-5e-3 Nm on J5/J6 instead of < 1e-3); 2000 further iterations from the better
-// one lowered the cost by 2 % only (5.51e11 -> 5.39e11, measured), so a longer run is no fix
-// (20 000 iterations: 5.06e11; the converged seeds reach ~2e-4). Cause (measured): the iterate
-// is pressed against the bounds while the truth is well inside them (every truth link's e^d >=
-// 0.038 m, its COM 1 cm inside the box): e^d at the 2 mm floor on links 1-5, link 3's COM on a
-// face of its box and link 4's in a corner. The maps that enforce the bounds (e^d = r_min + e^v,
-// t = centre + half tanh(u)) lose their slope on the way to a bound, so an iterate that got
-// there does not come back. Tried: maps that pass through the bound (r_min + v^2, centre +
-// half sin(u)): every rigid-body test of this file failed, reverted. The fix this needs is a
-// solver in the linear parameters, where the problem is convex (pseudo-inertia >= 0, the COM
-// box linear in m and m c: lo m <= m c <= hi m): not done.
-TEST(RigidBody, DISABLED_noise_free_seed_13_local_minimum) { noise_free_case(13); }
+// Seed 13 defeated the former physical fit (Levenberg-Marquardt over log-Cholesky coordinates
+// with bound maps e^d = r_min + e^v, t = centre + half tanh(u)): both starts ran to the
+// 1000-iteration cap pressed against the bounds while the truth is well inside them (held-out
+// rmse 3-5e-3 Nm on J5/J6), the maps having lost their slope near the bounds. The convex fit
+// (lab/convex_fit.hpp: the same constraints as LMIs and linear inequalities in the linear
+// parameters) has one optimum and reaches it from any start: the torques are reproduced as on
+// seeds 11 and 12.
+TEST(RigidBody, noise_free_seed_13) { noise_free_case(13); }
 
 TEST(RigidBody, with_noise_base_parameters_lie_in_their_confidence_intervals) {
   noisy_cases({21u, 22u, 23u}, false);         // base parameters (offsets included): all three seeds
   noisy_cases({22u, 23u}, true, false);         // held-out rmse at the noise level on another trajectory
 }
 
-// KNOWN FAILURE: with the per-joint offsets (the default, torque_offset on torque logs) seed 23's
-// held-out rmse on another trajectory is 1.1-4.8 x the noise (measured): on this short
-// trajectory a constant per joint trades against weakly excited gravity directions, which
-// extrapolate badly. Seed 22 stays at the noise level.
-TEST(RigidBody, DISABLED_with_noise_seed_23_heldout_with_offsets) { noisy_cases({23u}, true); }
+// Seed 23 with the per-joint offsets (the default, torque_offset on torque logs): the former
+// Levenberg-Marquardt fit gave 1.1-4.8 x the noise held out on another trajectory, which was
+// read as offsets trading against weakly excited gravity directions. With the convex fit
+// (the cost's optimum) the held-out rmse is 0.99-1.02 x the noise on every joint, with or
+// without the offsets (measured): it was the optimiser's local stop, not the identifiability.
+TEST(RigidBody, with_noise_seed_23_heldout_with_offsets) { noisy_cases({23u}, true); }
 
 // Seed 21's held-out rmse on another trajectory at the noise level (with offsets; it was
 // 1.1-1.7 x the noise in an earlier version of the fit).
