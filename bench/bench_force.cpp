@@ -459,27 +459,54 @@ Vec6 score(const std::vector<Vec6>& truth, const std::vector<Vec6>& est) {
 
 double pct(long a, long b) { return 100.0 * static_cast<double>(a) / static_cast<double>(std::max(1L, b)); }
 
+// A friction-identification run of one joint (paper 000 Fig. 4, model::ConstantVelocitySteps):
+// each speed of kIdSpeeds both ways from lo, over the joint's stroke at the fast speeds and over
+// at least kIdLegMinS seconds of travel at the creeping ones (a short stroke: 0.02 rad at
+// 5 mrad/s), every leg starting and ending at rest at lo.
+constexpr int kIdSpeedCount = 9;          // log-spaced 0.005 .. 1 rad/s (ratio 1.94)
+constexpr double kIdSpeedMin_rad_s = 0.005, kIdSpeedMax_rad_s = 1.0;
+constexpr double kIdLegMinS = 4.0;
+constexpr double kIdAccel_rad_s2 = 4.0;   // 1 rad/s reached within 0.125 rad
+struct IdentificationMotion {
+  std::vector<model::ConstantVelocitySteps> legs;  // one per speed
+  double total_s = 0.0;
+  IdentificationMotion(double lo, double hi) {
+    for (int k = 0; k < kIdSpeedCount; ++k) {
+      const double v = kIdSpeedMin_rad_s * std::pow(kIdSpeedMax_rad_s / kIdSpeedMin_rad_s, k / (kIdSpeedCount - 1.0));
+      const double stroke = std::min(hi - lo, v * kIdLegMinS + v * v / kIdAccel_rad_s2);
+      legs.emplace_back(lo, lo + stroke, std::vector<double>{v}, kIdAccel_rad_s2);
+      total_s += legs.back().duration_s();
+    }
+  }
+  model::MotionSample sample(double t) const {
+    t = std::fmod(t, total_s);
+    for (const auto& l : legs) {
+      if (t < l.duration_s()) return l.sample(t);
+      t -= l.duration_s();
+    }
+    return legs.back().sample(legs.back().duration_s());
+  }
+};
+
 // The identification run of the lab refit: free motion (no contact) of every joint at
-// constant speeds 0.02..0.4 rad/s both ways (paper 000 Fig. 4, model::ConstantVelocitySteps), on
-// the truth plant, controlled by a stiffer computed torque on the model (15 Hz), logged as log v1
-// from the measurements only (q, dq, current, temperature; ddq left to the lab's differentiation).
+// constant speeds 0.005..1 rad/s, log-spaced, both ways (IdentificationMotion), on the truth
+// plant, controlled by a stiffer computed torque on the model (15 Hz), logged as log v1 from the
+// measurements only (q, dq, current, temperature; ddq left to the lab's differentiation).
 void write_identification_log(const Bench& b, double seconds, const std::string& path) {
   const model::Model& m = b.m;
   const int n = m.joints();
   model::PlantOptions o = b.opt;
   o.seed = b.opt.seed + 1000;  // other noise than the scored runs
   model::PlantSim plant(b.truth, o);
-  const std::vector<double> speeds = {0.02, 0.05, 0.1, 0.2, 0.4};
   const double range[6] = {0.15, 0.15, 0.15, 0.3, 0.3, 0.4};
-  std::vector<model::ConstantVelocitySteps> steps;
-  for (int j = 0; j < n; ++j) steps.emplace_back(-range[j], range[j], speeds, 2.0);
+  std::vector<IdentificationMotion> steps;
+  for (int j = 0; j < n; ++j) steps.emplace_back(-range[j], range[j]);
   auto ref = [&](double t, VecJ& q, VecJ& dq, VecJ& ddq) {
     q = b.q0;
     dq = VecJ::Zero(n);
     ddq = VecJ::Zero(n);
     for (int j = 0; j < n; ++j) {
-      const auto& st = steps[static_cast<size_t>(j)];
-      const auto a = st.sample(std::fmod(t + 3.0 * j, st.duration_s()));  // joints out of phase
+      const auto a = steps[static_cast<size_t>(j)].sample(t + 3.0 * j);  // joints out of phase
       q[j] += a.q, dq[j] = a.dq, ddq[j] = a.ddq;
     }
   };
@@ -530,11 +557,14 @@ std::optional<model::Model> lab_refit(const Bench& b, const std::string& robot_f
   const fs::path tmp = fs::temp_directory_path() / ("ff_bench_force_" + std::to_string(::getpid()));
   fs::create_directories(tmp);
   const std::string log = (tmp / "identification.csv").string(), out = (tmp / "refit.yaml").string();
+  const auto t_start = std::chrono::steady_clock::now();
   write_identification_log(b, seconds, log);
   // The engineer's two steps: the friction tables (paper 000 II.D), then the lab's loop.
   std::vector<std::vector<std::string>> commands;
   std::string in = robot_file;
-  std::printf("\nlab refit: %.0f s identification run (free motion, truth plant, measured signals), then\n", seconds);
+  std::printf("\nlab refit: %.0f s identification run (free motion, truth plant, measured signals; every joint at %d "
+              "log-spaced constant speeds %g..%g rad/s both ways), then\n",
+              seconds, kIdSpeedCount, kIdSpeedMin_rad_s, kIdSpeedMax_rad_s);
   for (size_t k = 0; k < steps.size(); ++k) {
     const std::string o = k + 1 == steps.size() ? out : (tmp / ("step" + std::to_string(k) + ".yaml")).string();
     if (steps[k] == "identify")
@@ -569,6 +599,8 @@ std::optional<model::Model> lab_refit(const Bench& b, const std::string& robot_f
     if (!fitted) std::fprintf(stderr, "refit config: %s\n", err.c_str());
   }
   fs::remove_all(tmp);
+  std::printf("figure refit_wall_s: %.1f (identification run and the lab's commands)\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count());
   return fitted;
 }
 

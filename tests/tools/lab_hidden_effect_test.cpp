@@ -15,6 +15,7 @@
 
 #include "tools/ffmodel/engine.hpp"
 #include "tools/ffmodel/lab/fit.hpp"
+#include "tools/ffmodel/lab/plausibility.hpp"
 
 #include <gtest/gtest.h>
 
@@ -619,6 +620,13 @@ Outcome run_fit_case(const Case& c) {
       continue;
     }
     const auto& a = *s.add;
+    if (a.effect == ffmodel::lablib::kRefitFriction) {
+      // Re-fits the terms a joint has (adds none): only on a joint that got a hidden effect.
+      const int j = a.joints0.front();
+      auto on = [j](const std::vector<int>& js) { return std::find(js.begin(), js.end(), j) != js.end(); };
+      if (!on(c.target_joints0) && !on(c.target2_joints0)) fail("kept refit_friction on J" + std::to_string(j + 1) + " (no hidden effect)");
+      continue;
+    }
     const bool arm = a.effect == "payload";
     const std::vector<int> where = arm ? std::vector<int>{-1} : a.joints0;
     for (int j : where) {
@@ -700,6 +708,125 @@ TEST(HiddenEffectFit, hysteresis_dahl_replacing_coulomb) { run_fit("hysteresis_d
 TEST(HiddenEffectFit, position_ripple_1_3_to_1_8_repeats) { run_fit("position_ripple_long"); }
 TEST(HiddenEffectFit, payload) { run_fit("payload"); }
 TEST(HiddenEffectFit, torque_constant_with_friction_in_A) { run_fit("torque_constant"); }
+
+
+// Issue 11's J1, small scale: the config's J1 has the right Coulomb (`identify` corrected it)
+// and a Stribeck term fitted on the old, 8 % lower Coulomb (extra 1.55 x the truth's, exponent
+// 2.5 instead of 2, bench_force's figures); the data come from a plant with that Coulomb and the
+// true Stribeck. fit must keep refit_friction on J1, lower J1's validation rmse to its noise,
+// and write a Stribeck extra near the truth's.
+struct RefitCase {
+  model::Model config, truth;
+  testing::Reference ref;
+  testing::SimOptions sim;
+  double delta_true_Nm = 0.0;
+};
+RefitCase stale_stribeck_case(std::uint64_t seed, bool stale) {
+  const model::RobotDescription d = testing::industrial_description();
+  RefitCase c;
+  auto dd = d;
+  for (auto& set : dd.joints[0].friction.sets) set.fc *= 1.08;
+  const model::Model base = testing::build(dd);
+  const auto& f = base.friction(0);
+  const double fc_Nm = f.table_at(base.joint(0).fixed_temperature_C).fc * f.table_effort_to_Nm();
+  c.delta_true_Nm = 0.3 * fc_Nm / 1.08;  // mismatch.yaml: 30 % of the config's Coulomb
+  c.truth = testing::with_effect(base, 0, {"stribeck", {{"delta_fs_Nm", c.delta_true_Nm}, {"vs_rad_s", 0.1}, {"exponent", 2.0}}});
+  c.config = stale ? testing::with_effect(base, 0, {"stribeck", {{"delta_fs_Nm", 1.55 * c.delta_true_Nm}, {"vs_rad_s", 0.104}, {"exponent", 2.5}}})
+                   : c.truth;
+  c.sim.seed = seed;
+  c.sim.current_noise_A = noise_for(c.config);
+  c.sim.duration_s = 20.0;
+  c.ref = cv_steps({0, 3}, 0.5, {0.6, 0.35, 0.2, 0.12, 0.08, 0.05}, 4.0, c.sim.duration_s);
+  return c;
+}
+
+double stribeck_delta_Nm(const model::Model& m, int j) {
+  const auto& f = m.friction(j);
+  for (int e = 0; e < f.effect_count(); ++e)
+    if (f.effect(e).kind == EffectKind::stribeck) return f.effect(e).p[0];
+  return std::nan("");
+}
+
+TEST(HiddenEffectFit, refit_stribeck_fitted_on_a_wrong_coulomb) {
+  for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+    SCOPED_TRACE(seed);
+    const RefitCase c = stale_stribeck_case(seed, true);
+    const log::Log lg = testing::simulate(c.truth, c.config, c.ref, c.sim);
+    testing::SimOptions vo = c.sim;
+    vo.seed = seed + 100000;
+    const log::Log lv = testing::simulate(c.truth, c.config, c.ref, vo);
+    const auto r = ffmodel::lablib::fit_model(c.config, lg, lv);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    const auto& f = r.value();
+    if (std::getenv("FF_LAB_VERBOSE"))
+      std::printf("%s", ffmodel::lablib::fit_revisions_text(ffmodel::lablib::fit_revisions_json(f), "A").c_str());
+    bool refit = false;
+    for (const auto& s : f.steps)
+      if (s.add && s.add->effect == ffmodel::lablib::kRefitFriction && s.add->joints0 == std::vector<int>{0}) {
+        refit = true;
+        EXPECT_GE(s.add->explained, ffmodel::lablib::kClaimExplained);
+      }
+    EXPECT_TRUE(refit) << "refit_friction not kept on J1";
+    EXPECT_LT(f.val_after[0], f.val_before[0]);
+    EXPECT_LE(f.val_after[0], 1.3 * c.sim.current_noise_A[0]);
+    EXPECT_LE(f.val_after[3], f.val_before[3] * (1.0 + 1e-12));
+    EXPECT_NEAR(stribeck_delta_Nm(f.fitted, 0), c.delta_true_Nm, 0.15 * c.delta_true_Nm);
+  }
+}
+
+// The refit is not a way around the claim rule: with the config's Stribeck right (config =
+// truth), the data are noise around it and nothing is kept.
+TEST(HiddenEffectFit, refit_keeps_nothing_when_the_friction_is_right) {
+  for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+    SCOPED_TRACE(seed);
+    const RefitCase c = stale_stribeck_case(seed, false);
+    const log::Log lg = testing::simulate(c.truth, c.config, c.ref, c.sim);
+    testing::SimOptions vo = c.sim;
+    vo.seed = seed + 100000;
+    const log::Log lv = testing::simulate(c.truth, c.config, c.ref, vo);
+    const auto r = ffmodel::lablib::fit_model(c.config, lg, lv);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    for (const auto& s : r.value().steps) ADD_FAILURE() << "kept " << (s.add ? s.add->effect : "rigid_body");
+  }
+}
+
+// The Stribeck bound of docs/lab-effects.md ("Stribeck extra <= 3 x fc") and the resolved
+// velocity range, named by judge; and add refuses a Stribeck beyond 3 x the Coulomb level it
+// writes with it (a plant with a 5 fc Stribeck on J4), naming the bound.
+TEST(LabBounds, stribeck_beyond_the_bounds_is_rejected_with_the_bound) {
+  using ffmodel::lablib::judge;
+  ffmodel::lablib::PlausibilityContext pc;
+  pc.coulomb_Nm = 10.0;
+  pc.peak_torque_Nm = 1000.0;
+  pc.stribeck_v_scored_min_rad_s = 0.0314;
+  pc.stribeck_v_scored_max_rad_s = 1.0;
+  const auto ok = judge("stribeck", {{"delta_fs_Nm", 29.0}, {"vs_rad_s", 0.03}, {"exponent", 2.0}}, pc);
+  EXPECT_TRUE(ok.ok) << ok.bound;
+  const auto big = judge("stribeck", {{"delta_fs_Nm", 31.0}, {"vs_rad_s", 0.03}, {"exponent", 2.0}}, pc);
+  EXPECT_FALSE(big.ok);
+  EXPECT_NE(big.bound.find("<= 3 x fc"), std::string::npos) << big.bound;
+  // 237 Nm at 0.015 rad/s, scored from 0.031 rad/s: exp(-(0.0314/0.015)^2) = 0.013 of the extra seen.
+  pc.coulomb_Nm = 100.0;
+  const auto slow = judge("stribeck", {{"delta_fs_Nm", 237.0}, {"vs_rad_s", 0.015}, {"exponent", 2.0}}, pc);
+  EXPECT_FALSE(slow.ok);
+  EXPECT_NE(slow.bound.find("resolved by the log"), std::string::npos) << slow.bound;
+  const auto fast = judge("stribeck", {{"delta_fs_Nm", 10.0}, {"vs_rad_s", 2.0}, {"exponent", 2.0}}, pc);
+  EXPECT_FALSE(fast.ok);
+
+  const model::RobotDescription d = testing::industrial_description();
+  const model::Model config = testing::build(d);
+  const auto& f3 = config.friction(3);
+  const double fc3 = f3.table_at(config.joint(3).fixed_temperature_C).fc * f3.table_effort_to_Nm();
+  const model::Model truth = testing::with_effect(config, 3, {"stribeck", {{"delta_fs_Nm", 5.0 * fc3}, {"vs_rad_s", 0.1}, {"exponent", 2.0}}});
+  testing::SimOptions so;
+  so.seed = 1;
+  so.current_noise_A = noise_for(config);
+  so.duration_s = 20.0;
+  const log::Log lg = testing::simulate(truth, config, cv_steps({3, 5}, 0.5, {0.6, 0.35, 0.2, 0.12, 0.08, 0.05}, 4.0, so.duration_s), so);
+  const auto r = ffmodel::lablib::add_effect(config, lg, "stribeck", {3});
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("<= 3 x fc"), std::string::npos) << r.error().message;
+}
 
 TEST(HiddenEffect, null_case_is_at_noise_floor_everywhere) { run_effect("none"); }
 TEST(HiddenEffect, stribeck) { run_effect("stribeck"); }

@@ -7,6 +7,7 @@
 #include "tools/ffmodel/lab/stats.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -76,9 +77,14 @@ std::vector<BaseColumn> without_coulomb(const model::JointFriction& f, std::vect
   return base;
 }
 
-PlausibilityContext add_context(const model::Model& m, int j, double rated_payload_kg) {
-  // The bounds that need no pass over the log (the rest is diagnose's job).
+PlausibilityContext add_context(const model::Model& m, int j, double rated_payload_kg, const log::Log& lg,
+                                const Prediction& p) {
+  // The bounds that need no pass over the model's dynamics (the rest is diagnose's job).
   PlausibilityContext c;
+  // The speeds the log is scored at (the Stribeck velocity range, plausibility.hpp).
+  c.stribeck_v_scored_min_rad_s = p.rest_threshold_rad_s[u(j)];
+  for (std::size_t r = 0; r < lg.rows; ++r)
+    if (p.moving[u(j)][r]) c.stribeck_v_scored_max_rad_s = std::max(c.stribeck_v_scored_max_rad_s, std::abs(lg.dq_rad_s[u(j)][r]));
   const auto& f = m.friction(j);
   const auto& jm = m.joint(j);
   c.rated_payload_kg = rated_payload_kg;
@@ -164,7 +170,15 @@ Result<AddResult> add_effect(const model::Model& m, const log::Log& lg, const st
       lab::LsResult best_r;
       std::optional<lab::LsAccumulator> best_acc;
       int best_s = 0;
+      const PlausibilityContext shape_ctx = add_context(m, v.j, rated, lg, p);
+      bool any_shape = false;
       for (std::size_t s = 0; s < def.shapes.size(); ++s) {
+        // A Stribeck shape the log does not resolve is not fitted (its delta_fs would be an
+        // extrapolation; plausibility.hpp kStribeckSeenMin).
+        if (info->kind == model::EffectKind::stribeck &&
+            !stribeck_shape_resolved(def.shapes[s].fixed.at("vs_rad_s"), def.shapes[s].fixed.at("exponent"), shape_ctx))
+          continue;
+        any_shape = true;
         auto acc = merged(fold_accumulators(sv, def.ncols, &def.shapes[s].fill, true,
                                             def.y_add ? &def.y_add : nullptr), -1);
         if (acc.rows() == 0) invalid_input(fmt("joint %d: no moving samples in the log", v.j + 1));
@@ -177,6 +191,9 @@ Result<AddResult> add_effect(const model::Model& m, const log::Log& lg, const st
           best_acc = std::move(acc);
         }
       }
+      if (!any_shape)
+        invalid_input(fmt("joint %d: no Stribeck velocity on the search grid is resolved by the log (bound: %s); not added",
+                          v.j + 1, judge("stribeck", {{"vs_rad_s", 0.0}}, shape_ctx).bound.c_str()));
       {
         // The chosen shape on every row. The joint's existing terms are re-fitted only where
         // the new effect's columns overlap them (|cosine| >= kBaseRefitMinCosine over the
@@ -209,17 +226,17 @@ Result<AddResult> add_effect(const model::Model& m, const log::Log& lg, const st
       }
       auto params = def.params(def.shapes[u(best_s)], best_r.params.data() + nb);
       model::JointFriction f = res.fitted.friction(v.j);
-      PlausibilityContext pc = add_context(m, v.j, rated);
+      PlausibilityContext pc = shape_ctx;
       model::EffectInput in0;
       in0.temp_C = m.joint(v.j).fixed_temperature_C;
       in0.dq_rad_s = 1.0;
       pc.coulomb_Nm = coulomb_level_Nm(f, in0);
-      // The Coulomb level is re-fitted together with a Stribeck term here (diagnose judges the
-      // extra against the model's level): the joint fit's split is bounded by the peak torque.
-      if (info->kind == model::EffectKind::stribeck) pc.coulomb_Nm = 0.0;
       pc.presliding_min_rad = 0.0;
       if (def.replaces_coulomb) drop_coulomb(f);
       apply_base(f, fv.base, best_r.params.data());
+      // The Coulomb level is re-fitted together with a Stribeck term here: the extra is judged
+      // against the level written with it (3 x fc, docs/lab-effects.md "Bounds").
+      if (info->kind == model::EffectKind::stribeck) pc.coulomb_Nm = coulomb_level_Nm(f, in0);
       const Plausibility pl = judge(effect, params, pc);
       if (!pl.ok)
         invalid_input(fmt("joint %d: the best fit of %s breaks the physical bound %s; not added", v.j + 1,
@@ -317,6 +334,161 @@ Result<AddResult> add_effect(const model::Model& m, const log::Log& lg, const st
     for (int j : joints0) res.rmse_after.push_back(moving_rmse(lg, after, j));
   }
   return res;
+  });
+}
+
+
+Result<AddResult> refit_friction(const model::Model& m, const log::Log& lg, int j, const AddOptions& options) {
+  return guarded([&]() -> AddResult {
+    using K = model::EffectKind;
+    const int n = m.joints();
+    if (j < 0 || j >= n) invalid_input(fmt("joint %d does not exist (the model has %d)", j + 1, n));
+    std::optional<Prediction> own;
+    if (!options.prediction) own = predict(m, lg).value();
+    const Prediction& p = options.prediction ? *options.prediction : *own;
+    double rated = options.rated_payload_kg;
+    if (rated <= 0.0)
+      for (int k = 0; k < n; ++k) rated += 0.15 * m.link_without_payload(k).mass_kg;
+    const model::JointFriction& f0 = m.friction(j);
+    const PlausibilityContext ctx = add_context(m, j, rated, lg, p);
+    // The Stribeck term, when the joint has one: fitted whole on the shape grid (its old value
+    // added back to the residual), from a view of the model without it.
+    int si = -1;
+    for (int e = 0; e < f0.effect_count(); ++e)
+      if (f0.effect(e).kind == K::stribeck) si = e;
+    model::Model without = m;
+    std::vector<CandidateDef> defs;
+    std::vector<std::shared_ptr<std::vector<double>>> storage;
+    std::vector<Shape> shapes;
+    const auto load = load_columns(m, lg, p, 1);
+    JointView v;
+    v.lg = &lg;
+    v.p = &p;
+    v.j = j;
+    v.epn = effort_per_Nm(m, j, lg.effort_kind);
+    load_of(v, p, load, 1);
+    bool stribeck_refit = false;
+    std::function<double(std::size_t)> y_add;
+    if (si >= 0) {
+      model::JointFriction fw = f0;
+      fw.remove_effect(K::stribeck);
+      without.set_friction(j, fw);
+      v.m = &without;
+      defs = candidate_defs(v, nullptr, &storage, K::stribeck, true, true);
+      const model::Effect old = f0.effect(si);
+      // The configured shape first (the refit is never worse on the training rows than the
+      // configured shape with re-fitted values), then add's grid; only resolved shapes.
+      if (stribeck_shape_resolved(old.p[1], old.p[2], ctx))
+        shapes.push_back({"configured", {{"vs_rad_s", old.p[1]}, {"exponent", old.p[2]}},
+                          [vp = &v, old](std::size_t r, double* o) {
+                            std::array<double, model::kMaxEffectParams> row{};
+                            model::effect_regressor(old, vp->input(r), 0.0, row);
+                            o[0] = row[0] * vp->epn;
+                          }});
+      if (!defs.empty())
+        for (const Shape& sh : defs[0].shapes)
+          if (stribeck_shape_resolved(sh.fixed.at("vs_rad_s"), sh.fixed.at("exponent"), ctx)) shapes.push_back(sh);
+      stribeck_refit = !shapes.empty() && !defs.empty();
+      if (stribeck_refit)
+        y_add = [vp = &v, old](std::size_t r) {
+          std::array<double, model::kMaxEffectParams> row{};
+          model::effect_regressor(old, vp->input(r), 0.0, row);
+          return row[0] * old.p[0] * vp->epn;
+        };
+    }
+    if (!stribeck_refit) {
+      v.m = &m;
+      shapes = {Shape{"", {}, {}}};
+    }
+    v.base = base_columns(v.m->friction(j));
+    // The table's speed terms (fv, fb, ft: identify's, over the whole speed range) stay: with
+    // them free, a speed-stepped log of a few speeds does not tell a Stribeck shape from the
+    // eq. (9) polynomial (a Stribeck extra of 2.7 x the truth with fv x 30 fits as well). The
+    // table's fc is re-fitted (it trades with the Stribeck extra). An unresolved Stribeck term
+    // stays as configured (its extra would be an extrapolation).
+    v.base.erase(std::remove_if(v.base.begin(), v.base.end(),
+                                [&](const BaseColumn& b) {
+                                  return b.kind == BaseColumn::table_fv || b.kind == BaseColumn::table_fb ||
+                                         b.kind == BaseColumn::table_ft ||
+                                         (si >= 0 && !stribeck_refit && b.kind == BaseColumn::effect_linear &&
+                                          b.effect_index == si);
+                                }),
+                 v.base.end());
+    const int ncols = stribeck_refit ? 1 : 0;
+    if (v.base.empty() && ncols == 0) invalid_input(fmt("joint %d has no friction term to re-fit", j + 1));
+    const std::vector<double> lower = lower_bounds(v, stribeck_refit ? std::vector<double>{0.0} : std::vector<double>{});
+    // Held-out explained (5 interleaved folds, nested over the shapes) on every stride-th row.
+    JointView sv = v;
+    sv.stride = std::max<std::size_t>(1, (lg.rows + kAddShapeMaxRows - 1) / kAddShapeMaxRows);
+    // Interleaved folds: a re-fitted table must not be scored on speeds its training folds lack.
+    const auto before = fold_accumulators(sv, 0, nullptr, false, nullptr, true);
+    if (max_fold_rows(before) == 0) invalid_input(fmt("joint %d: no moving samples in the log", j + 1));
+    std::vector<std::vector<lab::LsAccumulator>> per_shape;
+    for (const Shape& sh : shapes)
+      per_shape.push_back(fold_accumulators(sv, ncols, ncols ? &sh.fill : nullptr, true, ncols ? &y_add : nullptr, true));
+    const Evaluated ev = evaluate(per_shape, lower);
+    const double ss0 = ss_of(before);
+    const double explained = ss0 > 0.0 ? 1.0 - ev.ss_after / ss0 : 0.0;
+    if (!(explained >= kClaimExplained))
+      invalid_input(fmt("joint %d: re-fitting its friction explains %.4f of the held-out residual (claim threshold %.2f)",
+                        j + 1, explained, kClaimExplained));
+    // The chosen shape on every row.
+    const Shape& best = shapes[u(ev.best_shape)];
+    const lab::LsAccumulator acc =
+        merged(fold_accumulators(v, ncols, ncols ? &best.fill : nullptr, true, ncols ? &y_add : nullptr), -1);
+    const lab::LsResult r = lab::solve_bounded(acc, lower);
+    const std::size_t nb = v.base.size();
+    model::JointFriction tmp = v.m->friction(j);
+    apply_base(tmp, v.base, r.params.data());
+    model::JointFriction f = f0;  // the configured order of the effects
+    f.set_table(tmp.table());
+    std::string err;
+    for (int e = 0; e < tmp.effect_count(); ++e)
+      if (!f.add_effect(tmp.effect(e), &err)) runtime_failure(err);
+    AddResult res;
+    res.effect = kRefitFriction;
+    res.joints0 = {j};
+    res.explained = explained;
+    model::EffectInput in0;
+    in0.temp_C = m.joint(j).fixed_temperature_C;
+    in0.dq_rad_s = 1.0;
+    PlausibilityContext pc = ctx;
+    pc.speed_max_rad_s = ctx.stribeck_v_scored_max_rad_s;
+    if (stribeck_refit) {
+      model::EffectSpec spec;
+      spec.effect = "stribeck";
+      spec.params = defs[0].params(best, r.params.data() + nb);
+      model::Effect e;
+      if (!model::Effect::from_spec(spec, &e, &err)) runtime_failure("refitted stribeck: " + err);
+      if (!f.add_effect(e, &err)) runtime_failure(err);
+      pc.coulomb_Nm = coulomb_level_Nm(f, in0);
+      const Plausibility pl = judge("stribeck", spec.params, pc);
+      if (!pl.ok)
+        invalid_input(fmt("joint %d: the refitted stribeck breaks the physical bound %s; not re-fitted", j + 1, pl.bound.c_str()));
+      for (const auto& [k, x] : spec.params) res.params["stribeck." + k] = x;
+    }
+    const double fc = coulomb_level_Nm(f, in0);
+    const model::FrictionSet s0 = f.table_at(in0.temp_C);
+    const double fv = s0.fv * f.table_effort_to_Nm() * f.rad_s_to_table_velocity();
+    for (const auto& [effect, params] : {std::pair<const char*, std::map<std::string, double>>{"coulomb", {{"fc_Nm", fc}}},
+                                         {"viscous", {{"fv_Nm_s_per_rad", fv}}}}) {
+      const Plausibility pl = judge(effect, params, pc);
+      if (!pl.ok) invalid_input(fmt("joint %d: the refitted %s breaks the physical bound %s; not re-fitted", j + 1, effect, pl.bound.c_str()));
+    }
+    res.params["coulomb_Nm"] = fc;
+    res.params["fv_Nm_s_per_rad"] = fv;
+    res.params["explained"] = explained;
+    res.fitted = m;
+    res.fitted.set_friction(j, f);
+    res.new_sets.resize(u(n));
+    res.new_effect_params.resize(u(n));
+    res.added_spec.resize(u(n));
+    res.new_sets[u(j)] = f.table().sets;
+    for (int e = 0; e < f.effect_count(); ++e) res.new_effect_params[u(j)].push_back(f.effect(e).to_spec());
+    res.rmse_before.push_back(moving_rmse(lg, p, j));
+    res.rmse_after.push_back(
+        lab::fit_stats(lg.effort[u(j)], predict_joint_effort(res.fitted, lg, p, j).value(), p.moving[u(j)]).rmse);
+    return res;
   });
 }
 

@@ -8,6 +8,7 @@
 #include "model/robot_model.hpp"
 #include "tools/ffmodel/lab/predict.hpp"
 
+#include <limits>
 #include <map>
 #include <optional>
 #include <string>
@@ -26,6 +27,7 @@ struct AddResult {
   std::vector<std::vector<model::EffectSpec>> new_effect_params;  // updated existing effects
   std::vector<std::optional<model::EffectSpec>> added_spec;
   std::optional<model::PayloadDescription> payload;
+  double explained = std::numeric_limits<double>::quiet_NaN();  // refit_friction: held-out explained
 };
 struct AddOptions {
   double rated_payload_kg = 0.0;  // as DiagnoseOptions
@@ -34,5 +36,18 @@ struct AddOptions {
 // Errors: an unknown effect, an arm-level effect on one joint, a fit outside the bounds, ...
 Result<AddResult> add_effect(const model::Model& m, const log::Log& log, const std::string& effect,
                              const std::vector<int>& joints0, const AddOptions& options = {});
+
+// refit_friction: re-fits the friction joint0 already has, every term at once (no effect
+// added): the table's fc, the linear parameters of its effects, and a Stribeck term's velocity
+// and exponent on add's grid (the Stribeck term is then fitted whole, its old value added back
+// to the residual), all jointly on the log's moving rows. The table's speed terms fv, fb, ft
+// stay (identify's, over the whole speed range: free, they trade with a Stribeck shape).
+// The case: a term fitted on a level another command moved since (a Stribeck extra fitted on
+// the config's Coulomb, then `identify` re-fitted the Coulomb). The fit reports its held-out
+// explained fraction (5 interleaved folds, nested over the shapes, as diagnose's claim); refused (an error)
+// when it is below kClaimExplained or a refitted term breaks a bound (lab/plausibility.hpp,
+// the Stribeck extra judged against the refitted Coulomb level). Not RT.
+inline constexpr const char* kRefitFriction = "refit_friction";
+Result<AddResult> refit_friction(const model::Model& m, const log::Log& log, int joint0, const AddOptions& options = {});
 
 }  // namespace ff::ffmodel::lablib

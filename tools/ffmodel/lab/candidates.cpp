@@ -556,7 +556,8 @@ std::vector<double> lower_bounds(const JointView& v, const std::vector<double>& 
 // Per-fold accumulators of [base | shape columns] against the residual, moving rows only.
 std::vector<lab::LsAccumulator> fold_accumulators(const JointView& v, int ncols,
                                                   const std::function<void(std::size_t, double*)>* fill,
-                                                  bool with_base, const std::function<double(std::size_t)>* y_add) {
+                                                  bool with_base, const std::function<double(std::size_t)>* y_add,
+                                                  bool interleaved) {
   const std::size_t nb = with_base ? v.base.size() : 0;
   const int p = static_cast<int>(nb) + ncols;
   std::vector<lab::LsAccumulator> folds;
@@ -572,9 +573,10 @@ std::vector<lab::LsAccumulator> fold_accumulators(const JointView& v, int ncols,
   for (std::size_t r = 0; r < n; r += v.stride) {
     if (!mv[r]) continue;
     while (r >= next) next = fold_start(++fold + 1);
+    const std::size_t fd = interleaved ? (r * kInterleavedBlocks / n) % kFolds : fold;
     if (nb > 0) fill_base(v, r, x.data());
     if (fill && ncols > 0) (*fill)(r, x.data() + nb);
-    folds[fold].add_row(x, y_add && *y_add ? res[r] + (*y_add)(r) : res[r]);
+    folds[fd].add_row(x, y_add && *y_add ? res[r] + (*y_add)(r) : res[r]);
   }
   return folds;
 }

@@ -102,10 +102,15 @@ struct Evaluated {
 };
 std::vector<double> lower_bounds(const JointView& v, const std::vector<double>& cand);
 // Per-fold accumulators of [base | shape columns] against residual (+ y_add), moving rows only.
+// Folds are contiguous time blocks; interleaved: kInterleavedBlocks blocks dealt to the folds
+// in turn (every fold then holds every part of a speed-stepped experiment, so that a re-fitted
+// table is not scored on speeds its training folds never had).
+inline constexpr std::size_t kInterleavedBlocks = 100;
 std::vector<lab::LsAccumulator> fold_accumulators(const JointView& v, int ncols,
                                                   const std::function<void(std::size_t, double*)>* fill,
                                                   bool with_base = true,
-                                                  const std::function<double(std::size_t)>* y_add = nullptr);
+                                                  const std::function<double(std::size_t)>* y_add = nullptr,
+                                                  bool interleaved = false);
 lab::LsAccumulator merged(const std::vector<lab::LsAccumulator>& folds, int except);
 // Nested CV over shapes: for each held-out fold the shape is chosen by training RSS.
 Evaluated evaluate(const std::vector<std::vector<lab::LsAccumulator>>& per_shape, const std::vector<double>& lower);

@@ -1,5 +1,6 @@
 #include "tools/ffmodel/lab/fit.hpp"
 
+#include "tools/ffmodel/lab/candidates.hpp"
 #include "tools/ffmodel/lab/compare.hpp"
 #include "tools/ffmodel/lab/diagnose.hpp"
 
@@ -179,6 +180,33 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
       return t;
     };
 
+    // The joint's existing friction re-fitted (nullopt: refused, recorded).
+    auto refit_trial = [&](int j, int round) -> std::optional<Trial> {
+      AddOptions aob = ao;
+      aob.prediction = &pT;
+      Result<AddResult> ar = refit_friction(m, T, j, aob);
+      FitRevision rev;
+      rev.effect = kRefitFriction;
+      rev.joints0 = {j};
+      rev.changed0 = {j};
+      rev.explained = ar.ok() ? ar.value().explained : kNaN;
+      if (!ar.ok()) {
+        record_rejected(rev, "not re-fitted: " + ar.error().message, round);
+        return std::nullopt;
+      }
+      Trial t;
+      t.rev = rev;
+      t.friction_only = {j};
+      t.rev.params = ar.value().params;
+      t.after = ar.value().fitted;
+      FitStep s;
+      s.before = m;
+      s.after = t.after;
+      s.add = std::move(ar).value();
+      t.steps.push_back(std::move(s));
+      return t;
+    };
+
     int round = 0;
     // The rigid body, with each friction form the current model admits (the configured one,
     // else keep; and coulomb-viscous); the consistent fit that lowers the validation error most
@@ -315,6 +343,38 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
             res.revisions.push_back(best->rev);
           }
           best = std::move(t);
+        }
+        // The joint's existing friction re-fitted as a whole (refit_friction, lab/add.hpp): a
+        // term fitted on a level another change moved since (a Stribeck extra on the config's
+        // Coulomb before `identify` re-fitted it) is not re-fitted by the adds, which re-fit only
+        // the terms a new effect overlaps. Proposed each round for a joint that has effects (a
+        // table alone is identify's), beside its claimed effects: the one that lowers the
+        // joint's validation error most is kept (an effect add that only works through its
+        // re-fitted base terms, e.g. a kt_ratio of 1.000, loses to the refit, which adds
+        // nothing); its own claim rule (held-out explained >= kClaimExplained, inside the
+        // bounds) and the validation decide, as for an effect.
+        const auto& fj = m.friction(d.joint0);
+        bool has_effect_terms = false;
+        for (const auto& b : detail::base_columns(fj)) has_effect_terms |= b.kind == detail::BaseColumn::effect_linear;
+        if (has_effect_terms && !refused.count({kRefitFriction, d.joint0})) {
+          std::optional<Trial> t = refit_trial(d.joint0, round);
+          if (!t) {
+            refused.insert({kRefitFriction, d.joint0});
+          } else {
+            judge_trial(*t, round);
+            if (!t->rev.accepted) {
+              res.revisions.push_back(t->rev);
+              refused.insert({kRefitFriction, d.joint0});
+            } else {
+              if (best && best->gain >= t->gain) std::swap(best, t);
+              if (best) {
+                best->rev.accepted = false;
+                best->rev.reason = fmt("not kept: %s lowers joint %d's validation error more", t->rev.effect.c_str(), d.joint0 + 1);
+                res.revisions.push_back(best->rev);
+              }
+              best = std::move(t);
+            }
+          }
         }
         if (best) joint_trials.push_back(std::move(*best));
       }

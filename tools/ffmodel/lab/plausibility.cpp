@@ -43,6 +43,15 @@ const std::vector<Bound>& table() {
        [](const Params& p, const auto& c) { return !c.ddq_raw_difference || get(p, "j_kg_m2") >= 0.0; }},
       {"stribeck", [](const auto& c) { return fmt("Stribeck extra delta_fs <= %g x fc (%.4g Nm)", kStribeckMaxCoulomb, kStribeckMaxCoulomb * c.coulomb_Nm); },
        [](const Params& p, const auto& c) { return c.coulomb_Nm <= 0.0 || get(p, "delta_fs_Nm") <= kStribeckMaxCoulomb * c.coulomb_Nm; }},
+      {"stribeck", [](const auto& c) {
+         return fmt("Stribeck velocity vs resolved by the log: exp(-(%.4g rad/s / vs)^exponent) >= %g at the slowest scored "
+                    "speed (below the rest threshold nothing is scored) and vs <= the top speed %.4g rad/s",
+                    c.stribeck_v_scored_min_rad_s, kStribeckSeenMin, c.stribeck_v_scored_max_rad_s);
+       },
+       [](const Params& p, const auto& c) {
+         const double ex = p.count("exponent") ? get(p, "exponent") : 2.0;
+         return stribeck_shape_resolved(get(p, "vs_rad_s"), ex, c);
+       }},
       {"stribeck", [](const auto& c) { return fmt("delta_fs <= the peak torque %.4g Nm", c.peak_torque_Nm); },
        [](const Params& p, const auto& c) { return get(p, "delta_fs_Nm") <= kTorqueMaxPeak * c.peak_torque_Nm; }},
       {"load_friction", [](const auto&) { return fmt("mu in [0, %g]", kLoadFrictionMuMax); },
@@ -126,6 +135,14 @@ std::string meaning_of(const std::string& effect, const Params& p, const Plausib
 }
 
 }  // namespace
+
+bool stribeck_shape_resolved(double vs, double exponent, const PlausibilityContext& c) {
+  if (!(vs > 0.0)) return false;
+  if (c.stribeck_v_scored_min_rad_s > 0.0 &&
+      std::exp(-std::pow(c.stribeck_v_scored_min_rad_s / vs, exponent)) < kStribeckSeenMin)
+    return false;
+  return !(c.stribeck_v_scored_max_rad_s > 0.0) || vs <= c.stribeck_v_scored_max_rad_s;
+}
 
 Plausibility judge(const std::string& effect, const Params& params, const PlausibilityContext& c) {
   Plausibility out;

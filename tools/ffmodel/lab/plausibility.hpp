@@ -25,6 +25,10 @@ struct PlausibilityContext {
   // inertia change is then the errors-in-variables bias (docs/lab-effects.md "Acceleration from
   // a log"), not a finding.
   bool ddq_raw_difference = false;
+  // Stribeck velocity range (0: not checked): the slowest speed the log is scored at (the rest
+  // threshold, lab/predict.hpp) and the fastest (the log's top |dq| on moving rows).
+  double stribeck_v_scored_min_rad_s = 0.0;
+  double stribeck_v_scored_max_rad_s = 0.0;
 };
 
 struct Plausibility {
@@ -41,6 +45,14 @@ Plausibility judge(const std::string& effect, const std::map<std::string, double
 inline constexpr double kPayloadMaxRated = 3.0;     // mass <= 3 x rated payload
 inline constexpr double kPayloadComMax_m = 0.5;     // COM within 0.5 m of the flange
 inline constexpr double kStribeckMaxCoulomb = 3.0;  // Stribeck extra <= 3 fc
+// A Stribeck velocity the log resolves: at the slowest scored speed v_min the term still has
+// >= kStribeckSeenMin of its extra, exp(-(v_min / vs)^delta) >= 0.1 (further below, delta_fs is
+// an extrapolation of the term's tail: 237 Nm at vs 0.015 rad/s fitted on 0.031 rad/s and up),
+// and vs <= the log's top speed (beyond it the term is a reshaped Coulomb + viscous line).
+inline constexpr double kStribeckSeenMin = 0.1;
+// True when (vs, exponent) is inside that range (a bound that is the shape's alone: add and
+// fit skip the shapes outside it; judge names it).
+bool stribeck_shape_resolved(double vs_rad_s, double exponent, const PlausibilityContext& c);
 inline constexpr double kLoadFrictionMuMax = 0.5;
 inline constexpr double kKtRatioMin = 0.5, kKtRatioMax = 2.0;
 inline constexpr double kOffsetMaxRated = 0.25;     // |i0| <= 25 % of the rated current
