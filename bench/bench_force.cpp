@@ -100,6 +100,7 @@
 #include "config/robot_loader.hpp"
 #include "log/log_v1.hpp"
 #include "tools/ffmodel/commands.hpp"
+#include "tools/ffmodel/lab/predict.hpp"
 
 #include <chrono>
 #include <cmath>
@@ -467,6 +468,12 @@ constexpr int kIdSpeedCount = 9;          // log-spaced 0.005 .. 1 rad/s (ratio 
 constexpr double kIdSpeedMin_rad_s = 0.005, kIdSpeedMax_rad_s = 1.0;
 constexpr double kIdLegMinS = 4.0;
 constexpr double kIdAccel_rad_s2 = 4.0;   // 1 rad/s reached within 0.125 rad
+constexpr double kIdRestThreshold_rad_s = 0.8 * kIdSpeedMin_rad_s;
+std::string fmt_g(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", x);
+  return buf;
+}
 struct IdentificationMotion {
   std::vector<model::ConstantVelocitySteps> legs;  // one per speed
   double total_s = 0.0;
@@ -520,7 +527,10 @@ void write_identification_log(const Bench& b, double seconds, const std::string&
   cols.joints = n;
   cols.effort_kind = log::EffortKind::current_A;
   cols.temp = true;
-  log::LogWriter w(f, cols, {{"rate_hz", "1000"}});
+  // The run's rest threshold for the lab (lab/predict.hpp kRestThresholdMetaKey): below the
+  // slowest commanded speed, 40 x above the velocity noise; the default rule (1 % of the speed
+  // limit: J1 31 mrad/s, J4-J6 79 mrad/s) would leave the creeping speeds unscored.
+  log::LogWriter w(f, cols, {{"rate_hz", "1000"}, {ffmodel::lablib::kRestThresholdMetaKey, fmt_g(kIdRestThreshold_rad_s)}});
   const double wc = 2 * kPi * 15.0, kp = wc * wc, kd = 2 * wc;
   const int warm = 1000, cycles = static_cast<int>(seconds / kDt);
   for (int k = 0; k < warm + cycles; ++k) {

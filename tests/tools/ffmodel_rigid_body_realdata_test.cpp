@@ -100,6 +100,12 @@ TEST(RigidBodyRealData, panda_negative_inertia_comes_from_the_noisy_acceleration
       EXPECT_GT((*j)["joints"][i]["friction"]["effective_inertia_min_kg_m2"].get<double>(), 0.0) << "joint " << i + 1;
   }
   EXPECT_GT(std::abs(raw_j), 2.0 * std::abs(lp_j)) << "J1-J4: the low-passed acceleration removes most of it";
+  // identify warns of each negative j of the raw difference with the bounds table's reason (the
+  // noise's bias), and of none with the low-passed ddq (whose j are not judged by that row).
+  ASSERT_TRUE(raw["warnings"].is_array());
+  EXPECT_EQ(raw["warnings"].size(), 7u) << raw["warnings"].dump();
+  for (const auto& w : raw["warnings"]) EXPECT_NE(w.get<std::string>().find("the noise's bias"), std::string::npos) << w;
+  EXPECT_TRUE(lp["warnings"].empty()) << lp["warnings"].dump();
   EXPECT_LT(plain["rmse_sum_ratio"].get<double>() - lp["rmse_sum_ratio"].get<double>(), 0.01)
       << "with the low-passed ddq the inertia terms explain little";
   EXPECT_TRUE(lp["physically_consistent"].get<bool>());

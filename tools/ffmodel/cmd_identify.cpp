@@ -5,6 +5,8 @@
 #include "tools/ffmodel/config_write.hpp"
 #include "tools/ffmodel/engine.hpp"
 #include "tools/ffmodel/kt_calibration.hpp"
+#include "tools/ffmodel/lab/differentiate.hpp"
+#include "tools/ffmodel/lab/plausibility.hpp"
 #include "tools/ffmodel/lab/rigid_body.hpp"
 #include "tools/ffmodel/output.hpp"
 
@@ -337,6 +339,22 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
     rf.push_back(score_joint(val_log, pf, j).moving.rmse);
   }
   const double sb = std::accumulate(rb.begin(), rb.end(), 0.0), sa = std::accumulate(ra.begin(), ra.end(), 0.0);
+  // --inertia on a raw-difference ddq (--ddq-filter off): a negative j is the errors-in-variables
+  // bias of the noisy ddq (docs/lab-effects.md "Acceleration from a log"), not a finding; the
+  // bounds table's row says so (lab/plausibility.hpp, PlausibilityContext::ddq_raw_difference).
+  std::vector<std::string> warnings;
+  if (o.inertia)
+    for (int jn = 0; jn < n; ++jn) {
+      lablib::PlausibilityContext pc;
+      pc.ddq_raw_difference = lab::ddq_derived_unfiltered(fit_log, jn);
+      pc.inertia_min_kg_m2 = pc.inertia_mean_kg_m2 = std::numeric_limits<double>::infinity();  // the fit's own bounds
+      const double jv = fit.friction[static_cast<std::size_t>(jn)].inertia_kg_m2;
+      const lablib::Plausibility bound = lablib::judge("inertia", {{"j_kg_m2", jv}}, pc);
+      if (!bound.ok)
+        warnings.push_back(fmt("J%d: the fitted inertia j %+.4g kg m^2 breaks the bound \"%s\" (rerun with --ddq-filter auto)",
+                               jn + 1, jv, bound.bound.c_str()));
+    }
+  for (const auto& w : warnings) std::cerr << "warning: " << w << "\n";
   const std::string unit(log::effort_unit(val_log.effort_kind));
   const std::string rev = record_revision(history_dir(a, out), command_line(argc, argv), config, out,
                                           fit_log.file, unit, rb, ra);
@@ -383,6 +401,7 @@ int identify_rigid_body_command(int argc, char** argv, int first) {
                   {"rmse_after", num(ra[ju])}, {"rmse_unconstrained", num(rl[ju])}, {"rmse_fitted_model", num(rf[ju])}, {"friction", fr}});
   }
   j["joints"] = js;
+  j["warnings"] = warnings;
   j["rmse_sum_before"] = num(sb);
   j["rmse_sum_after"] = num(sa);
   j["rmse_sum_ratio"] = num(sa / sb);

@@ -66,6 +66,9 @@ FitValidationLogs fit_validation_logs(const Args& a, const model::Model& m, cons
   const bool keep_ddq = log_file_has_ddq(full.file);
   out.fit = slice_log(full, 0, cut, keep_ddq, options.ddq_filter());
   out.validation = slice_log(full, cut, full.rows, keep_ddq, options.ddq_filter());
+  // The log's own rest threshold (predict.hpp) holds for both parts.
+  if (const auto it = full.meta.find(lablib::kRestThresholdMetaKey); it != full.meta.end())
+    for (log::Log* part : {&out.fit, &out.validation}) part->meta[it->first] = it->second;
   out.described = fmt("time split: rows 1-%zu fitted (%.0f %%), rows %zu-%zu validate", cut, 100 * (1 - f), cut + 1, full.rows);
   return out;
 }

@@ -18,6 +18,10 @@ using namespace detail;
 constexpr double kNegInf = -std::numeric_limits<double>::infinity();
 // Long logs: add's shape search uses every k-th row so that at most this many remain.
 constexpr std::size_t kAddShapeMaxRows = 60000;  // == kDiagnoseMaxRows
+// refit_friction's claim (nested CV over up to ~170 Stribeck shapes, proposed each round for
+// every joint with effects) on every k-th row so that at most this many remain; the chosen
+// shape is then fitted on every row.
+constexpr std::size_t kRefitShapeMaxRows = 20000;
 // An existing friction term is re-fitted with a new effect when one of the effect's columns
 // has at least this |cosine| with the term's column over the moving rows.
 constexpr double kBaseRefitMinCosine = 0.3;
@@ -419,7 +423,7 @@ Result<AddResult> refit_friction(const model::Model& m, const log::Log& lg, int 
     const std::vector<double> lower = lower_bounds(v, stribeck_refit ? std::vector<double>{0.0} : std::vector<double>{});
     // Held-out explained (5 interleaved folds, nested over the shapes) on every stride-th row.
     JointView sv = v;
-    sv.stride = std::max<std::size_t>(1, (lg.rows + kAddShapeMaxRows - 1) / kAddShapeMaxRows);
+    sv.stride = std::max<std::size_t>(1, (lg.rows + kRefitShapeMaxRows - 1) / kRefitShapeMaxRows);
     // Interleaved folds: a re-fitted table must not be scored on speeds its training folds lack.
     const auto before = fold_accumulators(sv, 0, nullptr, false, nullptr, true);
     if (max_fold_rows(before) == 0) invalid_input(fmt("joint %d: no moving samples in the log", j + 1));

@@ -115,6 +115,15 @@ double rest_threshold_rad_s(const model::Model& m, int joint) {
   return std::max(kRestMinRadS, kRestSpeedFraction * m.joint(joint).speed_max_rad_s);
 }
 
+double rest_threshold_rad_s(const model::Model& m, const log::Log& lg, int joint) {
+  if (!lg.meta.count(kRestThresholdMetaKey)) return rest_threshold_rad_s(m, joint);
+  const double v = lg.meta_number(kRestThresholdMetaKey);
+  if (!(v > 0.0) || !std::isfinite(v))
+    invalid_input(std::string("log meta '") + kRestThresholdMetaKey + "' must be a speed > 0 in rad/s, got '" +
+                  lg.meta.at(kRestThresholdMetaKey) + "'");
+  return v;
+}
+
 double effort_per_Nm(const model::Model& m, int joint, log::EffortKind kind) {
   return kind == log::EffortKind::current_A ? 1.0 / m.friction(joint).kt_effective_Nm_per_A() : 1.0;
 }
@@ -270,7 +279,7 @@ Result<Prediction> predict(const model::Model& m, const log::Log& lg) {
   p.moving.resize(u(n));
   p.rest_threshold_rad_s.resize(u(n));
   p.excluded_at_rest.assign(u(n), 0);
-  for (int j = 0; j < n; ++j) p.rest_threshold_rad_s[u(j)] = rest_threshold_rad_s(m, j);
+  for (int j = 0; j < n; ++j) p.rest_threshold_rad_s[u(j)] = rest_threshold_rad_s(m, lg, j);
   lab::parallel_for(u(n), [&](std::size_t ju) {
     p.tau_rb_Nm[ju] = log::populated_vector<double>(rows);
     if (need_load) p.load_Nm[ju] = log::populated_vector<double>(rows);

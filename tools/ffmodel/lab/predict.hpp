@@ -13,7 +13,8 @@
 // temperature (the lab looks at the physics, whatever the controller's temperature source).
 //
 // Rest exclusion (friction is indeterminate at rest, anywhere within +-breakaway): samples
-// with |dq| < rest_threshold = max(0.01 rad/s, 1 % of the joint's speed limit) are not scored
+// with |dq| < rest_threshold = max(0.01 rad/s, 1 % of the joint's speed limit) (or the log's
+// own, kRestThresholdMetaKey below) are not scored
 // (rmse, bins by velocity, whiteness, diagnose, fits) and their count is reported
 // ("excluded_at_rest"). "rmse_all" is over every sample. Not RT.
 #pragma once
@@ -50,6 +51,11 @@ inline constexpr double kMinTempC = -60.0, kMaxTempC = 250.0;
 inline constexpr double kMaxAbsEffort = 1e5;         // A or Nm
 
 double rest_threshold_rad_s(const model::Model& m, int joint);
+// A log may state its own rest threshold (a friction-identification run with creeping speeds
+// below the default rule: "# ffmodel.rest_threshold_rad_s: 0.004", below its slowest commanded
+// speed and above its velocity noise); it then replaces the rule for every joint of that log.
+inline constexpr const char* kRestThresholdMetaKey = "ffmodel.rest_threshold_rad_s";
+double rest_threshold_rad_s(const model::Model& m, const log::Log& lg, int joint);
 
 // Effort units per Nm of joint torque for joint j of a log: 1 / (Kt kt_ratio) for current
 // logs, 1 for torque logs.
