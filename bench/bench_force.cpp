@@ -35,60 +35,54 @@
 // its band (and per joint). Error budget of the momentum observer per joint (kParts below).
 // Lab refit (the engineer's answer to a 10 %-wrong friction model, a separate "+refit" table so
 // that the config-model row stays the thesis comparison): a free-motion identification run on
-// the truth plant (constant speeds 0.02..0.4 rad/s both ways on every joint, 15 Hz computed
-// torque, measured signals only, other noise seed), then `ffmodel fit`, `ffmodel identify`,
-// `ffmodel fit` on it in process; the estimators and the controller then use the written config.
+// the truth plant (a friction-identification run: every joint at 9 constant speeds 0.005..1 rad/s,
+// log-spaced, both ways, at least 4 s of travel per leg at the creeping ones; 15 Hz computed
+// torque, measured signals only, other noise seed; the log states its rest threshold, 4 mrad/s,
+// so that the lab scores the creeping speeds: lab/predict.hpp kRestThresholdMetaKey), then
+// `ffmodel fit`, `ffmodel identify`, `ffmodel fit` on it in process; the estimators and the
+// controller then use the written config.
 //
-// Measured (2-core shared machine, 2026-12-18, `build/bench/bench_force`, 600 s free playback;
-// the run takes about 2 min):
+// Measured (2-core shared machine, load ~4, 2026-12-18, `build/bench/bench_force`, 600 s free
+// playback; the run takes 50 s, of which the identification run and the lab 21 s):
 //                       momentum observer Fx/Fy/Fz, Mx/My/Mz %          thesis Fx/Fy/Fz
 //   static              52/52/50, 62/46/47     (zero estimate 52)       46/45/26
 //   sinusoidal          48/88/39, 31/100/35    (zero 55/55/55)          7/80/34
 //   step                73/70/73, 40/59/37     (zero 74)                7/61/29
-//   sinusoidal +refit   8.2/34.8/9.8, 16.4/20.3/22.9
-//   approach +refit     6.9/14.5/8.7, 29.6/39.2/37.5
-//   band coverage (free, every joint)   86.8 % config model, 99.73 % after the refit
+//   sinusoidal +refit   7.3/7.9/5.0, 12.1/14.8/12.7   (every target met)
+//   approach +refit     10.8/13.2/8.8, 27.7/43.7/39.7
+//   band coverage (free, every joint)   86.8 % config model, 100.00 % after the refit
 //   20 N approach detected after 5 ms (config model: 12 624 false detections in 600 s) and
-//   11 ms after the refit (0 false detections in 600 s); the held step is never detected.
+//   10 ms after the refit (0 false detections in 600 s); the held step is never detected.
 //   With --sign measured (the estimator before the commanded sign): sinusoidal 82/174/86,
 //   coverage 62 %. Held cases: J1-J3 stuck 100 % of the time, the largest true external
 //   torque (28.9/45.7/19.2 Nm) below the breakaway (86.1/61.7/31.4 Nm): the force goes into
 //   static friction, the motor current does not change, and no motor-side estimator can see it
 //   (their score equals the zero estimate's). README "Force estimation" has the full table.
 //
-// Why sinusoidal +refit misses on Fy, My, Mz (the "(target ..: ...)" note printed next to each
-// momentum-observer figure above its target, from the axis attribution and the error budget;
-// same run). Not the estimator's mapping, sign or lag: the condition number of J is 8.3..9.5
-// (no damping, the DLS schedule starts at 200; with n = 6 and J full rank the weighted or
-// unweighted least squares are the same exact J^-T, so joint weighting cannot change these
-// figures), the sign part of the budget is 0.19 Nm on J1, the observer lag 0.39 Nm. It is the
-// refitted friction model of the joints that carry the axis, in free motion as in contact
-// (J1 3.41 Nm RMS in free motion, 3.55 Nm with the push):
-//   Fy   range 10 N, RMSE 3.48 N, of which J1's torque error alone 3.35 N. At this pose J1 (base
-//        yaw, lever ~1.05 m) carries Fy (J2, J3 add 0.42 N each): the 10 N push puts 10.5 Nm on J1,
-//        inside J1's own RMS band 16.7 Nm (15 % of a 67 Nm Coulomb + Stribeck). J1's error is
-//        its sliding friction (3.28 Nm of 3.55; 1.23 Nm without it), in its Stribeck region
-//        |v| < 0.03 rad/s, which the sinusoid crosses at every reversal: the lab's first `fit`
-//        fitted J1's Stribeck (29.1 Nm, vs 31 mrad/s, exponent 2.5) on the config's 62.4 Nm
-//        Coulomb, `identify` then corrected the Coulomb to 67.4 Nm (the truth's 62.4 x 1.08) and
-//        the last `fit` adds effects, never refits one: at 12 mrad/s the model reads 93.9 Nm,
-//        the truth 83.3 Nm (18.7 Nm Stribeck, exponent 2), 10.6 Nm high. The identification run
-//        has one speed (0.02 rad/s) below the Stribeck velocity. (--refit identify,fit finds no
-//        Stribeck on J1 at all: Fy 49.7 %.)
-//   Mz   range 2.35 Nm, RMSE 0.54 Nm: J6 0.31, J4 0.29, J1 0.26 Nm. J6 carries no external
-//        torque in this contact (the force acts on the flange axis) but is at rest 36 % of the
-//        run: the truth's breakaway (1.9 Nm, Stribeck 0.45 Nm) exceeds the refitted Coulomb
-//        (1.43 Nm, no Stribeck found), so at each reversal J6 sticks until the controller's PD
-//        torque breaks it free, and that PD torque reads as external (0.19 Nm RMS, all stiction,
-//        within its band 1.1 Nm RMS).
-//   My   range 1.46 Nm (the smallest: r x F with r = 0.15 m), RMSE 0.30 Nm, of which J3 0.28:
-//        J3's sliding friction after the refit (0.84 Nm RMS, 0.66 without it), the push loads J3
-//        with 1.4 Nm against its 9.0 Nm band. With --refit identify,fit: My 12.2 %.
-//   Proof by experiment (a plant file with a truth friction equal to the config's on the given
-//   joints: friction_scale 1.0, no Stribeck; all else as mismatch.yaml): J1 exact: Fy 7.8 %,
-//   Mz 18.1 %; J1, J4, J6 exact: Fy 6.2 %, Mx 10.7 %, Mz 11.3 %, My 20.8 % (J3 unchanged).
-//   What would fix it is the lab's, not the estimator's: an identification run with creeping
-//   speeds on J1, and a fit that refits an effect after `identify` moved the Coulomb.
+// The lab refit before (identification speeds 0.02..0.4 rad/s, the default rest threshold
+// max(0.01 rad/s, 1 % of the speed limit): J1 31 mrad/s, J4-J6 79 mrad/s) gave sinusoidal
+// +refit 8.2/34.0/9.8, 16.2/20.3/22.7: J1's Stribeck (truth 18.7 Nm, vs 30 mrad/s) was seen only
+// above 31 mrad/s, J4's and J6's (vs 40, 50 mrad/s) not at all. The first `fit` then fitted
+// J1's Stribeck on the config's 62.4 Nm Coulomb (29.1 Nm, vs 31 mrad/s, exponent 2.5),
+// `identify` corrected the Coulomb to 67.4 Nm, and `fit` could not re-fit the extra (at
+// 12 mrad/s 10.6 Nm too high: Fy). Two changes: `fit` re-fits a joint's existing friction
+// (refit_friction, lab/add.hpp, docs/lab-effects.md "The loop"; test
+// HiddenEffectFit.refit_stribeck_fitted_on_a_wrong_coulomb), and the identification run above.
+// With the speeds 0.005..1 rad/s but the default rest threshold: 4.8/25.0/4.6, 15.9/11.5/20.2
+// (J1's Stribeck fitted 8.5 Nm, vs 37 mrad/s: below 31 mrad/s unscored). With the run's own
+// threshold (the figures above) the first `fit` finds the truth's Stribeck terms directly: J1
+// 18.6 Nm, vs 31 mrad/s, exponent 2 (truth 18.7, 30, 2); J4 0.68 Nm, vs 37 mrad/s (0.67, 40);
+// J6 0.47 Nm, vs 54 mrad/s (0.45, 50); refit_friction then finds nothing to re-fit (held-out
+// explained <= 0.008 on every joint).
+//
+// Why approach +refit misses (the "(target ..: ...)" note printed next to each figure): not the
+// friction model. Fx, Fy: J2's error 3.18 Nm RMS, of which the observer's lag 2.73 Nm (1.52 Nm
+// without it) and the dynamics 1.43 Nm (links 2 % heavier; the lab keeps a 0.24 kg payload, the
+// rigid body is refused on validation); its sliding friction part is 0.06 Nm. (With the old
+// refit Fx was 6.9 % with J2 at 2.93 Nm RMS: its tau_m, dynamics and sliding parts, 2.98, 3.64
+// and 1.55 Nm alone, then partly cancelled the lag.) Mx, Mz: J4 (1.27 Nm, of which 1.20 Nm stiction: stuck 42 % of the run); My: J5 (1.55 Nm,
+// 1.48 Nm stiction, stuck 31 %): at rest the joint's friction is anywhere within +-breakaway,
+// and the push (3.4 / 3.1 Nm) is of the size of the joints' bands (2.0 / 2.1 Nm RMS).
 #include "config/plant_loader.hpp"
 #include "model/compensation.hpp"
 #include "model/external_torque.hpp"
