@@ -828,6 +828,30 @@ TEST(LabBounds, stribeck_beyond_the_bounds_is_rejected_with_the_bound) {
   EXPECT_NE(r.error().message.find("<= 3 x fc"), std::string::npos) << r.error().message;
 }
 
+// A log may state its own rest threshold (lab/predict.hpp kRestThresholdMetaKey: a
+// friction-identification run with creeping speeds): every joint's threshold is then the log's,
+// its rows above it scored; a value that is not a speed > 0 is an error naming the key.
+TEST(LabRest, a_log_states_its_rest_threshold) {
+  const model::Model m = testing::build(testing::industrial_description());
+  testing::SimOptions so;
+  so.current_noise_A = noise_for(m);
+  so.duration_s = 12.0;
+  log::Log lg = testing::simulate(m, m, cv_steps({0}, 0.05, {0.02, 0.008}, 1.0, so.duration_s), so);
+  const auto p0 = ffmodel::lablib::predict(m, lg);
+  ASSERT_TRUE(p0.ok()) << p0.error().message;
+  EXPECT_DOUBLE_EQ(p0.value().rest_threshold_rad_s[0], ffmodel::lablib::rest_threshold_rad_s(m, 0));
+  EXPECT_EQ(p0.value().excluded_at_rest[0], lg.rows) << "0.02 rad/s is below J1's default 31 mrad/s";
+  lg.meta[ffmodel::lablib::kRestThresholdMetaKey] = "0.004";
+  const auto p1 = ffmodel::lablib::predict(m, lg);
+  ASSERT_TRUE(p1.ok()) << p1.error().message;
+  for (int j = 0; j < 6; ++j) EXPECT_DOUBLE_EQ(p1.value().rest_threshold_rad_s[static_cast<std::size_t>(j)], 0.004);
+  EXPECT_LT(p1.value().excluded_at_rest[0], lg.rows / 2) << "the creeping speeds are scored";
+  lg.meta[ffmodel::lablib::kRestThresholdMetaKey] = "-1";
+  const auto p2 = ffmodel::lablib::predict(m, lg);
+  ASSERT_FALSE(p2.ok());
+  EXPECT_NE(p2.error().message.find(ffmodel::lablib::kRestThresholdMetaKey), std::string::npos) << p2.error().message;
+}
+
 TEST(HiddenEffect, null_case_is_at_noise_floor_everywhere) { run_effect("none"); }
 TEST(HiddenEffect, stribeck) { run_effect("stribeck"); }
 TEST(HiddenEffect, velocity_poly) { run_effect("velocity_poly"); }
