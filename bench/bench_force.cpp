@@ -42,8 +42,9 @@
 // `ffmodel fit`, `ffmodel identify`, `ffmodel fit` on it in process; the estimators and the
 // controller then use the written config.
 //
-// Measured (2-core shared machine, load ~4, 2026-12-18, `build/bench/bench_force`, 600 s free
-// playback; the run takes 50 s, of which the identification run and the lab 21 s):
+// Measured (2-core shared machine, 2026-12-18, `build/bench/bench_force`, 600 s free playback;
+// the run takes 37-50 s with the machine's load, of which the identification run and the lab
+// 13-21 s, "figure refit_wall_s"; 25 s before the creeping speeds were scored):
 //                       momentum observer Fx/Fy/Fz, Mx/My/Mz %          thesis Fx/Fy/Fz
 //   static              52/52/50, 62/46/47     (zero estimate 52)       46/45/26
 //   sinusoidal          48/88/39, 31/100/35    (zero 55/55/55)          7/80/34
