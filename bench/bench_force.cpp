@@ -35,63 +35,58 @@
 // its band (and per joint). Error budget of the momentum observer per joint (kParts below).
 // Lab refit (the engineer's answer to a 10 %-wrong friction model, a separate "+refit" table so
 // that the config-model row stays the thesis comparison): a free-motion identification run on
-// the truth plant (constant speeds 0.02..0.4 rad/s both ways on every joint, 15 Hz computed
-// torque, measured signals only, other noise seed), then `ffmodel fit`, `ffmodel identify`,
-// `ffmodel fit` on it in process; the estimators and the controller then use the written config.
+// the truth plant (a friction-identification run: every joint at 9 constant speeds 0.005..1 rad/s,
+// log-spaced, both ways, at least 4 s of travel per leg at the creeping ones; 15 Hz computed
+// torque, measured signals only, other noise seed; the log states its rest threshold, 4 mrad/s,
+// so that the lab scores the creeping speeds: lab/predict.hpp kRestThresholdMetaKey), then
+// `ffmodel fit`, `ffmodel identify`, `ffmodel fit` on it in process; the estimators and the
+// controller then use the written config.
 //
 // Measured (2-core shared machine, 2026-12-18, `build/bench/bench_force`, 600 s free playback;
-// the run takes about 2 min):
+// the run takes 37-50 s with the machine's load, of which the identification run and the lab
+// 13-21 s, "figure refit_wall_s"; 25 s before the creeping speeds were scored):
 //                       momentum observer Fx/Fy/Fz, Mx/My/Mz %          thesis Fx/Fy/Fz
 //   static              52/52/50, 62/46/47     (zero estimate 52)       46/45/26
 //   sinusoidal          48/88/39, 31/100/35    (zero 55/55/55)          7/80/34
 //   step                73/70/73, 40/59/37     (zero 74)                7/61/29
-//   sinusoidal +refit   8.2/34.8/9.8, 16.4/20.3/22.9
-//   approach +refit     6.9/14.5/8.7, 29.6/39.2/37.5
-//   band coverage (free, every joint)   86.8 % config model, 99.73 % after the refit
+//   sinusoidal +refit   7.3/7.9/5.0, 12.1/14.8/12.7   (every target met)
+//   approach +refit     10.8/13.2/8.8, 27.7/43.7/39.7
+//   band coverage (free, every joint)   86.8 % config model, 100.00 % after the refit
 //   20 N approach detected (plain |F| > 20 N) after 5 ms (config model: 12 624 false
-//   detections in 600 s) and 11 ms after the refit (0 false detections in 600 s); on the
+//   detections in 600 s) and 10 ms after the refit (0 false detections in 600 s); on the
 //   detection residual (mo-detect, K_c 150 1/s, what the daemon judges) 2 ms (30 104 false)
-//   and 4 ms after the refit (0 false in 600 s; its band covers 97.6 %). The band-aware
-//   detector (CD2) cannot see 20 N in motion (band about 34 N); the held step is never detected.
+//   and 4 ms after the refit (0 false in 600 s). The band-aware detector (CD2) cannot see 20 N
+//   in motion (band about 34 N); the held step is never detected.
 //   With --sign measured (the estimator before the commanded sign): sinusoidal 82/174/86,
 //   coverage 62 %. Held cases: J1-J3 stuck 100 % of the time, the largest true external
 //   torque (28.9/45.7/19.2 Nm) below the breakaway (86.1/61.7/31.4 Nm): the force goes into
 //   static friction, the motor current does not change, and no motor-side estimator can see it
 //   (their score equals the zero estimate's). README "Force estimation" has the full table.
 //
-// Why sinusoidal +refit misses on Fy, My, Mz (the "(target ..: ...)" note printed next to each
-// momentum-observer figure above its target, from the axis attribution and the error budget;
-// same run). Not the estimator's mapping, sign or lag: the condition number of J is 8.3..9.5
-// (no damping, the DLS schedule starts at 200; with n = 6 and J full rank the weighted or
-// unweighted least squares are the same exact J^-T, so joint weighting cannot change these
-// figures), the sign part of the budget is 0.19 Nm on J1, the observer lag 0.39 Nm. It is the
-// refitted friction model of the joints that carry the axis, in free motion as in contact
-// (J1 3.41 Nm RMS in free motion, 3.55 Nm with the push):
-//   Fy   range 10 N, RMSE 3.48 N, of which J1's torque error alone 3.35 N. At this pose J1 (base
-//        yaw, lever ~1.05 m) carries Fy (J2, J3 add 0.42 N each): the 10 N push puts 10.5 Nm on J1,
-//        inside J1's own RMS band 16.7 Nm (15 % of a 67 Nm Coulomb + Stribeck). J1's error is
-//        its sliding friction (3.28 Nm of 3.55; 1.23 Nm without it), in its Stribeck region
-//        |v| < 0.03 rad/s, which the sinusoid crosses at every reversal: the lab's first `fit`
-//        fitted J1's Stribeck (29.1 Nm, vs 31 mrad/s, exponent 2.5) on the config's 62.4 Nm
-//        Coulomb, `identify` then corrected the Coulomb to 67.4 Nm (the truth's 62.4 x 1.08) and
-//        the last `fit` adds effects, never refits one: at 12 mrad/s the model reads 93.9 Nm,
-//        the truth 83.3 Nm (18.7 Nm Stribeck, exponent 2), 10.6 Nm high. The identification run
-//        has one speed (0.02 rad/s) below the Stribeck velocity. (--refit identify,fit finds no
-//        Stribeck on J1 at all: Fy 49.7 %.)
-//   Mz   range 2.35 Nm, RMSE 0.54 Nm: J6 0.31, J4 0.29, J1 0.26 Nm. J6 carries no external
-//        torque in this contact (the force acts on the flange axis) but is at rest 36 % of the
-//        run: the truth's breakaway (1.9 Nm, Stribeck 0.45 Nm) exceeds the refitted Coulomb
-//        (1.43 Nm, no Stribeck found), so at each reversal J6 sticks until the controller's PD
-//        torque breaks it free, and that PD torque reads as external (0.19 Nm RMS, all stiction,
-//        within its band 1.1 Nm RMS).
-//   My   range 1.46 Nm (the smallest: r x F with r = 0.15 m), RMSE 0.30 Nm, of which J3 0.28:
-//        J3's sliding friction after the refit (0.84 Nm RMS, 0.66 without it), the push loads J3
-//        with 1.4 Nm against its 9.0 Nm band. With --refit identify,fit: My 12.2 %.
-//   Proof by experiment (a plant file with a truth friction equal to the config's on the given
-//   joints: friction_scale 1.0, no Stribeck; all else as mismatch.yaml): J1 exact: Fy 7.8 %,
-//   Mz 18.1 %; J1, J4, J6 exact: Fy 6.2 %, Mx 10.7 %, Mz 11.3 %, My 20.8 % (J3 unchanged).
-//   What would fix it is the lab's, not the estimator's: an identification run with creeping
-//   speeds on J1, and a fit that refits an effect after `identify` moved the Coulomb.
+// The lab refit before (identification speeds 0.02..0.4 rad/s, the default rest threshold
+// max(0.01 rad/s, 1 % of the speed limit): J1 31 mrad/s, J4-J6 79 mrad/s) gave sinusoidal
+// +refit 8.2/34.0/9.8, 16.2/20.3/22.7: J1's Stribeck (truth 18.7 Nm, vs 30 mrad/s) was seen only
+// above 31 mrad/s, J4's and J6's (vs 40, 50 mrad/s) not at all. The first `fit` then fitted
+// J1's Stribeck on the config's 62.4 Nm Coulomb (29.1 Nm, vs 31 mrad/s, exponent 2.5),
+// `identify` corrected the Coulomb to 67.4 Nm, and `fit` could not re-fit the extra (at
+// 12 mrad/s 10.6 Nm too high: Fy). Two changes: `fit` re-fits a joint's existing friction
+// (refit_friction, lab/add.hpp, docs/lab-effects.md "The loop"; test
+// HiddenEffectFit.refit_stribeck_fitted_on_a_wrong_coulomb), and the identification run above.
+// With the speeds 0.005..1 rad/s but the default rest threshold: 4.8/25.0/4.6, 15.9/11.5/20.2
+// (J1's Stribeck fitted 8.5 Nm, vs 37 mrad/s: below 31 mrad/s unscored). With the run's own
+// threshold (the figures above) the first `fit` finds the truth's Stribeck terms directly: J1
+// 18.6 Nm, vs 31 mrad/s, exponent 2 (truth 18.7, 30, 2); J4 0.68 Nm, vs 37 mrad/s (0.67, 40);
+// J6 0.47 Nm, vs 54 mrad/s (0.45, 50); refit_friction then finds nothing to re-fit (held-out
+// explained <= 0.008 on every joint).
+//
+// Why approach +refit misses (the "(target ..: ...)" note printed next to each figure): not the
+// friction model. Fx, Fy: J2's error 3.18 Nm RMS, of which the observer's lag 2.73 Nm (1.52 Nm
+// without it) and the dynamics 1.43 Nm (links 2 % heavier; the lab keeps a 0.24 kg payload, the
+// rigid body is refused on validation); its sliding friction part is 0.06 Nm. (With the old
+// refit Fx was 6.9 % with J2 at 2.93 Nm RMS: its tau_m, dynamics and sliding parts, 2.98, 3.64
+// and 1.55 Nm alone, then partly cancelled the lag.) Mx, Mz: J4 (1.27 Nm, of which 1.20 Nm stiction: stuck 42 % of the run); My: J5 (1.55 Nm,
+// 1.48 Nm stiction, stuck 31 %): at rest the joint's friction is anywhere within +-breakaway,
+// and the push (3.4 / 3.1 Nm) is of the size of the joints' bands (2.0 / 2.1 Nm RMS).
 #include "config/plant_loader.hpp"
 #include "model/compensation.hpp"
 #include "model/external_torque.hpp"
@@ -103,6 +98,7 @@
 #include "config/robot_loader.hpp"
 #include "log/log_v1.hpp"
 #include "tools/ffmodel/commands.hpp"
+#include "tools/ffmodel/lab/predict.hpp"
 
 #include <chrono>
 #include <cmath>
@@ -463,27 +459,60 @@ Vec6 score(const std::vector<Vec6>& truth, const std::vector<Vec6>& est) {
 
 double pct(long a, long b) { return 100.0 * static_cast<double>(a) / static_cast<double>(std::max(1L, b)); }
 
+// A friction-identification run of one joint (paper 000 Fig. 4, model::ConstantVelocitySteps):
+// each speed of kIdSpeeds both ways from lo, over the joint's stroke at the fast speeds and over
+// at least kIdLegMinS seconds of travel at the creeping ones (a short stroke: 0.02 rad at
+// 5 mrad/s), every leg starting and ending at rest at lo.
+constexpr int kIdSpeedCount = 9;          // log-spaced 0.005 .. 1 rad/s (ratio 1.94)
+constexpr double kIdSpeedMin_rad_s = 0.005, kIdSpeedMax_rad_s = 1.0;
+constexpr double kIdLegMinS = 4.0;
+constexpr double kIdAccel_rad_s2 = 4.0;   // 1 rad/s reached within 0.125 rad
+constexpr double kIdRestThreshold_rad_s = 0.8 * kIdSpeedMin_rad_s;
+std::string fmt_g(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", x);
+  return buf;
+}
+struct IdentificationMotion {
+  std::vector<model::ConstantVelocitySteps> legs;  // one per speed
+  double total_s = 0.0;
+  IdentificationMotion(double lo, double hi) {
+    for (int k = 0; k < kIdSpeedCount; ++k) {
+      const double v = kIdSpeedMin_rad_s * std::pow(kIdSpeedMax_rad_s / kIdSpeedMin_rad_s, k / (kIdSpeedCount - 1.0));
+      const double stroke = std::min(hi - lo, v * kIdLegMinS + v * v / kIdAccel_rad_s2);
+      legs.emplace_back(lo, lo + stroke, std::vector<double>{v}, kIdAccel_rad_s2);
+      total_s += legs.back().duration_s();
+    }
+  }
+  model::MotionSample sample(double t) const {
+    t = std::fmod(t, total_s);
+    for (const auto& l : legs) {
+      if (t < l.duration_s()) return l.sample(t);
+      t -= l.duration_s();
+    }
+    return legs.back().sample(legs.back().duration_s());
+  }
+};
+
 // The identification run of the lab refit: free motion (no contact) of every joint at
-// constant speeds 0.02..0.4 rad/s both ways (paper 000 Fig. 4, model::ConstantVelocitySteps), on
-// the truth plant, controlled by a stiffer computed torque on the model (15 Hz), logged as log v1
-// from the measurements only (q, dq, current, temperature; ddq left to the lab's differentiation).
+// constant speeds 0.005..1 rad/s, log-spaced, both ways (IdentificationMotion), on the truth
+// plant, controlled by a stiffer computed torque on the model (15 Hz), logged as log v1 from the
+// measurements only (q, dq, current, temperature; ddq left to the lab's differentiation).
 void write_identification_log(const Bench& b, double seconds, const std::string& path) {
   const model::Model& m = b.m;
   const int n = m.joints();
   model::PlantOptions o = b.opt;
   o.seed = b.opt.seed + 1000;  // other noise than the scored runs
   model::PlantSim plant(b.truth, o);
-  const std::vector<double> speeds = {0.02, 0.05, 0.1, 0.2, 0.4};
   const double range[6] = {0.15, 0.15, 0.15, 0.3, 0.3, 0.4};
-  std::vector<model::ConstantVelocitySteps> steps;
-  for (int j = 0; j < n; ++j) steps.emplace_back(-range[j], range[j], speeds, 2.0);
+  std::vector<IdentificationMotion> steps;
+  for (int j = 0; j < n; ++j) steps.emplace_back(-range[j], range[j]);
   auto ref = [&](double t, VecJ& q, VecJ& dq, VecJ& ddq) {
     q = b.q0;
     dq = VecJ::Zero(n);
     ddq = VecJ::Zero(n);
     for (int j = 0; j < n; ++j) {
-      const auto& st = steps[static_cast<size_t>(j)];
-      const auto a = st.sample(std::fmod(t + 3.0 * j, st.duration_s()));  // joints out of phase
+      const auto a = steps[static_cast<size_t>(j)].sample(t + 3.0 * j);  // joints out of phase
       q[j] += a.q, dq[j] = a.dq, ddq[j] = a.ddq;
     }
   };
@@ -497,7 +526,10 @@ void write_identification_log(const Bench& b, double seconds, const std::string&
   cols.joints = n;
   cols.effort_kind = log::EffortKind::current_A;
   cols.temp = true;
-  log::LogWriter w(f, cols, {{"rate_hz", "1000"}});
+  // The run's rest threshold for the lab (lab/predict.hpp kRestThresholdMetaKey): below the
+  // slowest commanded speed, 40 x above the velocity noise; the default rule (1 % of the speed
+  // limit: J1 31 mrad/s, J4-J6 79 mrad/s) would leave the creeping speeds unscored.
+  log::LogWriter w(f, cols, {{"rate_hz", "1000"}, {ffmodel::lablib::kRestThresholdMetaKey, fmt_g(kIdRestThreshold_rad_s)}});
   const double wc = 2 * kPi * 15.0, kp = wc * wc, kd = 2 * wc;
   const int warm = 1000, cycles = static_cast<int>(seconds / kDt);
   for (int k = 0; k < warm + cycles; ++k) {
@@ -534,11 +566,14 @@ std::optional<model::Model> lab_refit(const Bench& b, const std::string& robot_f
   const fs::path tmp = fs::temp_directory_path() / ("ff_bench_force_" + std::to_string(::getpid()));
   fs::create_directories(tmp);
   const std::string log = (tmp / "identification.csv").string(), out = (tmp / "refit.yaml").string();
+  const auto t_start = std::chrono::steady_clock::now();
   write_identification_log(b, seconds, log);
   // The engineer's two steps: the friction tables (paper 000 II.D), then the lab's loop.
   std::vector<std::vector<std::string>> commands;
   std::string in = robot_file;
-  std::printf("\nlab refit: %.0f s identification run (free motion, truth plant, measured signals), then\n", seconds);
+  std::printf("\nlab refit: %.0f s identification run (free motion, truth plant, measured signals; every joint at %d "
+              "log-spaced constant speeds %g..%g rad/s both ways), then\n",
+              seconds, kIdSpeedCount, kIdSpeedMin_rad_s, kIdSpeedMax_rad_s);
   for (size_t k = 0; k < steps.size(); ++k) {
     const std::string o = k + 1 == steps.size() ? out : (tmp / ("step" + std::to_string(k) + ".yaml")).string();
     if (steps[k] == "identify")
@@ -573,6 +608,8 @@ std::optional<model::Model> lab_refit(const Bench& b, const std::string& robot_f
     if (!fitted) std::fprintf(stderr, "refit config: %s\n", err.c_str());
   }
   fs::remove_all(tmp);
+  std::printf("figure refit_wall_s: %.1f (identification run and the lab's commands)\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count());
   return fitted;
 }
 
