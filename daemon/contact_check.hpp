@@ -6,7 +6,7 @@
 //
 // Detection judges the momentum observer's detection residual, a faster lag (1/K_c, 150 1/s)
 // of the same estimate than the one shown (1/K, 50 1/s): a 60 N step while moving is then
-// confirmed in about 15 ms instead of 48 (docs/physics.md X7).
+// confirmed in 18 ms instead of 48 (docs/physics.md X7).
 // Every estimate carries a +- band (the friction uncertainty), so the true magnitude is at
 // least the estimate's minus its band. A contact is a lower bound beyond a threshold: what the
 // estimate can tell from friction, and so no detection from friction alone (the band's
