@@ -147,7 +147,9 @@ while (($(date +%s) < end)); do
   # enabling device and returns to hold), not a subshell.
   "$B/tools/ffctl/ffctl" --socket "$tmp/pendant.sock" teach >/dev/null 2>>"$tmp/teach.err" &
   teach=$!
-  sleep 0.5
+  # Teach starts after the gravity probe (up to 2 s of the arm weighing itself): the hand
+  # must not pull before, or the check refuses teach (daemon/gravity_check.hpp).
+  for _ in $(seq 100); do [[ $(mode) == teach ]] && break; sleep 0.1; done
   ffctl waypoint add >/dev/null || true
   for k in 0 1; do
     hand hand --offset "${offs[$(((rounds * 2 + k) % 4))]}" --stiffness 400 --damping 80 --max-force 150 || true
