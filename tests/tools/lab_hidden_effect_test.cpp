@@ -24,6 +24,7 @@
 #include <cstdio>
 #include <functional>
 #include <random>
+#include <utility>
 
 namespace ff {
 namespace {
@@ -592,19 +593,25 @@ void run_effect(const std::string& effect, int seeds = kSeeds) {
 // parameters, no other change kept, no kept change raises the validation rmse of any joint
 // (recomputed here from the models of the kept steps), and the validation rmse after fit
 // <= 1.3 x the true noise on every moving joint. The null case: nothing kept.
+// A case's simulated training log and a validation log of another noise seed of it.
+template <class C>
+std::pair<log::Log, log::Log> training_and_validation_logs(const C& c) {
+  log::Log lg = testing::simulate(c.truth, c.config, c.ref, c.sim);
+  if (const char* dump = std::getenv("FF_LAB_DUMP")) testing::write_log(lg, dump);
+  testing::SimOptions vo = c.sim;
+  vo.seed = c.sim.seed + 100000;
+  return {std::move(lg), testing::simulate(c.truth, c.config, c.ref, vo)};
+}
+
 Outcome run_fit_case(const Case& c) {
   Outcome o;
   auto fail = [&o](const std::string& s) {
     o.pass = false;
     o.why += (o.why.empty() ? "" : "; ") + s;
   };
-  const log::Log lg = testing::simulate(c.truth, c.config, c.ref, c.sim);
-  if (const char* dump = std::getenv("FF_LAB_DUMP")) testing::write_log(lg, dump);
-  testing::SimOptions vo = c.sim;
-  vo.seed = c.sim.seed + 100000;
-  const log::Log lv = testing::simulate(c.truth, c.config, c.ref, vo);
-  ffmodel::lablib::FitOptions fo;
-  const auto r = ffmodel::lablib::fit_model(c.config, lg, lv, fo);
+  const auto logs = training_and_validation_logs(c);
+  const log::Log &lg = logs.first, &lv = logs.second;  // lv: captured below
+  const auto r = ffmodel::lablib::fit_model(c.config, lg, lv);
   if (!r.ok()) {
     fail("fit: " + r.error().message);
     return o;
@@ -751,10 +758,7 @@ TEST(HiddenEffectFit, refit_stribeck_fitted_on_a_wrong_coulomb) {
   for (std::uint64_t seed = 1; seed <= 3; ++seed) {
     SCOPED_TRACE(seed);
     const RefitCase c = stale_stribeck_case(seed, true);
-    const log::Log lg = testing::simulate(c.truth, c.config, c.ref, c.sim);
-    testing::SimOptions vo = c.sim;
-    vo.seed = seed + 100000;
-    const log::Log lv = testing::simulate(c.truth, c.config, c.ref, vo);
+    const auto [lg, lv] = training_and_validation_logs(c);
     const auto r = ffmodel::lablib::fit_model(c.config, lg, lv);
     ASSERT_TRUE(r.ok()) << r.error().message;
     const auto& f = r.value();
@@ -780,10 +784,7 @@ TEST(HiddenEffectFit, refit_keeps_nothing_when_the_friction_is_right) {
   for (std::uint64_t seed = 1; seed <= 3; ++seed) {
     SCOPED_TRACE(seed);
     const RefitCase c = stale_stribeck_case(seed, false);
-    const log::Log lg = testing::simulate(c.truth, c.config, c.ref, c.sim);
-    testing::SimOptions vo = c.sim;
-    vo.seed = seed + 100000;
-    const log::Log lv = testing::simulate(c.truth, c.config, c.ref, vo);
+    const auto [lg, lv] = training_and_validation_logs(c);
     const auto r = ffmodel::lablib::fit_model(c.config, lg, lv);
     ASSERT_TRUE(r.ok()) << r.error().message;
     for (const auto& s : r.value().steps) ADD_FAILURE() << "kept " << (s.add ? s.add->effect : "rigid_body");

@@ -40,6 +40,21 @@ struct Trial {
   std::vector<int> friction_only;  // the change is in these joints' friction only (empty: anything)
 };
 
+// One add's result as a trial of `rev` on `before`.
+Trial trial_of(FitRevision rev, const model::Model& before, AddResult&& added, std::vector<int> friction_only) {
+  Trial t;
+  t.rev = std::move(rev);
+  t.friction_only = std::move(friction_only);
+  t.rev.params = added.params;
+  t.after = added.fitted;
+  FitStep s;
+  s.before = before;
+  s.after = t.after;
+  s.add = std::move(added);
+  t.steps.push_back(std::move(s));
+  return t;
+}
+
 // Names the first changed joint whose validation rmse rises, or says that none falls ("" = keep).
 std::string verdict(const std::vector<int>& changed0, const std::vector<double>& before, const std::vector<double>& after) {
   bool falls = false;
@@ -167,17 +182,8 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
         record_rejected(rev, "not added: " + ar.error().message, round);
         return std::nullopt;
       }
-      Trial t;
-      t.rev = rev;
-      if (!arm && &base == &m) t.friction_only = joints0;
-      t.rev.params = ar.value().params;
-      t.after = ar.value().fitted;
-      FitStep s;
-      s.before = base;
-      s.after = t.after;
-      s.add = std::move(ar).value();
-      t.steps.push_back(std::move(s));
-      return t;
+      return trial_of(std::move(rev), base, std::move(ar).value(),
+                      !arm && &base == &m ? joints0 : std::vector<int>{});
     };
 
     // The joint's existing friction re-fitted (nullopt: refused, recorded).
@@ -194,17 +200,7 @@ Result<FitResult> fit_model(const model::Model& m0, const log::Log& T, const log
         record_rejected(rev, "not re-fitted: " + ar.error().message, round);
         return std::nullopt;
       }
-      Trial t;
-      t.rev = rev;
-      t.friction_only = {j};
-      t.rev.params = ar.value().params;
-      t.after = ar.value().fitted;
-      FitStep s;
-      s.before = m;
-      s.after = t.after;
-      s.add = std::move(ar).value();
-      t.steps.push_back(std::move(s));
-      return t;
+      return trial_of(std::move(rev), m, std::move(ar).value(), {j});
     };
 
     int round = 0;
