@@ -4,7 +4,7 @@
 // model::PlantSim stepped at 1 kHz on simulated time, no daemon, no bus.
 //
 //   build/bench/bench_force [--free-s SECONDS] [--sign reference|measured] [--identify-s SECONDS]
-//                           [--refit identify,fit | --no-refit] [--plant FILE]
+//                           [--refit identify,fit | --no-refit] [--plant FILE] [--hold-dither V,F]
 //     --free-s      length of the free-motion playback for the false-detection count (default
 //                   600 s: the 10 minutes)
 //     --sign        the estimators' Coulomb sign: reference (default: the measured velocity,
@@ -14,6 +14,9 @@
 //     --plant       plant file (default config/plants/mismatch.yaml: the shipped 6-axis arm against
 //                   a truth with friction x0.90..1.10, Stribeck on joints 1, 4, 6, links 2 % heavier,
 //                   the drives' current noise and quantisation)
+//     --hold-dither the held cases' sensing dither (docs/physics.md X8): speed amplitude V rad/s
+//                   and frequency F Hz (default 0.05,8: +-1 mrad); V = 0: the dithered cases
+//                   are not run
 //
 // Control: computed torque on the *model* (M(q)(ddq_ref + Kp e + Kd de) + C dq + G + f(dq_ref)),
 // Kp = (2 pi 4 Hz)^2, Kd = 2 x 2 pi 4 Hz, from noisy measurements. Motion (sinusoidal and free):
@@ -23,6 +26,8 @@
 //   static      arm held at q0; F = (40, 15, -30) N x a 3 s half-sine bump from t = 1 s
 //   sinusoidal  arm moving; F = (30, 10, -20) N x (1 - cos(2 pi 0.5 t)) / 2 for t in [1, 7) s
 //   step        arm held; F = (40, 10, -30) N from t = 2 s to t = 5 s
+//   static, step dithered   the same with every joint dithered about q0 (docs/physics.md X8,
+//               model/trajectory.hpp hold_dither, phase 0.9 j rad): its joints slide
 //   approach    joints at constant speed (thesis 9.2.1: move slowly to contact), the step's force
 //   free        arm moving, no contact (band coverage, false detections)
 // The quasi-static estimator is referenced at t = 0.5 s (the pre-contact point, thesis 7.4
@@ -51,6 +56,16 @@
 //   step                73/70/73, 40/59/37     (zero 74)                7/61/29
 //   sinusoidal +refit   7.3/7.9/5.0, 12.1/14.8/12.7   (every target met)
 //   approach +refit     10.8/13.2/8.8, 27.7/43.7/39.7
+//   static dithered          23.4/55.3/14.0, 24.5/57.2/23.3 (+-1 mrad at 8 Hz)
+//   static dithered +refit   5.9/4.4/2.2, 5.0/13.7/6.0   (every target met)
+//   step dithered +refit     9.6/12.2/7.1, 16.9/20.5/16.6 (Fy, My: the observer's lag on the
+//                            step, J1 1.79 Nm RMS, 0.87 without it)
+//   dithered: the TCP within 3.0 mm of its start before the push, 10.5 mm with it (the
+//   hold's stiffness resists the push, not static friction); J1-J3 stuck 2-4 % of the time
+//   (J6, no push on it, 79 %). Other dithers (+refit, static / step Fx/Fy/Fz): 0.1 rad/s at
+//   2 Hz (+-8 mrad, TCP 24 mm with the push) 5.2/3.7/1.7 / 8.8/9.6/6.5, but the step's Mx 21.0;
+//   0.05 at 4 Hz 5.3/3.9/1.9 / 9.3/10.9/7.0; 0.2 at 8 Hz 8.3/9.4/2.9 / 11.0/15.9/7.3 (faster
+//   reversals: the 2 % mass error on the dither's acceleration).
 //   band coverage (free, every joint)   86.8 % config model, 100.00 % after the refit
 //   20 N approach detected (plain |F| > 20 N) after 5 ms (config model: 12 624 false
 //   detections in 600 s) and 10 ms after the refit (0 false detections in 600 s); on the
@@ -163,6 +178,9 @@ struct Series {
 struct Result {
   Series s;
   double tcp_speed_max = 0.0;
+  Eigen::Vector3d tcp0 = Eigen::Vector3d::Zero();  // TCP at t = 0 (truth)
+  double tcp_excursion_max = 0.0;                  // max |TCP - tcp0|
+  double tcp_excursion_before_contact = 0.0;       // the same for t < 1 s, before any contact
   // [estimator][detector]; estimator 2: the observer's detection residual (docs/physics.md X7)
   double detect_latency_ms[3][2] = {{-1, -1}, {-1, -1}, {-1, -1}};
   long false_detections[3][2] = {{0, 0}, {0, 0}, {0, 0}};
@@ -213,8 +231,11 @@ struct Bench {
   model::PlantOptions opt;
   VecJ q0;
   bool sign_from_reference = false;
+  // The held cases again with every joint dithered about q0 (see run()): speed amplitude
+  // (0: not run) and frequency; main() sets them (--hold-dither).
+  double dither_speed_rad_s = 0.0, dither_frequency_Hz = 1.0;
 
-  Result run(Contact c, double duration_s, bool keep_series) {
+  Result run(Contact c, double duration_s, bool keep_series, bool dithered = false) {
     model::PlantSim plant(truth, opt);
     plant.reset(q0);
     model::Workspace ws(m), wst(truth);
@@ -245,6 +266,20 @@ struct Bench {
           ddq_ref[j] = t < tr ? v[j] / tr : 0.0;
         }
       }
+      if (dithered) {
+        // The held arm with its joints dithered about q0 (model/trajectory.hpp hold_dither):
+        // they slide instead of resting in static friction, which takes any push below
+        // breakaway out of the motor current; sliding, their friction alternates with the
+        // direction the model knows (the commanded sign), and the controller's stiffness, which
+        // the current shows, resists the push. Phases 0.9 j rad: the joints do not reverse
+        // together.
+        for (int j = 0; j < n; ++j) {
+          const model::MotionSample d = model::hold_dither(dither_speed_rad_s, dither_frequency_Hz, 0.9 * j, t);
+          q_ref[j] += d.q;
+          dq_ref[j] = d.dq;
+          ddq_ref[j] = d.ddq;
+        }
+      }
       if (moving(c)) {
         const double ramp = std::min(t / 0.3, 1.0);  // no jerk at the start
         for (int j = 0; j < n; ++j) {
@@ -262,6 +297,10 @@ struct Bench {
       W << F, r_tool.cross(F);
       plant.set_external_wrench(W);
       // TCP speed (truth).
+      if (k == 0) r.tcp0 = wst.base_T_tcp.translation();
+      const double excursion = (wst.base_T_tcp.translation() - r.tcp0).norm();
+      r.tcp_excursion_max = std::max(r.tcp_excursion_max, excursion);
+      if (F.norm() == 0.0 && t < 1.0) r.tcp_excursion_before_contact = std::max(r.tcp_excursion_before_contact, excursion);
       model::jacobian_tcp(truth, wst);
       r.tcp_speed_max = std::max(r.tcp_speed_max, (wst.J.topRows<3>() * plant.state().dq_rad_s).norm());
 
@@ -699,6 +738,46 @@ void report(Bench& b, const char* tag, double free_s) {
         std::printf("\n");
       }
 
+  if (b.dither_speed_rad_s > 0) {
+    // The held cases with the joints dithered (Bench::run): what the estimators tell of a push
+    // once static friction no longer holds it.
+    const Contact held[2] = {Contact::static_push, Contact::step};
+    Result rd[2];
+    for (int c = 0; c < 2; ++c) rd[c] = b.run(held[c], 6.0, true, true);
+    const double wd = 2 * kPi * b.dither_frequency_Hz;
+    std::printf("\n[%s] held, every joint dithered (+-%.2f mrad at %.1f Hz, up to %.2f rad/s): the TCP within %.1f mm "
+                "of its start before the push, %.1f mm with it (the hold's stiffness resists it, not static friction), "
+                "<= %.0f mm/s. RMSE / (max - min) %%\n",
+                *tag ? tag + 1 : "config model", 1e3 * b.dither_speed_rad_s / wd, b.dither_frequency_Hz,
+                b.dither_speed_rad_s, 1e3 * std::max(rd[0].tcp_excursion_before_contact, rd[1].tcp_excursion_before_contact),
+                1e3 * std::max(rd[0].tcp_excursion_max, rd[1].tcp_excursion_max),
+                1e3 * std::max(rd[0].tcp_speed_max, rd[1].tcp_speed_max));
+    std::printf("%-4s", "");
+    for (int c = 0; c < 2; ++c) std::printf(" | %-16s %6s %6s %6s %6s", name(held[c]), "thesis", "zero", "qs", "mo");
+    std::printf("\n");
+    Vec6 sd[2][2], zd[2];
+    for (int c = 0; c < 2; ++c) {
+      for (int e = 0; e < 2; ++e) sd[c][e] = score(rd[c].s.truth, rd[c].s.est[e]);
+      zd[c] = score(rd[c].s.truth, std::vector<Vec6>(rd[c].s.truth.size(), Vec6::Zero()));
+    }
+    for (int i = 0; i < 6; ++i) {
+      std::printf("%-4s", axes[i]);
+      for (int c = 0; c < 2; ++c)
+        std::printf(" | %-16s %6.1f %6.1f %6.1f %6.1f", "", thesis[c == 0 ? 0 : 2][i], zd[c][i], sd[c][0][i], sd[c][1][i]);
+      std::printf("\n");
+    }
+    for (int c = 0; c < 2; ++c)
+      for (int i = 0; i < 6; ++i) {
+        std::printf("figure rmse_pct %s %s-dithered %s: %.1f", en[1], name(held[c]), axes[i], sd[c][1][i]);
+        const double target = i < 3 ? 10.0 : 20.0;
+        if (sd[c][1][i] > target) std::printf("  (target %.0f: %s)", target, miss_reason(b, rd[c], i).c_str());
+        std::printf("\n");
+      }
+    std::printf("figure stuck_pct %s static-dithered J1..J%d:", en[1], b.m.joints());
+    for (int j = 0; j < b.m.joints(); ++j) std::printf(" %.1f", pct(rd[0].stuck_n[j], rd[0].joint_n));
+    std::printf("\n");
+  }
+
   const Result fr = b.run(Contact::free, free_s, false);
   std::printf("\nfree motion: %.0f s, TCP speed max %.0f mm/s (sinusoidal case %.0f mm/s)\n", free_s,
               1e3 * fr.tcp_speed_max, 1e3 * res[1].tcp_speed_max);
@@ -763,7 +842,7 @@ void report(Bench& b, const char* tag, double free_s) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  double free_s = 600.0, ident_s = 120.0;
+  double free_s = 600.0, ident_s = 120.0, dither_v = 0.05, dither_f = 8.0;
   std::string sign = "reference";
   bool refit = true;
   std::vector<std::string> refit_steps = {"fit", "identify", "fit"};
@@ -788,6 +867,12 @@ int main(int argc, char** argv) {
           std::fprintf(stderr, "bench_force: --refit takes identify and fit steps, e.g. identify,fit\n");
           return 2;
         }
+    } else if (!std::strcmp(argv[i], "--hold-dither") && i + 1 < argc) {
+      if (std::sscanf(argv[++i], "%lf,%lf", &dither_v, &dither_f) != 2 || !(dither_v >= 0) || !(dither_f > 0) ||
+          dither_v > 1.0 || dither_f > 50.0) {
+        std::fprintf(stderr, "bench_force: --hold-dither takes SPEED,FREQUENCY, 0 <= rad/s <= 1, 0 < Hz <= 50 (e.g. 0.1,2)\n");
+        return 2;
+      }
     } else if (!std::strcmp(argv[i], "--no-refit")) {
       refit = false;
     } else if (!std::strcmp(argv[i], "--plant") && i + 1 < argc) {
@@ -795,7 +880,7 @@ int main(int argc, char** argv) {
     } else {
       std::fprintf(stderr,
                    "usage: bench_force [--free-s SECONDS] [--sign reference|measured] [--identify-s SECONDS]\n"
-                   "                   [--refit identify,fit | --no-refit] [--plant FILE]\n");
+                   "                   [--refit identify,fit | --no-refit] [--plant FILE] [--hold-dither SPEED,HZ]\n");
       return 2;
     }
   }
@@ -820,6 +905,8 @@ int main(int argc, char** argv) {
     return 1;
   }
   b.sign_from_reference = sign == "reference";
+  b.dither_speed_rad_s = dither_v;
+  b.dither_frequency_Hz = dither_f;
   b.q0 << 0.2, 0.4, -0.3, 0.3, 0.8, 0.2;  // rad: an ordinary working pose, away from singularities
 
   std::printf("bench_force: plant %s, 1 kHz, simulated time, Coulomb sign from the %s velocity\n",

@@ -114,4 +114,19 @@ MotionSample Chirp::sample(double t) const noexcept {
   return {q0 + a0 * s, a0 * c * dph, a0 * (c * ddph - s * dph * dph)};
 }
 
+MotionSample hold_dither(double speed_rad_s, double frequency_Hz, double phase_rad, double t) noexcept {
+  if (!(speed_rad_s > 0.0) || !(frequency_Hz > 0.0) || !(t > 0.0)) return {};
+  constexpr double kTwoPi = 6.283185307179586;
+  const double w = kTwoPi * frequency_Hz, a = speed_rad_s / w, T = 1.0 / frequency_Hz;
+  const bool ramping = t < T;
+  const double x = ramping ? t / T : 1.0;
+  const double r = x * x * (3.0 - 2.0 * x);
+  const double dr = ramping ? 6.0 * x * (1.0 - x) / T : 0.0;
+  const double ddr = ramping ? (6.0 - 12.0 * x) / (T * T) : 0.0;
+  const double s = a * (std::sin(w * t + phase_rad) - std::sin(phase_rad));
+  const double ds = a * w * std::cos(w * t + phase_rad);
+  const double dds = -a * w * w * std::sin(w * t + phase_rad);
+  return {r * s, dr * s + r * ds, ddr * s + 2.0 * dr * ds + r * dds};
+}
+
 }  // namespace ff::model

@@ -4,7 +4,8 @@
 //  - the identification experiments: paper 000 Fig. 4 (constant-velocity steps back and
 //    forth over a range, several speeds), thesis 001 eq. 5.1 (growing-amplitude sine
 //    q = q0 + (a0 + a t) sin(w t)) and eq. 5.2-5.3 (chirp q = q0 + a0 sin(w_t t),
-//    w_t = w0 + B t).
+//    w_t = w0 + B t);
+//  - the sensing dither of a held joint.
 // Every generator stays inside the limits it is given (tested).
 #pragma once
 
@@ -27,6 +28,15 @@ struct MotionLimits {
 MotionSample quintic(double q0, double q1, double T, double t) noexcept;
 // Shortest T for a quintic move of distance D inside the limits.
 double quintic_duration(double distance, const MotionLimits& lim) noexcept;
+
+// A sensing dither of a held joint (bench/bench_force.cpp "held, dithered"; docs/physics.md
+// X8): the offset from the hold pose
+//   d(t) = r(t) a (sin(w t + ph) - sin(ph)),  a = v / w,  w = 2 pi f,
+// r a smoothstep 3x^2 - 2x^3 over the first period (x = f t), so that d, its speed and its
+// acceleration start at 0 and stay continuous. Speed amplitude v once ramped in (at most 1.5 v
+// while ramping), position amplitude 2a about the hold pose at most. A joint moved this way
+// slides instead of resting in static friction. v <= 0, f <= 0 or t <= 0: all zero.
+MotionSample hold_dither(double speed_rad_s, double frequency_Hz, double phase_rad, double t) noexcept;
 
 // Synchronised multi-joint path through waypoints, rest at each waypoint.
 class WaypointPath {

@@ -3,6 +3,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
 namespace ff::model {
 namespace {
 
@@ -91,6 +95,36 @@ TEST(Trajectory, growing_sine_and_chirp_match_the_thesis_equations) {
   const Chirp c{0.0, 0.2, 1.0, 0.5};
   EXPECT_NEAR(c.sample(2.0).q, 0.2 * std::sin((1.0 + 0.5 * 2.0) * 2.0), 1e-12);
   expect_consistent([&](double t) { return c.sample(t); }, 5.0, 1e-5);
+}
+
+TEST(Trajectory, hold_dither_starts_at_rest_and_ramps_to_its_speed_amplitude) {
+  const double v = 0.05, f = 8.0, ph = 0.9, a = v / (2 * 3.14159265358979323846 * f);
+  const MotionSample s0 = hold_dither(v, f, ph, 0.0);
+  EXPECT_EQ(s0.q, 0.0);
+  EXPECT_EQ(s0.dq, 0.0);
+  EXPECT_EQ(s0.ddq, 0.0);
+  expect_consistent([&](double t) { return hold_dither(v, f, ph, t); }, 2.0, 1e-5);
+  double vmax_ramp = 0, vmax = 0, qmax = 0, qmin = 0;
+  for (double t = 0; t < 3.0; t += 1e-4) {
+    const MotionSample s = hold_dither(v, f, ph, t);
+    double& peak = t < 1.0 / f ? vmax_ramp : vmax;
+    peak = std::max(peak, std::abs(s.dq));
+    qmax = std::max(qmax, s.q);
+    qmin = std::min(qmin, s.q);
+  }
+  EXPECT_NEAR(vmax, v, 1e-6);  // the speed amplitude once ramped in
+  EXPECT_LE(vmax_ramp, 1.5 * v);
+  EXPECT_NEAR(qmax - qmin, 2 * a, 1e-6);  // a sine of amplitude a about -a sin(ph)
+  EXPECT_LE(std::max(qmax, -qmin), 2 * a);
+}
+
+TEST(Trajectory, hold_dither_off_is_zero) {
+  for (const auto& [v, f] : {std::pair{0.0, 8.0}, std::pair{0.05, 0.0}, std::pair{-1.0, 8.0}}) {
+    const MotionSample s = hold_dither(v, f, 0.3, 0.7);
+    EXPECT_EQ(s.q, 0.0);
+    EXPECT_EQ(s.dq, 0.0);
+    EXPECT_EQ(s.ddq, 0.0);
+  }
 }
 
 }  // namespace
