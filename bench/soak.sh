@@ -3,6 +3,8 @@
 # recorder on and `stress-ng --cpu 1` on the other core, forcefreed + ffsim + ffctl as the
 # operator runs them (processes, sim: bus with a unique name).
 #   sudo bench/soak.sh [MINUTES (30)] [BUILD_DIR (build)]
+#   FF_SOAK_PLAYBACK=1 sudo bench/soak.sh ...   teach once, then only play those waypoints back,
+#       round after round (issue 11: minutes of free playback, no contact may be detected)
 # Needs a build (forcefreed, ffsim, ffctl) and stress-ng; root for SCHED_FIFO (else --no-rt and
 # the figures are not real-time). Not a test: the figures depend on the machine.
 #
@@ -32,6 +34,9 @@
 #                                seq gaps seen in the logs
 #   rss                          VmRSS of forcefreed and ffsim sampled every minute: first, last, max
 #   faults                       rounds that ended in fault (and their latched causes)
+#   playback_s                   time in playback (mode polled every 0.5 s), summed
+#   contacts                     contact events latched (status.contact, each new cycle once),
+#                                in any mode; each is listed with its force
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mins=${1:-30}
@@ -126,7 +131,18 @@ echo "soak: $mins min on $bus, forcefreed pid $ffd, ffsim pid $sim; $(grep -m1 '
 echo "minute  forcefreed_rss_kB  ffsim_rss_kB  overruns  missed  load1  mode"
 next_sample=$start
 minute=0
-rounds=0 faults=0 rec_dropped=0 rec_gaps=0 rec_rows=0 play_ok=0
+rounds=0 faults=0 rec_dropped=0 rec_gaps=0 rec_rows=0 play_ok=0 contacts=0 last_contact=-1
+play_ms=0
+now_ms() { date +%s%3N; }
+# A contact latched since the last call (status.contact.cycle changes): counted and listed.
+check_contact() {
+  local c
+  c=$(jget '"%d %s" % (s["contact"]["cycle"], json.dumps(s["contact"])) if s["contact"] else "-1"')
+  [[ ${c%% *} == -1 || ${c%% *} == "$last_contact" ]] && return 0
+  last_contact=${c%% *}
+  contacts=$((contacts + 1))
+  echo "round $rounds: contact ${c#* }" | tee -a "$tmp/contacts.log"
+}
 offs=("0.20,0.10,-0.05" "-0.20,-0.10,0.05" "0.10,-0.15,0.05" "-0.10,0.15,-0.05")
 sample() {
   local now r1 r2
@@ -143,30 +159,36 @@ sample
 while (($(date +%s) < end)); do
   rounds=$((rounds + 1))
   ffctl record start >/dev/null || true
-  # The binary itself, not the ffctl function: SIGINT must reach ffctl (it releases the
-  # enabling device and returns to hold), not a subshell.
-  "$B/tools/ffctl/ffctl" --socket "$tmp/pendant.sock" teach >/dev/null 2>>"$tmp/teach.err" &
-  teach=$!
-  # Teach starts after the gravity probe (up to 2 s of the arm weighing itself): the hand
-  # must not pull before, or the check refuses teach (daemon/gravity_check.hpp).
-  for _ in $(seq 100); do [[ $(mode) == teach ]] && break; sleep 0.1; done
-  ffctl waypoint add >/dev/null || true
-  for k in 0 1; do
-    hand hand --offset "${offs[$(((rounds * 2 + k) % 4))]}" --stiffness 400 --damping 80 --max-force 150 || true
-    sleep 4
+  if [[ -z ${FF_SOAK_PLAYBACK:-} || $rounds == 1 ]]; then
+    # The binary itself, not the ffctl function: SIGINT must reach ffctl (it releases the
+    # enabling device and returns to hold), not a subshell.
+    "$B/tools/ffctl/ffctl" --socket "$tmp/pendant.sock" teach >/dev/null 2>>"$tmp/teach.err" &
+    teach=$!
+    # Teach starts after the gravity probe (up to 2 s of the arm weighing itself): the hand
+    # must not pull before, or the check refuses teach (daemon/gravity_check.hpp).
+    for _ in $(seq 100); do [[ $(mode) == teach ]] && break; sleep 0.1; done
     ffctl waypoint add >/dev/null || true
-    hand release || true
-    sleep 1
-    sample
-  done
-  kill -INT "$teach" 2>/dev/null || true
-  wait "$teach" 2>/dev/null || true
+    for k in 0 1; do
+      hand hand --offset "${offs[$(((rounds * 2 + k) % 4))]}" --stiffness 400 --damping 80 --max-force 150 || true
+      sleep 4
+      ffctl waypoint add >/dev/null || true
+      hand release || true
+      sleep 1
+      sample
+    done
+    kill -INT "$teach" 2>/dev/null || true
+    wait "$teach" 2>/dev/null || true
+    check_contact
+  fi
+  t0=$(now_ms)
   if [[ $(mode) == hold ]] && ffctl play --speed 0.5 >/dev/null 2>>"$tmp/play.err"; then
     for _ in $(seq 120); do [[ $(mode) == playback ]] || break; sleep 0.5; done
+    play_ms=$((play_ms + $(now_ms) - t0))
     [[ $(mode) == hold ]] && play_ok=$((play_ok + 1))
   fi
+  check_contact
   sample
-  ffctl waypoint clear >/dev/null || true
+  [[ -n ${FF_SOAK_PLAYBACK:-} ]] || ffctl waypoint clear >/dev/null || true
   read -r d g < <(jget 's["recorder"]["dropped"], s["recorder"]["gaps"]' | tr -d ',()')
   rec_dropped=$((rec_dropped + d)) rec_gaps=$((rec_gaps + g))
   log=$(ffctl record stop | sed -n 's/^recorded //p')
@@ -197,6 +219,8 @@ echo "figure cycles: $cycles"
 tail -1 "$tmp/notify.log" | sed 's/^[0-9]* /daemon STATUS: /'
 tail -1 "$tmp/notify.log" | sed -n 's/.*wake-up p99.9 \([0-9]*\) us.*/figure wakeup_p999_us: \1 (daemon histogram, every cycle since start)/p'
 echo "figure recorder_dropped: $rec_dropped"
+echo "figure playback_s: $((play_ms / 1000))"
+echo "figure contacts: $contacts"
 echo "figure recorder_gaps: $rec_gaps"
 python3 - "$tmp/hist.json" "$tmp/rss.log" <<'PY'
 import json, sys
