@@ -275,6 +275,12 @@ constexpr Key kContactKeys[] = {
     {.name = "confirm_ms", .unit = kMs, .default_number = 3, .min = 1, .max = 100,
      .description = "a detection must hold this long in a row, on fresh drive data (a one-cycle "
                     "measurement glitch is no contact)"},
+    {.name = "hold_dither_speed_deg_s", .unit = kDegPerS, .default_number = 0, .min = 0, .max = 10,
+     .description = "sensing hold: in hold every joint is dithered about its pose at this speed amplitude, "
+                    "so that a push on the held arm shows in the force estimate (docs/physics.md X8); 0: a "
+                    "still hold"},
+    {.name = "hold_dither_frequency_Hz", .unit = kHz, .default_number = 8, .min = 1, .max = 20,
+     .description = "frequency of the sensing hold's dither (amplitude speed / (2 pi f))"},
 };
 constexpr Section kContact{"contact", kContactKeys,
                            "Contact detection and collision reaction (daemon/contact_check.hpp): a "
@@ -570,10 +576,19 @@ std::optional<RobotDescription> read_robot(const Node& root, Diagnostics& d,
   ct.teach_joint_ratio = contact.number("teach_joint_ratio");
   ct.max_force_N = contact.number("max_force_N");
   ct.confirm_s = contact.number("confirm_ms");
+  ct.hold_dither_speed_rad_s = contact.number("hold_dither_speed_deg_s");
+  ct.hold_dither_frequency_Hz = contact.number("hold_dither_frequency_Hz");
   if (contact.clean() && ct.teach_force_threshold_N < ct.force_threshold_N)
     d.error(contact.where("teach_force_threshold_N"),
             "expected teach_force_threshold_N >= force_threshold_N (" + num(ct.force_threshold_N) +
                 " N): guiding by hand needs the higher threshold, got " + num(ct.teach_force_threshold_N));
+  // The sensing hold is a hold: its dither's amplitude v / (2 pi f) stays below 0.25 deg.
+  constexpr double kMaxDitherAmplitude_rad = 0.25 * kPi / 180.0;
+  if (contact.clean() && ct.hold_dither_speed_rad_s / (2.0 * kPi * ct.hold_dither_frequency_Hz) > kMaxDitherAmplitude_rad)
+    d.error(contact.where("hold_dither_speed_deg_s"),
+            "expected a dither amplitude hold_dither_speed_deg_s / (2 pi hold_dither_frequency_Hz) <= 0.25 deg (a "
+            "hold), got " + num(ct.hold_dither_speed_rad_s * 180.0 / kPi / (2.0 * kPi * ct.hold_dither_frequency_Hz)) +
+                " deg: lower the speed or raise the frequency");
   if (d.errors().size() != errors_before) return std::nullopt;
   return robot;
 }

@@ -205,6 +205,7 @@ struct Status {
   double k = 0.0, speed_scale = 1.0;
   JointMask locked_mask = 0;    // locked joints (cleared on fault and disable)
   JointMask recovery_mask = 0;  // joints in recovery (modes.hpp "Recovery")
+  bool sensing_hold = false;    // hold dithers the joints (contact.hold_dither_speed_deg_s; docs/physics.md X8)
   std::array<std::uint8_t, kJ> static_friction{};
   double trajectory_t_s = 0.0, trajectory_duration_s = 0.0;
   std::uint64_t overruns = 0, missed_deadlines = 0;

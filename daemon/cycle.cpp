@@ -1,6 +1,7 @@
 #include "daemon/cycle.hpp"
 
 #include "model/rnea.hpp"
+#include "model/trajectory.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -141,6 +142,8 @@ void ControlCycle::enter(Mode to, std::string_view reason) noexcept {
   events_.push(e);
   const Mode from = mode_;
   mode_ = to;
+  dither_start_ns_ = -1;     // a sensing hold ramps its dither in afresh
+  sensing_allowed_ = false;  // a reaction's hold stays still (sensing_hold())
   switch (to) {
     case Mode::hold: q_hold_ = q_; break;
     case Mode::teach:
@@ -195,6 +198,7 @@ void ControlCycle::request_mode(Mode to, const Command* c) noexcept {
   if (to == Mode::teach && gravity_.verdict() == GravityVerdict::cannot_tell)
     gravity_event("gravity check cannot tell at this pose (gravity too small on every joint): teach unchecked");
   enter(to, r.name);
+  if (to == Mode::hold) sensing_allowed_ = true;  // the operator asked for this hold
   if (c) reply(*c, true, r.name);
 }
 
@@ -374,6 +378,21 @@ void ControlCycle::recovery_law(model::VecJ& tau) noexcept {
 void ControlCycle::tracking_law(model::VecJ& tau) noexcept {
   std::array<double, kJ> qd{}, dqd{}, ddqd{};
   trajectory_->sample(traj_t_s_, qd.data(), dqd.data(), ddqd.data(), n_);
+  reference_law(qd, dqd, ddqd, tau);
+  traj_t_s_ += std::chrono::duration<double>(cfg_.period).count();
+  if (traj_t_s_ > trajectory_->duration_s()) {
+    event(EventKind::trajectory_done, mode_ == Mode::playback ? "playback done" : "identification done");
+    enter(Mode::hold, "trajectory done");
+    sensing_allowed_ = true;  // the motion's normal end, as the operator's own hold
+    for (int j = 0; j < n_; ++j) q_hold_[j] = qd[j];
+  }
+}
+
+// Computed torque along a reference: M (ddqd + wn^2 (qd - q) + 2 z wn (dqd - dq)) + C dq + G,
+// plus the model's friction at the reference velocity, which is also the next cycle's Coulomb
+// sign for the estimate (dq_ref_).
+void ControlCycle::reference_law(const std::array<double, kJ>& qd, const std::array<double, kJ>& dqd,
+                                 const std::array<double, kJ>& ddqd, model::VecJ& tau) noexcept {
   const double wn = kTwoPi * cfg_.hold_bandwidth_Hz, z = cfg_.hold_damping_ratio;
   model::VecJ a(n_), v(n_);
   for (int j = 0; j < n_; ++j) {
@@ -390,12 +409,34 @@ void ControlCycle::tracking_law(model::VecJ& tau) noexcept {
     in.temp_C = temp_[j];
     tau[j] += model_->friction(j).torque_Nm(in, {});
   }
-  traj_t_s_ += std::chrono::duration<double>(cfg_.period).count();
-  if (traj_t_s_ > trajectory_->duration_s()) {
-    event(EventKind::trajectory_done, mode_ == Mode::playback ? "playback done" : "identification done");
-    enter(Mode::hold, "trajectory done");
-    for (int j = 0; j < n_; ++j) q_hold_[j] = qd[j];
+}
+
+// The sensing hold (contact.hold_dither_speed_deg_s > 0; docs/physics.md X8): every joint
+// dithered about the hold pose, so that its friction slides and a push shows in the
+// estimate. Only in a hold the operator asked for (enable, `mode hold`) or a motion's end: a
+// hold entered as a reaction (contact, force limit, the enabling device released or its
+// keepalive lost, the gravity window) stays still until the operator asks for hold again.
+// Only once the gravity check has its verdict, since it weighs a still arm (a pending check
+// keeps the hold still), and never during its probe (control_law()).
+bool ControlCycle::sensing_hold() const noexcept {
+  return sensing_allowed_ && model_->contact().hold_dither_speed_rad_s > 0.0 &&
+         gravity_.verdict() != GravityVerdict::pending;
+}
+
+void ControlCycle::sensing_hold_law(model::VecJ& tau) noexcept {
+  constexpr double kPhaseStep_rad = 0.9;  // joint j at phase 0.9 j: the joints do not reverse together
+  if (dither_start_ns_ < 0) dither_start_ns_ = now_ns_;
+  const double t = 1e-9 * static_cast<double>(now_ns_ - dither_start_ns_);
+  const model::ContactSettings& ct = model_->contact();
+  std::array<double, kJ> qd{}, dqd{}, ddqd{};
+  for (int j = 0; j < n_; ++j) {
+    const model::MotionSample d =
+        model::hold_dither(ct.hold_dither_speed_rad_s, ct.hold_dither_frequency_Hz, kPhaseStep_rad * j, t);
+    qd[j] = q_hold_[j] + d.q;
+    dqd[j] = d.dq;
+    ddqd[j] = d.ddq;
   }
+  reference_law(qd, dqd, ddqd, tau);
 }
 
 DriveIoStatus ControlCycle::read_drives(std::int64_t deadline_ns) noexcept {
@@ -482,7 +523,8 @@ void ControlCycle::estimate_external() noexcept {
   }
   // The reference velocity the tracking law commanded for the interval just measured: the
   // Coulomb sign where a stuck joint's measured velocity gives none (external_torque.hpp).
-  const bool tracking = mode_ == Mode::playback || mode_ == Mode::identify;
+  const bool tracking = mode_ == Mode::playback || mode_ == Mode::identify ||
+                        (mode_ == Mode::hold && dither_start_ns_ >= 0);  // the sensing hold's dither
   ext_in_.dq_ref_rad_s.resize(tracking ? n_ : 0);  // fixed capacity: no allocation
   if (tracking) ext_in_.dq_ref_rad_s = dq_ref_;
   observer_.update(*model_, ext_in_, cfg_.period, ext_est_, &ext_detect_);
@@ -518,9 +560,13 @@ void ControlCycle::control_law() noexcept {
     case Mode::fault: tau_.setZero(); break;
     case Mode::hold:
       if (gravity_.probing()) {
+        dither_start_ns_ = -1;
         probe_target_ = (q_hold_.array() + gravity_.probe_offset_rad()).matrix();
         hold_law(probe_target_, gravity_.probe_velocity_rad_s(), tau_);
+      } else if (sensing_hold()) {
+        sensing_hold_law(tau_);
       } else {
+        dither_start_ns_ = -1;
         hold_law(q_hold_, 0.0, tau_);
       }
       break;
@@ -576,7 +622,11 @@ void ControlCycle::supervise(const DriveIoStatus& rs, std::int64_t missed) noexc
 // when it finds the model inconsistent (again only after the arm moved or left hold).
 void ControlCycle::check_gravity() noexcept {
   const bool was_probing = gravity_.probing();
-  gravity_.update(mode_ == Mode::hold, act_, temp_, ws_);
+  // The sensing hold's dither (sensing_hold()) keeps the arm within 2a of the pose the check
+  // weighed still: its verdict stands while the dither runs (on the motion the check would
+  // restart and pend, which would stop the dither it let start).
+  const bool dithering = mode_ == Mode::hold && dither_start_ns_ >= 0;
+  if (!dithering) gravity_.update(mode_ == Mode::hold, act_, temp_, ws_);
   // The probe is over: hold where the arm came to rest (friction leaves it a fraction of a
   // degree off the start), so that teach starts without the hold law's spring torque.
   if (was_probing && !gravity_.probing() && mode_ == Mode::hold) q_hold_ = q_;
@@ -721,6 +771,7 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
   st.k = teach_.k;
   st.speed_scale = teach_.speed_limit_scale;
   st.locked_mask = locked_mask_;
+  st.sensing_hold = mode_ == Mode::hold && dither_start_ns_ >= 0;
   st.recovery_mask = recovery_;
   for (int j = 0; j < n_; ++j) {
     st.static_friction[j] = static_cast<std::uint8_t>(teach_.static_friction[j]);

@@ -144,6 +144,10 @@ class ControlCycle {
   void lock_law(model::VecJ& tau) noexcept;
   void recovery_law(model::VecJ& tau) noexcept;
   void tracking_law(model::VecJ& tau) noexcept;
+  void reference_law(const std::array<double, kJ>& qd, const std::array<double, kJ>& dqd,
+                     const std::array<double, kJ>& ddqd, model::VecJ& tau) noexcept;
+  bool sensing_hold() const noexcept;
+  void sensing_hold_law(model::VecJ& tau) noexcept;
   void reply(const Command& c, bool ok, std::string_view reason, JointTrajectory* retired = nullptr,
              const GravityReport* gravity = nullptr) noexcept;
   void gravity_event(std::string_view reason) noexcept;
@@ -174,6 +178,8 @@ class ControlCycle {
   std::array<bool, kJ> seen_{};  // the drive has sent data at least once
   model::VecJ q_, dq_, ddq_est_, temp_, q_hold_, probe_target_, tau_;
   model::VecJ dq_ref_;  // the tracking law's last reference velocity (the estimator's sign)
+  std::int64_t dither_start_ns_ = -1;  // the sensing hold's dither started (-1: not dithering)
+  bool sensing_allowed_ = false;       // this hold may dither (sensing_hold())
   std::array<double, kJ> dq_prev_{};
   std::array<double, kJ> tau_out_{};
   std::atomic<bool> estop_request_{false};

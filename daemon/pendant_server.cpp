@@ -1335,6 +1335,7 @@ json PendantServer::Impl::status_json(const Status& st) const {
       {"speed_scale", st.speed_scale},
       {"locked", joint_list(st.locked_mask, n_)},
       {"recovery", joint_list(st.recovery_mask, n_)},
+      {"sensing_hold", st.sensing_hold},
       {"enabling", {{"held", st.enabling_client != 0}, {"client", st.enabling_client},
                     {"age_ms", st.enabling_client ? static_cast<double>(s.t_ns - st.last_keepalive_ns) * 1e-6 : 0.0}}},
       {"trajectory", {{"t_s", st.trajectory_t_s}, {"duration_s", st.trajectory_duration_s}}},

@@ -139,6 +139,11 @@ struct ContactSettings {
   double teach_joint_ratio = 8.0;          // joint thresholds x this while hand guiding
   double max_force_N = 0.0;                // force-limited playback: |F| beyond this stops (0: off)
   double confirm_s = 0.003;                // a test must fire this long in a row, on fresh data
+  // The sensing hold (docs/physics.md X8, model/trajectory.hpp hold_dither): in hold, every
+  // joint dithered about the hold pose at this speed amplitude (0: off, a still hold) and
+  // frequency, so that a push on the held arm shows in the estimate.
+  double hold_dither_speed_rad_s = 0.0;
+  double hold_dither_frequency_Hz = 8.0;
 };
 
 struct RobotDescription {

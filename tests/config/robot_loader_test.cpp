@@ -145,6 +145,8 @@ const Rejection kRejections[] = {
      "expected 'force_threshold_N' in (0, 1000] N, got 0"},
     {"rejects_a_guiding_threshold_below_the_playback_one", "contact_teach_threshold_below_playback.yaml", 17, 59,
      "expected teach_force_threshold_N >= force_threshold_N (50 N)"},
+    {"rejects_a_sensing_hold_dither_wider_than_a_hold", "contact_hold_dither_too_wide.yaml", 17, 36,
+     "expected a dither amplitude hold_dither_speed_deg_s / (2 pi hold_dither_frequency_Hz) <= 0.25 deg"},
     {"rejects_absurd_contact_threshold", "absurd_contact_threshold.yaml", 17, 42,
      "'contact_threshold_Nm' in (0, 5000]"},
     {"rejects_lowpass_cutoff_at_nyquist", "lowpass_at_nyquist.yaml", 17, 35,
@@ -398,16 +400,21 @@ TEST(ContactRule, defaults_are_20_N_500_N_guiding_auto_joint_thresholds_and_no_f
   EXPECT_EQ(d.robot->contact.teach_force_threshold_N, 500.0);
   EXPECT_EQ(d.robot->contact.teach_joint_ratio, 8.0);
   EXPECT_EQ(d.robot->contact.max_force_N, 0.0);
+  EXPECT_EQ(d.robot->contact.hold_dither_speed_rad_s, 0.0);  // a still hold
+  EXPECT_EQ(d.robot->contact.hold_dither_frequency_Hz, 8.0);
   EXPECT_EQ(d.robot->joints[0].compensation.contact_threshold_Nm, 0.0);  // auto
   const LoadResult r = load_robot_text(
       one_joint("{xx: 0, yy: 0, zz: 0}", "1",
-                "contact: {force_threshold_N: 30, teach_force_threshold_N: 200, teach_joint_ratio: 2, max_force_N: 80}\n"),
+                "contact: {force_threshold_N: 30, teach_force_threshold_N: 200, teach_joint_ratio: 2, max_force_N: 80,\n"
+                "          hold_dither_speed_deg_s: 3, hold_dither_frequency_Hz: 10}\n"),
       "t");
   ASSERT_TRUE(r.robot) << ff::config::format_errors(r.errors);
   EXPECT_EQ(r.robot->contact.force_threshold_N, 30.0);
   EXPECT_EQ(r.robot->contact.teach_force_threshold_N, 200.0);
   EXPECT_EQ(r.robot->contact.teach_joint_ratio, 2.0);
   EXPECT_EQ(r.robot->contact.max_force_N, 80.0);
+  EXPECT_DOUBLE_EQ(r.robot->contact.hold_dither_speed_rad_s, 3.0 * M_PI / 180.0);
+  EXPECT_EQ(r.robot->contact.hold_dither_frequency_Hz, 10.0);
 }
 
 TEST(PoseRule, converts_rpy_degrees_to_a_rotation) {

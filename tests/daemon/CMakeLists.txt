@@ -69,4 +69,4 @@ ff_cli_test(forcefreed_reports_missing_file 2 ARGS --config /nonexistent/robot.y
 ff_cli_test(forcefreed_reports_an_unusable_bus 1
             ARGS --config ${PROJECT_SOURCE_DIR}/config/robots/industrial-6kg-1400mm.yaml --bus socketcan:ffnonexistent0
             STDERR "socketcan:ffnonexistent0")
-ff_add_test(daemon_cycle_external_torque_test SOURCES cycle_external_torque_test.cpp LIBS ff_daemon ff_config)
+ff_add_test(daemon_cycle_external_torque_test SOURCES cycle_external_torque_test.cpp LIBS ff_daemon ff_config ff_alloc_counter)

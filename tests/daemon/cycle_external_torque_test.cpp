@@ -5,6 +5,7 @@
 // a push in playback or identify stops the motion in hold with a contact event carrying the
 // estimate; a free playback completes; teach uses the higher guiding threshold; the force
 // limit stops playback above contact.max_force_N.
+#include "alloc_counter.hpp"
 #include "config/plant_loader.hpp"
 #include "daemon/cycle.hpp"
 #include "cycle_rig.hpp"
@@ -101,11 +102,12 @@ class MoveTrajectory : public JointTrajectory {
   double T_;
 };
 
-// Hold for 0.3 s, then play (or identify) a 2 s move of every joint (J1 0.4 rad, ...).
-void start_motion(Rig& rig, CommandKind kind) {
+// Hold for 0.3 s (or hold_cycles), then play (or identify) a 2 s move of every joint (J1 0.4
+// rad, ...).
+void start_motion(Rig& rig, CommandKind kind, int hold_cycles = 300) {
   rig.run(5);
   ASSERT_TRUE(rig.mode(Mode::hold));
-  rig.run(300);
+  rig.run(hold_cycles);
   std::array<double, kJ> q0{};
   for (int j = 0; j < rig.model->joints(); ++j) q0[j] = rig.q(j);
   Command c;
@@ -127,10 +129,13 @@ double alignment(const ContactReport& c, const model::Vec6& applied) {
   return est.dot(applied.head<3>()) / (est.norm() * applied.head<3>().norm());
 }
 
+// Also from a sensing hold (docs/physics.md X8): the motion starts from a dithering arm.
 TEST(CycleContact, a_free_playback_and_identify_complete_without_a_detection) {
+  for (const double dither_rad_s : {0.0, 0.05})
   for (CommandKind kind : {CommandKind::play, CommandKind::identify}) {
-    Rig rig;
-    start_motion(rig, kind);
+    SCOPED_TRACE(dither_rad_s);
+    Rig rig([&](model::RobotDescription& d) { d.contact.hold_dither_speed_rad_s = dither_rad_s; });
+    start_motion(rig, kind, dither_rad_s > 0 ? 1000 : 300);
     double max_force_N = 0.0;
     for (int k = 0; k < 2200; ++k) {
       rig.run(1);
@@ -271,6 +276,135 @@ TEST(CycleContact, the_flange_wrench_reads_a_push_in_hold_with_its_band_and_cond
     EXPECT_NEAR(st.last.wrench_est[i], push[i], st.last.wrench_band[i] + 5.0) << "axis " << i;
   }
   EXPECT_EQ(rig.last.wrench_est, st.last.wrench_est);  // telemetry carries it too
+}
+
+// The sensing hold (contact.hold_dither_speed_deg_s, docs/physics.md X8), on the demo plant.
+struct SensingHold {
+  double error = 0.0;           // |mean F_est - F| / |F| over the push's last 0.5 s
+  double excursion_rad = 0.0;   // largest joint excursion from the hold pose before the push
+  int moving_while_pending = 0;  // cycles a joint moved faster than 0.01 rad/s, check pending
+  bool status_says_sensing = false;  // Status::sensing_hold at the end
+};
+
+// Hold (dither speed v, 0: still) for 1.5 s, then a push of 30 N out and 20 N down at the
+// flange, ramped in over 0.5 s and held 1.5 s; the estimate averaged over the last 0.5 s
+// (4 dither periods at 8 Hz).
+SensingHold held_push(double dither_speed_rad_s) {
+  Rig rig([&](model::RobotDescription& d) { d.contact.hold_dither_speed_rad_s = dither_speed_rad_s; });
+  SensingHold out;
+  rig.run(5);
+  EXPECT_TRUE(rig.mode(Mode::hold));
+  const int n = rig.model->joints();
+  std::vector<double> q0(static_cast<size_t>(n));
+  for (int j = 0; j < n; ++j) q0[static_cast<size_t>(j)] = rig.q(j);
+  for (int k = 0; k < 1500; ++k) {
+    rig.run(1);
+    if (k < 200) continue;  // the enable's settling
+    const bool pending = rig.status().gravity.verdict == GravityVerdict::pending;
+    for (int j = 0; j < n; ++j) {
+      out.excursion_rad = std::max(out.excursion_rad, std::abs(rig.q(j) - q0[static_cast<size_t>(j)]));
+      if (pending && std::abs(rig.dq(j)) > 0.01) ++out.moving_while_pending;
+    }
+  }
+  const model::Vec6 push = force(30.0, 0.0, -20.0);
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  int samples = 0;
+  for (int k = 1; k <= 2000; ++k) {
+    rig.plant->set_external_wrench(push * std::min(k / 500.0, 1.0));
+    rig.run(1);
+    if (k > 1500) {
+      sum += Eigen::Vector3d(rig.last.wrench_est[0], rig.last.wrench_est[1], rig.last.wrench_est[2]);
+      ++samples;
+    }
+  }
+  EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+  out.status_says_sensing = rig.status().sensing_hold;
+  out.error = (sum / samples - push.head<3>()).norm() / push.head<3>().norm();
+  return out;
+}
+
+// Still, the heavy joints' static friction takes the push and the estimate reads almost none
+// of it; dithered (0.05 rad/s at 8 Hz: +-1 mrad), the joints slide and it reads the push. The
+// dither waits for the gravity check's verdict on the still arm and stays within 2a.
+TEST(CycleSensingHold, a_push_on_the_held_arm_shows_when_its_joints_are_dithered) {
+  const SensingHold still = held_push(0.0), dithered = held_push(0.05);
+  std::printf("held push |F_est - F| / |F|: still %.3f (excursion %.3f mrad), dithered %.3f (excursion %.3f mrad)\n",
+              still.error, 1e3 * still.excursion_rad, dithered.error, 1e3 * dithered.excursion_rad);
+  EXPECT_GT(still.error, 0.5);
+  EXPECT_LT(dithered.error, 0.1);
+  const double a = 0.05 / (2 * M_PI * 8.0);
+  EXPECT_LT(still.excursion_rad, 0.1 * a);
+  EXPECT_GT(dithered.excursion_rad, a);
+  EXPECT_LT(dithered.excursion_rad, 2.5 * a);
+  EXPECT_EQ(dithered.moving_while_pending, 0);
+  EXPECT_FALSE(still.status_says_sensing);
+  EXPECT_TRUE(dithered.status_says_sensing);
+}
+
+// From a sensing hold, teach is reached as from a still one: the gravity check weighed the
+// still arm before the dither started, and its probe (GC2) runs in place of the dither.
+TEST(CycleSensingHold, teach_starts_from_a_dithering_hold) {
+  Rig rig([](model::RobotDescription& d) { d.contact.hold_dither_speed_rad_s = 0.05; });
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold));
+  rig.run(1500);
+  EXPECT_GT(std::abs(rig.dq(0)) + std::abs(rig.dq(1)) + std::abs(rig.dq(2)), 0.0);
+  rig.keepalive();
+  const CommandReply r = rig.teach_as_ffctl([&rig] {
+    for (int i = 0; i < 50; ++i) {
+      if (i % 20 == 0) rig.keepalive();  // the enabling device, at 50 Hz
+      rig.step();
+    }
+  });
+  EXPECT_TRUE(r.ok) << r.reason;
+  EXPECT_EQ(rig.cycle->mode(), Mode::teach);
+}
+
+// A reaction's hold stays still: after a contact stopped the playback, the sensing hold
+// dithers only once the operator asks for hold again.
+TEST(CycleSensingHold, a_contact_stop_stays_still_until_the_operator_asks_for_hold) {
+  Rig rig([](model::RobotDescription& d) { d.contact.hold_dither_speed_rad_s = 0.05; });
+  start_motion(rig, CommandKind::play, 1000);
+  rig.run(600);
+  rig.plant->set_external_wrench(force(0.0, 45.0, -40.0));
+  for (int k = 0; k < 500 && rig.cycle->mode() != Mode::hold; ++k) rig.run(1);
+  ASSERT_EQ(rig.cycle->mode(), Mode::hold);
+  ASSERT_NE(rig.find(EventKind::contact), nullptr);
+  rig.plant->set_external_wrench(model::Vec6::Zero());
+  rig.run(1000);
+  EXPECT_FALSE(rig.status().sensing_hold);
+  double speed = 0.0;
+  for (int k = 0; k < 200; ++k) {
+    rig.run(1);
+    for (int j = 0; j < rig.model->joints(); ++j) speed = std::max(speed, std::abs(rig.dq(j)));
+  }
+  EXPECT_LT(speed, 0.005);  // still
+  ASSERT_TRUE(rig.mode(Mode::hold));
+  rig.run(1000);
+  EXPECT_TRUE(rig.status().sensing_hold);
+}
+
+// The sensing hold on the real-time path: no allocation while it dithers (after the check's
+// verdict, with a push on the arm).
+TEST(CycleSensingHold, allocates_nothing) {
+  Rig rig([](model::RobotDescription& d) { d.contact.hold_dither_speed_rad_s = 0.05; });
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold));
+  rig.run(600);
+  ASSERT_NE(rig.status().gravity.verdict, GravityVerdict::pending);
+  rig.plant->set_external_wrench(force(20.0, 0.0, -10.0));
+  double moved = 0.0;
+  std::size_t allocations = 0;
+  {
+    ff::testing::AllocationScope scope;
+    for (int k = 0; k < 1000; ++k) {
+      rig.step();
+      moved = std::max(moved, std::abs(rig.dq(0)));
+    }
+    allocations = scope.count();
+  }
+  EXPECT_GT(moved, 0.01);  // it dithered
+  EXPECT_EQ(allocations, 0u);
 }
 
 }  // namespace

@@ -328,6 +328,8 @@ std::string table(const json& s) {
                 en.value("held", false) ? ("held by " + holder(en)).c_str() : "free",
                 static_cast<unsigned long long>(s.value("cycle", 0ull)));
   o << line;
+  if (s.value("sensing_hold", false))
+    o << "sensing hold: the joints are dithered about the hold pose (a push shows in the wrench; docs/physics.md X8)\n";
   const std::string fc = join(s.value("fault_causes", json::array())), fl = join(s.value("fault_latched", json::array()));
   o << "faults " << (fc.empty() ? "-" : fc) << "  latched " << (fl.empty() ? "-" : fl) << "\n";
   if (s.contains("fault_reason") && s["fault_reason"].is_string()) o << "fault reason " << s["fault_reason"].get<std::string>() << "\n";
