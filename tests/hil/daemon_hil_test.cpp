@@ -710,6 +710,52 @@ TEST(Hil, a_drive_fault_other_than_communication_survives_a_restart) {
   EXPECT_EQ(st[2], "fault");
 }
 
+// Issue 11: the sensing hold (contact.hold_dither_speed_deg_s, docs/physics.md X8) on the
+// processes: forcefreed says it dithers (status, ffctl status), and a constant push on the
+// held arm (ffsim ctl wrench: 30 N out, 20 N down at the flange) shows in its wrench estimate,
+// averaged over 1 s of status snapshots. Held still, the heavy joints' static friction would
+// take almost all of it (tests/daemon: 100 % off still, 1.2 % dithered, in lockstep).
+TEST(Hil, a_sensing_hold_reads_a_push_on_the_held_arm) {
+  TempDir files;
+  const std::string robot = files.path() + "/sensing.yaml";
+  {
+    std::ifstream in(kSrc + "/config/robots/industrial-6kg-1400mm.yaml");
+    std::ofstream out(robot);
+    out << in.rdbuf() << "\ncontact: {hold_dither_speed_deg_s: 2.865, hold_dither_frequency_Hz: 8}\n";
+  }
+  RigOptions o;
+  o.robot = robot;
+  Rig rig(o);
+  ASSERT_EQ(rig.ffctl({"mode", "hold"}).rc, 0);
+  ASSERT_TRUE(rig.wait_mode("hold"));
+  bool sensing = false;
+  for (int k = 0; k < 100 && !sensing; ++k) {
+    sensing = rig.status().value("sensing_hold", false);
+    if (!sensing) std::this_thread::sleep_for(50ms);
+  }
+  ASSERT_TRUE(sensing) << rig.status().dump();
+  EXPECT_NE(rig.ffctl({"status"}).out.find("sensing hold"), std::string::npos);
+  const Eigen::Vector3d push(30.0, 0.0, -20.0);
+  ASSERT_EQ(rig.sim({"wrench", "30", "0", "-20", "0", "0", "0"}).rc, 0);
+  std::this_thread::sleep_for(1s);
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  int n = 0;
+  for (int k = 0; k < 20; ++k) {
+    const json s = rig.status();
+    if (s.is_object() && s["wrench"]["F_N"].is_array()) {
+      for (int i = 0; i < 3; ++i) sum[i] += s["wrench"]["F_N"][i].get<double>();
+      ++n;
+    }
+    std::this_thread::sleep_for(50ms);
+  }
+  ASSERT_GT(n, 10);
+  const Eigen::Vector3d mean = sum / n;
+  std::printf("sensing hold: push (30, 0, -20) N read as (%.1f, %.1f, %.1f) N over %d snapshots\n", mean.x(), mean.y(),
+              mean.z(), n);
+  EXPECT_LT((mean - push).norm(), 0.25 * push.norm()) << rig.events();
+  EXPECT_EQ(rig.status().value("mode", ""), "hold");
+}
+
 // Issue 11: a playback into a wall (ffsim ctl wall: a spring-damper plane, emulator.hpp
 // "Wall") stops in hold with a contact event whose estimated force points along the wall's
 // normal, with the penetration and the contact force bounded; the same playback without the
