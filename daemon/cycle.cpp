@@ -523,8 +523,7 @@ void ControlCycle::estimate_external() noexcept {
   }
   // The reference velocity the tracking law commanded for the interval just measured: the
   // Coulomb sign where a stuck joint's measured velocity gives none (external_torque.hpp).
-  const bool tracking = mode_ == Mode::playback || mode_ == Mode::identify ||
-                        (mode_ == Mode::hold && dither_start_ns_ >= 0);  // the sensing hold's dither
+  const bool tracking = mode_ == Mode::playback || mode_ == Mode::identify || dithering();  // or the sensing hold
   ext_in_.dq_ref_rad_s.resize(tracking ? n_ : 0);  // fixed capacity: no allocation
   if (tracking) ext_in_.dq_ref_rad_s = dq_ref_;
   observer_.update(*model_, ext_in_, cfg_.period, ext_est_, &ext_detect_);
@@ -625,8 +624,7 @@ void ControlCycle::check_gravity() noexcept {
   // The sensing hold's dither (sensing_hold()) keeps the arm within 2a of the pose the check
   // weighed still: its verdict stands while the dither runs (on the motion the check would
   // restart and pend, which would stop the dither it let start).
-  const bool dithering = mode_ == Mode::hold && dither_start_ns_ >= 0;
-  if (!dithering) gravity_.update(mode_ == Mode::hold, act_, temp_, ws_);
+  if (!dithering()) gravity_.update(mode_ == Mode::hold, act_, temp_, ws_);
   // The probe is over: hold where the arm came to rest (friction leaves it a fraction of a
   // degree off the start), so that teach starts without the hold law's spring torque.
   if (was_probing && !gravity_.probing() && mode_ == Mode::hold) q_hold_ = q_;
@@ -771,7 +769,7 @@ void ControlCycle::publish(std::int64_t now_ns) noexcept {
   st.k = teach_.k;
   st.speed_scale = teach_.speed_limit_scale;
   st.locked_mask = locked_mask_;
-  st.sensing_hold = mode_ == Mode::hold && dither_start_ns_ >= 0;
+  st.sensing_hold = dithering();
   st.recovery_mask = recovery_;
   for (int j = 0; j < n_; ++j) {
     st.static_friction[j] = static_cast<std::uint8_t>(teach_.static_friction[j]);

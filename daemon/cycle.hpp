@@ -147,6 +147,8 @@ class ControlCycle {
   void reference_law(const std::array<double, kJ>& qd, const std::array<double, kJ>& dqd,
                      const std::array<double, kJ>& ddqd, model::VecJ& tau) noexcept;
   bool sensing_hold() const noexcept;
+  // This hold's law dithered (enter() clears dither_start_ns_, so only a hold sets it).
+  bool dithering() const noexcept { return dither_start_ns_ >= 0; }
   void sensing_hold_law(model::VecJ& tau) noexcept;
   void reply(const Command& c, bool ok, std::string_view reason, JointTrajectory* retired = nullptr,
              const GravityReport* gravity = nullptr) noexcept;

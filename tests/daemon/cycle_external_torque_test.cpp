@@ -4,7 +4,9 @@
 // (model/wrench.hpp) reads a push at the flange. Contact detection (daemon/contact_check.hpp):
 // a push in playback or identify stops the motion in hold with a contact event carrying the
 // estimate; a free playback completes; teach uses the higher guiding threshold; the force
-// limit stops playback above contact.max_force_N.
+// limit stops playback above contact.max_force_N. The sensing hold (docs/physics.md X8): a push
+// on the held arm shows only when its joints are dithered; it waits for the gravity check,
+// lets teach, playback and identify start, stays still after a contact stop, allocates nothing.
 #include "alloc_counter.hpp"
 #include "config/plant_loader.hpp"
 #include "daemon/cycle.hpp"
@@ -131,22 +133,23 @@ double alignment(const ContactReport& c, const model::Vec6& applied) {
 
 // Also from a sensing hold (docs/physics.md X8): the motion starts from a dithering arm.
 TEST(CycleContact, a_free_playback_and_identify_complete_without_a_detection) {
-  for (const double dither_rad_s : {0.0, 0.05})
-  for (CommandKind kind : {CommandKind::play, CommandKind::identify}) {
-    SCOPED_TRACE(dither_rad_s);
-    Rig rig([&](model::RobotDescription& d) { d.contact.hold_dither_speed_rad_s = dither_rad_s; });
-    start_motion(rig, kind, dither_rad_s > 0 ? 1000 : 300);
-    double max_force_N = 0.0;
-    for (int k = 0; k < 2200; ++k) {
-      rig.run(1);
-      const Eigen::Vector3d F(rig.last.wrench_est[0], rig.last.wrench_est[1], rig.last.wrench_est[2]);
-      max_force_N = std::max(max_force_N, F.norm());
+  for (const double dither_rad_s : {0.0, 0.05}) {
+    for (CommandKind kind : {CommandKind::play, CommandKind::identify}) {
+      SCOPED_TRACE(dither_rad_s);
+      Rig rig([&](model::RobotDescription& d) { d.contact.hold_dither_speed_rad_s = dither_rad_s; });
+      start_motion(rig, kind, dither_rad_s > 0 ? 1000 : 300);
+      double max_force_N = 0.0;
+      for (int k = 0; k < 2200; ++k) {
+        rig.run(1);
+        const Eigen::Vector3d F(rig.last.wrench_est[0], rig.last.wrench_est[1], rig.last.wrench_est[2]);
+        max_force_N = std::max(max_force_N, F.norm());
+      }
+      EXPECT_EQ(rig.find(EventKind::contact), nullptr) << "max |F| " << max_force_N << " N";
+      EXPECT_NE(rig.find(EventKind::trajectory_done), nullptr);
+      EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+      EXPECT_EQ(rig.status().contact.kind, ContactKind::none);
+      EXPECT_TRUE(std::isfinite(rig.last.wrench_condition));
     }
-    EXPECT_EQ(rig.find(EventKind::contact), nullptr) << "max |F| " << max_force_N << " N";
-    EXPECT_NE(rig.find(EventKind::trajectory_done), nullptr);
-    EXPECT_EQ(rig.cycle->mode(), Mode::hold);
-    EXPECT_EQ(rig.status().contact.kind, ContactKind::none);
-    EXPECT_TRUE(std::isfinite(rig.last.wrench_condition));
   }
 }
 
