@@ -697,6 +697,30 @@ std::string miss_reason(const Bench& b, const Result& r, int i) {
   return out;
 }
 
+// A case's RMSE / (max - min) per axis for both estimators and for an estimate that is always
+// zero (what a force the arm's static friction holds leaves the estimators with).
+struct CaseScore {
+  Vec6 est[2], zero;
+};
+CaseScore score_case(const Result& r) {
+  CaseScore out;
+  for (int e = 0; e < 2; ++e) out.est[e] = score(r.s.truth, r.s.est[e]);
+  out.zero = score(r.s.truth, std::vector<Vec6>(r.s.truth.size(), Vec6::Zero()));
+  return out;
+}
+
+// "figure rmse_pct EST CASE AXIS: X"; for the momentum observer (judge) against the issue's
+// target (10 % force, 20 % moment axes): where it misses, why, from the attribution (see
+// Result::axis_joint_se).
+void print_rmse_figure(const Bench& b, const Result& r, const std::string& est, const std::string& case_name, int i,
+                       double value, bool judge) {
+  const char* axes[6] = {"Fx", "Fy", "Fz", "Mx", "My", "Mz"};
+  std::printf("figure rmse_pct %s %s %s: %.1f", est.c_str(), case_name.c_str(), axes[i], value);
+  const double target = i < 3 ? 10.0 : 20.0;
+  if (judge && value > target) std::printf("  (target %.0f: %s)", target, miss_reason(b, r, i).c_str());
+  std::printf("\n");
+}
+
 // Runs every case with b's model and prints the table and figures, tagged `tag`.
 void report(Bench& b, const char* tag, double free_s) {
   const char* axes[6] = {"Fx", "Fy", "Fz", "Mx", "My", "Mz"};
@@ -714,29 +738,17 @@ void report(Bench& b, const char* tag, double free_s) {
   std::printf("%-4s", "");
   for (int c = 0; c < 3; ++c) std::printf(" | %-10s %6s %6s %6s %6s", name(cases[c]), "thesis", "zero", "qs", "mo");
   std::printf(" | %-8s %6s %6s %6s\n", name(cases[3]), "zero", "qs", "mo");
-  Vec6 sc[4][2], zero[4];
-  for (int c = 0; c < 4; ++c) {
-    for (int e = 0; e < 2; ++e) sc[c][e] = score(res[c].s.truth, res[c].s.est[e]);
-    // The score of an estimate that is always zero (what a force the arm's static friction
-    // holds leaves the estimators with).
-    zero[c] = score(res[c].s.truth, std::vector<Vec6>(res[c].s.truth.size(), Vec6::Zero()));
-  }
+  CaseScore sc[4];
+  for (int c = 0; c < 4; ++c) sc[c] = score_case(res[c]);
   for (int i = 0; i < 6; ++i) {
     std::printf("%-4s", axes[i]);
     for (int c = 0; c < 3; ++c)
-      std::printf(" | %-10s %6.1f %6.1f %6.1f %6.1f", "", thesis[c][i], zero[c][i], sc[c][0][i], sc[c][1][i]);
-    std::printf(" | %-8s %6.1f %6.1f %6.1f\n", "", zero[3][i], sc[3][0][i], sc[3][1][i]);
+      std::printf(" | %-10s %6.1f %6.1f %6.1f %6.1f", "", thesis[c][i], sc[c].zero[i], sc[c].est[0][i], sc[c].est[1][i]);
+    std::printf(" | %-8s %6.1f %6.1f %6.1f\n", "", sc[3].zero[i], sc[3].est[0][i], sc[3].est[1][i]);
   }
   for (int c = 0; c < 4; ++c)
     for (int e = 0; e < 2; ++e)
-      for (int i = 0; i < 6; ++i) {
-        std::printf("figure rmse_pct %s %s %s: %.1f", en[e], name(cases[c]), axes[i], sc[c][e][i]);
-        // The momentum observer against the target (10 % force, 20 % moment axes): where
-        // it misses, why, from the attribution (see Result::axis_joint_se).
-        const double target = i < 3 ? 10.0 : 20.0;
-        if (e == 1 && sc[c][e][i] > target) std::printf("  (target %.0f: %s)", target, miss_reason(b, res[c], i).c_str());
-        std::printf("\n");
-      }
+      for (int i = 0; i < 6; ++i) print_rmse_figure(b, res[c], en[e], name(cases[c]), i, sc[c].est[e][i], e == 1);
 
   if (b.dither_speed_rad_s > 0) {
     // The held cases with the joints dithered (Bench::run): what the estimators tell of a push
@@ -755,24 +767,17 @@ void report(Bench& b, const char* tag, double free_s) {
     std::printf("%-4s", "");
     for (int c = 0; c < 2; ++c) std::printf(" | %-16s %6s %6s %6s %6s", name(held[c]), "thesis", "zero", "qs", "mo");
     std::printf("\n");
-    Vec6 sd[2][2], zd[2];
-    for (int c = 0; c < 2; ++c) {
-      for (int e = 0; e < 2; ++e) sd[c][e] = score(rd[c].s.truth, rd[c].s.est[e]);
-      zd[c] = score(rd[c].s.truth, std::vector<Vec6>(rd[c].s.truth.size(), Vec6::Zero()));
-    }
+    const CaseScore sd[2] = {score_case(rd[0]), score_case(rd[1])};
     for (int i = 0; i < 6; ++i) {
       std::printf("%-4s", axes[i]);
       for (int c = 0; c < 2; ++c)
-        std::printf(" | %-16s %6.1f %6.1f %6.1f %6.1f", "", thesis[c == 0 ? 0 : 2][i], zd[c][i], sd[c][0][i], sd[c][1][i]);
+        std::printf(" | %-16s %6.1f %6.1f %6.1f %6.1f", "", thesis[c == 0 ? 0 : 2][i], sd[c].zero[i], sd[c].est[0][i],
+                    sd[c].est[1][i]);
       std::printf("\n");
     }
     for (int c = 0; c < 2; ++c)
-      for (int i = 0; i < 6; ++i) {
-        std::printf("figure rmse_pct %s %s-dithered %s: %.1f", en[1], name(held[c]), axes[i], sd[c][1][i]);
-        const double target = i < 3 ? 10.0 : 20.0;
-        if (sd[c][1][i] > target) std::printf("  (target %.0f: %s)", target, miss_reason(b, rd[c], i).c_str());
-        std::printf("\n");
-      }
+      for (int i = 0; i < 6; ++i)
+        print_rmse_figure(b, rd[c], en[1], std::string(name(held[c])) + "-dithered", i, sd[c].est[1][i], true);
     std::printf("figure stuck_pct %s static-dithered J1..J%d:", en[1], b.m.joints());
     for (int j = 0; j < b.m.joints(); ++j) std::printf(" %.1f", pct(rd[0].stuck_n[j], rd[0].joint_n));
     std::printf("\n");
