@@ -428,10 +428,15 @@ void ControlCycle::sensing_hold_law(model::VecJ& tau) noexcept {
   if (dither_start_ns_ < 0) dither_start_ns_ = now_ns_;
   const double t = 1e-9 * static_cast<double>(now_ns_ - dither_start_ns_);
   const model::ContactSettings& ct = model_->contact();
+  // A joint held within 2a (the dither's reach) of a position limit is not dithered: it holds.
+  const double reach = 2.0 * ct.hold_dither_speed_rad_s / (kTwoPi * ct.hold_dither_frequency_Hz);
   std::array<double, kJ> qd{}, dqd{}, ddqd{};
   for (int j = 0; j < n_; ++j) {
+    const model::JointModel& jm = model_->joint(j);
+    const bool clear = q_hold_[j] - reach > jm.pos_min_rad && q_hold_[j] + reach < jm.pos_max_rad;
     const model::MotionSample d =
-        model::hold_dither(ct.hold_dither_speed_rad_s, ct.hold_dither_frequency_Hz, kPhaseStep_rad * j, t);
+        clear ? model::hold_dither(ct.hold_dither_speed_rad_s, ct.hold_dither_frequency_Hz, kPhaseStep_rad * j, t)
+              : model::MotionSample{};
     qd[j] = q_hold_[j] + d.q;
     dqd[j] = d.dq;
     ddqd[j] = d.ddq;

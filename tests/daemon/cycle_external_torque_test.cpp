@@ -363,6 +363,30 @@ TEST(CycleSensingHold, teach_starts_from_a_dithering_hold) {
   EXPECT_EQ(rig.cycle->mode(), Mode::teach);
 }
 
+// A joint held within the dither's reach (2a) of a position limit holds still; the others
+// dither.
+TEST(CycleSensingHold, a_joint_next_to_its_limit_is_not_dithered) {
+  Rig rig([](model::RobotDescription& d) { d.contact.hold_dither_speed_rad_s = 0.05; });
+  const double a = 0.05 / (2 * M_PI * 8.0);
+  model::VecJ q = rig.plant->state().q_rad;
+  q[4] = rig.model->joint(4).pos_max_rad - 0.5 * a;  // J5 inside its range, within 2a of the limit
+  rig.plant->reset(q);
+  rig.run(5);
+  ASSERT_TRUE(rig.mode(Mode::hold));
+  rig.run(1000);
+  ASSERT_TRUE(rig.status().sensing_hold);
+  double j5 = 0.0, j1 = 0.0;
+  for (int k = 0; k < 500; ++k) {
+    rig.run(1);
+    j5 = std::max(j5, std::abs(rig.q(4) - q[4]));
+    j1 = std::max(j1, std::abs(rig.q(0) - q[0]));
+  }
+  EXPECT_GT(j1, a);         // J1 dithers
+  EXPECT_LT(j5, 0.2 * a);   // J5 holds
+  EXPECT_LT(rig.q(4), rig.model->joint(4).pos_max_rad);
+  EXPECT_EQ(rig.cycle->mode(), Mode::hold);
+}
+
 // A reaction's hold stays still: after a contact stopped the playback, the sensing hold
 // dithers only once the operator asks for hold again.
 TEST(CycleSensingHold, a_contact_stop_stays_still_until_the_operator_asks_for_hold) {
