@@ -27,7 +27,7 @@
 //   sinusoidal  arm moving; F = (30, 10, -20) N x (1 - cos(2 pi 0.5 t)) / 2 for t in [1, 7) s
 //   step        arm held; F = (40, 10, -30) N from t = 2 s to t = 5 s
 //   static, step dithered   the same with every joint dithered about q0 (docs/physics.md X8,
-//               model/trajectory.hpp hold_dither, phase 0.9 j rad): its joints slide
+//               model/trajectory.hpp hold_dither): its joints slide
 //   approach    joints at constant speed (thesis 9.2.1: move slowly to contact), the step's force
 //   free        arm moving, no contact (band coverage, false detections)
 // The quasi-static estimator is referenced at t = 0.5 s (the pre-contact point, thesis 7.4
@@ -274,7 +274,7 @@ struct Bench {
         // the current shows, resists the push. Phases 0.9 j rad: the joints do not reverse
         // together.
         for (int j = 0; j < n; ++j) {
-          const model::MotionSample d = model::hold_dither(dither_speed_rad_s, dither_frequency_Hz, 0.9 * j, t);
+          const model::MotionSample d = model::hold_dither(dither_speed_rad_s, dither_frequency_Hz, j, t);
           q_ref[j] += d.q;
           dq_ref[j] = d.dq;
           ddq_ref[j] = d.ddq;
@@ -756,11 +756,11 @@ void report(Bench& b, const char* tag, double free_s) {
     const Contact held[2] = {Contact::static_push, Contact::step};
     Result rd[2];
     for (int c = 0; c < 2; ++c) rd[c] = b.run(held[c], 6.0, true, true);
-    const double wd = 2 * kPi * b.dither_frequency_Hz;
     std::printf("\n[%s] held, every joint dithered (+-%.2f mrad at %.1f Hz, up to %.2f rad/s): the TCP within %.1f mm "
                 "of its start before the push, %.1f mm with it (the hold's stiffness resists it, not static friction), "
                 "<= %.0f mm/s. RMSE / (max - min) %%\n",
-                *tag ? tag + 1 : "config model", 1e3 * b.dither_speed_rad_s / wd, b.dither_frequency_Hz,
+                *tag ? tag + 1 : "config model", 1e3 * model::hold_dither_amplitude_rad(b.dither_speed_rad_s, b.dither_frequency_Hz),
+                b.dither_frequency_Hz,
                 b.dither_speed_rad_s, 1e3 * std::max(rd[0].tcp_excursion_before_contact, rd[1].tcp_excursion_before_contact),
                 1e3 * std::max(rd[0].tcp_excursion_max, rd[1].tcp_excursion_max),
                 1e3 * std::max(rd[0].tcp_speed_max, rd[1].tcp_speed_max));

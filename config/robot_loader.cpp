@@ -1,6 +1,7 @@
 #include "config/robot_loader.hpp"
 
 #include "config/effect_specs.hpp"
+#include "model/trajectory.hpp"
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
@@ -582,13 +583,13 @@ std::optional<RobotDescription> read_robot(const Node& root, Diagnostics& d,
     d.error(contact.where("teach_force_threshold_N"),
             "expected teach_force_threshold_N >= force_threshold_N (" + num(ct.force_threshold_N) +
                 " N): guiding by hand needs the higher threshold, got " + num(ct.teach_force_threshold_N));
-  // The sensing hold is a hold: its dither's amplitude v / (2 pi f) stays below 0.25 deg.
-  constexpr double kMaxDitherAmplitude_rad = 0.25 * kPi / 180.0;
-  if (contact.clean() && ct.hold_dither_speed_rad_s / (2.0 * kPi * ct.hold_dither_frequency_Hz) > kMaxDitherAmplitude_rad)
+  // The sensing hold is a hold: its dither's amplitude (model/trajectory.hpp) stays below 0.25 deg.
+  const double dither_deg =
+      model::hold_dither_amplitude_rad(ct.hold_dither_speed_rad_s, ct.hold_dither_frequency_Hz) * 180.0 / kPi;
+  if (contact.clean() && dither_deg > 0.25)
     d.error(contact.where("hold_dither_speed_deg_s"),
             "expected a dither amplitude hold_dither_speed_deg_s / (2 pi hold_dither_frequency_Hz) <= 0.25 deg (a "
-            "hold), got " + num(ct.hold_dither_speed_rad_s * 180.0 / kPi / (2.0 * kPi * ct.hold_dither_frequency_Hz)) +
-                " deg: lower the speed or raise the frequency");
+            "hold), got " + num(dither_deg) + " deg: lower the speed or raise the frequency");
   if (d.errors().size() != errors_before) return std::nullopt;
   return robot;
 }

@@ -424,18 +424,17 @@ bool ControlCycle::sensing_hold() const noexcept {
 }
 
 void ControlCycle::sensing_hold_law(model::VecJ& tau) noexcept {
-  constexpr double kPhaseStep_rad = 0.9;  // joint j at phase 0.9 j: the joints do not reverse together
   if (dither_start_ns_ < 0) dither_start_ns_ = now_ns_;
   const double t = 1e-9 * static_cast<double>(now_ns_ - dither_start_ns_);
   const model::ContactSettings& ct = model_->contact();
   // A joint held within 2a (the dither's reach) of a position limit is not dithered: it holds.
-  const double reach = 2.0 * ct.hold_dither_speed_rad_s / (kTwoPi * ct.hold_dither_frequency_Hz);
+  const double reach = 2.0 * model::hold_dither_amplitude_rad(ct.hold_dither_speed_rad_s, ct.hold_dither_frequency_Hz);
   std::array<double, kJ> qd{}, dqd{}, ddqd{};
   for (int j = 0; j < n_; ++j) {
     const model::JointModel& jm = model_->joint(j);
     const bool clear = q_hold_[j] - reach > jm.pos_min_rad && q_hold_[j] + reach < jm.pos_max_rad;
     const model::MotionSample d =
-        clear ? model::hold_dither(ct.hold_dither_speed_rad_s, ct.hold_dither_frequency_Hz, kPhaseStep_rad * j, t)
+        clear ? model::hold_dither(ct.hold_dither_speed_rad_s, ct.hold_dither_frequency_Hz, j, t)
               : model::MotionSample{};
     qd[j] = q_hold_[j] + d.q;
     dqd[j] = d.dq;

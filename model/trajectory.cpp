@@ -114,10 +114,18 @@ MotionSample Chirp::sample(double t) const noexcept {
   return {q0 + a0 * s, a0 * c * dph, a0 * (c * ddph - s * dph * dph)};
 }
 
-MotionSample hold_dither(double speed_rad_s, double frequency_Hz, double phase_rad, double t) noexcept {
+namespace {
+constexpr double kTwoPi = 6.283185307179586;
+}  // namespace
+
+double hold_dither_amplitude_rad(double speed_rad_s, double frequency_Hz) noexcept {
+  return speed_rad_s > 0.0 && frequency_Hz > 0.0 ? speed_rad_s / (kTwoPi * frequency_Hz) : 0.0;
+}
+
+MotionSample hold_dither(double speed_rad_s, double frequency_Hz, int joint, double t) noexcept {
   if (!(speed_rad_s > 0.0) || !(frequency_Hz > 0.0) || !(t > 0.0)) return {};
-  constexpr double kTwoPi = 6.283185307179586;
-  const double w = kTwoPi * frequency_Hz, a = speed_rad_s / w, T = 1.0 / frequency_Hz;
+  const double phase_rad = 0.9 * joint;
+  const double w = kTwoPi * frequency_Hz, a = hold_dither_amplitude_rad(speed_rad_s, frequency_Hz), T = 1.0 / frequency_Hz;
   const bool ramping = t < T;
   const double x = ramping ? t / T : 1.0;
   const double r = x * x * (3.0 - 2.0 * x);

@@ -29,14 +29,16 @@ MotionSample quintic(double q0, double q1, double T, double t) noexcept;
 // Shortest T for a quintic move of distance D inside the limits.
 double quintic_duration(double distance, const MotionLimits& lim) noexcept;
 
-// A sensing dither of a held joint (bench/bench_force.cpp "held, dithered"; docs/physics.md
-// X8): the offset from the hold pose
-//   d(t) = r(t) a (sin(w t + ph) - sin(ph)),  a = v / w,  w = 2 pi f,
-// r a smoothstep 3x^2 - 2x^3 over the first period (x = f t), so that d, its speed and its
-// acceleration start at 0 and stay continuous. Speed amplitude v once ramped in (at most 1.5 v
-// while ramping), position amplitude 2a about the hold pose at most. A joint moved this way
+// A sensing dither of a held joint (bench/bench_force.cpp "held, every joint dithered";
+// docs/physics.md X8): the offset of joint j from its hold pose
+//   d(t) = r(t) a (sin(w t + ph) - sin(ph)),  a = v / w,  w = 2 pi f,  ph = 0.9 j rad
+// (the joints do not reverse together), r a smoothstep 3x^2 - 2x^3 over the first period
+// (x = f t), so that d, its speed and its acceleration start at 0 and stay continuous. Speed
+// amplitude v once ramped in (at most 1.5 v while ramping), |d| <= 2a. A joint moved this way
 // slides instead of resting in static friction. v <= 0, f <= 0 or t <= 0: all zero.
-MotionSample hold_dither(double speed_rad_s, double frequency_Hz, double phase_rad, double t) noexcept;
+MotionSample hold_dither(double speed_rad_s, double frequency_Hz, int joint, double t) noexcept;
+// Its amplitude a = v / (2 pi f) (0 when off).
+double hold_dither_amplitude_rad(double speed_rad_s, double frequency_Hz) noexcept;
 
 // Synchronised multi-joint path through waypoints, rest at each waypoint.
 class WaypointPath {

@@ -98,15 +98,16 @@ TEST(Trajectory, growing_sine_and_chirp_match_the_thesis_equations) {
 }
 
 TEST(Trajectory, hold_dither_starts_at_rest_and_ramps_to_its_speed_amplitude) {
-  const double v = 0.05, f = 8.0, ph = 0.9, a = v / (2 * 3.14159265358979323846 * f);
-  const MotionSample s0 = hold_dither(v, f, ph, 0.0);
+  const double v = 0.05, f = 8.0, a = v / (2 * 3.14159265358979323846 * f);
+  const int joint = 1;  // phase 0.9 rad
+  const MotionSample s0 = hold_dither(v, f, joint, 0.0);
   EXPECT_EQ(s0.q, 0.0);
   EXPECT_EQ(s0.dq, 0.0);
   EXPECT_EQ(s0.ddq, 0.0);
-  expect_consistent([&](double t) { return hold_dither(v, f, ph, t); }, 2.0, 1e-5);
+  expect_consistent([&](double t) { return hold_dither(v, f, joint, t); }, 2.0, 1e-5);
   double vmax_ramp = 0, vmax = 0, qmax = 0, qmin = 0;
   for (double t = 0; t < 3.0; t += 1e-4) {
-    const MotionSample s = hold_dither(v, f, ph, t);
+    const MotionSample s = hold_dither(v, f, joint, t);
     double& peak = t < 1.0 / f ? vmax_ramp : vmax;
     peak = std::max(peak, std::abs(s.dq));
     qmax = std::max(qmax, s.q);
@@ -120,7 +121,7 @@ TEST(Trajectory, hold_dither_starts_at_rest_and_ramps_to_its_speed_amplitude) {
 
 TEST(Trajectory, hold_dither_off_is_zero) {
   for (const auto& [v, f] : {std::pair{0.0, 8.0}, std::pair{0.05, 0.0}, std::pair{-1.0, 8.0}}) {
-    const MotionSample s = hold_dither(v, f, 0.3, 0.7);
+    const MotionSample s = hold_dither(v, f, 3, 0.7);
     EXPECT_EQ(s.q, 0.0);
     EXPECT_EQ(s.dq, 0.0);
     EXPECT_EQ(s.ddq, 0.0);
